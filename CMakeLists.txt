@@ -1,0 +1,39 @@
+cmake_minimum_required(VERSION 3.25)
+project(cell VERSION 0.1.0 LANGUAGES CXX)
+
+# One top-level folder = one library = one layer; includes point down only.
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(CELL_WERROR "Treat warnings as errors" ON)
+option(CELL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(CELL_FUZZ "Build the libFuzzer harnesses (needs clang)" OFF)
+
+include(cmake/warnings.cmake)
+
+find_package(PkgConfig REQUIRED)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d videoio)
+find_package(yaml-cpp REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(fmt REQUIRED)
+find_package(Threads REQUIRED)
+find_package(doctest REQUIRED)
+find_package(nlohmann_json REQUIRED)
+pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
+pkg_check_modules(GPIOD REQUIRED IMPORTED_TARGET libgpiod)
+pkg_check_modules(ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)
+pkg_check_modules(SQLITE REQUIRED IMPORTED_TARGET sqlite3)
+
+enable_testing()
+
+add_subdirectory(plc_io)
+add_subdirectory(calibration)
+add_subdirectory(recipes)
+add_subdirectory(cell)
+add_subdirectory(tests)
+add_subdirectory(bench)

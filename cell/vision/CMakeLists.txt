@@ -1,0 +1,8 @@
+# cell_vision: pure image algorithms (detector, matcher L1/L2/NCC, golden-template check).
+# No I/O, no clock, no threads, no logging: links OpenCV core and imgproc only.
+add_library(cell_vision
+  src/detector.cpp
+)
+target_include_directories(cell_vision PUBLIC include)
+target_link_libraries(cell_vision PUBLIC opencv_core opencv_imgproc)
+cell_target_defaults(cell_vision)

@@ -1,0 +1,9 @@
+# plc_io: every wire to the outside, and the device interfaces (RejectOutput, BeltPosition,
+# PanTiltHead). Each device has a real backend and a simulated twin.
+add_library(plc_io
+  src/clock.cpp
+  src/io_status.cpp
+)
+target_include_directories(plc_io PUBLIC include)
+target_link_libraries(plc_io PUBLIC Threads::Threads spdlog::spdlog fmt::fmt PkgConfig::MODBUS PkgConfig::GPIOD)
+cell_target_defaults(plc_io)

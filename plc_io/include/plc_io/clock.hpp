@@ -1,0 +1,47 @@
+#pragma once
+// Time for the cell: one monotonic nanosecond count since the run started.
+// Pure layers take TimeNs as an argument; only the app and device twins hold a Clock.
+#include <cstdint>
+#include <mutex>
+
+namespace plc_io {
+
+using TimeNs = std::int64_t;
+
+constexpr TimeNs ns_from_ms(double ms) { return static_cast<TimeNs>(ms * 1e6); }
+constexpr TimeNs ns_from_s(double s) { return static_cast<TimeNs>(s * 1e9); }
+constexpr double s_from_ns(TimeNs ns) { return static_cast<double>(ns) * 1e-9; }
+constexpr double ms_from_ns(TimeNs ns) { return static_cast<double>(ns) * 1e-6; }
+
+class Clock {
+ public:
+  virtual ~Clock() = default;
+  virtual TimeNs now() const = 0;
+  // Absolute-time sleep: returns at or after `deadline` (at once if it has passed).
+  virtual void sleep_until(TimeNs deadline) = 0;
+};
+
+// Wall time from CLOCK_MONOTONIC, with clock_nanosleep(TIMER_ABSTIME) so that sleeps do not drift.
+class SteadyClock final : public Clock {
+ public:
+  SteadyClock();
+  TimeNs now() const override;
+  void sleep_until(TimeNs deadline) override;
+
+ private:
+  TimeNs origin_ns_;
+};
+
+// Virtual time: moves only when told to, so a simulated run goes as fast as the CPU allows and is
+// reproducible. sleep_until() jumps forward; time never goes back.
+class VirtualClock final : public Clock {
+ public:
+  TimeNs now() const override;
+  void sleep_until(TimeNs deadline) override;
+
+ private:
+  mutable std::mutex mutex_;
+  TimeNs now_ns_ = 0;
+};
+
+}  // namespace plc_io

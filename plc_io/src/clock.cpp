@@ -1,0 +1,38 @@
+#include "plc_io/clock.hpp"
+
+#include <cerrno>
+#include <ctime>
+
+namespace plc_io {
+namespace {
+TimeNs monotonic_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<TimeNs>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+}  // namespace
+
+SteadyClock::SteadyClock() : origin_ns_(monotonic_ns()) {}
+
+TimeNs SteadyClock::now() const { return monotonic_ns() - origin_ns_; }
+
+void SteadyClock::sleep_until(TimeNs deadline) {
+  const TimeNs absolute = origin_ns_ + deadline;
+  timespec ts{};
+  ts.tv_sec = absolute / 1'000'000'000;
+  ts.tv_nsec = absolute % 1'000'000'000;
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+  }
+}
+
+TimeNs VirtualClock::now() const {
+  std::lock_guard lock(mutex_);
+  return now_ns_;
+}
+
+void VirtualClock::sleep_until(TimeNs deadline) {
+  std::lock_guard lock(mutex_);
+  if (deadline > now_ns_) now_ns_ = deadline;
+}
+
+}  // namespace plc_io

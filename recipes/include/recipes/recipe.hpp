@@ -1,0 +1,45 @@
+#pragma once
+// A product recipe, validated: everything the inspection needs for one product.
+// Loaded once from recipes/products/NAME/recipe.yaml by the loader; plain data afterwards.
+#include <filesystem>
+#include <string>
+
+#include <opencv2/core.hpp>
+
+namespace recipes {
+
+enum class MatchMethod { l1, l2, ncc };
+
+struct RejectReasonsEnabled {
+  bool no_match = true;
+  bool low_score = true;
+  bool defect = true;
+  bool size = true;
+};
+
+struct Recipe {
+  std::string name;               // product name, e.g. "gear20"
+  int number = 0;                 // what the PLC selects (1..65535)
+  std::filesystem::path folder;   // where recipe.yaml was read from
+  MatchMethod method = MatchMethod::ncc;
+  double min_score = 0.7;         // similarity in [0,1] ([-1,1] for NCC) to count as a match
+  double angle_min_deg = -180.0;  // rotation search range
+  double angle_max_deg = 180.0;
+  double scale_min = 1.0;
+  double scale_max = 1.0;
+  int pyramid_levels = 0;         // 0 = chosen from the template's size and texture
+  double size_x_mm = 0.0;         // expected part size on the belt (along, across the belt)
+  double size_y_mm = 0.0;
+  double size_tolerance_mm = 1.0;
+  double defect_threshold = 40.0;  // gray-level deviation from the golden template, after gain fit
+  double min_defect_area_mm2 = 2.0;
+  int max_parts_in_view = 4;
+  RejectReasonsEnabled reasons;
+  cv::Mat template_image;         // CV_8UC1, the golden part
+  cv::Mat template_mask;          // CV_8UC1, 255 = part, 0 = don't care (background); may be empty
+  double template_px_per_mm = 3.0;  // scale the template was taught at
+};
+
+const char* to_string(MatchMethod m);
+
+}  // namespace recipes

@@ -1,0 +1,20 @@
+# Tests: doctest, one executable per area, registered with CTest.
+add_library(cell_doctest_main STATIC doctest_main.cpp)
+target_link_libraries(cell_doctest_main PUBLIC doctest::doctest)
+
+# cell_add_test(NAME SOURCES ... LIBS ... [LABELS ...])
+function(cell_add_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE cell_doctest_main ${T_LIBS})
+  target_compile_definitions(${name} PRIVATE CELL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    CELL_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  cell_target_defaults(${name})
+  add_test(NAME ${name} COMMAND ${name})
+  if(T_LABELS)
+    set_tests_properties(${name} PROPERTIES LABELS "${T_LABELS}")
+  endif()
+endfunction()
+
+add_subdirectory(unit)
+add_subdirectory(e2e)
