@@ -1,4 +1,6 @@
 # Tests: doctest, one executable per area, registered with CTest.
+# Labels: unit (no network), integration (real loopback peers), hardware (skips without hardware),
+# e2e (simulated line), no_sanitize (too slow or meaningless under ASan).
 add_library(cell_doctest_main STATIC doctest_main.cpp)
 target_link_libraries(cell_doctest_main PUBLIC doctest::doctest)
 
@@ -16,5 +18,9 @@ function(cell_add_test name)
   endif()
 endfunction()
 
-add_subdirectory(unit)
-add_subdirectory(e2e)
+# Each area keeps its own CMakeLists.txt, so areas are added without editing this file.
+foreach(area unit vision tracking sim camera plc_io recipes calibration app e2e fuzz)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    add_subdirectory(${area})
+  endif()
+endforeach()

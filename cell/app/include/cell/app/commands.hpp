@@ -1,0 +1,11 @@
+#pragma once
+// Each `cell` subcommand registers itself on the top-level CLI11 app.
+namespace CLI {
+class App;
+}
+
+namespace cell::app {
+
+void add_run_command(CLI::App& cli);
+
+}  // namespace cell::app
