@@ -1,0 +1,68 @@
+#pragma once
+// Moving-part detector after seed 000 (frame difference, 2x2 down-sampling, adaptive threshold from
+// the frame's maximum gray level, 3x3 shake filter, iterative row/column projection to box each
+// object), bettered with a belt background that adapts where no part is, so a textured, moving belt
+// under drifting light is not mistaken for a part. Pure: frames in, boxes out; no I/O, no clock.
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace cell::vision {
+
+enum class DifferenceReference {
+  background,      // |frame - adaptive belt background| (default: a part is seen whole)
+  previous_frame,  // |frame - previous frame|, the seed's method (sees only what moved)
+};
+
+struct DetectorParams {
+  DifferenceReference reference = DifferenceReference::background;
+  // Adaptive threshold (seed 000, Fig. 2): Imax >= d_max -> th_max; Imax <= d_min -> th_min;
+  // linear in between. Imax is the maximum gray level of the down-sampled frame.
+  int th_min = 5;
+  int th_max = 20;
+  int d_min = 20;
+  int d_max = 128;
+  bool shake_filter = true;        // clear a set pixel with fewer than 2 of its 8 neighbours set
+  int close_px = 2;                // close gaps up to this many down-sampled pixels inside a part
+  int min_area_px = 12;            // smallest box area kept, in down-sampled pixels
+  double background_rate = 0.05;   // per-frame adaptation of the background where no part is
+  int max_projection_depth = 16;   // bound on the iterative projection's recursion
+};
+
+struct Blob {
+  cv::Rect box_px;           // in full-resolution image pixels
+  int area_px = 0;           // set pixels inside the box, full-resolution estimate
+  bool touches_edge = false; // the box touches the image border: the part is not wholly in view
+};
+
+// The threshold the seed derives from the frame's maximum gray level.
+int adaptive_threshold(const DetectorParams& p, int max_gray);
+
+// 3x3 shake filter on a 0/1 mask: a set pixel with fewer than 2 set neighbours is cleared.
+void shake_filter(const cv::Mat& mask01, cv::Mat& out01);
+
+// Iterative column/row projection: splits a 0/1 mask into the boxes of its separated objects.
+std::vector<cv::Rect> projection_boxes(const cv::Mat& mask01, int max_depth = 16);
+
+class Detector {
+ public:
+  explicit Detector(DetectorParams params = {});
+
+  // Detects the parts in one CV_8UC1 frame. The first frame only initialises the reference.
+  std::vector<Blob> detect(const cv::Mat& frame);
+
+  // The binary mask of the last frame (down-sampled, 0/1), for display and tests.
+  const cv::Mat& last_mask() const { return mask_; }
+  int last_threshold() const { return last_threshold_; }
+  void reset();
+
+ private:
+  void update_reference(const cv::Mat& small, const cv::Mat& mask01);
+
+  DetectorParams params_;
+  cv::Mat reference_;  // CV_32F, down-sampled
+  cv::Mat small_, diff_, mask_, filtered_;
+  int last_threshold_ = 0;
+};
+
+}  // namespace cell::vision
