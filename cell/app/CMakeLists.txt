@@ -1,10 +1,14 @@
 # cell_app: configuration, the real-time loop, the CLI. The only place where everything meets.
 add_library(cell_app
+  src/cell_loop.cpp
+  src/inspector.cpp
   src/run_command.cpp
+  src/sim_recipe.cpp
+  src/sim_report.cpp
 )
 target_include_directories(cell_app PUBLIC include)
 target_link_libraries(cell_app PUBLIC cell_vision cell_tracking cell_camera cell_sim plc_io recipes
-  calibration spdlog::spdlog nlohmann_json::nlohmann_json)
+  calibration spdlog::spdlog fmt::fmt nlohmann_json::nlohmann_json)
 cell_target_defaults(cell_app)
 
 add_executable(cell src/main.cpp)

@@ -1,7 +1,8 @@
 # cell_sim: the simulated line (belt, camera, products with defects, reject arm) behind the same
 # interfaces the real line uses.
 add_library(cell_sim
-  src/render.cpp
+  src/line.cpp
+  src/twins.cpp
 )
 target_include_directories(cell_sim PUBLIC include)
 target_link_libraries(cell_sim PUBLIC cell_camera plc_io opencv_core opencv_imgproc)

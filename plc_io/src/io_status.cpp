@@ -11,6 +11,7 @@ const char* to_string(IoCode code) {
     case IoCode::protocol: return "protocol";
     case IoCode::config: return "config";
     case IoCode::hardware: return "hardware";
+    case IoCode::end_of_stream: return "end_of_stream";
   }
   return "unknown";
 }

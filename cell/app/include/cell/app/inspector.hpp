@@ -1,0 +1,53 @@
+#pragma once
+// One recipe's inspection of one detected part: locate it by template matching around the blob,
+// verify it against the golden template, check its size, and decide. The matching model is built
+// once, when the recipe is loaded, never per frame.
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "calibration/belt_frame.hpp"
+#include "cell/app/verdict.hpp"
+#include "cell/vision/match.hpp"
+#include "cell/vision/verify.hpp"
+#include "recipes/recipe.hpp"
+
+namespace cell::app {
+
+struct DefectMm {
+  cv::Rect box_px;
+  double area_mm2 = 0.0;
+};
+
+struct Inspection {
+  Verdict verdict;
+  bool located = false;
+  double score = 0.0;         // the match's similarity (recipe method)
+  cv::Point2d center_px;      // located centre, subpixel
+  double angle_deg = 0.0;
+  double size_along_mm = 0.0;
+  double size_across_mm = 0.0;
+  std::vector<DefectMm> defects;
+};
+
+class Inspector {
+ public:
+  Inspector(const recipes::Recipe& recipe, calibration::BeltFrame frame);
+
+  // Inspects the part detected in `blob_px` of `image`.
+  Inspection inspect(const cv::Mat& image, const cv::Rect& blob_px);
+
+  const recipes::Recipe& recipe() const { return recipe_; }
+
+ private:
+  Verdict decide(const Inspection& in) const;
+
+  recipes::Recipe recipe_;
+  calibration::BeltFrame frame_;
+  vision::MatchModel model_;
+  vision::Searcher searcher_;
+  vision::VerifyParams verify_params_;
+  std::vector<vision::Match> matches_;
+};
+
+}  // namespace cell::app

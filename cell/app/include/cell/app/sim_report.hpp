@@ -1,0 +1,53 @@
+#pragma once
+// Scores a simulated run against the simulator's truth: the confusion table and the reject
+// position error. Only the simulated line knows the truth, so only `cell run` on it prints this.
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "cell/app/cell_loop.hpp"
+#include "cell/sim/line.hpp"
+
+namespace cell::app {
+
+struct RunTable {
+  std::string product;
+  double belt_speed_mm_s = 0;
+  double frame_rate_hz = 0;
+  // What the cell decided.
+  Counters counters;
+  // Against the truth.
+  std::uint64_t parts_on_belt = 0;
+  std::uint64_t defective_on_belt = 0;
+  std::uint64_t correct_accepts = 0;
+  std::uint64_t correct_rejects = 0;
+  std::uint64_t escapes = 0;         // defective parts accepted
+  std::uint64_t false_rejects = 0;   // good parts rejected
+  std::uint64_t never_judged = 0;    // parts with no verdict at all
+  std::uint64_t duplicate_verdicts = 0;  // a second verdict for one part
+  // What the arm did.
+  std::uint64_t strikes = 0;
+  std::uint64_t strikes_on_rejected_part = 0;  // struck the part the cell had rejected
+  std::uint64_t strikes_on_wrong_part = 0;     // struck a part that was not rejected, or nothing
+  std::uint64_t rejected_not_struck = 0;       // rejected parts the arm never hit
+  double reject_error_mean_mm = 0;             // |leading edge - arm| at the strike, mean
+  double reject_error_max_mm = 0;
+};
+
+// The truth part a verdict is about: nearest belt-fixed centre within half a part length.
+struct JudgedPart {
+  PartEvent event;
+  const sim::TruthPart* truth = nullptr;
+};
+
+RunTable score_run(const sim::Line& line, const std::vector<PartEvent>& events,
+                   const Counters& counters, std::vector<JudgedPart>* judged = nullptr);
+
+RunTable sum_tables(const std::vector<RunTable>& tables);
+
+nlohmann::json to_json(const RunTable& t);
+nlohmann::json event_json(const JudgedPart& p);
+std::string format_tables(const std::vector<RunTable>& tables);  // per product + total
+
+}  // namespace cell::app

@@ -1,0 +1,191 @@
+#include "cell/app/cell_loop.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+namespace cell::app {
+namespace {
+
+double wall_ms() {
+  using namespace std::chrono;
+  return duration<double, std::milli>(steady_clock::now().time_since_epoch()).count();
+}
+
+tracking::Observation observe(const vision::Blob& b, const calibration::BeltFrame& f) {
+  const double cx = b.box_px.x + (b.box_px.width - 1) / 2.0;
+  const double cy = b.box_px.y + (b.box_px.height - 1) / 2.0;
+  const auto mm = calibration::to_belt_mm(f, cx, cy);
+  return {mm.x_mm, mm.y_mm, b.box_px.width / f.px_per_mm, b.box_px.height / f.px_per_mm,
+          !b.touches_edge};
+}
+
+}  // namespace
+
+CellLoop::CellLoop(Devices devices, Inspector inspector, LoopConfig config, EventSink sink)
+    : dev_(devices),
+      inspector_(std::move(inspector)),
+      config_(config),
+      sink_(std::move(sink)),
+      detector_(config.detector),
+      tracker_(config.tracker),
+      scheduler_(config.reject) {
+  const double fps = dev_.camera.info().frame_rate_hz;
+  frame_period_ = fps > 0 ? plc_io::ns_from_s(1.0 / fps) : plc_io::ns_from_ms(10);
+}
+
+Counters CellLoop::counters() const {
+  std::lock_guard lock(mutex_);
+  return counters_;
+}
+
+double CellLoop::expected_part_area_px() const {
+  const auto& r = inspector_.recipe();
+  const double ppm = config_.frame.px_per_mm;
+  if (r.size_x_mm > 0 && r.size_y_mm > 0) return r.size_x_mm * r.size_y_mm * ppm * ppm;
+  return static_cast<double>(r.template_image.total());
+}
+
+bool CellLoop::cycle() {
+  camera::Frame frame;
+  const plc_io::IoStatus st = dev_.camera.grab(frame, config_.frame_timeout);
+  if (st.code == plc_io::IoCode::end_of_stream) return false;
+  plc_io::BeltSample belt;
+  if (!st.ok()) {
+    // Safe state while the camera is silent: nothing new is judged, and every part that leaves
+    // the view unjudged is rejected as not_inspected.
+    {
+      std::lock_guard lock(mutex_);
+      ++counters_.camera_faults;
+    }
+    dev_.belt.read(dev_.clock.now(), belt);
+    judge_departed(belt.travel_mm);
+    return true;
+  }
+  const double started = wall_ms();
+  dev_.belt.read(frame.exposure, belt);
+  process(frame, belt, started);
+  service_actuation(frame.exposure + frame_period_);
+  return true;
+}
+
+void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms) {
+  {
+    std::lock_guard lock(mutex_);
+    ++counters_.frames;
+  }
+  const auto blobs = detector_.detect(frame.image);
+  const double min_area = config_.min_part_area_fraction * expected_part_area_px();
+  std::vector<tracking::Observation> obs;
+  std::vector<const vision::Blob*> kept;
+  for (const auto& b : blobs) {
+    if (b.area_px < min_area) continue;
+    obs.push_back(observe(b, config_.frame));
+    kept.push_back(&b);
+  }
+  const auto ids = tracker_.update(obs, belt.travel_mm);
+  for (std::size_t i = 0; i < ids.size(); ++i) {
+    Pending& p = parts_[ids[i]];
+    if (p.judged || kept[i]->touches_edge) continue;
+    const Inspection in = inspector_.inspect(frame.image, kept[i]->box_px);
+    PartEvent e;
+    e.part_id = ids[i];
+    e.capture_time = frame.exposure;
+    e.travel_at_capture_mm = belt.travel_mm;
+    const auto centre = in.located
+                            ? calibration::to_belt_mm(config_.frame, in.center_px.x, in.center_px.y)
+                            : calibration::BeltPointMm{obs[i].x_mm, obs[i].y_mm};
+    e.x_mm = centre.x_mm;
+    e.y_mm = centre.y_mm;
+    e.belt_u_mm = centre.x_mm - belt.travel_mm;
+    e.verdict = in.verdict;
+    e.score = in.score;
+    e.angle_deg = in.angle_deg;
+    e.size_along_mm = in.size_along_mm;
+    e.size_across_mm = in.size_across_mm;
+    e.defect_count = static_cast<int>(in.defects.size());
+    for (const auto& d : in.defects) e.defect_area_mm2 += d.area_mm2;
+    e.processing_ms = wall_ms() - started_ms;
+    p.judged = true;
+    give_verdict(e);
+  }
+  judge_departed(belt.travel_mm);
+}
+
+void CellLoop::judge_departed(double travel_mm) {
+  for (const tracking::Track& t : tracker_.take_departed(travel_mm)) {
+    auto it = parts_.find(t.id);
+    const bool judged = it != parts_.end() && it->second.judged;
+    if (it != parts_.end()) parts_.erase(it);
+    if (judged) continue;
+    if (t.views < config_.min_views) {
+      std::lock_guard lock(mutex_);
+      ++counters_.spurious_tracks;
+      continue;
+    }
+    // Nothing leaves the cell unjudged.
+    PartEvent e;
+    e.part_id = t.id;
+    e.travel_at_capture_mm = travel_mm;
+    e.belt_u_mm = t.u_mm;
+    e.x_mm = t.x_at(travel_mm);
+    e.y_mm = t.y_mm;
+    e.verdict = {false, Reason::not_inspected};
+    give_verdict(e);
+  }
+}
+
+void CellLoop::give_verdict(PartEvent e) {
+  const double half_length_mm = inspector_.recipe().size_x_mm > 0 ? inspector_.recipe().size_x_mm / 2.0
+                                                                   : 0.0;
+  {
+    std::lock_guard lock(mutex_);
+    e.sequence = next_sequence_++;
+    ++counters_.parts;
+    if (e.verdict.accept) {
+      ++counters_.accepted;
+    } else {
+      ++counters_.rejected;
+      ++counters_.rejected_by_reason[static_cast<std::size_t>(e.verdict.reason)];
+      e.reject_scheduled = scheduler_.schedule(e.part_id, e.belt_u_mm + half_length_mm,
+                                               e.travel_at_capture_mm);
+      if (!e.reject_scheduled) ++counters_.rejects_too_late;
+    }
+  }
+  if (sink_) sink_(e);
+}
+
+void CellLoop::service_actuation(plc_io::TimeNs until) {
+  for (;;) {
+    plc_io::BeltSample now;
+    std::optional<tracking::PendingPulse> next;
+    double command_travel = 0;
+    {
+      std::lock_guard lock(mutex_);
+      next = scheduler_.next();
+      if (!next) return;
+      dev_.belt.read(dev_.clock.now(), now);
+      if (now.speed_mm_s <= 0) return;  // a stopped belt holds the reject point
+      command_travel = scheduler_.command_travel_mm(*next, now.speed_mm_s);
+    }
+    const double wait_s = std::max(0.0, (command_travel - now.travel_mm) / now.speed_mm_s);
+    const plc_io::TimeNs command_time = now.time + static_cast<plc_io::TimeNs>(std::ceil(wait_s * 1e9));
+    if (command_time > until) return;
+    dev_.clock.sleep_until(command_time);
+    const plc_io::TimeNs fired_at = dev_.clock.now();
+    const plc_io::IoStatus st =
+        dev_.reject.pulse(fired_at, plc_io::ns_from_ms(config_.reject.pulse_ms));
+    std::lock_guard lock(mutex_);
+    scheduler_.take_due(std::max(command_travel, now.travel_mm), now.speed_mm_s);
+    if (st.ok()) ++counters_.rejects_fired;
+    counters_.max_fire_lateness_ms =
+        std::max(counters_.max_fire_lateness_ms, plc_io::ms_from_ns(fired_at - command_time));
+  }
+}
+
+void CellLoop::finish() {
+  judge_departed(std::numeric_limits<double>::infinity());
+  service_actuation(std::numeric_limits<plc_io::TimeNs>::max());
+}
+
+}  // namespace cell::app

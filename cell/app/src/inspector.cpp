@@ -1,0 +1,100 @@
+#include "cell/app/inspector.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace cell::app {
+namespace {
+
+vision::ScoreMethod to_vision(recipes::MatchMethod m) {
+  switch (m) {
+    case recipes::MatchMethod::l1: return vision::ScoreMethod::l1;
+    case recipes::MatchMethod::l2: return vision::ScoreMethod::l2;
+    case recipes::MatchMethod::ncc: return vision::ScoreMethod::ncc;
+  }
+  return vision::ScoreMethod::ncc;
+}
+
+vision::MatchModel train(const recipes::Recipe& r) {
+  vision::ModelParams p;
+  p.method = to_vision(r.method);
+  p.angle_min_deg = r.angle_min_deg;
+  p.angle_max_deg = r.angle_max_deg;
+  p.scale_min = r.scale_min;
+  p.scale_max = r.scale_max;
+  p.pyramid_levels = r.pyramid_levels;
+  return vision::MatchModel::train(r.template_image, r.template_mask, p);
+}
+
+// The search window: the blob grown by a quarter of the template, so a part whose blob is cut
+// short (a short shot, a dark label) is still searched whole.
+cv::Rect search_roi(const cv::Rect& blob, cv::Size templ, cv::Size image) {
+  const int mx = templ.width / 4 + 2;
+  const int my = templ.height / 4 + 2;
+  cv::Rect roi(blob.x - mx, blob.y - my, blob.width + 2 * mx, blob.height + 2 * my);
+  return roi & cv::Rect(0, 0, image.width, image.height);
+}
+
+}  // namespace
+
+const char* to_string(Reason r) {
+  switch (r) {
+    case Reason::none: return "none";
+    case Reason::no_match: return "no_match";
+    case Reason::low_score: return "low_score";
+    case Reason::defect: return "defect";
+    case Reason::size: return "size";
+    case Reason::not_inspected: return "not_inspected";
+  }
+  return "unknown";
+}
+
+Inspector::Inspector(const recipes::Recipe& recipe, calibration::BeltFrame frame)
+    : recipe_(recipe), frame_(frame), model_(train(recipe)) {
+  verify_params_.defect_threshold = recipe.defect_threshold;
+  verify_params_.min_defect_area_px = recipe.min_defect_area_mm2 * frame.px_per_mm * frame.px_per_mm;
+}
+
+Inspection Inspector::inspect(const cv::Mat& image, const cv::Rect& blob_px) {
+  Inspection in;
+  vision::SearchParams sp;
+  // The part's centre lies inside its blob; search a little wider for a cut-short blob.
+  sp.roi = search_roi(blob_px, model_.template_size(), image.size());
+  // Candidates well below the recipe's score are still located, so a damaged part is reported
+  // as low_score (with its position) rather than no_match.
+  sp.min_score = std::min(recipe_.min_score, 0.3);
+  sp.max_matches = 1;
+  searcher_.find(model_, image, sp, matches_);
+  if (matches_.empty()) {
+    in.verdict = decide(in);
+    return in;
+  }
+  const vision::Match& m = matches_.front();
+  in.located = true;
+  in.score = m.score;
+  in.center_px = m.center_px;
+  in.angle_deg = m.angle_deg;
+  const vision::Verification v = vision::verify(model_, image, m, verify_params_);
+  const double ppm2 = frame_.px_per_mm * frame_.px_per_mm;
+  for (const auto& d : v.defects) in.defects.push_back({d.box_px, d.area_px / ppm2});
+  in.size_along_mm = v.size_along_px / frame_.px_per_mm;
+  in.size_across_mm = v.size_across_px / frame_.px_per_mm;
+  in.verdict = decide(in);
+  return in;
+}
+
+Verdict Inspector::decide(const Inspection& in) const {
+  const auto& on = recipe_.reasons;
+  auto reject = [](Reason r) { return Verdict{false, r}; };
+  if (!in.located) return on.no_match ? reject(Reason::no_match) : Verdict{true, Reason::none};
+  if (on.low_score && in.score < recipe_.min_score) return reject(Reason::low_score);
+  if (on.defect && !in.defects.empty()) return reject(Reason::defect);
+  if (on.size && recipe_.size_x_mm > 0) {
+    const bool off = std::abs(in.size_along_mm - recipe_.size_x_mm) > recipe_.size_tolerance_mm ||
+                     std::abs(in.size_across_mm - recipe_.size_y_mm) > recipe_.size_tolerance_mm;
+    if (off) return reject(Reason::size);
+  }
+  return {true, Reason::none};
+}
+
+}  // namespace cell::app

@@ -1,0 +1,94 @@
+#pragma once
+// The simulated line: a belt carrying parts (cans or gears, some defective) under a camera, and a
+// reject arm downstream. It knows the truth of every part, so a run can be scored against it.
+// The line is the world; the devices that look at it (SimCamera, SimBelt, SimRejectArm in
+// twins.hpp) are the same interfaces a real line's devices implement.
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "cell/sim/render.hpp"
+#include "plc_io/clock.hpp"
+
+namespace cell::sim {
+
+struct LineConfig {
+  Product product = Product::gear;
+  int parts = 100;
+  double defect_rate = 0.25;       // fraction of parts made defective (defect kind drawn uniformly)
+  double belt_speed_mm_s = 40.0;
+  int width_px = 640;
+  int height_px = 480;
+  double px_per_mm = 3.0;
+  double frame_rate_hz = 0.0;      // 0 = auto: see auto_frame_rate_hz()
+  double gain_drift = 0.30;        // lighting gain varies by +- this fraction
+  double gain_period_s = 17.0;
+  double noise_sigma = 2.0;        // sensor noise, gray levels
+  double exposure_us = 100.0;      // motion blur = speed x exposure (only with motion_blur)
+  bool motion_blur = false;
+  double gap_min_mm = 15.0;        // free belt between consecutive parts
+  double gap_max_mm = 60.0;
+  double arm_x_mm = 300.0;         // reject arm position from the optical axis
+  double arm_latency_ms = 15.0;    // the simulated arm's true command-to-strike latency
+  std::uint64_t seed = 1;
+};
+
+// Frame rate that gives every part at least four whole views at the belt's speed (never below
+// 10 Hz): the free travel while wholly in view, divided by the travel per frame.
+double auto_frame_rate_hz(const LineConfig& c);
+double field_of_view_x_mm(const LineConfig& c);
+
+struct TruthPart {
+  std::uint64_t index = 0;  // 0-based order of arrival
+  PartLook look;
+  double u_mm = 0.0;        // belt-fixed coordinate of the centre (x at zero travel)
+  double y_mm = 0.0;        // across the belt, from the optical axis
+  double length_mm = 0.0;   // along the belt
+  bool defective() const { return look.defect != Defect::none; }
+  double leading_edge_u_mm() const { return u_mm + length_mm / 2.0; }
+};
+
+// What the simulated arm did when it was commanded.
+struct ArmStrike {
+  plc_io::TimeNs command_time = 0;
+  plc_io::TimeNs strike_time = 0;
+  std::optional<std::uint64_t> part_index;  // the part in front of the arm at the strike, if any
+  double position_error_mm = 0.0;  // that part's leading edge minus the arm position, at the strike
+};
+
+class Line {
+ public:
+  explicit Line(LineConfig config);
+
+  const LineConfig& config() const { return config_; }
+  double frame_rate_hz() const { return frame_rate_hz_; }
+  double travel_mm(plc_io::TimeNs t) const;
+  // Time at which the last part has passed the arm: the run is over.
+  plc_io::TimeNs end_time() const;
+
+  // Renders what the camera sees at time t into `frame` (CV_8UC1, width x height).
+  void render(plc_io::TimeNs t, cv::Mat& frame);
+
+  void strike(plc_io::TimeNs command_time);
+
+  const std::vector<TruthPart>& truth() const { return parts_; }
+  const std::vector<ArmStrike>& strikes() const { return strikes_; }
+
+ private:
+  void lay_out_parts();
+  const Sprite& sprite_of(std::size_t index);
+  double gain_at(plc_io::TimeNs t) const;
+
+  LineConfig config_;
+  double frame_rate_hz_;
+  BeltTexture belt_;
+  std::vector<TruthPart> parts_;
+  std::vector<std::unique_ptr<Sprite>> sprites_;  // rendered once, when the part first comes into view
+  std::vector<ArmStrike> strikes_;
+  std::uint64_t frames_rendered_ = 0;
+};
+
+}  // namespace cell::sim

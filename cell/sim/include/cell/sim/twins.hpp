@@ -1,0 +1,65 @@
+#pragma once
+// The simulated line's devices: the same interfaces a real line's camera, encoder and reject
+// output implement, looking at (or acting on) the simulated world.
+#include <string>
+
+#include "cell/camera/camera.hpp"
+#include "cell/sim/line.hpp"
+#include "plc_io/belt_position.hpp"
+#include "plc_io/reject_output.hpp"
+
+namespace cell::sim {
+
+// Fault injection, named in one place (STYLE 6): the twins misbehave on purpose when told.
+struct SimFaults {
+  std::uint64_t camera_silent_from_frame = 0;  // 0 = never; else grab() times out from this frame
+  std::uint64_t camera_silent_frames = 0;      // how many frames the camera stays silent
+};
+
+// A camera at a fixed frame rate. grab() sleeps on the clock until the next exposure (a jump
+// under virtual time, a real wait under wall time) and renders the line at that instant.
+class SimCamera final : public camera::Camera {
+ public:
+  SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults = {});
+  std::string name() const override { return "sim-camera"; }
+  plc_io::IoStatus open() override;
+  void close() override { open_ = false; }
+  camera::CameraInfo info() const override;
+  plc_io::IoStatus grab(camera::Frame& out, plc_io::TimeNs timeout) override;
+
+ private:
+  Line& line_;
+  plc_io::Clock& clock_;
+  SimFaults faults_;
+  bool open_ = false;
+  std::uint64_t next_sequence_ = 0;
+};
+
+// The belt's travel as an ideal encoder would report it.
+class SimBelt final : public plc_io::BeltPosition {
+ public:
+  explicit SimBelt(const Line& line) : line_(line) {}
+  std::string name() const override { return "sim-belt"; }
+  plc_io::IoStatus open() override { return plc_io::IoStatus::success(); }
+  void close() override {}
+  plc_io::IoStatus read(plc_io::TimeNs now, plc_io::BeltSample& out) override;
+
+ private:
+  const Line& line_;
+};
+
+// The reject arm: records where each part was when the arm struck (after its true latency).
+class SimRejectArm final : public plc_io::RejectOutput {
+ public:
+  explicit SimRejectArm(Line& line) : line_(line) {}
+  std::string name() const override { return "sim-reject-arm"; }
+  plc_io::IoStatus open() override;
+  void close() override { open_ = false; }
+  plc_io::IoStatus pulse(plc_io::TimeNs now, plc_io::TimeNs length_ns) override;
+
+ private:
+  Line& line_;
+  bool open_ = false;
+};
+
+}  // namespace cell::sim

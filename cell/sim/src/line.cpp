@@ -1,0 +1,143 @@
+#include "cell/sim/line.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include <opencv2/imgproc.hpp>
+
+namespace cell::sim {
+namespace {
+
+constexpr double kViewMarginMm = 2.0;  // parts are rendered a little before they enter the frame
+
+std::vector<Defect> defects_of(Product p) {
+  if (p == Product::gear) {
+    return {Defect::gear_missing_tooth, Defect::gear_notch, Defect::gear_crack,
+            Defect::gear_short_shot};
+  }
+  return {Defect::can_dent, Defect::can_torn_label, Defect::can_missing_label,
+          Defect::can_wrong_label};
+}
+
+}  // namespace
+
+double field_of_view_x_mm(const LineConfig& c) { return c.width_px / c.px_per_mm; }
+
+double auto_frame_rate_hz(const LineConfig& c) {
+  constexpr double kWholeViews = 4.0;
+  const double free_travel_mm = field_of_view_x_mm(c) - nominal_size(c.product).along_mm;
+  const double needed = kWholeViews * c.belt_speed_mm_s / std::max(free_travel_mm, 1.0);
+  return std::max(10.0, std::ceil(needed));
+}
+
+Line::Line(LineConfig config)
+    : config_(config),
+      frame_rate_hz_(config.frame_rate_hz > 0 ? config.frame_rate_hz : auto_frame_rate_hz(config)),
+      belt_(config.seed * 7919 + 17, config.px_per_mm, config.height_px) {
+  lay_out_parts();
+}
+
+void Line::lay_out_parts() {
+  std::mt19937_64 rng(config_.seed);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  const PartSizeMm size = nominal_size(config_.product);
+  const double fov_x = field_of_view_x_mm(config_);
+  const double fov_y = config_.height_px / config_.px_per_mm;
+  const double y_span = std::max(0.0, fov_y / 2.0 - size.across_mm / 2.0 - 3.0);
+  const auto defects = defects_of(config_.product);
+
+  // The first part's trailing edge starts just upstream of the view; each next one further up.
+  double u = -fov_x / 2.0 - kViewMarginMm - size.along_mm / 2.0;
+  parts_.reserve(static_cast<std::size_t>(config_.parts));
+  for (int i = 0; i < config_.parts; ++i) {
+    TruthPart p;
+    p.index = static_cast<std::uint64_t>(i);
+    p.look.product = config_.product;
+    p.look.seed = rng();
+    p.look.angle_deg = config_.product == Product::gear ? unit(rng) * 360.0 - 180.0
+                                                        : (unit(rng) * 2.0 - 1.0) * 3.0;
+    if (unit(rng) < config_.defect_rate) {
+      p.look.defect = defects[static_cast<std::size_t>(unit(rng) * defects.size()) % defects.size()];
+    }
+    p.u_mm = u;
+    p.y_mm = (unit(rng) * 2.0 - 1.0) * y_span;
+    p.length_mm = size.along_mm;
+    parts_.push_back(p);
+    const double gap = config_.gap_min_mm + unit(rng) * (config_.gap_max_mm - config_.gap_min_mm);
+    u -= size.along_mm + gap;
+  }
+  sprites_.resize(parts_.size());
+}
+
+double Line::travel_mm(plc_io::TimeNs t) const {
+  return config_.belt_speed_mm_s * plc_io::s_from_ns(t);
+}
+
+plc_io::TimeNs Line::end_time() const {
+  if (parts_.empty() || config_.belt_speed_mm_s <= 0) return 0;
+  const TruthPart& last = parts_.back();
+  const double travel = config_.arm_x_mm - (last.u_mm - last.length_mm / 2.0) + 20.0;
+  return plc_io::ns_from_s(travel / config_.belt_speed_mm_s);
+}
+
+double Line::gain_at(plc_io::TimeNs t) const {
+  const double phase = 2.0 * std::numbers::pi * plc_io::s_from_ns(t) / config_.gain_period_s;
+  return 1.0 + config_.gain_drift * std::sin(phase);
+}
+
+const Sprite& Line::sprite_of(std::size_t index) {
+  if (!sprites_[index]) {
+    sprites_[index] = std::make_unique<Sprite>(render_part(parts_[index].look, config_.px_per_mm));
+  }
+  return *sprites_[index];
+}
+
+void Line::render(plc_io::TimeNs t, cv::Mat& frame) {
+  frame.create(config_.height_px, config_.width_px, CV_8UC1);
+  const double travel = travel_mm(t);
+  const double half_fov = field_of_view_x_mm(config_) / 2.0;
+  const double ppm = config_.px_per_mm;
+  std::vector<PlacedSprite> placed;
+  for (std::size_t i = 0; i < parts_.size(); ++i) {
+    const TruthPart& p = parts_[i];
+    const double x = p.u_mm + travel;
+    if (x - p.length_mm / 2.0 > half_fov + kViewMarginMm) {
+      sprites_[i].reset();  // gone downstream: free its sprite
+      continue;
+    }
+    if (x + p.length_mm / 2.0 < -half_fov - kViewMarginMm) break;  // the rest are further upstream
+    const cv::Point2d centre(config_.width_px / 2.0 + x * ppm, config_.height_px / 2.0 + p.y_mm * ppm);
+    placed.push_back({&sprite_of(i), centre});
+  }
+  Optics optics;
+  optics.gain = gain_at(t);
+  optics.noise_sigma = config_.noise_sigma;
+  optics.motion_blur_px =
+      config_.motion_blur ? config_.belt_speed_mm_s * config_.exposure_us * 1e-6 * ppm : 0.0;
+  optics.noise_seed = config_.seed * 1000003 + frames_rendered_++;
+  compose_frame(belt_, travel * ppm, placed, optics, frame);
+}
+
+void Line::strike(plc_io::TimeNs command_time) {
+  ArmStrike s;
+  s.command_time = command_time;
+  s.strike_time = command_time + plc_io::ns_from_ms(config_.arm_latency_ms);
+  const double travel = travel_mm(s.strike_time);
+  // The part in front of the arm: the one whose leading edge is nearest the arm, if its body is
+  // within one part length of it.
+  double best = 1e18;
+  for (const TruthPart& p : parts_) {
+    const double error = p.u_mm + travel + p.length_mm / 2.0 - config_.arm_x_mm;
+    if (std::abs(error) < std::abs(best)) {
+      best = error;
+      s.part_index = p.index;
+    }
+  }
+  if (std::abs(best) > nominal_size(config_.product).along_mm) s.part_index.reset();
+  s.position_error_mm = s.part_index ? best : 0.0;
+  strikes_.push_back(s);
+}
+
+}  // namespace cell::sim

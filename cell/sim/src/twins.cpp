@@ -1,0 +1,61 @@
+#include "cell/sim/twins.hpp"
+
+#include <cmath>
+
+namespace cell::sim {
+
+using plc_io::IoCode;
+using plc_io::IoStatus;
+
+SimCamera::SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults)
+    : line_(line), clock_(clock), faults_(faults) {}
+
+IoStatus SimCamera::open() {
+  open_ = true;
+  return IoStatus::success();
+}
+
+camera::CameraInfo SimCamera::info() const {
+  return {line_.config().width_px, line_.config().height_px, line_.frame_rate_hz()};
+}
+
+IoStatus SimCamera::grab(camera::Frame& out, plc_io::TimeNs timeout) {
+  if (!open_) return IoStatus::fail(IoCode::not_open, "sim-camera: grab() before open()");
+  const std::uint64_t seq = next_sequence_;
+  const auto exposure =
+      static_cast<plc_io::TimeNs>(std::llround(static_cast<double>(seq) * 1e9 / line_.frame_rate_hz()));
+  if (exposure > line_.end_time()) return IoStatus::fail(IoCode::end_of_stream, "sim-camera: run complete");
+  const bool silent = faults_.camera_silent_from_frame != 0 && seq >= faults_.camera_silent_from_frame &&
+                      seq < faults_.camera_silent_from_frame + faults_.camera_silent_frames;
+  if (silent) {
+    ++next_sequence_;
+    clock_.sleep_until(clock_.now() + timeout);
+    return IoStatus::fail(IoCode::timeout, "sim-camera: no frame within the timeout (injected)");
+  }
+  clock_.sleep_until(exposure);
+  line_.render(exposure, out.image);
+  out.exposure = exposure;
+  out.sequence = seq;
+  ++next_sequence_;
+  return IoStatus::success();
+}
+
+IoStatus SimBelt::read(plc_io::TimeNs now, plc_io::BeltSample& out) {
+  out.time = now;
+  out.travel_mm = line_.travel_mm(now);
+  out.speed_mm_s = line_.config().belt_speed_mm_s;
+  return IoStatus::success();
+}
+
+IoStatus SimRejectArm::open() {
+  open_ = true;
+  return IoStatus::success();
+}
+
+IoStatus SimRejectArm::pulse(plc_io::TimeNs now, plc_io::TimeNs /*length_ns*/) {
+  if (!open_) return IoStatus::fail(IoCode::not_open, "sim-reject-arm: pulse() before open()");
+  line_.strike(now);
+  return IoStatus::success();
+}
+
+}  // namespace cell::sim
