@@ -3,12 +3,15 @@ add_library(cell_app
   src/cell_loop.cpp
   src/inspector.cpp
   src/run_command.cpp
+  src/sim_run.cpp
   src/sim_recipe.cpp
   src/sim_report.cpp
+  src/event_store.cpp
+  src/history_command.cpp
 )
 target_include_directories(cell_app PUBLIC include)
 target_link_libraries(cell_app PUBLIC cell_vision cell_tracking cell_camera cell_sim plc_io recipes
-  calibration spdlog::spdlog fmt::fmt nlohmann_json::nlohmann_json)
+  calibration spdlog::spdlog fmt::fmt nlohmann_json::nlohmann_json PkgConfig::SQLITE)
 cell_target_defaults(cell_app)
 
 add_executable(cell src/main.cpp)

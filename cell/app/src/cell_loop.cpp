@@ -48,10 +48,20 @@ double CellLoop::expected_part_area_px() const {
 
 bool CellLoop::cycle() {
   camera::Frame frame;
-  const plc_io::IoStatus st = dev_.camera.grab(frame, config_.frame_timeout);
+  const plc_io::IoStatus st = acquire(frame);
   if (st.code == plc_io::IoCode::end_of_stream) return false;
+  handle(st, frame);
+  if (st.ok()) service_actuation(frame.exposure + frame_period_);
+  return true;
+}
+
+plc_io::IoStatus CellLoop::acquire(camera::Frame& frame) {
+  return dev_.camera.grab(frame, config_.frame_timeout);
+}
+
+void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& frame) {
   plc_io::BeltSample belt;
-  if (!st.ok()) {
+  if (!grabbed.ok()) {
     // Safe state while the camera is silent: nothing new is judged, and every part that leaves
     // the view unjudged is rejected as not_inspected.
     {
@@ -60,13 +70,11 @@ bool CellLoop::cycle() {
     }
     dev_.belt.read(dev_.clock.now(), belt);
     judge_departed(belt.travel_mm);
-    return true;
+    return;
   }
   const double started = wall_ms();
   dev_.belt.read(frame.exposure, belt);
   process(frame, belt, started);
-  service_actuation(frame.exposure + frame_period_);
-  return true;
 }
 
 void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms) {

@@ -78,8 +78,14 @@ class CellLoop {
 
   CellLoop(Devices devices, Inspector inspector, LoopConfig config, EventSink sink);
 
-  // One cycle. Returns false when the camera reports the end of its stream.
+  // One cycle on one thread: acquire, handle, then fire the rejects due before the next frame.
+  // Returns false when the camera reports the end of its stream. (Virtual time.)
   bool cycle();
+  // The same steps for separate threads (real time): acquisition calls acquire() and hands the
+  // result to the processing thread, which calls handle(); the actuation thread calls
+  // service_actuation().
+  plc_io::IoStatus acquire(camera::Frame& frame);
+  void handle(const plc_io::IoStatus& grabbed, const camera::Frame& frame);
   // Fires every scheduled reject whose command time is at or before `until`, each at its time
   // (absolute sleeps on the clock). Called between frames under virtual time, or by the
   // actuation thread in real time.

@@ -7,5 +7,6 @@ class App;
 namespace cell::app {
 
 void add_run_command(CLI::App& cli);
+void add_history_command(CLI::App& cli);  // also `counters`
 
 }  // namespace cell::app

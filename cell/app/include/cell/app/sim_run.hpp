@@ -1,0 +1,41 @@
+#pragma once
+// A run of the simulated line through the cell's loop, scored against the simulator's truth.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "cell/app/sim_report.hpp"
+
+namespace cell::app {
+
+struct SimRunOptions {
+  std::string product = "both";
+  int parts = 100;
+  double speed_mm_s = 40.0;
+  double defect_rate = 0.25;
+  std::uint64_t seed = 1;
+  double frame_rate_hz = 0.0;
+  double px_per_mm = 3.0;
+  int width = 640;
+  int height = 480;
+  double noise_sigma = 2.0;
+  bool motion_blur = false;
+  double exposure_us = 100.0;
+  double arm_x_mm = 300.0;
+  double arm_latency_ms = 15.0;
+  bool real_time = false;
+  bool json = false;
+  std::string events_path;
+  std::string db_path;  // durable event store (SQLite); empty = none
+};
+
+struct SimRunResult {
+  std::vector<RunTable> tables;  // one per product, in run order
+  std::vector<JudgedPart> judged;  // every verdict, joined to the truth
+  double elapsed_s = 0.0;        // wall time
+};
+
+// Runs each product in turn (cans, then gears, for "both"), product i with seed + i.
+SimRunResult run_simulated_line(const SimRunOptions& options, bool show_progress);
+
+}  // namespace cell::app

@@ -1,0 +1,176 @@
+#include "cell/app/sim_run.hpp"
+
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <stdexcept>
+#include <thread>
+
+#include "cell/app/bounded_queue.hpp"
+#include "cell/app/cell_loop.hpp"
+#include "cell/app/event_store.hpp"
+#include "cell/app/sim_recipe.hpp"
+#include "cell/sim/twins.hpp"
+
+namespace cell::app {
+namespace {
+
+class Progress {
+ public:
+  Progress(bool enabled, std::string label, int total)
+      : enabled_(enabled), label_(std::move(label)), total_(total), start_(clock::now()) {}
+  void update(const Counters& c) {
+    if (!enabled_) return;
+    const auto now = clock::now();
+    if (now - last_ < std::chrono::milliseconds(250)) return;
+    last_ = now;
+    const double s = std::chrono::duration<double>(now - start_).count();
+    std::fprintf(stderr, "\r%s: %llu/%d parts, %.0f frames/s, %llu rejected   ", label_.c_str(),
+                 static_cast<unsigned long long>(c.parts), total_, c.frames / std::max(s, 1e-9),
+                 static_cast<unsigned long long>(c.rejected));
+  }
+  void done() {
+    if (enabled_) std::fprintf(stderr, "\r%*s\r", 72, "");
+  }
+
+ private:
+  using clock = std::chrono::steady_clock;
+  bool enabled_;
+  std::string label_;
+  int total_;
+  clock::time_point start_, last_{};
+};
+
+// Real time: acquisition, processing and actuation each on their own thread, as on a real line.
+// Frames pass through a short bounded queue; rejects fire at their absolute times.
+void run_threaded(CellLoop& loop, plc_io::Clock& clock, Progress& progress) {
+  struct Grab {
+    plc_io::IoStatus status;
+    camera::Frame frame;
+  };
+  BoundedQueue<Grab> frames(4);
+  std::atomic<bool> running{true};
+  std::thread acquisition([&] {
+    for (;;) {
+      Grab g;
+      g.status = loop.acquire(g.frame);
+      if (g.status.code == plc_io::IoCode::end_of_stream) break;
+      frames.push(std::move(g));
+    }
+    frames.close();
+  });
+  std::thread actuation([&] {
+    while (running) {
+      loop.service_actuation(clock.now() + plc_io::ns_from_ms(1));
+      clock.sleep_until(clock.now() + plc_io::ns_from_ms(0.25));
+    }
+  });
+  while (auto g = frames.pop()) {
+    loop.handle(g->status, g->frame);
+    progress.update(loop.counters());
+  }
+  acquisition.join();
+  running = false;
+  actuation.join();
+}
+
+sim::LineConfig line_config(const SimRunOptions& o, sim::Product product, std::uint64_t seed) {
+  sim::LineConfig c;
+  c.product = product;
+  c.parts = o.parts;
+  c.defect_rate = o.defect_rate;
+  c.belt_speed_mm_s = o.speed_mm_s;
+  c.width_px = o.width;
+  c.height_px = o.height;
+  c.px_per_mm = o.px_per_mm;
+  c.frame_rate_hz = o.frame_rate_hz;
+  c.noise_sigma = o.noise_sigma;
+  c.motion_blur = o.motion_blur;
+  c.exposure_us = o.exposure_us;
+  c.arm_x_mm = o.arm_x_mm;
+  c.arm_latency_ms = o.arm_latency_ms;
+  c.seed = seed;
+  return c;
+}
+
+LoopConfig loop_config(const SimRunOptions& o, const sim::LineConfig& line) {
+  LoopConfig c;
+  c.frame.px_per_mm = line.px_per_mm;
+  c.frame.axis_x_px = line.width_px / 2.0;
+  c.frame.axis_y_px = line.height_px / 2.0;
+  c.tracker.view_exit_x_mm = sim::field_of_view_x_mm(line) / 2.0;
+  c.reject.arm_x_mm = o.arm_x_mm;
+  c.reject.latency_ms = o.arm_latency_ms;  // calibrated: the cell knows its arm's latency
+  return c;
+}
+
+struct BatchResult {
+  RunTable table;
+  std::vector<JudgedPart> judged;
+};
+
+BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_t seed, bool show,
+                      EventStore* store) {
+  const sim::LineConfig lc = line_config(o, product, seed);
+  sim::Line line(lc);
+  std::unique_ptr<plc_io::Clock> clock;
+  if (o.real_time) {
+    clock = std::make_unique<plc_io::SteadyClock>();
+  } else {
+    clock = std::make_unique<plc_io::VirtualClock>();
+  }
+  sim::SimCamera camera(line, *clock);
+  sim::SimBelt belt(line);
+  sim::SimRejectArm arm(line);
+  for (plc_io::Device* d : std::initializer_list<plc_io::Device*>{&camera, &belt, &arm}) {
+    const auto st = d->open();
+    if (!st.ok()) throw std::runtime_error(d->name() + ": " + st.message);
+  }
+  const LoopConfig config = loop_config(o, lc);
+  std::vector<PartEvent> events;
+  const recipes::Recipe recipe = minimal_sim_recipe(product, lc.px_per_mm);
+  // The verdict is on disk before anything else hears of it.
+  auto sink = [&](const PartEvent& e) {
+    if (store) store->record(e, recipe.name);
+    events.push_back(e);
+  };
+  CellLoop loop({camera, belt, arm, *clock}, Inspector(recipe, config.frame), config, sink);
+
+  Progress progress(show, sim::to_string(product), o.parts);
+  if (o.real_time) {
+    run_threaded(loop, *clock, progress);
+  } else {
+    // Virtual time moves only with the loop, so one thread steps acquisition, processing and
+    // actuation in order; every reject still fires at its own instant.
+    while (loop.cycle()) progress.update(loop.counters());
+  }
+  loop.finish();
+  progress.done();
+  for (plc_io::Device* d : std::initializer_list<plc_io::Device*>{&camera, &belt, &arm}) d->close();
+
+  BatchResult r;
+  r.table = score_run(line, events, loop.counters(), &r.judged);
+  return r;
+}
+
+}  // namespace
+
+SimRunResult run_simulated_line(const SimRunOptions& o, bool show_progress) {
+  std::vector<sim::Product> products;
+  if (o.product != "gear") products.push_back(sim::Product::can);
+  if (o.product != "can") products.push_back(sim::Product::gear);
+  const auto started = std::chrono::steady_clock::now();
+  SimRunResult result;
+  std::unique_ptr<EventStore> store;
+  if (!o.db_path.empty()) store = std::make_unique<EventStore>(o.db_path);
+  for (std::size_t i = 0; i < products.size(); ++i) {
+    BatchResult b = run_batch(o, products[i], o.seed + i, show_progress, store.get());
+    result.judged.insert(result.judged.end(), b.judged.begin(), b.judged.end());
+    result.tables.push_back(b.table);
+  }
+  result.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  return result;
+}
+
+}  // namespace cell::app

@@ -1,0 +1,67 @@
+// End to end: the simulated line through the cell's loop, scored against the simulator's truth.
+// Any misjudged part, any part never judged, or a reject that misses fails these tests.
+#include <doctest/doctest.h>
+
+#include "cell/app/sim_run.hpp"
+
+using cell::app::RunTable;
+using cell::app::SimRunOptions;
+using cell::app::sum_tables;
+
+namespace {
+
+SimRunOptions short_run(double speed_mm_s, int parts, std::uint64_t seed) {
+  SimRunOptions o;
+  o.product = "both";
+  o.parts = parts;
+  o.speed_mm_s = speed_mm_s;
+  o.defect_rate = 0.4;
+  o.seed = seed;
+  return o;
+}
+
+void check_perfect(const RunTable& t, int parts) {
+  INFO("product ", t.product, " at ", t.belt_speed_mm_s, " mm/s");
+  CHECK(t.parts_on_belt == static_cast<std::uint64_t>(parts));
+  CHECK(t.counters.parts == t.parts_on_belt);  // one verdict per part, no more
+  CHECK(t.escapes == 0);
+  CHECK(t.false_rejects == 0);
+  CHECK(t.never_judged == 0);
+  CHECK(t.duplicate_verdicts == 0);
+  CHECK(t.correct_accepts + t.correct_rejects == t.parts_on_belt);
+  CHECK(t.defective_on_belt > 0);  // the run did exercise defects
+  CHECK(t.strikes_on_wrong_part == 0);
+  CHECK(t.rejected_not_struck == 0);
+  CHECK(t.strikes == t.counters.rejected);
+  CHECK(t.reject_error_max_mm < 1.0);
+}
+
+}  // namespace
+
+TEST_CASE("a short run at the seed's 40 mm/s judges every part right and strikes every reject") {
+  const auto r = cell::app::run_simulated_line(short_run(40.0, 16, 11), false);
+  REQUIRE(r.tables.size() == 2);
+  for (const auto& t : r.tables) check_perfect(t, 16);
+}
+
+TEST_CASE("a short run at 2000 mm/s judges every part right and strikes every reject") {
+  const auto r = cell::app::run_simulated_line(short_run(2000.0, 16, 12), false);
+  REQUIRE(r.tables.size() == 2);
+  for (const auto& t : r.tables) check_perfect(t, 16);
+}
+
+TEST_CASE("the same seed gives the same table and the same verdicts") {
+  SimRunOptions o = short_run(400.0, 8, 5);
+  o.product = "gear";
+  const auto a = cell::app::run_simulated_line(o, false);
+  const auto b = cell::app::run_simulated_line(o, false);
+  CHECK(cell::app::to_json(sum_tables(a.tables)) == cell::app::to_json(sum_tables(b.tables)));
+  REQUIRE(a.judged.size() == b.judged.size());
+  for (std::size_t i = 0; i < a.judged.size(); ++i) {
+    CHECK(a.judged[i].event.belt_u_mm == b.judged[i].event.belt_u_mm);
+    CHECK(a.judged[i].event.score == b.judged[i].event.score);
+  }
+  o.seed = 6;
+  const auto c = cell::app::run_simulated_line(o, false);
+  CHECK(cell::app::to_json(sum_tables(a.tables)) != cell::app::to_json(sum_tables(c.tables)));
+}
