@@ -1,0 +1,105 @@
+#pragma once
+// The simulated camera's picture of the belt: a textured rubber belt, parts rendered procedurally
+// (a 20 mm plastic spur gear seen from the top, a beverage can lying across the belt seen from the
+// side), each with optional defects of known size, and the optics that turn the scene into a mono8
+// frame (lighting gain, horizontal motion blur, Gaussian sensor noise).
+//
+// Everything here is pure: no I/O, no clock, no threads, no global state. The same arguments give
+// bit-identical images. Coordinates follow OpenCV: x to the right (the belt moves to +x), y down,
+// pixel centres at integer coordinates. Angles are degrees, positive = counter-clockwise as seen in
+// the image (the convention of cv::getRotationMatrix2D).
+#include <cstdint>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace cell::sim {
+
+enum class Product { can, gear };
+
+// Defect names: to_string gives the enumerator's name ("none", "gear_notch", "can_dent", ...).
+enum class Defect {
+  none,
+  gear_missing_tooth,  // one tooth gone down to the root circle
+  gear_notch,          // a 3 mm (tangential) x 2 mm (radial) bite through the rim, belt shows through
+  gear_crack,          // a dark line ~0.3 mm wide, ~5 mm long, from the tooth root radially inward
+  gear_short_shot,     // an incompletely filled sector (20-40 % of the teeth) with a ragged edge
+  can_dent,            // a local shading blob 10-15 mm across (dark on one side, bright on the other)
+  can_torn_label,      // a ragged strip of the label torn off, bare aluminium beneath
+  can_missing_label,   // the whole label gone, bare aluminium
+  can_wrong_label,     // another design of similar overall brightness
+};
+
+const char* to_string(Product product);
+const char* to_string(Defect defect);
+// True when the defect belongs to the product (Defect::none belongs to both).
+bool defect_applies(Product product, Defect defect);
+
+struct PartLook {
+  Product product = Product::gear;
+  Defect defect = Defect::none;
+  double angle_deg = 0.0;   // rotation of the part on the belt
+  std::uint64_t seed = 0;   // where the defect sits, its ragged edges, the wrong label's design
+};
+
+// A part rendered once, alpha-blended into every frame it appears in.
+struct Sprite {
+  cv::Mat gray;               // CV_8UC1: the part's intensity where alpha > 0 (not premultiplied)
+  cv::Mat alpha;              // CV_8UC1: coverage 0..255, 0 = belt shows through; outer 1 px ring is 0
+  cv::Point2d center_px;      // the part's centre (gear axis, can centre) inside the sprite
+  cv::Rect defect_box_px;     // bounding box of the defect inside the sprite; empty when none
+};
+
+// Renders at 4x supersampling and area-averages down. Throws std::invalid_argument when the
+// defect does not belong to the product or px_per_mm is not in (0, 50].
+Sprite render_part(const PartLook& look, double px_per_mm);
+
+struct PartSizeMm {
+  double along_mm;   // extent along the belt (x) at angle 0
+  double across_mm;  // extent across the belt (y) at angle 0
+};
+PartSizeMm nominal_size(Product product);  // gear 20 x 20, can 66 x 115
+
+// The belt surface: dark rubber (mean gray ~45) with a fine grain (within about +-6 levels after
+// 2x2 averaging), faint wear streaks along the belt and sparse dust specks. Periodic in x.
+class BeltTexture {
+ public:
+  static constexpr int kPeriodPx = 4096;
+
+  BeltTexture(std::uint64_t seed, double px_per_mm, int height_px);
+
+  // The belt as seen after it moved offset_px towards +x: render(o + d) shifted left by d equals
+  // render(o). Fractional offsets interpolate linearly. out is (re)allocated to
+  // height_px x width_px, CV_8UC1.
+  void render(double offset_px, int width_px, cv::Mat& out) const;
+
+  int height_px() const { return height_px_; }
+  int period_px() const { return kPeriodPx; }
+
+  // Gray levels of the belt rows [0, rows) at offset_px, as floats (what compose_frame starts from).
+  void render_levels(double offset_px, int width_px, int rows, cv::Mat& out_f32) const;
+
+ private:
+  int height_px_;
+  cv::Mat levels_;  // CV_32FC1, height_px x (kPeriodPx + 1): the last column repeats the first
+};
+
+struct PlacedSprite {
+  const Sprite* sprite;            // not owned; must outlive the compose_frame call
+  cv::Point2d center_in_frame_px;  // where the sprite's center_px lands in the frame (subpixel)
+};
+
+struct Optics {
+  double gain = 1.0;            // lighting: multiplies the whole scene (the line varies it +-30 %)
+  double noise_sigma = 2.0;     // Gaussian sensor noise, gray levels
+  double motion_blur_px = 0.0;  // length of a horizontal box blur (the belt direction), <= 1: none
+  std::uint64_t noise_seed = 0;
+};
+
+// Belt at belt_offset_px, then each sprite blended at its subpixel centre (bilinear, partly
+// outside the frame is clipped), then gain, motion blur along x, noise, rounding and saturation to
+// 8 bits. frame must be pre-sized CV_8UC1 with at most belt.height_px() rows.
+void compose_frame(const BeltTexture& belt, double belt_offset_px,
+                   const std::vector<PlacedSprite>& sprites, const Optics& optics, cv::Mat& frame);
+
+}  // namespace cell::sim
