@@ -2,6 +2,10 @@
 # interfaces the real line uses.
 add_library(cell_sim
   src/render.cpp
+  src/render_gear.cpp
+  src/render_can.cpp
+  src/render_belt.cpp
+  src/render_compose.cpp
 )
 target_include_directories(cell_sim PUBLIC include)
 target_link_libraries(cell_sim PUBLIC cell_camera plc_io opencv_core opencv_imgproc)

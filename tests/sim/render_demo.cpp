@@ -1,0 +1,133 @@
+// Writes example frames of the simulated line as PNG files and times compose_frame.
+//   render_demo OUT_DIR          frames and defect mosaics into OUT_DIR
+//   render_demo --bench [N]      prints JSON timings (sprite rendering, compose_frame)
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "cell/sim/render.hpp"
+
+using namespace cell::sim;
+
+namespace {
+
+constexpr double kPxPerMm = 3.0;
+
+struct Scene {
+  BeltTexture belt{7, kPxPerMm, 480};
+  std::vector<Sprite> sprites;
+  std::vector<PlacedSprite> placed;
+};
+
+void build_scene(Scene& sc) {
+  const PartLook looks[] = {
+      {Product::can, Defect::none, 1.5, 11},   {Product::can, Defect::can_dent, -2.0, 12},
+      {Product::gear, Defect::none, 13.0, 21}, {Product::gear, Defect::gear_notch, 40.0, 22},
+      {Product::gear, Defect::gear_missing_tooth, 77.0, 23}, {Product::gear, Defect::none, 5.0, 24},
+  };
+  const cv::Point2d where[] = {{130.5, 235.25}, {345.3, 250.0}, {520.0, 90.0},
+                               {545.2, 240.6}, {520.7, 395.1}, {630.0, 300.0}};
+  for (const auto& l : looks) sc.sprites.push_back(render_part(l, kPxPerMm));
+  for (std::size_t i = 0; i < sc.sprites.size(); ++i) sc.placed.push_back({&sc.sprites[i], where[i]});
+}
+
+cv::Mat mosaic(Product product, const std::vector<Defect>& defects, int zoom) {
+  std::vector<cv::Mat> tiles;
+  BeltTexture belt(3, kPxPerMm, 480);
+  for (std::size_t i = 0; i < defects.size(); ++i) {
+    const double k = static_cast<double>(i);
+    const Sprite s = render_part({product, defects[i], product == Product::gear ? 17.0 * k : 2.0, 100 + i}, kPxPerMm);
+    cv::Mat frame(s.gray.rows + 20, s.gray.cols + 20, CV_8UC1);
+    const PlacedSprite p{&s, s.center_px + cv::Point2d(10, 10)};
+    compose_frame(belt, 50.0 * k, {p}, Optics{}, frame);
+    cv::Mat big;
+    cv::resize(frame, big, cv::Size(), zoom, zoom, cv::INTER_NEAREST);
+    cv::cvtColor(big, big, cv::COLOR_GRAY2BGR);
+    if (!s.defect_box_px.empty()) {
+      const cv::Rect b((s.defect_box_px.x + 10) * zoom, (s.defect_box_px.y + 10) * zoom,
+                       s.defect_box_px.width * zoom, s.defect_box_px.height * zoom);
+      cv::rectangle(big, b, cv::Scalar(0, 0, 255), 1);
+    }
+    cv::putText(big, to_string(defects[i]), {4, 14}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 255, 255}, 1);
+    tiles.push_back(big);
+  }
+  int h = 0;
+  for (auto& t : tiles) h = std::max(h, t.rows);
+  for (auto& t : tiles) cv::copyMakeBorder(t, t, 0, h - t.rows, 0, 4, cv::BORDER_CONSTANT);
+  cv::Mat out;
+  cv::hconcat(tiles, out);
+  return out;
+}
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+int bench(int n) {
+  auto t0 = std::chrono::steady_clock::now();
+  Scene sc;
+  const double belt_ms = ms_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  const Sprite gear = render_part({Product::gear, Defect::gear_notch, 33.0, 5}, kPxPerMm);
+  const double gear_ms = ms_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  const Sprite can = render_part({Product::can, Defect::can_torn_label, 2.0, 5}, kPxPerMm);
+  const double can_ms = ms_since(t0);
+  build_scene(sc);
+  cv::Mat frame(480, 640, CV_8UC1);
+  Optics optics;
+  optics.motion_blur_px = 0.0;
+  compose_frame(sc.belt, 0.0, sc.placed, optics, frame);  // warm-up (noise table)
+  const auto run = [&](double blur, const std::vector<PlacedSprite>& parts) {
+    optics.motion_blur_px = blur;
+    const auto s = std::chrono::steady_clock::now();
+    for (int i = 0; i < n; ++i) {
+      optics.noise_seed = static_cast<std::uint64_t>(i);
+      compose_frame(sc.belt, 0.37 * i, parts, optics, frame);
+    }
+    return ms_since(s) / n;
+  };
+  const double empty_ms = run(0.0, {});
+  const double scene_ms = run(0.0, sc.placed);
+  const double blur_ms = run(4.5, sc.placed);
+  std::printf(
+      "{\"frame\": \"640x480\", \"px_per_mm\": %.1f, \"frames\": %d, \"belt_texture_build_ms\": %.2f,"
+      " \"render_gear_sprite_ms\": %.2f, \"render_can_sprite_ms\": %.2f,"
+      " \"compose_belt_only_ms\": %.3f, \"compose_2cans_4gears_ms\": %.3f,"
+      " \"compose_2cans_4gears_blur4.5_ms\": %.3f}\n",
+      kPxPerMm, n, belt_ms, gear_ms, can_ms, empty_ms, scene_ms, blur_ms);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc >= 2 && std::string(argv[1]) == "--bench") return bench(argc >= 3 ? std::atoi(argv[2]) : 500);
+  if (argc < 2) {
+    std::fprintf(stderr, "usage: render_demo OUT_DIR | --bench [N]\n");
+    return 2;
+  }
+  const std::string dir = argv[1];
+  Scene sc;
+  build_scene(sc);
+  cv::Mat frame(480, 640, CV_8UC1);
+  Optics optics;
+  optics.gain = 1.1;
+  optics.noise_sigma = 2.0;
+  optics.motion_blur_px = 1.5;
+  compose_frame(sc.belt, 123.4, sc.placed, optics, frame);
+  cv::imwrite(dir + "/sim_frame.png", frame);
+  cv::imwrite(dir + "/sim_gears.png",
+              mosaic(Product::gear, {Defect::none, Defect::gear_missing_tooth, Defect::gear_notch,
+                                     Defect::gear_crack, Defect::gear_short_shot}, 4));
+  cv::imwrite(dir + "/sim_cans.png",
+              mosaic(Product::can, {Defect::none, Defect::can_dent, Defect::can_torn_label,
+                                    Defect::can_missing_label, Defect::can_wrong_label}, 1));
+  std::printf("wrote %s/sim_frame.png, sim_gears.png, sim_cans.png\n", dir.c_str());
+  return 0;
+}
