@@ -2,7 +2,13 @@
 # No I/O, no clock, no threads, no logging: links OpenCV core and imgproc only.
 add_library(cell_vision
   src/detector.cpp
+  src/match.cpp
+  src/kernels_scalar.cpp
+  src/kernels_avx2.cpp
+  src/verify.cpp
 )
+# Only the AVX2 kernels are compiled for AVX2; they are entered after a run-time CPU check.
+set_source_files_properties(src/kernels_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
 target_include_directories(cell_vision PUBLIC include)
 target_link_libraries(cell_vision PUBLIC opencv_core opencv_imgproc)
 cell_target_defaults(cell_vision)

@@ -1,0 +1,64 @@
+// Golden-template verification of a located part: pixel-by-pixel comparison of the aligned part
+// with the trained template, after a gain/offset fit, reporting defect regions and the part's size.
+//
+// Pure: no I/O, no clock. Units: pixels of the image; the caller converts with its px_per_mm
+// (area_mm2 = area_px / px_per_mm^2).
+//
+// How a pixel is judged (template coordinates, care pixels of the model's mask, eroded by
+// `edge_margin_px` so the part's outline against the belt is not judged on sampling alone):
+//   1. The image is resampled into the template frame at the match's pose (bilinear): A(p).
+//   2. Gain and offset are fitted by least squares over the care pixels: T'(p) = gain*T(p)+offset.
+//   3. Edge-fair deviation: d(p) = max(0, A(p) - max3x3 T'(p), min3x3 T'(p) - A(p)), i.e. the
+//      distance from A(p) to the range the fitted template takes within one pixel of p, so a
+//      sub-pixel misalignment across an edge costs nothing.
+//   4. A pixel is defective when d(p) > tolerance(p), tolerance = defect_threshold, or, when a
+//      learned tolerance map is given, max(defect_threshold, learned(p)).
+//   5. Defective pixels are grouped 8-connected; groups of at least min_defect_area_px are reported.
+#pragma once
+
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "cell/vision/match.hpp"
+
+namespace cell::vision {
+
+struct VerifyParams {
+  double defect_threshold = 40;    // grey levels, after the gain/offset fit
+  double min_defect_area_px = 20;  // smaller groups are noise
+  int edge_margin_px = 1;          // care mask erosion, template px
+  cv::Mat learned_tolerance;       // optional CV_32F template-sized map from learn_tolerance()
+};
+
+struct DefectRegion {
+  cv::Rect box_px;       // axis-aligned box in image pixels
+  double area_px = 0;    // defective pixels (template px scaled by the match's scale squared)
+  double max_deviation = 0;  // grey levels
+  cv::Point2d centroid_px;
+};
+
+struct Verification {
+  std::vector<DefectRegion> defects;
+  double size_along_px = 0;   // part extent along the template's x axis, image px
+  double size_across_px = 0;  // part extent along the template's y axis, image px
+  double gain = 1, offset = 0;
+  double score = 0;           // NCC of the aligned part with the template over the care pixels
+  bool ok() const { return defects.empty(); }
+};
+
+Verification verify(const MatchModel& model, const cv::Mat& image8u, const Match& match,
+                    const VerifyParams& params);
+
+struct GoodSample {
+  cv::Mat image8u;
+  Match match;
+};
+
+// Per-pixel tolerance learned from good parts: for each template pixel, the largest edge-fair
+// deviation seen over the samples, times `safety` plus `margin` grey levels, smoothed over 3x3 so
+// a tolerance learned at one sub-pixel phase covers its neighbours. CV_32F, template-sized.
+cv::Mat learn_tolerance(const MatchModel& model, const std::vector<GoodSample>& samples,
+                        double safety = 1.5, double margin = 5);
+
+}  // namespace cell::vision

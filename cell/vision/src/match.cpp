@@ -1,0 +1,708 @@
+// Template matching: trained pyramid model, coarse-to-fine rotation/scale search, score maps.
+//
+// Search outline (see match.hpp for the scores):
+//   1. Top pyramid level: every pose (angle x scale on that level's grid, angle step atan(2/size))
+//      is scored at every position; the best pose per centre pixel forms a map whose local maxima
+//      above a relaxed threshold (min_score * 0.9^level) are the candidates.
+//   2. Each candidate is refined level by level, depth first: its centre doubles, the three
+//      nearest poses of the finer grid are scored around it with a hill climb, and it is dropped
+//      when it falls below that level's threshold.
+//   3. At full resolution the peak is fitted by parabolas in x, y (per pose) and in angle/scale
+//      (over the per-pose peaks); matches are then suppressed by rotated-box overlap.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+#include <stdexcept>
+
+#include <opencv2/imgproc.hpp>
+
+#include "cell/vision/match.hpp"
+#include "kernels.hpp"
+
+namespace cell::vision {
+namespace detail {
+
+struct Level {
+  cv::Mat templ, mask;  // this level's template and binary care mask
+  double ctx = 0, cty = 0;
+  int size = 0;  // max(w, h)
+  double angle0 = 0, angle_step = 0;
+  bool full_turn = false;
+  std::vector<double> angles, scales;
+  std::vector<SpanTemplate> poses;  // index = angle_index * scales.size() + scale_index
+  int max_box = 0;                  // largest pose box side
+};
+
+struct ModelData {
+  ModelParams params;
+  cv::Mat templ, mask;
+  std::vector<Level> levels;  // [0] = full resolution
+  std::size_t bytes = 0;
+};
+
+struct Candidate {
+  double x = 0, y = 0;  // centre, level coordinates
+  double angle = 0, scale = 1, score = 0;
+};
+
+struct PosePeak {
+  int pose = -1;
+  int bx = 0, by = 0;        // box top-left of the best integer position
+  double score = -2;         // best integer-position score
+  double peak = -2;          // parabola peak value
+  double sx = 0, sy = 0;     // subpixel offset of the peak
+  bool valid() const { return pose >= 0 && score > -2; }
+};
+
+struct SearchScratch {
+  std::vector<cv::Mat> pyr;
+  std::vector<std::int64_t> integ, integ2;  // top level window sums (full-box poses)
+  int integ_w = 0;
+  cv::Mat best, best_pose;
+  std::vector<Candidate> top;
+  std::vector<Match> found;
+  std::vector<PosePeak> peaks;
+  SearchStats stats;
+  SearchParams params;
+  const Kernels* k = nullptr;
+};
+
+}  // namespace detail
+
+namespace {
+
+using detail::Candidate;
+using detail::Level;
+using detail::ModelData;
+using detail::PosePeak;
+using detail::SearchScratch;
+using detail::SpanTemplate;
+using detail::Sums;
+
+constexpr double kRelaxPerLevel = 0.9;
+constexpr int kTopTexturedSide = 16;
+
+double deg2rad(double d) { return d * std::numbers::pi / 180.0; }
+
+double normalize_angle(double a) {
+  a = std::fmod(a, 360.0);
+  if (a <= -180.0) a += 360.0;
+  if (a > 180.0) a -= 360.0;
+  return a;
+}
+
+cv::Mat binary_mask(const cv::Mat& mask, cv::Size size) {
+  if (mask.empty()) return cv::Mat(size, CV_8UC1, cv::Scalar(255));
+  cv::Mat b;
+  cv::compare(mask, 0, b, cv::CMP_NE);
+  return b;
+}
+
+double care_stddev(const cv::Mat& t, const cv::Mat& m) {
+  cv::Scalar mean, sd;
+  cv::meanStdDev(t, mean, sd, m);
+  return sd[0];
+}
+
+// Levels above full resolution: halve while the top keeps >= 16 px on its short side and the
+// template keeps its texture (a quarter of its full-resolution contrast, at least 2 grey levels).
+int auto_levels(const cv::Mat& templ, const cv::Mat& mask) {
+  const double sd0 = care_stddev(templ, mask);
+  cv::Mat t = templ, m = mask;
+  int levels = 0;
+  while (std::min((t.cols + 1) / 2, (t.rows + 1) / 2) >= kTopTexturedSide) {
+    cv::Mat t2, m2;
+    cv::pyrDown(t, t2);
+    cv::pyrDown(m, m2);
+    cv::compare(m2, 250, m2, cv::CMP_GE);
+    if (cv::countNonZero(m2) < 64 || care_stddev(t2, m2) < std::max(2.0, 0.25 * sd0)) break;
+    t = t2;
+    m = m2;
+    ++levels;
+  }
+  return levels;
+}
+
+void build_pose_grid(Level& lv, const ModelParams& p) {
+  const double step = std::atan(2.0 / lv.size) * 180.0 / std::numbers::pi;
+  const double range = p.angle_max_deg - p.angle_min_deg;
+  lv.angles.clear();
+  lv.full_turn = range >= 360.0 - 1e-9;
+  lv.angle0 = p.angle_min_deg;
+  if (lv.full_turn) {
+    const int n = static_cast<int>(std::ceil(360.0 / step));
+    lv.angle_step = 360.0 / n;
+    for (int k = 0; k < n; ++k) lv.angles.push_back(p.angle_min_deg + k * lv.angle_step);
+  } else if (range <= 0) {
+    lv.angle_step = step;
+    lv.angles.push_back(p.angle_min_deg);
+  } else {
+    const int n = static_cast<int>(std::ceil(range / step)) + 1;
+    lv.angle_step = range / (n - 1);
+    for (int k = 0; k < n; ++k) lv.angles.push_back(p.angle_min_deg + k * lv.angle_step);
+  }
+  lv.scales.clear();
+  if (p.scale_max > p.scale_min) {
+    const double ratio = 1.0 + 2.0 / (lv.size * p.scale_max);
+    const int n = static_cast<int>(std::ceil(std::log(p.scale_max / p.scale_min) / std::log(ratio))) + 1;
+    const double q = std::pow(p.scale_max / p.scale_min, 1.0 / (n - 1));
+    for (int k = 0; k < n; ++k) lv.scales.push_back(p.scale_min * std::pow(q, k));
+  } else {
+    lv.scales.push_back(p.scale_min);
+  }
+}
+
+void validate(const cv::Mat& templ, const cv::Mat& mask, const ModelParams& p) {
+  if (templ.type() != CV_8UC1) throw std::invalid_argument("MatchModel::train: template must be CV_8UC1");
+  if (templ.cols < 8 || templ.rows < 8) throw std::invalid_argument("MatchModel::train: template smaller than 8x8");
+  if (!mask.empty() && (mask.type() != CV_8UC1 || mask.size() != templ.size()))
+    throw std::invalid_argument("MatchModel::train: mask must be CV_8UC1 of the template's size");
+  if (!(p.angle_max_deg >= p.angle_min_deg))
+    throw std::invalid_argument("MatchModel::train: angle_max_deg < angle_min_deg");
+  if (!(p.scale_min > 0 && p.scale_max >= p.scale_min))
+    throw std::invalid_argument("MatchModel::train: need 0 < scale_min <= scale_max");
+  if (p.pyramid_levels < 0 || p.pyramid_levels > 8)
+    throw std::invalid_argument("MatchModel::train: pyramid_levels must be 0..8");
+}
+
+// ---- scoring --------------------------------------------------------------------------------
+
+struct Scorer {
+  const ModelData& md;
+  SearchScratch& s;
+
+  bool budget_spent() const {
+    return s.params.work_budget > 0 && s.stats.work >= s.params.work_budget;
+  }
+
+  // Similarity of pose p at box top-left (x, y) on level l; -2 when the box leaves the image.
+  double at(int l, int p, int x, int y) const {
+    const SpanTemplate& t = md.levels[static_cast<std::size_t>(l)].poses[static_cast<std::size_t>(p)];
+    const cv::Mat& img = s.pyr[static_cast<std::size_t>(l)];
+    if (x < 0 || y < 0 || x + t.box_w > img.cols || y + t.box_h > img.rows) return -2;
+    const std::uint8_t* ptr = img.ptr<std::uint8_t>(y) + x;
+    const std::size_t stride = img.step[0];
+    s.stats.work += t.n;
+    Sums sums;
+    std::int64_t sad = 0;
+    if (md.params.method == ScoreMethod::l1) {
+      sad = s.k->sad(t, ptr, stride);
+    } else if (t.full_box && l + 1 == static_cast<int>(md.levels.size()) && s.integ_w > 0) {
+      sums.ti = s.k->ti(t, ptr, stride);
+      box_sums(x, y, t.box_w, t.box_h, sums);
+    } else {
+      s.k->sums(t, ptr, stride, sums);
+    }
+    return detail::similarity(md.params.method, t, sums, sad);
+  }
+
+  void box_sums(int x, int y, int w, int h, Sums& out) const {
+    const std::size_t W = static_cast<std::size_t>(s.integ_w);
+    auto idx = [&](int xx, int yy) { return static_cast<std::size_t>(yy) * W + static_cast<std::size_t>(xx); };
+    out.i = s.integ[idx(x + w, y + h)] - s.integ[idx(x, y + h)] - s.integ[idx(x + w, y)] + s.integ[idx(x, y)];
+    out.ii = s.integ2[idx(x + w, y + h)] - s.integ2[idx(x, y + h)] - s.integ2[idx(x + w, y)] + s.integ2[idx(x, y)];
+  }
+};
+
+void build_integrals(const cv::Mat& img, SearchScratch& s) {
+  const int W = img.cols + 1, H = img.rows + 1;
+  s.integ_w = W;
+  s.integ.assign(static_cast<std::size_t>(W) * static_cast<std::size_t>(H), 0);
+  s.integ2.assign(s.integ.size(), 0);
+  for (int y = 0; y < img.rows; ++y) {
+    const std::uint8_t* r = img.ptr<std::uint8_t>(y);
+    std::int64_t row = 0, row2 = 0;
+    const std::size_t o = static_cast<std::size_t>(y + 1) * static_cast<std::size_t>(W);
+    const std::size_t oprev = static_cast<std::size_t>(y) * static_cast<std::size_t>(W);
+    for (int x = 0; x < img.cols; ++x) {
+      row += r[x];
+      row2 += r[x] * r[x];
+      s.integ[o + static_cast<std::size_t>(x) + 1] = s.integ[oprev + static_cast<std::size_t>(x) + 1] + row;
+      s.integ2[o + static_cast<std::size_t>(x) + 1] = s.integ2[oprev + static_cast<std::size_t>(x) + 1] + row2;
+    }
+  }
+}
+
+// ---- pose grid helpers -------------------------------------------------------------------------
+
+int angle_index(const Level& lv, double a) {
+  const int n = static_cast<int>(lv.angles.size());
+  if (n == 1) return 0;
+  double k = (a - lv.angle0) / lv.angle_step;
+  if (lv.full_turn) {
+    long r = std::lround(k) % n;
+    return static_cast<int>(r < 0 ? r + n : r);
+  }
+  return std::clamp(static_cast<int>(std::lround(k)), 0, n - 1);
+}
+
+int scale_index(const Level& lv, double sc) {
+  int best = 0;
+  for (std::size_t k = 1; k < lv.scales.size(); ++k)
+    if (std::abs(std::log(lv.scales[k] / sc)) < std::abs(std::log(lv.scales[static_cast<std::size_t>(best)] / sc)))
+      best = static_cast<int>(k);
+  return best;
+}
+
+// Angle index k + d, or -1 outside a partial range.
+int angle_step_index(const Level& lv, int k, int d) {
+  const int n = static_cast<int>(lv.angles.size());
+  if (lv.full_turn) {
+    if (std::abs(d) >= n) return -1;
+    return ((k + d) % n + n) % n;
+  }
+  const int r = k + d;
+  return r >= 0 && r < n ? r : -1;
+}
+
+int pose_of(const Level& lv, int ai, int si) { return ai * static_cast<int>(lv.scales.size()) + si; }
+
+// Vertex of the parabola through (-1, a), (0, b), (1, c): offset in [-0.5, 0.5] and value.
+void parabola(double a, double b, double c, double& off, double& value) {
+  const double den = a - 2 * b + c;
+  off = 0;
+  value = b;
+  if (den >= 0 || a < -1.5 || c < -1.5) return;
+  off = std::clamp(0.5 * (a - c) / den, -0.5, 0.5);
+  value = b - 0.25 * (a - c) * off;
+}
+
+// Best position of one pose near the box top-left (x, y): hill climb on 3x3 neighbourhoods.
+PosePeak climb(const Scorer& sc, int l, int pose, int x, int y, int radius) {
+  PosePeak pk;
+  pk.pose = pose;
+  int cx = x, cy = y;
+  if (radius > 1) {
+    double best = -3;
+    for (int dy = -radius; dy <= radius; ++dy)
+      for (int dx = -radius; dx <= radius; ++dx) {
+        const double v = sc.at(l, pose, x + dx, y + dy);
+        if (v > best) best = v, cx = x + dx, cy = y + dy;
+      }
+  }
+  double g[3][3];
+  for (int it = 0; it < 6; ++it) {
+    int bi = 1, bj = 1;
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) {
+        g[dy + 1][dx + 1] = sc.at(l, pose, cx + dx, cy + dy);
+        if (g[dy + 1][dx + 1] > g[bi][bj]) bi = dy + 1, bj = dx + 1;
+      }
+    if (g[1][1] <= -2) return pk;
+    if (bi == 1 && bj == 1) break;
+    cx += bj - 1;
+    cy += bi - 1;
+  }
+  pk.bx = cx;
+  pk.by = cy;
+  pk.score = g[1][1];
+  double vx = 0, vy = 0;
+  parabola(g[1][0], g[1][1], g[1][2], pk.sx, vx);
+  parabola(g[0][1], g[1][1], g[2][1], pk.sy, vy);
+  pk.peak = vx + vy - g[1][1];
+  return pk;
+}
+
+double threshold_at(double min_score, int level) {
+  return min_score > 0 ? min_score * std::pow(kRelaxPerLevel, level) : min_score;
+}
+
+// Centre of candidate c (found on level l+1) in level l coordinates. Level l+1 pixel i lies on
+// level l pixel 2i, and the two levels' template centres differ by d (template px).
+cv::Point2d predict_centre(const ModelData& md, int l, const Candidate& c) {
+  const Level& lv = md.levels[static_cast<std::size_t>(l)];
+  const Level& up = md.levels[static_cast<std::size_t>(l + 1)];
+  const double dxt = lv.ctx - 2 * up.ctx, dyt = lv.cty - 2 * up.cty;
+  const double ca = std::cos(deg2rad(c.angle)), sa = std::sin(deg2rad(c.angle));
+  return {2 * c.x + c.scale * (ca * dxt + sa * dyt), 2 * c.y + c.scale * (-sa * dxt + ca * dyt)};
+}
+
+// Refines candidate c on level l around the predicted centre. Returns false when it drops out.
+bool refine_level(const Scorer& sc, int l, Candidate& c, cv::Point2d centre, int radius) {
+  const Level& lv = sc.md.levels[static_cast<std::size_t>(l)];
+  const double x = centre.x, y = centre.y;
+  const int a0 = angle_index(lv, c.angle), s0 = scale_index(lv, c.scale);
+  const bool multi_scale = lv.scales.size() > 1;
+  std::vector<PosePeak>& peaks = sc.s.peaks;
+  peaks.clear();
+  auto score_pose = [&](int ai, int si) -> const PosePeak* {
+    if (ai < 0 || si < 0 || si >= static_cast<int>(lv.scales.size())) return nullptr;
+    const int p = pose_of(lv, ai, si);
+    for (const PosePeak& pk : peaks)
+      if (pk.pose == p) return &pk;
+    const SpanTemplate& t = lv.poses[static_cast<std::size_t>(p)];
+    const int bx = static_cast<int>(std::lround(x - t.cx)), by = static_cast<int>(std::lround(y - t.cy));
+    peaks.push_back(climb(sc, l, p, bx, by, radius));
+    return &peaks.back();
+  };
+  // The three nearest angles (x three scales), extended while the best sits on the edge.
+  int best_a = a0, best_s = s0;
+  double best_peak = -3;
+  for (int da = -1; da <= 1; ++da)
+    for (int ds = multi_scale ? -1 : 0; ds <= (multi_scale ? 1 : 0); ++ds) {
+      const PosePeak* pk = score_pose(angle_step_index(lv, a0, da), s0 + ds);
+      if (pk && pk->valid() && pk->peak > best_peak)
+        best_peak = pk->peak, best_a = angle_step_index(lv, a0, da), best_s = s0 + ds;
+    }
+  for (int guard = 0; guard < 3 && best_peak > -2; ++guard) {
+    bool moved = false;
+    for (int da = -1; da <= 1; ++da)
+      for (int ds = multi_scale ? -1 : 0; ds <= (multi_scale ? 1 : 0); ++ds) {
+        const int ai = angle_step_index(lv, best_a, da);
+        const PosePeak* pk = score_pose(ai, best_s + ds);
+        if (pk && pk->valid() && pk->peak > best_peak + 1e-12) {
+          best_peak = pk->peak;
+          best_a = ai;
+          best_s += ds;
+          moved = true;
+        }
+      }
+    if (!moved) break;
+  }
+  const PosePeak* best = score_pose(best_a, best_s);
+  if (!best || !best->valid() || best->score < threshold_at(sc.s.params.min_score, l)) return false;
+
+  // Sub-step angle and scale from parabolas through the neighbouring poses' peaks.
+  double angle = lv.angles[static_cast<std::size_t>(best_a)];
+  const PosePeak* am = score_pose(angle_step_index(lv, best_a, -1), best_s);
+  const PosePeak* ap = score_pose(angle_step_index(lv, best_a, 1), best_s);
+  if (am && ap && am->valid() && ap->valid()) {
+    double off = 0, v = 0;
+    parabola(am->peak, best->peak, ap->peak, off, v);
+    angle += off * lv.angle_step;
+  }
+  double scale = lv.scales[static_cast<std::size_t>(best_s)];
+  if (multi_scale) {
+    const PosePeak* sm = score_pose(best_a, best_s - 1);
+    const PosePeak* sp = score_pose(best_a, best_s + 1);
+    if (sm && sp && sm->valid() && sp->valid()) {
+      double off = 0, v = 0;
+      parabola(sm->peak, best->peak, sp->peak, off, v);
+      const double q = lv.scales[static_cast<std::size_t>(best_s + 1)] / scale;
+      scale *= std::pow(q, off);
+    }
+  }
+  const SpanTemplate& t = lv.poses[static_cast<std::size_t>(best->pose)];
+  c.x = best->bx + t.cx + best->sx;
+  c.y = best->by + t.cy + best->sy;
+  c.angle = angle;
+  c.scale = scale;
+  c.score = best->score;
+  return true;
+}
+
+// ---- top level -------------------------------------------------------------------------------
+
+void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
+  const Level& lv = sc.md.levels[static_cast<std::size_t>(L)];
+  SearchScratch& s = sc.s;
+  const cv::Mat& img = s.pyr[static_cast<std::size_t>(L)];
+  s.best.create(img.rows, img.cols, CV_32F);
+  s.best.setTo(-3.0f);
+  s.best_pose.create(img.rows, img.cols, CV_32S);
+  for (std::size_t p = 0; p < lv.poses.size(); ++p) {
+    if (sc.budget_spent()) {
+      s.stats.budget_exhausted = true;
+      break;
+    }
+    const SpanTemplate& t = lv.poses[p];
+    for (int y = 0; y + t.box_h <= img.rows; ++y) {
+      const int yc = static_cast<int>(std::floor(y + t.cy));
+      if (yc < centre_roi.y || yc > centre_roi.y + centre_roi.height) continue;
+      float* brow = s.best.ptr<float>(yc);
+      int* prow = s.best_pose.ptr<int>(yc);
+      for (int x = 0; x + t.box_w <= img.cols; ++x) {
+        const int xc = static_cast<int>(std::floor(x + t.cx));
+        if (xc < centre_roi.x || xc > centre_roi.x + centre_roi.width) continue;
+        const float v = static_cast<float>(sc.at(L, static_cast<int>(p), x, y));
+        if (v > brow[xc]) {
+          brow[xc] = v;
+          prow[xc] = static_cast<int>(p);
+        }
+      }
+    }
+  }
+  // Local maxima of the best-pose map above the relaxed threshold.
+  const float thr = static_cast<float>(threshold_at(s.params.min_score, L));
+  s.top.clear();
+  for (int y = 0; y < img.rows; ++y) {
+    for (int x = 0; x < img.cols; ++x) {
+      const float v = s.best.at<float>(y, x);
+      if (v < thr || v <= -2) continue;
+      bool is_max = true;
+      for (int dy = -1; dy <= 1 && is_max; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int xx = x + dx, yy = y + dy;
+          if ((dx == 0 && dy == 0) || xx < 0 || yy < 0 || xx >= img.cols || yy >= img.rows) continue;
+          const float u = s.best.at<float>(yy, xx);
+          // Ties go to the first in raster order so a plateau yields one candidate.
+          if (u > v || (u == v && (dy < 0 || (dy == 0 && dx < 0)))) {
+            is_max = false;
+            break;
+          }
+        }
+      if (!is_max) continue;
+      const int p = s.best_pose.at<int>(y, x);
+      const SpanTemplate& t = lv.poses[static_cast<std::size_t>(p)];
+      // Centre of the pose at this centre pixel (undo the floor used to index the map).
+      const double cxp = x + (t.cx - std::floor(t.cx)), cyp = y + (t.cy - std::floor(t.cy));
+      s.top.push_back(Candidate{cxp, cyp, t.angle_deg, t.scale, v});
+    }
+  }
+  std::sort(s.top.begin(), s.top.end(), [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
+  // Near-duplicates at the top (one part seen at neighbouring pixels) are refined once.
+  const double r = std::max(2.0, 0.5 * std::min(lv.templ.cols, lv.templ.rows) * sc.md.params.scale_min);
+  const std::size_t keep = static_cast<std::size_t>(4 * std::max(1, s.params.max_matches) + 8);
+  std::size_t out = 0;
+  for (std::size_t i = 0; i < s.top.size() && out < keep; ++i) {
+    bool dup = false;
+    for (std::size_t j = 0; j < out && !dup; ++j)
+      dup = std::hypot(s.top[i].x - s.top[j].x, s.top[i].y - s.top[j].y) < r;
+    if (!dup) s.top[out++] = s.top[i];
+  }
+  s.top.resize(out);
+  s.stats.top_candidates = static_cast<int>(out);
+}
+
+// ---- overlap ----------------------------------------------------------------------------------
+
+struct Quad {
+  double x[4], y[4];
+};
+
+Quad match_box(const Match& m, cv::Size ts) {
+  const double hw = 0.5 * ts.width * m.scale, hh = 0.5 * ts.height * m.scale;
+  const double c = std::cos(deg2rad(m.angle_deg)), s = std::sin(deg2rad(m.angle_deg));
+  const double ux[4] = {-hw, hw, hw, -hw}, uy[4] = {-hh, -hh, hh, hh};
+  Quad q{};
+  for (int i = 0; i < 4; ++i) {
+    q.x[i] = m.center_px.x + c * ux[i] + s * uy[i];
+    q.y[i] = m.center_px.y - s * ux[i] + c * uy[i];
+  }
+  return q;
+}
+
+double polygon_area(const double* x, const double* y, int n) {
+  double a = 0;
+  for (int i = 0; i < n; ++i) {
+    const int j = (i + 1) % n;
+    a += x[i] * y[j] - x[j] * y[i];
+  }
+  return 0.5 * std::abs(a);
+}
+
+// Intersection area of two convex quads (Sutherland-Hodgman, fixed-size buffers).
+double intersection_area(const Quad& a, const Quad& b) {
+  double px[16], py[16], qx[16], qy[16];
+  int n = 4;
+  for (int i = 0; i < 4; ++i) px[i] = a.x[i], py[i] = a.y[i];
+  // Orientation of b so that "inside" is on the same side for every edge.
+  double orient = 0;
+  for (int i = 0; i < 4; ++i) {
+    const int j = (i + 1) % 4;
+    orient += b.x[i] * b.y[j] - b.x[j] * b.y[i];
+  }
+  const double sgn = orient >= 0 ? 1 : -1;
+  for (int e = 0; e < 4 && n > 0; ++e) {
+    const double ex0 = b.x[e], ey0 = b.y[e], ex1 = b.x[(e + 1) % 4], ey1 = b.y[(e + 1) % 4];
+    auto side = [&](double xx, double yy) { return sgn * ((ex1 - ex0) * (yy - ey0) - (ey1 - ey0) * (xx - ex0)); };
+    int m = 0;
+    for (int i = 0; i < n; ++i) {
+      const int j = (i + 1) % n;
+      const double si = side(px[i], py[i]), sj = side(px[j], py[j]);
+      if (si >= 0) qx[m] = px[i], qy[m] = py[i], ++m;
+      if ((si >= 0) != (sj >= 0)) {
+        const double t = si / (si - sj);
+        qx[m] = px[i] + t * (px[j] - px[i]);
+        qy[m] = py[i] + t * (py[j] - py[i]);
+        ++m;
+      }
+    }
+    n = std::min(m, 16);
+    for (int i = 0; i < n; ++i) px[i] = qx[i], py[i] = qy[i];
+  }
+  return n >= 3 ? polygon_area(px, py, n) : 0.0;
+}
+
+double overlap(const Match& a, const Match& b, cv::Size ts) {
+  const Quad qa = match_box(a, ts), qb = match_box(b, ts);
+  const double ia = intersection_area(qa, qb);
+  const double ua = polygon_area(qa.x, qa.y, 4) + polygon_area(qb.x, qb.y, 4) - ia;
+  return ua > 0 ? ia / ua : 0.0;
+}
+
+}  // namespace
+
+// ---- MatchModel ---------------------------------------------------------------------------------
+
+MatchModel MatchModel::train(const cv::Mat& templ8u, const cv::Mat& mask8u, const ModelParams& params) {
+  validate(templ8u, mask8u, params);
+  auto md = std::make_shared<ModelData>();
+  md->params = params;
+  md->templ = templ8u.clone();
+  md->mask = binary_mask(mask8u, templ8u.size());
+  if (cv::countNonZero(md->mask) == 0) throw std::invalid_argument("MatchModel::train: the mask has no care pixel");
+  const int L = params.pyramid_levels > 0 ? params.pyramid_levels : auto_levels(md->templ, md->mask);
+  cv::Mat t = md->templ, m = md->mask;
+  for (int l = 0; l <= L; ++l) {
+    if (l > 0) {
+      cv::Mat t2, m2;
+      cv::pyrDown(t, t2);
+      cv::pyrDown(m, m2);
+      cv::compare(m2, 250, m2, cv::CMP_GE);
+      t = t2;
+      m = m2;
+      if (t.cols < 4 || t.rows < 4 || cv::countNonZero(m) == 0) break;
+    }
+    Level lv;
+    lv.templ = t;
+    lv.mask = m;
+    lv.ctx = (t.cols - 1) / 2.0;
+    lv.cty = (t.rows - 1) / 2.0;
+    lv.size = std::max(t.cols, t.rows);
+    build_pose_grid(lv, params);
+    lv.poses.resize(lv.angles.size() * lv.scales.size());
+    for (std::size_t ai = 0; ai < lv.angles.size(); ++ai)
+      for (std::size_t si = 0; si < lv.scales.size(); ++si) {
+        SpanTemplate& st = lv.poses[ai * lv.scales.size() + si];
+        detail::make_span_template(t, m, lv.angles[ai], lv.scales[si], st);
+        st.row_care = {};
+        st.row_val = {};
+        st.spans.shrink_to_fit();
+        st.t.shrink_to_fit();
+        st.m.shrink_to_fit();
+        lv.max_box = std::max({lv.max_box, st.box_w, st.box_h});
+        md->bytes += st.bytes() + sizeof(SpanTemplate);
+      }
+    md->bytes += t.total() * 2;
+    md->levels.push_back(std::move(lv));
+  }
+  md->bytes += md->templ.total() * 2;
+  MatchModel model;
+  model.data_ = std::move(md);
+  return model;
+}
+
+std::size_t MatchModel::memory_bytes() const { return data_ ? data_->bytes : 0; }
+cv::Size MatchModel::template_size() const { return data_ ? data_->templ.size() : cv::Size(); }
+int MatchModel::pyramid_levels() const { return data_ ? static_cast<int>(data_->levels.size()) - 1 : 0; }
+const ModelParams& MatchModel::params() const { return data_->params; }
+const cv::Mat& MatchModel::templ() const { return data_->templ; }
+const cv::Mat& MatchModel::mask() const { return data_->mask; }
+
+// ---- Searcher -----------------------------------------------------------------------------------
+
+Searcher::Searcher() : s_(std::make_unique<detail::SearchScratch>()) {}
+Searcher::~Searcher() = default;
+Searcher::Searcher(Searcher&&) noexcept = default;
+Searcher& Searcher::operator=(Searcher&&) noexcept = default;
+const SearchStats& Searcher::last_stats() const { return s_->stats; }
+
+std::vector<Match> Searcher::find(const MatchModel& model, const cv::Mat& image8u, const SearchParams& params) {
+  std::vector<Match> out;
+  find(model, image8u, params, out);
+  return out;
+}
+
+void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const SearchParams& params,
+                    std::vector<Match>& out) {
+  out.clear();
+  SearchScratch& s = *s_;
+  s.stats = SearchStats{};
+  s.params = params;
+  s.k = &detail::best_kernels();
+  if (model.empty() || image8u.empty()) return;
+  CV_Assert(image8u.type() == CV_8UC1);
+  const ModelData& md = model.data();
+  const int L = static_cast<int>(md.levels.size()) - 1;
+
+  // Searched region: the ROI grown by the largest pose box so parts centred near its edge fit.
+  const cv::Rect full(0, 0, image8u.cols, image8u.rows);
+  const cv::Rect roi = params.roi.area() > 0 ? (params.roi & full) : full;
+  if (roi.area() == 0) return;
+  const int grow = md.levels[0].max_box / 2 + 2;
+  const cv::Rect region = cv::Rect(roi.x - grow, roi.y - grow, roi.width + 2 * grow, roi.height + 2 * grow) & full;
+
+  s.pyr.resize(static_cast<std::size_t>(L + 1));
+  s.pyr[0] = image8u(region);
+  for (int l = 1; l <= L; ++l) cv::pyrDown(s.pyr[static_cast<std::size_t>(l - 1)], s.pyr[static_cast<std::size_t>(l)]);
+  const Level& top = md.levels[static_cast<std::size_t>(L)];
+  bool any_full = false;
+  for (const SpanTemplate& t : top.poses) any_full = any_full || t.full_box;
+  if (any_full && md.params.method != ScoreMethod::l1) build_integrals(s.pyr[static_cast<std::size_t>(L)], s);
+  else s.integ_w = 0;
+
+  const double f = std::ldexp(1.0, -L);
+  const cv::Rect2d centre_roi((roi.x - region.x) * f - 1, (roi.y - region.y) * f - 1, roi.width * f + 2, roi.height * f + 2);
+  Scorer sc{md, s};
+  scan_top(sc, L, centre_roi);
+
+  s.found.clear();
+  const cv::Size ts = md.templ.size();
+  for (const Candidate& top_c : s.top) {
+    if (sc.budget_spent()) {
+      s.stats.budget_exhausted = true;
+      break;
+    }
+    Candidate c = top_c;
+    bool alive = true;
+    for (int l = L - 1; l >= 0 && alive; --l) alive = refine_level(sc, l, c, predict_centre(md, l, c), l == L - 1 ? 2 : 1);
+    // Without a pyramid the scan was at full resolution: refine in place for the subpixel fit.
+    if (L == 0) alive = refine_level(sc, 0, c, cv::Point2d(c.x, c.y), 1);
+    if (!alive) continue;
+    Match m;
+    m.center_px = cv::Point2d(c.x + region.x, c.y + region.y);
+    m.angle_deg = normalize_angle(c.angle);
+    m.scale = c.scale;
+    m.score = c.score;
+    if (c.score < params.min_score || !roi.contains(cv::Point(static_cast<int>(std::lround(m.center_px.x)),
+                                                              static_cast<int>(std::lround(m.center_px.y)))))
+      continue;
+    s.found.push_back(m);
+  }
+  std::sort(s.found.begin(), s.found.end(), [](const Match& a, const Match& b) { return a.score > b.score; });
+  for (const Match& m : s.found) {
+    if (static_cast<int>(out.size()) >= std::max(1, params.max_matches)) break;
+    bool suppressed = false;
+    for (const Match& o : out) suppressed = suppressed || overlap(m, o, ts) > params.max_overlap;
+    if (!suppressed) out.push_back(m);
+  }
+}
+
+// ---- score maps ---------------------------------------------------------------------------------
+
+namespace {
+
+cv::Mat map_of(const cv::Mat& image8u, const cv::Mat& templ8u, const cv::Mat& mask8u, ScoreMethod method,
+               bool as_similarity) {
+  CV_Assert(image8u.type() == CV_8UC1 && templ8u.type() == CV_8UC1);
+  CV_Assert(templ8u.cols <= image8u.cols && templ8u.rows <= image8u.rows);
+  SpanTemplate t;
+  detail::make_span_template(templ8u, mask8u, 0.0, 1.0, t);
+  CV_Assert(t.box_w == templ8u.cols && t.box_h == templ8u.rows);
+  const detail::Kernels& k = detail::best_kernels();
+  cv::Mat out(image8u.rows - t.box_h + 1, image8u.cols - t.box_w + 1, CV_64F);
+  for (int y = 0; y < out.rows; ++y)
+    for (int x = 0; x < out.cols; ++x) {
+      const std::uint8_t* p = image8u.ptr<std::uint8_t>(y) + x;
+      Sums sums;
+      std::int64_t sad = 0;
+      if (method == ScoreMethod::l1) sad = k.sad(t, p, image8u.step[0]);
+      else k.sums(t, p, image8u.step[0], sums);
+      out.at<double>(y, x) = as_similarity ? detail::similarity(method, t, sums, sad) : detail::raw_score(method, t, sums, sad);
+    }
+  return out;
+}
+
+}  // namespace
+
+cv::Mat score_map(const cv::Mat& image8u, const cv::Mat& templ8u, const cv::Mat& mask8u, ScoreMethod method) {
+  return map_of(image8u, templ8u, mask8u, method, false);
+}
+
+cv::Mat similarity_map(const cv::Mat& image8u, const cv::Mat& templ8u, const cv::Mat& mask8u, ScoreMethod method) {
+  return map_of(image8u, templ8u, mask8u, method, true);
+}
+
+}  // namespace cell::vision

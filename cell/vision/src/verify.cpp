@@ -1,0 +1,2 @@
+// verify: see verify.hpp
+#include "cell/vision/verify.hpp"

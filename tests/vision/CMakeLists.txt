@@ -1,0 +1,6 @@
+# Vision: score maps against a nested-loop reference and OpenCV, search accuracy, verification.
+cell_add_test(test_vision_scores SOURCES test_scores.cpp LIBS cell_vision LABELS unit)
+# The kernel test compares the scalar and AVX2 kernels directly (internal header).
+target_include_directories(test_vision_scores PRIVATE ${PROJECT_SOURCE_DIR}/cell/vision/src)
+cell_add_test(test_vision_search SOURCES test_search.cpp LIBS cell_vision LABELS unit)
+cell_add_test(test_vision_verify SOURCES test_verify.cpp LIBS cell_vision LABELS unit)

@@ -1,0 +1,206 @@
+// Score maps equal a plain nested-loop reference (double accumulators) and cv::matchTemplate.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <random>
+
+#include <opencv2/imgproc.hpp>
+
+#include "cell/vision/match.hpp"
+#include "kernels.hpp"
+
+using namespace cell::vision;
+
+namespace {
+
+// Reference: the header's definitions, written the obvious way.
+double ref_score(const cv::Mat& img, const cv::Mat& t, const cv::Mat& m, int x, int y, ScoreMethod method) {
+  double n = 0, si = 0, st = 0;
+  for (int v = 0; v < t.rows; ++v)
+    for (int u = 0; u < t.cols; ++u) {
+      if (!m.empty() && !m.at<uchar>(v, u)) continue;
+      n += 1;
+      si += img.at<uchar>(y + v, x + u);
+      st += t.at<uchar>(v, u);
+    }
+  const double mi = si / n, mt = st / n;
+  double l1 = 0, l2 = 0, cov = 0, vi = 0, vt = 0;
+  for (int v = 0; v < t.rows; ++v)
+    for (int u = 0; u < t.cols; ++u) {
+      if (!m.empty() && !m.at<uchar>(v, u)) continue;
+      const double a = img.at<uchar>(y + v, x + u), b = t.at<uchar>(v, u);
+      l1 += std::abs(a - b);
+      l2 += (a - b) * (a - b);
+      cov += (a - mi) * (b - mt);
+      vi += (a - mi) * (a - mi);
+      vt += (b - mt) * (b - mt);
+    }
+  switch (method) {
+    case ScoreMethod::l1: return l1;
+    case ScoreMethod::l2: return l2;
+    case ScoreMethod::ncc: return vi > 0 && vt > 0 ? cov / std::sqrt(vi * vt) : 0.0;
+  }
+  return 0;
+}
+
+cv::Mat random_image(std::mt19937& rng, int w, int h, bool smooth) {
+  cv::Mat img(h, w, CV_8UC1);
+  cv::randu(img, 0, 256);
+  if (smooth) cv::GaussianBlur(img, img, cv::Size(0, 0), 1.5);
+  (void)rng;
+  return img;
+}
+
+cv::Mat random_mask(std::mt19937& rng, cv::Size s) {
+  cv::Mat m(s, CV_8UC1, cv::Scalar(0));
+  cv::ellipse(m, cv::Point(s.width / 2, s.height / 2), cv::Size(std::max(1, s.width / 2), std::max(1, s.height / 2)),
+              static_cast<double>(rng() % 90), 0, 360, cv::Scalar(255), cv::FILLED);
+  // A hole, so masks are not convex.
+  cv::circle(m, cv::Point(static_cast<int>(rng() % static_cast<unsigned>(s.width)), static_cast<int>(rng() % static_cast<unsigned>(s.height))),
+             std::max(1, s.width / 6), cv::Scalar(0), cv::FILLED);
+  if (cv::countNonZero(m) < 2) m.setTo(255);
+  return m;
+}
+
+const char* name(ScoreMethod m) { return m == ScoreMethod::l1 ? "l1" : m == ScoreMethod::l2 ? "l2" : "ncc"; }
+
+}  // namespace
+
+TEST_CASE("score maps equal the nested-loop reference, masked and unmasked") {
+  std::mt19937 rng(1234);
+  for (int trial = 0; trial < 40; ++trial) {
+    const int iw = 20 + static_cast<int>(rng() % 50), ih = 20 + static_cast<int>(rng() % 50);
+    const int tw = 3 + static_cast<int>(rng() % static_cast<unsigned>(iw - 3)), th = 3 + static_cast<int>(rng() % static_cast<unsigned>(ih - 3));
+    cv::setRNGSeed(trial);
+    const cv::Mat img = random_image(rng, iw, ih, trial % 2 == 0);
+    const cv::Mat t = random_image(rng, tw, th, trial % 3 == 0);
+    const cv::Mat mask = trial % 2 ? random_mask(rng, t.size()) : cv::Mat();
+    for (ScoreMethod method : {ScoreMethod::l1, ScoreMethod::l2, ScoreMethod::ncc}) {
+      CAPTURE(trial);
+      CAPTURE(name(method));
+      CAPTURE(iw); CAPTURE(ih); CAPTURE(tw); CAPTURE(th);
+      const cv::Mat map = score_map(img, t, mask, method);
+      REQUIRE(map.rows == ih - th + 1);
+      REQUIRE(map.cols == iw - tw + 1);
+      double worst = 0;
+      for (int y = 0; y < map.rows; ++y)
+        for (int x = 0; x < map.cols; ++x) {
+          const double r = ref_score(img, t, mask, x, y, method);
+          worst = std::max(worst, std::abs(map.at<double>(y, x) - r) / std::max(1.0, std::abs(r)));
+        }
+      CHECK(worst < 1e-9);
+    }
+  }
+}
+
+TEST_CASE("L2 and NCC equal cv::matchTemplate (TM_SQDIFF, TM_CCOEFF_NORMED), masked and unmasked") {
+  std::mt19937 rng(99);
+  for (int trial = 0; trial < 30; ++trial) {
+    const int iw = 40 + static_cast<int>(rng() % 100), ih = 40 + static_cast<int>(rng() % 100);
+    const int tw = 8 + static_cast<int>(rng() % 30), th = 8 + static_cast<int>(rng() % 30);
+    cv::setRNGSeed(100 + trial);
+    const cv::Mat img = random_image(rng, iw, ih, trial % 2 == 0);
+    const cv::Mat t = random_image(rng, tw, th, trial % 2 == 0);
+    const bool masked = trial % 2 == 1;
+    const cv::Mat mask = masked ? random_mask(rng, t.size()) : cv::Mat();
+    CAPTURE(trial); CAPTURE(masked); CAPTURE(iw); CAPTURE(ih); CAPTURE(tw); CAPTURE(th);
+
+    cv::Mat cv_sq, cv_nc;
+    cv::matchTemplate(img, t, cv_sq, cv::TM_SQDIFF, mask);
+    cv::matchTemplate(img, t, cv_nc, cv::TM_CCOEFF_NORMED, mask);
+    const cv::Mat sq = score_map(img, t, mask, ScoreMethod::l2);
+    const cv::Mat nc = score_map(img, t, mask, ScoreMethod::ncc);
+    double worst_sq = 0, worst_nc = 0;
+    for (int y = 0; y < sq.rows; ++y)
+      for (int x = 0; x < sq.cols; ++x) {
+        const double a = sq.at<double>(y, x), b = cv_sq.at<float>(y, x);
+        worst_sq = std::max(worst_sq, std::abs(a - b) / std::max(std::abs(a), 1.0));
+        // Correlations lie in [-1, 1]: relative to that range.
+        worst_nc = std::max(worst_nc, std::abs(nc.at<double>(y, x) - cv_nc.at<float>(y, x)));
+      }
+    CHECK(worst_sq < 1e-4);
+    CHECK(worst_nc < 1e-4);
+  }
+}
+
+TEST_CASE("similarities: identical window scores 1, flat template or window defined, ranges hold") {
+  std::mt19937 rng(7);
+  const cv::Mat t = random_image(rng, 24, 20, true);
+  const cv::Mat flat(20, 24, CV_8UC1, cv::Scalar(120));
+  for (ScoreMethod method : {ScoreMethod::l1, ScoreMethod::l2, ScoreMethod::ncc}) {
+    CAPTURE(name(method));
+    CHECK(similarity_map(t, t, cv::Mat(), method).at<double>(0, 0) == doctest::Approx(1.0));
+    CHECK(similarity_map(flat, flat, cv::Mat(), method).at<double>(0, 0) == doctest::Approx(method == ScoreMethod::ncc ? 0.0 : 1.0));
+    // A flat window against a textured template: no correlation, and far from identical.
+    const double s = similarity_map(flat, t, cv::Mat(), method).at<double>(0, 0);
+    if (method == ScoreMethod::ncc) CHECK(s == 0.0);
+    else CHECK(s < 0.6);
+    const cv::Mat big = random_image(rng, 60, 50, false);
+    const cv::Mat sm = similarity_map(big, t, cv::Mat(), method);
+    double lo = 0, hi = 0;
+    cv::minMaxLoc(sm, &lo, &hi);
+    CHECK(lo >= (method == ScoreMethod::ncc ? -1.0 : 0.0));
+    CHECK(hi <= 1.0);
+  }
+  // A flat template under OpenCV's CCOEFF_NORMED scores 1 everywhere; ours scores 0.
+  const cv::Mat img = random_image(rng, 40, 40, false);
+  CHECK(similarity_map(img, flat(cv::Rect(0, 0, 10, 10)), cv::Mat(), ScoreMethod::ncc).at<double>(3, 3) == 0.0);
+  // L2 similarity of a window with the template's mean and contrast equals its correlation:
+  // the negated template (mirrored about its mean) has r = -1 and scores 0 under L2.
+  cv::Mat neg;
+  cv::Scalar mean = cv::mean(t);
+  t.convertTo(neg, CV_8U, -1.0, 2 * mean[0]);
+  CHECK(similarity_map(neg, t, cv::Mat(), ScoreMethod::l2).at<double>(0, 0) < 0.05);
+}
+
+TEST_CASE("AVX2 kernels equal the scalar kernels on rotated, masked span templates") {
+  using namespace cell::vision::detail;
+  const Kernels* avx = avx2_kernels();
+  if (!avx) {
+    MESSAGE("no AVX2 on this CPU; scalar kernels only");
+    return;
+  }
+  std::mt19937 rng(5);
+  for (int trial = 0; trial < 60; ++trial) {
+    const int tw = 5 + static_cast<int>(rng() % 120), th = 5 + static_cast<int>(rng() % 120);
+    cv::setRNGSeed(trial);
+    const cv::Mat t = random_image(rng, tw, th, false);
+    const cv::Mat mask = trial % 2 ? random_mask(rng, t.size()) : cv::Mat();
+    SpanTemplate st;
+    make_span_template(t, mask, static_cast<double>(rng() % 36000) / 100.0 - 180.0, 0.8 + 0.4 * static_cast<double>(rng() % 100) / 100.0, st);
+    cv::Mat img = random_image(rng, st.box_w + 5, st.box_h + 3, false);
+    // 255-heavy images stress the int32 lanes.
+    if (trial % 5 == 0) img.setTo(255);
+    CAPTURE(trial);
+    for (int k = 0; k < 3; ++k) {
+      const std::uint8_t* p = img.ptr<std::uint8_t>(k) + k;
+      Sums a, b;
+      scalar_kernels().sums(st, p, img.step[0], a);
+      avx->sums(st, p, img.step[0], b);
+      CHECK(a.ti == b.ti);
+      CHECK(a.i == b.i);
+      CHECK(a.ii == b.ii);
+      CHECK(scalar_kernels().ti(st, p, img.step[0]) == avx->ti(st, p, img.step[0]));
+      CHECK(scalar_kernels().sad(st, p, img.step[0]) == avx->sad(st, p, img.step[0]));
+    }
+  }
+}
+
+TEST_CASE("span template at 0 degrees is the template itself; n counts the care pixels") {
+  using namespace cell::vision::detail;
+  std::mt19937 rng(3);
+  const cv::Mat t = random_image(rng, 37, 21, false);
+  const cv::Mat mask = random_mask(rng, t.size());
+  SpanTemplate st;
+  make_span_template(t, mask, 0.0, 1.0, st);
+  CHECK(st.box_w == 37);
+  CHECK(st.box_h == 21);
+  CHECK(st.n == cv::countNonZero(mask));
+  CHECK(st.cx == doctest::Approx(18.0));
+  CHECK(st.cy == doctest::Approx(10.0));
+  // 90 degrees maps the template exactly (a transpose and flip).
+  make_span_template(t, cv::Mat(), 90.0, 1.0, st);
+  CHECK(st.box_w == 21);
+  CHECK(st.box_h == 37);
+  CHECK(st.full_box);
+}

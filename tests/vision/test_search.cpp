@@ -1,0 +1,251 @@
+// Search: scenes made by rotating and shifting a textured template by known amounts.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+
+#include <opencv2/imgproc.hpp>
+
+#include "cell/vision/match.hpp"
+
+using namespace cell::vision;
+
+namespace {
+
+// Smooth random texture (blurred uniform noise, contrast stretched).
+cv::Mat texture(int w, int h, int seed, double sigma = 2.0) {
+  cv::setRNGSeed(seed);
+  cv::Mat n(h, w, CV_8UC1);
+  cv::randu(n, 0, 256);
+  cv::Mat f;
+  n.convertTo(f, CV_32F);
+  cv::GaussianBlur(f, f, cv::Size(0, 0), sigma);
+  cv::normalize(f, f, 20, 235, cv::NORM_MINMAX);
+  cv::Mat out;
+  f.convertTo(out, CV_8U);
+  return out;
+}
+
+struct Pose {
+  double x, y, angle;
+};
+
+// Renders master (whose region `crop` is the template) into `scene` so that the template centre
+// lands on (pose.x, pose.y) rotated by pose.angle. Pixels outside the template's rotated
+// footprint are left alone unless `whole` (then the master's surroundings come along).
+void render(const cv::Mat& master, const cv::Rect& crop, const Pose& pose, cv::Mat& scene, bool whole) {
+  const cv::Point2d c(crop.x + (crop.width - 1) / 2.0, crop.y + (crop.height - 1) / 2.0);
+  cv::Mat a = cv::getRotationMatrix2D(c, pose.angle, 1.0);
+  a.at<double>(0, 2) += pose.x - c.x;
+  a.at<double>(1, 2) += pose.y - c.y;
+  cv::Mat warped;
+  cv::warpAffine(master, warped, a, scene.size(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
+  if (whole) {
+    warped.copyTo(scene);
+    return;
+  }
+  cv::Mat fp(master.size(), CV_8UC1, cv::Scalar(0)), fpw;
+  fp(crop).setTo(255);
+  cv::warpAffine(fp, fpw, a, scene.size(), cv::INTER_NEAREST);
+  warped.copyTo(scene, fpw);
+}
+
+double angle_diff(double a, double b) {
+  double d = std::fmod(a - b, 360.0);
+  if (d > 180) d -= 360;
+  if (d < -180) d += 360;
+  return std::abs(d);
+}
+
+void add_noise(cv::Mat& img, double sigma, int seed) {
+  cv::setRNGSeed(seed);
+  cv::Mat n(img.size(), CV_16SC1);
+  cv::randn(n, 0, sigma);
+  cv::Mat s;
+  img.convertTo(s, CV_16S);
+  s += n;
+  s.convertTo(img, CV_8U);
+}
+
+}  // namespace
+
+TEST_CASE("rotated and shifted textured templates 48..200 px are found within 0.1 px and 0.1 deg over +-180") {
+  std::mt19937 rng(2024);
+  const int sizes[] = {48, 64, 96, 128, 160, 200};
+  double worst_px = 0, worst_deg = 0;
+  int trials = 0;
+  for (int size : sizes) {
+    const cv::Mat master = texture(700, 700, size);
+    const cv::Rect crop(350 - size / 2, 350 - size / 2, size, size);
+    const cv::Mat templ = master(crop).clone();
+    const MatchModel model = MatchModel::train(templ, cv::Mat(), ModelParams{});
+    Searcher searcher;
+    for (int k = 0; k < 3; ++k) {
+      const cv::Size ss = size > 128 ? cv::Size(480, 400) : cv::Size(400, 320);
+      std::uniform_real_distribution<double> ux(size * 0.75, ss.width - size * 0.75), uy(size * 0.75, ss.height - size * 0.75);
+      std::uniform_real_distribution<double> ua(-180.0, 180.0);
+      const Pose truth{ux(rng), uy(rng), ua(rng)};
+      cv::Mat scene(ss, CV_8UC1);
+      render(master, crop, truth, scene, true);
+      add_noise(scene, 2.0, k);
+      const std::vector<Match> found = searcher.find(model, scene, SearchParams{});
+      CAPTURE(size); CAPTURE(truth.x); CAPTURE(truth.y); CAPTURE(truth.angle);
+      REQUIRE(found.size() == 1);
+      const double dp = std::hypot(found[0].center_px.x - truth.x, found[0].center_px.y - truth.y);
+      const double da = angle_diff(found[0].angle_deg, truth.angle);
+      CAPTURE(found[0].center_px.x); CAPTURE(found[0].center_px.y); CAPTURE(found[0].angle_deg); CAPTURE(found[0].score);
+      CHECK(dp < 0.1);
+      CHECK(da < 0.1);
+      CHECK(found[0].score > 0.8);
+      worst_px = std::max(worst_px, dp);
+      worst_deg = std::max(worst_deg, da);
+      ++trials;
+    }
+  }
+  MESSAGE("trials " << trials << ", worst position error " << worst_px << " px, worst angle error " << worst_deg << " deg");
+}
+
+TEST_CASE("several instances, touching or at different angles, are each found once") {
+  const int size = 64;
+  const cv::Mat master = texture(400, 400, 77);
+  const cv::Rect crop(200 - size / 2, 200 - size / 2, size, size);
+  const cv::Mat templ = master(crop).clone();
+  const MatchModel model = MatchModel::train(templ, cv::Mat(), ModelParams{});
+  cv::Mat scene = texture(640, 480, 5, 1.0);  // a different texture as the belt
+  // Two touching side by side (same angle), one touching the second below it, two rotated apart.
+  const std::vector<Pose> truth = {{150.3, 120.0, 0}, {150.3 + size, 120.0, 0}, {214.3, 120.0 + size, 90},
+                                   {450.6, 300.2, 37.5}, {300.0, 380.4, -151.2}};
+  for (const Pose& p : truth) render(master, crop, p, scene, false);
+  SearchParams sp;
+  sp.max_matches = 10;
+  sp.min_score = 0.7;
+  Searcher searcher;
+  const std::vector<Match> found = searcher.find(model, scene, sp);
+  CHECK(found.size() == truth.size());
+  for (const Pose& p : truth) {
+    int hits = 0;
+    for (const Match& m : found)
+      if (std::hypot(m.center_px.x - p.x, m.center_px.y - p.y) < 1.0 && angle_diff(m.angle_deg, p.angle) < 0.5) ++hits;
+    CAPTURE(p.x); CAPTURE(p.y); CAPTURE(p.angle);
+    CHECK(hits == 1);
+  }
+}
+
+TEST_CASE("ROI, angle range, L1/L2 methods and the work budget") {
+  const int size = 64;
+  const cv::Mat master = texture(400, 400, 11);
+  const cv::Rect crop(200 - size / 2, 200 - size / 2, size, size);
+  const cv::Mat templ = master(crop).clone();
+  cv::Mat scene = texture(480, 360, 6, 1.0);
+  render(master, crop, {120.2, 150.7, 20.0}, scene, false);
+  render(master, crop, {350.5, 200.1, -25.0}, scene, false);
+
+  SUBCASE("the ROI keeps only the part centred inside it") {
+    const MatchModel model = MatchModel::train(templ, cv::Mat(), ModelParams{});
+    SearchParams sp;
+    sp.max_matches = 5;
+    sp.roi = cv::Rect(250, 100, 200, 200);
+    Searcher s;
+    const auto found = s.find(model, scene, sp);
+    REQUIRE(found.size() == 1);
+    CHECK(std::abs(found[0].center_px.x - 350.5) < 0.2);
+    CHECK(std::abs(found[0].angle_deg + 25.0) < 0.2);
+  }
+  SUBCASE("an angle range excludes parts outside it") {
+    ModelParams mp;
+    mp.angle_min_deg = 0;
+    mp.angle_max_deg = 45;
+    const MatchModel model = MatchModel::train(templ, cv::Mat(), mp);
+    SearchParams sp;
+    sp.max_matches = 5;
+    sp.min_score = 0.8;
+    Searcher s;
+    const auto found = s.find(model, scene, sp);
+    REQUIRE(found.size() == 1);
+    CHECK(std::abs(found[0].angle_deg - 20.0) < 0.2);
+  }
+  SUBCASE("L1 and L2 locate the parts too") {
+    for (ScoreMethod m : {ScoreMethod::l1, ScoreMethod::l2}) {
+      ModelParams mp;
+      mp.method = m;
+      const MatchModel model = MatchModel::train(templ, cv::Mat(), mp);
+      SearchParams sp;
+      sp.max_matches = 2;
+      sp.min_score = 0.6;
+      Searcher s;
+      const auto found = s.find(model, scene, sp);
+      REQUIRE(found.size() == 2);
+      for (const Match& f : found) {
+        const bool a = std::hypot(f.center_px.x - 120.2, f.center_px.y - 150.7) < 0.3;
+        const bool b = std::hypot(f.center_px.x - 350.5, f.center_px.y - 200.1) < 0.3;
+        CHECK((a || b));
+      }
+    }
+  }
+  SUBCASE("a small work budget stops the search and says so") {
+    const MatchModel model = MatchModel::train(templ, cv::Mat(), ModelParams{});
+    SearchParams sp;
+    sp.work_budget = 1000;
+    Searcher s;
+    const auto found = s.find(model, scene, sp);
+    CHECK(s.last_stats().budget_exhausted);
+    CHECK(found.empty());
+    sp.work_budget = 0;
+    CHECK(s.find(model, scene, sp).size() == 1);
+    CHECK_FALSE(s.last_stats().budget_exhausted);
+  }
+}
+
+TEST_CASE("scale range: a part 15% larger is found with its scale") {
+  const int size = 64;
+  const cv::Mat master = texture(500, 500, 21, 3.0);
+  const cv::Rect crop(250 - size / 2, 250 - size / 2, size, size);
+  const cv::Mat templ = master(crop).clone();
+  const double truth_scale = 1.15, angle = 33.0;
+  const cv::Point2d c(crop.x + (size - 1) / 2.0, crop.y + (size - 1) / 2.0), p(240.4, 180.6);
+  cv::Mat a = cv::getRotationMatrix2D(c, angle, truth_scale);
+  a.at<double>(0, 2) += p.x - c.x;
+  a.at<double>(1, 2) += p.y - c.y;
+  cv::Mat scene;
+  cv::warpAffine(master, scene, a, cv::Size(480, 360), cv::INTER_CUBIC, cv::BORDER_REFLECT);
+  ModelParams mp;
+  mp.scale_min = 0.9;
+  mp.scale_max = 1.25;
+  const MatchModel model = MatchModel::train(templ, cv::Mat(), mp);
+  Searcher s;
+  const auto found = s.find(model, scene, SearchParams{});
+  REQUIRE(found.size() == 1);
+  CHECK(std::hypot(found[0].center_px.x - p.x, found[0].center_px.y - p.y) < 0.5);
+  CHECK(angle_diff(found[0].angle_deg, angle) < 0.5);
+  CHECK(std::abs(found[0].scale - truth_scale) < 0.01);
+}
+
+TEST_CASE("a warm search allocates no new model state and returns the same result") {
+  const cv::Mat master = texture(400, 400, 31);
+  const cv::Mat templ = master(cv::Rect(168, 168, 64, 64)).clone();
+  const MatchModel model = MatchModel::train(templ, cv::Mat(), ModelParams{});
+  const std::size_t bytes = model.memory_bytes();
+  cv::Mat scene;
+  render(master, cv::Rect(168, 168, 64, 64), {200.5, 150.25, 60.0}, scene = cv::Mat(320, 400, CV_8UC1, cv::Scalar(0)), true);
+  Searcher s;
+  std::vector<Match> a, b;
+  s.find(model, scene, SearchParams{}, a);
+  s.find(model, scene, SearchParams{}, b);
+  REQUIRE(a.size() == 1);
+  REQUIRE(b.size() == 1);
+  CHECK(a[0].center_px == b[0].center_px);
+  CHECK(a[0].angle_deg == b[0].angle_deg);
+  CHECK(model.memory_bytes() == bytes);
+}
+
+TEST_CASE("train rejects bad input") {
+  cv::Mat t(32, 32, CV_8UC1, cv::Scalar(0));
+  CHECK_THROWS_AS(MatchModel::train(cv::Mat(4, 4, CV_8UC1), cv::Mat(), ModelParams{}), std::invalid_argument);
+  CHECK_THROWS_AS(MatchModel::train(cv::Mat(32, 32, CV_32F), cv::Mat(), ModelParams{}), std::invalid_argument);
+  CHECK_THROWS_AS(MatchModel::train(t, cv::Mat(16, 16, CV_8UC1), ModelParams{}), std::invalid_argument);
+  CHECK_THROWS_AS(MatchModel::train(t, cv::Mat(32, 32, CV_8UC1, cv::Scalar(0)), ModelParams{}), std::invalid_argument);
+  ModelParams bad;
+  bad.scale_min = 0;
+  CHECK_THROWS_AS(MatchModel::train(t, cv::Mat(), bad), std::invalid_argument);
+}
