@@ -2,6 +2,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <numbers>
 #include <random>
 
@@ -68,6 +69,12 @@ void add_noise(cv::Mat& img, double sigma, int seed) {
   s.convertTo(img, CV_8U);
 }
 
+// Three scenes per size by default; CELL_VISION_TRIALS=N for a long run.
+int trials_per_size() {
+  const char* e = std::getenv("CELL_VISION_TRIALS");
+  return e ? std::max(1, std::atoi(e)) : 3;
+}
+
 }  // namespace
 
 TEST_CASE("rotated and shifted textured templates 48..200 px are found within 0.1 px and 0.1 deg over +-180") {
@@ -81,7 +88,7 @@ TEST_CASE("rotated and shifted textured templates 48..200 px are found within 0.
     const cv::Mat templ = master(crop).clone();
     const MatchModel model = MatchModel::train(templ, cv::Mat(), ModelParams{});
     Searcher searcher;
-    for (int k = 0; k < 3; ++k) {
+    for (int k = 0; k < trials_per_size(); ++k) {
       const cv::Size ss = size > 128 ? cv::Size(480, 400) : cv::Size(400, 320);
       std::uniform_real_distribution<double> ux(size * 0.75, ss.width - size * 0.75), uy(size * 0.75, ss.height - size * 0.75);
       std::uniform_real_distribution<double> ua(-180.0, 180.0);
@@ -98,6 +105,7 @@ TEST_CASE("rotated and shifted textured templates 48..200 px are found within 0.
       CHECK(dp < 0.1);
       CHECK(da < 0.1);
       CHECK(found[0].score > 0.8);
+      if (std::getenv("CELL_VISION_VERBOSE")) MESSAGE(size << " " << dp << " " << da);
       worst_px = std::max(worst_px, dp);
       worst_deg = std::max(worst_deg, da);
       ++trials;

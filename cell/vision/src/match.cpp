@@ -63,6 +63,7 @@ struct SearchScratch {
   std::vector<Candidate> top;
   std::vector<Match> found;
   std::vector<PosePeak> peaks;
+  SpanTemplate fine[3];
   SearchStats stats;
   SearchParams params;
   const Kernels* k = nullptr;
@@ -178,7 +179,10 @@ struct Scorer {
 
   // Similarity of pose p at box top-left (x, y) on level l; -2 when the box leaves the image.
   double at(int l, int p, int x, int y) const {
-    const SpanTemplate& t = md.levels[static_cast<std::size_t>(l)].poses[static_cast<std::size_t>(p)];
+    return at(l, md.levels[static_cast<std::size_t>(l)].poses[static_cast<std::size_t>(p)], x, y);
+  }
+
+  double at(int l, const SpanTemplate& t, int x, int y) const {
     const cv::Mat& img = s.pyr[static_cast<std::size_t>(l)];
     if (x < 0 || y < 0 || x + t.box_w > img.cols || y + t.box_h > img.rows) return -2;
     const std::uint8_t* ptr = img.ptr<std::uint8_t>(y) + x;
@@ -268,8 +272,19 @@ void parabola(double a, double b, double c, double& off, double& value) {
   value = b - 0.25 * (a - c) * off;
 }
 
+// Score falls off with angle roughly like a Gaussian; a parabola through the logarithms fits that
+// exactly, a plain parabola is biased towards the middle sample. Falls back to the plain one.
+void log_parabola(double a, double b, double c, double& off, double& value) {
+  if (a > 1e-3 && b > 1e-3 && c > 1e-3) {
+    parabola(std::log(a), std::log(b), std::log(c), off, value);
+    value = std::exp(value);
+    return;
+  }
+  parabola(a, b, c, off, value);
+}
+
 // Best position of one pose near the box top-left (x, y): hill climb on 3x3 neighbourhoods.
-PosePeak climb(const Scorer& sc, int l, int pose, int x, int y, int radius) {
+PosePeak climb(const Scorer& sc, int l, const SpanTemplate& t, int pose, int x, int y, int radius) {
   PosePeak pk;
   pk.pose = pose;
   int cx = x, cy = y;
@@ -277,7 +292,7 @@ PosePeak climb(const Scorer& sc, int l, int pose, int x, int y, int radius) {
     double best = -3;
     for (int dy = -radius; dy <= radius; ++dy)
       for (int dx = -radius; dx <= radius; ++dx) {
-        const double v = sc.at(l, pose, x + dx, y + dy);
+        const double v = sc.at(l, t, x + dx, y + dy);
         if (v > best) best = v, cx = x + dx, cy = y + dy;
       }
   }
@@ -286,7 +301,7 @@ PosePeak climb(const Scorer& sc, int l, int pose, int x, int y, int radius) {
     int bi = 1, bj = 1;
     for (int dy = -1; dy <= 1; ++dy)
       for (int dx = -1; dx <= 1; ++dx) {
-        g[dy + 1][dx + 1] = sc.at(l, pose, cx + dx, cy + dy);
+        g[dy + 1][dx + 1] = sc.at(l, t, cx + dx, cy + dy);
         if (g[dy + 1][dx + 1] > g[bi][bj]) bi = dy + 1, bj = dx + 1;
       }
     if (g[1][1] <= -2) return pk;
@@ -333,7 +348,7 @@ bool refine_level(const Scorer& sc, int l, Candidate& c, cv::Point2d centre, int
       if (pk.pose == p) return &pk;
     const SpanTemplate& t = lv.poses[static_cast<std::size_t>(p)];
     const int bx = static_cast<int>(std::lround(x - t.cx)), by = static_cast<int>(std::lround(y - t.cy));
-    peaks.push_back(climb(sc, l, p, bx, by, radius));
+    peaks.push_back(climb(sc, l, t, p, bx, by, radius));
     return &peaks.back();
   };
   // The three nearest angles (x three scales), extended while the best sits on the edge.
@@ -369,7 +384,7 @@ bool refine_level(const Scorer& sc, int l, Candidate& c, cv::Point2d centre, int
   const PosePeak* ap = score_pose(angle_step_index(lv, best_a, 1), best_s);
   if (am && ap && am->valid() && ap->valid()) {
     double off = 0, v = 0;
-    parabola(am->peak, best->peak, ap->peak, off, v);
+    log_parabola(am->peak, best->peak, ap->peak, off, v);
     angle += off * lv.angle_step;
   }
   double scale = lv.scales[static_cast<std::size_t>(best_s)];
@@ -390,6 +405,34 @@ bool refine_level(const Scorer& sc, int l, Candidate& c, cv::Point2d centre, int
   c.scale = scale;
   c.score = best->score;
   return true;
+}
+
+// Full resolution, after refine_level: the pose grid's step limits the angle fit, so the pose at
+// the fitted angle is built on the fly (scratch, no allocation once warm) and the position is
+// fitted again there; for coarse grids (small templates) the angle is refitted at a third of the
+// step as well.
+void refine_fine(const Scorer& sc, Candidate& c) {
+  const Level& lv = sc.md.levels[0];
+  SearchScratch& s = sc.s;
+  const bool refit_angle = lv.angles.size() > 1 && lv.angle_step > 1.0;
+  const double h = lv.angle_step / 3.0;
+  PosePeak pk[3];
+  for (int i = 0; i < 3; ++i) {
+    if (i != 1 && !refit_angle) continue;
+    SpanTemplate& t = s.fine[i];
+    detail::make_span_template(lv.templ, lv.mask, c.angle + (i - 1) * h, c.scale, t);
+    pk[i] = climb(sc, 0, t, i, static_cast<int>(std::lround(c.x - t.cx)), static_cast<int>(std::lround(c.y - t.cy)), 1);
+  }
+  if (!pk[1].valid()) return;
+  const SpanTemplate& t = s.fine[1];
+  c.x = pk[1].bx + t.cx + pk[1].sx;
+  c.y = pk[1].by + t.cy + pk[1].sy;
+  c.score = std::max(c.score, pk[1].score);
+  if (refit_angle && pk[0].valid() && pk[2].valid()) {
+    double off = 0, v = 0;
+    log_parabola(pk[0].peak, pk[1].peak, pk[2].peak, off, v);
+    c.angle += off * h;
+  }
 }
 
 // ---- top level -------------------------------------------------------------------------------
@@ -651,6 +694,7 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
     // Without a pyramid the scan was at full resolution: refine in place for the subpixel fit.
     if (L == 0) alive = refine_level(sc, 0, c, cv::Point2d(c.x, c.y), 1);
     if (!alive) continue;
+    refine_fine(sc, c);
     Match m;
     m.center_px = cv::Point2d(c.x + region.x, c.y + region.y);
     m.angle_deg = normalize_angle(c.angle);
