@@ -38,7 +38,7 @@ void score_arm(const sim::Line& line, const std::set<std::uint64_t>& rejected, R
     sum += std::abs(s.position_error_mm);
     t.reject_error_max_mm = std::max(t.reject_error_max_mm, std::abs(s.position_error_mm));
   }
-  if (t.strikes_on_rejected_part) t.reject_error_mean_mm = sum / t.strikes_on_rejected_part;
+  if (t.strikes_on_rejected_part) t.reject_error_mean_mm = sum / static_cast<double>(t.strikes_on_rejected_part);
   for (auto idx : rejected) {
     if (!struck.contains(idx)) ++t.rejected_not_struck;
   }
@@ -115,7 +115,7 @@ RunTable sum_tables(const std::vector<RunTable>& tables) {
     s.reject_error_max_mm = std::max(s.reject_error_max_mm, t.reject_error_max_mm);
     s.belt_speed_mm_s = t.belt_speed_mm_s;
   }
-  if (s.strikes_on_rejected_part) s.reject_error_mean_mm = error_sum / s.strikes_on_rejected_part;
+  if (s.strikes_on_rejected_part) s.reject_error_mean_mm = error_sum / static_cast<double>(s.strikes_on_rejected_part);
   return s;
 }
 

@@ -27,7 +27,7 @@ class Progress {
     last_ = now;
     const double s = std::chrono::duration<double>(now - start_).count();
     std::fprintf(stderr, "\r%s: %llu/%d parts, %.0f frames/s, %llu rejected   ", label_.c_str(),
-                 static_cast<unsigned long long>(c.parts), total_, c.frames / std::max(s, 1e-9),
+                 static_cast<unsigned long long>(c.parts), total_, static_cast<double>(c.frames) / std::max(s, 1e-9),
                  static_cast<unsigned long long>(c.rejected));
   }
   void done() {

@@ -59,7 +59,7 @@ void Line::lay_out_parts() {
     p.look.angle_deg = config_.product == Product::gear ? unit(rng) * 360.0 - 180.0
                                                         : (unit(rng) * 2.0 - 1.0) * 3.0;
     if (unit(rng) < config_.defect_rate) {
-      p.look.defect = defects[static_cast<std::size_t>(unit(rng) * defects.size()) % defects.size()];
+      p.look.defect = defects[rng() % defects.size()];
     }
     p.u_mm = u;
     p.y_mm = (unit(rng) * 2.0 - 1.0) * y_span;
