@@ -18,7 +18,9 @@ struct RejectReasonsEnabled {
 };
 
 struct Recipe {
-  std::string name;               // product name, e.g. "gear20"
+  int schema_version = 1;         // of recipe.yaml; see docs/recipes.md
+  std::string name;               // product name, e.g. "gear20" (also the folder's name)
+  std::string description;        // free text for the operator
   int number = 0;                 // what the PLC selects (1..65535)
   std::filesystem::path folder;   // where recipe.yaml was read from
   MatchMethod method = MatchMethod::ncc;
@@ -38,6 +40,8 @@ struct Recipe {
   cv::Mat template_image;         // CV_8UC1, the golden part
   cv::Mat template_mask;          // CV_8UC1, 255 = part, 0 = don't care (background); may be empty
   double template_px_per_mm = 3.0;  // scale the template was taught at
+  std::filesystem::path template_image_file;  // as resolved inside `folder`
+  std::filesystem::path template_mask_file;   // empty when there is no mask
 };
 
 const char* to_string(MatchMethod m);
