@@ -1,6 +1,7 @@
 # cell_app: configuration, the real-time loop, the CLI. The only place where everything meets.
 add_library(cell_app
   src/run_command.cpp
+  src/recipe_command.cpp
 )
 target_include_directories(cell_app PUBLIC include)
 target_link_libraries(cell_app PUBLIC cell_vision cell_tracking cell_camera cell_sim plc_io recipes

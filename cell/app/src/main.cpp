@@ -7,6 +7,7 @@ int main(int argc, char** argv) {
   CLI::App cli{"cell: controller of a conveyor inspection and sorting cell"};
   cli.require_subcommand(1);
   cell::app::add_run_command(cli);
+  cell::app::add_recipe_command(cli);
   CLI11_PARSE(cli, argc, argv);
   return 0;
 }

@@ -7,5 +7,8 @@ class App;
 namespace cell::app {
 
 void add_run_command(CLI::App& cli);
+void add_recipe_command(CLI::App& cli);
+void add_calibrate_command(CLI::App& cli);
+void add_teach_command(CLI::App& cli);
 
 }  // namespace cell::app
