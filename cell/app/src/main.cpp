@@ -13,6 +13,7 @@ int main(int argc, char** argv) {
   cli.footer("Run `cell SUBCOMMAND --help` for each subcommand's options.");
   cell::app::add_run_command(cli);
   cell::app::add_history_command(cli);
+  cell::app::add_recipe_command(cli);
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
