@@ -3,6 +3,10 @@
 add_library(plc_io
   src/clock.cpp
   src/io_status.cpp
+  src/register_words.cpp
+  src/modbus_frame.cpp
+  src/plc_map.cpp
+  src/modbus_server.cpp
 )
 target_include_directories(plc_io PUBLIC include)
 target_link_libraries(plc_io PUBLIC Threads::Threads spdlog::spdlog fmt::fmt PkgConfig::MODBUS PkgConfig::GPIOD)
