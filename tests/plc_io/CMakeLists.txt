@@ -1,0 +1,5 @@
+# plc_io tests. unit: pure parts; integration: the server on loopback against our own frames and
+# against independent clients (pymodbus, mbpoll), remote I/O against a libmodbus peer.
+cell_add_test(test_plc_io_words SOURCES test_register_words.cpp LIBS plc_io LABELS unit)
+cell_add_test(test_plc_io_frame SOURCES test_modbus_frame.cpp LIBS plc_io LABELS unit)
+cell_add_test(test_plc_io_map SOURCES test_plc_map.cpp LIBS plc_io LABELS unit)
