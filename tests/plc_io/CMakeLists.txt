@@ -4,3 +4,5 @@ cell_add_test(test_plc_io_words SOURCES test_register_words.cpp LIBS plc_io LABE
 cell_add_test(test_plc_io_frame SOURCES test_modbus_frame.cpp LIBS plc_io LABELS unit)
 cell_add_test(test_plc_io_map SOURCES test_plc_map.cpp LIBS plc_io LABELS unit)
 cell_add_test(test_plc_io_server SOURCES test_modbus_server.cpp LIBS plc_io LABELS integration)
+cell_add_test(test_plc_io_clients SOURCES test_independent_clients.cpp LIBS plc_io nlohmann_json::nlohmann_json
+  LABELS integration)
