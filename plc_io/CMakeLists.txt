@@ -7,6 +7,10 @@ add_library(plc_io
   src/modbus_frame.cpp
   src/plc_map.cpp
   src/modbus_server.cpp
+  src/modbus_link.cpp
+  src/modbus_coil_reject_output.cpp
+  src/actuator.cpp
+  src/belt_sources.cpp
 )
 target_include_directories(plc_io PUBLIC include)
 target_link_libraries(plc_io PUBLIC Threads::Threads spdlog::spdlog fmt::fmt PkgConfig::MODBUS PkgConfig::GPIOD)

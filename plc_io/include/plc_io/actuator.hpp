@@ -1,0 +1,84 @@
+#pragma once
+// The actuation thread: a queue of scheduled reject pulses, fired through a RejectOutput at their
+// time (absolute-time sleep through the Clock) or at a belt travel (re-estimated from the belt's
+// position and speed, so stops and speed changes do not move the reject point). Each firing's
+// lateness is measured. Two ways to run: start() a real-time thread, or step it under virtual
+// time with fire_due(until).
+#include <condition_variable>
+#include <cstdint>
+#include <mutex>
+#include <optional>
+#include <thread>
+#include <vector>
+
+#include "plc_io/belt_position.hpp"
+#include "plc_io/clock.hpp"
+#include "plc_io/reject_output.hpp"
+
+namespace plc_io {
+
+struct ActuatorConfig {
+  TimeNs pulse_ns = ns_from_ms(30);
+  TimeNs fine_sleep_ns = ns_from_ms(2);   // the last stretch is one absolute sleep
+  TimeNs belt_poll_ns = ns_from_ms(1);    // travel entries: how often the belt is re-read
+  bool try_realtime_priority = true;      // SCHED_FIFO if allowed; the thread works without it
+};
+
+struct FiredPulse {
+  std::uint32_t part_id = 0;
+  TimeNs scheduled = 0;  // for travel entries: when the belt reached the travel (interpolated)
+  TimeNs fired = 0;      // the clock at the pulse() call
+  TimeNs lateness() const { return fired - scheduled; }
+  IoStatus status;
+};
+
+class Actuator {
+ public:
+  // `belt` may be null when only time entries are used.
+  Actuator(RejectOutput& output, Clock& clock, ActuatorConfig config, BeltPosition* belt = nullptr);
+  Actuator(const Actuator&) = delete;
+  Actuator& operator=(const Actuator&) = delete;
+  ~Actuator();
+
+  void schedule_at_time(TimeNs at, std::uint32_t part_id);
+  void schedule_at_travel(double travel_mm, std::uint32_t part_id);
+  void set_inhibit(bool inhibit);  // while set, due pulses are dropped (counted), not fired
+
+  void start();
+  void stop();
+  // Virtual time: fires, in order, every entry due at or before `until` (the clock is moved to
+  // each entry's time first). Travel entries are due when the belt read at `until` reaches them;
+  // their time is interpolated between the previous step and `until`. Returns how many fired.
+  std::size_t fire_due(TimeNs until);
+
+  std::vector<FiredPulse> take_fired();
+  std::size_t pending() const;
+  std::uint64_t inhibited() const;
+
+ private:
+  struct Entry {
+    TimeNs at = 0;              // time entries
+    std::optional<double> travel_mm;  // travel entries
+    std::uint32_t part_id = 0;
+  };
+  void run();
+  void fire(const Entry& e, TimeNs scheduled);
+  std::optional<TimeNs> next_time_due(TimeNs now, std::size_t& index);
+
+  RejectOutput& output_;
+  Clock& clock_;
+  ActuatorConfig config_;
+  BeltPosition* belt_;
+  mutable std::mutex mutex_;
+  std::condition_variable wake_;
+  std::vector<Entry> queue_;
+  std::vector<FiredPulse> fired_;
+  bool inhibit_ = false;
+  std::uint64_t inhibited_ = 0;
+  bool running_ = false;
+  std::thread thread_;
+  BeltSample last_sample_{};
+  bool have_sample_ = false;
+};
+
+}  // namespace plc_io
