@@ -7,3 +7,4 @@ cell_add_test(test_plc_io_server SOURCES test_modbus_server.cpp LIBS plc_io LABE
 cell_add_test(test_plc_io_clients SOURCES test_independent_clients.cpp LIBS plc_io nlohmann_json::nlohmann_json
   LABELS integration)
 cell_add_test(test_plc_io_remote_io SOURCES test_remote_io.cpp LIBS plc_io LABELS integration)
+cell_add_test(test_plc_io_stress SOURCES test_modbus_stress.cpp LIBS plc_io LABELS integration)
