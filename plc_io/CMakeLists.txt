@@ -11,6 +11,9 @@ add_library(plc_io
   src/modbus_coil_reject_output.cpp
   src/actuator.cpp
   src/belt_sources.cpp
+  src/quadrature.cpp
+  src/reject_confirm.cpp
+  src/gpio.cpp
 )
 target_include_directories(plc_io PUBLIC include)
 target_link_libraries(plc_io PUBLIC Threads::Threads spdlog::spdlog fmt::fmt PkgConfig::MODBUS PkgConfig::GPIOD)

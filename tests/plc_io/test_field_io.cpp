@@ -1,0 +1,143 @@
+// Pure field-I/O pieces (quadrature decoding, confirmation window, configured-speed belt) and
+// the GPIO backends' configuration errors (no GPIO chip is needed for those).
+#include <doctest/doctest.h>
+
+#include <filesystem>
+
+#include "plc_io/belt_sources.hpp"
+#include "plc_io/gpio.hpp"
+#include "plc_io/quadrature.hpp"
+#include "plc_io/reject_confirm.hpp"
+
+using namespace plc_io;
+
+TEST_CASE("quadrature: a forward Gray sequence counts up by one per edge, backward counts down") {
+  QuadratureDecoder q;
+  q.reset(false, false);
+  const bool fwd[][2] = {{false, true}, {true, true}, {true, false}, {false, false}};
+  for (int cycle = 0; cycle < 25; ++cycle)
+    for (const auto& s : fwd) q.on_levels(s[0], s[1]);
+  CHECK(q.count() == 100);
+  for (int cycle = 0; cycle < 10; ++cycle)
+    for (int i = 3; i >= 0; --i) q.on_levels(fwd[(i + 3) % 4][0], fwd[(i + 3) % 4][1]);
+  CHECK(q.count() == 60);
+  CHECK(q.errors() == 0);
+}
+
+TEST_CASE("quadrature: per-line edge events decode like sampled levels") {
+  QuadratureDecoder q;
+  q.reset(false, false);
+  for (int i = 0; i < 10; ++i) {  // B rises, A rises, B falls, A falls: forward
+    q.on_line(false, true);
+    q.on_line(true, true);
+    q.on_line(false, false);
+    q.on_line(true, false);
+  }
+  CHECK(q.count() == 40);
+}
+
+TEST_CASE("quadrature: both lines changing at once is an error, not a count") {
+  QuadratureDecoder q;
+  q.reset(false, false);
+  q.on_levels(true, true);
+  CHECK(q.count() == 0);
+  CHECK(q.errors() == 1);
+  q.on_levels(true, true);  // no change: nothing
+  CHECK(q.errors() == 1);
+}
+
+TEST_CASE("confirmation inside the window confirms; a missing one latches the fault and counts") {
+  RejectConfirmWatcher w(ConfirmConfig{ns_from_ms(100)});
+  w.expect(1, ns_from_ms(0));
+  w.expect(2, ns_from_ms(50));
+  w.expect(3, ns_from_ms(400));
+  w.on_confirm(ns_from_ms(30));     // confirms 1
+  auto d = w.poll(ns_from_ms(200)); // 2's window (until 150) passed
+  REQUIRE(d.size() == 2);
+  CHECK(d[0].part_id == 1);
+  CHECK(d[0].confirmed);
+  CHECK(d[1].part_id == 2);
+  CHECK_FALSE(d[1].confirmed);
+  CHECK(w.fault());
+  CHECK(w.missing() == 1);
+  w.clear_fault();
+  w.on_confirm(ns_from_ms(450));
+  d = w.poll(ns_from_ms(600));
+  REQUIRE(d.size() == 1);
+  CHECK(d[0].confirmed);
+  CHECK_FALSE(w.fault());
+  CHECK(w.confirmed() == 2);
+}
+
+TEST_CASE("a confirmation edge with no pulse open is counted as unexpected") {
+  RejectConfirmWatcher w(ConfirmConfig{ns_from_ms(100)});
+  w.on_confirm(ns_from_ms(10));
+  CHECK(w.unexpected() == 1);
+  w.expect(1, ns_from_ms(100));
+  w.on_confirm(ns_from_ms(50));  // before the pulse: not its confirmation
+  CHECK(w.unexpected() == 2);
+  CHECK(w.poll(ns_from_ms(300)).size() == 1);
+  CHECK(w.missing() == 1);
+}
+
+TEST_CASE("a late confirmation does not rescue a pulse whose window closed") {
+  RejectConfirmWatcher w(ConfirmConfig{ns_from_ms(100)});
+  w.expect(1, 0);
+  w.on_confirm(ns_from_ms(150));
+  CHECK(w.missing() == 1);
+  CHECK(w.unexpected() == 1);
+  CHECK(w.fault());
+}
+
+TEST_CASE("configured-speed belt integrates through speed changes and stops") {
+  ConfiguredSpeedBelt b(100.0);
+  BeltSample s;
+  b.set_speed(ns_from_s(2), 0.0);
+  b.read(ns_from_s(3), s);
+  CHECK(s.travel_mm == doctest::Approx(200.0));
+  CHECK(s.speed_mm_s == 0.0);
+  b.set_speed(ns_from_s(4), 50.0);
+  b.read(ns_from_s(6), s);
+  CHECK(s.travel_mm == doctest::Approx(300.0));
+}
+
+TEST_CASE("speed estimator: finite difference over its window") {
+  SpeedEstimator e(ns_from_ms(100));
+  CHECK(e.update(0, 0.0) == 0.0);
+  CHECK(e.update(ns_from_ms(50), 10.0) == 0.0);  // window not reached: previous estimate
+  CHECK(e.update(ns_from_ms(100), 25.0) == doctest::Approx(250.0));
+}
+
+TEST_CASE("GPIO configuration errors name the key") {
+  GpioQuadratureConfig q;
+  q.line_b = q.line_a;
+  CHECK(validate(q).rfind("line_b:", 0) == 0);
+  q.line_b = 1;
+  q.mm_per_count = -1;
+  CHECK(validate(q).rfind("mm_per_count:", 0) == 0);
+  GpioLineConfig l;
+  l.chip = "";
+  CHECK(validate(l).rfind("chip:", 0) == 0);
+  VirtualClock clock;
+  GpioRejectOutput out(l, clock);
+  CHECK(out.open().code == IoCode::config);
+}
+
+TEST_CASE("a GPIO chip that does not exist fails open() with a status naming it, and pulses refuse") {
+  VirtualClock clock;
+  GpioLineConfig l;
+  l.chip = "gpiochip-that-does-not-exist";
+  GpioRejectOutput out(l, clock);
+  const auto st = out.open();
+  CHECK(st.code == IoCode::unavailable);
+  CHECK(st.message.find("gpiochip-that-does-not-exist") != std::string::npos);
+  CHECK(out.pulse(0, ns_from_ms(10)).code == IoCode::not_open);
+  GpioQuadratureConfig q;
+  q.chip = "/dev/no-such-gpiochip";
+  GpioQuadratureEncoder enc(q);
+  CHECK(enc.open().code == IoCode::unavailable);
+  BeltSample s;
+  CHECK(enc.read(0, s).code == IoCode::not_open);
+  GpioEdgeInput in(l, clock);
+  CHECK_FALSE(in.open().ok());
+}
