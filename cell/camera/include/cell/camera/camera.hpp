@@ -28,6 +28,9 @@ class Camera : public plc_io::Device {
   // Waits up to `timeout` for the next complete frame. Only complete, successful buffers are
   // returned: a decision is never made on a partial image.
   virtual plc_io::IoStatus grab(Frame& out, plc_io::TimeNs timeout) = 0;
+  // True once a finite source (a video file, an image sequence) has delivered its last frame;
+  // grab() then returns `unavailable`. A live camera never ends.
+  virtual bool at_end() const { return false; }
 };
 
 }  // namespace cell::camera
