@@ -281,8 +281,9 @@ IoStatus AravisCamera::Impl::configure_and_start() {
 }
 
 void AravisCamera::Impl::release() {
-  if (camera != nullptr && stream != nullptr) {
-    // Fails on a camera that is gone; nothing more to do about it here.
+  // Every command to a camera that is gone costs Aravis 5 retries x 500 ms; after control-lost
+  // the camera is not ours to command anyway, so do not ask it to stop.
+  if (camera != nullptr && stream != nullptr && !control.lost.load()) {
     Error ignored;
     arv_camera_stop_acquisition(camera, ignored.out());
   }

@@ -1,0 +1,308 @@
+// AravisCamera against the real Aravis stack and its fake GigE Vision camera
+// (arv-fake-gv-camera-0.8) speaking GVCP/GVSP on 127.0.0.1.
+//
+// The test process first moves itself into a private network namespace with only loopback up
+// (unshare(CLONE_NEWNET)), because Aravis discovery broadcasts on every interface; children (the
+// fake camera) and Aravis's threads inherit it. Without the privilege to do that it skips, saying so.
+#include <doctest/doctest.h>
+
+#include <net/if.h>
+#include <sched.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/ioctl.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cstring>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <fmt/format.h>
+#include <opencv2/core.hpp>
+
+#include "cell/camera/aravis_camera.hpp"
+
+extern char** environ;
+
+using namespace cell::camera;
+using plc_io::IoCode;
+using plc_io::IoStatus;
+using plc_io::ms_from_ns;
+using plc_io::ns_from_ms;
+using plc_io::TimeNs;
+
+namespace {
+
+constexpr const char* kFakeCameraProgram = "arv-fake-gv-camera-0.8";
+constexpr const char* kSerial = "CELLT1";
+constexpr const char* kDeviceId = "Aravis-Fake-CELLT1";  // "<vendor>-<model>-<serial>"
+
+// Brings `lo` up in the current network namespace.
+std::string loopback_up() {
+  const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+  if (fd < 0) return std::string("socket: ") + std::strerror(errno);
+  ifreq request{};
+  std::strncpy(request.ifr_name, "lo", IFNAMSIZ - 1);
+  int rc = ::ioctl(fd, SIOCGIFFLAGS, &request);
+  if (rc == 0) {
+    request.ifr_flags = static_cast<short>(request.ifr_flags | IFF_UP | IFF_RUNNING);
+    rc = ::ioctl(fd, SIOCSIFFLAGS, &request);
+  }
+  const int err = errno;
+  ::close(fd);
+  return rc == 0 ? std::string() : std::string("bringing lo up: ") + std::strerror(err);
+}
+
+// Every interface the process can see; in the private namespace only "lo".
+std::vector<std::string> interfaces() {
+  std::vector<std::string> names;
+  if (struct if_nameindex* list = ::if_nameindex()) {
+    for (struct if_nameindex* i = list; i->if_index != 0; ++i) names.emplace_back(i->if_name);
+    ::if_freenameindex(list);
+  }
+  return names;
+}
+
+// Empty when the process now sees loopback only; else why not.
+std::string enter_private_network() {
+  static const std::string result = [] {
+    if (::unshare(CLONE_NEWNET) != 0)
+      return fmt::format("unshare(CLONE_NEWNET) failed: {} (needs root or CAP_SYS_ADMIN)",
+                         std::strerror(errno));
+    if (std::string why = loopback_up(); !why.empty()) return why;
+    for (const std::string& name : interfaces())
+      if (name != "lo") return fmt::format("interface '{}' is still visible", name);
+    return std::string();
+  }();
+  return result;
+}
+
+#define SKIP_WITHOUT_PRIVATE_NETWORK()                                                   \
+  do {                                                                                   \
+    const std::string why_not = enter_private_network();                                 \
+    if (!why_not.empty()) {                                                              \
+      MESSAGE("SKIPPED: cannot run Aravis in a private network namespace: " << why_not); \
+      return;                                                                            \
+    }                                                                                    \
+  } while (false)
+
+// The fake camera as a child process, killed for good at the end of the test.
+class FakeCamera {
+ public:
+  explicit FakeCamera(std::vector<std::string> extra = {}) : extra_(std::move(extra)) { start(); }
+  FakeCamera(const FakeCamera&) = delete;
+  FakeCamera& operator=(const FakeCamera&) = delete;
+  ~FakeCamera() { kill(); }
+
+  void start() {
+    std::vector<std::string> args{kFakeCameraProgram, "-i", "127.0.0.1", "-s", kSerial};
+    args.insert(args.end(), extra_.begin(), extra_.end());
+    std::vector<char*> argv;
+    for (std::string& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    const int rc = ::posix_spawnp(&pid_, kFakeCameraProgram, nullptr, nullptr, argv.data(), environ);
+    REQUIRE_MESSAGE(rc == 0, kFakeCameraProgram << " cannot be started (" << std::strerror(rc)
+                                                << "): install Debian's aravis-tools");
+  }
+  void kill() {
+    if (pid_ <= 0) return;
+    ::kill(pid_, SIGKILL);
+    int status = 0;
+    ::waitpid(pid_, &status, 0);
+    pid_ = -1;
+  }
+
+ private:
+  std::vector<std::string> extra_;
+  pid_t pid_ = -1;
+};
+
+AravisCameraConfig fake_camera_config() {
+  AravisCameraConfig c;
+  c.device_id = kDeviceId;
+  c.width = 320;
+  c.height = 240;
+  c.frame_rate_hz = 100.0;
+  // The fake camera scales its ramp by 1 + gain + log10(exposure_us / 10000): these give scale 1,
+  // so each frame is exactly (x + y + block id) mod 255.
+  c.exposure_time_us = 10000.0;
+  c.gain_db = 0.0;
+  c.buffer_count = 4;
+  c.frame_timeout = ns_from_ms(300);
+  return c;
+}
+
+// The camera starts in a moment; each failed discovery costs Aravis 1 s, so try a few times.
+IoStatus open_when_ready(AravisCamera& camera) {
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  IoStatus s;
+  for (int attempt = 0; attempt < 5; ++attempt) {
+    s = camera.open();
+    if (s.code != IoCode::unavailable) return s;
+  }
+  return s;
+}
+
+// The fake camera's diagonal ramp: true when every pixel is (x + y + top-left) mod 255.
+bool is_fake_ramp(const cv::Mat& image) {
+  const int origin = image.at<std::uint8_t>(0, 0);
+  for (int y = 0; y < image.rows; ++y)
+    for (int x = 0; x < image.cols; ++x)
+      if (image.at<std::uint8_t>(y, x) != (x + y + origin) % 255) return false;
+  return true;
+}
+
+// GigE Vision 1.x block id of the n-th frame counted across wraps (65535 is followed by 1).
+std::uint64_t raw_block_id(std::uint64_t sequence) { return (sequence - 1) % 65535 + 1; }
+
+// Grabs `count` frames and checks size, format, pattern and sequence.
+void grab_good_frames(AravisCamera& camera, plc_io::Clock& clock, int count) {
+  std::uint64_t previous = 0;
+  TimeNs previous_exposure = 0;
+  for (int i = 0; i < count; ++i) {
+    Frame frame;
+    const IoStatus s = camera.grab(frame, ns_from_ms(1000));
+    CAPTURE(i);
+    REQUIRE_MESSAGE(s.ok(), s.message);
+    REQUIRE(frame.image.type() == CV_8UC1);
+    REQUIRE(frame.image.size() == cv::Size(320, 240));
+    CHECK(is_fake_ramp(frame.image));
+    CHECK(frame.image.at<std::uint8_t>(0, 0) == raw_block_id(frame.sequence) % 255);
+    if (i > 0) {
+      CHECK(frame.sequence > previous);
+      CHECK(frame.exposure > previous_exposure);
+    }
+    CHECK(frame.exposure <= clock.now());
+    previous = frame.sequence;
+    previous_exposure = frame.exposure;
+  }
+}
+
+}  // namespace
+
+TEST_CASE("aravis_camera_names_an_unknown_device_id") {
+  SKIP_WITHOUT_PRIVATE_NETWORK();
+  plc_io::SteadyClock clock;
+  AravisCameraConfig config = fake_camera_config();
+  config.device_id = "Nobody-Nothing-0000";
+  AravisCamera camera(config, clock);
+  const IoStatus s = camera.open();
+  CHECK(s.code == IoCode::unavailable);
+  CHECK(s.message.find("no camera with id 'Nobody-Nothing-0000' found") == 0);
+  Frame frame;
+  CHECK(camera.grab(frame, ns_from_ms(10)).code == IoCode::not_open);
+}
+
+TEST_CASE("aravis_camera_reports_the_settings_the_camera_refuses") {
+  SKIP_WITHOUT_PRIVATE_NETWORK();
+  FakeCamera fake;
+  plc_io::SteadyClock clock;
+  AravisCameraConfig config = fake_camera_config();
+  config.gain_db = 50.0;  // the fake camera offers 0 .. 10 dB
+  AravisCamera camera(config, clock);
+  IoStatus s = open_when_ready(camera);
+  CHECK(s.code == IoCode::config);
+  CHECK(s.message == "camera 'Aravis-Fake-CELLT1': gain 50 dB is outside its range 0 .. 10 dB");
+
+  config.gain_db = 0.0;
+  config.width = 4096;  // the sensor is 2048 wide
+  AravisCamera too_wide(config, clock);
+  s = too_wide.open();
+  CHECK(s.code == IoCode::config);
+  CHECK(s.message.find("region 4096x240 is outside its range") != std::string::npos);
+}
+
+TEST_CASE("aravis_camera_grabs_frames_trips_its_watchdog_when_the_camera_dies_and_recovers") {
+  SKIP_WITHOUT_PRIVATE_NETWORK();
+  FakeCamera fake;
+  plc_io::SteadyClock clock;
+  const AravisCameraConfig config = fake_camera_config();
+  AravisCamera camera(config, clock);
+  IoStatus s = open_when_ready(camera);
+  REQUIRE_MESSAGE(s.ok(), s.message);
+  CHECK(camera.device_description() == "Aravis Fake serial CELLT1");
+  CHECK(camera.info().width == 320);
+  CHECK(camera.info().frame_rate_hz == doctest::Approx(100.0));
+
+  // 150 frames at 100 Hz: the fake camera starts its block ids at 65400, so they wrap on the way.
+  grab_good_frames(camera, clock, 150);
+  CHECK(camera.counters().frames_ok == 150);
+
+  // Kill the camera: Aravis says nothing for seconds; the watchdog speaks after frame_timeout.
+  fake.kill();
+  const TimeNs killed_at = clock.now();
+  Frame frame;
+  int good_after_kill = 0;  // frames already on their way when the camera died
+  bool watchdog_spoke = false;
+  for (int i = 0; i < 40 && !watchdog_spoke; ++i) {
+    s = camera.grab(frame, ns_from_ms(100));
+    if (s.ok()) ++good_after_kill;
+    watchdog_spoke = s.code == IoCode::timeout && s.message.find("silent") != std::string::npos;
+  }
+  const TimeNs noticed = clock.now() - killed_at;
+  MESSAGE("watchdog reported the dead camera " << ms_from_ns(noticed) << " ms after the kill ("
+                                               << ms_from_ns(config.frame_timeout)
+                                               << " ms frame_timeout, " << good_after_kill
+                                               << " frames in flight): " << s.message);
+  CHECK(good_after_kill <= config.buffer_count);
+  REQUIRE(watchdog_spoke);
+  CHECK(s.message.find("camera 'Aravis-Fake-CELLT1' silent for") == 0);
+  // Within the watchdog time plus one grab, long before Aravis's own control-lost (seconds).
+  CHECK(noticed < config.frame_timeout + ns_from_ms(700));
+  CHECK(camera.counters().watchdog_trips == 1);
+
+  // Later Aravis's heartbeat gives up too ("control-lost", from its own thread): unavailable.
+  const TimeNs give_up = clock.now() + ns_from_ms(10000);
+  while (s.code != IoCode::unavailable && clock.now() < give_up) s = camera.grab(frame, ns_from_ms(200));
+  MESSAGE("control-lost after " << ms_from_ns(clock.now() - killed_at) << " ms");
+  CHECK(s.code == IoCode::unavailable);
+  CHECK(s.message == "camera 'Aravis-Fake-CELLT1': lost control of the camera (heartbeat failed)");
+  CHECK(camera.counters().control_lost >= 1);
+  CHECK(camera.counters().watchdog_trips == 1);
+
+  const TimeNs close_started = clock.now();
+  camera.close();
+  MESSAGE("close() of the dead camera took " << ms_from_ns(clock.now() - close_started) << " ms");
+
+  // The fault clears: the same object opens the camera again and streams.
+  fake.start();
+  s = open_when_ready(camera);
+  REQUIRE_MESSAGE(s.ok(), s.message);
+  grab_good_frames(camera, clock, 20);
+  const AravisCounters counters = camera.counters();
+  CHECK(counters.opens == 2);
+  CHECK(counters.frames_ok >= 170);
+  camera.close();
+  CHECK(camera.grab(frame, ns_from_ms(10)).code == IoCode::not_open);
+}
+
+TEST_CASE("aravis_camera_never_delivers_an_incomplete_buffer") {
+  SKIP_WITHOUT_PRIVATE_NETWORK();
+  FakeCamera fake({"-r", "20"});  // the fake camera drops 2 % of its stream packets
+  plc_io::SteadyClock clock;
+  AravisCameraConfig config = fake_camera_config();
+  config.frame_timeout = ns_from_ms(2000);
+  AravisCamera camera(config, clock);
+  const IoStatus s = open_when_ready(camera);
+  REQUIRE_MESSAGE(s.ok(), s.message);
+  // Buffers are reused: a partly filled one would hold pieces of an older frame and break the ramp.
+  int delivered = 0;
+  const TimeNs stop_at = clock.now() + ns_from_ms(1500);
+  while (clock.now() < stop_at) {
+    Frame frame;
+    if (!camera.grab(frame, ns_from_ms(200)).ok()) continue;
+    ++delivered;
+    CHECK(is_fake_ramp(frame.image));
+  }
+  const AravisCounters counters = camera.counters();
+  MESSAGE(delivered << " complete frames delivered, " << counters.buffer_missing_packets
+                    << " with missing packets and " << counters.buffer_timeout
+                    << " timed out discarded");
+  CHECK(counters.frames_ok == static_cast<std::uint64_t>(delivered));
+  CHECK(counters.buffer_missing_packets + counters.buffer_timeout > 0);
+}
