@@ -6,3 +6,6 @@ cell_add_test(test_camera_units SOURCES test_camera_units.cpp LIBS cell_camera L
 cell_add_test(test_video_capture_camera SOURCES test_video_capture_camera.cpp
   LIBS cell_camera opencv_imgcodecs opencv_videoio LABELS unit)
 cell_add_test(test_aravis_camera SOURCES test_aravis_camera.cpp LIBS cell_camera LABELS integration)
+# Without the privilege for a private network namespace the test prints "SKIPPED: <why>": CTest
+# then reports it as skipped, not passed.
+set_tests_properties(test_aravis_camera PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED: " TIMEOUT 120)

@@ -303,6 +303,31 @@ TEST_CASE("aravis_camera_never_delivers_an_incomplete_buffer") {
   MESSAGE(delivered << " complete frames delivered, " << counters.buffer_missing_packets
                     << " with missing packets and " << counters.buffer_timeout
                     << " timed out discarded");
+  CHECK(delivered > 0);
   CHECK(counters.frames_ok == static_cast<std::uint64_t>(delivered));
   CHECK(counters.buffer_missing_packets + counters.buffer_timeout > 0);
+}
+
+TEST_CASE("aravis_camera_can_stamp_frames_from_the_cameras_own_clock") {
+  SKIP_WITHOUT_PRIVATE_NETWORK();
+  FakeCamera fake;
+  plc_io::SteadyClock clock;
+  AravisCameraConfig config = fake_camera_config();
+  config.timestamp_source = TimestampSource::device;
+  AravisCamera camera(config, clock);
+  const IoStatus s = open_when_ready(camera);
+  REQUIRE_MESSAGE(s.ok(), s.message);
+  Frame first;
+  Frame frame;
+  for (int i = 0; i < 40; ++i) {
+    REQUIRE(camera.grab(frame, ns_from_ms(1000)).ok());
+    CHECK(frame.exposure <= clock.now());
+    if (i == 9) first = frame;  // by now the mapper has seen the smallest delay
+  }
+  // The camera's clock ticks with its frames: 100 Hz means 10 ms per block id, whatever the
+  // network did to the packets' arrival.
+  const double period_ms = ms_from_ns(frame.exposure - first.exposure) /
+                           static_cast<double>(frame.sequence - first.sequence);
+  MESSAGE("frame period on the camera's clock: " << period_ms << " ms");
+  CHECK(period_ms == doctest::Approx(10.0).epsilon(0.05));
 }

@@ -314,15 +314,16 @@ void AravisCamera::Impl::count_incomplete(ArvBufferStatus status) {
   }
 }
 
+// Both sources end at a receive time on the cell's clock; the camera's clock only removes the
+// network's jitter from it (DeviceClockMapper), so the same latency correction applies to both.
 TimeNs AravisCamera::Impl::exposure_time(ArvBuffer* buffer) {
-  // The host receive time on the cell's clock: how long ago it was on the wall clock.
   const TimeNs now = clock.now();
   const auto system_ns = static_cast<TimeNs>(arv_buffer_get_system_timestamp(buffer));
-  const TimeNs received = now - std::max<TimeNs>(0, realtime_now_ns() - system_ns);
-  const auto half_exposure = static_cast<TimeNs>(config.exposure_time_us * 500.0);
+  TimeNs received = now - std::max<TimeNs>(0, realtime_now_ns() - system_ns);
   const auto device_ns = static_cast<TimeNs>(arv_buffer_get_timestamp(buffer));
   if (config.timestamp_source == TimestampSource::device && device_ns != 0)
-    return device_clock.map(device_ns, received) + half_exposure;
+    received = std::min(received, device_clock.map(device_ns, received));
+  const auto half_exposure = static_cast<TimeNs>(config.exposure_time_us * 500.0);
   return received - config.receive_latency - half_exposure;
 }
 
@@ -410,13 +411,18 @@ IoStatus AravisCamera::grab(Frame& out, TimeNs timeout) {
   };
   const TimeNs deadline = m.clock.now() + std::max<TimeNs>(0, timeout);
   while (!m.control.lost.load()) {
-    const TimeNs now = m.clock.now();
     // Wake at the watchdog deadline too, so a silence is reported when it happens.
     const TimeNs wake = m.watchdog.tripped() ? deadline : std::min(deadline, m.watchdog.deadline());
-    if (now >= wake) break;
-    const auto wait_us = static_cast<guint64>(std::max<TimeNs>(1, (wake - now) / 1000));
-    ArvBuffer* buffer = arv_stream_timeout_pop_buffer(m.stream, wait_us);
-    if (buffer == nullptr) continue;
+    const TimeNs remaining = wake - m.clock.now();
+    // With no time left, still take a frame that is already waiting.
+    ArvBuffer* buffer =
+        remaining > 0 ? arv_stream_timeout_pop_buffer(
+                            m.stream, static_cast<guint64>(std::max<TimeNs>(1, remaining / 1000)))
+                      : arv_stream_try_pop_buffer(m.stream);
+    if (buffer == nullptr) {
+      if (remaining <= 0) break;
+      continue;
+    }
     const ArvBufferStatus status = arv_buffer_get_status(buffer);
     if (status != ARV_BUFFER_STATUS_SUCCESS) {
       m.count_incomplete(status);

@@ -25,12 +25,13 @@
 
 namespace cell::camera {
 
-// Where a Frame's exposure time comes from.
+// Where a Frame's exposure time comes from. Either way the result is a host receive time on the
+// cell's clock minus receive_latency minus half the exposure time.
 enum class TimestampSource {
-  receive,  // host time the frame's first packet arrived, minus receive_latency and half the
-            // exposure: works with every camera, jitters with the network
-  device,   // the camera's own timestamp (taken at exposure start on most cameras), mapped onto the
-            // cell's clock with DeviceClockMapper, plus half the exposure
+  receive,  // host time the frame's first packet arrived: works with every camera, carries the
+            // network's jitter
+  device,   // the camera's own timestamp mapped onto the host (DeviceClockMapper): the receive time
+            // the frame would have had with the least delay seen lately, without the jitter
 };
 
 struct AravisCameraConfig {
@@ -45,7 +46,9 @@ struct AravisCameraConfig {
   int buffer_count = 8;  // stream buffers: frames Aravis can hold while grab() is late
   plc_io::TimeNs frame_timeout = plc_io::ns_from_ms(500);  // watchdog: silence before a fault
   TimestampSource timestamp_source = TimestampSource::receive;
-  plc_io::TimeNs receive_latency = 0;  // exposure end to first packet (readout + transfer)
+  // Exposure end to the frame's first packet at the host (readout + transfer), measured once at
+  // calibration; 0 leaves the stamps late by that much.
+  plc_io::TimeNs receive_latency = 0;
 };
 
 // Empty when valid, else one sentence naming the key (relative to the camera's config section).

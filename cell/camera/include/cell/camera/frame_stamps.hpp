@@ -25,9 +25,10 @@ class BlockIdUnwrapper {
 };
 
 // Maps a camera's own timestamps onto the host clock. The host receive time is the device time
-// plus an unknown offset plus a positive, varying transfer delay, so the smallest (host - device)
-// difference over the recent frames is the best estimate of the offset; a sliding window follows
-// the slow drift of the two oscillators.
+// plus an unknown offset plus a positive, varying delay, so device time + the smallest
+// (host - device) difference over the recent frames is the receive time with the least delay:
+// the jitter goes, the smallest delay stays in. A sliding window follows the slow drift of the two
+// oscillators.
 class DeviceClockMapper {
  public:
   static constexpr std::size_t kWindow = 64;
