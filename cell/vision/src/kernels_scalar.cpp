@@ -55,7 +55,21 @@ std::int64_t sad_scalar(const SpanTemplate& t, const std::uint8_t* img, std::siz
   return sad;
 }
 
-const Kernels kScalar{&sums_scalar, &ti_scalar, &sad_scalar, "scalar"};
+void screen_scalar(const PairTemplate& t, const std::int32_t* pr, std::size_t stride, int y0, int nx,
+                   std::int32_t* out, std::size_t ostride) {
+  const int nx16 = (nx + 15) / 16 * 16;
+  for (int r = 0; r < 4; ++r) {
+    std::int32_t* o = out + static_cast<std::size_t>(r) * ostride;
+    for (int x = 0; x < nx16; ++x) o[x] = 0;
+    for (std::size_t k = 0; k < t.taps.size(); ++k) {
+      const std::int32_t a = static_cast<std::int16_t>(t.taps[k] & 0xffff), b = t.taps[k] >> 16;
+      const std::int32_t* row = pr + static_cast<std::size_t>(y0 + r + t.dy[k]) * stride + t.dx[k];
+      for (int x = 0; x < nx16; ++x) o[x] += a * (row[x] & 0xffff) + b * (row[x] >> 16);
+    }
+  }
+}
+
+const Kernels kScalar{&sums_scalar, &ti_scalar, &sad_scalar, &screen_scalar, "scalar"};
 
 // Appends the spans of one box row; runs are padded with don't-care pixels to a multiple of 8
 // (inside the box) so the vector kernels rarely need a scalar tail.
@@ -167,6 +181,40 @@ void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_
     if (out.m[k]) ad += std::abs(out.t[k] - mean);
   out.abs_dev = ad;
   out.full_box = n == static_cast<std::int64_t>(out.box_w) * out.box_h;
+}
+
+void make_pair_template(const SpanTemplate& pose, cv::Size ts, PairTemplate& out) {
+  out.taps.clear();
+  out.dy.clear();
+  out.dx.clear();
+  const double mean = pose.n ? static_cast<double>(pose.st) / static_cast<double>(pose.n) : 0.0;
+  double norm = 0;
+  for (const Span& sp : pose.spans) {
+    for (int k = 0; k < sp.len; k += 2) {
+      std::int32_t v[2] = {0, 0};
+      for (int j = 0; j < 2 && k + j < sp.len; ++j) {
+        const std::size_t i = static_cast<std::size_t>(sp.off + k + j);
+        if (!pose.m[i]) continue;
+        v[j] = static_cast<std::int32_t>(std::lround(2.0 * (pose.t[i] - mean)));
+        norm += static_cast<double>(v[j]) * v[j];
+      }
+      if (v[0] == 0 && v[1] == 0) continue;
+      out.taps.push_back(static_cast<std::int32_t>((static_cast<std::uint32_t>(v[0]) & 0xffffu) |
+                                                   (static_cast<std::uint32_t>(v[1]) << 16)));
+      out.dy.push_back(static_cast<std::int16_t>(sp.dy));
+      out.dx.push_back(static_cast<std::int16_t>(sp.dx + k));
+    }
+  }
+  out.inv_norm = norm > 0 ? 1.0 / std::sqrt(norm * static_cast<double>(pose.n)) : 0.0;
+  // Window: the template's own box (scaled), turned by 90 degrees when the pose is nearer to that.
+  const double rad = pose.angle_deg * std::numbers::pi / 180.0;
+  const bool turned = std::abs(std::sin(rad)) > std::abs(std::cos(rad));
+  const int w = std::max(1, static_cast<int>(std::lround((turned ? ts.height : ts.width) * pose.scale)));
+  const int h = std::max(1, static_cast<int>(std::lround((turned ? ts.width : ts.height) * pose.scale)));
+  out.win_w = std::min(w, pose.box_w);
+  out.win_h = std::min(h, pose.box_h);
+  out.win_x = std::clamp(static_cast<int>(std::lround(pose.cx - (out.win_w - 1) / 2.0)), 0, pose.box_w - out.win_w);
+  out.win_y = std::clamp(static_cast<int>(std::lround(pose.cy - (out.win_h - 1) / 2.0)), 0, pose.box_h - out.win_h);
 }
 
 double raw_score(ScoreMethod method, const SpanTemplate& t, const Sums& s, std::int64_t sad) {

@@ -31,6 +31,7 @@ struct Level {
   bool full_turn = false;
   std::vector<double> angles, scales;
   std::vector<SpanTemplate> poses;  // index = angle_index * scales.size() + scale_index
+  std::vector<PairTemplate> screens;  // top level only: the screening form of each pose
   int max_box = 0;                  // largest pose box side
 };
 
@@ -55,10 +56,17 @@ struct PosePeak {
   bool valid() const { return pose >= 0 && score > -2; }
 };
 
+struct WindowStats {
+  int w = 0, h = 0, cols = 0;
+  std::vector<float> inv_sd;  // at window top-left (x, y): 1 / grey-level sd, 0 when flat
+};
+
 struct SearchScratch {
   std::vector<cv::Mat> pyr;
-  std::vector<std::int64_t> integ, integ2;  // top level window sums (full-box poses)
+  std::vector<std::int64_t> integ, integ2;  // top level window sums
   int integ_w = 0;
+  std::vector<std::int32_t> pair_rows, num;  // top level pair rows, screening numerators
+  std::vector<WindowStats> windows;          // 1 / window sd per window shape
   cv::Mat best, best_pose;
   std::vector<Candidate> top;
   std::vector<Match> found;
@@ -76,7 +84,9 @@ namespace {
 using detail::Candidate;
 using detail::Level;
 using detail::ModelData;
+using detail::PairTemplate;
 using detail::PosePeak;
+using detail::WindowStats;
 using detail::SearchScratch;
 using detail::SpanTemplate;
 using detail::Sums;
@@ -192,20 +202,10 @@ struct Scorer {
     std::int64_t sad = 0;
     if (md.params.method == ScoreMethod::l1) {
       sad = s.k->sad(t, ptr, stride);
-    } else if (t.full_box && l + 1 == static_cast<int>(md.levels.size()) && s.integ_w > 0) {
-      sums.ti = s.k->ti(t, ptr, stride);
-      box_sums(x, y, t.box_w, t.box_h, sums);
     } else {
       s.k->sums(t, ptr, stride, sums);
     }
     return detail::similarity(md.params.method, t, sums, sad);
-  }
-
-  void box_sums(int x, int y, int w, int h, Sums& out) const {
-    const std::size_t W = static_cast<std::size_t>(s.integ_w);
-    auto idx = [&](int xx, int yy) { return static_cast<std::size_t>(yy) * W + static_cast<std::size_t>(xx); };
-    out.i = s.integ[idx(x + w, y + h)] - s.integ[idx(x, y + h)] - s.integ[idx(x + w, y)] + s.integ[idx(x, y)];
-    out.ii = s.integ2[idx(x + w, y + h)] - s.integ2[idx(x, y + h)] - s.integ2[idx(x + w, y)] + s.integ2[idx(x, y)];
   }
 };
 
@@ -407,18 +407,18 @@ bool refine_level(const Scorer& sc, int l, Candidate& c, cv::Point2d centre, int
   return true;
 }
 
-// Full resolution, after refine_level: the pose grid's step limits the angle fit, so the pose at
-// the fitted angle is built on the fly (scratch, no allocation once warm) and the position is
-// fitted again there; for coarse grids (small templates) the angle is refitted at a third of the
-// step as well.
+// Full resolution, after refine_level, for coarse angle grids (small templates): the grid step
+// limits the angle fit, so poses at the fitted angle and a third of a step either side are built on
+// the fly (scratch, no allocation once warm); position and angle are fitted again there.
 void refine_fine(const Scorer& sc, Candidate& c) {
   const Level& lv = sc.md.levels[0];
   SearchScratch& s = sc.s;
+  // Grids finer than 1 degree (templates over ~115 px) already fit well within 0.1 deg / 0.1 px.
   const bool refit_angle = lv.angles.size() > 1 && lv.angle_step > 1.0;
+  if (!refit_angle) return;
   const double h = lv.angle_step / 3.0;
   PosePeak pk[3];
   for (int i = 0; i < 3; ++i) {
-    if (i != 1 && !refit_angle) continue;
     SpanTemplate& t = s.fine[i];
     detail::make_span_template(lv.templ, lv.mask, c.angle + (i - 1) * h, c.scale, t);
     pk[i] = climb(sc, 0, t, i, static_cast<int>(std::lround(c.x - t.cx)), static_cast<int>(std::lround(c.y - t.cy)), 1);
@@ -428,7 +428,7 @@ void refine_fine(const Scorer& sc, Candidate& c) {
   c.x = pk[1].bx + t.cx + pk[1].sx;
   c.y = pk[1].by + t.cy + pk[1].sy;
   c.score = std::max(c.score, pk[1].score);
-  if (refit_angle && pk[0].valid() && pk[2].valid()) {
+  if (pk[0].valid() && pk[2].valid()) {
     double off = 0, v = 0;
     log_parabola(pk[0].peak, pk[1].peak, pk[2].peak, off, v);
     c.angle += off * h;
@@ -437,6 +437,50 @@ void refine_fine(const Scorer& sc, Candidate& c) {
 
 // ---- top level -------------------------------------------------------------------------------
 
+const WindowStats& window_stats(SearchScratch& s, const cv::Mat& img, int w, int h) {
+  for (const WindowStats& ws : s.windows)
+    if (ws.w == w && ws.h == h) return ws;
+  s.windows.emplace_back();
+  WindowStats& ws = s.windows.back();
+  ws.w = w;
+  ws.h = h;
+  ws.cols = img.cols - w + 1;
+  const int rows = img.rows - h + 1;
+  ws.inv_sd.assign(static_cast<std::size_t>(std::max(0, ws.cols)) * static_cast<std::size_t>(std::max(0, rows)), 0.0f);
+  const std::size_t W = static_cast<std::size_t>(s.integ_w);
+  const double nb = static_cast<double>(w) * h;
+  for (int y = 0; y < rows; ++y)
+    for (int x = 0; x < ws.cols; ++x) {
+      auto at = [&](const std::vector<std::int64_t>& v, int xx, int yy) {
+        return v[static_cast<std::size_t>(yy) * W + static_cast<std::size_t>(xx)];
+      };
+      const auto box = [&](const std::vector<std::int64_t>& v) {
+        return at(v, x + w, y + h) - at(v, x, y + h) - at(v, x + w, y) + at(v, x, y);
+      };
+      const double s1 = static_cast<double>(box(s.integ)), s2 = static_cast<double>(box(s.integ2));
+      const double var = (s2 - s1 * s1 / nb) / nb;
+      ws.inv_sd[static_cast<std::size_t>(y) * static_cast<std::size_t>(ws.cols) + static_cast<std::size_t>(x)] =
+          var > 0.25 ? static_cast<float>(1.0 / std::sqrt(var)) : 0.0f;
+    }
+  return ws;
+}
+
+// Pair rows of the top level image, padded so the screening kernel may read past the edges.
+void build_pair_rows(const cv::Mat& img, SearchScratch& s, std::size_t& stride) {
+  stride = static_cast<std::size_t>(img.cols) + 16;
+  s.pair_rows.assign(stride * static_cast<std::size_t>(img.rows + 4), 0);
+  for (int y = 0; y < img.rows; ++y) {
+    const std::uint8_t* r = img.ptr<std::uint8_t>(y);
+    std::int32_t* o = s.pair_rows.data() + static_cast<std::size_t>(y) * stride;
+    for (int x = 0; x < img.cols; ++x)
+      o[x] = static_cast<std::int32_t>(r[x] | (x + 1 < img.cols ? r[x + 1] << 16 : 0));
+  }
+}
+
+// Screening at the top level: for every pose and position, an NCC whose numerator is exact (the
+// zero-mean template against the image, pair-row kernel) and whose window variance comes from the
+// axis-aligned window approximating the pose's footprint (integral images). The best pose per centre
+// pixel is kept.
 void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
   const Level& lv = sc.md.levels[static_cast<std::size_t>(L)];
   SearchScratch& s = sc.s;
@@ -444,30 +488,49 @@ void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
   s.best.create(img.rows, img.cols, CV_32F);
   s.best.setTo(-3.0f);
   s.best_pose.create(img.rows, img.cols, CV_32S);
+  build_integrals(img, s);
+  std::size_t stride = 0;
+  build_pair_rows(img, s, stride);
+  s.windows.clear();
+  const std::size_t ostride = static_cast<std::size_t>(img.cols) + 16;
+  s.num.resize(4 * ostride);
   for (std::size_t p = 0; p < lv.poses.size(); ++p) {
     if (sc.budget_spent()) {
       s.stats.budget_exhausted = true;
       break;
     }
     const SpanTemplate& t = lv.poses[p];
-    for (int y = 0; y + t.box_h <= img.rows; ++y) {
-      const int yc = static_cast<int>(std::floor(y + t.cy));
-      if (yc < centre_roi.y || yc > centre_roi.y + centre_roi.height) continue;
-      float* brow = s.best.ptr<float>(yc);
-      int* prow = s.best_pose.ptr<int>(yc);
-      for (int x = 0; x + t.box_w <= img.cols; ++x) {
-        const int xc = static_cast<int>(std::floor(x + t.cx));
-        if (xc < centre_roi.x || xc > centre_roi.x + centre_roi.width) continue;
-        const float v = static_cast<float>(sc.at(L, static_cast<int>(p), x, y));
-        if (v > brow[xc]) {
-          brow[xc] = v;
-          prow[xc] = static_cast<int>(p);
+    const PairTemplate& pt = lv.screens[p];
+    const int nx = img.cols - t.box_w + 1, ny = img.rows - t.box_h + 1;
+    if (nx <= 0 || ny <= 0 || pt.inv_norm == 0) continue;
+    const WindowStats& ws = window_stats(s, img, pt.win_w, pt.win_h);
+    const int cxi = static_cast<int>(std::floor(t.cx)), cyi = static_cast<int>(std::floor(t.cy));
+    const int ylo = std::max(0, static_cast<int>(std::ceil(centre_roi.y)) - cyi);
+    const int yhi = std::min(ny - 1, static_cast<int>(std::floor(centre_roi.y + centre_roi.height)) - cyi);
+    const float inv_norm = static_cast<float>(pt.inv_norm);
+    for (int y0 = ylo; y0 <= yhi; y0 += 4) {
+      s.k->screen(pt, s.pair_rows.data(), stride, y0, nx, s.num.data(), ostride);
+      for (int r = 0; r < 4 && y0 + r <= yhi; ++r) {
+        const int y = y0 + r;
+        const std::int32_t* num = s.num.data() + static_cast<std::size_t>(r) * ostride;
+        const float* inv = ws.inv_sd.data() + static_cast<std::size_t>(y + pt.win_y) * static_cast<std::size_t>(ws.cols) + pt.win_x;
+        float* brow = s.best.ptr<float>(y + cyi) + cxi;
+        int* prow = s.best_pose.ptr<int>(y + cyi) + cxi;
+        for (int x = 0; x < nx; ++x) {
+          const float v = static_cast<float>(num[x]) * inv_norm * inv[x];
+          if (v > brow[x]) {
+            brow[x] = v;
+            prow[x] = static_cast<int>(p);
+          }
         }
       }
+      s.stats.work += t.n * nx * std::min(4, yhi - y0 + 1);
     }
   }
   // Local maxima of the best-pose map above the relaxed threshold.
-  const float thr = static_cast<float>(threshold_at(s.params.min_score, L));
+  // L1 and L2 are screened by correlation too; their own score decides from the next level on.
+  const double screen_min = sc.md.params.method == ScoreMethod::ncc ? s.params.min_score : std::min(s.params.min_score, 0.5);
+  const float thr = static_cast<float>(threshold_at(screen_min, L));
   s.top.clear();
   for (int y = 0; y < img.rows; ++y) {
     for (int x = 0; x < img.cols; ++x) {
@@ -621,6 +684,12 @@ MatchModel MatchModel::train(const cv::Mat& templ8u, const cv::Mat& mask8u, cons
     md->bytes += t.total() * 2;
     md->levels.push_back(std::move(lv));
   }
+  Level& top = md->levels.back();
+  top.screens.resize(top.poses.size());
+  for (std::size_t p = 0; p < top.poses.size(); ++p) {
+    detail::make_pair_template(top.poses[p], top.templ.size(), top.screens[p]);
+    md->bytes += top.screens[p].bytes();
+  }
   md->bytes += md->templ.total() * 2;
   MatchModel model;
   model.data_ = std::move(md);
@@ -671,10 +740,7 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
   s.pyr[0] = image8u(region);
   for (int l = 1; l <= L; ++l) cv::pyrDown(s.pyr[static_cast<std::size_t>(l - 1)], s.pyr[static_cast<std::size_t>(l)]);
   const Level& top = md.levels[static_cast<std::size_t>(L)];
-  bool any_full = false;
-  for (const SpanTemplate& t : top.poses) any_full = any_full || t.full_box;
-  if (any_full && md.params.method != ScoreMethod::l1) build_integrals(s.pyr[static_cast<std::size_t>(L)], s);
-  else s.integ_w = 0;
+  (void)top;
 
   const double f = std::ldexp(1.0, -L);
   const cv::Rect2d centre_roi((roi.x - region.x) * f - 1, (roi.y - region.y) * f - 1, roi.width * f + 2, roi.height * f + 2);

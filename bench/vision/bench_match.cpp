@@ -1,0 +1,345 @@
+// Matcher benchmark (single thread). Prints one JSON object on stdout.
+// Baselines are measured in the same run: cv::matchTemplate (TM_CCOEFF_NORMED) for search,
+// a plain memory read for kernel throughput.
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <cstring>
+#include <iostream>
+#include <numeric>
+#include <random>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "cell/vision/match.hpp"
+#include "cell/vision/verify.hpp"
+#include "kernels.hpp"
+
+// ---- allocation counter: every malloc-family call while counting is on ----------------------
+extern "C" {
+void* __libc_malloc(std::size_t);
+void* __libc_calloc(std::size_t, std::size_t);
+void* __libc_realloc(void*, std::size_t);
+void* __libc_memalign(std::size_t, std::size_t);
+void __libc_free(void*);
+}
+namespace {
+std::atomic<long> g_allocs{0};
+std::atomic<bool> g_counting{false};
+void note() {
+  if (g_counting.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
+}
+}  // namespace
+extern "C" {
+void* malloc(std::size_t n) { note(); return __libc_malloc(n); }
+void* calloc(std::size_t a, std::size_t b) { note(); return __libc_calloc(a, b); }
+void* realloc(void* p, std::size_t n) { note(); return __libc_realloc(p, n); }
+void free(void* p) { __libc_free(p); }
+int posix_memalign(void** out, std::size_t align, std::size_t n) {
+  note();
+  *out = __libc_memalign(align, n);
+  return *out ? 0 : 12;
+}
+void* aligned_alloc(std::size_t align, std::size_t n) { note(); return __libc_memalign(align, n); }
+void* memalign(std::size_t align, std::size_t n) { note(); return __libc_memalign(align, n); }
+}
+
+using namespace cell::vision;
+using Clock = std::chrono::steady_clock;
+using nlohmann::json;
+
+namespace {
+
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0 : v[v.size() / 2];
+}
+
+cv::Mat texture(int w, int h, int seed, double sigma) {
+  cv::setRNGSeed(seed);
+  cv::Mat n(h, w, CV_8UC1);
+  cv::randu(n, 0, 256);
+  cv::Mat f;
+  n.convertTo(f, CV_32F);
+  cv::GaussianBlur(f, f, cv::Size(0, 0), sigma);
+  cv::normalize(f, f, 20, 235, cv::NORM_MINMAX);
+  cv::Mat out;
+  f.convertTo(out, CV_8U);
+  return out;
+}
+
+struct Truth {
+  double x, y, angle;
+};
+
+// A belt texture with the template pasted at a known pose (its rotated footprint only).
+cv::Mat scene_with(const cv::Mat& templ, cv::Size size, const Truth& t, int seed) {
+  cv::Mat scene = texture(size.width, size.height, seed, 1.0);
+  const cv::Point2d c((templ.cols - 1) / 2.0, (templ.rows - 1) / 2.0);
+  cv::Mat a = cv::getRotationMatrix2D(c, t.angle, 1.0);
+  a.at<double>(0, 2) += t.x - c.x;
+  a.at<double>(1, 2) += t.y - c.y;
+  cv::Mat w, m;
+  cv::warpAffine(templ, w, a, size, cv::INTER_LINEAR);
+  cv::warpAffine(cv::Mat(templ.size(), CV_8UC1, cv::Scalar(255)), m, a, size, cv::INTER_NEAREST);
+  cv::erode(m, m, cv::Mat());
+  w.copyTo(scene, m);
+  return scene;
+}
+
+double angle_err(double a, double b) {
+  double d = std::fmod(a - b, 360.0);
+  if (d > 180) d -= 360;
+  if (d < -180) d += 360;
+  return std::abs(d);
+}
+
+double cv_match_ms(const cv::Mat& img, const cv::Mat& templ, int reps, cv::Point* peak = nullptr) {
+  std::vector<double> t;
+  cv::Mat r;
+  for (int i = 0; i < reps; ++i) {
+    const auto t0 = Clock::now();
+    cv::matchTemplate(img, templ, r, cv::TM_CCOEFF_NORMED);
+    t.push_back(ms_since(t0));
+  }
+  if (peak) cv::minMaxLoc(r, nullptr, nullptr, nullptr, peak);
+  return median(t);
+}
+
+// Full-turn search on `runs` scenes; baseline = matchTemplate per 1-degree step (timed on a few
+// angles including the template rotation, scaled to 360).
+json full_turn(cv::Size frame, int runs, int baseline_angles) {
+  const cv::Mat templ = texture(128, 128, 1, 2.0);
+  const MatchModel model = MatchModel::train(templ, cv::Mat(), ModelParams{});
+  Searcher searcher;
+  std::mt19937 rng(static_cast<unsigned>(frame.width));
+  std::uniform_real_distribution<double> ux(100, frame.width - 100), uy(100, frame.height - 100), ua(-180, 180);
+  std::vector<double> times;
+  double worst_px = 0, worst_deg = 0;
+  int misses = 0;
+  std::vector<Match> out;
+  std::vector<cv::Mat> scenes;
+  std::vector<Truth> truths;
+  for (int i = 0; i < runs; ++i) {
+    truths.push_back({ux(rng), uy(rng), ua(rng)});
+    scenes.push_back(scene_with(templ, frame, truths.back(), 100 + i));
+  }
+  searcher.find(model, scenes[0], SearchParams{}, out);  // warm
+  for (int i = 0; i < runs; ++i) {
+    const auto t0 = Clock::now();
+    searcher.find(model, scenes[static_cast<std::size_t>(i)], SearchParams{}, out);
+    times.push_back(ms_since(t0));
+    const Truth& t = truths[static_cast<std::size_t>(i)];
+    if (out.empty()) {
+      ++misses;
+      continue;
+    }
+    worst_px = std::max(worst_px, std::hypot(out[0].center_px.x - t.x, out[0].center_px.y - t.y));
+    worst_deg = std::max(worst_deg, angle_err(out[0].angle_deg, t.angle));
+  }
+  // Baseline: rotate the template, then one matchTemplate, per angle.
+  std::vector<double> per_angle;
+  cv::Mat rot, r;
+  for (int k = 0; k < baseline_angles; ++k) {
+    const auto t0 = Clock::now();
+    const cv::Mat a = cv::getRotationMatrix2D(cv::Point2f(63.5f, 63.5f), k * 37.0, 1.0);
+    cv::warpAffine(templ, rot, a, templ.size());
+    cv::matchTemplate(scenes[0], rot, r, cv::TM_CCOEFF_NORMED);
+    per_angle.push_back(ms_since(t0));
+  }
+  const double base = median(per_angle) * 360;
+  const double med = median(times);
+  return {{"frame", std::to_string(frame.width) + "x" + std::to_string(frame.height)},
+          {"template_px", 128},
+          {"angle_range_deg", 360},
+          {"runs", runs},
+          {"median_ms", med},
+          {"max_ms", *std::max_element(times.begin(), times.end())},
+          {"baseline", "cv::matchTemplate TM_CCOEFF_NORMED per 1-degree step, rotated template"},
+          {"baseline_ms_per_angle", median(per_angle)},
+          {"baseline_ms_360_angles", base},
+          {"speedup", base / med},
+          {"misses", misses},
+          {"worst_position_error_px", worst_px},
+          {"worst_angle_error_deg", worst_deg},
+          {"pyramid_levels", model.pyramid_levels()},
+          {"model_bytes", model.memory_bytes()}};
+}
+
+json translation_only() {
+  const cv::Mat templ = texture(128, 128, 2, 2.0);
+  ModelParams mp;
+  mp.angle_min_deg = mp.angle_max_deg = 0;
+  const MatchModel model = MatchModel::train(templ, cv::Mat(), mp);
+  const cv::Mat scene = scene_with(templ, cv::Size(640, 480), {301.0, 222.0, 0}, 7);
+  Searcher searcher;
+  std::vector<Match> out;
+  searcher.find(model, scene, SearchParams{}, out);
+  std::vector<double> times;
+  for (int i = 0; i < 50; ++i) {
+    const auto t0 = Clock::now();
+    searcher.find(model, scene, SearchParams{}, out);
+    times.push_back(ms_since(t0));
+  }
+  cv::Point peak;
+  const double base = cv_match_ms(scene, templ, 7, &peak);
+  const double med = median(times);
+  const cv::Point2d cv_centre(peak.x + 63.5, peak.y + 63.5);
+  const bool same = !out.empty() && std::abs(out[0].center_px.x - cv_centre.x) <= 0.5 &&
+                    std::abs(out[0].center_px.y - cv_centre.y) <= 0.5;
+  return {{"frame", "640x480"},
+          {"template_px", 128},
+          {"median_ms", med},
+          {"baseline", "one cv::matchTemplate TM_CCOEFF_NORMED call"},
+          {"baseline_ms", base},
+          {"speedup", base / med},
+          {"same_peak", same},
+          {"our_centre", out.empty() ? json() : json{out[0].center_px.x, out[0].center_px.y}},
+          {"opencv_centre", {cv_centre.x, cv_centre.y}}};
+}
+
+// One ~100 px part in a 640x480 frame: locate in a 160x160 ROI around its blob, then verify.
+json inspection() {
+  cv::Mat templ(100, 100, CV_8UC1, cv::Scalar(60));
+  cv::Mat mask(100, 100, CV_8UC1, cv::Scalar(0));
+  cv::circle(mask, cv::Point(50, 50), 47, cv::Scalar(255), cv::FILLED);
+  const cv::Mat face = texture(100, 100, 3, 2.0);
+  face.copyTo(templ, mask);
+  const MatchModel model = MatchModel::train(templ, mask, ModelParams{});
+  const Truth t{321.3, 240.6, 77.0};
+  const cv::Mat scene = scene_with(templ, cv::Size(640, 480), t, 9);
+  SearchParams sp;
+  sp.roi = cv::Rect(static_cast<int>(t.x) - 80, static_cast<int>(t.y) - 80, 160, 160);
+  Searcher searcher;
+  std::vector<Match> out;
+  searcher.find(model, scene, sp, out);
+  std::vector<double> locate_ms, total_ms;
+  std::size_t defects = 0;
+  for (int i = 0; i < 50; ++i) {
+    const auto t0 = Clock::now();
+    searcher.find(model, scene, sp, out);
+    locate_ms.push_back(ms_since(t0));
+    if (!out.empty()) defects += verify(model, scene, out[0], VerifyParams{}).defects.size();
+    total_ms.push_back(ms_since(t0));
+  }
+  // Baseline: one masked cv::matchTemplate over the same ROI at the right angle only.
+  cv::Mat r;
+  std::vector<double> base;
+  for (int i = 0; i < 5; ++i) {
+    const auto t0 = Clock::now();
+    cv::matchTemplate(scene(cv::Rect(sp.roi.x - 50, sp.roi.y - 50, 260, 260)), templ, r, cv::TM_CCOEFF_NORMED, mask);
+    base.push_back(ms_since(t0));
+  }
+  return {{"part_px", 100},
+          {"roi_px", 160},
+          {"angle_range_deg", 360},
+          {"locate_median_ms", median(locate_ms)},
+          {"locate_and_verify_median_ms", median(total_ms)},
+          {"found", !out.empty()},
+          {"defects_on_good_part", defects},
+          {"baseline", "one masked cv::matchTemplate TM_CCOEFF_NORMED over the ROI, one angle"},
+          {"baseline_ms", median(base)}};
+}
+
+double memory_read_gbps() {
+  const std::size_t n = std::size_t{256} << 20;  // bytes, far beyond the caches
+  std::vector<std::uint64_t> buf(n / 8, 1);
+  std::uint64_t sum = 0;
+  std::vector<double> gbps;
+  for (int rep = 0; rep < 5; ++rep) {
+    const auto t0 = Clock::now();
+    sum += std::accumulate(buf.begin(), buf.end(), std::uint64_t{0});
+    gbps.push_back(static_cast<double>(n) / (ms_since(t0) * 1e6));
+  }
+  if (sum == 42) std::cerr << "";
+  return median(gbps);
+}
+
+json kernels() {
+  using namespace cell::vision::detail;
+  const cv::Mat templ = texture(128, 128, 4, 2.0);
+  const cv::Mat img = texture(640, 480, 5, 1.0);
+  SpanTemplate st;
+  make_span_template(templ, cv::Mat(), 0.0, 1.0, st);
+  json out = json::object();
+  for (const Kernels* k : {&scalar_kernels(), avx2_kernels()}) {
+    if (!k) continue;
+    std::int64_t guard = 0;
+    std::int64_t comparisons = 0;
+    const auto t0 = Clock::now();
+    for (int y = 0; y + 128 <= img.rows; y += 3)
+      for (int x = 0; x + 128 <= img.cols; x += 3) {
+        guard += k->sad(st, img.ptr<std::uint8_t>(y) + x, img.step[0]);
+        comparisons += st.n;
+      }
+    const double l1_s = ms_since(t0) / 1e3;
+    std::int64_t c2 = 0;
+    const auto t1 = Clock::now();
+    for (int y = 0; y + 128 <= img.rows; y += 3)
+      for (int x = 0; x + 128 <= img.cols; x += 3) {
+        Sums s;
+        k->sums(st, img.ptr<std::uint8_t>(y) + x, img.step[0], s);
+        guard += s.ii - 2 * s.ti;
+        c2 += st.n;
+      }
+    const double l2_s = ms_since(t1) / 1e3;
+    if (guard == 42) std::cerr << "";
+    out[k->name] = {{"l1_gcomparisons_per_s", static_cast<double>(comparisons) / l1_s / 1e9},
+                    {"l2_ncc_sums_gcomparisons_per_s", static_cast<double>(c2) / l2_s / 1e9}};
+  }
+  out["memory_read_gbytes_per_s"] = memory_read_gbps();
+  out["note"] = "one comparison reads one image byte (plus template and mask bytes from cache)";
+  return out;
+}
+
+json memory() {
+  const cv::Mat templ = texture(128, 128, 1, 2.0);
+  const MatchModel model = MatchModel::train(templ, cv::Mat(), ModelParams{});
+  const cv::Mat scene = scene_with(templ, cv::Size(640, 480), {300, 200, 45}, 11);
+  Searcher searcher;
+  std::vector<Match> out;
+  out.reserve(16);
+  searcher.find(model, scene, SearchParams{}, out);
+  searcher.find(model, scene, SearchParams{}, out);
+  g_allocs = 0;
+  g_counting = true;
+  for (int i = 0; i < 10; ++i) searcher.find(model, scene, SearchParams{}, out);
+  g_counting = false;
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  return {{"model_bytes_128px_full_turn", model.memory_bytes()},
+          {"model_limit_bytes", 32u << 20},
+          {"allocations_in_10_warm_searches", g_allocs.load()},
+          {"peak_rss_bytes", static_cast<long>(ru.ru_maxrss) * 1024}};
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  cv::setNumThreads(1);
+  const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  json j;
+  j["bench"] = "vision.match";
+  j["kernels_isa"] = detail::best_kernels().name;
+  j["threads"] = 1;
+  j["full_turn_640x480"] = full_turn(cv::Size(640, 480), quick ? 5 : 21, quick ? 3 : 7);
+  j["full_turn_1280x1024"] = full_turn(cv::Size(1280, 1024), quick ? 3 : 11, quick ? 1 : 3);
+  j["translation_only_640x480"] = translation_only();
+  j["inspection_100px"] = inspection();
+  j["kernels"] = kernels();
+  j["memory"] = memory();
+  std::cout << j.dump(2) << "\n";
+  return 0;
+}
