@@ -60,7 +60,7 @@ RunTable score_run(const sim::Line& line, const std::vector<PartEvent>& events,
   std::set<std::uint64_t> rejected;
   for (const PartEvent& e : events) {
     const sim::TruthPart* truth = truth_of(line, e);
-    if (judged) judged->push_back({e, truth});
+    if (judged) judged->push_back({e, truth ? std::optional(*truth) : std::nullopt});
     if (!truth) {
       // A verdict about nothing real: counts against the cell as a false reject if it rejected.
       if (!e.verdict.accept) ++t.false_rejects;

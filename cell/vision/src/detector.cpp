@@ -98,6 +98,7 @@ std::vector<Blob> Detector::detect(const cv::Mat& frame) {
 
   cv::Mat small_f;
   small_.convertTo(small_f, CV_32F);
+  if (params_.reference == DifferenceReference::background) follow_lighting(small_f);
   cv::absdiff(small_f, reference_, diff_);
   cv::Mat raw = diff_ > last_threshold_;
   raw /= 255;
@@ -128,6 +129,18 @@ std::vector<Blob> Detector::detect(const cv::Mat& frame) {
   return blobs;
 }
 
+void Detector::follow_lighting(const cv::Mat& small_f) {
+  // A lighting change scales the whole belt at once: rescale the background by the ratio of the
+  // belt's brightness now to the background's, measured where the last frame saw no part.
+  cv::Mat free_belt;
+  cv::dilate(mask_, free_belt, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
+  free_belt = free_belt == 0;
+  if (cv::countNonZero(free_belt) < static_cast<int>(free_belt.total() / 10)) return;
+  const double now = cv::mean(small_f, free_belt)[0];
+  const double before = cv::mean(reference_, free_belt)[0];
+  if (before > 1.0) reference_ *= now / before;
+}
+
 void Detector::update_reference(const cv::Mat& small_f, const cv::Mat& mask01) {
   if (params_.reference == DifferenceReference::previous_frame) {
     small_f.copyTo(reference_);
@@ -142,6 +155,11 @@ void Detector::update_reference(const cv::Mat& small_f, const cv::Mat& mask01) {
   cv::addWeighted(reference_, 1.0 - params_.background_rate, small_f, params_.background_rate, 0.0,
                   blended);
   blended.copyTo(reference_, free_belt);
+  // Under parts too, but far slower: a region wrongly flagged (a ghost) must heal, while a part
+  // passing by leaves no trace.
+  const double slow = params_.background_rate * 0.02;
+  cv::addWeighted(reference_, 1.0 - slow, small_f, slow, 0.0, blended);
+  blended.copyTo(reference_, ~free_belt);
 }
 
 }  // namespace cell::vision

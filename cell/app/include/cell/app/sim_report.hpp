@@ -1,6 +1,7 @@
 #pragma once
 // Scores a simulated run against the simulator's truth: the confusion table and the reject
 // position error. Only the simulated line knows the truth, so only `cell run` on it prints this.
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,7 +39,7 @@ struct RunTable {
 // The truth part a verdict is about: nearest belt-fixed centre within half a part length.
 struct JudgedPart {
   PartEvent event;
-  const sim::TruthPart* truth = nullptr;
+  std::optional<sim::TruthPart> truth;  // a copy: the line is gone when the report is written
 };
 
 RunTable score_run(const sim::Line& line, const std::vector<PartEvent>& events,

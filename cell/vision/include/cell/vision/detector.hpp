@@ -57,6 +57,7 @@ class Detector {
   void reset();
 
  private:
+  void follow_lighting(const cv::Mat& small_f);
   void update_reference(const cv::Mat& small, const cv::Mat& mask01);
 
   DetectorParams params_;
