@@ -12,12 +12,24 @@ double wall_ms() {
   return duration<double, std::milli>(steady_clock::now().time_since_epoch()).count();
 }
 
-tracking::Observation observe(const vision::Blob& b, const calibration::BeltFrame& f) {
-  const double cx = b.box_px.x + (b.box_px.width - 1) / 2.0;
-  const double cy = b.box_px.y + (b.box_px.height - 1) / 2.0;
+// A blob cut by the image border shows only part of its part: its centre is placed from the edge
+// that is in view, using the recipe's size, so the first partial views already agree with the
+// whole ones on where the part sits on the belt.
+double centre_along(int lo, int hi, int limit, double expected_px) {
+  const double centre = (lo + hi - 1) / 2.0;
+  if (expected_px <= 0) return centre;
+  if (lo <= 0 && hi < limit) return hi - 1 - (expected_px - 1) / 2.0;
+  if (hi >= limit && lo > 0) return lo + (expected_px - 1) / 2.0;
+  return centre;
+}
+
+tracking::Observation observe(const vision::Blob& b, const calibration::BeltFrame& f, cv::Size image,
+                              double part_x_px, double part_y_px) {
+  const cv::Rect& r = b.box_px;
+  const double cx = centre_along(r.x, r.x + r.width, image.width, part_x_px);
+  const double cy = centre_along(r.y, r.y + r.height, image.height, part_y_px);
   const auto mm = calibration::to_belt_mm(f, cx, cy);
-  return {mm.x_mm, mm.y_mm, b.box_px.width / f.px_per_mm, b.box_px.height / f.px_per_mm,
-          !b.touches_edge};
+  return {mm.x_mm, mm.y_mm, r.width / f.px_per_mm, r.height / f.px_per_mm, !b.touches_edge};
 }
 
 }  // namespace
@@ -88,7 +100,9 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
   std::vector<const vision::Blob*> kept;
   for (const auto& b : blobs) {
     if (b.area_px < min_area) continue;
-    obs.push_back(observe(b, config_.frame));
+    const auto& r = inspector_.recipe();
+    obs.push_back(observe(b, config_.frame, frame.image.size(), r.size_x_mm * config_.frame.px_per_mm,
+                          r.size_y_mm * config_.frame.px_per_mm));
     kept.push_back(&b);
   }
   const auto ids = tracker_.update(obs, belt.travel_mm);

@@ -1,5 +1,6 @@
 #include "cell/app/sim_run.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstdio>
@@ -94,12 +95,14 @@ sim::LineConfig line_config(const SimRunOptions& o, sim::Product product, std::u
   return c;
 }
 
-LoopConfig loop_config(const SimRunOptions& o, const sim::LineConfig& line) {
+LoopConfig loop_config(const SimRunOptions& o, const sim::LineConfig& line, sim::Product product) {
   LoopConfig c;
   c.frame.px_per_mm = line.px_per_mm;
   c.frame.axis_x_px = line.width_px / 2.0;
   c.frame.axis_y_px = line.height_px / 2.0;
   c.tracker.view_exit_x_mm = sim::field_of_view_x_mm(line) / 2.0;
+  // Association gate: well under the spacing of two parts, well over a box-centre's wobble.
+  c.tracker.gate_mm = std::max(5.0, 0.35 * sim::nominal_size(product).along_mm);
   c.reject.arm_x_mm = o.arm_x_mm;
   c.reject.latency_ms = o.arm_latency_ms;  // calibrated: the cell knows its arm's latency
   return c;
@@ -127,7 +130,7 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
     const auto st = d->open();
     if (!st.ok()) throw std::runtime_error(d->name() + ": " + st.message);
   }
-  const LoopConfig config = loop_config(o, lc);
+  const LoopConfig config = loop_config(o, lc, product);
   std::vector<PartEvent> events;
   const recipes::Recipe recipe = minimal_sim_recipe(product, lc.px_per_mm);
   // The verdict is on disk before anything else hears of it.

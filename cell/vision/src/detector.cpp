@@ -12,8 +12,10 @@ struct Run {
   int end;  // one past the last
 };
 
-// Runs of non-zero entries in a projection (a 1xN or Nx1 row of counts).
-std::vector<Run> nonzero_runs(const cv::Mat& projection) {
+// Runs of non-zero entries in a projection (a 1xN or Nx1 row of counts). Runs separated by fewer
+// than `merge_gap` empty entries are one run: a part whose silhouette has a thin gap (a can's dark
+// edge shading) is not cut in two.
+std::vector<Run> nonzero_runs(const cv::Mat& projection, int merge_gap) {
   std::vector<Run> runs;
   const int n = static_cast<int>(projection.total());
   const auto* v = projection.ptr<int>();
@@ -22,24 +24,28 @@ std::vector<Run> nonzero_runs(const cv::Mat& projection) {
     const bool set = i < n && v[i] > 0;
     if (set && start < 0) start = i;
     if (!set && start >= 0) {
-      runs.push_back({start, i});
+      if (!runs.empty() && start - runs.back().end < merge_gap) {
+        runs.back().end = i;
+      } else {
+        runs.push_back({start, i});
+      }
       start = -1;
     }
   }
   return runs;
 }
 
-void split_by_projection(const cv::Mat& mask01, cv::Rect r, int depth, int max_depth,
+void split_by_projection(const cv::Mat& mask01, cv::Rect r, int depth, int max_depth, int merge_gap,
                          std::vector<cv::Rect>& out) {
   cv::Mat columns;
   cv::reduce(mask01(r), columns, 0, cv::REDUCE_SUM, CV_32S);
-  const auto col_runs = nonzero_runs(columns);
+  const auto col_runs = nonzero_runs(columns, merge_gap);
   std::vector<cv::Rect> pieces;
   for (const Run& c : col_runs) {
     const cv::Rect band(r.x + c.begin, r.y, c.end - c.begin, r.height);
     cv::Mat rows;
     cv::reduce(mask01(band), rows, 1, cv::REDUCE_SUM, CV_32S);
-    for (const Run& w : nonzero_runs(rows)) {
+    for (const Run& w : nonzero_runs(rows, merge_gap)) {
       pieces.emplace_back(band.x, band.y + w.begin, band.width, w.end - w.begin);
     }
   }
@@ -49,7 +55,7 @@ void split_by_projection(const cv::Mat& mask01, cv::Rect r, int depth, int max_d
     out.insert(out.end(), pieces.begin(), pieces.end());
     return;
   }
-  for (const cv::Rect& piece : pieces) split_by_projection(mask01, piece, depth + 1, max_depth, out);
+  for (const cv::Rect& piece : pieces) split_by_projection(mask01, piece, depth + 1, max_depth, merge_gap, out);
 }
 
 }  // namespace
@@ -69,10 +75,10 @@ void shake_filter(const cv::Mat& mask01, cv::Mat& out01) {
   out01 = mask01 & (neighbours >= 2) / 255;
 }
 
-std::vector<cv::Rect> projection_boxes(const cv::Mat& mask01, int max_depth) {
+std::vector<cv::Rect> projection_boxes(const cv::Mat& mask01, int max_depth, int merge_gap) {
   std::vector<cv::Rect> boxes;
   if (mask01.empty()) return boxes;
-  split_by_projection(mask01, cv::Rect(0, 0, mask01.cols, mask01.rows), 0, max_depth, boxes);
+  split_by_projection(mask01, cv::Rect(0, 0, mask01.cols, mask01.rows), 0, max_depth, merge_gap, boxes);
   return boxes;
 }
 
@@ -81,6 +87,7 @@ Detector::Detector(DetectorParams params) : params_(params) {}
 void Detector::reset() {
   reference_.release();
   mask_.release();
+  occupied_.release();
 }
 
 std::vector<Blob> Detector::detect(const cv::Mat& frame) {
@@ -114,10 +121,12 @@ std::vector<Blob> Detector::detect(const cv::Mat& frame) {
   } else {
     mask_ = filtered_.clone();
   }
-  update_reference(small_f, mask_);
+  const std::vector<cv::Rect> boxes = projection_boxes(mask_, params_.max_projection_depth, params_.merge_gap_px);
+  mark_occupied(boxes);
+  update_reference(small_f);
 
   std::vector<Blob> blobs;
-  for (const cv::Rect& box : projection_boxes(mask_, params_.max_projection_depth)) {
+  for (const cv::Rect& box : boxes) {
     if (box.area() < params_.min_area_px) continue;
     Blob b;
     b.box_px = cv::Rect(box.x * 2, box.y * 2, box.width * 2, box.height * 2);
@@ -129,28 +138,38 @@ std::vector<Blob> Detector::detect(const cv::Mat& frame) {
   return blobs;
 }
 
+void Detector::mark_occupied(const std::vector<cv::Rect>& boxes) {
+  // Whole boxes, grown by two pixels, count as occupied: a part's interior can match the belt in
+  // places (a can's dark print) and must not be learnt as belt, nor taken for the belt's light.
+  occupied_ = cv::Mat::zeros(mask_.size(), CV_8UC1);
+  const cv::Rect frame(0, 0, mask_.cols, mask_.rows);
+  for (const cv::Rect& b : boxes) {
+    const cv::Rect grown = cv::Rect(b.x - 2, b.y - 2, b.width + 4, b.height + 4) & frame;
+    occupied_(grown).setTo(1);
+  }
+}
+
 void Detector::follow_lighting(const cv::Mat& small_f) {
   // A lighting change scales the whole belt at once: rescale the background by the ratio of the
-  // belt's brightness now to the background's, measured where the last frame saw no part.
-  cv::Mat free_belt;
-  cv::dilate(mask_, free_belt, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
-  free_belt = free_belt == 0;
+  // belt's brightness now to the background's, measured where the last frame saw no part. Light
+  // drifts slowly, so one frame may change it by a bounded step only: a part entering the view
+  // cannot masquerade as a lighting change.
+  if (occupied_.empty()) return;
+  const cv::Mat free_belt = occupied_ == 0;
   if (cv::countNonZero(free_belt) < static_cast<int>(free_belt.total() / 10)) return;
   const double now = cv::mean(small_f, free_belt)[0];
   const double before = cv::mean(reference_, free_belt)[0];
-  if (before > 1.0) reference_ *= now / before;
+  if (before <= 1.0) return;
+  const double step = params_.max_lighting_step;
+  reference_ *= std::clamp(now / before, 1.0 - step, 1.0 + step);
 }
 
-void Detector::update_reference(const cv::Mat& small_f, const cv::Mat& mask01) {
+void Detector::update_reference(const cv::Mat& small_f) {
   if (params_.reference == DifferenceReference::previous_frame) {
     small_f.copyTo(reference_);
     return;
   }
-  // Learn the belt only where no part is (and a margin around parts, whose soft edges would
-  // otherwise bleed into the background).
-  cv::Mat busy;
-  cv::dilate(mask01, busy, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
-  cv::Mat free_belt = busy == 0;
+  const cv::Mat free_belt = occupied_ == 0;
   cv::Mat blended;
   cv::addWeighted(reference_, 1.0 - params_.background_rate, small_f, params_.background_rate, 0.0,
                   blended);
@@ -159,7 +178,7 @@ void Detector::update_reference(const cv::Mat& small_f, const cv::Mat& mask01) {
   // passing by leaves no trace.
   const double slow = params_.background_rate * 0.02;
   cv::addWeighted(reference_, 1.0 - slow, small_f, slow, 0.0, blended);
-  blended.copyTo(reference_, ~free_belt);
+  blended.copyTo(reference_, occupied_);
 }
 
 }  // namespace cell::vision

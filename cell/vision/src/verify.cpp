@@ -5,6 +5,7 @@
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
+#include <vector>
 
 #include <opencv2/imgproc.hpp>
 
@@ -90,23 +91,37 @@ cv::Rect image_box(const cv::Matx23d& fwd, const cv::Rect& r) {
   return {ix0, iy0, ix1 - ix0, iy1 - iy0};
 }
 
-// Extent of the part along the template axes: the largest blob of the Otsu-thresholded aligned part
-// whose polarity agrees with the care mask (or, for an all-care template, the blob under the centre).
+// Extent of the part along the template axes: the largest blob of the aligned image that differs
+// from the background by more than a quarter of the part's contrast. The background level is read
+// on the template's border, which a taught template keeps as background (or, where the care mask
+// covers the border, the level the mask excludes). A global Otsu split is not used: a printed part
+// (a can's dark label print) would be cut through the print, not at its outline.
 void measure_size(const MatchModel& model, const Aligned& a, double scale, Verification& out) {
-  cv::Mat part8;
-  a.part.convertTo(part8, CV_8U);
-  cv::Mat fg;
-  cv::threshold(part8, fg, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
   const cv::Mat& mask = model.mask();
-  const int care = cv::countNonZero(mask);
-  bool invert = false;
-  if (care < static_cast<int>(mask.total())) {
-    cv::Mat inside = fg & mask;
-    invert = 2 * cv::countNonZero(inside) < care;
-  } else {
-    invert = fg.at<std::uint8_t>(fg.rows / 2, fg.cols / 2) == 0;
+  std::vector<float> border, inside;
+  for (int y = 0; y < a.part.rows; ++y) {
+    for (int x = 0; x < a.part.cols; ++x) {
+      const bool edge = x < 2 || y < 2 || x >= a.part.cols - 2 || y >= a.part.rows - 2;
+      const float v = a.part.at<float>(y, x);
+      if (edge) {
+        border.push_back(v);
+      } else if (mask.at<std::uint8_t>(y, x)) {
+        inside.push_back(v);
+      }
+    }
   }
-  if (invert) cv::bitwise_not(fg, fg);
+  if (border.empty() || inside.empty()) return;
+  auto median = [](std::vector<float>& v) {
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    return static_cast<double>(v[v.size() / 2]);
+  };
+  const double background = median(border);
+  const double part = median(inside);
+  const double step = std::max(8.0, 0.25 * std::abs(part - background));
+  cv::Mat diff;
+  cv::absdiff(a.part, cv::Scalar(background), diff);
+  cv::Mat fg = diff > step;
+  cv::morphologyEx(fg, fg, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
   cv::Mat labels, stats, centroids;
   const int n = cv::connectedComponentsWithStats(fg, labels, stats, centroids, 8, CV_32S);
   int best = -1;

@@ -19,7 +19,7 @@ struct Observation {
 struct TrackerParams {
   double gate_mm = 8.0;           // max distance between prediction and observation to associate
   double view_exit_x_mm = 110.0;  // the downstream edge of the view: a part past it has left
-  int max_missed_frames = 3;      // a track not seen this many frames while in view is dropped
+  int max_missed_frames = 30;     // a track not seen this many frames while in view is dropped
 };
 
 struct Track {

@@ -26,7 +26,9 @@ struct DetectorParams {
   int close_px = 2;                // close gaps up to this many down-sampled pixels inside a part
   int min_area_px = 12;            // smallest box area kept, in down-sampled pixels
   double background_rate = 0.05;   // per-frame adaptation of the background where no part is
+  double max_lighting_step = 0.02; // largest lighting change followed in one frame (fraction)
   int max_projection_depth = 16;   // bound on the iterative projection's recursion
+  int merge_gap_px = 4;            // projection gaps narrower than this (down-sampled px) join
 };
 
 struct Blob {
@@ -42,7 +44,8 @@ int adaptive_threshold(const DetectorParams& p, int max_gray);
 void shake_filter(const cv::Mat& mask01, cv::Mat& out01);
 
 // Iterative column/row projection: splits a 0/1 mask into the boxes of its separated objects.
-std::vector<cv::Rect> projection_boxes(const cv::Mat& mask01, int max_depth = 16);
+// Gaps narrower than `merge_gap` empty columns or rows do not separate objects.
+std::vector<cv::Rect> projection_boxes(const cv::Mat& mask01, int max_depth = 16, int merge_gap = 1);
 
 class Detector {
  public:
@@ -57,12 +60,14 @@ class Detector {
   void reset();
 
  private:
+  void mark_occupied(const std::vector<cv::Rect>& boxes);
   void follow_lighting(const cv::Mat& small_f);
-  void update_reference(const cv::Mat& small, const cv::Mat& mask01);
+  void update_reference(const cv::Mat& small_f);
 
   DetectorParams params_;
   cv::Mat reference_;  // CV_32F, down-sampled
   cv::Mat small_, diff_, mask_, filtered_;
+  cv::Mat occupied_;  // 0/1: inside a part's box last frame
   int last_threshold_ = 0;
 };
 
