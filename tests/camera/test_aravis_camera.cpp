@@ -3,7 +3,8 @@
 //
 // The test process first moves itself into a private network namespace with only loopback up
 // (unshare(CLONE_NEWNET)), because Aravis discovery broadcasts on every interface; children (the
-// fake camera) and Aravis's threads inherit it. Without the privilege to do that it skips, saying so.
+// fake camera) and Aravis's threads inherit it. Without the privilege to do that it skips, saying
+// so.
 #include <doctest/doctest.h>
 
 #include <net/if.h>
@@ -105,7 +106,8 @@ class FakeCamera {
     std::vector<char*> argv;
     for (std::string& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
-    const int rc = ::posix_spawnp(&pid_, kFakeCameraProgram, nullptr, nullptr, argv.data(), environ);
+    const int rc =
+        ::posix_spawnp(&pid_, kFakeCameraProgram, nullptr, nullptr, argv.data(), environ);
     REQUIRE_MESSAGE(rc == 0, kFakeCameraProgram << " cannot be started (" << std::strerror(rc)
                                                 << "): install Debian's aravis-tools");
   }
@@ -245,10 +247,9 @@ TEST_CASE("aravis_camera_grabs_frames_trips_its_watchdog_when_the_camera_dies_an
     watchdog_spoke = s.code == IoCode::timeout && s.message.find("silent") != std::string::npos;
   }
   const TimeNs noticed = clock.now() - killed_at;
-  MESSAGE("watchdog reported the dead camera " << ms_from_ns(noticed) << " ms after the kill ("
-                                               << ms_from_ns(config.frame_timeout)
-                                               << " ms frame_timeout, " << good_after_kill
-                                               << " frames in flight): " << s.message);
+  MESSAGE("watchdog reported the dead camera "
+          << ms_from_ns(noticed) << " ms after the kill (" << ms_from_ns(config.frame_timeout)
+          << " ms frame_timeout, " << good_after_kill << " frames in flight): " << s.message);
   CHECK(good_after_kill <= config.buffer_count);
   REQUIRE(watchdog_spoke);
   CHECK(s.message.find("camera 'Aravis-Fake-CELLT1' silent for") == 0);
@@ -258,7 +259,8 @@ TEST_CASE("aravis_camera_grabs_frames_trips_its_watchdog_when_the_camera_dies_an
 
   // Later Aravis's heartbeat gives up too ("control-lost", from its own thread): unavailable.
   const TimeNs give_up = clock.now() + ns_from_ms(10000);
-  while (s.code != IoCode::unavailable && clock.now() < give_up) s = camera.grab(frame, ns_from_ms(200));
+  while (s.code != IoCode::unavailable && clock.now() < give_up)
+    s = camera.grab(frame, ns_from_ms(200));
   MESSAGE("control-lost after " << ms_from_ns(clock.now() - killed_at) << " ms");
   CHECK(s.code == IoCode::unavailable);
   CHECK(s.message == "camera 'Aravis-Fake-CELLT1': lost control of the camera (heartbeat failed)");

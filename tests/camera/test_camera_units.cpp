@@ -37,7 +37,7 @@ TEST_CASE("block_ids_wider_than_16_bits_are_taken_as_they_are") {
 TEST_CASE("device_clock_maps_onto_the_host_with_the_smallest_observed_delay") {
   std::mt19937 rng(17);
   std::uniform_int_distribution<std::int64_t> delay(200'000, 3'000'000);  // 0.2 .. 3 ms transfer
-  const std::int64_t offset = 1'700'000'000'000'000'000;                 // device clock far away
+  const std::int64_t offset = 1'700'000'000'000'000'000;                  // device clock far away
   DeviceClockMapper mapper;
   std::int64_t worst_error = 0;
   for (int i = 0; i < 500; ++i) {

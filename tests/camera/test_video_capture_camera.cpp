@@ -34,8 +34,8 @@ cv::Mat test_frame(int index) {
 }
 
 struct TempDir {
-  std::filesystem::path path = std::filesystem::temp_directory_path() /
-                               fmt::format("cell-camera-test-{}", ::getpid());
+  std::filesystem::path path =
+      std::filesystem::temp_directory_path() / fmt::format("cell-camera-test-{}", ::getpid());
   TempDir() { std::filesystem::create_directories(path); }
   ~TempDir() { std::filesystem::remove_all(path); }
 };
@@ -139,7 +139,8 @@ TEST_CASE("mjpg_video_file_gives_its_frames_as_mono8_then_end_of_stream") {
     CHECK(frame.image.type() == CV_8UC1);
     CHECK(frame.image.size() == cv::Size(kWidth, kHeight));
     CHECK(frame.sequence == static_cast<std::uint64_t>(frames));
-    // JPEG is lossy: the frame is close to what was written, and closer to it than to its neighbour.
+    // JPEG is lossy: the frame is close to what was written, and closer to it than to its
+    // neighbour.
     const double own = cv::norm(frame.image, test_frame(frames), cv::NORM_L1);
     const double next = cv::norm(frame.image, test_frame((frames + 1) % kFrames), cv::NORM_L1);
     CHECK(own / (kWidth * kHeight) < 3.0);

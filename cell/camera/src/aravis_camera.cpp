@@ -52,8 +52,8 @@ TimeNs realtime_now_ns() {
 }
 
 bool close_enough(double got, double wanted) {
-  return std::abs(got - wanted) <= kReadBackRelativeTolerance * std::abs(wanted) +
-                                        kReadBackAbsoluteTolerance;
+  return std::abs(got - wanted) <=
+         kReadBackRelativeTolerance * std::abs(wanted) + kReadBackAbsoluteTolerance;
 }
 
 // The camera's float settings all follow one pattern: is it offered, is the value in range, set
@@ -67,14 +67,23 @@ struct FloatSetting {
   double (*get)(ArvCamera*, GError**);
 };
 
-constexpr FloatSetting kExposure{"exposure time", "us", arv_camera_is_exposure_time_available,
+constexpr FloatSetting kExposure{"exposure time",
+                                 "us",
+                                 arv_camera_is_exposure_time_available,
                                  arv_camera_get_exposure_time_bounds,
-                                 arv_camera_set_exposure_time, arv_camera_get_exposure_time};
-constexpr FloatSetting kGain{"gain", "dB", arv_camera_is_gain_available,
-                             arv_camera_get_gain_bounds, arv_camera_set_gain,
+                                 arv_camera_set_exposure_time,
+                                 arv_camera_get_exposure_time};
+constexpr FloatSetting kGain{"gain",
+                             "dB",
+                             arv_camera_is_gain_available,
+                             arv_camera_get_gain_bounds,
+                             arv_camera_set_gain,
                              arv_camera_get_gain};
-constexpr FloatSetting kFrameRate{"frame rate", "Hz", arv_camera_is_frame_rate_available,
-                                  arv_camera_get_frame_rate_bounds, arv_camera_set_frame_rate,
+constexpr FloatSetting kFrameRate{"frame rate",
+                                  "Hz",
+                                  arv_camera_is_frame_rate_available,
+                                  arv_camera_get_frame_rate_bounds,
+                                  arv_camera_set_frame_rate,
                                   arv_camera_get_frame_rate};
 
 // Set from Aravis's heartbeat thread, read by the grabbing thread.
@@ -147,8 +156,8 @@ struct AravisCamera::Impl {
 
 IoStatus AravisCamera::Impl::create_camera() {
   Error error;
-  camera = arv_camera_new(config.device_id.empty() ? nullptr : config.device_id.c_str(),
-                          error.out());
+  camera =
+      arv_camera_new(config.device_id.empty() ? nullptr : config.device_id.c_str(), error.out());
   if (camera == nullptr) {
     const std::string what = config.device_id.empty()
                                  ? std::string("no camera found on any interface")
@@ -157,9 +166,9 @@ IoStatus AravisCamera::Impl::create_camera() {
                           fmt::format("{} (Aravis: {})", what, error.message()));
   }
   ArvDevice* device = arv_camera_get_device(camera);
-  lost_handler = g_signal_connect_data(device, "control-lost",
-                                       reinterpret_cast<GCallback>(&on_control_lost), &control,
-                                       nullptr, GConnectFlags{});
+  lost_handler =
+      g_signal_connect_data(device, "control-lost", reinterpret_cast<GCallback>(&on_control_lost),
+                            &control, nullptr, GConnectFlags{});
   const char* vendor = arv_camera_get_vendor_name(camera, nullptr);
   const char* model = arv_camera_get_model_name(camera, nullptr);
   const char* serial = arv_camera_get_device_serial_number(camera, nullptr);
@@ -172,13 +181,15 @@ IoStatus AravisCamera::Impl::set_pixel_format() {
   Error error;
   guint n = 0;
   gint64* formats = arv_camera_dup_available_pixel_formats(camera, &n, error.out());
-  if (error.failed()) return refuse(IoCode::hardware, "cannot list pixel formats: " + error.message());
+  if (error.failed())
+    return refuse(IoCode::hardware, "cannot list pixel formats: " + error.message());
   const bool has_mono8 =
       std::find(formats, formats + n, static_cast<gint64>(ARV_PIXEL_FORMAT_MONO_8)) != formats + n;
   g_free(formats);
   if (!has_mono8) return refuse(IoCode::config, "does not offer pixel format Mono8");
   arv_camera_set_pixel_format(camera, ARV_PIXEL_FORMAT_MONO_8, error.out());
-  if (error.failed()) return refuse(IoCode::config, "refused pixel format Mono8: " + error.message());
+  if (error.failed())
+    return refuse(IoCode::config, "refused pixel format Mono8: " + error.message());
   return IoStatus::success();
 }
 
@@ -187,12 +198,13 @@ IoStatus AravisCamera::Impl::set_region() {
   gint min_w = 0, max_w = 0, min_h = 0, max_h = 0;
   arv_camera_get_width_bounds(camera, &min_w, &max_w, error.out());
   if (!error.failed()) arv_camera_get_height_bounds(camera, &min_h, &max_h, error.out());
-  if (error.failed()) return refuse(IoCode::hardware, "cannot read region bounds: " + error.message());
+  if (error.failed())
+    return refuse(IoCode::hardware, "cannot read region bounds: " + error.message());
   if (config.width < min_w || config.width > max_w || config.height < min_h ||
       config.height > max_h) {
-    return refuse(IoCode::config, fmt::format("region {}x{} is outside its range {}..{} x {}..{}",
-                                              config.width, config.height, min_w, max_w, min_h,
-                                              max_h));
+    return refuse(IoCode::config,
+                  fmt::format("region {}x{} is outside its range {}..{} x {}..{}", config.width,
+                              config.height, min_w, max_w, min_h, max_h));
   }
   arv_camera_set_region(camera, config.offset_x, config.offset_y, config.width, config.height,
                         error.out());
@@ -201,10 +213,10 @@ IoStatus AravisCamera::Impl::set_region() {
   arv_camera_get_region(camera, &x, &y, &w, &h, error.out());
   if (error.failed()) return refuse(IoCode::hardware, "cannot read region: " + error.message());
   if (x != config.offset_x || y != config.offset_y || w != config.width || h != config.height) {
-    return refuse(IoCode::config,
-                  fmt::format("asked for region {}x{} at ({}, {}) but set {}x{} at ({}, {})",
-                              config.width, config.height, config.offset_x, config.offset_y, w, h,
-                              x, y));
+    return refuse(
+        IoCode::config,
+        fmt::format("asked for region {}x{} at ({}, {}) but set {}x{} at ({}, {})", config.width,
+                    config.height, config.offset_x, config.offset_y, w, h, x, y));
   }
   return IoStatus::success();
 }
@@ -212,11 +224,13 @@ IoStatus AravisCamera::Impl::set_region() {
 IoStatus AravisCamera::Impl::set_float(const FloatSetting& s, double value) {
   Error error;
   const bool available = s.available(camera, error.out());
-  if (error.failed() || !available) return refuse(IoCode::config, fmt::format("has no {} control", s.what));
+  if (error.failed() || !available)
+    return refuse(IoCode::config, fmt::format("has no {} control", s.what));
   double min = 0.0, max = 0.0;
   s.bounds(camera, &min, &max, error.out());
   if (error.failed())
-    return refuse(IoCode::hardware, fmt::format("cannot read {} range: {}", s.what, error.message()));
+    return refuse(IoCode::hardware,
+                  fmt::format("cannot read {} range: {}", s.what, error.message()));
   if (value < min || value > max) {
     return refuse(IoCode::config, fmt::format("{} {} {} is outside its range {} .. {} {}", s.what,
                                               value, s.unit, min, max, s.unit));
@@ -227,8 +241,8 @@ IoStatus AravisCamera::Impl::set_float(const FloatSetting& s, double value) {
                   fmt::format("refused {} {} {}: {}", s.what, value, s.unit, error.message()));
   const double got = s.get(camera, error.out());
   if (error.failed() || !close_enough(got, value)) {
-    return refuse(IoCode::config,
-                  fmt::format("asked for {} {} {} but it set {} {}", s.what, value, s.unit, got, s.unit));
+    return refuse(IoCode::config, fmt::format("asked for {} {} {} but it set {} {}", s.what, value,
+                                              s.unit, got, s.unit));
   }
   return IoStatus::success();
 }
@@ -243,7 +257,8 @@ IoStatus AravisCamera::Impl::set_free_running() {
     arv_camera_set_gain_auto(camera, ARV_AUTO_OFF, error.out());
   if (!error.failed() && arv_camera_is_feature_available(camera, "TriggerMode", nullptr))
     arv_camera_clear_triggers(camera, error.out());
-  if (!error.failed()) arv_camera_set_acquisition_mode(camera, ARV_ACQUISITION_MODE_CONTINUOUS, error.out());
+  if (!error.failed())
+    arv_camera_set_acquisition_mode(camera, ARV_ACQUISITION_MODE_CONTINUOUS, error.out());
   if (error.failed())
     return refuse(IoCode::config, "refused free-running acquisition: " + error.message());
   return IoStatus::success();
@@ -252,14 +267,16 @@ IoStatus AravisCamera::Impl::set_free_running() {
 IoStatus AravisCamera::Impl::start_stream() {
   Error error;
   stream = arv_camera_create_stream(camera, nullptr, nullptr, error.out());
-  if (stream == nullptr) return refuse(IoCode::hardware, "cannot create stream: " + error.message());
+  if (stream == nullptr)
+    return refuse(IoCode::hardware, "cannot create stream: " + error.message());
   const guint payload = arv_camera_get_payload(camera, error.out());
   if (error.failed() || payload == 0)
     return refuse(IoCode::hardware, "cannot read payload size: " + error.message());
   for (int i = 0; i < config.buffer_count; ++i)
     arv_stream_push_buffer(stream, arv_buffer_new_allocate(payload));
   arv_camera_start_acquisition(camera, error.out());
-  if (error.failed()) return refuse(IoCode::hardware, "cannot start acquisition: " + error.message());
+  if (error.failed())
+    return refuse(IoCode::hardware, "cannot start acquisition: " + error.message());
   return IoStatus::success();
 }
 
@@ -305,12 +322,24 @@ void AravisCamera::Impl::release() {
 
 void AravisCamera::Impl::count_incomplete(ArvBufferStatus status) {
   switch (status) {
-    case ARV_BUFFER_STATUS_TIMEOUT: ++counters.buffer_timeout; break;
-    case ARV_BUFFER_STATUS_MISSING_PACKETS: ++counters.buffer_missing_packets; break;
-    case ARV_BUFFER_STATUS_WRONG_PACKET_ID: ++counters.buffer_wrong_packet_id; break;
-    case ARV_BUFFER_STATUS_SIZE_MISMATCH: ++counters.buffer_size_mismatch; break;
-    case ARV_BUFFER_STATUS_ABORTED: ++counters.buffer_aborted; break;
-    default: ++counters.buffer_other; break;
+    case ARV_BUFFER_STATUS_TIMEOUT:
+      ++counters.buffer_timeout;
+      break;
+    case ARV_BUFFER_STATUS_MISSING_PACKETS:
+      ++counters.buffer_missing_packets;
+      break;
+    case ARV_BUFFER_STATUS_WRONG_PACKET_ID:
+      ++counters.buffer_wrong_packet_id;
+      break;
+    case ARV_BUFFER_STATUS_SIZE_MISMATCH:
+      ++counters.buffer_size_mismatch;
+      break;
+    case ARV_BUFFER_STATUS_ABORTED:
+      ++counters.buffer_aborted;
+      break;
+    default:
+      ++counters.buffer_other;
+      break;
   }
 }
 
@@ -437,7 +466,8 @@ IoStatus AravisCamera::grab(Frame& out, TimeNs timeout) {
   if (m.control.lost.load()) return lost();
   ++m.counters.grab_timeouts;
   const TimeNs now = m.clock.now();
-  if (m.watchdog.check(now)) return IoStatus::fail(IoCode::timeout, silence_message(m.label(), m.watchdog.silent_for(now)));
+  if (m.watchdog.check(now))
+    return IoStatus::fail(IoCode::timeout, silence_message(m.label(), m.watchdog.silent_for(now)));
   return m.refuse(IoCode::timeout,
                   fmt::format("no frame within {:.0f} ms", plc_io::ms_from_ns(timeout)));
 }

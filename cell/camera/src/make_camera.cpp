@@ -25,7 +25,9 @@ std::unique_ptr<Camera> make_camera(const CameraConfig& config, plc_io::Clock& c
     return std::make_unique<VideoCaptureCamera>(config.video, clock);
   }
   if (config.kind == "sim") {
-    if (!make_sim) throw std::invalid_argument("camera.kind: 'sim' needs the simulated line, which this program was not given");
+    if (!make_sim)
+      throw std::invalid_argument(
+          "camera.kind: 'sim' needs the simulated line, which this program was not given");
     auto camera = make_sim();
     if (!camera) throw std::invalid_argument("camera.kind: the simulated line gave no camera");
     return camera;

@@ -43,7 +43,8 @@ int api_for(const std::string& source) {
 
 // OpenCV reads the variable once per process; an operator's own setting wins.
 void bound_v4l_select_timeout(TimeNs frame_timeout) {
-  const auto seconds = std::max<long long>(1, static_cast<long long>(std::ceil(plc_io::s_from_ns(frame_timeout))));
+  const auto seconds =
+      std::max<long long>(1, static_cast<long long>(std::ceil(plc_io::s_from_ns(frame_timeout))));
   setenv(kV4lSelectTimeoutVariable, std::to_string(seconds).c_str(), /*overwrite=*/0);
 }
 
@@ -59,16 +60,24 @@ cv::Mat to_mono8(const cv::Mat& image) {
   if (image.depth() == CV_16U) image.convertTo(eight, CV_8U, 1.0 / 256.0);
   cv::Mat mono;
   switch (eight.channels()) {
-    case 1: mono = eight; break;
-    case 3: cv::cvtColor(eight, mono, cv::COLOR_BGR2GRAY); break;
-    case 4: cv::cvtColor(eight, mono, cv::COLOR_BGRA2GRAY); break;
-    default: return {};
+    case 1:
+      mono = eight;
+      break;
+    case 3:
+      cv::cvtColor(eight, mono, cv::COLOR_BGR2GRAY);
+      break;
+    case 4:
+      cv::cvtColor(eight, mono, cv::COLOR_BGRA2GRAY);
+      break;
+    default:
+      return {};
   }
   return mono.depth() == CV_8U ? mono : cv::Mat{};
 }
 
 std::string check_config(const VideoCaptureConfig& c) {
-  if (c.source.empty()) return "source: expected a V4L2 device path, a video file or an image pattern";
+  if (c.source.empty())
+    return "source: expected a V4L2 device path, a video file or an image pattern";
   if (c.width < 0 || c.height < 0) return "width/height: expected >= 0 pixels (0 = as delivered)";
   if (c.frame_rate_hz < 0.0 || !std::isfinite(c.frame_rate_hz))
     return "frame_rate_hz: expected >= 0 (0 = as fast as grabbed)";
@@ -78,7 +87,9 @@ std::string check_config(const VideoCaptureConfig& c) {
 
 struct VideoCaptureCamera::Impl {
   Impl(VideoCaptureConfig c, plc_io::Clock& k)
-      : config(std::move(c)), clock(k), live(is_device_path(config.source)),
+      : config(std::move(c)),
+        clock(k),
+        live(is_device_path(config.source)),
         watchdog(config.frame_timeout) {}
 
   VideoCaptureConfig config;
@@ -128,9 +139,8 @@ IoStatus VideoCaptureCamera::Impl::apply_device_settings() {
   const auto w = static_cast<int>(capture.get(cv::CAP_PROP_FRAME_WIDTH));
   const auto h = static_cast<int>(capture.get(cv::CAP_PROP_FRAME_HEIGHT));
   if ((config.width > 0 && w != config.width) || (config.height > 0 && h != config.height))
-    return refuse(IoCode::config,
-                  fmt::format("asked for {}x{} but the device delivers {}x{}", config.width,
-                              config.height, w, h));
+    return refuse(IoCode::config, fmt::format("asked for {}x{} but the device delivers {}x{}",
+                                              config.width, config.height, w, h));
   return IoStatus::success();
 }
 
@@ -205,15 +215,14 @@ void VideoCaptureCamera::Impl::stop() {
 
 IoStatus VideoCaptureCamera::Impl::deliver(Pending pending, Frame& out) {
   const cv::Mat& image = pending.image;
-  if (image.empty() ||
-      (!live && ((config.width > 0 && image.cols != config.width) ||
-                 (config.height > 0 && image.rows != config.height)))) {
+  if (image.empty() || (!live && ((config.width > 0 && image.cols != config.width) ||
+                                  (config.height > 0 && image.rows != config.height)))) {
     ++counters.wrong_size;
     ++next_sequence;
-    return refuse(IoCode::protocol,
-                  fmt::format("frame {} is {}x{} with {} channels, expected {}x{} gray",
-                              next_sequence - 1, image.cols, image.rows, image.channels(),
-                              config.width, config.height));
+    return refuse(
+        IoCode::protocol,
+        fmt::format("frame {} is {}x{} with {} channels, expected {}x{} gray", next_sequence - 1,
+                    image.cols, image.rows, image.channels(), config.width, config.height));
   }
   out.sequence = next_sequence++;
   if (!live && config.frame_rate_hz > 0) {
@@ -279,7 +288,8 @@ IoStatus VideoCaptureCamera::grab(Frame& out, TimeNs timeout) {
   const TimeNs now = m.clock.now();
   // Wake at the watchdog deadline too, so a silence is reported when it happens.
   TimeNs wait = std::max<TimeNs>(0, timeout);
-  if (!m.watchdog.tripped()) wait = std::min(wait, std::max<TimeNs>(0, m.watchdog.deadline() - now));
+  if (!m.watchdog.tripped())
+    wait = std::min(wait, std::max<TimeNs>(0, m.watchdog.deadline() - now));
   std::unique_lock lock(m.mutex);
   m.frame_ready.wait_for(lock, std::chrono::nanoseconds(wait),
                          [&m] { return !m.queue.empty() || m.ended; });
@@ -291,13 +301,16 @@ IoStatus VideoCaptureCamera::grab(Frame& out, TimeNs timeout) {
     return m.deliver(std::move(pending), out);
   }
   if (m.ended)
-    return m.refuse(IoCode::unavailable, fmt::format("end of stream after {} frames", m.next_sequence));
+    return m.refuse(IoCode::unavailable,
+                    fmt::format("end of stream after {} frames", m.next_sequence));
   lock.unlock();
   ++m.counters.grab_timeouts;
   const TimeNs later = m.clock.now();
   if (m.watchdog.check(later))
-    return IoStatus::fail(IoCode::timeout, silence_message(m.config.source, m.watchdog.silent_for(later)));
-  return m.refuse(IoCode::timeout, fmt::format("no frame within {:.0f} ms", plc_io::ms_from_ns(timeout)));
+    return IoStatus::fail(IoCode::timeout,
+                          silence_message(m.config.source, m.watchdog.silent_for(later)));
+  return m.refuse(IoCode::timeout,
+                  fmt::format("no frame within {:.0f} ms", plc_io::ms_from_ns(timeout)));
 }
 
 }  // namespace cell::camera

@@ -14,7 +14,7 @@
 namespace cell::camera {
 
 struct CameraConfig {
-  std::string kind = "sim";  // aravis | video | sim
+  std::string kind = "sim";   // aravis | video | sim
   AravisCameraConfig aravis;  // used when kind == "aravis"
   VideoCaptureConfig video;   // used when kind == "video"
 };

@@ -28,8 +28,8 @@
 namespace cell::camera {
 
 struct VideoCaptureConfig {
-  std::string source;        // V4L2 device path, video file, or printf-style image pattern
-  int width = 0;             // device: requested size; file: required size; 0 = whatever comes
+  std::string source;  // V4L2 device path, video file, or printf-style image pattern
+  int width = 0;       // device: requested size; file: required size; 0 = whatever comes
   int height = 0;
   double frame_rate_hz = 0;  // device: requested rate; file: playback rate, 0 = as fast as grabbed
   plc_io::TimeNs frame_timeout = plc_io::ns_from_ms(1000);  // watchdog: silence before a fault
