@@ -217,6 +217,13 @@ TEST_CASE("aravis_camera_reports_the_settings_the_camera_refuses") {
   s = too_wide.open();
   CHECK(s.code == IoCode::config);
   CHECK(s.message.find("region 4096x240 is outside its range") != std::string::npos);
+
+  config.width = 320;
+  config.device_id.clear();  // the first camera found: the fake one, alone in this namespace
+  AravisCamera first(config, clock);
+  s = first.open();
+  CHECK_MESSAGE(s.ok(), s.message);
+  CHECK(first.device_description() == "Aravis Fake serial CELLT1");
 }
 
 TEST_CASE("aravis_camera_grabs_frames_trips_its_watchdog_when_the_camera_dies_and_recovers") {
@@ -270,6 +277,12 @@ TEST_CASE("aravis_camera_grabs_frames_trips_its_watchdog_when_the_camera_dies_an
   const TimeNs close_started = clock.now();
   camera.close();
   MESSAGE("close() of the dead camera took " << ms_from_ns(clock.now() - close_started) << " ms");
+
+  // While the camera is still gone, open() says so and leaves the object closed.
+  s = camera.open();
+  CHECK(s.code == IoCode::unavailable);
+  CHECK(s.message.find("no camera with id 'Aravis-Fake-CELLT1' found") == 0);
+  CHECK(camera.grab(frame, ns_from_ms(10)).code == IoCode::not_open);
 
   // The fault clears: the same object opens the camera again and streams.
   fake.start();
