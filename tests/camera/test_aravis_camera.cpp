@@ -321,6 +321,7 @@ TEST_CASE("aravis_camera_never_delivers_an_incomplete_buffer") {
   CHECK(delivered > 0);
   CHECK(counters.frames_ok == static_cast<std::uint64_t>(delivered));
   CHECK(counters.buffer_missing_packets + counters.buffer_timeout > 0);
+  CHECK(counters.wrong_format == 0);  // incomplete buffers never even reach the format check
 }
 
 TEST_CASE("aravis_camera_can_stamp_frames_from_the_cameras_own_clock") {
