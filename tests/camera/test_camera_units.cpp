@@ -25,6 +25,15 @@ TEST_CASE("gige_block_ids_count_on_across_the_16_bit_wrap_which_skips_zero") {
   CHECK(ids.next(5) == 65540);  // three frames lost: the gap shows
 }
 
+TEST_CASE("a_block_id_count_that_restarts_still_gives_an_increasing_sequence") {
+  BlockIdUnwrapper ids;
+  CHECK(ids.next(500) == 500);
+  CHECK(ids.next(501) == 501);
+  CHECK(ids.next(1) == 502);  // not near the top: a restart, not a wrap
+  CHECK(ids.next(2) == 503);
+  CHECK(ids.next(2) == 504);  // a repeated id still moves on
+}
+
 TEST_CASE("block_ids_wider_than_16_bits_are_taken_as_they_are") {
   BlockIdUnwrapper ids;
   CHECK(ids.next(70000) == 70000);

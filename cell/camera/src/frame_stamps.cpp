@@ -6,14 +6,17 @@ namespace cell::camera {
 
 std::uint64_t BlockIdUnwrapper::next(std::uint64_t raw) {
   if (!started_) {
-    started_ = true;
     sequence_ = raw;
-  } else if (raw > kMax16 || last_raw_ > kMax16 || raw >= last_raw_) {
-    sequence_ += raw >= last_raw_ ? raw - last_raw_ : 0;
-  } else {
+  } else if (raw > last_raw_) {
+    sequence_ += raw - last_raw_;
+  } else if (last_raw_ <= kMax16 && last_raw_ > kMax16 - kWrapWindow && raw < kWrapWindow) {
     // Wrapped: last_raw_ .. 65535, then 1 .. raw (0 is never sent).
     sequence_ += (kMax16 - last_raw_) + raw;
+  } else {
+    // The camera restarted its count (or repeated an id): one step, the count stays increasing.
+    sequence_ += 1;
   }
+  started_ = true;
   last_raw_ = raw;
   return sequence_;
 }

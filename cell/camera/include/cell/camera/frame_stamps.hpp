@@ -10,10 +10,13 @@ namespace cell::camera {
 
 // GigE Vision 1.x block ids are 16 bits and skip 0 when they wrap (GigE Vision 2.0, chapter
 // "GVSP": block_id 0 is reserved), so 65535 is followed by 1. Ids above 16 bits (GigE Vision 2.0
-// extended ids, USB3 Vision) are taken as they are. The result only grows while ids do.
+// extended ids, USB3 Vision) are taken as they are. A step back that is not a wrap (the camera
+// restarted its count) counts as one frame, so the result always increases.
 class BlockIdUnwrapper {
  public:
   static constexpr std::uint64_t kMax16 = 0xFFFF;
+  // A wrap is a step from the top kWrapWindow ids to the bottom kWrapWindow ids.
+  static constexpr std::uint64_t kWrapWindow = 0x1000;
 
   std::uint64_t next(std::uint64_t raw);
   void reset() { started_ = false; }
