@@ -10,14 +10,16 @@
 #include <net/if.h>
 #include <sched.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/ioctl.h>
+#include <sys/prctl.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
+#include <cstdlib>
 #include <cstring>
 #include <string>
 #include <thread>
@@ -27,8 +29,6 @@
 #include <opencv2/core.hpp>
 
 #include "cell/camera/aravis_camera.hpp"
-
-extern char** environ;
 
 using namespace cell::camera;
 using plc_io::IoCode;
@@ -92,6 +92,18 @@ std::string enter_private_network() {
     }                                                                                    \
   } while (false)
 
+std::string find_in_path(const std::string& program) {
+  const char* path = std::getenv("PATH");
+  std::string dirs = path ? path : "/usr/bin:/bin";
+  for (std::size_t start = 0; start <= dirs.size();) {
+    const std::size_t end = std::min(dirs.find(':', start), dirs.size());
+    const std::string candidate = dirs.substr(start, end - start) + "/" + program;
+    if (::access(candidate.c_str(), X_OK) == 0) return candidate;
+    start = end + 1;
+  }
+  return {};
+}
+
 // The fake camera as a child process, killed for good at the end of the test.
 class FakeCamera {
  public:
@@ -101,15 +113,22 @@ class FakeCamera {
   ~FakeCamera() { kill(); }
 
   void start() {
-    std::vector<std::string> args{kFakeCameraProgram, "-i", "127.0.0.1", "-s", kSerial};
+    const std::string program = find_in_path(kFakeCameraProgram);
+    REQUIRE_MESSAGE(!program.empty(),
+                    kFakeCameraProgram << " not found on PATH: install Debian's aravis-tools");
+    std::vector<std::string> args{program, "-i", "127.0.0.1", "-s", kSerial};
     args.insert(args.end(), extra_.begin(), extra_.end());
     std::vector<char*> argv;
     for (std::string& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
-    const int rc =
-        ::posix_spawnp(&pid_, kFakeCameraProgram, nullptr, nullptr, argv.data(), environ);
-    REQUIRE_MESSAGE(rc == 0, kFakeCameraProgram << " cannot be started (" << std::strerror(rc)
-                                                << "): install Debian's aravis-tools");
+    pid_ = ::fork();
+    REQUIRE_MESSAGE(pid_ >= 0, "fork: " << std::strerror(errno));
+    if (pid_ == 0) {
+      // Dies with the test, even if the test crashes: no camera left broadcasting behind it.
+      ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+      ::execv(argv[0], argv.data());
+      ::_exit(127);
+    }
   }
   void kill() {
     if (pid_ <= 0) return;
