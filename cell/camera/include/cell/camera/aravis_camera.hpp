@@ -12,8 +12,10 @@
 // gives up ("control-lost", seconds later, from Aravis's own thread). So grab() keeps its own
 // watchdog: no frame for `frame_timeout` -> IoCode::timeout "camera 'X' silent for N ms"; after
 // control-lost grab() returns IoCode::unavailable at once. The cell recovers with close() + open()
-// on the same object. The wait in grab() runs on the injected clock, which must be a real clock
-// (SteadyClock) for a real camera.
+// on the same object. close() of a GigE camera that is gone blocks for about 5 s: Aravis retries
+// each of its last register writes 5 x 500 ms (it skips AcquisitionStop once control is lost), so
+// call it from the acquisition thread, not from the actuation path. The wait in grab() runs on
+// the injected clock, which must be a real clock (SteadyClock) for a real camera.
 //
 // Threads: open/grab/close/counters from one thread; control-lost may arrive from any thread.
 #include <cstdint>
