@@ -58,6 +58,27 @@ void split_by_projection(const cv::Mat& mask01, cv::Rect r, int depth, int max_d
   for (const cv::Rect& piece : pieces) split_by_projection(mask01, piece, depth + 1, max_depth, merge_gap, out);
 }
 
+// Clears 8-connected groups smaller than `min_px`: dust and belt specks that survive the shake
+// filter would otherwise bridge neighbouring parts into one projection box.
+void drop_small_components(cv::Mat& mask01, int min_px) {
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(mask01, labels, stats, centroids, 8, CV_32S);
+  std::vector<std::uint8_t> keep(static_cast<std::size_t>(n), 1);
+  bool any = false;
+  for (int i = 1; i < n; ++i) {
+    if (stats.at<int>(i, cv::CC_STAT_AREA) < min_px) {
+      keep[static_cast<std::size_t>(i)] = 0;
+      any = true;
+    }
+  }
+  if (!any) return;
+  for (int y = 0; y < mask01.rows; ++y) {
+    const int* l = labels.ptr<int>(y);
+    std::uint8_t* m = mask01.ptr<std::uint8_t>(y);
+    for (int x = 0; x < mask01.cols; ++x) m[x] = m[x] && keep[static_cast<std::size_t>(l[x])];
+  }
+}
+
 }  // namespace
 
 int adaptive_threshold(const DetectorParams& p, int max_gray) {
@@ -105,7 +126,6 @@ std::vector<Blob> Detector::detect(const cv::Mat& frame) {
 
   cv::Mat small_f;
   small_.convertTo(small_f, CV_32F);
-  if (params_.reference == DifferenceReference::background) follow_lighting(small_f);
   cv::absdiff(small_f, reference_, diff_);
   cv::Mat raw = diff_ > last_threshold_;
   raw /= 255;
@@ -121,6 +141,7 @@ std::vector<Blob> Detector::detect(const cv::Mat& frame) {
   } else {
     mask_ = filtered_.clone();
   }
+  if (params_.min_component_px > 0) drop_small_components(mask_, params_.min_component_px);
   const std::vector<cv::Rect> boxes = projection_boxes(mask_, params_.max_projection_depth, params_.merge_gap_px);
   mark_occupied(boxes);
   update_reference(small_f);
@@ -151,12 +172,11 @@ void Detector::mark_occupied(const std::vector<cv::Rect>& boxes) {
 
 void Detector::follow_lighting(const cv::Mat& small_f) {
   // A lighting change scales the whole belt at once: rescale the background by the ratio of the
-  // belt's brightness now to the background's, measured where the last frame saw no part. Light
-  // drifts slowly, so one frame may change it by a bounded step only: a part entering the view
-  // cannot masquerade as a lighting change.
-  if (occupied_.empty()) return;
+  // belt's brightness now to the background's, measured outside this frame's part boxes (a stale
+  // occupancy would count a fast part's new position as belt). Light drifts slowly, so one frame
+  // may change it by a bounded step only.
   const cv::Mat free_belt = occupied_ == 0;
-  if (cv::countNonZero(free_belt) < static_cast<int>(free_belt.total() / 10)) return;
+  if (cv::countNonZero(free_belt) < static_cast<int>(free_belt.total() / 50)) return;
   const double now = cv::mean(small_f, free_belt)[0];
   const double before = cv::mean(reference_, free_belt)[0];
   if (before <= 1.0) return;
@@ -169,6 +189,7 @@ void Detector::update_reference(const cv::Mat& small_f) {
     small_f.copyTo(reference_);
     return;
   }
+  follow_lighting(small_f);
   const cv::Mat free_belt = occupied_ == 0;
   cv::Mat blended;
   cv::addWeighted(reference_, 1.0 - params_.background_rate, small_f, params_.background_rate, 0.0,

@@ -25,6 +25,7 @@ struct DetectorParams {
   bool shake_filter = true;        // clear a set pixel with fewer than 2 of its 8 neighbours set
   int close_px = 2;                // close gaps up to this many down-sampled pixels inside a part
   int min_area_px = 12;            // smallest box area kept, in down-sampled pixels
+  int min_component_px = 24;       // connected groups smaller than this are dust, not part
   double background_rate = 0.05;   // per-frame adaptation of the background where no part is
   double max_lighting_step = 0.02; // largest lighting change followed in one frame (fraction)
   int max_projection_depth = 16;   // bound on the iterative projection's recursion
