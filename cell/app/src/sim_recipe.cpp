@@ -39,6 +39,9 @@ recipes::Recipe minimal_sim_recipe(sim::Product product, double px_per_mm) {
   cv::dilate(part, r.template_mask,
              cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * kRingPx - 1, 2 * kRingPx - 1)));
   r.template_px_per_mm = px_per_mm;
+  r.pyramid_levels = 2;
+
+
   return r;
 }
 
