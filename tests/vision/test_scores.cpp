@@ -204,3 +204,19 @@ TEST_CASE("span template at 0 degrees is the template itself; n counts the care 
   CHECK(st.box_h == 37);
   CHECK(st.full_box);
 }
+
+TEST_CASE("pyr_down equals cv::pyrDown on random sizes") {
+  std::mt19937 rng(11);
+  std::vector<std::uint16_t> scratch;
+  for (int trial = 0; trial < 30; ++trial) {
+    const int w = 2 + static_cast<int>(rng() % 200), h = 2 + static_cast<int>(rng() % 150);
+    cv::setRNGSeed(trial);
+    const cv::Mat img = random_image(rng, w, h, trial % 2 == 0);
+    cv::Mat ours, theirs;
+    cell::vision::detail::pyr_down(img, ours, scratch);
+    cv::pyrDown(img, theirs);
+    CAPTURE(w); CAPTURE(h);
+    REQUIRE(ours.size() == theirs.size());
+    CHECK(cv::norm(ours, theirs, cv::NORM_INF) == 0);
+  }
+}

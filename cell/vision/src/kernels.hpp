@@ -62,8 +62,18 @@ struct Kernels {
   std::int64_t (*sad)(const SpanTemplate&, const std::uint8_t* img, std::size_t stride);
   void (*screen)(const PairTemplate& t, const std::int32_t* pr, std::size_t stride, int y0, int nx,
                  std::int32_t* out, std::size_t ostride);
+  // best[x] = max(best[x], num[x] * scale * inv[x]); pose[x] = p where it grew; x < n.
+  void (*update_best)(const std::int32_t* num, const float* inv, float scale, int n, float* best, int* pose, int p);
+  // Pyramid rows: horizontal binomial at even columns (reflect-101), and the vertical combination.
+  void (*pyr_row_h)(const std::uint8_t* src, int w, std::uint16_t* out, int dw);
+  void (*pyr_row_v)(const std::uint16_t* const rows[5], int dw, std::uint8_t* out);
   const char* name;
 };
+
+inline int reflect101(int i, int n) { return i < 0 ? -i : (i >= n ? 2 * n - 2 - i : i); }
+// Scalar pyramid rows, also used by the AVX2 kernels for their borders.
+void pyr_row_h_scalar(const std::uint8_t* src, int w, std::uint16_t* out, int dw);
+void pyr_row_v_scalar(const std::uint16_t* const rows[5], int dw, std::uint8_t* out);
 
 const Kernels& scalar_kernels();
 const Kernels* avx2_kernels();  // nullptr when the CPU lacks AVX2
@@ -77,6 +87,10 @@ void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_
 
 // The screening form of a level's template at a pose (same box geometry as make_span_template).
 void make_pair_template(const SpanTemplate& pose, cv::Size level_templ_size, PairTemplate& out);
+
+// Gaussian pyramid step, equal to cv::pyrDown (5x5 binomial, reflect-101 border, rounded), but
+// into caller-owned buffers so a warm search allocates nothing.
+void pyr_down(const cv::Mat& src, cv::Mat& dst, std::vector<std::uint16_t>& scratch);
 
 // Raw score and similarity from the kernel sums (see match.hpp for the definitions).
 double raw_score(ScoreMethod method, const SpanTemplate& t, const Sums& s, std::int64_t sad);

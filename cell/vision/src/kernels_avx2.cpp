@@ -2,6 +2,8 @@
 // __builtin_cpu_supports("avx2") said yes. Results equal the scalar kernels exactly (integer sums).
 #include <immintrin.h>
 
+#include <algorithm>
+
 #include "kernels.hpp"
 
 namespace cell::vision::detail {
@@ -187,7 +189,73 @@ void screen_avx2(const PairTemplate& t, const std::int32_t* pr, std::size_t stri
   }
 }
 
-const Kernels kAvx2{&sums_avx2, &ti_avx2, &sad_avx2, &screen_avx2, "avx2"};
+void update_best_avx2(const std::int32_t* num, const float* inv, float scale, int n, float* best, int* pose, int p) {
+  const __m256 sc = _mm256_set1_ps(scale);
+  const __m256i pv = _mm256_set1_epi32(p);
+  int x = 0;
+  for (; x + 8 <= n; x += 8) {
+    const __m256 v = _mm256_mul_ps(_mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(num + x))), sc),
+                                   _mm256_loadu_ps(inv + x));
+    const __m256 b = _mm256_loadu_ps(best + x);
+    const __m256 gt = _mm256_cmp_ps(v, b, _CMP_GT_OQ);
+    _mm256_storeu_ps(best + x, _mm256_blendv_ps(b, v, gt));
+    const __m256i po = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(pose + x));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(pose + x), _mm256_blendv_epi8(po, pv, _mm256_castps_si256(gt)));
+  }
+  for (; x < n; ++x) {
+    const float v = static_cast<float>(num[x]) * scale * inv[x];
+    if (v > best[x]) {
+      best[x] = v;
+      pose[x] = p;
+    }
+  }
+}
+
+// 16 outputs per step: even/odd bytes of three overlapping loads give the five taps.
+void pyr_row_h_avx2(const std::uint8_t* s, int w, std::uint16_t* o, int dw) {
+  const __m256i lo = _mm256_set1_epi16(0x00ff);
+  // Vector outputs x need s[2x - 2 .. 2x + 33] inside the row.
+  const int first = 1, last = (w - 34) / 2;  // inclusive start of the last full step
+  auto edge = [&](int xx) {
+    const int cc = 2 * xx;
+    o[xx] = static_cast<std::uint16_t>(s[reflect101(cc - 2, w)] + 4 * s[reflect101(cc - 1, w)] + 6 * s[reflect101(cc, w)] +
+                                       4 * s[reflect101(cc + 1, w)] + s[reflect101(cc + 2, w)]);
+  };
+  if (dw > 0) edge(0);  // reflects on the left
+  int x = first;
+  for (; x <= last; x += 16) {
+    const __m256i a = load32(s + 2 * x - 2), b = load32(s + 2 * x), c = load32(s + 2 * x + 2);
+    const __m256i e1 = _mm256_and_si256(a, lo), o1 = _mm256_srli_epi16(a, 8);
+    const __m256i e2 = _mm256_and_si256(b, lo), o2 = _mm256_srli_epi16(b, 8);
+    const __m256i e3 = _mm256_and_si256(c, lo);
+    const __m256i four = _mm256_slli_epi16(_mm256_add_epi16(o1, o2), 2);
+    const __m256i six = _mm256_add_epi16(_mm256_slli_epi16(e2, 2), _mm256_slli_epi16(e2, 1));
+    const __m256i r = _mm256_add_epi16(_mm256_add_epi16(e1, e3), _mm256_add_epi16(four, six));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(o + x), r);
+  }
+  for (; x < dw; ++x) edge(x);  // the rest, right border included
+}
+
+void pyr_row_v_avx2(const std::uint16_t* const r[5], int dw, std::uint8_t* o) {
+  const __m256i half = _mm256_set1_epi16(128);
+  int x = 0;
+  auto ld = [](const std::uint16_t* p) { return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)); };
+  for (; x + 16 <= dw; x += 16) {
+    // At most 16 * 4080 + 128 < 2^16: unsigned 16-bit lanes do not wrap.
+    const __m256i a = _mm256_add_epi16(ld(r[0] + x), ld(r[4] + x));
+    const __m256i b = _mm256_slli_epi16(_mm256_add_epi16(ld(r[1] + x), ld(r[3] + x)), 2);
+    const __m256i m = ld(r[2] + x);
+    const __m256i c = _mm256_add_epi16(_mm256_slli_epi16(m, 2), _mm256_slli_epi16(m, 1));
+    const __m256i sum = _mm256_srli_epi16(_mm256_add_epi16(_mm256_add_epi16(a, b), _mm256_add_epi16(c, half)), 8);
+    const __m256i packed = _mm256_permute4x64_epi64(_mm256_packus_epi16(sum, sum), 0x08);
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(o + x), _mm256_castsi256_si128(packed));
+  }
+  for (; x < dw; ++x)
+    o[x] = static_cast<std::uint8_t>((r[0][x] + 4 * r[1][x] + 6 * r[2][x] + 4 * r[3][x] + r[4][x] + 128) >> 8);
+}
+
+const Kernels kAvx2{&sums_avx2, &ti_avx2, &sad_avx2, &screen_avx2, &update_best_avx2,
+                    &pyr_row_h_avx2, &pyr_row_v_avx2, "avx2"};
 
 }  // namespace
 

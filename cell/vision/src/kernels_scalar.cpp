@@ -69,7 +69,35 @@ void screen_scalar(const PairTemplate& t, const std::int32_t* pr, std::size_t st
   }
 }
 
-const Kernels kScalar{&sums_scalar, &ti_scalar, &sad_scalar, &screen_scalar, "scalar"};
+void update_best_scalar(const std::int32_t* num, const float* inv, float scale, int n, float* best, int* pose, int p) {
+  for (int x = 0; x < n; ++x) {
+    const float v = static_cast<float>(num[x]) * scale * inv[x];
+    if (v > best[x]) {
+      best[x] = v;
+      pose[x] = p;
+    }
+  }
+}
+
+}  // namespace
+
+void pyr_row_h_scalar(const std::uint8_t* s, int w, std::uint16_t* o, int dw) {
+  for (int x = 0; x < dw; ++x) {
+    const int c = 2 * x;
+    o[x] = static_cast<std::uint16_t>(s[reflect101(c - 2, w)] + 4 * s[reflect101(c - 1, w)] + 6 * s[reflect101(c, w)] +
+                                      4 * s[reflect101(c + 1, w)] + s[reflect101(c + 2, w)]);
+  }
+}
+
+void pyr_row_v_scalar(const std::uint16_t* const r[5], int dw, std::uint8_t* o) {
+  for (int x = 0; x < dw; ++x)
+    o[x] = static_cast<std::uint8_t>((r[0][x] + 4 * r[1][x] + 6 * r[2][x] + 4 * r[3][x] + r[4][x] + 128) >> 8);
+}
+
+namespace {
+
+const Kernels kScalar{&sums_scalar, &ti_scalar, &sad_scalar, &screen_scalar, &update_best_scalar,
+                      &pyr_row_h_scalar, &pyr_row_v_scalar, "scalar"};
 
 // Appends the spans of one box row; runs are padded with don't-care pixels to a multiple of 8
 // (inside the box) so the vector kernels rarely need a scalar tail.
@@ -188,21 +216,49 @@ void make_pair_template(const SpanTemplate& pose, cv::Size ts, PairTemplate& out
   out.dy.clear();
   out.dx.clear();
   const double mean = pose.n ? static_cast<double>(pose.st) / static_cast<double>(pose.n) : 0.0;
+  // Taps k * (T - mean), scaled to +-500 so low-contrast top levels keep their precision
+  // (|tap| <= 511 keeps the kernel's int32 lanes safe).
+  double dev = 0;
+  for (std::size_t i = 0; i < pose.t.size(); ++i)
+    if (pose.m[i]) dev = std::max(dev, std::abs(pose.t[i] - mean));
+  const double k = dev > 0 ? 500.0 / dev : 0.0;
+  // Rounded taps, then nudged so they sum to exactly zero: otherwise the residual times the
+  // window's mean grey level leaks into the correlation, which dominates on flat windows.
+  std::vector<double> exact;
+  std::vector<int> tap;
+  for (std::size_t i = 0; i < pose.t.size(); ++i) {
+    const double e = pose.m[i] ? k * (pose.t[i] - mean) : 0.0;
+    exact.push_back(e);
+    tap.push_back(static_cast<int>(std::lround(e)));
+  }
+  long residual = 0;
+  for (int v : tap) residual += v;
+  while (residual != 0) {
+    // The care pixel whose rounding moved furthest in the residual's direction gives one back.
+    std::size_t best = 0;
+    double worst = -1e300;
+    for (std::size_t i = 0; i < tap.size(); ++i) {
+      if (!pose.m[i]) continue;
+      const double err = (tap[i] - exact[i]) * (residual > 0 ? 1.0 : -1.0);
+      if (err > worst) worst = err, best = i;
+    }
+    tap[best] += residual > 0 ? -1 : 1;
+    residual += residual > 0 ? -1 : 1;
+  }
   double norm = 0;
   for (const Span& sp : pose.spans) {
-    for (int k = 0; k < sp.len; k += 2) {
+    for (int j = 0; j < sp.len; j += 2) {
       std::int32_t v[2] = {0, 0};
-      for (int j = 0; j < 2 && k + j < sp.len; ++j) {
-        const std::size_t i = static_cast<std::size_t>(sp.off + k + j);
-        if (!pose.m[i]) continue;
-        v[j] = static_cast<std::int32_t>(std::lround(2.0 * (pose.t[i] - mean)));
-        norm += static_cast<double>(v[j]) * v[j];
+      for (int q = 0; q < 2 && j + q < sp.len; ++q) {
+        const std::size_t i = static_cast<std::size_t>(sp.off + j + q);
+        v[q] = tap[i];
+        norm += static_cast<double>(v[q]) * v[q];
       }
       if (v[0] == 0 && v[1] == 0) continue;
       out.taps.push_back(static_cast<std::int32_t>((static_cast<std::uint32_t>(v[0]) & 0xffffu) |
                                                    (static_cast<std::uint32_t>(v[1]) << 16)));
       out.dy.push_back(static_cast<std::int16_t>(sp.dy));
-      out.dx.push_back(static_cast<std::int16_t>(sp.dx + k));
+      out.dx.push_back(static_cast<std::int16_t>(sp.dx + j));
     }
   }
   out.inv_norm = norm > 0 ? 1.0 / std::sqrt(norm * static_cast<double>(pose.n)) : 0.0;
@@ -215,6 +271,22 @@ void make_pair_template(const SpanTemplate& pose, cv::Size ts, PairTemplate& out
   out.win_h = std::min(h, pose.box_h);
   out.win_x = std::clamp(static_cast<int>(std::lround(pose.cx - (out.win_w - 1) / 2.0)), 0, pose.box_w - out.win_w);
   out.win_y = std::clamp(static_cast<int>(std::lround(pose.cy - (out.win_h - 1) / 2.0)), 0, pose.box_h - out.win_h);
+}
+
+void pyr_down(const cv::Mat& src, cv::Mat& dst, std::vector<std::uint16_t>& scratch) {
+  CV_Assert(src.type() == CV_8UC1 && src.cols >= 2 && src.rows >= 2);
+  const int w = src.cols, h = src.rows, dw = (w + 1) / 2, dh = (h + 1) / 2;
+  dst.create(dh, dw, CV_8UC1);
+  const Kernels& k = best_kernels();
+  scratch.resize(static_cast<std::size_t>(h) * static_cast<std::size_t>(dw));
+  for (int y = 0; y < h; ++y)
+    k.pyr_row_h(src.ptr<std::uint8_t>(y), w, scratch.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(dw), dw);
+  for (int y = 0; y < dh; ++y) {
+    const std::uint16_t* r[5];
+    for (int j = 0; j < 5; ++j)
+      r[j] = scratch.data() + static_cast<std::size_t>(reflect101(2 * y - 2 + j, h)) * static_cast<std::size_t>(dw);
+    k.pyr_row_v(r, dw, dst.ptr<std::uint8_t>(y));
+  }
 }
 
 double raw_score(ScoreMethod method, const SpanTemplate& t, const Sums& s, std::int64_t sad) {

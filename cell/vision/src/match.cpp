@@ -11,6 +11,7 @@
 //      (over the per-pose peaks); matches are then suppressed by rotated-box overlap.
 #include <algorithm>
 #include <cmath>
+#include <deque>
 #include <limits>
 #include <numbers>
 #include <stdexcept>
@@ -63,10 +64,12 @@ struct WindowStats {
 
 struct SearchScratch {
   std::vector<cv::Mat> pyr;
+  std::vector<std::uint16_t> pyr_rows;
   std::vector<std::int64_t> integ, integ2;  // top level window sums
   int integ_w = 0;
   std::vector<std::int32_t> pair_rows, num;  // top level pair rows, screening numerators
-  std::vector<WindowStats> windows;          // 1 / window sd per window shape
+  std::deque<WindowStats> windows;  // 1 / window sd per window shape (deque: stable references)
+  std::size_t windows_used = 0;
   cv::Mat best, best_pose;
   std::vector<Candidate> top;
   std::vector<Match> found;
@@ -437,11 +440,13 @@ void refine_fine(const Scorer& sc, Candidate& c) {
 
 // ---- top level -------------------------------------------------------------------------------
 
+// Window statistics for one window shape, computed on first use in this search. Entries are reused
+// across searches (their buffers keep their capacity); s.windows_used counts the valid ones.
 const WindowStats& window_stats(SearchScratch& s, const cv::Mat& img, int w, int h) {
-  for (const WindowStats& ws : s.windows)
-    if (ws.w == w && ws.h == h) return ws;
-  s.windows.emplace_back();
-  WindowStats& ws = s.windows.back();
+  for (std::size_t i = 0; i < s.windows_used; ++i)
+    if (s.windows[i].w == w && s.windows[i].h == h) return s.windows[i];
+  if (s.windows_used == s.windows.size()) s.windows.emplace_back();
+  WindowStats& ws = s.windows[s.windows_used++];
   ws.w = w;
   ws.h = h;
   ws.cols = img.cols - w + 1;
@@ -486,12 +491,12 @@ void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
   SearchScratch& s = sc.s;
   const cv::Mat& img = s.pyr[static_cast<std::size_t>(L)];
   s.best.create(img.rows, img.cols, CV_32F);
-  s.best.setTo(-3.0f);
+  for (int y = 0; y < img.rows; ++y) std::fill_n(s.best.ptr<float>(y), img.cols, -3.0f);  // setTo allocates
   s.best_pose.create(img.rows, img.cols, CV_32S);
   build_integrals(img, s);
   std::size_t stride = 0;
   build_pair_rows(img, s, stride);
-  s.windows.clear();
+  s.windows_used = 0;
   const std::size_t ostride = static_cast<std::size_t>(img.cols) + 16;
   s.num.resize(4 * ostride);
   for (std::size_t p = 0; p < lv.poses.size(); ++p) {
@@ -514,15 +519,8 @@ void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
         const int y = y0 + r;
         const std::int32_t* num = s.num.data() + static_cast<std::size_t>(r) * ostride;
         const float* inv = ws.inv_sd.data() + static_cast<std::size_t>(y + pt.win_y) * static_cast<std::size_t>(ws.cols) + pt.win_x;
-        float* brow = s.best.ptr<float>(y + cyi) + cxi;
-        int* prow = s.best_pose.ptr<int>(y + cyi) + cxi;
-        for (int x = 0; x < nx; ++x) {
-          const float v = static_cast<float>(num[x]) * inv_norm * inv[x];
-          if (v > brow[x]) {
-            brow[x] = v;
-            prow[x] = static_cast<int>(p);
-          }
-        }
+        s.k->update_best(num, inv, inv_norm, nx, s.best.ptr<float>(y + cyi) + cxi, s.best_pose.ptr<int>(y + cyi) + cxi,
+                         static_cast<int>(p));
       }
       s.stats.work += t.n * nx * std::min(4, yhi - y0 + 1);
     }
@@ -738,7 +736,8 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
 
   s.pyr.resize(static_cast<std::size_t>(L + 1));
   s.pyr[0] = image8u(region);
-  for (int l = 1; l <= L; ++l) cv::pyrDown(s.pyr[static_cast<std::size_t>(l - 1)], s.pyr[static_cast<std::size_t>(l)]);
+  for (int l = 1; l <= L; ++l)
+    detail::pyr_down(s.pyr[static_cast<std::size_t>(l - 1)], s.pyr[static_cast<std::size_t>(l)], s.pyr_rows);
   const Level& top = md.levels[static_cast<std::size_t>(L)];
   (void)top;
 
