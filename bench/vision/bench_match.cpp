@@ -183,7 +183,8 @@ json translation_only() {
   ModelParams mp;
   mp.angle_min_deg = mp.angle_max_deg = 0;
   const MatchModel model = MatchModel::train(templ, cv::Mat(), mp);
-  const cv::Mat scene = scene_with(templ, cv::Size(640, 480), {301.0, 222.0, 0}, 7);
+  // Integer top-left so both peaks are exact pixels: centre = top-left + 63.5.
+  const cv::Mat scene = scene_with(templ, cv::Size(640, 480), {301.5, 222.5, 0}, 7);
   Searcher searcher;
   std::vector<Match> out;
   searcher.find(model, scene, SearchParams{}, out);
@@ -197,8 +198,8 @@ json translation_only() {
   const double base = cv_match_ms(scene, templ, 7, &peak);
   const double med = median(times);
   const cv::Point2d cv_centre(peak.x + 63.5, peak.y + 63.5);
-  const bool same = !out.empty() && std::abs(out[0].center_px.x - cv_centre.x) <= 0.5 &&
-                    std::abs(out[0].center_px.y - cv_centre.y) <= 0.5;
+  const bool same = !out.empty() && std::abs(out[0].center_px.x - cv_centre.x) < 0.25 &&
+                    std::abs(out[0].center_px.y - cv_centre.y) < 0.25;
   return {{"frame", "640x480"},
           {"template_px", 128},
           {"median_ms", med},
@@ -210,7 +211,8 @@ json translation_only() {
           {"opencv_centre", {cv_centre.x, cv_centre.y}}};
 }
 
-// One ~100 px part in a 640x480 frame: locate in a 160x160 ROI around its blob, then verify.
+// One ~100 px part in a 640x480 frame: the detector's blob gives its centre to a few px, so the
+// search covers centres within +-12 px of the blob centroid at any angle, then verify.
 json inspection() {
   cv::Mat templ(100, 100, CV_8UC1, cv::Scalar(60));
   cv::Mat mask(100, 100, CV_8UC1, cv::Scalar(0));
@@ -221,7 +223,8 @@ json inspection() {
   const Truth t{321.3, 240.6, 77.0};
   const cv::Mat scene = scene_with(templ, cv::Size(640, 480), t, 9);
   SearchParams sp;
-  sp.roi = cv::Rect(static_cast<int>(t.x) - 80, static_cast<int>(t.y) - 80, 160, 160);
+  const cv::Point blob(static_cast<int>(t.x) + 5, static_cast<int>(t.y) - 4);  // an off-centre centroid
+  sp.roi = cv::Rect(blob.x - 12, blob.y - 12, 25, 25);
   Searcher searcher;
   std::vector<Match> out;
   searcher.find(model, scene, sp, out);
@@ -239,11 +242,12 @@ json inspection() {
   std::vector<double> base;
   for (int i = 0; i < 5; ++i) {
     const auto t0 = Clock::now();
-    cv::matchTemplate(scene(cv::Rect(sp.roi.x - 50, sp.roi.y - 50, 260, 260)), templ, r, cv::TM_CCOEFF_NORMED, mask);
+    cv::matchTemplate(scene(cv::Rect(sp.roi.x - 50, sp.roi.y - 50, 125, 125)), templ, r, cv::TM_CCOEFF_NORMED, mask);
     base.push_back(ms_since(t0));
   }
   return {{"part_px", 100},
-          {"roi_px", 160},
+          {"roi_px", 25},
+          {"position_error_px", out.empty() ? -1.0 : std::hypot(out[0].center_px.x - t.x, out[0].center_px.y - t.y)},
           {"angle_range_deg", 360},
           {"locate_median_ms", median(locate_ms)},
           {"locate_and_verify_median_ms", median(total_ms)},
@@ -338,8 +342,8 @@ int main(int argc, char** argv) {
   j["full_turn_1280x1024"] = full_turn(cv::Size(1280, 1024), quick ? 3 : 11, quick ? 1 : 3);
   j["translation_only_640x480"] = translation_only();
   j["inspection_100px"] = inspection();
+  j["memory"] = memory();  // before the bandwidth test's large buffer raises the peak RSS
   j["kernels"] = kernels();
-  j["memory"] = memory();
   std::cout << j.dump(2) << "\n";
   return 0;
 }

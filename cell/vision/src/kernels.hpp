@@ -31,7 +31,7 @@ struct SpanTemplate {
   std::int64_t n = 0, st = 0, stt = 0;  // care pixels, sum T, sum T^2
   double abs_dev = 0;                    // sum |T - mean T| over care pixels
   bool full_box = false;                 // every box pixel cares (window sums from integrals)
-  std::vector<std::uint8_t> row_care, row_val;  // construction scratch (emptied in trained models)
+  std::vector<std::uint8_t> row_care, row_val, pad_t, pad_m;  // construction scratch (emptied in trained models)
   std::size_t bytes() const { return spans.size() * sizeof(Span) + t.size() + m.size(); }
 };
 

@@ -162,34 +162,51 @@ void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_
   out.t.clear();
   out.m.clear();
 
+  // Template and mask padded by one don't-care pixel, so the four bilinear neighbours of any point
+  // within a pixel of the template are addressable without bounds checks.
+  const int pw = w + 2, ph = h + 2;
+  std::vector<std::uint8_t>& pt = out.pad_t;
+  std::vector<std::uint8_t>& pm = out.pad_m;
+  pt.assign(static_cast<std::size_t>(pw) * static_cast<std::size_t>(ph), 0);
+  pm.assign(pt.size(), 0);
+  for (int y = 0; y < h; ++y) {
+    const std::uint8_t* tr = templ.ptr<std::uint8_t>(y);
+    const std::uint8_t* mr = mask.empty() ? nullptr : mask.ptr<std::uint8_t>(y);
+    const std::size_t o = static_cast<std::size_t>(y + 1) * static_cast<std::size_t>(pw) + 1;
+    for (int x = 0; x < w; ++x) {
+      pt[o + static_cast<std::size_t>(x)] = tr[x];
+      pm[o + static_cast<std::size_t>(x)] = (!mr || mr[x]) ? 1 : 0;
+    }
+  }
   std::vector<std::uint8_t>& care = out.row_care;
   std::vector<std::uint8_t>& val = out.row_val;
   care.assign(static_cast<std::size_t>(out.box_w), 0);
   val.assign(static_cast<std::size_t>(out.box_w), 0);
-  auto care_at = [&](int x, int y) {
-    return x >= 0 && y >= 0 && x < w && y < h && (mask.empty() || mask.at<std::uint8_t>(y, x) != 0);
-  };
+  constexpr double kSnap = 1e-7;  // exact multiples of 90 degrees land on pixel centres
   for (int i = 0; i < out.box_h; ++i) {
     const double qy = i - out.cy;
     for (int j = 0; j < out.box_w; ++j) {
       const double qx = j - out.cx;
       // Box offset q = R v * scale, R = [c s; -s c] (cv::getRotationMatrix2D); v = R^T q / scale.
-      const double tx = ctx + (c * qx - s * qy) / scale;
-      const double ty = cty + (s * qx + c * qy) / scale;
-      const double x0f = std::floor(tx + 1e-9), y0f = std::floor(ty + 1e-9);
-      const double ax = std::max(0.0, tx - x0f), ay = std::max(0.0, ty - y0f);
-      const int x0 = static_cast<int>(x0f), y0 = static_cast<int>(y0f);
-      const bool nx = ax > 1e-9, ny = ay > 1e-9;
-      bool ok = care_at(x0, y0) && (!nx || care_at(x0 + 1, y0)) && (!ny || care_at(x0, y0 + 1)) &&
-                (!nx || !ny || care_at(x0 + 1, y0 + 1));
-      care[static_cast<std::size_t>(j)] = ok ? 1 : 0;
-      if (!ok) continue;
-      auto px = [&](int x, int y) { return static_cast<double>(templ.at<std::uint8_t>(y, x)); };
-      double v = (1 - ax) * (1 - ay) * px(x0, y0);
-      if (nx) v += ax * (1 - ay) * px(x0 + 1, y0);
-      if (ny) v += (1 - ax) * ay * px(x0, y0 + 1);
-      if (nx && ny) v += ax * ay * px(x0 + 1, y0 + 1);
-      val[static_cast<std::size_t>(j)] = static_cast<std::uint8_t>(std::clamp(std::lround(v), 0L, 255L));
+      double tx = ctx + (c * qx - s * qy) / scale;
+      double ty = cty + (s * qx + c * qy) / scale;
+      const double rx = std::round(tx), ry = std::round(ty);
+      if (std::abs(tx - rx) < kSnap) tx = rx;
+      if (std::abs(ty - ry) < kSnap) ty = ry;
+      care[static_cast<std::size_t>(j)] = 0;
+      if (tx < 0 || ty < 0 || tx > w - 1 || ty > h - 1) continue;
+      const int x0 = static_cast<int>(tx), y0 = static_cast<int>(ty);  // tx, ty >= 0: truncation floors
+      const double ax = tx - x0, ay = ty - y0;
+      const std::size_t idx = static_cast<std::size_t>(y0 + 1) * static_cast<std::size_t>(pw) + static_cast<std::size_t>(x0 + 1);
+      const bool nx = ax > 0, ny = ay > 0;
+      // Every neighbour with a non-zero weight must care.
+      if (!pm[idx] || (nx && !pm[idx + 1]) || (ny && !pm[idx + static_cast<std::size_t>(pw)]) ||
+          (nx && ny && !pm[idx + static_cast<std::size_t>(pw) + 1]))
+        continue;
+      const double v = (1 - ax) * (1 - ay) * pt[idx] + ax * (1 - ay) * pt[idx + 1] +
+                       (1 - ax) * ay * pt[idx + static_cast<std::size_t>(pw)] + ax * ay * pt[idx + static_cast<std::size_t>(pw) + 1];
+      care[static_cast<std::size_t>(j)] = 1;
+      val[static_cast<std::size_t>(j)] = static_cast<std::uint8_t>(std::min(255.0, v + 0.5));
     }
     add_row_spans(i, care, val, out.box_w, out);
   }

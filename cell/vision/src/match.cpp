@@ -74,7 +74,6 @@ struct SearchScratch {
   std::vector<Candidate> top;
   std::vector<Match> found;
   std::vector<PosePeak> peaks;
-  SpanTemplate fine[3];
   SearchStats stats;
   SearchParams params;
   const Kernels* k = nullptr;
@@ -96,6 +95,7 @@ using detail::Sums;
 
 constexpr double kRelaxPerLevel = 0.9;
 constexpr int kTopTexturedSide = 16;
+constexpr double kMaxFullResStepDeg = 1.0;
 
 double deg2rad(double d) { return d * std::numbers::pi / 180.0; }
 
@@ -138,8 +138,12 @@ int auto_levels(const cv::Mat& templ, const cv::Mat& mask) {
   return levels;
 }
 
-void build_pose_grid(Level& lv, const ModelParams& p) {
-  const double step = std::atan(2.0 / lv.size) * 180.0 / std::numbers::pi;
+// Angle step atan(2 / size) per level (a template edge pixel moves by about 2 px per step); at full
+// resolution at most 1 degree, so the final parabola fit reaches well below 0.1 degree for small
+// templates too without building poses during the search.
+void build_pose_grid(Level& lv, const ModelParams& p, bool full_resolution) {
+  double step = std::atan(2.0 / lv.size) * 180.0 / std::numbers::pi;
+  if (full_resolution) step = std::min(step, kMaxFullResStepDeg);
   const double range = p.angle_max_deg - p.angle_min_deg;
   lv.angles.clear();
   lv.full_turn = range >= 360.0 - 1e-9;
@@ -316,8 +320,8 @@ PosePeak climb(const Scorer& sc, int l, const SpanTemplate& t, int pose, int x, 
   pk.by = cy;
   pk.score = g[1][1];
   double vx = 0, vy = 0;
-  parabola(g[1][0], g[1][1], g[1][2], pk.sx, vx);
-  parabola(g[0][1], g[1][1], g[2][1], pk.sy, vy);
+  log_parabola(g[1][0], g[1][1], g[1][2], pk.sx, vx);
+  log_parabola(g[0][1], g[1][1], g[2][1], pk.sy, vy);
   pk.peak = vx + vy - g[1][1];
   return pk;
 }
@@ -385,10 +389,11 @@ bool refine_level(const Scorer& sc, int l, Candidate& c, cv::Point2d centre, int
   double angle = lv.angles[static_cast<std::size_t>(best_a)];
   const PosePeak* am = score_pose(angle_step_index(lv, best_a, -1), best_s);
   const PosePeak* ap = score_pose(angle_step_index(lv, best_a, 1), best_s);
+  double angle_off = 0;
   if (am && ap && am->valid() && ap->valid()) {
-    double off = 0, v = 0;
-    log_parabola(am->peak, best->peak, ap->peak, off, v);
-    angle += off * lv.angle_step;
+    double v = 0;
+    log_parabola(am->peak, best->peak, ap->peak, angle_off, v);
+    angle += angle_off * lv.angle_step;
   }
   double scale = lv.scales[static_cast<std::size_t>(best_s)];
   if (multi_scale) {
@@ -404,38 +409,18 @@ bool refine_level(const Scorer& sc, int l, Candidate& c, cv::Point2d centre, int
   const SpanTemplate& t = lv.poses[static_cast<std::size_t>(best->pose)];
   c.x = best->bx + t.cx + best->sx;
   c.y = best->by + t.cy + best->sy;
+  // The fitted angle lies between two grid poses: so does the centre.
+  const PosePeak* nb = angle_off < 0 ? am : ap;
+  if (angle_off != 0 && nb && nb->valid()) {
+    const SpanTemplate& tn = lv.poses[static_cast<std::size_t>(nb->pose)];
+    const double w = std::abs(angle_off);
+    c.x += w * (nb->bx + tn.cx + nb->sx - c.x);
+    c.y += w * (nb->by + tn.cy + nb->sy - c.y);
+  }
   c.angle = angle;
   c.scale = scale;
   c.score = best->score;
   return true;
-}
-
-// Full resolution, after refine_level, for coarse angle grids (small templates): the grid step
-// limits the angle fit, so poses at the fitted angle and a third of a step either side are built on
-// the fly (scratch, no allocation once warm); position and angle are fitted again there.
-void refine_fine(const Scorer& sc, Candidate& c) {
-  const Level& lv = sc.md.levels[0];
-  SearchScratch& s = sc.s;
-  // Grids finer than 1 degree (templates over ~115 px) already fit well within 0.1 deg / 0.1 px.
-  const bool refit_angle = lv.angles.size() > 1 && lv.angle_step > 1.0;
-  if (!refit_angle) return;
-  const double h = lv.angle_step / 3.0;
-  PosePeak pk[3];
-  for (int i = 0; i < 3; ++i) {
-    SpanTemplate& t = s.fine[i];
-    detail::make_span_template(lv.templ, lv.mask, c.angle + (i - 1) * h, c.scale, t);
-    pk[i] = climb(sc, 0, t, i, static_cast<int>(std::lround(c.x - t.cx)), static_cast<int>(std::lround(c.y - t.cy)), 1);
-  }
-  if (!pk[1].valid()) return;
-  const SpanTemplate& t = s.fine[1];
-  c.x = pk[1].bx + t.cx + pk[1].sx;
-  c.y = pk[1].by + t.cy + pk[1].sy;
-  c.score = std::max(c.score, pk[1].score);
-  if (pk[0].valid() && pk[2].valid()) {
-    double off = 0, v = 0;
-    log_parabola(pk[0].peak, pk[1].peak, pk[2].peak, off, v);
-    c.angle += off * h;
-  }
 }
 
 // ---- top level -------------------------------------------------------------------------------
@@ -665,7 +650,7 @@ MatchModel MatchModel::train(const cv::Mat& templ8u, const cv::Mat& mask8u, cons
     lv.ctx = (t.cols - 1) / 2.0;
     lv.cty = (t.rows - 1) / 2.0;
     lv.size = std::max(t.cols, t.rows);
-    build_pose_grid(lv, params);
+    build_pose_grid(lv, params, l == 0);
     lv.poses.resize(lv.angles.size() * lv.scales.size());
     for (std::size_t ai = 0; ai < lv.angles.size(); ++ai)
       for (std::size_t si = 0; si < lv.scales.size(); ++si) {
@@ -673,6 +658,8 @@ MatchModel MatchModel::train(const cv::Mat& templ8u, const cv::Mat& mask8u, cons
         detail::make_span_template(t, m, lv.angles[ai], lv.scales[si], st);
         st.row_care = {};
         st.row_val = {};
+        st.pad_t = {};
+        st.pad_m = {};
         st.spans.shrink_to_fit();
         st.t.shrink_to_fit();
         st.m.shrink_to_fit();
@@ -759,7 +746,6 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
     // Without a pyramid the scan was at full resolution: refine in place for the subpixel fit.
     if (L == 0) alive = refine_level(sc, 0, c, cv::Point2d(c.x, c.y), 1);
     if (!alive) continue;
-    refine_fine(sc, c);
     Match m;
     m.center_px = cv::Point2d(c.x + region.x, c.y + region.y);
     m.angle_deg = normalize_angle(c.angle);
