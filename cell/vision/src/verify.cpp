@@ -21,7 +21,7 @@ cv::Matx23d template_to_image(const MatchModel& model, const Match& m) {
 }
 
 struct Aligned {
-  cv::Mat part;       // CV_32F, the image resampled into the template frame
+  cv::Mat part;       // CV_8U, the image resampled into the template frame
   cv::Mat care;       // CV_8U, eroded care mask
   cv::Mat deviation;  // CV_32F, edge-fair deviation, 0 outside care
   double gain = 1, offset = 0, ncc = 0;
@@ -32,47 +32,59 @@ Aligned align(const MatchModel& model, const cv::Mat& image8u, const Match& m, i
   CV_Assert(image8u.type() == CV_8UC1);
   Aligned a;
   const cv::Matx23d fwd = template_to_image(model, m);
-  cv::Mat part8;
-  cv::warpAffine(image8u, part8, cv::Mat(fwd), model.template_size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+  cv::warpAffine(image8u, a.part, cv::Mat(fwd), model.template_size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
                  cv::BORDER_REPLICATE);
-  part8.convertTo(a.part, CV_32F);
   // Into a new buffer: the model's mask is shared and must stay untouched.
   if (edge_margin_px > 0)
     cv::erode(model.mask(), a.care, cv::Mat(), cv::Point(-1, -1), edge_margin_px, cv::BORDER_CONSTANT, cv::Scalar(0));
   else
     a.care = model.mask().clone();
 
-  // Least-squares gain/offset of the template onto the part over the care pixels.
-  cv::Mat t;
-  model.templ().convertTo(t, CV_32F);
-  double n = 0, st = 0, sa = 0, stt = 0, sta = 0, saa = 0;
+  // Least-squares gain/offset of the template onto the part over the care pixels (integer sums).
+  const cv::Mat& t = model.templ();
+  std::int64_t n = 0, st = 0, sa = 0, stt = 0, sta = 0, saa = 0;
   for (int y = 0; y < t.rows; ++y) {
-    const float* tr = t.ptr<float>(y);
-    const float* ar = a.part.ptr<float>(y);
+    const std::uint8_t* tr = t.ptr<std::uint8_t>(y);
+    const std::uint8_t* ar = a.part.ptr<std::uint8_t>(y);
     const std::uint8_t* cr = a.care.ptr<std::uint8_t>(y);
     for (int x = 0; x < t.cols; ++x) {
-      if (!cr[x]) continue;
-      n += 1;
-      st += tr[x];
-      sa += ar[x];
-      stt += static_cast<double>(tr[x]) * tr[x];
-      sta += static_cast<double>(tr[x]) * ar[x];
-      saa += static_cast<double>(ar[x]) * ar[x];
+      const std::int64_t c = cr[x] ? 1 : 0, tv = tr[x] * c, av = ar[x] * c;
+      n += c;
+      st += tv;
+      sa += av;
+      stt += tv * tv;
+      sta += tv * av;
+      saa += av * av;
     }
   }
-  const double vt = stt - st * st / std::max(n, 1.0), va = saa - sa * sa / std::max(n, 1.0);
-  const double cov = sta - st * sa / std::max(n, 1.0);
+  const double dn = static_cast<double>(std::max<std::int64_t>(n, 1));
+  const double vt = static_cast<double>(stt) - static_cast<double>(st) * static_cast<double>(st) / dn;
+  const double va = static_cast<double>(saa) - static_cast<double>(sa) * static_cast<double>(sa) / dn;
+  const double cov = static_cast<double>(sta) - static_cast<double>(st) * static_cast<double>(sa) / dn;
   a.gain = vt > 0 ? cov / vt : 1.0;
-  a.offset = n > 0 ? (sa - a.gain * st) / n : 0.0;
+  a.offset = n > 0 ? (static_cast<double>(sa) - a.gain * static_cast<double>(st)) / dn : 0.0;
   a.ncc = vt > 0 && va > 0 ? cov / std::sqrt(vt * va) : 0.0;
 
-  // Edge-fair deviation: distance from the part's value to the fitted template's 3x3 range.
-  cv::Mat fitted = t * a.gain + a.offset, hi, lo;
-  cv::dilate(fitted, hi, cv::Mat(), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
-  cv::erode(fitted, lo, cv::Mat(), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
-  cv::Mat above = a.part - hi, below = lo - a.part;
-  a.deviation = cv::max(cv::max(above, below), 0.0);
-  a.deviation.setTo(0, a.care == 0);
+  // Edge-fair deviation: distance from the part's value to the range the fitted template takes
+  // within one pixel. For gain >= 0 that range is gain * [min3x3 T, max3x3 T] + offset.
+  cv::Mat tmax, tmin;
+  cv::dilate(t, tmax, cv::Mat(), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  cv::erode(t, tmin, cv::Mat(), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  if (a.gain < 0) std::swap(tmax, tmin);
+  a.deviation.create(t.size(), CV_32F);
+  const float g = static_cast<float>(a.gain), o = static_cast<float>(a.offset);
+  for (int y = 0; y < t.rows; ++y) {
+    const std::uint8_t* hi = tmax.ptr<std::uint8_t>(y);
+    const std::uint8_t* lo = tmin.ptr<std::uint8_t>(y);
+    const std::uint8_t* ar = a.part.ptr<std::uint8_t>(y);
+    const std::uint8_t* cr = a.care.ptr<std::uint8_t>(y);
+    float* d = a.deviation.ptr<float>(y);
+    for (int x = 0; x < t.cols; ++x) {
+      const float v = ar[x];
+      const float dev = std::max({0.0f, v - (g * hi[x] + o), (g * lo[x] + o) - v});
+      d[x] = cr[x] ? dev : 0.0f;
+    }
+  }
   return a;
 }
 
@@ -93,10 +105,8 @@ cv::Rect image_box(const cv::Matx23d& fwd, const cv::Rect& r) {
 // Extent of the part along the template axes: the largest blob of the Otsu-thresholded aligned part
 // whose polarity agrees with the care mask (or, for an all-care template, the blob under the centre).
 void measure_size(const MatchModel& model, const Aligned& a, double scale, Verification& out) {
-  cv::Mat part8;
-  a.part.convertTo(part8, CV_8U);
   cv::Mat fg;
-  cv::threshold(part8, fg, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
+  cv::threshold(a.part, fg, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
   const cv::Mat& mask = model.mask();
   const int care = cv::countNonZero(mask);
   bool invert = false;
@@ -133,7 +143,7 @@ Verification verify(const MatchModel& model, const cv::Mat& image8u, const Match
   }
   const cv::Mat defect = a.deviation > tol;
   cv::Mat labels, stats, centroids;
-  const int n = cv::connectedComponentsWithStats(defect, labels, stats, centroids, 8, CV_32S);
+  const int n = cv::countNonZero(defect) == 0 ? 1 : cv::connectedComponentsWithStats(defect, labels, stats, centroids, 8, CV_32S);
   const cv::Matx23d fwd = template_to_image(model, match);
   const double s2 = match.scale * match.scale;
   for (int i = 1; i < n; ++i) {
