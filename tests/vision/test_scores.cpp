@@ -220,3 +220,60 @@ TEST_CASE("pyr_down equals cv::pyrDown on random sizes") {
     CHECK(cv::norm(ours, theirs, cv::NORM_INF) == 0);
   }
 }
+
+TEST_CASE("screening, best-map and pyramid-row kernels: AVX2 equals scalar equals the direct sum") {
+  using namespace cell::vision::detail;
+  std::mt19937 rng(21);
+  const Kernels* avx = avx2_kernels();
+  for (int trial = 0; trial < 20; ++trial) {
+    const int tw = 8 + static_cast<int>(rng() % 30), th = 8 + static_cast<int>(rng() % 30);
+    cv::setRNGSeed(trial);
+    const cv::Mat t = random_image(rng, tw, th, true);
+    const cv::Mat mask = trial % 2 ? random_mask(rng, t.size()) : cv::Mat();
+    SpanTemplate st;
+    make_span_template(t, mask, static_cast<double>(rng() % 360), 1.0, st);
+    PairTemplate pt;
+    make_pair_template(st, t.size(), pt);
+    // Zero-sum taps: a flat window correlates to exactly 0.
+    long tap_sum = 0;
+    for (std::int32_t v : pt.taps) tap_sum += static_cast<std::int16_t>(v & 0xffff) + (v >> 16);
+    CHECK(tap_sum == 0);
+    const cv::Mat img = random_image(rng, st.box_w + 20, st.box_h + 9, false);
+    const std::size_t stride = static_cast<std::size_t>(img.cols) + 16;
+    std::vector<std::int32_t> pr(stride * static_cast<std::size_t>(img.rows + 4), 0);
+    for (int y = 0; y < img.rows; ++y)
+      for (int x = 0; x < img.cols; ++x)
+        pr[static_cast<std::size_t>(y) * stride + static_cast<std::size_t>(x)] =
+            img.at<uchar>(y, x) | (x + 1 < img.cols ? img.at<uchar>(y, x + 1) << 16 : 0);
+    const int nx = img.cols - st.box_w + 1;
+    const std::size_t ostride = stride;
+    std::vector<std::int32_t> a(4 * ostride), b(4 * ostride);
+    scalar_kernels().screen(pt, pr.data(), stride, 1, nx, a.data(), ostride);
+    if (avx) avx->screen(pt, pr.data(), stride, 1, nx, b.data(), ostride);
+    CAPTURE(trial);
+    for (int r = 0; r < 4 && 1 + r + st.box_h <= img.rows; ++r)
+      for (int x = 0; x < nx; ++x) {
+        long direct = 0;
+        for (std::size_t k = 0; k < pt.taps.size(); ++k) {
+          const int ta = static_cast<std::int16_t>(pt.taps[k] & 0xffff), tb = pt.taps[k] >> 16;
+          const int yy = 1 + r + pt.dy[k], xx = x + pt.dx[k];
+          direct += ta * img.at<uchar>(yy, xx) + (xx + 1 < img.cols ? tb * img.at<uchar>(yy, xx + 1) : 0);
+        }
+        const std::size_t i = static_cast<std::size_t>(r) * ostride + static_cast<std::size_t>(x);
+        CHECK(a[i] == direct);
+        if (avx) CHECK(b[i] == direct);
+      }
+    if (!avx) continue;
+    std::vector<float> inv(static_cast<std::size_t>(nx)), best1(inv.size(), -1.0f), best2(inv.size(), -1.0f);
+    std::vector<int> p1(inv.size(), 7), p2(inv.size(), 7);
+    for (float& v : inv) v = static_cast<float>(rng() % 100) / 1000.0f;
+    scalar_kernels().update_best(a.data(), inv.data(), 1e-3f, nx, best1.data(), p1.data(), 3);
+    avx->update_best(a.data(), inv.data(), 1e-3f, nx, best2.data(), p2.data(), 3);
+    CHECK(best1 == best2);
+    CHECK(p1 == p2);
+    std::vector<std::uint16_t> h1(static_cast<std::size_t>((img.cols + 1) / 2)), h2(h1.size());
+    scalar_kernels().pyr_row_h(img.ptr<uchar>(0), img.cols, h1.data(), static_cast<int>(h1.size()));
+    avx->pyr_row_h(img.ptr<uchar>(0), img.cols, h2.data(), static_cast<int>(h2.size()));
+    CHECK(h1 == h2);
+  }
+}

@@ -182,18 +182,32 @@ void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_
   std::vector<std::uint8_t>& val = out.row_val;
   care.assign(static_cast<std::size_t>(out.box_w), 0);
   val.assign(static_cast<std::size_t>(out.box_w), 0);
-  constexpr double kSnap = 1e-7;  // exact multiples of 90 degrees land on pixel centres
+  // Along a box row the template coordinates move linearly: t = t0 + j * dt. At multiples of 90
+  // degrees and scale 1 every term is a small integer or half, so those poses sample exactly.
+  const double dtx = c / scale, dty = s / scale;
+  auto clip = [](double t0, double dt, double hi, double& jlo, double& jhi) {
+    // j range with 0 <= t0 + j dt <= hi
+    if (dt == 0) {
+      if (t0 < 0 || t0 > hi) jlo = 1, jhi = 0;
+      return;
+    }
+    double a = -t0 / dt, b = (hi - t0) / dt;
+    if (a > b) std::swap(a, b);
+    jlo = std::max(jlo, a);
+    jhi = std::min(jhi, b);
+  };
   for (int i = 0; i < out.box_h; ++i) {
     const double qy = i - out.cy;
-    for (int j = 0; j < out.box_w; ++j) {
-      const double qx = j - out.cx;
-      // Box offset q = R v * scale, R = [c s; -s c] (cv::getRotationMatrix2D); v = R^T q / scale.
-      double tx = ctx + (c * qx - s * qy) / scale;
-      double ty = cty + (s * qx + c * qy) / scale;
-      const double rx = std::round(tx), ry = std::round(ty);
-      if (std::abs(tx - rx) < kSnap) tx = rx;
-      if (std::abs(ty - ry) < kSnap) ty = ry;
-      care[static_cast<std::size_t>(j)] = 0;
+    const double tx0 = ctx + (c * -out.cx - s * qy) / scale;
+    const double ty0 = cty + (s * -out.cx + c * qy) / scale;
+    std::fill(care.begin(), care.end(), 0);
+    double jlo = 0, jhi = out.box_w - 1;
+    clip(tx0, dtx, w - 1, jlo, jhi);
+    clip(ty0, dty, h - 1, jlo, jhi);
+    const int j0 = std::max(0, static_cast<int>(std::ceil(jlo - 1e-9)));
+    const int j1 = std::min(out.box_w - 1, static_cast<int>(std::floor(jhi + 1e-9)));
+    for (int j = j0; j <= j1; ++j) {
+      const double tx = tx0 + j * dtx, ty = ty0 + j * dty;
       if (tx < 0 || ty < 0 || tx > w - 1 || ty > h - 1) continue;
       const int x0 = static_cast<int>(tx), y0 = static_cast<int>(ty);  // tx, ty >= 0: truncation floors
       const double ax = tx - x0, ay = ty - y0;
