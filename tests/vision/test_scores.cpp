@@ -277,3 +277,23 @@ TEST_CASE("screening, best-map and pyramid-row kernels: AVX2 equals scalar equal
     CHECK(h1 == h2);
   }
 }
+
+TEST_CASE("masked scores on flat windows are finite (OpenCV's masked modes gave NaN/inf there)") {
+  std::mt19937 rng(8);
+  cv::Mat img(40, 40, CV_8UC1, cv::Scalar(90));
+  const cv::Mat t = random_image(rng, 12, 12, true);
+  const cv::Mat mask = random_mask(rng, t.size());
+  for (ScoreMethod method : {ScoreMethod::l1, ScoreMethod::l2, ScoreMethod::ncc}) {
+    const cv::Mat m = similarity_map(img, t, mask, method);
+    CHECK(cv::checkRange(m));
+    if (method == ScoreMethod::ncc) CHECK(cv::countNonZero(m != 0) == 0);
+  }
+  // L2 is computed from exact integer sums: never negative, exactly 0 on the template itself.
+  cv::Mat scene = random_image(rng, 40, 40, false);
+  t.copyTo(scene(cv::Rect(5, 7, 12, 12)));
+  const cv::Mat l2 = score_map(scene, t, mask, ScoreMethod::l2);
+  double lo = 0;
+  cv::minMaxLoc(l2, &lo);
+  CHECK(lo == 0.0);
+  CHECK(l2.at<double>(7, 5) == 0.0);
+}

@@ -257,3 +257,19 @@ TEST_CASE("train rejects bad input") {
   bad.scale_min = 0;
   CHECK_THROWS_AS(MatchModel::train(t, cv::Mat(), bad), std::invalid_argument);
 }
+
+TEST_CASE("frames smaller than the template, empty ROIs and empty models find nothing") {
+  const cv::Mat master = texture(300, 300, 41);
+  const cv::Mat templ = master(cv::Rect(100, 100, 64, 64)).clone();
+  const MatchModel model = MatchModel::train(templ, cv::Mat(), ModelParams{});
+  Searcher s;
+  CHECK(s.find(model, master(cv::Rect(0, 0, 40, 40)).clone(), SearchParams{}).empty());
+  SearchParams outside;
+  outside.roi = cv::Rect(1000, 1000, 10, 10);
+  CHECK(s.find(model, master, outside).empty());
+  CHECK(s.find(MatchModel{}, master, SearchParams{}).empty());
+  // And the same searcher still works afterwards (scratch re-sized, not corrupted).
+  const auto found = s.find(model, master, SearchParams{});
+  REQUIRE(found.size() == 1);
+  CHECK(std::hypot(found[0].center_px.x - 131.5, found[0].center_px.y - 131.5) < 0.05);
+}

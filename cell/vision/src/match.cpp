@@ -518,7 +518,7 @@ void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
   for (int y = 0; y < img.rows; ++y) {
     for (int x = 0; x < img.cols; ++x) {
       const float v = s.best.at<float>(y, x);
-      if (v < thr || v <= -2) continue;
+      if (v < thr || v <= -2 || x < centre_roi.x || x > centre_roi.x + centre_roi.width) continue;
       bool is_max = true;
       for (int dy = -1; dy <= 1 && is_max; ++dy)
         for (int dx = -1; dx <= 1; ++dx) {

@@ -24,10 +24,13 @@ struct Aligned {
   cv::Mat part;       // CV_8U, the image resampled into the template frame
   cv::Mat care;       // CV_8U, eroded care mask
   cv::Mat deviation;  // CV_32F, edge-fair deviation, 0 outside care
+  cv::Mat defect;     // CV_8U, 255 where deviation > tolerance (only when a tolerance was given)
   double gain = 1, offset = 0, ncc = 0;
 };
 
-Aligned align(const MatchModel& model, const cv::Mat& image8u, const Match& m, int edge_margin_px) {
+// threshold < 0: no defect mask (learning). learned: optional CV_32F per-pixel tolerance.
+Aligned align(const MatchModel& model, const cv::Mat& image8u, const Match& m, int edge_margin_px,
+              double threshold = -1, const cv::Mat& learned = cv::Mat()) {
   if (model.empty()) throw std::invalid_argument("verify: empty model");
   CV_Assert(image8u.type() == CV_8UC1);
   Aligned a;
@@ -72,17 +75,22 @@ Aligned align(const MatchModel& model, const cv::Mat& image8u, const Match& m, i
   cv::erode(t, tmin, cv::Mat(), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
   if (a.gain < 0) std::swap(tmax, tmin);
   a.deviation.create(t.size(), CV_32F);
-  const float g = static_cast<float>(a.gain), o = static_cast<float>(a.offset);
+  const bool judge = threshold >= 0;
+  if (judge) a.defect.create(t.size(), CV_8U);
+  const float g = static_cast<float>(a.gain), o = static_cast<float>(a.offset), thr = static_cast<float>(threshold);
   for (int y = 0; y < t.rows; ++y) {
     const std::uint8_t* hi = tmax.ptr<std::uint8_t>(y);
     const std::uint8_t* lo = tmin.ptr<std::uint8_t>(y);
     const std::uint8_t* ar = a.part.ptr<std::uint8_t>(y);
     const std::uint8_t* cr = a.care.ptr<std::uint8_t>(y);
+    const float* lt = learned.empty() ? nullptr : learned.ptr<float>(y);
     float* d = a.deviation.ptr<float>(y);
+    std::uint8_t* def = judge ? a.defect.ptr<std::uint8_t>(y) : nullptr;
     for (int x = 0; x < t.cols; ++x) {
       const float v = ar[x];
-      const float dev = std::max({0.0f, v - (g * hi[x] + o), (g * lo[x] + o) - v});
-      d[x] = cr[x] ? dev : 0.0f;
+      const float dev = cr[x] ? std::max({0.0f, v - (g * hi[x] + o), (g * lo[x] + o) - v}) : 0.0f;
+      d[x] = dev;
+      if (def) def[x] = dev > (lt ? std::max(thr, lt[x]) : thr) ? 255 : 0;
     }
   }
   return a;
@@ -130,18 +138,16 @@ void measure_size(const MatchModel& model, const Aligned& a, double scale, Verif
 }  // namespace
 
 Verification verify(const MatchModel& model, const cv::Mat& image8u, const Match& match, const VerifyParams& params) {
-  const Aligned a = align(model, image8u, match, params.edge_margin_px);
+  if (!params.learned_tolerance.empty())
+    CV_Assert(params.learned_tolerance.type() == CV_32F && params.learned_tolerance.size() == model.template_size());
+  const Aligned a = align(model, image8u, match, params.edge_margin_px, std::max(0.0, params.defect_threshold),
+                          params.learned_tolerance);
   Verification out;
   out.gain = a.gain;
   out.offset = a.offset;
   out.score = a.ncc;
 
-  cv::Mat tol(a.deviation.size(), CV_32F, cv::Scalar(params.defect_threshold));
-  if (!params.learned_tolerance.empty()) {
-    CV_Assert(params.learned_tolerance.type() == CV_32F && params.learned_tolerance.size() == tol.size());
-    tol = cv::max(tol, params.learned_tolerance);
-  }
-  const cv::Mat defect = a.deviation > tol;
+  const cv::Mat& defect = a.defect;
   cv::Mat labels, stats, centroids;
   const int n = cv::countNonZero(defect) == 0 ? 1 : cv::connectedComponentsWithStats(defect, labels, stats, centroids, 8, CV_32S);
   const cv::Matx23d fwd = template_to_image(model, match);
