@@ -33,6 +33,7 @@ struct Level {
   std::vector<double> angles, scales;
   std::vector<SpanTemplate> poses;  // index = angle_index * scales.size() + scale_index
   std::vector<PairTemplate> screens;  // top level only: the screening form of each pose
+  bool angle_blind = false;           // top level only: see kTopAngleBlindNcc
   int max_box = 0;                  // largest pose box side
 };
 
@@ -96,6 +97,16 @@ using detail::Sums;
 constexpr double kRelaxPerLevel = 0.9;
 constexpr int kTopTexturedSide = 16;
 constexpr double kMaxFullResStepDeg = 1.0;
+// A top level whose template still correlates above this with itself turned by two angle steps is
+// angle-blind (a gear whose teeth blur away looks round there): its best angle is noise, so each
+// top candidate is refined from seeds spread over the range, kSeedSpacingSteps top steps apart
+// (the next level's climb reaches about two top steps either way).
+constexpr double kTopAngleBlindNcc = 0.9;
+constexpr double kSeedSpacingSteps = 3.0;
+// Top-level maxima closer than this (top-level px) are one candidate. Kept small: on a weakly
+// textured part the highest top-level maximum can sit a pixel or two off while the true one
+// next to it is lower; both are refined and the final overlap test merges them.
+constexpr double kTopDuplicateRadius = 2.5;
 
 double deg2rad(double d) { return d * std::numbers::pi / 180.0; }
 
@@ -119,6 +130,24 @@ double care_stddev(const cv::Mat& t, const cv::Mat& m) {
   return sd[0];
 }
 
+// Similarity of a level's template with itself turned by angle_deg about its centre (NCC over the
+// turned template's care pixels; the unturned one is padded by replication to cover the box).
+double self_similarity(const cv::Mat& t, const cv::Mat& m, double angle_deg) {
+  SpanTemplate st;
+  detail::make_span_template(t, m, angle_deg, 1.0, st);
+  const double ctx = (t.cols - 1) / 2.0, cty = (t.rows - 1) / 2.0;
+  const int ox = static_cast<int>(std::lround(st.cx - ctx)), oy = static_cast<int>(std::lround(st.cy - cty));
+  const int pad = std::max({ox, oy, st.box_w, st.box_h}) + 1;
+  cv::Mat padded;
+  cv::copyMakeBorder(t, padded, pad, pad, pad, pad, cv::BORDER_REPLICATE);
+  const std::uint8_t* p = padded.ptr<std::uint8_t>(pad - oy) + (pad - ox);
+  Sums sums;
+  detail::scalar_kernels().sums(st, p, padded.step[0], sums);
+  return detail::similarity(ScoreMethod::ncc, st, sums, 0);
+}
+
+double angle_step_deg(int size) { return std::atan(2.0 / size) * 180.0 / std::numbers::pi; }
+
 // Levels above full resolution: halve while the top keeps >= 16 px on its short side and the
 // template keeps its texture (a quarter of its full-resolution contrast, at least 2 grey levels).
 int auto_levels(const cv::Mat& templ, const cv::Mat& mask) {
@@ -138,11 +167,8 @@ int auto_levels(const cv::Mat& templ, const cv::Mat& mask) {
   return levels;
 }
 
-// Angle step atan(2 / size) per level (a template edge pixel moves by about 2 px per step); at full
-// resolution at most 1 degree, so the final parabola fit reaches well below 0.1 degree for small
-// templates too without building poses during the search.
 void build_pose_grid(Level& lv, const ModelParams& p, bool full_resolution) {
-  double step = std::atan(2.0 / lv.size) * 180.0 / std::numbers::pi;
+  double step = angle_step_deg(lv.size);
   if (full_resolution) step = std::min(step, kMaxFullResStepDeg);
   const double range = p.angle_max_deg - p.angle_min_deg;
   lv.angles.clear();
@@ -541,7 +567,7 @@ void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
   }
   std::sort(s.top.begin(), s.top.end(), [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
   // Near-duplicates at the top (one part seen at neighbouring pixels) are refined once.
-  const double r = std::max(2.0, 0.5 * std::min(lv.templ.cols, lv.templ.rows) * sc.md.params.scale_min);
+  const double r = kTopDuplicateRadius;
   const std::size_t keep = static_cast<std::size_t>(4 * std::max(1, s.params.max_matches) + 8);
   std::size_t out = 0;
   for (std::size_t i = 0; i < s.top.size() && out < keep; ++i) {
@@ -552,6 +578,21 @@ void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
   }
   s.top.resize(out);
   s.stats.top_candidates = static_cast<int>(out);
+}
+
+// Angle-blind top: every candidate position is also tried from angles spread over the range.
+void add_angle_seeds(const Level& top, const ModelParams& p, SearchScratch& s) {
+  const double spacing = kSeedSpacingSteps * top.angle_step;
+  const double range = top.full_turn ? 360.0 : p.angle_max_deg - p.angle_min_deg;
+  const int n = std::max(1, static_cast<int>(std::ceil(range / spacing)));
+  const std::size_t count = s.top.size();
+  for (std::size_t i = 0; i < count; ++i)
+    for (int k = 1; k < n; ++k) {
+      Candidate c = s.top[i];
+      c.angle += k * range / n;
+      if (!top.full_turn && c.angle > p.angle_max_deg) c.angle -= range;
+      s.top.push_back(c);
+    }
 }
 
 // ---- overlap ----------------------------------------------------------------------------------
@@ -670,6 +711,8 @@ MatchModel MatchModel::train(const cv::Mat& templ8u, const cv::Mat& mask8u, cons
     md->levels.push_back(std::move(lv));
   }
   Level& top = md->levels.back();
+  top.angle_blind = params.angle_max_deg > params.angle_min_deg &&
+                    self_similarity(top.templ, top.mask, 2 * top.angle_step) > kTopAngleBlindNcc;
   top.screens.resize(top.poses.size());
   for (std::size_t p = 0; p < top.poses.size(); ++p) {
     detail::make_pair_template(top.poses[p], top.templ.size(), top.screens[p]);
@@ -726,12 +769,13 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
   for (int l = 1; l <= L; ++l)
     detail::pyr_down(s.pyr[static_cast<std::size_t>(l - 1)], s.pyr[static_cast<std::size_t>(l)], s.pyr_rows);
   const Level& top = md.levels[static_cast<std::size_t>(L)];
-  (void)top;
 
   const double f = std::ldexp(1.0, -L);
   const cv::Rect2d centre_roi((roi.x - region.x) * f - 1, (roi.y - region.y) * f - 1, roi.width * f + 2, roi.height * f + 2);
   Scorer sc{md, s};
   scan_top(sc, L, centre_roi);
+
+  if (top.angle_blind && md.levels.size() > 1) add_angle_seeds(top, md.params, s);
 
   s.found.clear();
   const cv::Size ts = md.templ.size();

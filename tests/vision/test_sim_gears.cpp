@@ -1,0 +1,131 @@
+// Verification on the simulator's own gear renders (its belt, lighting gain +-30 %, noise, sub-pixel
+// placement, any angle): good gears give no defect, every 3 mm x 2 mm notch is reported over the
+// notch. Location and verification only (no tracking): this is what the inspection step does with
+// a part. CELL_VISION_TRIALS=N runs N * 10 gears of each kind (100 for the 1000-gear check).
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <numbers>
+#include <random>
+
+#include <opencv2/imgproc.hpp>
+
+#include "cell/sim/render.hpp"
+#include "cell/vision/verify.hpp"
+
+using namespace cell;
+
+namespace {
+
+constexpr double kPxPerMm = 3.0;  // the simulated line's default
+constexpr int kRing = 5;
+constexpr double kBeltGray = 45;
+
+struct Model {
+  vision::MatchModel model;
+  cv::Point2d axis_offset;  // gear axis minus template centre, template px
+};
+
+// The template as a recipe would hold it: the good gear on plain belt grey, a ring of belt around
+// it, and a care mask covering the gear grown by that ring.
+Model gear_model() {
+  const sim::Sprite s = sim::render_part(sim::PartLook{}, kPxPerMm);
+  cv::Mat gray, alpha;
+  s.gray.convertTo(gray, CV_32F);
+  s.alpha.convertTo(alpha, CV_32F, 1.0 / 255.0);
+  cv::Mat composed = gray.mul(alpha) + (1.0 - alpha) * kBeltGray;
+  cv::copyMakeBorder(composed, composed, kRing, kRing, kRing, kRing, cv::BORDER_CONSTANT, cv::Scalar(kBeltGray));
+  cv::Mat templ;
+  composed.convertTo(templ, CV_8U);
+  cv::Mat part = s.alpha > 0, mask;
+  cv::copyMakeBorder(part, part, kRing, kRing, kRing, kRing, cv::BORDER_CONSTANT, cv::Scalar(0));
+  cv::dilate(part, mask, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * kRing - 1, 2 * kRing - 1)));
+  const cv::Point2d axis = s.center_px + cv::Point2d(kRing, kRing);
+  const cv::Point2d tc((templ.cols - 1) / 2.0, (templ.rows - 1) / 2.0);
+  return {vision::MatchModel::train(templ, mask, vision::ModelParams{}), axis - tc};
+}
+
+int trials() {
+  const char* e = std::getenv("CELL_VISION_TRIALS");
+  return e ? std::max(1, std::atoi(e)) * 10 : 60;
+}
+
+}  // namespace
+
+TEST_CASE("simulated gears: no defect on good parts, every notch found with its box over it") {
+  const Model m = gear_model();
+  const sim::BeltTexture belt(7, kPxPerMm, 240);
+  std::mt19937 rng(99);
+  std::uniform_real_distribution<double> ua(-180, 180), ug(0.7, 1.3), uo(0, 4000), uf(0, 1);
+  const double min_area_px = 1.0 * kPxPerMm * kPxPerMm;  // 1 mm^2, as the recipe states it
+  vision::VerifyParams vp;
+  vp.defect_threshold = 45;
+  vp.min_defect_area_px = min_area_px;
+  vision::Searcher searcher;
+  std::vector<vision::Match> found;
+  int false_reports = 0, missed = 0, boxes_off = 0, not_located = 0;
+  double worst_centre_px = 0;
+  const int n = trials();
+  for (int i = 0; i < 2 * n; ++i) {
+    const bool notched = i >= n;
+    sim::PartLook look;
+    look.defect = notched ? sim::Defect::gear_notch : sim::Defect::none;
+    look.angle_deg = ua(rng);
+    look.seed = static_cast<std::uint64_t>(i);
+    const sim::Sprite sprite = sim::render_part(look, kPxPerMm);
+    const cv::Point2d centre(160 + 40 * uf(rng), 120 + 20 * (uf(rng) - 0.5));
+    sim::Optics optics;
+    optics.gain = ug(rng);
+    optics.noise_sigma = 2.0;
+    optics.noise_seed = static_cast<std::uint64_t>(1000 + i);
+    cv::Mat frame(240, 360, CV_8UC1);
+    sim::compose_frame(belt, uo(rng), {sim::PlacedSprite{&sprite, centre}}, optics, frame);
+
+    vision::SearchParams sp;
+    sp.roi = cv::Rect(static_cast<int>(centre.x) - 10, static_cast<int>(centre.y) - 10, 21, 21);
+    sp.min_score = 0.3;
+    searcher.find(m.model, frame, sp, found);
+    CAPTURE(i); CAPTURE(look.angle_deg); CAPTURE(optics.gain);
+    if (found.empty()) {
+      ++not_located;
+      continue;
+    }
+    // Where the match puts the gear's axis (the template centre is not exactly on it).
+    const double r = found[0].angle_deg * std::numbers::pi / 180.0;
+    const cv::Point2d d = m.axis_offset;
+    const cv::Point2d axis(found[0].center_px.x + std::cos(r) * d.x + std::sin(r) * d.y,
+                           found[0].center_px.y - std::sin(r) * d.x + std::cos(r) * d.y);
+    worst_centre_px = std::max(worst_centre_px, std::hypot(axis.x - centre.x, axis.y - centre.y));
+    if (std::getenv("CELL_VISION_VERBOSE")) {
+      vision::Match truth_pose;
+      truth_pose.center_px = centre;
+      truth_pose.angle_deg = look.angle_deg;
+      MESSAGE("truth-pose ncc " << vision::verify(m.model, frame, truth_pose, vp).score);
+    }
+    if (std::getenv("CELL_VISION_VERBOSE")) MESSAGE(i << " err " << std::hypot(axis.x - centre.x, axis.y - centre.y) << " angle " << look.angle_deg << " found " << found[0].angle_deg << " score " << found[0].score << " sprite " << sprite.gray.size() << " c " << sprite.center_px);
+    const vision::Verification v = vision::verify(m.model, frame, found[0], vp);
+    if (!notched) {
+      if (!v.defects.empty()) ++false_reports;
+      continue;
+    }
+    if (v.defects.empty()) {
+      ++missed;
+      continue;
+    }
+    // The sprite's defect box, in frame coordinates.
+    const cv::Rect truth = sprite.defect_box_px + cv::Point(static_cast<int>(std::lround(centre.x - sprite.center_px.x)),
+                                                            static_cast<int>(std::lround(centre.y - sprite.center_px.y)));
+    bool over = false;
+    for (const auto& def : v.defects) over = over || (def.box_px & truth).area() > 0;
+    if (!over) ++boxes_off;
+  }
+  MESSAGE(n << " good + " << n << " notched simulated gears: " << false_reports << " false reports, " << missed
+            << " notches missed, " << boxes_off << " boxes off the notch, " << not_located
+            << " not located; worst axis error " << worst_centre_px << " px; axis offset " << m.axis_offset);
+  CHECK(not_located == 0);
+  CHECK(false_reports == 0);
+  CHECK(missed == 0);
+  CHECK(boxes_off == 0);
+  CHECK(worst_centre_px < 0.5);
+}
