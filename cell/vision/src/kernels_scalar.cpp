@@ -69,7 +69,35 @@ void screen_scalar(const PairTemplate& t, const std::int32_t* pr, std::size_t st
   }
 }
 
-const Kernels kScalar{&sums_scalar, &ti_scalar, &sad_scalar, &screen_scalar, "scalar"};
+void update_best_scalar(const std::int32_t* num, const float* inv, float scale, int n, float* best, int* pose, int p) {
+  for (int x = 0; x < n; ++x) {
+    const float v = static_cast<float>(num[x]) * scale * inv[x];
+    if (v > best[x]) {
+      best[x] = v;
+      pose[x] = p;
+    }
+  }
+}
+
+}  // namespace
+
+void pyr_row_h_scalar(const std::uint8_t* s, int w, std::uint16_t* o, int dw) {
+  for (int x = 0; x < dw; ++x) {
+    const int c = 2 * x;
+    o[x] = static_cast<std::uint16_t>(s[reflect101(c - 2, w)] + 4 * s[reflect101(c - 1, w)] + 6 * s[reflect101(c, w)] +
+                                      4 * s[reflect101(c + 1, w)] + s[reflect101(c + 2, w)]);
+  }
+}
+
+void pyr_row_v_scalar(const std::uint16_t* const r[5], int dw, std::uint8_t* o) {
+  for (int x = 0; x < dw; ++x)
+    o[x] = static_cast<std::uint8_t>((r[0][x] + 4 * r[1][x] + 6 * r[2][x] + 4 * r[3][x] + r[4][x] + 128) >> 8);
+}
+
+namespace {
+
+const Kernels kScalar{&sums_scalar, &ti_scalar, &sad_scalar, &screen_scalar, &update_best_scalar,
+                      &pyr_row_h_scalar, &pyr_row_v_scalar, "scalar"};
 
 // Appends the spans of one box row; runs are padded with don't-care pixels to a multiple of 8
 // (inside the box) so the vector kernels rarely need a scalar tail.
@@ -134,34 +162,65 @@ void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_
   out.t.clear();
   out.m.clear();
 
+  // Template and mask padded by one don't-care pixel, so the four bilinear neighbours of any point
+  // within a pixel of the template are addressable without bounds checks.
+  const int pw = w + 2, ph = h + 2;
+  std::vector<std::uint8_t>& pt = out.pad_t;
+  std::vector<std::uint8_t>& pm = out.pad_m;
+  pt.assign(static_cast<std::size_t>(pw) * static_cast<std::size_t>(ph), 0);
+  pm.assign(pt.size(), 0);
+  for (int y = 0; y < h; ++y) {
+    const std::uint8_t* tr = templ.ptr<std::uint8_t>(y);
+    const std::uint8_t* mr = mask.empty() ? nullptr : mask.ptr<std::uint8_t>(y);
+    const std::size_t o = static_cast<std::size_t>(y + 1) * static_cast<std::size_t>(pw) + 1;
+    for (int x = 0; x < w; ++x) {
+      pt[o + static_cast<std::size_t>(x)] = tr[x];
+      pm[o + static_cast<std::size_t>(x)] = (!mr || mr[x]) ? 1 : 0;
+    }
+  }
   std::vector<std::uint8_t>& care = out.row_care;
   std::vector<std::uint8_t>& val = out.row_val;
   care.assign(static_cast<std::size_t>(out.box_w), 0);
   val.assign(static_cast<std::size_t>(out.box_w), 0);
-  auto care_at = [&](int x, int y) {
-    return x >= 0 && y >= 0 && x < w && y < h && (mask.empty() || mask.at<std::uint8_t>(y, x) != 0);
+  // Along a box row the template coordinates move linearly: t = t0 + j * dt. At multiples of 90
+  // degrees and scale 1 every term is a small integer or half, so those poses sample exactly.
+  const double dtx = c / scale, dty = s / scale;
+  auto clip = [](double t0, double dt, double hi, double& jlo, double& jhi) {
+    // j range with 0 <= t0 + j dt <= hi
+    if (dt == 0) {
+      if (t0 < 0 || t0 > hi) jlo = 1, jhi = 0;
+      return;
+    }
+    double a = -t0 / dt, b = (hi - t0) / dt;
+    if (a > b) std::swap(a, b);
+    jlo = std::max(jlo, a);
+    jhi = std::min(jhi, b);
   };
   for (int i = 0; i < out.box_h; ++i) {
     const double qy = i - out.cy;
-    for (int j = 0; j < out.box_w; ++j) {
-      const double qx = j - out.cx;
-      // Box offset q = R v * scale, R = [c s; -s c] (cv::getRotationMatrix2D); v = R^T q / scale.
-      const double tx = ctx + (c * qx - s * qy) / scale;
-      const double ty = cty + (s * qx + c * qy) / scale;
-      const double x0f = std::floor(tx + 1e-9), y0f = std::floor(ty + 1e-9);
-      const double ax = std::max(0.0, tx - x0f), ay = std::max(0.0, ty - y0f);
-      const int x0 = static_cast<int>(x0f), y0 = static_cast<int>(y0f);
-      const bool nx = ax > 1e-9, ny = ay > 1e-9;
-      bool ok = care_at(x0, y0) && (!nx || care_at(x0 + 1, y0)) && (!ny || care_at(x0, y0 + 1)) &&
-                (!nx || !ny || care_at(x0 + 1, y0 + 1));
-      care[static_cast<std::size_t>(j)] = ok ? 1 : 0;
-      if (!ok) continue;
-      auto px = [&](int x, int y) { return static_cast<double>(templ.at<std::uint8_t>(y, x)); };
-      double v = (1 - ax) * (1 - ay) * px(x0, y0);
-      if (nx) v += ax * (1 - ay) * px(x0 + 1, y0);
-      if (ny) v += (1 - ax) * ay * px(x0, y0 + 1);
-      if (nx && ny) v += ax * ay * px(x0 + 1, y0 + 1);
-      val[static_cast<std::size_t>(j)] = static_cast<std::uint8_t>(std::clamp(std::lround(v), 0L, 255L));
+    const double tx0 = ctx + (c * -out.cx - s * qy) / scale;
+    const double ty0 = cty + (s * -out.cx + c * qy) / scale;
+    std::fill(care.begin(), care.end(), 0);
+    double jlo = 0, jhi = out.box_w - 1;
+    clip(tx0, dtx, w - 1, jlo, jhi);
+    clip(ty0, dty, h - 1, jlo, jhi);
+    const int j0 = std::max(0, static_cast<int>(std::ceil(jlo - 1e-9)));
+    const int j1 = std::min(out.box_w - 1, static_cast<int>(std::floor(jhi + 1e-9)));
+    for (int j = j0; j <= j1; ++j) {
+      const double tx = tx0 + j * dtx, ty = ty0 + j * dty;
+      if (tx < 0 || ty < 0 || tx > w - 1 || ty > h - 1) continue;
+      const int x0 = static_cast<int>(tx), y0 = static_cast<int>(ty);  // tx, ty >= 0: truncation floors
+      const double ax = tx - x0, ay = ty - y0;
+      const std::size_t idx = static_cast<std::size_t>(y0 + 1) * static_cast<std::size_t>(pw) + static_cast<std::size_t>(x0 + 1);
+      const bool nx = ax > 0, ny = ay > 0;
+      // Every neighbour with a non-zero weight must care.
+      if (!pm[idx] || (nx && !pm[idx + 1]) || (ny && !pm[idx + static_cast<std::size_t>(pw)]) ||
+          (nx && ny && !pm[idx + static_cast<std::size_t>(pw) + 1]))
+        continue;
+      const double v = (1 - ax) * (1 - ay) * pt[idx] + ax * (1 - ay) * pt[idx + 1] +
+                       (1 - ax) * ay * pt[idx + static_cast<std::size_t>(pw)] + ax * ay * pt[idx + static_cast<std::size_t>(pw) + 1];
+      care[static_cast<std::size_t>(j)] = 1;
+      val[static_cast<std::size_t>(j)] = static_cast<std::uint8_t>(std::min(255.0, v + 0.5));
     }
     add_row_spans(i, care, val, out.box_w, out);
   }
@@ -188,21 +247,49 @@ void make_pair_template(const SpanTemplate& pose, cv::Size ts, PairTemplate& out
   out.dy.clear();
   out.dx.clear();
   const double mean = pose.n ? static_cast<double>(pose.st) / static_cast<double>(pose.n) : 0.0;
+  // Taps k * (T - mean), scaled to +-500 so low-contrast top levels keep their precision
+  // (|tap| <= 511 keeps the kernel's int32 lanes safe).
+  double dev = 0;
+  for (std::size_t i = 0; i < pose.t.size(); ++i)
+    if (pose.m[i]) dev = std::max(dev, std::abs(pose.t[i] - mean));
+  const double k = dev > 0 ? 500.0 / dev : 0.0;
+  // Rounded taps, then nudged so they sum to exactly zero: otherwise the residual times the
+  // window's mean grey level leaks into the correlation, which dominates on flat windows.
+  std::vector<double> exact;
+  std::vector<int> tap;
+  for (std::size_t i = 0; i < pose.t.size(); ++i) {
+    const double e = pose.m[i] ? k * (pose.t[i] - mean) : 0.0;
+    exact.push_back(e);
+    tap.push_back(static_cast<int>(std::lround(e)));
+  }
+  long residual = 0;
+  for (int v : tap) residual += v;
+  while (residual != 0) {
+    // The care pixel whose rounding moved furthest in the residual's direction gives one back.
+    std::size_t best = 0;
+    double worst = -1e300;
+    for (std::size_t i = 0; i < tap.size(); ++i) {
+      if (!pose.m[i]) continue;
+      const double err = (tap[i] - exact[i]) * (residual > 0 ? 1.0 : -1.0);
+      if (err > worst) worst = err, best = i;
+    }
+    tap[best] += residual > 0 ? -1 : 1;
+    residual += residual > 0 ? -1 : 1;
+  }
   double norm = 0;
   for (const Span& sp : pose.spans) {
-    for (int k = 0; k < sp.len; k += 2) {
+    for (int j = 0; j < sp.len; j += 2) {
       std::int32_t v[2] = {0, 0};
-      for (int j = 0; j < 2 && k + j < sp.len; ++j) {
-        const std::size_t i = static_cast<std::size_t>(sp.off + k + j);
-        if (!pose.m[i]) continue;
-        v[j] = static_cast<std::int32_t>(std::lround(2.0 * (pose.t[i] - mean)));
-        norm += static_cast<double>(v[j]) * v[j];
+      for (int q = 0; q < 2 && j + q < sp.len; ++q) {
+        const std::size_t i = static_cast<std::size_t>(sp.off + j + q);
+        v[q] = tap[i];
+        norm += static_cast<double>(v[q]) * v[q];
       }
       if (v[0] == 0 && v[1] == 0) continue;
       out.taps.push_back(static_cast<std::int32_t>((static_cast<std::uint32_t>(v[0]) & 0xffffu) |
                                                    (static_cast<std::uint32_t>(v[1]) << 16)));
       out.dy.push_back(static_cast<std::int16_t>(sp.dy));
-      out.dx.push_back(static_cast<std::int16_t>(sp.dx + k));
+      out.dx.push_back(static_cast<std::int16_t>(sp.dx + j));
     }
   }
   out.inv_norm = norm > 0 ? 1.0 / std::sqrt(norm * static_cast<double>(pose.n)) : 0.0;
@@ -215,6 +302,22 @@ void make_pair_template(const SpanTemplate& pose, cv::Size ts, PairTemplate& out
   out.win_h = std::min(h, pose.box_h);
   out.win_x = std::clamp(static_cast<int>(std::lround(pose.cx - (out.win_w - 1) / 2.0)), 0, pose.box_w - out.win_w);
   out.win_y = std::clamp(static_cast<int>(std::lround(pose.cy - (out.win_h - 1) / 2.0)), 0, pose.box_h - out.win_h);
+}
+
+void pyr_down(const cv::Mat& src, cv::Mat& dst, std::vector<std::uint16_t>& scratch) {
+  CV_Assert(src.type() == CV_8UC1 && src.cols >= 2 && src.rows >= 2);
+  const int w = src.cols, h = src.rows, dw = (w + 1) / 2, dh = (h + 1) / 2;
+  dst.create(dh, dw, CV_8UC1);
+  const Kernels& k = best_kernels();
+  scratch.resize(static_cast<std::size_t>(h) * static_cast<std::size_t>(dw));
+  for (int y = 0; y < h; ++y)
+    k.pyr_row_h(src.ptr<std::uint8_t>(y), w, scratch.data() + static_cast<std::size_t>(y) * static_cast<std::size_t>(dw), dw);
+  for (int y = 0; y < dh; ++y) {
+    const std::uint16_t* r[5];
+    for (int j = 0; j < 5; ++j)
+      r[j] = scratch.data() + static_cast<std::size_t>(reflect101(2 * y - 2 + j, h)) * static_cast<std::size_t>(dw);
+    k.pyr_row_v(r, dw, dst.ptr<std::uint8_t>(y));
+  }
 }
 
 double raw_score(ScoreMethod method, const SpanTemplate& t, const Sums& s, std::int64_t sad) {

@@ -11,6 +11,7 @@
 //      (over the per-pose peaks); matches are then suppressed by rotated-box overlap.
 #include <algorithm>
 #include <cmath>
+#include <deque>
 #include <limits>
 #include <numbers>
 #include <stdexcept>
@@ -32,6 +33,7 @@ struct Level {
   std::vector<double> angles, scales;
   std::vector<SpanTemplate> poses;  // index = angle_index * scales.size() + scale_index
   std::vector<PairTemplate> screens;  // top level only: the screening form of each pose
+  bool angle_blind = false;           // top level only: see kTopAngleBlindNcc
   int max_box = 0;                  // largest pose box side
 };
 
@@ -63,15 +65,16 @@ struct WindowStats {
 
 struct SearchScratch {
   std::vector<cv::Mat> pyr;
+  std::vector<std::uint16_t> pyr_rows;
   std::vector<std::int64_t> integ, integ2;  // top level window sums
   int integ_w = 0;
   std::vector<std::int32_t> pair_rows, num;  // top level pair rows, screening numerators
-  std::vector<WindowStats> windows;          // 1 / window sd per window shape
+  std::deque<WindowStats> windows;  // 1 / window sd per window shape (deque: stable references)
+  std::size_t windows_used = 0;
   cv::Mat best, best_pose;
   std::vector<Candidate> top;
   std::vector<Match> found;
   std::vector<PosePeak> peaks;
-  SpanTemplate fine[3];
   SearchStats stats;
   SearchParams params;
   const Kernels* k = nullptr;
@@ -93,6 +96,17 @@ using detail::Sums;
 
 constexpr double kRelaxPerLevel = 0.9;
 constexpr int kTopTexturedSide = 16;
+constexpr double kMaxFullResStepDeg = 1.0;
+// A top level whose template still correlates above this with itself turned by two angle steps is
+// angle-blind (a gear whose teeth blur away looks round there): its best angle is noise, so each
+// top candidate is refined from seeds spread over the range, kSeedSpacingSteps top steps apart
+// (the next level's climb reaches about two top steps either way).
+constexpr double kTopAngleBlindNcc = 0.9;
+constexpr double kSeedSpacingSteps = 3.0;
+// Top-level maxima closer than this (top-level px) are one candidate. Kept small: on a weakly
+// textured part the highest top-level maximum can sit a pixel or two off while the true one
+// next to it is lower; both are refined and the final overlap test merges them.
+constexpr double kTopDuplicateRadius = 2.5;
 
 double deg2rad(double d) { return d * std::numbers::pi / 180.0; }
 
@@ -116,6 +130,24 @@ double care_stddev(const cv::Mat& t, const cv::Mat& m) {
   return sd[0];
 }
 
+// Similarity of a level's template with itself turned by angle_deg about its centre (NCC over the
+// turned template's care pixels; the unturned one is padded by replication to cover the box).
+double self_similarity(const cv::Mat& t, const cv::Mat& m, double angle_deg) {
+  SpanTemplate st;
+  detail::make_span_template(t, m, angle_deg, 1.0, st);
+  const double ctx = (t.cols - 1) / 2.0, cty = (t.rows - 1) / 2.0;
+  const int ox = static_cast<int>(std::lround(st.cx - ctx)), oy = static_cast<int>(std::lround(st.cy - cty));
+  const int pad = std::max({ox, oy, st.box_w, st.box_h}) + 1;
+  cv::Mat padded;
+  cv::copyMakeBorder(t, padded, pad, pad, pad, pad, cv::BORDER_REPLICATE);
+  const std::uint8_t* p = padded.ptr<std::uint8_t>(pad - oy) + (pad - ox);
+  Sums sums;
+  detail::scalar_kernels().sums(st, p, padded.step[0], sums);
+  return detail::similarity(ScoreMethod::ncc, st, sums, 0);
+}
+
+double angle_step_deg(int size) { return std::atan(2.0 / size) * 180.0 / std::numbers::pi; }
+
 // Levels above full resolution: halve while the top keeps >= 16 px on its short side and the
 // template keeps its texture (a quarter of its full-resolution contrast, at least 2 grey levels).
 int auto_levels(const cv::Mat& templ, const cv::Mat& mask) {
@@ -135,8 +167,9 @@ int auto_levels(const cv::Mat& templ, const cv::Mat& mask) {
   return levels;
 }
 
-void build_pose_grid(Level& lv, const ModelParams& p) {
-  const double step = std::atan(2.0 / lv.size) * 180.0 / std::numbers::pi;
+void build_pose_grid(Level& lv, const ModelParams& p, bool full_resolution) {
+  double step = angle_step_deg(lv.size);
+  if (full_resolution) step = std::min(step, kMaxFullResStepDeg);
   const double range = p.angle_max_deg - p.angle_min_deg;
   lv.angles.clear();
   lv.full_turn = range >= 360.0 - 1e-9;
@@ -313,8 +346,8 @@ PosePeak climb(const Scorer& sc, int l, const SpanTemplate& t, int pose, int x, 
   pk.by = cy;
   pk.score = g[1][1];
   double vx = 0, vy = 0;
-  parabola(g[1][0], g[1][1], g[1][2], pk.sx, vx);
-  parabola(g[0][1], g[1][1], g[2][1], pk.sy, vy);
+  log_parabola(g[1][0], g[1][1], g[1][2], pk.sx, vx);
+  log_parabola(g[0][1], g[1][1], g[2][1], pk.sy, vy);
   pk.peak = vx + vy - g[1][1];
   return pk;
 }
@@ -382,10 +415,11 @@ bool refine_level(const Scorer& sc, int l, Candidate& c, cv::Point2d centre, int
   double angle = lv.angles[static_cast<std::size_t>(best_a)];
   const PosePeak* am = score_pose(angle_step_index(lv, best_a, -1), best_s);
   const PosePeak* ap = score_pose(angle_step_index(lv, best_a, 1), best_s);
+  double angle_off = 0;
   if (am && ap && am->valid() && ap->valid()) {
-    double off = 0, v = 0;
-    log_parabola(am->peak, best->peak, ap->peak, off, v);
-    angle += off * lv.angle_step;
+    double v = 0;
+    log_parabola(am->peak, best->peak, ap->peak, angle_off, v);
+    angle += angle_off * lv.angle_step;
   }
   double scale = lv.scales[static_cast<std::size_t>(best_s)];
   if (multi_scale) {
@@ -401,47 +435,29 @@ bool refine_level(const Scorer& sc, int l, Candidate& c, cv::Point2d centre, int
   const SpanTemplate& t = lv.poses[static_cast<std::size_t>(best->pose)];
   c.x = best->bx + t.cx + best->sx;
   c.y = best->by + t.cy + best->sy;
+  // The fitted angle lies between two grid poses: so does the centre.
+  const PosePeak* nb = angle_off < 0 ? am : ap;
+  if (angle_off != 0 && nb && nb->valid()) {
+    const SpanTemplate& tn = lv.poses[static_cast<std::size_t>(nb->pose)];
+    const double w = std::abs(angle_off);
+    c.x += w * (nb->bx + tn.cx + nb->sx - c.x);
+    c.y += w * (nb->by + tn.cy + nb->sy - c.y);
+  }
   c.angle = angle;
   c.scale = scale;
   c.score = best->score;
   return true;
 }
 
-// Full resolution, after refine_level, for coarse angle grids (small templates): the grid step
-// limits the angle fit, so poses at the fitted angle and a third of a step either side are built on
-// the fly (scratch, no allocation once warm); position and angle are fitted again there.
-void refine_fine(const Scorer& sc, Candidate& c) {
-  const Level& lv = sc.md.levels[0];
-  SearchScratch& s = sc.s;
-  // Grids finer than 1 degree (templates over ~115 px) already fit well within 0.1 deg / 0.1 px.
-  const bool refit_angle = lv.angles.size() > 1 && lv.angle_step > 1.0;
-  if (!refit_angle) return;
-  const double h = lv.angle_step / 3.0;
-  PosePeak pk[3];
-  for (int i = 0; i < 3; ++i) {
-    SpanTemplate& t = s.fine[i];
-    detail::make_span_template(lv.templ, lv.mask, c.angle + (i - 1) * h, c.scale, t);
-    pk[i] = climb(sc, 0, t, i, static_cast<int>(std::lround(c.x - t.cx)), static_cast<int>(std::lround(c.y - t.cy)), 1);
-  }
-  if (!pk[1].valid()) return;
-  const SpanTemplate& t = s.fine[1];
-  c.x = pk[1].bx + t.cx + pk[1].sx;
-  c.y = pk[1].by + t.cy + pk[1].sy;
-  c.score = std::max(c.score, pk[1].score);
-  if (pk[0].valid() && pk[2].valid()) {
-    double off = 0, v = 0;
-    log_parabola(pk[0].peak, pk[1].peak, pk[2].peak, off, v);
-    c.angle += off * h;
-  }
-}
-
 // ---- top level -------------------------------------------------------------------------------
 
+// Window statistics for one window shape, computed on first use in this search. Entries are reused
+// across searches (their buffers keep their capacity); s.windows_used counts the valid ones.
 const WindowStats& window_stats(SearchScratch& s, const cv::Mat& img, int w, int h) {
-  for (const WindowStats& ws : s.windows)
-    if (ws.w == w && ws.h == h) return ws;
-  s.windows.emplace_back();
-  WindowStats& ws = s.windows.back();
+  for (std::size_t i = 0; i < s.windows_used; ++i)
+    if (s.windows[i].w == w && s.windows[i].h == h) return s.windows[i];
+  if (s.windows_used == s.windows.size()) s.windows.emplace_back();
+  WindowStats& ws = s.windows[s.windows_used++];
   ws.w = w;
   ws.h = h;
   ws.cols = img.cols - w + 1;
@@ -486,12 +502,12 @@ void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
   SearchScratch& s = sc.s;
   const cv::Mat& img = s.pyr[static_cast<std::size_t>(L)];
   s.best.create(img.rows, img.cols, CV_32F);
-  s.best.setTo(-3.0f);
+  for (int y = 0; y < img.rows; ++y) std::fill_n(s.best.ptr<float>(y), img.cols, -3.0f);  // setTo allocates
   s.best_pose.create(img.rows, img.cols, CV_32S);
   build_integrals(img, s);
   std::size_t stride = 0;
   build_pair_rows(img, s, stride);
-  s.windows.clear();
+  s.windows_used = 0;
   const std::size_t ostride = static_cast<std::size_t>(img.cols) + 16;
   s.num.resize(4 * ostride);
   for (std::size_t p = 0; p < lv.poses.size(); ++p) {
@@ -514,15 +530,8 @@ void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
         const int y = y0 + r;
         const std::int32_t* num = s.num.data() + static_cast<std::size_t>(r) * ostride;
         const float* inv = ws.inv_sd.data() + static_cast<std::size_t>(y + pt.win_y) * static_cast<std::size_t>(ws.cols) + pt.win_x;
-        float* brow = s.best.ptr<float>(y + cyi) + cxi;
-        int* prow = s.best_pose.ptr<int>(y + cyi) + cxi;
-        for (int x = 0; x < nx; ++x) {
-          const float v = static_cast<float>(num[x]) * inv_norm * inv[x];
-          if (v > brow[x]) {
-            brow[x] = v;
-            prow[x] = static_cast<int>(p);
-          }
-        }
+        s.k->update_best(num, inv, inv_norm, nx, s.best.ptr<float>(y + cyi) + cxi, s.best_pose.ptr<int>(y + cyi) + cxi,
+                         static_cast<int>(p));
       }
       s.stats.work += t.n * nx * std::min(4, yhi - y0 + 1);
     }
@@ -535,7 +544,7 @@ void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
   for (int y = 0; y < img.rows; ++y) {
     for (int x = 0; x < img.cols; ++x) {
       const float v = s.best.at<float>(y, x);
-      if (v < thr || v <= -2) continue;
+      if (v < thr || v <= -2 || x < centre_roi.x || x > centre_roi.x + centre_roi.width) continue;
       bool is_max = true;
       for (int dy = -1; dy <= 1 && is_max; ++dy)
         for (int dx = -1; dx <= 1; ++dx) {
@@ -558,7 +567,7 @@ void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
   }
   std::sort(s.top.begin(), s.top.end(), [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
   // Near-duplicates at the top (one part seen at neighbouring pixels) are refined once.
-  const double r = std::max(2.0, 0.5 * std::min(lv.templ.cols, lv.templ.rows) * sc.md.params.scale_min);
+  const double r = kTopDuplicateRadius;
   const std::size_t keep = static_cast<std::size_t>(4 * std::max(1, s.params.max_matches) + 8);
   std::size_t out = 0;
   for (std::size_t i = 0; i < s.top.size() && out < keep; ++i) {
@@ -569,6 +578,21 @@ void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
   }
   s.top.resize(out);
   s.stats.top_candidates = static_cast<int>(out);
+}
+
+// Angle-blind top: every candidate position is also tried from angles spread over the range.
+void add_angle_seeds(const Level& top, const ModelParams& p, SearchScratch& s) {
+  const double spacing = kSeedSpacingSteps * top.angle_step;
+  const double range = top.full_turn ? 360.0 : p.angle_max_deg - p.angle_min_deg;
+  const int n = std::max(1, static_cast<int>(std::ceil(range / spacing)));
+  const std::size_t count = s.top.size();
+  for (std::size_t i = 0; i < count; ++i)
+    for (int k = 1; k < n; ++k) {
+      Candidate c = s.top[i];
+      c.angle += k * range / n;
+      if (!top.full_turn && c.angle > p.angle_max_deg) c.angle -= range;
+      s.top.push_back(c);
+    }
 }
 
 // ---- overlap ----------------------------------------------------------------------------------
@@ -667,7 +691,7 @@ MatchModel MatchModel::train(const cv::Mat& templ8u, const cv::Mat& mask8u, cons
     lv.ctx = (t.cols - 1) / 2.0;
     lv.cty = (t.rows - 1) / 2.0;
     lv.size = std::max(t.cols, t.rows);
-    build_pose_grid(lv, params);
+    build_pose_grid(lv, params, l == 0);
     lv.poses.resize(lv.angles.size() * lv.scales.size());
     for (std::size_t ai = 0; ai < lv.angles.size(); ++ai)
       for (std::size_t si = 0; si < lv.scales.size(); ++si) {
@@ -675,6 +699,8 @@ MatchModel MatchModel::train(const cv::Mat& templ8u, const cv::Mat& mask8u, cons
         detail::make_span_template(t, m, lv.angles[ai], lv.scales[si], st);
         st.row_care = {};
         st.row_val = {};
+        st.pad_t = {};
+        st.pad_m = {};
         st.spans.shrink_to_fit();
         st.t.shrink_to_fit();
         st.m.shrink_to_fit();
@@ -685,6 +711,8 @@ MatchModel MatchModel::train(const cv::Mat& templ8u, const cv::Mat& mask8u, cons
     md->levels.push_back(std::move(lv));
   }
   Level& top = md->levels.back();
+  top.angle_blind = params.angle_max_deg > params.angle_min_deg &&
+                    self_similarity(top.templ, top.mask, 2 * top.angle_step) > kTopAngleBlindNcc;
   top.screens.resize(top.poses.size());
   for (std::size_t p = 0; p < top.poses.size(); ++p) {
     detail::make_pair_template(top.poses[p], top.templ.size(), top.screens[p]);
@@ -738,14 +766,16 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
 
   s.pyr.resize(static_cast<std::size_t>(L + 1));
   s.pyr[0] = image8u(region);
-  for (int l = 1; l <= L; ++l) cv::pyrDown(s.pyr[static_cast<std::size_t>(l - 1)], s.pyr[static_cast<std::size_t>(l)]);
+  for (int l = 1; l <= L; ++l)
+    detail::pyr_down(s.pyr[static_cast<std::size_t>(l - 1)], s.pyr[static_cast<std::size_t>(l)], s.pyr_rows);
   const Level& top = md.levels[static_cast<std::size_t>(L)];
-  (void)top;
 
   const double f = std::ldexp(1.0, -L);
   const cv::Rect2d centre_roi((roi.x - region.x) * f - 1, (roi.y - region.y) * f - 1, roi.width * f + 2, roi.height * f + 2);
   Scorer sc{md, s};
   scan_top(sc, L, centre_roi);
+
+  if (top.angle_blind && md.levels.size() > 1) add_angle_seeds(top, md.params, s);
 
   s.found.clear();
   const cv::Size ts = md.templ.size();
@@ -760,7 +790,6 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
     // Without a pyramid the scan was at full resolution: refine in place for the subpixel fit.
     if (L == 0) alive = refine_level(sc, 0, c, cv::Point2d(c.x, c.y), 1);
     if (!alive) continue;
-    refine_fine(sc, c);
     Match m;
     m.center_px = cv::Point2d(c.x + region.x, c.y + region.y);
     m.angle_deg = normalize_angle(c.angle);
