@@ -51,6 +51,16 @@ Counters CellLoop::counters() const {
   return counters_;
 }
 
+bool CellLoop::inspectable(const cv::Rect& blob, cv::Size image) const {
+  // The whole template, with its ring of belt, must lie inside the frame: a part at the very edge
+  // of the view is judged a frame later rather than on a clipped picture.
+  const cv::Size t = inspector_.recipe().template_image.size();
+  const int margin_x = std::max(4, (t.width - blob.width) / 2 + 4);
+  const int margin_y = std::max(4, (t.height - blob.height) / 2 + 4);
+  return blob.x >= margin_x && blob.y >= margin_y && blob.x + blob.width <= image.width - margin_x &&
+         blob.y + blob.height <= image.height - margin_y;
+}
+
 double CellLoop::expected_part_area_px() const {
   const auto& r = inspector_.recipe();
   const double ppm = config_.frame.px_per_mm;
@@ -108,7 +118,7 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
   const auto ids = tracker_.update(obs, belt.travel_mm);
   for (std::size_t i = 0; i < ids.size(); ++i) {
     Pending& p = parts_[ids[i]];
-    if (p.judged || kept[i]->touches_edge) continue;
+    if (p.judged || !inspectable(kept[i]->box_px, frame.image.size())) continue;
     const Inspection in = inspector_.inspect(frame.image, kept[i]->box_px);
     PartEvent e;
     e.part_id = ids[i];

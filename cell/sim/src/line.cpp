@@ -45,7 +45,8 @@ void Line::lay_out_parts() {
   const PartSizeMm size = nominal_size(config_.product);
   const double fov_x = field_of_view_x_mm(config_);
   const double fov_y = config_.height_px / config_.px_per_mm;
-  const double y_span = std::max(0.0, fov_y / 2.0 - size.across_mm / 2.0 - 3.0);
+  // Parts stay clear of the lateral edges of the view by a little more than a template ring.
+  const double y_span = std::max(0.0, fov_y / 2.0 - size.across_mm / 2.0 - 8.0);
   const auto defects = defects_of(config_.product);
 
   // The first part's trailing edge starts just upstream of the view; each next one further up.
@@ -84,7 +85,7 @@ plc_io::TimeNs Line::end_time() const {
 
 double Line::gain_at(plc_io::TimeNs t) const {
   const double phase = 2.0 * std::numbers::pi * plc_io::s_from_ns(t) / config_.gain_period_s;
-  return 1.0 + config_.gain_drift * std::sin(phase);
+  return config_.exposure_scale * (1.0 + config_.gain_drift * std::sin(phase));
 }
 
 const Sprite& Line::sprite_of(std::size_t index) {

@@ -104,6 +104,7 @@ class CellLoop {
   void judge_departed(double travel_mm);
   void give_verdict(PartEvent event);
   double expected_part_area_px() const;
+  bool inspectable(const cv::Rect& blob, cv::Size image) const;
 
   Devices dev_;
   Inspector inspector_;

@@ -24,6 +24,7 @@ struct LineConfig {
   int height_px = 480;
   double px_per_mm = 3.0;
   double frame_rate_hz = 0.0;      // 0 = auto: see auto_frame_rate_hz()
+  double exposure_scale = 0.75;    // the camera is set up with headroom: nominal brightness x this
   double gain_drift = 0.30;        // lighting gain varies by +- this fraction
   double gain_period_s = 17.0;
   double noise_sigma = 2.0;        // sensor noise, gray levels
