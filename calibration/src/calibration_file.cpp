@@ -148,11 +148,19 @@ class Loader {
  public:
   explicit Loader(fs::path file) : file_(std::move(file)) {}
 
-  CalibrationResult run() {
+  static safe_input::Limits limits() {
     safe_input::Limits lim;
     lim.max_file_bytes = kMaxCalibrationFileBytes;
     lim.max_depth = 3;
-    auto parsed = safe_input::parse_file(file_, lim);
+    return lim;
+  }
+
+  CalibrationResult run() { return run(safe_input::parse_file(file_, limits())); }
+  CalibrationResult run_text(const std::string& text) {
+    return run(safe_input::parse_text(text, limits()));
+  }
+
+  CalibrationResult run(const safe_input::ParseResult& parsed) {
     if (auto* e = std::get_if<safe_input::Error>(&parsed))
       return CalibrationError{file_, e->key, e->line, e->expected, e->got};
     const auto& doc = std::get<safe_input::Document>(parsed);
@@ -311,7 +319,19 @@ std::string to_yaml(const Calibration& c) {
   return o.str();
 }
 
+std::optional<CalibrationError> validate_calibration(const Calibration& c,
+                                                    const std::filesystem::path& file) {
+  try {
+    auto r = Loader(file).run_text(to_yaml(c));
+    if (!r) return r.error();
+  } catch (const std::exception& e) {
+    return CalibrationError{file, "", 0, "a valid calibration", e.what()};
+  }
+  return std::nullopt;
+}
+
 std::string save_calibration(const std::filesystem::path& file, const Calibration& c) {
+  if (auto err = validate_calibration(c, file)) return "not written: " + err->message();
   const std::string text = to_yaml(c);
   const fs::path tmp = file.string() + ".tmp";
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);

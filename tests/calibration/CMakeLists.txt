@@ -5,3 +5,12 @@ cell_add_test(test_calibration
   LABELS unit)
 # GCC 12 reports false -Wrestrict on std::string concatenation at -O2 (GCC bug 105651).
 target_compile_options(test_calibration PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+
+# Runs the real `cell` binary.
+cell_add_test(test_calibrate_cli
+  SOURCES test_calibrate_cli.cpp board_renderer.cpp
+  LIBS calibration opencv_imgproc opencv_calib3d opencv_imgcodecs
+  LABELS unit)
+target_compile_definitions(test_calibrate_cli PRIVATE CELL_EXE="$<TARGET_FILE:cell>")
+add_dependencies(test_calibrate_cli cell)
+target_compile_options(test_calibrate_cli PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)

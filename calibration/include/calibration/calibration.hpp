@@ -4,6 +4,7 @@
 // others. A part whose residuals exceed the stated limit is refused at load.
 #include <array>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -94,7 +95,12 @@ CalibrationResult load_calibration(const std::filesystem::path& file);
 // The YAML text of a calibration (what save_calibration writes).
 std::string to_yaml(const Calibration& c);
 
-// Atomic replace: temp file, fsync, rename, fsync the folder. Empty string = written.
+// The checks of load_calibration applied to a calibration in memory (as if written to `file`).
+std::optional<CalibrationError> validate_calibration(const Calibration& c,
+                                                    const std::filesystem::path& file);
+
+// Validates first (a calibration above its limits is never written), then replaces atomically:
+// temp file, fsync, rename, fsync the folder. Empty string = written; else why not.
 std::string save_calibration(const std::filesystem::path& file, const Calibration& c);
 
 // Current UTC time as ISO 8601 ("2026-12-13T06:30:00Z"), for the date fields.

@@ -8,6 +8,7 @@ int main(int argc, char** argv) {
   cli.require_subcommand(1);
   cell::app::add_run_command(cli);
   cell::app::add_recipe_command(cli);
+  cell::app::add_calibrate_command(cli);
   CLI11_PARSE(cli, argc, argv);
   return 0;
 }

@@ -1,0 +1,105 @@
+// The `cell calibrate` subcommands run as a maintenance technician would run them, on rendered
+// images written to disk, building one calibration file step by step.
+#include <doctest/doctest.h>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <fstream>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "board_renderer.hpp"
+#include "calibration/calibration.hpp"
+
+namespace fs = std::filesystem;
+using namespace calib_test;
+
+namespace {
+
+struct Run {
+  int status;
+  std::string out;
+};
+
+Run run(const std::string& args) {
+  const std::string cmd = std::string(CELL_EXE) + " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  REQUIRE(p != nullptr);
+  std::string out;
+  std::array<char, 4096> buf{};
+  while (std::fgets(buf.data(), static_cast<int>(buf.size()), p) != nullptr) out += buf.data();
+  const int st = pclose(p);
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
+}
+
+}  // namespace
+
+TEST_CASE("calibrate_subcommands_build_one_calibration_file") {
+  const fs::path dir = fs::temp_directory_path() / ("cell-calib-cli-" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "boards");
+  const TrueCamera truth;
+  const RayMap rays(truth, 2);
+  const calibration::BoardSpec board{9, 6, 15.0};
+  const double poses[][6] = {{20, 0, 5, 0, 0, 420},   {-20, 0, -5, 10, 0, 420}, {0, 25, 3, 0, 10, 430},
+                             {0, -25, -3, -10, 0, 430}, {15, 15, 10, 40, 30, 450}, {-15, -15, 5, -40, -30, 450},
+                             {30, 0, 0, 0, 0, 480},   {0, 30, 0, 0, 0, 480}};
+  int n = 0;
+  for (const auto& p : poses) {
+    cv::Vec3d r, t;
+    board_pose(board, p[0], p[1], p[2], p[3], p[4], p[5], r, t);
+    ++n;
+    REQUIRE(cv::imwrite((dir / "boards" / ("b" + std::to_string(n) + ".png")).string(),
+                        render_board(rays, board, r, t, 1.5, static_cast<std::uint64_t>(n))));
+  }
+  REQUIRE(cv::imwrite((dir / "boards" / "empty.png").string(), cv::Mat(480, 640, CV_8UC1, cv::Scalar(100))));
+  const std::string file = (dir / "calibration.yaml").string();
+
+  const Run intr = run("calibrate intrinsics --images " + (dir / "boards").string() +
+                       " --board 9x6 --square 15 --file " + file);
+  CAPTURE(intr.out);
+  REQUIRE(intr.status == 0);
+  CHECK(intr.out.find("refused empty.png: board not found") != std::string::npos);
+  CHECK(intr.out.find("overall rms") != std::string::npos);
+
+  cv::Vec3d r, t;
+  board_pose(board, 0, 0, 2.0, 0, 0, 400, r, t);
+  REQUIRE(cv::imwrite((dir / "belt.png").string(), render_board(rays, board, r, t, 1.5, 77)));
+  const Run scale = run("calibrate scale --image " + (dir / "belt.png").string() +
+                        " --board 9x6 --square 15 --file " + file);
+  CAPTURE(scale.out);
+  REQUIRE(scale.status == 0);
+
+  std::ofstream(dir / "fires.csv") << "# fire_s,confirm_s,part_x_mm\n0.0,0.012,400.1\n1.0,1.0115,399.8\n"
+                                      "2.0,,\n3.0,3.0125,400.3\n";
+  const Run rej = run("calibrate reject --fires " + (dir / "fires.csv").string() + " --file " + file);
+  CAPTURE(rej.out);
+  REQUIRE(rej.status == 0);
+  CHECK(rej.out.find("missed 1") != std::string::npos);
+
+  const Run belt = run("calibrate belt --speed-mm-per-s 250 --mm-per-count 0.05 --file " + file);
+  REQUIRE(belt.status == 0);
+
+  const auto cal = calibration::load_calibration(file);
+  REQUIRE_MESSAGE(cal.has_value(), cal.error().message());
+  CHECK(cal->intrinsics.present);
+  CHECK(cal->intrinsics.fx == doctest::Approx(truth.fx).epsilon(0.005));
+  CHECK(cal->intrinsics.refused_images == std::vector<std::string>{"empty.png"});
+  CHECK(cal->belt_frame.frame.px_per_mm == doctest::Approx(truth.fx / 400.0).epsilon(0.005));
+  CHECK(cal->reject.latency_ms == doctest::Approx(12.0).epsilon(0.01));
+  CHECK(cal->reject.missed == 1);
+  CHECK(cal->belt.speed_mm_per_s == 250.0);
+  CHECK(cal->belt.method == "entered");
+
+  // A bad input is refused with its reason and leaves the file as it was.
+  const std::string before = calibration::to_yaml(cal.value());
+  const Run bad = run("calibrate scale --image " + (dir / "boards" / "empty.png").string() +
+                      " --board 9x6 --square 15 --file " + file);
+  CHECK(bad.status == 1);
+  CHECK(bad.out.find("found none") != std::string::npos);
+  CHECK(calibration::to_yaml(calibration::load_calibration(file).value()) == before);
+  fs::remove_all(dir);
+}
