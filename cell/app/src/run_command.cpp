@@ -1,12 +1,76 @@
+// `cell run`: the simulated line (default) through the same loop a real line uses.
+#include <unistd.h>
+
+#include <fstream>
+#include <iostream>
+#include <memory>
+
 #include <CLI/CLI.hpp>
+#include <fmt/format.h>
 
 #include "cell/app/commands.hpp"
+#include "cell/app/sim_run.hpp"
 
 namespace cell::app {
+namespace {
+
+int run_and_report(const SimRunOptions& o) {
+  std::ofstream events;
+  if (!o.events_path.empty()) {
+    events.open(o.events_path, std::ios::trunc);
+    if (!events) throw CLI::ValidationError("--events", "cannot write " + o.events_path);
+  }
+  const SimRunResult r = run_simulated_line(o, !o.json && isatty(STDERR_FILENO));
+  for (const auto& p : r.judged) events << event_json(p).dump() << '\n';
+  const RunTable total = sum_tables(r.tables);
+  if (o.json) {
+    nlohmann::json j;
+    j["seed"] = o.seed;
+    j["virtual_time"] = !o.real_time;
+    for (const auto& t : r.tables) j["products"][t.product] = to_json(t);
+    j["total"] = to_json(total);
+    j["elapsed_s"] = r.elapsed_s;
+    std::cout << j.dump(2) << '\n';
+  } else {
+    std::cout << format_tables(r.tables);
+    std::cout << fmt::format("elapsed {:.1f} s ({} time), seed {}\n", r.elapsed_s,
+                             o.real_time ? "real" : "virtual", o.seed);
+  }
+  const bool perfect = total.escapes == 0 && total.false_rejects == 0 && total.never_judged == 0;
+  return perfect ? 0 : 3;
+}
+
+}  // namespace
 
 void add_run_command(CLI::App& cli) {
-  auto* run = cli.add_subcommand("run", "run the cell (default: the simulated line)");
-  run->callback([] {});
+  auto opts = std::make_shared<SimRunOptions>();
+  auto* run = cli.add_subcommand("run", "run the cell on the simulated line (the default job)");
+  run->add_option("--product", opts->product, "product to run: can, gear or both (cans, then gears)")
+      ->check(CLI::IsMember({"can", "gear", "both"}))->capture_default_str();
+  run->add_option("--parts", opts->parts, "parts per product")->check(CLI::Range(1, 1000000))->capture_default_str();
+  run->add_option("--speed", opts->speed_mm_s, "belt speed, mm/s (the seed's line: 40)")->check(CLI::Range(1.0, 5000.0))->capture_default_str();
+  run->add_option("--defect-rate", opts->defect_rate, "fraction of defective parts")->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  run->add_option("--seed", opts->seed, "random seed: the same seed gives the same table")->capture_default_str();
+  run->add_option("--fps", opts->frame_rate_hz,
+                  "camera frame rate, Hz; 0 = auto: at least 4 whole views of every part, never below 10 Hz "
+                  "(40 mm/s: 10 Hz; 2000 mm/s: 55 Hz for cans, 42 Hz for gears)")->capture_default_str();
+  run->add_option("--px-per-mm", opts->px_per_mm, "camera scale on the belt")->check(CLI::Range(1.0, 20.0))->capture_default_str();
+  run->add_option("--width", opts->width, "image width, px")->check(CLI::Range(64, 4096))->capture_default_str();
+  run->add_option("--height", opts->height, "image height, px")->check(CLI::Range(64, 4096))->capture_default_str();
+  run->add_option("--noise", opts->noise_sigma, "sensor noise sigma, gray levels")->check(CLI::Range(0.0, 30.0))->capture_default_str();
+  run->add_flag("--motion-blur", opts->motion_blur, "blur each frame by belt speed x exposure");
+  run->add_option("--exposure-us", opts->exposure_us, "exposure time, us (motion blur length)")->capture_default_str();
+  run->add_option("--arm-x", opts->arm_x_mm, "reject arm position downstream of the optical axis, mm")->capture_default_str();
+  run->add_option("--arm-latency-ms", opts->arm_latency_ms, "reject arm latency, ms")->capture_default_str();
+  run->add_flag("--real-time", opts->real_time, "run on the wall clock instead of virtual time");
+  run->add_flag("--json", opts->json, "print the table as one JSON object (keys in README)");
+  run->add_option("--events", opts->events_path, "write one JSON line per part to FILE");
+  run->add_option("--db", opts->db_path, "record every verdict and the counters in this SQLite file (durable)");
+  run->footer("Exit status: 0 when every part was judged right against the simulator's truth, 3 otherwise.");
+  run->callback([opts] {
+    const int rc = run_and_report(*opts);
+    if (rc != 0) throw CLI::RuntimeError(rc);
+  });
 }
 
 }  // namespace cell::app
