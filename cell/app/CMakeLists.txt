@@ -10,6 +10,8 @@ add_library(cell_app
   src/history_command.cpp
   src/recipe_command.cpp
   src/calibrate_command.cpp
+  src/teach.cpp
+  src/teach_command.cpp
 )
 target_include_directories(cell_app PUBLIC include)
 target_link_libraries(cell_app PUBLIC cell_vision cell_tracking cell_camera cell_sim plc_io recipes

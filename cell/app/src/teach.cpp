@@ -1,0 +1,428 @@
+#include "cell/app/teach.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <system_error>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "calibration/belt_frame.hpp"
+#include "cell/app/inspector.hpp"
+#include "cell/vision/match.hpp"
+#include "cell/vision/verify.hpp"
+#include "recipes/load.hpp"
+#include "recipes/schema.hpp"
+
+namespace cell::app {
+namespace {
+
+namespace fs = std::filesystem;
+
+// The part in one sample: its mask in image coordinates and bounding box.
+struct Segment {
+  cv::Mat mask;  // CV_8UC1 image-sized, 255 = part
+  cv::Rect box;
+  cv::Point2d centroid;
+};
+
+// Part vs belt by Otsu on a lightly blurred image; the belt is the class that owns most of the
+// border. The part is the largest component of the other class; holes in it that look like the
+// belt (a washer's bore) stay out of the mask, other holes (dark print) are filled in.
+std::optional<Segment> segment_part(const cv::Mat& gray, const cv::Rect& roi) {
+  const cv::Mat img = gray(roi);
+  cv::Mat blur, bin;
+  cv::GaussianBlur(img, blur, {5, 5}, 1.2);
+  cv::threshold(blur, bin, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
+  cv::Mat border = cv::Mat::ones(bin.size(), CV_8UC1) * 255;
+  cv::rectangle(border, cv::Rect(2, 2, bin.cols - 4, bin.rows - 4), cv::Scalar(0), cv::FILLED);
+  const double bright_border = cv::mean(bin, border)[0] / 255.0;
+  if (bright_border > 0.5) cv::bitwise_not(bin, bin);
+  cv::morphologyEx(bin, bin, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {3, 3}));
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(bin, labels, stats, centroids, 8, CV_32S);
+  int best = -1, best_area = 0;
+  for (int i = 1; i < n; ++i)
+    if (stats.at<int>(i, cv::CC_STAT_AREA) > best_area) best_area = stats.at<int>(i, cv::CC_STAT_AREA), best = i;
+  if (best < 0 || best_area < 64) return std::nullopt;
+  cv::Mat part = labels == best;
+  // Holes: background pixels enclosed by the part.
+  cv::Mat filled = part.clone();
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(part.clone(), contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  cv::drawContours(filled, contours, -1, cv::Scalar(255), cv::FILLED);
+  const cv::Mat holes = filled & ~part;
+  const double belt_mean = cv::mean(img, ~filled)[0];
+  cv::Mat hole_labels;
+  const int nh = cv::connectedComponents(holes, hole_labels, 8, CV_32S);
+  for (int h = 1; h < nh; ++h) {
+    const cv::Mat hole = hole_labels == h;
+    const bool belt_like = std::abs(cv::mean(img, hole)[0] - belt_mean) < 12.0 &&
+                           cv::countNonZero(hole) > best_area / 50;
+    if (!belt_like) part |= hole;
+  }
+  Segment s;
+  s.mask = cv::Mat::zeros(gray.size(), CV_8UC1);
+  part.copyTo(s.mask(roi));
+  const cv::Rect b(stats.at<int>(best, cv::CC_STAT_LEFT), stats.at<int>(best, cv::CC_STAT_TOP),
+                   stats.at<int>(best, cv::CC_STAT_WIDTH), stats.at<int>(best, cv::CC_STAT_HEIGHT));
+  s.box = b + roi.tl();
+  s.centroid = cv::Point2d(centroids.at<double>(best, 0), centroids.at<double>(best, 1)) +
+               cv::Point2d(roi.tl());
+  return s;
+}
+
+vision::ScoreMethod to_vision(recipes::MatchMethod m) {
+  switch (m) {
+    case recipes::MatchMethod::l1: return vision::ScoreMethod::l1;
+    case recipes::MatchMethod::l2: return vision::ScoreMethod::l2;
+    case recipes::MatchMethod::ncc: return vision::ScoreMethod::ncc;
+  }
+  return vision::ScoreMethod::ncc;
+}
+
+// Resamples `image` into the template frame at the match's pose (as verify does).
+cv::Mat to_template_frame(const cv::Mat& image, const vision::Match& m, cv::Size templ, int interp) {
+  const cv::Point2f tc(static_cast<float>(templ.width - 1) / 2.0f, static_cast<float>(templ.height - 1) / 2.0f);
+  cv::Mat M = cv::getRotationMatrix2D(tc, m.angle_deg, m.scale);
+  M.at<double>(0, 2) += m.center_px.x - tc.x;
+  M.at<double>(1, 2) += m.center_px.y - tc.y;
+  cv::Mat out;
+  cv::warpAffine(image, out, M, templ, interp | cv::WARP_INVERSE_MAP, cv::BORDER_REPLICATE);
+  return out;
+}
+
+struct Located {
+  const TeachSample* sample;
+  Segment seg;
+  std::optional<vision::Match> match;
+};
+
+std::optional<vision::Match> locate(const vision::MatchModel& model, vision::Searcher& searcher,
+                                    const Located& l) {
+  vision::SearchParams sp;
+  const cv::Size t = model.template_size();
+  sp.roi = cv::Rect(l.seg.box.x - t.width / 4, l.seg.box.y - t.height / 4, l.seg.box.width + t.width / 2,
+                    l.seg.box.height + t.height / 2) &
+           cv::Rect(0, 0, l.sample->gray.cols, l.sample->gray.rows);
+  sp.min_score = 0.2;
+  const auto found = searcher.find(model, l.sample->gray, sp);
+  if (found.empty()) return std::nullopt;
+  return found.front();
+}
+
+// Largest defect (template px^2 scaled to image px) at threshold t; 0 = none.
+double largest_defect_px(const vision::MatchModel& model, const Located& l, double t, double min_area_px) {
+  vision::VerifyParams vp;
+  vp.defect_threshold = t;
+  vp.min_defect_area_px = min_area_px;
+  double worst = 0.0;
+  for (const auto& d : vision::verify(model, l.sample->gray, *l.match, vp).defects)
+    worst = std::max(worst, d.area_px);
+  return worst;
+}
+
+// Highest threshold in [lo, 255] at which the sample still shows a defect (defects only shrink
+// as the threshold rises); nullopt when none at lo.
+std::optional<double> defect_limit(const vision::MatchModel& model, const Located& l, double lo,
+                                   double min_area_px) {
+  if (largest_defect_px(model, l, lo, min_area_px) <= 0.0) return std::nullopt;
+  double a = lo, b = 256.0;  // defect at a, none at b
+  while (b - a > 1.0) {
+    const double mid = std::floor((a + b) / 2.0);
+    (largest_defect_px(model, l, mid, min_area_px) > 0.0 ? a : b) = mid;
+  }
+  return a;
+}
+
+std::string fmt2(double v) {
+  std::ostringstream o;
+  o.setf(std::ios::fixed);
+  o.precision(3);
+  o << v;
+  return o.str();
+}
+
+class Teacher {
+ public:
+  Teacher(const std::vector<TeachSample>& good, const std::vector<TeachSample>& bad, const TeachOptions& o)
+      : o_(o), good_in_(good), bad_in_(bad) {}
+
+  TeachResult run() {
+    const bool ok = good_in_.size() >= 3 ? true : fail("at least 3 good samples, got " + std::to_string(good_in_.size()));
+    if (ok && segment_all() && build_template() && set_thresholds()) judge_all();
+    return std::move(res_);
+  }
+
+ private:
+  bool fail(std::string why) {
+    res_.error = std::move(why);
+    res_.recipe.reset();
+    return false;
+  }
+
+  cv::Rect roi_for(const cv::Mat& img) const {
+    const cv::Rect whole(0, 0, img.cols, img.rows);
+    return o_.roi ? (*o_.roi & whole) : whole;
+  }
+
+  bool segment_all() {
+    for (const auto* set : {&good_in_, &bad_in_})
+      for (const TeachSample& s : *set) {
+        const bool is_good = set == &good_in_;
+        if (s.gray.empty() || s.gray.type() != CV_8UC1) return fail(s.name + ": not an 8-bit gray image");
+        const cv::Rect roi = roi_for(s.gray);
+        if (roi.width < 16 || roi.height < 16) return fail(s.name + ": the ROI is outside the image");
+        auto seg = segment_part(s.gray, roi);
+        if (!seg) {
+          if (is_good) return fail(s.name + ": no part found against the belt");
+          bad_unfound_.push_back(s.name);  // a missing part is caught as no_match
+          continue;
+        }
+        (is_good ? good_ : bad_).push_back({&s, *seg, std::nullopt});
+      }
+    return true;
+  }
+
+  // Template: the first good sample's crop; the golden template is the mean of every good sample
+  // aligned onto it, the care mask their majority vote, eroded by a pixel.
+  bool build_template() {
+    const Located& ref = good_.front();
+    cv::Rect box = ref.seg.box;
+    for (const Located& l : good_) box.width = std::max(box.width, l.seg.box.width), box.height = std::max(box.height, l.seg.box.height);
+    const int margin = 4;
+    const cv::Point2d c = ref.seg.centroid;
+    cv::Rect crop(static_cast<int>(std::lround(c.x - box.width / 2.0)) - margin,
+                  static_cast<int>(std::lround(c.y - box.height / 2.0)) - margin, box.width + 2 * margin,
+                  box.height + 2 * margin);
+    crop &= cv::Rect(0, 0, ref.sample->gray.cols, ref.sample->gray.rows);
+    if (crop.width < 8 || crop.height < 8) return fail(ref.sample->name + ": the part is too small");
+    cv::Mat templ = ref.sample->gray(crop).clone();
+    cv::Mat mask = ref.seg.mask(crop).clone();
+    vision::ModelParams p;
+    p.method = to_vision(o_.method);
+    vision::MatchModel model;
+    try {
+      model = vision::MatchModel::train(templ, mask, p);
+    } catch (const std::exception& e) {
+      return fail(std::string("a trainable template, got: ") + e.what());
+    }
+    cv::Mat sum(templ.size(), CV_64F, cv::Scalar(0)), votes(templ.size(), CV_64F, cv::Scalar(0));
+    double max_abs_angle = 0.0;
+    for (Located& l : good_) {
+      l.match = locate(model, searcher_, l);
+      if (!l.match) return fail(l.sample->name + ": the part does not match the first good sample");
+      max_abs_angle = std::max(max_abs_angle, std::abs(l.match->angle_deg));
+      cv::Mat a, m;
+      to_template_frame(l.sample->gray, *l.match, templ.size(), cv::INTER_LINEAR).convertTo(a, CV_64F);
+      to_template_frame(l.seg.mask, *l.match, templ.size(), cv::INTER_NEAREST).convertTo(m, CV_64F, 1.0 / 255.0);
+      sum += a;
+      votes += m;
+    }
+    sum /= static_cast<double>(good_.size());
+    sum.convertTo(golden_, CV_8U);
+    mask_ = votes > 0.5 * static_cast<double>(good_.size());
+    cv::erode(mask_, mask_, cv::getStructuringElement(cv::MORPH_ELLIPSE, {3, 3}));
+    if (cv::countNonZero(mask_) < 32) return fail("a part mask agreed on by the good samples, got almost none");
+    // Rotation range: what the good samples showed (parts that keep their orientation, like a
+    // can lying across the belt), else a full turn.
+    angle_range_ = o_.angle_range_deg ? *o_.angle_range_deg
+                   : max_abs_angle <= 15.0 ? std::max(5.0, 1.5 * max_abs_angle + 2.0) : 180.0;
+    return true;
+  }
+
+  bool set_thresholds() {
+    recipes::Recipe& r = recipe_;
+    r.name = o_.name;
+    r.number = o_.number;
+    r.method = o_.method;
+    r.angle_min_deg = -angle_range_;
+    r.angle_max_deg = angle_range_;
+    r.template_image = golden_;
+    r.template_mask = mask_;
+    r.template_px_per_mm = o_.px_per_mm;
+    r.min_defect_area_mm2 = o_.min_defect_area_mm2;
+    r.max_parts_in_view = 4;
+    vision::ModelParams p;
+    p.method = to_vision(r.method);
+    p.angle_min_deg = r.angle_min_deg;
+    p.angle_max_deg = r.angle_max_deg;
+    try {
+      model_ = vision::MatchModel::train(golden_, mask_, p);
+    } catch (const std::exception& e) {
+      return fail(std::string("a trainable golden template, got: ") + e.what());
+    }
+    const double min_area_px = r.min_defect_area_mm2 * o_.px_per_mm * o_.px_per_mm;
+    for (auto* set : {&good_, &bad_})
+      for (Located& l : *set) l.match = locate(model_, searcher_, l);
+    // Defect threshold: above every good sample's deviations, below the bad samples'.
+    double t_good = 8.0;
+    for (const Located& l : good_) {
+      if (!l.match) return fail(l.sample->name + ": good sample not found with the golden template");
+      if (auto lim = defect_limit(model_, l, t_good, min_area_px)) t_good = *lim + 1.0;
+    }
+    res_.good_clean_from_gray = t_good;
+    std::optional<double> t_bad;
+    for (const Located& l : bad_)
+      if (l.match)
+        if (auto lim = defect_limit(model_, l, t_good, min_area_px)) t_bad = std::min(t_bad.value_or(1e9), *lim);
+    res_.bad_caught_up_to_gray = t_bad;
+    r.defect_threshold = std::min(255.0, t_bad ? std::floor((t_good + *t_bad) / 2.0)
+                                               : std::ceil(t_good + std::max(10.0, 0.25 * t_good)));
+    // Score: below the worst good, above the best bad that no defect catches.
+    double worst_good = 1.0, mean = 0.0, sq = 0.0;
+    for (const Located& l : good_) worst_good = std::min(worst_good, l.match->score), mean += l.match->score;
+    mean /= static_cast<double>(good_.size());
+    for (const Located& l : good_) sq += std::pow(l.match->score - mean, 2);
+    const double sd = std::sqrt(sq / static_cast<double>(good_.size()));
+    res_.worst_good_score = worst_good;
+    for (const Located& l : bad_) {
+      const bool caught = l.match && largest_defect_px(model_, l, r.defect_threshold, min_area_px) > 0.0;
+      if (l.match && !caught) res_.best_bad_score = std::max(res_.best_bad_score.value_or(-1.0), l.match->score);
+    }
+    const bool score_splits = res_.best_bad_score && *res_.best_bad_score < worst_good;
+    r.min_score = score_splits ? (worst_good + *res_.best_bad_score) / 2.0
+                               : worst_good - std::max(0.05, 3.0 * sd);
+    r.min_score = std::clamp(std::round(r.min_score * 1000.0) / 1000.0, 0.3, 0.99);
+    // Size: the median of the good samples, tolerance from their spread.
+    std::vector<double> xs, ys;
+    for (const Located& l : good_) {
+      const auto v = vision::verify(model_, l.sample->gray, *l.match, {});
+      xs.push_back(v.size_along_px / o_.px_per_mm);
+      ys.push_back(v.size_across_px / o_.px_per_mm);
+    }
+    auto median = [](std::vector<double> v) {
+      std::sort(v.begin(), v.end());
+      return v[v.size() / 2];
+    };
+    r.size_x_mm = std::round(median(xs) * 100.0) / 100.0;
+    r.size_y_mm = std::round(median(ys) * 100.0) / 100.0;
+    double dev = 0.0;
+    for (std::size_t i = 0; i < xs.size(); ++i)
+      dev = std::max({dev, std::abs(xs[i] - r.size_x_mm), std::abs(ys[i] - r.size_y_mm)});
+    r.size_tolerance_mm = std::round(std::max(1.0, 3.0 * dev) * 100.0) / 100.0;
+    return true;
+  }
+
+  // The same Inspector the line runs decides every sample.
+  void judge_all() {
+    calibration::BeltFrame frame;
+    frame.px_per_mm = o_.px_per_mm;
+    Inspector inspector(recipe_, frame);
+    std::vector<std::string> wrong;
+    for (auto* set : {&good_, &bad_})
+      for (const Located& l : *set) {
+        const bool is_good = set == &good_;
+        const Inspection in = inspector.inspect(l.sample->gray, l.seg.box);
+        SampleReport s;
+        s.name = l.sample->name;
+        s.good = is_good;
+        s.found = true;
+        s.score = in.score;
+        for (const auto& d : in.defects) s.defect_mm2 = std::max(s.defect_mm2, d.area_mm2);
+        s.size_x_mm = in.size_along_mm;
+        s.size_y_mm = in.size_across_mm;
+        s.verdict = in.verdict;
+        if (s.verdict.accept != is_good)
+          wrong.push_back(s.name + (is_good ? " (good) rejected: " + std::string(to_string(in.verdict.reason)) : " (bad) accepted"));
+        res_.samples.push_back(s);
+      }
+    for (const auto& n : bad_unfound_) {
+      SampleReport s;
+      s.name = n;
+      s.good = false;
+      s.verdict = {false, Reason::no_match};
+      res_.samples.push_back(s);
+    }
+    res_.summary = summary();
+    if (!wrong.empty()) {
+      std::string w;
+      for (const auto& x : wrong) w += "\n  " + x;
+      res_.error = "a recipe that judges every sample right; cannot separate them:" + w;
+      return;
+    }
+    res_.recipe = recipe_;
+  }
+
+  std::string summary() const {
+    std::ostringstream o;
+    const auto& r = recipe_;
+    o << "template " << r.template_image.cols << "x" << r.template_image.rows << " px, angle +-"
+      << angle_range_ << " deg, size " << r.size_x_mm << " x " << r.size_y_mm << " mm +- "
+      << r.size_tolerance_mm << "\n";
+    o << "score: worst good " << fmt2(res_.worst_good_score);
+    if (res_.best_bad_score) o << ", best bad not caught by a defect " << fmt2(*res_.best_bad_score)
+                               << " (margin " << fmt2(res_.worst_good_score - *res_.best_bad_score) << ")";
+    o << " -> min_score " << r.min_score << "\n";
+    o << "defect: goods clean from " << res_.good_clean_from_gray << " gray levels";
+    if (res_.bad_caught_up_to_gray)
+      o << ", worst-caught bad shows its defect up to " << *res_.bad_caught_up_to_gray << " (margin "
+        << *res_.bad_caught_up_to_gray - res_.good_clean_from_gray << ")";
+    o << " -> defect_threshold " << r.defect_threshold << ", min area " << r.min_defect_area_mm2 << " mm^2\n";
+    for (const auto& s : res_.samples)
+      o << "  " << (s.good ? "good " : "bad  ") << s.name << ": score " << fmt2(s.score) << ", defect "
+        << fmt2(s.defect_mm2) << " mm^2, size " << fmt2(s.size_x_mm) << " x " << fmt2(s.size_y_mm)
+        << " mm -> " << (s.verdict.accept ? "accept" : std::string("reject ") + to_string(s.verdict.reason)) << "\n";
+    return o.str();
+  }
+
+  TeachOptions o_;
+  const std::vector<TeachSample>& good_in_;
+  const std::vector<TeachSample>& bad_in_;
+  std::vector<Located> good_, bad_;
+  std::vector<std::string> bad_unfound_;
+  vision::Searcher searcher_;
+  vision::MatchModel model_;
+  cv::Mat golden_, mask_;
+  double angle_range_ = 180.0;
+  recipes::Recipe recipe_;
+  TeachResult res_;
+};
+
+}  // namespace
+
+TeachResult teach_recipe(const std::vector<TeachSample>& good, const std::vector<TeachSample>& bad,
+                         const TeachOptions& options) {
+  try {
+    return Teacher(good, bad, options).run();
+  } catch (const std::exception& e) {
+    TeachResult r;
+    r.error = std::string("teaching failed: ") + e.what();
+    return r;
+  }
+}
+
+std::string write_recipe_folder(const recipes::Recipe& recipe, const fs::path& folder,
+                                const std::string& readme) {
+  std::error_code ec;
+  // Written into a staging folder NAME (the loader wants the folder's name), loaded back, and
+  // only then moved into place.
+  const fs::path staging = folder.parent_path() / ("." + recipe.name + ".teach-tmp");
+  const fs::path stage = staging / recipe.name;
+  fs::remove_all(staging, ec);
+  fs::create_directories(stage, ec);
+  if (ec) return "cannot create " + stage.string() + ": " + ec.message();
+  recipes::Recipe r = recipe;
+  r.template_image_file = "template.png";
+  r.template_mask_file = r.template_mask.empty() ? fs::path() : fs::path("mask.png");
+  bool ok = cv::imwrite((stage / "template.png").string(), r.template_image);
+  if (!r.template_mask.empty()) ok = ok && cv::imwrite((stage / "mask.png").string(), r.template_mask);
+  std::ofstream((stage / "recipe.yaml")) << "# Taught by `cell teach`; see README.md.\n" << recipes::to_yaml(r);
+  std::ofstream((stage / "README.md")) << readme;
+  auto loaded = recipes::load_recipe(stage);
+  if (!ok || !loaded) {
+    const std::string why = ok ? "the written recipe does not load: " + loaded.error().message()
+                               : "cannot write the template images in " + stage.string();
+    fs::remove_all(staging, ec);
+    return why;
+  }
+  fs::remove_all(folder, ec);
+  fs::rename(stage, folder, ec);
+  const std::string why = ec ? "cannot move the recipe into " + folder.string() + ": " + ec.message() : "";
+  fs::remove_all(staging, ec);
+  return why;
+}
+
+}  // namespace cell::app
