@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 #include <system_error>
@@ -28,18 +30,28 @@ struct Segment {
   cv::Point2d centroid;
 };
 
-// Part vs belt by Otsu on a lightly blurred image; the belt is the class that owns most of the
-// border. The part is the largest component of the other class; holes in it that look like the
-// belt (a washer's bore) stay out of the mask, other holes (dark print) are filled in.
+// Part vs belt: the belt's gray level and spread are measured on the image border (robustly:
+// median and MAD), and the part is every pixel that differs from the belt by more than the belt's
+// own variation, bright or dark. The part is the largest such component. Small holes in it (dark
+// print that happens to match the belt) are filled; large ones (a washer's bore) stay
+// don't-care.
 std::optional<Segment> segment_part(const cv::Mat& gray, const cv::Rect& roi) {
   const cv::Mat img = gray(roi);
-  cv::Mat blur, bin;
+  cv::Mat blur;
   cv::GaussianBlur(img, blur, {5, 5}, 1.2);
-  cv::threshold(blur, bin, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
-  cv::Mat border = cv::Mat::ones(bin.size(), CV_8UC1) * 255;
-  cv::rectangle(border, cv::Rect(2, 2, bin.cols - 4, bin.rows - 4), cv::Scalar(0), cv::FILLED);
-  const double bright_border = cv::mean(bin, border)[0] / 255.0;
-  if (bright_border > 0.5) cv::bitwise_not(bin, bin);
+  std::vector<unsigned char> border;
+  for (int y = 0; y < blur.rows; ++y)
+    for (int x = 0; x < blur.cols; ++x)
+      if (x < 2 || y < 2 || x >= blur.cols - 2 || y >= blur.rows - 2) border.push_back(blur.at<unsigned char>(y, x));
+  std::nth_element(border.begin(), border.begin() + static_cast<long>(border.size() / 2), border.end());
+  const double belt = border[border.size() / 2];
+  std::vector<double> dev;
+  for (unsigned char v : border) dev.push_back(std::abs(v - belt));
+  std::nth_element(dev.begin(), dev.begin() + static_cast<long>(dev.size() / 2), dev.end());
+  const double sigma = std::max(2.0, 1.4826 * dev[dev.size() / 2]);
+  cv::Mat diff;
+  cv::absdiff(blur, cv::Scalar(belt), diff);
+  const cv::Mat bin = diff > std::max(15.0, 5.0 * sigma);
   cv::morphologyEx(bin, bin, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {3, 3}));
   cv::Mat labels, stats, centroids;
   const int n = cv::connectedComponentsWithStats(bin, labels, stats, centroids, 8, CV_32S);
@@ -54,15 +66,14 @@ std::optional<Segment> segment_part(const cv::Mat& gray, const cv::Rect& roi) {
   cv::findContours(part.clone(), contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
   cv::drawContours(filled, contours, -1, cv::Scalar(255), cv::FILLED);
   const cv::Mat holes = filled & ~part;
-  const double belt_mean = cv::mean(img, ~filled)[0];
-  cv::Mat hole_labels;
-  const int nh = cv::connectedComponents(holes, hole_labels, 8, CV_32S);
-  for (int h = 1; h < nh; ++h) {
-    const cv::Mat hole = hole_labels == h;
-    const bool belt_like = std::abs(cv::mean(img, hole)[0] - belt_mean) < 12.0 &&
-                           cv::countNonZero(hole) > best_area / 50;
-    if (!belt_like) part |= hole;
-  }
+  cv::Mat hole_labels, hole_stats, hole_centroids;
+  const int nh = cv::connectedComponentsWithStats(holes, hole_labels, hole_stats, hole_centroids, 8, CV_32S);
+  for (int h = 1; h < nh; ++h)
+    if (hole_stats.at<int>(h, cv::CC_STAT_AREA) * 33 < best_area) part |= (hole_labels == h);
+  // The care mask takes a ring of belt around the part: the outline's contrast is what locates
+  // the part (a uniformly bright part alone correlates poorly), while the belt further out, which
+  // changes from image to image, stays don't-care.
+  cv::dilate(part, part, cv::getStructuringElement(cv::MORPH_ELLIPSE, {7, 7}));
   Segment s;
   s.mask = cv::Mat::zeros(gray.size(), CV_8UC1);
   part.copyTo(s.mask(roi));
@@ -107,7 +118,7 @@ std::optional<vision::Match> locate(const vision::MatchModel& model, vision::Sea
   sp.roi = cv::Rect(l.seg.box.x - t.width / 4, l.seg.box.y - t.height / 4, l.seg.box.width + t.width / 2,
                     l.seg.box.height + t.height / 2) &
            cv::Rect(0, 0, l.sample->gray.cols, l.sample->gray.rows);
-  sp.min_score = 0.2;
+  sp.min_score = 0.3;
   const auto found = searcher.find(model, l.sample->gray, sp);
   if (found.empty()) return std::nullopt;
   return found.front();
@@ -206,6 +217,12 @@ class Teacher {
     vision::MatchModel model;
     try {
       model = vision::MatchModel::train(templ, mask, p);
+      // The care mask must not stop the matcher finding the part in the very image it was cut
+      // from; when it does, the whole rectangle is used (and the summary says so).
+      if (!locate(model, searcher_, ref)) {
+        mask_dropped_ = true;
+        model = vision::MatchModel::train(templ, cv::Mat(), p);
+      }
     } catch (const std::exception& e) {
       return fail(std::string("a trainable template, got: ") + e.what());
     }
@@ -250,13 +267,23 @@ class Teacher {
     p.angle_min_deg = r.angle_min_deg;
     p.angle_max_deg = r.angle_max_deg;
     try {
+      if (mask_dropped_) mask_ = cv::Mat();
       model_ = vision::MatchModel::train(golden_, mask_, p);
+      for (auto* set : {&good_, &bad_})
+        for (Located& l : *set) l.match = locate(model_, searcher_, l);
+      const bool all_found = std::all_of(good_.begin(), good_.end(), [](const Located& l) { return l.match.has_value(); });
+      if (!all_found && !mask_.empty()) {
+        mask_dropped_ = true;
+        mask_ = cv::Mat();
+        model_ = vision::MatchModel::train(golden_, mask_, p);
+        for (auto* set : {&good_, &bad_})
+          for (Located& l : *set) l.match = locate(model_, searcher_, l);
+      }
+      r.template_mask = mask_;
     } catch (const std::exception& e) {
       return fail(std::string("a trainable golden template, got: ") + e.what());
     }
     const double min_area_px = r.min_defect_area_mm2 * o_.px_per_mm * o_.px_per_mm;
-    for (auto* set : {&good_, &bad_})
-      for (Located& l : *set) l.match = locate(model_, searcher_, l);
     // Defect threshold: above every good sample's deviations, below the bad samples'.
     double t_good = 8.0;
     for (const Located& l : good_) {
@@ -351,7 +378,8 @@ class Teacher {
     const auto& r = recipe_;
     o << "template " << r.template_image.cols << "x" << r.template_image.rows << " px, angle +-"
       << angle_range_ << " deg, size " << r.size_x_mm << " x " << r.size_y_mm << " mm +- "
-      << r.size_tolerance_mm << "\n";
+      << r.size_tolerance_mm << (mask_dropped_ ? ", no care mask (the matcher did not locate the part with it)" : "")
+      << "\n";
     o << "score: worst good " << fmt2(res_.worst_good_score);
     if (res_.best_bad_score) o << ", best bad not caught by a defect " << fmt2(*res_.best_bad_score)
                                << " (margin " << fmt2(res_.worst_good_score - *res_.best_bad_score) << ")";
@@ -377,6 +405,7 @@ class Teacher {
   vision::MatchModel model_;
   cv::Mat golden_, mask_;
   double angle_range_ = 180.0;
+  bool mask_dropped_ = false;  // the matcher could not use the care mask
   recipes::Recipe recipe_;
   TeachResult res_;
 };

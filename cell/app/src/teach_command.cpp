@@ -24,7 +24,7 @@ namespace fs = std::filesystem;
 struct TeachCli {
   std::string good, bad, name, roi, method = "ncc", library = "recipes/products", calibration;
   int number = 0;
-  double px_per_mm = 3.0, min_defect_area_mm2 = 2.0, angle_range_deg = 0.0;
+  double px_per_mm = 3.0, min_defect_area_mm2 = 1.0, angle_range_deg = 0.0;
   bool dry_run = false;
 };
 
@@ -71,7 +71,7 @@ std::string command_line(const TeachCli& o) {
   if (!o.calibration.empty()) c << " --calibration " << o.calibration;
   else c << " --px-per-mm " << o.px_per_mm;
   if (o.method != "ncc") c << " --method " << o.method;
-  if (o.min_defect_area_mm2 != 2.0) c << " --min-defect-area-mm2 " << o.min_defect_area_mm2;
+  if (o.min_defect_area_mm2 != 1.0) c << " --min-defect-area-mm2 " << o.min_defect_area_mm2;
   if (o.angle_range_deg > 0) c << " --angle-range " << o.angle_range_deg;
   c << " --library " << o.library;
   return c.str();

@@ -21,7 +21,7 @@ struct TeachOptions {
   std::optional<cv::Rect> roi;          // where the part lies in every sample; empty = whole image
   double px_per_mm = 3.0;               // the camera's scale on the belt
   recipes::MatchMethod method = recipes::MatchMethod::ncc;
-  double min_defect_area_mm2 = 2.0;
+  double min_defect_area_mm2 = 1.0;
   std::optional<double> angle_range_deg;  // +- this; default: learned from the samples
 };
 
