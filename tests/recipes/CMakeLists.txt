@@ -5,3 +5,12 @@ cell_add_test(test_recipes
   LABELS unit)
 # GCC 12 reports false -Wrestrict on std::string assignment/concatenation at -O2 (GCC bug 105651).
 target_compile_options(test_recipes PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+
+# `cell teach` end to end: runs the real binary, judges with the line's Inspector.
+cell_add_test(test_teach
+  SOURCES test_teach.cpp recipe_fixture.cpp
+  LIBS cell_app recipes opencv_imgcodecs opencv_imgproc
+  LABELS unit)
+target_compile_definitions(test_teach PRIVATE CELL_EXE="$<TARGET_FILE:cell>")
+add_dependencies(test_teach cell)
+target_compile_options(test_teach PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)

@@ -39,18 +39,30 @@ std::optional<Segment> segment_part(const cv::Mat& gray, const cv::Rect& roi) {
   const cv::Mat img = gray(roi);
   cv::Mat blur;
   cv::GaussianBlur(img, blur, {5, 5}, 1.2);
-  std::vector<unsigned char> border;
+  // The belt: a plane a + b x + c y fitted to the border (uneven light), its spread robustly.
+  std::vector<cv::Point> pts;
   for (int y = 0; y < blur.rows; ++y)
     for (int x = 0; x < blur.cols; ++x)
-      if (x < 2 || y < 2 || x >= blur.cols - 2 || y >= blur.rows - 2) border.push_back(blur.at<unsigned char>(y, x));
-  std::nth_element(border.begin(), border.begin() + static_cast<long>(border.size() / 2), border.end());
-  const double belt = border[border.size() / 2];
+      if (x < 2 || y < 2 || x >= blur.cols - 2 || y >= blur.rows - 2) pts.emplace_back(x, y);
+  cv::Mat A(static_cast<int>(pts.size()), 3, CV_64F), v(static_cast<int>(pts.size()), 1, CV_64F);
+  for (int i = 0; i < A.rows; ++i) {
+    const cv::Point p = pts[static_cast<std::size_t>(i)];
+    A.at<double>(i, 0) = 1.0, A.at<double>(i, 1) = p.x, A.at<double>(i, 2) = p.y;
+    v.at<double>(i, 0) = blur.at<unsigned char>(p);
+  }
+  cv::Mat coef;
+  cv::solve(A, v, coef, cv::DECOMP_SVD);
   std::vector<double> dev;
-  for (unsigned char v : border) dev.push_back(std::abs(v - belt));
+  for (int i = 0; i < A.rows; ++i) dev.push_back(std::abs(v.at<double>(i, 0) - cv::Mat(A.row(i) * coef).at<double>(0, 0)));
   std::nth_element(dev.begin(), dev.begin() + static_cast<long>(dev.size() / 2), dev.end());
   const double sigma = std::max(2.0, 1.4826 * dev[dev.size() / 2]);
-  cv::Mat diff;
-  cv::absdiff(blur, cv::Scalar(belt), diff);
+  cv::Mat plane(blur.size(), CV_64F), blur64, diff64, diff;
+  for (int y = 0; y < blur.rows; ++y)
+    for (int x = 0; x < blur.cols; ++x)
+      plane.at<double>(y, x) = coef.at<double>(0) + coef.at<double>(1) * x + coef.at<double>(2) * y;
+  blur.convertTo(blur64, CV_64F);
+  diff64 = cv::abs(blur64 - plane);
+  diff64.convertTo(diff, CV_8U);
   const cv::Mat bin = diff > std::max(15.0, 5.0 * sigma);
   cv::morphologyEx(bin, bin, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {3, 3}));
   cv::Mat labels, stats, centroids;
@@ -133,19 +145,6 @@ double largest_defect_px(const vision::MatchModel& model, const Located& l, doub
   for (const auto& d : vision::verify(model, l.sample->gray, *l.match, vp).defects)
     worst = std::max(worst, d.area_px);
   return worst;
-}
-
-// Highest threshold in [lo, 255] at which the sample still shows a defect (defects only shrink
-// as the threshold rises); nullopt when none at lo.
-std::optional<double> defect_limit(const vision::MatchModel& model, const Located& l, double lo,
-                                   double min_area_px) {
-  if (largest_defect_px(model, l, lo, min_area_px) <= 0.0) return std::nullopt;
-  double a = lo, b = 256.0;  // defect at a, none at b
-  while (b - a > 1.0) {
-    const double mid = std::floor((a + b) / 2.0);
-    (largest_defect_px(model, l, mid, min_area_px) > 0.0 ? a : b) = mid;
-  }
-  return a;
 }
 
 std::string fmt2(double v) {
@@ -236,12 +235,14 @@ class Teacher {
       to_template_frame(l.sample->gray, *l.match, templ.size(), cv::INTER_LINEAR).convertTo(a, CV_64F);
       to_template_frame(l.seg.mask, *l.match, templ.size(), cv::INTER_NEAREST).convertTo(m, CV_64F, 1.0 / 255.0);
       sum += a;
+      aligned_.push_back(a);
       votes += m;
     }
     sum /= static_cast<double>(good_.size());
     sum.convertTo(golden_, CV_8U);
     mask_ = votes > 0.5 * static_cast<double>(good_.size());
     cv::erode(mask_, mask_, cv::getStructuringElement(cv::MORPH_ELLIPSE, {3, 3}));
+    drop_unstable_pixels();
     if (cv::countNonZero(mask_) < 32) return fail("a part mask agreed on by the good samples, got almost none");
     // Rotation range: what the good samples showed (parts that keep their orientation, like a
     // can lying across the belt), else a full turn.
@@ -283,28 +284,82 @@ class Teacher {
     } catch (const std::exception& e) {
       return fail(std::string("a trainable golden template, got: ") + e.what());
     }
-    const double min_area_px = r.min_defect_area_mm2 * o_.px_per_mm * o_.px_per_mm;
-    // Defect threshold: above every good sample's deviations, below the bad samples'.
-    double t_good = 8.0;
+    // Scores of the good samples.
+    double worst_good = 1.0, mean = 0.0, sq = 0.0;
     for (const Located& l : good_) {
       if (!l.match) return fail(l.sample->name + ": good sample not found with the golden template");
-      if (auto lim = defect_limit(model_, l, t_good, min_area_px)) t_good = *lim + 1.0;
+      worst_good = std::min(worst_good, l.match->score), mean += l.match->score;
     }
-    res_.good_clean_from_gray = t_good;
-    std::optional<double> t_bad;
-    for (const Located& l : bad_)
-      if (l.match)
-        if (auto lim = defect_limit(model_, l, t_good, min_area_px)) t_bad = std::min(t_bad.value_or(1e9), *lim);
-    res_.bad_caught_up_to_gray = t_bad;
-    r.defect_threshold = std::min(255.0, t_bad ? std::floor((t_good + *t_bad) / 2.0)
-                                               : std::ceil(t_good + std::max(10.0, 0.25 * t_good)));
-    // Score: below the worst good, above the best bad that no defect catches.
-    double worst_good = 1.0, mean = 0.0, sq = 0.0;
-    for (const Located& l : good_) worst_good = std::min(worst_good, l.match->score), mean += l.match->score;
     mean /= static_cast<double>(good_.size());
     for (const Located& l : good_) sq += std::pow(l.match->score - mean, 2);
     const double sd = std::sqrt(sq / static_cast<double>(good_.size()));
     res_.worst_good_score = worst_good;
+    // Each good sample is judged against the golden template made WITHOUT it (leave one out):
+    // a sample inside the mean flatters itself, and the line only sees parts it was not taught on.
+    const cv::Mat sum = golden_sum();
+    std::vector<vision::MatchModel> held;
+    std::vector<Located> held_loc;
+    for (std::size_t i = 0; i < good_.size(); ++i) {
+      cv::Mat others;
+      cv::Mat((sum - aligned_[i]) / static_cast<double>(good_.size() - 1)).convertTo(others, CV_8U);
+      held.push_back(vision::MatchModel::train(others, mask_, p));
+      Located lo = good_[i];
+      lo.match = locate(held.back(), searcher_, good_[i]);
+      if (!lo.match) {  // the others' template misses it (symmetric parts): judge it in-sample
+        held.back() = model_;
+        lo.match = good_[i].match;
+      }
+      held_loc.push_back(lo);
+    }
+    // Bad samples the score alone catches (clearly below every good) need no defect.
+    const double score_floor = worst_good - std::max(0.03, 2.0 * sd);
+    std::vector<const Located*> need_defect;
+    for (const Located& l : bad_)
+      if (l.match && l.match->score >= score_floor) need_defect.push_back(&l);
+    // Defect threshold and area together: over a grid of thresholds, the largest deviation region
+    // on any (held-out) good against the smallest largest-region of the bads that need a defect;
+    // the threshold with the widest ratio wins, the area goes between the two.
+    const double ppm2 = o_.px_per_mm * o_.px_per_mm;
+    const double floor_mm2 = o_.min_defect_area_mm2;
+    // Thresholds where the goods are clean (largest region under half the minimum area) and
+    // where every bad that needs it still shows a region of 1.3 times the minimum area; the defect
+    // threshold goes in the middle of the overlap.
+    std::vector<double> ts, gs, bs;
+    for (double t = 10.0; t <= 160.0; t += 2.0) {
+      double g = 0.0, b = need_defect.empty() ? 0.0 : 1e18;
+      for (std::size_t i = 0; i < held_loc.size(); ++i)
+        g = std::max(g, largest_defect_px(held[i], held_loc[i], t, 1.0) / ppm2);
+      for (const Located* l : need_defect) b = std::min(b, largest_defect_px(model_, *l, t, 1.0) / ppm2);
+      ts.push_back(t), gs.push_back(g), bs.push_back(b);
+    }
+    std::optional<std::size_t> lo, hi;
+    for (std::size_t k = 0; k < ts.size(); ++k) {
+      if (!lo && gs[k] < 0.5 * floor_mm2) lo = k;
+      if (bs[k] >= 1.3 * floor_mm2) hi = k;
+    }
+    r.min_defect_area_mm2 = floor_mm2;
+    std::size_t pick = ts.size() - 1;
+    if (need_defect.empty()) {
+      // No bad sample to aim at: keep a margin above the goods' own variation.
+      pick = lo.value_or(ts.size() - 1);
+      r.defect_threshold = std::min(255.0, std::ceil(ts[pick] * 1.2 + 4.0));
+    } else if (lo && hi && *hi >= *lo) {
+      pick = (*lo + *hi) / 2;
+      r.defect_threshold = ts[pick];
+      res_.bad_caught_up_to_gray = bs[pick];
+    } else {
+      pick = lo.value_or(ts.size() - 1);  // cannot separate by defects: judge_all will say so
+      r.defect_threshold = ts[pick];
+      res_.bad_caught_up_to_gray = bs[pick];
+    }
+    const double best_g = gs[pick];
+    const double best_ratio = bs[pick] / std::max(gs[pick], 0.5 * floor_mm2);
+    if (lo) res_.good_clean_from_t = ts[*lo];
+    if (hi) res_.bad_caught_to_t = ts[*hi];
+    res_.good_clean_from_gray = best_g;
+    res_.defect_ratio = best_ratio;
+    // Score: below the worst good, above the best bad that no defect catches.
+    const double min_area_px = r.min_defect_area_mm2 * ppm2;
     for (const Located& l : bad_) {
       const bool caught = l.match && largest_defect_px(model_, l, r.defect_threshold, min_area_px) > 0.0;
       if (l.match && !caught) res_.best_bad_score = std::max(res_.best_bad_score.value_or(-1.0), l.match->score);
@@ -378,17 +433,20 @@ class Teacher {
     const auto& r = recipe_;
     o << "template " << r.template_image.cols << "x" << r.template_image.rows << " px, angle +-"
       << angle_range_ << " deg, size " << r.size_x_mm << " x " << r.size_y_mm << " mm +- "
-      << r.size_tolerance_mm << (mask_dropped_ ? ", no care mask (the matcher did not locate the part with it)" : "")
+      << r.size_tolerance_mm << (dropped_px_ > 0 && !mask_dropped_ ? ", " + std::to_string(dropped_px_) + " unstable px made don't-care" : "")
+      << (mask_dropped_ ? ", no care mask (the matcher did not locate the part with it)" : "")
       << "\n";
     o << "score: worst good " << fmt2(res_.worst_good_score);
     if (res_.best_bad_score) o << ", best bad not caught by a defect " << fmt2(*res_.best_bad_score)
                                << " (margin " << fmt2(res_.worst_good_score - *res_.best_bad_score) << ")";
     o << " -> min_score " << r.min_score << "\n";
-    o << "defect: goods clean from " << res_.good_clean_from_gray << " gray levels";
+    o << "defect: at " << r.defect_threshold << " gray levels the largest region on a held-out good is "
+      << fmt2(res_.good_clean_from_gray) << " mm^2";
     if (res_.bad_caught_up_to_gray)
-      o << ", worst-caught bad shows its defect up to " << *res_.bad_caught_up_to_gray << " (margin "
-        << *res_.bad_caught_up_to_gray - res_.good_clean_from_gray << ")";
-    o << " -> defect_threshold " << r.defect_threshold << ", min area " << r.min_defect_area_mm2 << " mm^2\n";
+      o << ", on the weakest bad " << fmt2(*res_.bad_caught_up_to_gray) << " mm^2 (margin x" << fmt2(res_.defect_ratio) << ")";
+    if (res_.good_clean_from_t) o << "; goods clean from " << *res_.good_clean_from_t;
+    if (res_.bad_caught_to_t) o << ", bads caught up to " << *res_.bad_caught_to_t << " gray levels";
+    o << " -> defect_threshold " << r.defect_threshold << ", min_defect_area " << r.min_defect_area_mm2 << " mm^2\n";
     for (const auto& s : res_.samples)
       o << "  " << (s.good ? "good " : "bad  ") << s.name << ": score " << fmt2(s.score) << ", defect "
         << fmt2(s.defect_mm2) << " mm^2, size " << fmt2(s.size_x_mm) << " x " << fmt2(s.size_y_mm)
@@ -405,12 +463,64 @@ class Teacher {
   vision::MatchModel model_;
   cv::Mat golden_, mask_;
   double angle_range_ = 180.0;
-  bool mask_dropped_ = false;  // the matcher could not use the care mask
+  bool mask_dropped_ = false;
+  int dropped_px_ = 0;  // care pixels dropped as unstable across the good samples
+  std::vector<cv::Mat> aligned_;  // each good sample in the template frame, CV_64F
+
+  // Pixels where the good samples disagree after a gain/offset fit (a specular highlight that
+  // clips at some lighting, belt seen through a gap) are no evidence of a defect: don't care.
+  void drop_unstable_pixels() {
+    cv::Mat g64;
+    golden_.convertTo(g64, CV_64F);
+    cv::Mat worst = cv::Mat::zeros(golden_.size(), CV_64F), clipped = cv::Mat::zeros(golden_.size(), CV_8U);
+    std::vector<double> gv;
+    for (int y = 0; y < g64.rows; ++y)
+      for (int x = 0; x < g64.cols; ++x)
+        if (mask_.at<unsigned char>(y, x)) gv.push_back(g64.at<double>(y, x));
+    for (const cv::Mat& a : aligned_) {
+      std::vector<double> av;
+      for (int y = 0; y < a.rows; ++y)
+        for (int x = 0; x < a.cols; ++x)
+          if (mask_.at<unsigned char>(y, x)) av.push_back(a.at<double>(y, x));
+      double sx = 0, sy = 0, sxx = 0, sxy = 0;
+      const double n = static_cast<double>(gv.size());
+      for (std::size_t k = 0; k < gv.size(); ++k) sx += gv[k], sy += av[k], sxx += gv[k] * gv[k], sxy += gv[k] * av[k];
+      const double den = n * sxx - sx * sx;
+      const double gain = den > 0 ? (n * sxy - sx * sy) / den : 1.0, off = (sy - gain * sx) / n;
+      cv::Mat r = cv::abs(a - (g64 * gain + off));
+      worst = cv::max(worst, r);
+      clipped |= (a >= 250.0);
+    }
+    std::vector<double> w;
+    for (int y = 0; y < worst.rows; ++y)
+      for (int x = 0; x < worst.cols; ++x)
+        if (mask_.at<unsigned char>(y, x)) w.push_back(worst.at<double>(y, x));
+    if (w.empty()) return;
+    std::nth_element(w.begin(), w.begin() + static_cast<long>(w.size() / 2), w.end());
+    const double limit = std::max(12.0, 4.0 * w[w.size() / 2]);
+    cv::Mat unstable = (worst > limit) | clipped;
+    cv::dilate(unstable, unstable, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
+    dropped_px_ = cv::countNonZero(mask_ & unstable);
+    mask_.setTo(0, unstable);
+  }
+
+  cv::Mat golden_sum() const {
+    cv::Mat s = cv::Mat::zeros(golden_.size(), CV_64F);
+    for (const auto& a : aligned_) s += a;
+    return s;
+  }  // the matcher could not use the care mask
   recipes::Recipe recipe_;
   TeachResult res_;
 };
 
 }  // namespace
+
+std::optional<cv::Rect> find_part_box(const cv::Mat& gray) {
+  if (gray.empty() || gray.type() != CV_8UC1 || gray.cols < 16 || gray.rows < 16) return std::nullopt;
+  auto s = segment_part(gray, cv::Rect(0, 0, gray.cols, gray.rows));
+  if (!s) return std::nullopt;
+  return s->box;
+}
 
 TeachResult teach_recipe(const std::vector<TeachSample>& good, const std::vector<TeachSample>& bad,
                          const TeachOptions& options) {

@@ -22,7 +22,7 @@ namespace {
 namespace fs = std::filesystem;
 
 struct TeachCli {
-  std::string good, bad, name, roi, method = "ncc", library = "recipes/products", calibration;
+  std::string good, bad, name, roi, method = "ncc", library = "recipes/products", calibration, source;
   int number = 0;
   double px_per_mm = 3.0, min_defect_area_mm2 = 1.0, angle_range_deg = 0.0;
   bool dry_run = false;
@@ -102,7 +102,8 @@ void run_teach(const TeachCli& o) {
   std::ostringstream readme;
   readme << "# " << o.name << " (product number " << o.number << ")\n\n"
          << "Taught with:\n\n    " << cmd << "\n\n"
-         << "from " << good.size() << " good and " << bad.size() << " bad sample images.\n\n"
+         << "from " << good.size() << " good and " << bad.size() << " bad sample images"
+         << (o.source.empty() ? std::string(".") : ", made with:\n\n    " + o.source) << "\n\n"
          << "```\n" << r.summary << "```\n";
   if (o.dry_run) {
     std::cout << "dry run: not written\n";
@@ -173,6 +174,7 @@ void add_teach_command(CLI::App& cli) {
   t->add_option("--angle-range", o->angle_range_deg, "rotation search +-deg (default: learned from the samples)");
   t->add_option("--library", o->library, "recipe library to write NAME/ into")->capture_default_str();
   t->add_flag("--dry-run", o->dry_run, "teach and report, write nothing");
+  t->add_option("--source", o->source, "how the sample images were made (recorded in README.md)");
   t->callback([o] { run_teach(*o); });
 
   auto so = std::make_shared<SamplesCli>();

@@ -47,13 +47,19 @@ struct TeachResult {
   std::vector<SampleReport> samples;
   double worst_good_score = 0.0;
   std::optional<double> best_bad_score;          // among bad samples not caught by a defect
-  double good_clean_from_gray = 0.0;             // lowest threshold with no defect on any good
-  std::optional<double> bad_caught_up_to_gray;   // lowest over bad samples of their defect limit
+  double good_clean_from_gray = 0.0;             // largest defect region on a held-out good, mm^2
+  std::optional<double> bad_caught_up_to_gray;   // smallest largest-region over the bads, mm^2
+  double defect_ratio = 0.0;                     // the latter over the former
+  std::optional<double> good_clean_from_t;       // lowest threshold where the goods are clean
+  std::optional<double> bad_caught_to_t;         // highest where every bad still shows a defect
   std::string summary;                           // human-readable margins and verdicts
 };
 
 TeachResult teach_recipe(const std::vector<TeachSample>& good, const std::vector<TeachSample>& bad,
                          const TeachOptions& options);
+
+// The bounding box of the part in an image, as teach segments it (belt model from the border).
+std::optional<cv::Rect> find_part_box(const cv::Mat& gray);
 
 // Writes folder/{recipe.yaml, template.png, mask.png, README.md} through a temporary folder and
 // loads it back with the recipe loader; "" on success, else why it failed (nothing left behind).
