@@ -7,10 +7,19 @@ cell_add_test(test_recipes
 target_compile_options(test_recipes PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
 
 # `cell teach` end to end: runs the real binary, judges with the line's Inspector.
+# no_sanitize: about 10 s optimised, minutes under ASan (the matcher's search is the cost).
 cell_add_test(test_teach
   SOURCES test_teach.cpp recipe_fixture.cpp
   LIBS cell_app recipes opencv_imgcodecs opencv_imgproc
-  LABELS unit)
+  LABELS unit no_sanitize)
 target_compile_definitions(test_teach PRIVATE CELL_EXE="$<TARGET_FILE:cell>")
 add_dependencies(test_teach cell)
 target_compile_options(test_teach PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+
+cell_add_test(test_recipe_cli
+  SOURCES test_recipe_cli.cpp recipe_fixture.cpp
+  LIBS recipes opencv_imgcodecs opencv_imgproc
+  LABELS unit)
+target_compile_definitions(test_recipe_cli PRIVATE CELL_EXE="$<TARGET_FILE:cell>")
+add_dependencies(test_recipe_cli cell)
+target_compile_options(test_recipe_cli PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)

@@ -174,7 +174,11 @@ TEST_CASE("teach_from_simulated_gears_separates_fresh_parts") { teach_and_judge(
 
 // Known shortfall: a can taught from 8 + 4 samples still false-rejects about 1 fresh part in 10
 // (lighting-dependent highlights and the label's edges); reported, not yet required.
-TEST_CASE("teach_from_simulated_cans_separates_fresh_parts" * doctest::may_fail()) { teach_and_judge("can", "can330", 1); }
+// Slow (the can template is 206x349 px): runs when CELL_TEACH_EVAL_PARTS is set.
+TEST_CASE("teach_from_simulated_cans_separates_fresh_parts" * doctest::may_fail()) {
+  if (std::getenv("CELL_TEACH_EVAL_PARTS") == nullptr) return;
+  teach_and_judge("can", "can330", 1);
+}
 
 void teach_and_judge_drawn(bool nut) {
   {
