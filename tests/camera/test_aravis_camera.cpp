@@ -3,20 +3,23 @@
 //
 // The test process first moves itself into a private network namespace with only loopback up
 // (unshare(CLONE_NEWNET)), because Aravis discovery broadcasts on every interface; children (the
-// fake camera) and Aravis's threads inherit it. Without the privilege to do that it skips, saying so.
+// fake camera) and Aravis's threads inherit it. Without the privilege to do that it skips, saying
+// so.
 #include <doctest/doctest.h>
 
 #include <net/if.h>
 #include <sched.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/ioctl.h>
+#include <sys/prctl.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
+#include <cstdlib>
 #include <cstring>
 #include <string>
 #include <thread>
@@ -26,8 +29,6 @@
 #include <opencv2/core.hpp>
 
 #include "cell/camera/aravis_camera.hpp"
-
-extern char** environ;
 
 using namespace cell::camera;
 using plc_io::IoCode;
@@ -91,6 +92,18 @@ std::string enter_private_network() {
     }                                                                                    \
   } while (false)
 
+std::string find_in_path(const std::string& program) {
+  const char* path = std::getenv("PATH");
+  std::string dirs = path ? path : "/usr/bin:/bin";
+  for (std::size_t start = 0; start <= dirs.size();) {
+    const std::size_t end = std::min(dirs.find(':', start), dirs.size());
+    const std::string candidate = dirs.substr(start, end - start) + "/" + program;
+    if (::access(candidate.c_str(), X_OK) == 0) return candidate;
+    start = end + 1;
+  }
+  return {};
+}
+
 // The fake camera as a child process, killed for good at the end of the test.
 class FakeCamera {
  public:
@@ -100,14 +113,22 @@ class FakeCamera {
   ~FakeCamera() { kill(); }
 
   void start() {
-    std::vector<std::string> args{kFakeCameraProgram, "-i", "127.0.0.1", "-s", kSerial};
+    const std::string program = find_in_path(kFakeCameraProgram);
+    REQUIRE_MESSAGE(!program.empty(),
+                    kFakeCameraProgram << " not found on PATH: install Debian's aravis-tools");
+    std::vector<std::string> args{program, "-i", "127.0.0.1", "-s", kSerial};
     args.insert(args.end(), extra_.begin(), extra_.end());
     std::vector<char*> argv;
     for (std::string& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
-    const int rc = ::posix_spawnp(&pid_, kFakeCameraProgram, nullptr, nullptr, argv.data(), environ);
-    REQUIRE_MESSAGE(rc == 0, kFakeCameraProgram << " cannot be started (" << std::strerror(rc)
-                                                << "): install Debian's aravis-tools");
+    pid_ = ::fork();
+    REQUIRE_MESSAGE(pid_ >= 0, "fork: " << std::strerror(errno));
+    if (pid_ == 0) {
+      // Dies with the test, even if the test crashes: no camera left broadcasting behind it.
+      ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+      ::execv(argv[0], argv.data());
+      ::_exit(127);
+    }
   }
   void kill() {
     if (pid_ <= 0) return;
@@ -215,6 +236,13 @@ TEST_CASE("aravis_camera_reports_the_settings_the_camera_refuses") {
   s = too_wide.open();
   CHECK(s.code == IoCode::config);
   CHECK(s.message.find("region 4096x240 is outside its range") != std::string::npos);
+
+  config.width = 320;
+  config.device_id.clear();  // the first camera found: the fake one, alone in this namespace
+  AravisCamera first(config, clock);
+  s = first.open();
+  CHECK_MESSAGE(s.ok(), s.message);
+  CHECK(first.device_description() == "Aravis Fake serial CELLT1");
 }
 
 TEST_CASE("aravis_camera_grabs_frames_trips_its_watchdog_when_the_camera_dies_and_recovers") {
@@ -245,10 +273,9 @@ TEST_CASE("aravis_camera_grabs_frames_trips_its_watchdog_when_the_camera_dies_an
     watchdog_spoke = s.code == IoCode::timeout && s.message.find("silent") != std::string::npos;
   }
   const TimeNs noticed = clock.now() - killed_at;
-  MESSAGE("watchdog reported the dead camera " << ms_from_ns(noticed) << " ms after the kill ("
-                                               << ms_from_ns(config.frame_timeout)
-                                               << " ms frame_timeout, " << good_after_kill
-                                               << " frames in flight): " << s.message);
+  MESSAGE("watchdog reported the dead camera "
+          << ms_from_ns(noticed) << " ms after the kill (" << ms_from_ns(config.frame_timeout)
+          << " ms frame_timeout, " << good_after_kill << " frames in flight): " << s.message);
   CHECK(good_after_kill <= config.buffer_count);
   REQUIRE(watchdog_spoke);
   CHECK(s.message.find("camera 'Aravis-Fake-CELLT1' silent for") == 0);
@@ -258,7 +285,8 @@ TEST_CASE("aravis_camera_grabs_frames_trips_its_watchdog_when_the_camera_dies_an
 
   // Later Aravis's heartbeat gives up too ("control-lost", from its own thread): unavailable.
   const TimeNs give_up = clock.now() + ns_from_ms(10000);
-  while (s.code != IoCode::unavailable && clock.now() < give_up) s = camera.grab(frame, ns_from_ms(200));
+  while (s.code != IoCode::unavailable && clock.now() < give_up)
+    s = camera.grab(frame, ns_from_ms(200));
   MESSAGE("control-lost after " << ms_from_ns(clock.now() - killed_at) << " ms");
   CHECK(s.code == IoCode::unavailable);
   CHECK(s.message == "camera 'Aravis-Fake-CELLT1': lost control of the camera (heartbeat failed)");
@@ -268,6 +296,12 @@ TEST_CASE("aravis_camera_grabs_frames_trips_its_watchdog_when_the_camera_dies_an
   const TimeNs close_started = clock.now();
   camera.close();
   MESSAGE("close() of the dead camera took " << ms_from_ns(clock.now() - close_started) << " ms");
+
+  // While the camera is still gone, open() says so and leaves the object closed.
+  s = camera.open();
+  CHECK(s.code == IoCode::unavailable);
+  CHECK(s.message.find("no camera with id 'Aravis-Fake-CELLT1' found") == 0);
+  CHECK(camera.grab(frame, ns_from_ms(10)).code == IoCode::not_open);
 
   // The fault clears: the same object opens the camera again and streams.
   fake.start();
@@ -306,6 +340,7 @@ TEST_CASE("aravis_camera_never_delivers_an_incomplete_buffer") {
   CHECK(delivered > 0);
   CHECK(counters.frames_ok == static_cast<std::uint64_t>(delivered));
   CHECK(counters.buffer_missing_packets + counters.buffer_timeout > 0);
+  CHECK(counters.wrong_format == 0);  // incomplete buffers never even reach the format check
 }
 
 TEST_CASE("aravis_camera_can_stamp_frames_from_the_cameras_own_clock") {

@@ -25,6 +25,15 @@ TEST_CASE("gige_block_ids_count_on_across_the_16_bit_wrap_which_skips_zero") {
   CHECK(ids.next(5) == 65540);  // three frames lost: the gap shows
 }
 
+TEST_CASE("a_block_id_count_that_restarts_still_gives_an_increasing_sequence") {
+  BlockIdUnwrapper ids;
+  CHECK(ids.next(500) == 500);
+  CHECK(ids.next(501) == 501);
+  CHECK(ids.next(1) == 502);  // not near the top: a restart, not a wrap
+  CHECK(ids.next(2) == 503);
+  CHECK(ids.next(2) == 504);  // a repeated id still moves on
+}
+
 TEST_CASE("block_ids_wider_than_16_bits_are_taken_as_they_are") {
   BlockIdUnwrapper ids;
   CHECK(ids.next(70000) == 70000);
@@ -37,7 +46,7 @@ TEST_CASE("block_ids_wider_than_16_bits_are_taken_as_they_are") {
 TEST_CASE("device_clock_maps_onto_the_host_with_the_smallest_observed_delay") {
   std::mt19937 rng(17);
   std::uniform_int_distribution<std::int64_t> delay(200'000, 3'000'000);  // 0.2 .. 3 ms transfer
-  const std::int64_t offset = 1'700'000'000'000'000'000;                 // device clock far away
+  const std::int64_t offset = 1'700'000'000'000'000'000;                  // device clock far away
   DeviceClockMapper mapper;
   std::int64_t worst_error = 0;
   for (int i = 0; i < 500; ++i) {
