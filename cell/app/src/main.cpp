@@ -14,6 +14,8 @@ int main(int argc, char** argv) {
   cell::app::add_run_command(cli);
   cell::app::add_history_command(cli);
   cell::app::add_recipe_command(cli);
+  cell::app::add_calibrate_command(cli);
+  cell::app::add_teach_command(cli);
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
