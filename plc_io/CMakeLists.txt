@@ -14,6 +14,7 @@ add_library(plc_io
   src/quadrature.cpp
   src/reject_confirm.cpp
   src/gpio.cpp
+  src/modbus_edge_input.cpp
 )
 target_include_directories(plc_io PUBLIC include)
 target_link_libraries(plc_io PUBLIC Threads::Threads spdlog::spdlog fmt::fmt PkgConfig::MODBUS PkgConfig::GPIOD)

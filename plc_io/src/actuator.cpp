@@ -138,19 +138,16 @@ void Actuator::stop() {
 }
 
 // Predicts the earliest entry's time: time entries directly, travel entries from the belt's
-// current travel and speed (never when stopped). `index` is that entry.
-std::optional<TimeNs> Actuator::next_time_due(TimeNs now, std::size_t& index) {
-  const bool has_travel = std::any_of(queue_.begin(), queue_.end(), [](const Entry& e) { return e.travel_mm.has_value(); });
-  BeltSample s{};
-  const bool use_belt = has_travel && belt_ != nullptr && belt_->read(now, s).ok();
+// travel and speed in `belt` (never when it is stopped or unknown). `index` is that entry.
+std::optional<TimeNs> Actuator::next_time_due(TimeNs now, const BeltSample* belt, std::size_t& index) {
   TimeNs best = never;
   for (std::size_t i = 0; i < queue_.size(); ++i) {
     TimeNs t = never;
     if (!queue_[i].travel_mm) t = queue_[i].at;
-    else if (use_belt) {
-      const double remaining_mm = *queue_[i].travel_mm - s.travel_mm;
+    else if (belt) {
+      const double remaining_mm = *queue_[i].travel_mm - belt->travel_mm;
       if (remaining_mm <= 0) t = now;
-      else if (s.speed_mm_s > 0) t = now + static_cast<TimeNs>(remaining_mm / s.speed_mm_s * 1e9);
+      else if (belt->speed_mm_s > 0) t = now + static_cast<TimeNs>(remaining_mm / belt->speed_mm_s * 1e9);
     }
     if (t < best) {
       best = t;
@@ -169,8 +166,17 @@ void Actuator::run() {
       continue;
     }
     const TimeNs now = clock_.now();
+    const bool has_travel = std::any_of(queue_.begin(), queue_.end(), [](const Entry& e) { return e.travel_mm.has_value(); });
+    BeltSample sample{};
+    bool have_belt = false;
+    if (has_travel && belt_ != nullptr) {
+      lock.unlock();  // a belt read may be I/O (a Modbus counter): not under the queue's lock
+      have_belt = belt_->read(now, sample).ok();
+      lock.lock();
+      if (!running_ || queue_.empty()) continue;
+    }
     std::size_t index = 0;
-    const auto due = next_time_due(now, index);
+    const auto due = next_time_due(now, have_belt ? &sample : nullptr, index);
     const bool travel = due && queue_[index].travel_mm.has_value();
     const TimeNs wait = due ? *due - now - config_.fine_sleep_ns : config_.belt_poll_ns;
     if (!due || wait > 0) {

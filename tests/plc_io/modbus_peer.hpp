@@ -1,7 +1,7 @@
 #pragma once
 // A remote-I/O peer for tests: a libmodbus TCP server on loopback (an implementation we did not
 // write) with 16 coils and 16 holding registers. It records every coil write with the test's
-// clock, so reject pulses can be checked against their schedule.
+// clock, so reject pulses can be checked against their schedule; 16 discrete inputs for sensors.
 #include <modbus/modbus.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
@@ -27,7 +27,7 @@ class ModbusPeer {
  public:
   ModbusPeer(const plc_io::Clock& clock, std::uint16_t port = 0) : clock_(clock) {
     ctx_ = modbus_new_tcp("127.0.0.1", port);
-    map_ = modbus_mapping_new(16, 0, 16, 0);
+    map_ = modbus_mapping_new(16, 16, 16, 0);
     listen_fd_ = modbus_tcp_listen(ctx_, 1);
     if (listen_fd_ < 0) throw std::runtime_error("peer listen");
     sockaddr_in sa{};
@@ -50,6 +50,10 @@ class ModbusPeer {
   std::vector<CoilWrite> writes() const {
     std::lock_guard lock(mutex_);
     return writes_;
+  }
+  void set_input_bit(std::uint16_t address, bool on) {
+    std::lock_guard lock(mutex_);
+    map_->tab_input_bits[address] = on ? 1 : 0;
   }
   void set_holding(std::uint16_t address, std::uint16_t value) {
     std::lock_guard lock(mutex_);

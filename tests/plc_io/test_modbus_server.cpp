@@ -253,3 +253,33 @@ TEST_CASE("sixteen clients polling at once are all answered") {
   CHECK(answered == 16 * 50);
   CHECK(f.server->stats().closed_full == 0);
 }
+
+TEST_CASE("an idle timeout, when configured, closes connections that stay silent") {
+  ModbusServerConfig c;
+  c.idle_timeout_ns = ns_from_ms(100);
+  Fixture f(c);
+  TcpClient idle(f.port());
+  TcpClient busy(f.port());
+  for (std::uint16_t i = 0; i < 30; ++i) {
+    busy.send_bytes(read_input_frame(i, 1, 1));
+    expect_good_reply(busy, i);
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  CHECK(idle.closed_within(reply_wait_ms));
+  busy.send_bytes(read_input_frame(99, 1, 1));
+  expect_good_reply(busy, 99);
+}
+
+TEST_CASE("the PLC's writes reach take_commands and the acknowledge comes back over the wire") {
+  Fixture f;
+  TcpClient plc(f.port());
+  plc.send_bytes(req(1, 1, {16, 0, 0, 0, 3, 6, 0, 0x04, 0, 9, 0, 1}));  // reset counters, recipe 9, beat 1
+  CHECK(plc.recv_adu(reply_wait_ms) == req(1, 1, {16, 0, 0, 0, 3}));
+  const auto cmd = f.server->take_commands();
+  CHECK(cmd.reset_counters);
+  CHECK(cmd.requested_recipe == 9);
+  CHECK(cmd.plc_heartbeat == 1);
+  f.server->publish(CellSnapshot{});
+  plc.send_bytes(read_input_frame(2, reg::ack, 1));
+  CHECK(plc.recv_adu(reply_wait_ms) == adu(2, 0, 5, 1, {4, 2, 0, 0x04}));
+}

@@ -10,6 +10,8 @@
 #include "plc_io/actuator.hpp"
 #include "plc_io/belt_sources.hpp"
 #include "plc_io/modbus_coil_reject_output.hpp"
+#include "plc_io/modbus_edge_input.hpp"
+#include "plc_io/reject_confirm.hpp"
 
 using namespace plc_io;
 using test_modbus::ModbusPeer;
@@ -211,4 +213,63 @@ TEST_CASE("counter unwrapping: 16-bit wraps both ways") {
   CHECK(u.update(65530) == 65530);
   CHECK(u.update(4) == 65540);
   CHECK(u.update(65534) == 65534);
+}
+
+TEST_CASE("the real-time thread fires a travel entry when the moving belt reaches it") {
+  SteadyClock clock;
+  ModbusPeer peer(clock);
+  ModbusCoilRejectOutput out(coil_config(peer.port()), clock);
+  REQUIRE(out.open().ok());
+  ConfiguredSpeedBelt belt(0.0);
+  belt.set_speed(clock.now(), 1000.0);  // 1 mm per ms from now
+  BeltSample s;
+  belt.read(clock.now(), s);
+  ActuatorConfig ac;
+  ac.pulse_ns = ns_from_ms(1);
+  ac.try_realtime_priority = false;
+  Actuator act(out, clock, ac, &belt);
+  act.schedule_at_travel(s.travel_mm + 40.0, 5);
+  act.start();
+  for (int i = 0; i < 1000 && act.pending() > 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  act.stop();
+  const auto f = act.take_fired();
+  REQUIRE(f.size() == 1);
+  BeltSample at;
+  belt.read(f[0].fired, at);
+  CHECK(at.travel_mm >= s.travel_mm + 40.0 - 0.01);  // never before the belt got there
+  CHECK(f[0].status.ok());
+}
+
+TEST_CASE("reject confirmation over a remote discrete input: confirmed pulses count, a missing one latches the fault") {
+  VirtualClock clock;
+  ModbusPeer peer(clock);
+  ModbusEdgeInputConfig ic;
+  ic.link.port = peer.port();
+  ic.link.response_timeout_ns = ns_from_ms(200);
+  ic.address = 2;
+  ModbusEdgeInput sensor(ic, clock);
+  RejectConfirmWatcher watch(ConfirmConfig{ns_from_ms(80)});
+  std::vector<TimeNs> edges;
+  auto step_until = [&](TimeNs end) {
+    for (TimeNs t = clock.now(); t <= end; t += ns_from_ms(2)) {
+      clock.sleep_until(t);
+      edges.clear();
+      REQUIRE(sensor.poll(t, edges).ok());
+      for (TimeNs e : edges) watch.on_confirm(e);
+      (void)watch.poll(t);
+    }
+  };
+  watch.expect(1, ns_from_ms(10));
+  step_until(ns_from_ms(40));
+  peer.set_input_bit(2, true);  // the arm's sensor sees the part at ~40 ms
+  step_until(ns_from_ms(60));
+  peer.set_input_bit(2, false);
+  step_until(ns_from_ms(200));
+  CHECK(watch.confirmed() == 1);
+  CHECK_FALSE(watch.fault());
+  watch.expect(2, ns_from_ms(210));  // this one never shows up at the sensor
+  step_until(ns_from_ms(400));
+  CHECK(watch.missing() == 1);
+  CHECK(watch.fault());
 }

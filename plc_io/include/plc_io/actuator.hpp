@@ -63,7 +63,7 @@ class Actuator {
   };
   void run();
   void fire(const Entry& e, TimeNs scheduled);
-  std::optional<TimeNs> next_time_due(TimeNs now, std::size_t& index);
+  std::optional<TimeNs> next_time_due(TimeNs now, const BeltSample* belt, std::size_t& index);
 
   RejectOutput& output_;
   Clock& clock_;

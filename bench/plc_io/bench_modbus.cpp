@@ -1,0 +1,232 @@
+// Benchmarks for the PLC side. Prints one JSON object:
+// - modbus: read latency (p50/p99/max) of 16 clients polling the whole input block at 100 Hz while
+//   the simulated line runs flat out (virtual time), and the line's throughput with and without
+//   the server + clients (baseline measured in the same run);
+// - actuation: the real-time actuation thread's lateness distribution (absolute-time sleeps),
+//   idle and while the simulated line runs, through a no-op output and through a Modbus coil to
+//   a libmodbus peer on loopback (lateness measured at the peer).
+// Usage: bench_plc_io [parts] (default 40 parts per simulated run).
+#include <arpa/inet.h>
+#include <modbus/modbus.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "cell/app/sim_run.hpp"
+#include "plc_io/actuator.hpp"
+#include "plc_io/modbus_coil_reject_output.hpp"
+#include "plc_io/modbus_server.hpp"
+
+using namespace plc_io;
+using steady = std::chrono::steady_clock;
+
+namespace {
+
+struct Dist {
+  std::vector<double> v;
+  double pct(double p) {
+    if (v.empty()) return 0;
+    std::sort(v.begin(), v.end());
+    return v[std::min(v.size() - 1, static_cast<std::size_t>(p * static_cast<double>(v.size())))];
+  }
+  std::string json() {
+    char b[200];
+    std::snprintf(b, sizeof b, "{\"n\": %zu, \"p50\": %.4f, \"p99\": %.4f, \"max\": %.4f}", v.size(), pct(0.5),
+                  pct(0.99), v.empty() ? 0.0 : *std::max_element(v.begin(), v.end()));
+    return b;
+  }
+};
+
+double run_line(int parts) {
+  cell::app::SimRunOptions o;
+  o.parts = parts;
+  o.product = "gears";
+  const auto t0 = steady::now();
+  (void)cell::app::run_simulated_line(o, false);
+  return std::chrono::duration<double>(steady::now() - t0).count();
+}
+
+int connect_loopback(std::uint16_t port) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in sa{};
+  sa.sin_family = AF_INET;
+  sa.sin_port = htons(port);
+  sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (connect(fd, reinterpret_cast<sockaddr*>(&sa), sizeof sa) != 0) std::abort();
+  const int on = 1;
+  setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &on, sizeof on);
+  return fd;
+}
+
+// One PLC: reads input 0..55 every 10 ms (absolute schedule), records each round trip in ms.
+void poller(std::uint16_t port, std::atomic<bool>& stop, Dist& out, std::mutex& m) {
+  const int fd = connect_loopback(port);
+  std::vector<double> mine;
+  std::uint8_t req[12] = {0, 0, 0, 0, 0, 6, 1, 4, 0, 0, 0, 56};
+  std::uint8_t buf[512];
+  auto next = steady::now();
+  for (std::uint16_t tid = 0; !stop; ++tid) {
+    next += std::chrono::milliseconds(10);
+    std::this_thread::sleep_until(next);
+    req[0] = static_cast<std::uint8_t>(tid >> 8);
+    req[1] = static_cast<std::uint8_t>(tid);
+    const auto t0 = steady::now();
+    if (send(fd, req, sizeof req, MSG_NOSIGNAL) != sizeof req) break;
+    std::size_t got = 0;
+    while (got < 121) {
+      const ssize_t n = recv(fd, buf + got, sizeof buf - got, 0);
+      if (n <= 0) break;
+      got += static_cast<std::size_t>(n);
+    }
+    if (got != 121) break;
+    mine.push_back(std::chrono::duration<double, std::milli>(steady::now() - t0).count());
+  }
+  close(fd);
+  std::lock_guard lock(m);
+  out.v.insert(out.v.end(), mine.begin(), mine.end());
+}
+
+struct NullOutput final : RejectOutput {
+  std::string name() const override { return "null"; }
+  IoStatus open() override { return {}; }
+  void close() override {}
+  IoStatus pulse(TimeNs, TimeNs) override { return {}; }
+};
+
+// The peer: a libmodbus server recording when each coil-on write arrives (ms on `clock`).
+struct Peer {
+  modbus_t* ctx = modbus_new_tcp("127.0.0.1", 0);
+  modbus_mapping_t* map = modbus_mapping_new(16, 0, 0, 0);
+  int listen_fd = modbus_tcp_listen(ctx, 1);
+  std::uint16_t port = 0;
+  std::vector<TimeNs> on_times;
+  std::thread t;
+  explicit Peer(const Clock& clock) {
+    sockaddr_in sa{};
+    socklen_t len = sizeof sa;
+    getsockname(listen_fd, reinterpret_cast<sockaddr*>(&sa), &len);
+    port = ntohs(sa.sin_port);
+    t = std::thread([this, &clock] {
+      int fd = listen_fd;
+      if (modbus_tcp_accept(ctx, &fd) < 0) return;
+      std::uint8_t q[MODBUS_TCP_MAX_ADU_LENGTH];
+      for (;;) {
+        const int n = modbus_receive(ctx, q);
+        if (n < 0) break;
+        if (n > 0 && q[7] == 5 && q[10] == 0xFF) on_times.push_back(clock.now());
+        if (n > 0) modbus_reply(ctx, q, n, map);
+      }
+    });
+  }
+  ~Peer() {
+    t.join();
+    close(listen_fd);
+    modbus_mapping_free(map);
+    modbus_free(ctx);
+  }
+};
+
+std::string lateness(bool through_modbus, bool loaded, int parts) {
+  SteadyClock clock;
+  ActuatorConfig ac;
+  ac.pulse_ns = ns_from_ms(1);
+  Dist d;
+  std::thread load;
+  std::atomic<bool> loading{loaded};
+  if (loaded) load = std::thread([&] { while (loading) run_line(parts / 4 + 1); });
+  constexpr int pulses = 400;
+  std::vector<TimeNs> due;
+  {
+    std::unique_ptr<Peer> peer;
+    std::unique_ptr<RejectOutput> out;
+    if (through_modbus) {
+      peer = std::make_unique<Peer>(clock);
+      ModbusCoilConfig c;
+      c.link.port = peer->port;
+      c.link.response_timeout_ns = ns_from_ms(500);
+      out = std::make_unique<ModbusCoilRejectOutput>(c, clock);
+    } else {
+      out = std::make_unique<NullOutput>();
+    }
+    if (!out->open().ok()) std::abort();
+    Actuator act(*out, clock, ac);
+    act.start();
+    const TimeNs t0 = clock.now() + ns_from_ms(50);
+    for (int i = 0; i < pulses; ++i) {
+      due.push_back(t0 + ns_from_ms(5.0 * i + 0.37 * (i % 7)));
+      act.schedule_at_time(due.back(), static_cast<std::uint32_t>(i));
+    }
+    while (act.pending() > 0) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    act.stop();
+    if (through_modbus) {
+      out->close();
+      for (std::size_t i = 0; i < peer->on_times.size() && i < due.size(); ++i)
+        d.v.push_back(ms_from_ns(peer->on_times[i] - due[i]));
+    } else {
+      for (const auto& f : act.take_fired()) d.v.push_back(ms_from_ns(f.lateness()));
+    }
+  }
+  loading = false;
+  if (load.joinable()) load.join();
+  return d.json();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const int parts = argc > 1 ? std::atoi(argv[1]) : 40;
+  const double base1 = run_line(parts);
+  SteadyClock clock;
+  ModbusServerConfig cfg;
+  cfg.port = 0;
+  ModbusServer server(cfg, clock);
+  if (!server.start().ok()) return 1;
+  std::atomic<bool> stop{false};
+  // What the wired cell will do: publish a snapshot per frame (here at 1 kHz) and take commands.
+  std::thread publisher([&] {
+    CellSnapshot s;
+    while (!stop) {
+      ++s.counters.total;
+      ++s.sequence;
+      InspectionResult r;
+      r.sequence = s.sequence;
+      server.publish(s, std::span(&r, 1));
+      (void)server.take_commands();
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+  });
+  Dist latency;
+  std::mutex m;
+  std::vector<std::thread> clients;
+  for (int i = 0; i < 16; ++i) clients.emplace_back([&] { poller(server.port(), stop, latency, m); });
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  const double with = run_line(parts);
+  stop = true;
+  for (auto& c : clients) c.join();
+  publisher.join();
+  server.stop();
+  const double base2 = run_line(parts);
+  const double base = (base1 + base2) / 2;
+  std::printf("{\n  \"modbus\": {\"clients\": 16, \"poll_hz\": 100, \"registers_per_read\": 56,\n");
+  std::printf("    \"read_latency_ms\": %s,\n", latency.json().c_str());
+  std::printf("    \"line_parts\": %d, \"line_s_without\": [%.3f, %.3f], \"line_s_with\": %.3f,\n", parts, base1, base2, with);
+  std::printf("    \"throughput_loss_pct\": %.2f},\n", 100.0 * (1.0 - base / with));
+  std::printf("  \"actuation_lateness_ms\": {\n");
+  std::printf("    \"null_output_idle\": %s,\n", lateness(false, false, parts).c_str());
+  std::printf("    \"null_output_line_running\": %s,\n", lateness(false, true, parts).c_str());
+  std::printf("    \"modbus_coil_at_peer_idle\": %s,\n", lateness(true, false, parts).c_str());
+  std::printf("    \"modbus_coil_at_peer_line_running\": %s}\n}\n", lateness(true, true, parts).c_str());
+  return 0;
+}

@@ -1,0 +1,14 @@
+#include "plc_io/modbus_edge_input.hpp"
+
+namespace plc_io {
+
+IoStatus ModbusEdgeInput::poll(TimeNs now, std::vector<TimeNs>& edges) {
+  bool value = false;
+  if (auto st = link_.read_discrete_input(config_.address, value); !st.ok()) return st;
+  const bool active = value == config_.active_value;
+  if (active && !last_active_) edges.push_back(now);
+  last_active_ = active;
+  return IoStatus::success();
+}
+
+}  // namespace plc_io
