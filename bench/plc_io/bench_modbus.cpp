@@ -1,11 +1,14 @@
 // Benchmarks for the PLC side. Prints one JSON object:
 // - modbus: read latency (p50/p99/max) of 16 clients polling the whole input block at 100 Hz while
-//   the simulated line runs flat out (virtual time), and the line's throughput with and without
-//   the server + clients (baseline measured in the same run);
+//   a frame loop runs flat out, and the loop's throughput with and without the clients, measured
+//   in alternating 1 s rounds in the same run (medians). The frame loop is a stand-in for the
+//   cell's: per frame a 320x240 8-bit image, NCC template matching of a 32x32 template
+//   (cv::matchTemplate, one thread) and the cell's publish + take_commands. (The simulated line's
+//   run cannot be linked here yet; swap run_line() for cell::app::run_simulated_line when it can.)
 // - actuation: the real-time actuation thread's lateness distribution (absolute-time sleeps),
 //   idle and while the simulated line runs, through a no-op output and through a Modbus coil to
 //   a libmodbus peer on loopback (lateness measured at the peer).
-// Usage: bench_plc_io [parts] (default 40 parts per simulated run).
+// Usage: bench_plc_io [rounds] (default 6 rounds of 1 s with and 1 s without clients).
 #include <arpa/inet.h>
 #include <modbus/modbus.h>
 #include <netinet/in.h>
@@ -23,7 +26,8 @@
 #include <thread>
 #include <vector>
 
-#include "cell/app/sim_run.hpp"
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 #include "plc_io/actuator.hpp"
 #include "plc_io/modbus_coil_reject_output.hpp"
 #include "plc_io/modbus_server.hpp"
@@ -48,13 +52,37 @@ struct Dist {
   }
 };
 
-double run_line(int parts) {
-  cell::app::SimRunOptions o;
-  o.parts = parts;
-  o.product = "gears";
+// The frame loop stand-in, flat out for `seconds`; returns frames per second. `server` may be null.
+double run_line(double seconds, ModbusServer* server = nullptr) {
+  cv::Mat frame(240, 320, CV_8UC1), result;
+  cv::Mat templ(32, 32, CV_8UC1);
+  cv::randu(templ, 0, 255);
+  CellSnapshot s;
   const auto t0 = steady::now();
-  (void)cell::app::run_simulated_line(o, false);
-  return std::chrono::duration<double>(steady::now() - t0).count();
+  const auto end = t0 + std::chrono::duration<double>(seconds);
+  int frames = 0;
+  for (; steady::now() < end; ++frames) {
+    cv::randu(frame, 0, 255);
+    templ.copyTo(frame(cv::Rect(10 + frames % 250, 100, 32, 32)));
+    cv::matchTemplate(frame, templ, result, cv::TM_CCOEFF_NORMED);
+    double best = 0;
+    cv::minMaxLoc(result, nullptr, &best);
+    if (server) {
+      ++s.counters.total;
+      s.sequence = static_cast<std::uint32_t>(frames);
+      InspectionResult r;
+      r.sequence = s.sequence;
+      r.score = static_cast<float>(best);
+      server->publish(s, std::span(&r, 1));
+      (void)server->take_commands();
+    }
+  }
+  return frames / std::chrono::duration<double>(steady::now() - t0).count();
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0.0 : v[v.size() / 2];
 }
 
 int connect_loopback(std::uint16_t port) {
@@ -70,7 +98,7 @@ int connect_loopback(std::uint16_t port) {
 }
 
 // One PLC: reads input 0..55 every 10 ms (absolute schedule), records each round trip in ms.
-void poller(std::uint16_t port, std::atomic<bool>& stop, Dist& out, std::mutex& m) {
+void poller(std::uint16_t port, std::atomic<bool>& stop, std::atomic<bool>& active, Dist& out, std::mutex& m) {
   const int fd = connect_loopback(port);
   std::vector<double> mine;
   std::uint8_t req[12] = {0, 0, 0, 0, 0, 6, 1, 4, 0, 0, 0, 56};
@@ -79,6 +107,7 @@ void poller(std::uint16_t port, std::atomic<bool>& stop, Dist& out, std::mutex& 
   for (std::uint16_t tid = 0; !stop; ++tid) {
     next += std::chrono::milliseconds(10);
     std::this_thread::sleep_until(next);
+    if (!active) continue;
     req[0] = static_cast<std::uint8_t>(tid >> 8);
     req[1] = static_cast<std::uint8_t>(tid);
     const auto t0 = steady::now();
@@ -137,14 +166,14 @@ struct Peer {
   }
 };
 
-std::string lateness(bool through_modbus, bool loaded, int parts) {
+std::string lateness(bool through_modbus, bool loaded) {
   SteadyClock clock;
   ActuatorConfig ac;
   ac.pulse_ns = ns_from_ms(1);
   Dist d;
   std::thread load;
   std::atomic<bool> loading{loaded};
-  if (loaded) load = std::thread([&] { while (loading) run_line(parts / 4 + 1); });
+  if (loaded) load = std::thread([&] { while (loading) run_line(0.2); });
   constexpr int pulses = 400;
   std::vector<TimeNs> due;
   {
@@ -186,47 +215,40 @@ std::string lateness(bool through_modbus, bool loaded, int parts) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  const int parts = argc > 1 ? std::atoi(argv[1]) : 40;
-  const double base1 = run_line(parts);
+  const int rounds = argc > 1 ? std::atoi(argv[1]) : 6;
+  cv::setNumThreads(1);  // one frame loop on one core, like the cell's processing thread
   SteadyClock clock;
   ModbusServerConfig cfg;
   cfg.port = 0;
   ModbusServer server(cfg, clock);
   if (!server.start().ok()) return 1;
-  std::atomic<bool> stop{false};
-  // What the wired cell will do: publish a snapshot per frame (here at 1 kHz) and take commands.
-  std::thread publisher([&] {
-    CellSnapshot s;
-    while (!stop) {
-      ++s.counters.total;
-      ++s.sequence;
-      InspectionResult r;
-      r.sequence = s.sequence;
-      server.publish(s, std::span(&r, 1));
-      (void)server.take_commands();
-      std::this_thread::sleep_for(std::chrono::milliseconds(1));
-    }
-  });
+  std::atomic<bool> stop{false}, active{false};
   Dist latency;
   std::mutex m;
   std::vector<std::thread> clients;
-  for (int i = 0; i < 16; ++i) clients.emplace_back([&] { poller(server.port(), stop, latency, m); });
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
-  const double with = run_line(parts);
+  for (int i = 0; i < 16; ++i) clients.emplace_back([&] { poller(server.port(), stop, active, latency, m); });
+  std::vector<double> without, with;
+  for (int r = 0; r < rounds; ++r) {
+    active = false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    without.push_back(run_line(1.0, &server));
+    active = true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    with.push_back(run_line(1.0, &server));
+  }
   stop = true;
   for (auto& c : clients) c.join();
-  publisher.join();
   server.stop();
-  const double base2 = run_line(parts);
-  const double base = (base1 + base2) / 2;
+  const double fps_without = median(without), fps_with = median(with);
   std::printf("{\n  \"modbus\": {\"clients\": 16, \"poll_hz\": 100, \"registers_per_read\": 56,\n");
   std::printf("    \"read_latency_ms\": %s,\n", latency.json().c_str());
-  std::printf("    \"line_parts\": %d, \"line_s_without\": [%.3f, %.3f], \"line_s_with\": %.3f,\n", parts, base1, base2, with);
-  std::printf("    \"throughput_loss_pct\": %.2f},\n", 100.0 * (1.0 - base / with));
+  std::printf("    \"rounds\": %d, \"loop_fps_without_clients_median\": %.1f, \"loop_fps_with_clients_median\": %.1f,\n",
+              rounds, fps_without, fps_with);
+  std::printf("    \"throughput_loss_pct\": %.2f},\n", 100.0 * (1.0 - fps_with / fps_without));
   std::printf("  \"actuation_lateness_ms\": {\n");
-  std::printf("    \"null_output_idle\": %s,\n", lateness(false, false, parts).c_str());
-  std::printf("    \"null_output_line_running\": %s,\n", lateness(false, true, parts).c_str());
-  std::printf("    \"modbus_coil_at_peer_idle\": %s,\n", lateness(true, false, parts).c_str());
-  std::printf("    \"modbus_coil_at_peer_line_running\": %s}\n}\n", lateness(true, true, parts).c_str());
+  std::printf("    \"null_output_idle\": %s,\n", lateness(false, false).c_str());
+  std::printf("    \"null_output_line_running\": %s,\n", lateness(false, true).c_str());
+  std::printf("    \"modbus_coil_at_peer_idle\": %s,\n", lateness(true, false).c_str());
+  std::printf("    \"modbus_coil_at_peer_line_running\": %s}\n}\n", lateness(true, true).c_str());
   return 0;
 }
