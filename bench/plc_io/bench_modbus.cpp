@@ -8,7 +8,8 @@
 // - actuation: the real-time actuation thread's lateness distribution (absolute-time sleeps),
 //   idle and while the simulated line runs, through a no-op output and through a Modbus coil to
 //   a libmodbus peer on loopback (lateness measured at the peer).
-// Usage: bench_plc_io [rounds] (default 6 rounds of 1 s with and 1 s without clients).
+// Usage: bench_plc_io [rounds] (default 6 rounds of 1 s with and 1 s without clients);
+// BENCH_SERVER_PRIORITY=n runs the server thread at SCHED_FIFO n.
 #include <arpa/inet.h>
 #include <modbus/modbus.h>
 #include <netinet/in.h>
@@ -220,8 +221,12 @@ int main(int argc, char** argv) {
   SteadyClock clock;
   ModbusServerConfig cfg;
   cfg.port = 0;
+  if (const char* p = std::getenv("BENCH_SERVER_PRIORITY")) cfg.thread_priority = std::atoi(p);
   ModbusServer server(cfg, clock);
-  if (!server.start().ok()) return 1;
+  if (const auto st = server.start(); !st.ok()) {
+    std::fprintf(stderr, "%s\n", st.message.c_str());
+    return 1;
+  }
   std::atomic<bool> stop{false}, active{false};
   Dist latency;
   std::mutex m;
@@ -240,7 +245,8 @@ int main(int argc, char** argv) {
   for (auto& c : clients) c.join();
   server.stop();
   const double fps_without = median(without), fps_with = median(with);
-  std::printf("{\n  \"modbus\": {\"clients\": 16, \"poll_hz\": 100, \"registers_per_read\": 56,\n");
+  std::printf("{\n  \"modbus\": {\"clients\": 16, \"poll_hz\": 100, \"registers_per_read\": 56, \"server_priority\": %d,\n",
+              cfg.thread_priority);
   std::printf("    \"read_latency_ms\": %s,\n", latency.json().c_str());
   std::printf("    \"rounds\": %d, \"loop_fps_without_clients_median\": %.1f, \"loop_fps_with_clients_median\": %.1f,\n",
               rounds, fps_without, fps_with);

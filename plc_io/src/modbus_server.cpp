@@ -3,6 +3,8 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <netinet/tcp.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/epoll.h>
 #include <sys/eventfd.h>
 #include <sys/socket.h>
@@ -36,6 +38,7 @@ struct Connection {
   std::size_t rx_size = 0;
   TimeNs request_started = -1;  // first byte of the request being received; -1: none
   TimeNs last_activity = 0;
+  std::uint64_t answered = 0;  // requests answered (valid or exception)
   std::vector<std::uint8_t> tx;
 };
 
@@ -105,6 +108,13 @@ IoStatus ModbusServer::start() {
   }
   l.running = true;
   thread_ = std::thread([this] { run(); });
+  if (config_.thread_priority > 0) {
+    sched_param sp{};
+    sp.sched_priority = config_.thread_priority;
+    if (pthread_setschedparam(thread_.native_handle(), SCHED_FIFO, &sp) != 0)
+      return IoStatus::fail(IoCode::config, "thread_priority: SCHED_FIFO " + std::to_string(config_.thread_priority) +
+                                                " not allowed (needs CAP_SYS_NICE); the server runs at normal priority");
+  }
   return IoStatus::success();
 }
 
@@ -183,7 +193,11 @@ void ModbusServer::run() {
       if (fd < 0) return;
       const TimeNs now = mono_ns();
       if (l.conns.size() >= config_.max_connections && !l.conns.empty()) {
+        // Connections that never sent a request go first (a flood of silent connects must not
+        // push out a PLC that polls slowly), then the one idle longest.
         auto oldest = std::min_element(l.conns.begin(), l.conns.end(), [](const auto& a, const auto& b) {
+          const bool a_silent = a.second.answered == 0, b_silent = b.second.answered == 0;
+          if (a_silent != b_silent) return a_silent;
           return a.second.last_activity < b.second.last_activity;
         });
         close_conn(l.conns, l.epoll_fd, oldest->first);
@@ -220,11 +234,13 @@ void ModbusServer::run() {
         case modbus::FrameStatus::request: {
           const std::size_t n = map_.execute(res.request, clock_.now(), reply);
           c.tx.insert(c.tx.end(), reply.begin(), reply.begin() + static_cast<std::ptrdiff_t>(n));
+          ++c.answered;
           ++l.stats.requests;
           break;
         }
         case modbus::FrameStatus::exception:
           c.tx.insert(c.tx.end(), res.reply.begin(), res.reply.end());
+          ++c.answered;
           ++l.stats.exceptions;
           break;
         case modbus::FrameStatus::discard: ++l.stats.discarded; break;
@@ -239,7 +255,8 @@ void ModbusServer::run() {
     c.rx_size -= offset;
     if (c.rx_size == 0) c.request_started = -1;
     else if (offset > 0 || c.request_started < 0) c.request_started = now;
-    return keep && flush(c, l.epoll_fd);
+    const bool flushed = flush(c, l.epoll_fd);  // answers before a framing error still go out
+    return keep && flushed;
   };
 
   auto on_readable = [&](Connection& c) {

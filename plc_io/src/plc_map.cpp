@@ -82,7 +82,9 @@ PlcCommands PlcMap::take_commands(TimeNs now) {
   return c;
 }
 
-void PlcMap::report_recipe_change(bool ok) { recipe_outcome_ = ok; }
+void PlcMap::report_recipe_change(bool ok) {
+  if (recipe_in_progress_) recipe_outcome_ = ok;  // an answer to nothing asked is ignored
+}
 
 bool PlcMap::watchdog_expired(TimeNs now) const {
   return config_.plc_watchdog_ns > 0 && now - heartbeat_changed_at_ > config_.plc_watchdog_ns;

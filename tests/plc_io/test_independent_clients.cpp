@@ -7,7 +7,6 @@
 #include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
-#include <regex>
 #include <sstream>
 #include <string>
 #include <sys/wait.h>
@@ -60,12 +59,21 @@ struct Line {
   }
 };
 
-// mbpoll prints "[ref]: \tvalue" per value.
+// mbpoll prints "[ref]: \tvalue" per value. (Parsed by hand: std::regex trips GCC 12 warnings
+// under ASan.)
 std::vector<long long> mbpoll_values(const std::string& out) {
   std::vector<long long> v;
-  static const std::regex line(R"(\[\d+\]:\s+(-?\d+))");
-  for (auto it = std::sregex_iterator(out.begin(), out.end(), line); it != std::sregex_iterator(); ++it)
-    v.push_back(std::stoll((*it)[1]));
+  std::istringstream lines(out);
+  std::string line;
+  while (std::getline(lines, line)) {
+    const auto close = line.find("]:");
+    if (line.empty() || line[0] != '[' || close == std::string::npos) continue;
+    const auto ref = line.substr(1, close - 1);
+    if (ref.empty() || ref.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::istringstream value(line.substr(close + 2));
+    long long x = 0;
+    if (value >> x) v.push_back(x);
+  }
   return v;
 }
 

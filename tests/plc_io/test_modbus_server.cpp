@@ -283,3 +283,30 @@ TEST_CASE("the PLC's writes reach take_commands and the acknowledge comes back o
   plc.send_bytes(read_input_frame(2, reg::ack, 1));
   CHECK(plc.recv_adu(reply_wait_ms) == adu(2, 0, 5, 1, {4, 2, 0, 0x04}));
 }
+
+TEST_CASE("a flood of silent connections does not push out a PLC that polls slowly") {
+  ModbusServerConfig c;
+  c.max_connections = 16;
+  Fixture f(c);
+  TcpClient plc(f.port());
+  plc.send_bytes(read_input_frame(1, 1, 1));
+  expect_good_reply(plc, 1);
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));  // the PLC is now the idlest
+  std::vector<std::unique_ptr<TcpClient>> flood;
+  for (int i = 0; i < 40; ++i) flood.push_back(std::make_unique<TcpClient>(f.port()));
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  const auto t0 = std::chrono::steady_clock::now();
+  plc.send_bytes(read_input_frame(2, 1, 1));
+  expect_good_reply(plc, 2);
+  MESSAGE("PLC reply behind 40 silent connects: " << ms_since(t0) << " ms");
+  CHECK(f.server->stats().closed_full >= 24);
+  CHECK(f.server->stats().open <= 16);
+}
+
+TEST_CASE("answers queued before a framing error are sent before the connection closes") {
+  Fixture f;
+  TcpClient c(f.port());
+  c.send_bytes(concat(read_input_frame(5, 1, 1), adu(6, 0, 0, 1, {})));
+  expect_good_reply(c, 5);
+  CHECK(c.closed_within(reply_wait_ms));
+}

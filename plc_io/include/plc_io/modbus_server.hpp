@@ -21,12 +21,13 @@ namespace plc_io {
 struct ModbusServerConfig {
   std::string bind_address = "127.0.0.1";  // a real line: the PLC network's interface address
   std::uint16_t port = 1502;               // a real line: 502 (needs CAP_NET_BIND_SERVICE); 0: any free
-  std::size_t max_connections = 16;        // when full, the connection idle longest is closed
+  std::size_t max_connections = 16;        // when full: a never-used connection, else the one idle longest, is closed
   TimeNs request_timeout_ns = ns_from_ms(200);  // a started request must be complete by then
   TimeNs idle_timeout_ns = 0;              // 0: idle connections stay open (keepalive finds dead ones)
   bool read_only = false;                  // refuse every write with exception 01
   std::vector<std::string> write_allow_list;  // IPv4 addresses that may write; empty: all may
   int keepalive_idle_s = 10, keepalive_interval_s = 2, keepalive_count = 3;
+  int thread_priority = 0;  // SCHED_FIFO priority of the loop thread (below the actuation's); 0: normal
   PlcMapConfig map;
 };
 
