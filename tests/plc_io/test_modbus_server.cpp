@@ -7,6 +7,9 @@
 #include <memory>
 #include <thread>
 
+#include <fcntl.h>
+#include <sys/resource.h>
+
 #include "conformance_cases.hpp"
 #include "plc_io/modbus_server.hpp"
 #include "tcp_client.hpp"
@@ -52,6 +55,8 @@ void expect_good_reply(TcpClient& c, std::uint16_t tid) {
 TEST_CASE("every malformed request gets its exact answer at once and the request behind it is answered") {
   Fixture f;
   double worst_ms = 0;
+  std::string worst_case;
+  std::vector<double> times;
   int checked = 0;
   for (const auto& k : conformance_cases()) {
     CAPTURE(k.name);
@@ -60,18 +65,22 @@ TEST_CASE("every malformed request gets its exact answer at once and the request
     c.send_bytes(concat(k.frame, read_input_frame(0x7777, 1, 1)));
     if (k.answer == Answer::close) {
       CHECK(c.closed_within(reply_wait_ms));
-      worst_ms = std::max(worst_ms, ms_since(t0));
     } else {
-      if (k.answer == Answer::reply) {
-        CHECK(c.recv_adu(reply_wait_ms) == k.reply);
-        worst_ms = std::max(worst_ms, ms_since(t0));
-      }
+      if (k.answer == Answer::reply) CHECK(c.recv_adu(reply_wait_ms) == k.reply);
       expect_good_reply(c, 0x7777);
+    }
+    const double ms = ms_since(t0);  // the answer (or close), plus the good reply behind it
+    times.push_back(ms);
+    if (ms > worst_ms) {
+      worst_ms = ms;
+      worst_case = k.name;
     }
     ++checked;
   }
   CHECK(checked >= 40);
-  MESSAGE("conformance: " << checked << " cases, slowest answer " << worst_ms << " ms");
+  std::sort(times.begin(), times.end());
+  MESSAGE("conformance: " << checked << " cases, median " << times[times.size() / 2] << " ms, slowest "
+                          << worst_ms << " ms (" << worst_case << ")");
   CHECK(worst_ms < 100.0);  // libmodbus 3.1.6 waits 500 ms here
   CHECK(f.server->stats().exceptions >= 40);
 }
@@ -309,4 +318,25 @@ TEST_CASE("answers queued before a framing error are sent before the connection 
   c.send_bytes(concat(read_input_frame(5, 1, 1), adu(6, 0, 0, 1, {})));
   expect_good_reply(c, 5);
   CHECK(c.closed_within(reply_wait_ms));
+}
+
+TEST_CASE("connections on descriptors above 1024 are served (epoll, not select)") {
+  rlimit lim{};
+  getrlimit(RLIMIT_NOFILE, &lim);
+  if (lim.rlim_cur < 1200) {
+    MESSAGE("SKIPPED: RLIMIT_NOFILE " << lim.rlim_cur << " is too low to reach descriptor 1024");
+    return;
+  }
+  std::vector<int> filler;
+  while (filler.empty() || filler.back() < 1030) filler.push_back(::open("/dev/null", O_RDONLY | O_CLOEXEC));
+  {
+    Fixture f;
+    TcpClient c(f.port());
+    CHECK(c.fd() > 1024);
+    for (std::uint16_t i = 0; i < 5; ++i) {
+      c.send_bytes(read_input_frame(i, 1, 1));
+      expect_good_reply(c, i);
+    }
+  }
+  for (int fd : filler) ::close(fd);
 }

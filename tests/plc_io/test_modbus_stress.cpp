@@ -32,10 +32,11 @@ long rss_kb() {
   return 0;
 }
 
-#if defined(__SANITIZE_ADDRESS__)
-constexpr bool under_asan = true;
+// Sanitizers keep shadow memory and quarantines: RSS says nothing about leaks there.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr bool under_sanitizer = true;
 #else
-constexpr bool under_asan = false;
+constexpr bool under_sanitizer = false;
 #endif
 
 struct Tally {
@@ -118,5 +119,5 @@ TEST_CASE("random and truncated frames from several clients: the server stays up
   CHECK(after.recv_adu(2000) == adu(77, 0, 5, 1, {4, 2, 0x12, 0x34}));
   for (int i = 0; i < 100 && server.stats().open > 1; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
   CHECK(server.stats().open <= 1 + 4);  // the four clients' last connections may linger until closed
-  if (!under_asan) CHECK(rss_after - rss_before < 4096);
+  if (!under_sanitizer) CHECK(rss_after - rss_before < 4096);
 }
