@@ -1,7 +1,8 @@
 // Benchmarks for the PLC side. Prints one JSON object:
 // - modbus: read latency (p50/p99/max) of 16 clients polling the whole input block at 100 Hz while
 //   a frame loop runs flat out, and the loop's throughput with and without the clients, measured
-//   in alternating 1 s rounds in the same run (medians). The frame loop is a stand-in for the
+//   in alternating 1 s rounds in the same run (medians), and the server thread's CPU time (the
+//   cost that the loop loses when the cores are saturated; robust on a shared machine). The frame loop is a stand-in for the
 //   cell's: per frame a 320x240 8-bit image, NCC template matching of a 32x32 template
 //   (cv::matchTemplate, one thread) and the cell's publish + take_commands. (The simulated line's
 //   run cannot be linked here yet; swap run_line() for cell::app::run_simulated_line when it can.)
@@ -22,6 +23,9 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -81,6 +85,28 @@ double run_line(double seconds, ModbusServer* server = nullptr) {
   return frames / std::chrono::duration<double>(steady::now() - t0).count();
 }
 
+// CPU seconds used so far by this process's thread called `name` (from /proc/self/task).
+double thread_cpu_s(const char* name) {
+  for (const auto& e : std::filesystem::directory_iterator("/proc/self/task")) {
+    std::ifstream comm(e.path() / "comm");
+    std::string n;
+    std::getline(comm, n);
+    if (n != name) continue;
+    std::ifstream st(e.path() / "stat");
+    std::string line;
+    std::getline(st, line);
+    std::istringstream rest(line.substr(line.rfind(')') + 2));
+    std::string field;
+    long long utime = 0, stime = 0;
+    for (int i = 3; i <= 15 && rest >> field; ++i) {
+      if (i == 14) utime = std::stoll(field);
+      if (i == 15) stime = std::stoll(field);
+    }
+    return static_cast<double>(utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
+  }
+  return 0;
+}
+
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v.empty() ? 0.0 : v[v.size() / 2];
@@ -127,6 +153,20 @@ void poller(std::uint16_t port, std::atomic<bool>& stop, std::atomic<bool>& acti
   out.v.insert(out.v.end(), mine.begin(), mine.end());
 }
 
+// CPU time stolen by the hypervisor (and all CPU time), in jiffies, from /proc/stat.
+std::pair<long long, long long> steal_and_total() {
+  FILE* f = std::fopen("/proc/stat", "r");
+  long long v[8] = {};
+  if (f) {
+    if (std::fscanf(f, "cpu %lld %lld %lld %lld %lld %lld %lld %lld", &v[0], &v[1], &v[2], &v[3], &v[4], &v[5],
+                    &v[6], &v[7]) != 8) v[7] = 0;
+    std::fclose(f);
+  }
+  long long total = 0;
+  for (long long x : v) total += x;
+  return {v[7], total};
+}
+
 struct NullOutput final : RejectOutput {
   std::string name() const override { return "null"; }
   IoStatus open() override { return {}; }
@@ -169,6 +209,8 @@ struct Peer {
 
 std::string lateness(bool through_modbus, bool loaded) {
   SteadyClock clock;
+  bool fifo = false;
+  const auto steal0 = steal_and_total();
   ActuatorConfig ac;
   ac.pulse_ns = ns_from_ms(1);
   Dist d;
@@ -192,6 +234,7 @@ std::string lateness(bool through_modbus, bool loaded) {
     if (!out->open().ok()) std::abort();
     Actuator act(*out, clock, ac);
     act.start();
+    fifo = act.realtime();
     const TimeNs t0 = clock.now() + ns_from_ms(50);
     for (int i = 0; i < pulses; ++i) {
       due.push_back(t0 + ns_from_ms(5.0 * i + 0.37 * (i % 7)));
@@ -210,7 +253,14 @@ std::string lateness(bool through_modbus, bool loaded) {
   }
   loading = false;
   if (load.joinable()) load.join();
-  return d.json();
+  const auto steal1 = steal_and_total();
+  const double steal_pct = 100.0 * static_cast<double>(steal1.first - steal0.first) /
+                           static_cast<double>(std::max(1LL, steal1.second - steal0.second));
+  auto j = d.json();
+  j.pop_back();
+  char extra[96];
+  std::snprintf(extra, sizeof extra, ", \"sched_fifo\": %s, \"cpu_steal_pct\": %.1f}", fifo ? "true" : "false", steal_pct);
+  return j + extra;
 }
 
 }  // namespace
@@ -233,13 +283,18 @@ int main(int argc, char** argv) {
   std::vector<std::thread> clients;
   for (int i = 0; i < 16; ++i) clients.emplace_back([&] { poller(server.port(), stop, active, latency, m); });
   std::vector<double> without, with;
+  double cpu_without = 0, cpu_with = 0;
   for (int r = 0; r < rounds; ++r) {
     active = false;
     std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    double c0 = thread_cpu_s("modbus-server");
     without.push_back(run_line(1.0, &server));
+    cpu_without += thread_cpu_s("modbus-server") - c0;
     active = true;
     std::this_thread::sleep_for(std::chrono::milliseconds(30));
+    c0 = thread_cpu_s("modbus-server");
     with.push_back(run_line(1.0, &server));
+    cpu_with += thread_cpu_s("modbus-server") - c0;
   }
   stop = true;
   for (auto& c : clients) c.join();
@@ -250,7 +305,9 @@ int main(int argc, char** argv) {
   std::printf("    \"read_latency_ms\": %s,\n", latency.json().c_str());
   std::printf("    \"rounds\": %d, \"loop_fps_without_clients_median\": %.1f, \"loop_fps_with_clients_median\": %.1f,\n",
               rounds, fps_without, fps_with);
-  std::printf("    \"throughput_loss_pct\": %.2f},\n", 100.0 * (1.0 - fps_with / fps_without));
+  std::printf("    \"throughput_loss_pct\": %.2f,\n", 100.0 * (1.0 - fps_with / fps_without));
+  std::printf("    \"server_thread_cpu_pct_of_one_core\": {\"without_clients\": %.2f, \"with_16_clients\": %.2f}},\n",
+              100.0 * cpu_without / rounds, 100.0 * cpu_with / rounds);
   std::printf("  \"actuation_lateness_ms\": {\n");
   std::printf("    \"null_output_idle\": %s,\n", lateness(false, false).c_str());
   std::printf("    \"null_output_line_running\": %s,\n", lateness(false, true).c_str());

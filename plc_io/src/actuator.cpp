@@ -124,7 +124,7 @@ void Actuator::start() {
   if (config_.try_realtime_priority) {
     sched_param sp{};
     sp.sched_priority = 80;
-    (void)pthread_setschedparam(thread_.native_handle(), SCHED_FIFO, &sp);  // not allowed: runs as is
+    realtime_ = pthread_setschedparam(thread_.native_handle(), SCHED_FIFO, &sp) == 0;  // else runs as is
   }
 }
 
@@ -159,6 +159,7 @@ std::optional<TimeNs> Actuator::next_time_due(TimeNs now, const BeltSample* belt
 }
 
 void Actuator::run() {
+  pthread_setname_np(pthread_self(), "actuation");
   std::unique_lock lock(mutex_);
   while (running_) {
     if (queue_.empty()) {

@@ -39,6 +39,7 @@ struct Connection {
   TimeNs request_started = -1;  // first byte of the request being received; -1: none
   TimeNs last_activity = 0;
   std::uint64_t answered = 0;  // requests answered (valid or exception)
+  bool want_out = false;       // EPOLLOUT registered (a reply is waiting for socket space)
   std::vector<std::uint8_t> tx;
 };
 
@@ -168,16 +169,20 @@ bool flush(Connection& c, int epoll_fd) {
     }
     c.tx.erase(c.tx.begin(), c.tx.begin() + n);
   }
-  epoll_event ev{};
-  ev.events = EPOLLIN | EPOLLRDHUP | (c.tx.empty() ? 0u : static_cast<std::uint32_t>(EPOLLOUT));
-  ev.data.fd = c.fd;
-  epoll_ctl(epoll_fd, EPOLL_CTL_MOD, c.fd, &ev);
+  if (c.want_out != !c.tx.empty()) {  // only when the interest changes: one syscall less per reply
+    c.want_out = !c.tx.empty();
+    epoll_event ev{};
+    ev.events = EPOLLIN | EPOLLRDHUP | (c.want_out ? static_cast<std::uint32_t>(EPOLLOUT) : 0u);
+    ev.data.fd = c.fd;
+    epoll_ctl(epoll_fd, EPOLL_CTL_MOD, c.fd, &ev);
+  }
   return c.tx.size() <= tx_limit_bytes;
 }
 
 }  // namespace
 
 void ModbusServer::run() {
+  pthread_setname_np(pthread_self(), "modbus-server");
   auto& l = *loop_;
   std::array<epoll_event, 64> events{};
   std::array<std::uint8_t, modbus::max_adu_bytes> reply{};

@@ -54,6 +54,7 @@ class Actuator {
   std::vector<FiredPulse> take_fired();
   std::size_t pending() const;
   std::uint64_t inhibited() const;
+  bool realtime() const { return realtime_; }  // SCHED_FIFO was granted to the thread
 
  private:
   struct Entry {
@@ -79,6 +80,7 @@ class Actuator {
   std::thread thread_;
   BeltSample last_sample_{};
   bool have_sample_ = false;
+  bool realtime_ = false;
 };
 
 }  // namespace plc_io
