@@ -340,3 +340,22 @@ TEST_CASE("connections on descriptors above 1024 are served (epoll, not select)"
   }
   for (int fd : filler) ::close(fd);
 }
+
+TEST_CASE("a client that sends requests but never reads its replies is closed; the others are served") {
+  Fixture f;
+  TcpClient hog(f.port());
+  const int small = 4096;  // small buffers, so the backlog builds up at the server quickly
+  setsockopt(hog.fd(), SOL_SOCKET, SO_RCVBUF, &small, sizeof small);
+  std::vector<std::uint8_t> burst;
+  for (std::uint16_t i = 0; i < 1000; ++i) burst = concat(burst, read_input_frame(i, 0, reg::input_count));
+  TcpClient good(f.port());
+  bool hog_closed = false;
+  for (int round = 0; round < 200 && !hog_closed; ++round) {
+    const ssize_t n = ::send(hog.fd(), burst.data(), burst.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+    if (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK) hog_closed = true;
+    good.send_bytes(read_input_frame(static_cast<std::uint16_t>(round), 1, 1));
+    expect_good_reply(good, static_cast<std::uint16_t>(round));
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  CHECK(hog_closed);
+}
