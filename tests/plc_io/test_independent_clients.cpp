@@ -178,3 +178,20 @@ TEST_CASE("mbpoll reads the test values, runs the handshakes, and its counters m
   CHECK(line.cell->resets() == 1);
   CHECK(table.active_recipe == 5);
 }
+
+TEST_CASE("with the word order swapped in config, mbpoll's default (low word first) reads the test values") {
+  if (!have("command -v mbpoll >/dev/null")) {
+    MESSAGE("SKIPPED: mbpoll is not installed");
+    return;
+  }
+  SteadyClock clock;
+  ModbusServerConfig c;
+  c.port = 0;
+  c.map.word_order = WordOrder::low_first;
+  ModbusServer server(c, clock);
+  REQUIRE(server.start().ok());
+  const Mbpoll mb{server.port()};
+  CHECK(mb.read("3:int", 2, 1)[0] == 0x12345678);
+  const auto r = run(mb.base() + "-t 3:float -r 4 -c 1 127.0.0.1");
+  CHECK(r.out.find("1234.5") != std::string::npos);
+}
