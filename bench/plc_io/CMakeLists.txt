@@ -1,5 +1,5 @@
-# bench_plc_io: Modbus read latency with 16 clients polling while a frame loop runs flat out, the
-# loop's throughput with and without them, and the actuation thread's lateness. Prints JSON.
+# bench_plc_io: Modbus read latency with 16 clients polling while the simulated line runs flat
+# out, the line's throughput with and without them, and the actuation thread's lateness. JSON.
 add_executable(bench_plc_io bench_modbus.cpp)
-target_link_libraries(bench_plc_io PRIVATE plc_io opencv_core opencv_imgproc)
+target_link_libraries(bench_plc_io PRIVATE cell_app plc_io)
 cell_target_defaults(bench_plc_io)

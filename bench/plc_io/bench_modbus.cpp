@@ -1,11 +1,10 @@
 // Benchmarks for the PLC side. Prints one JSON object:
 // - modbus: read latency (p50/p99/max) of 16 clients polling the whole input block at 100 Hz while
-//   a frame loop runs flat out, and the loop's throughput with and without the clients, measured
-//   in alternating 1 s rounds in the same run (medians), and the server thread's CPU time (the
-//   cost that the loop loses when the cores are saturated; robust on a shared machine). The frame loop is a stand-in for the
-//   cell's: per frame a 320x240 8-bit image, NCC template matching of a 32x32 template
-//   (cv::matchTemplate, one thread) and the cell's publish + take_commands. (The simulated line's
-//   run cannot be linked here yet; swap run_line() for cell::app::run_simulated_line when it can.)
+//   the simulated line runs flat out (virtual time, gears), and the line's frame throughput with
+//   and without the clients, measured in alternating rounds of about 1 s in the same run
+//   (medians), plus the server thread's CPU time (what the line loses when the cores are
+//   saturated; robust on a shared machine). The server is not wired into the line yet, so a
+//   publisher thread plays the wired cell: publish + take_commands at 1 kHz, in both conditions.
 // - actuation: the real-time actuation thread's lateness distribution (absolute-time sleeps),
 //   idle and while the simulated line runs, through a no-op output and through a Modbus coil to
 //   a libmodbus peer on loopback (lateness measured at the peer).
@@ -31,8 +30,7 @@
 #include <thread>
 #include <vector>
 
-#include <opencv2/core.hpp>
-#include <opencv2/imgproc.hpp>
+#include "cell/app/sim_run.hpp"
 #include "plc_io/actuator.hpp"
 #include "plc_io/modbus_coil_reject_output.hpp"
 #include "plc_io/modbus_server.hpp"
@@ -57,34 +55,6 @@ struct Dist {
   }
 };
 
-// The frame loop stand-in, flat out for `seconds`; returns frames per second. `server` may be null.
-double run_line(double seconds, ModbusServer* server = nullptr) {
-  cv::Mat frame(240, 320, CV_8UC1), result;
-  cv::Mat templ(32, 32, CV_8UC1);
-  cv::randu(templ, 0, 255);
-  CellSnapshot s;
-  const auto t0 = steady::now();
-  const auto end = t0 + std::chrono::duration<double>(seconds);
-  int frames = 0;
-  for (; steady::now() < end; ++frames) {
-    cv::randu(frame, 0, 255);
-    templ.copyTo(frame(cv::Rect(10 + frames % 250, 100, 32, 32)));
-    cv::matchTemplate(frame, templ, result, cv::TM_CCOEFF_NORMED);
-    double best = 0;
-    cv::minMaxLoc(result, nullptr, &best);
-    if (server) {
-      ++s.counters.total;
-      s.sequence = static_cast<std::uint32_t>(frames);
-      InspectionResult r;
-      r.sequence = s.sequence;
-      r.score = static_cast<float>(best);
-      server->publish(s, std::span(&r, 1));
-      (void)server->take_commands();
-    }
-  }
-  return frames / std::chrono::duration<double>(steady::now() - t0).count();
-}
-
 // CPU seconds used so far by this process's thread called `name` (from /proc/self/task).
 double thread_cpu_s(const char* name) {
   for (const auto& e : std::filesystem::directory_iterator("/proc/self/task")) {
@@ -105,6 +75,17 @@ double thread_cpu_s(const char* name) {
     return static_cast<double>(utime + stime) / static_cast<double>(sysconf(_SC_CLK_TCK));
   }
   return 0;
+}
+
+// The simulated line flat out under virtual time: `parts` gears; returns frames per wall second.
+double run_sim_line(int parts) {
+  cell::app::SimRunOptions o;
+  o.parts = parts;
+  o.product = "gears";
+  const auto r = cell::app::run_simulated_line(o, false);
+  std::uint64_t frames = 0;
+  for (const auto& t : r.tables) frames += t.counters.frames;
+  return static_cast<double>(frames) / std::max(r.elapsed_s, 1e-9);
 }
 
 double median(std::vector<double> v) {
@@ -216,7 +197,7 @@ std::string lateness(bool through_modbus, bool loaded) {
   Dist d;
   std::thread load;
   std::atomic<bool> loading{loaded};
-  if (loaded) load = std::thread([&] { while (loading) run_line(0.2); });
+  if (loaded) load = std::thread([&] { while (loading) run_sim_line(10); });
   constexpr int pulses = 400;
   std::vector<TimeNs> due;
   {
@@ -267,7 +248,6 @@ std::string lateness(bool through_modbus, bool loaded) {
 
 int main(int argc, char** argv) {
   const int rounds = argc > 1 ? std::atoi(argv[1]) : 6;
-  cv::setNumThreads(1);  // one frame loop on one core, like the cell's processing thread
   SteadyClock clock;
   ModbusServerConfig cfg;
   cfg.port = 0;
@@ -282,29 +262,47 @@ int main(int argc, char** argv) {
   std::mutex m;
   std::vector<std::thread> clients;
   for (int i = 0; i < 16; ++i) clients.emplace_back([&] { poller(server.port(), stop, active, latency, m); });
+  std::thread publisher([&] {  // the wired cell's side of the server
+    CellSnapshot snap;
+    while (!stop) {
+      ++snap.counters.total;
+      InspectionResult r;
+      r.sequence = ++snap.sequence;
+      server.publish(snap, std::span(&r, 1));
+      (void)server.take_commands();
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+  });
+  // Parts per round for about one second of line.
+  const auto t_cal = steady::now();
+  (void)run_sim_line(10);
+  const double s_per_part = std::chrono::duration<double>(steady::now() - t_cal).count() / 10;
+  const int parts = std::max(5, static_cast<int>(1.0 / s_per_part));
   std::vector<double> without, with;
   double cpu_without = 0, cpu_with = 0;
   for (int r = 0; r < rounds; ++r) {
     active = false;
     std::this_thread::sleep_for(std::chrono::milliseconds(30));
     double c0 = thread_cpu_s("modbus-server");
-    without.push_back(run_line(1.0, &server));
+    without.push_back(run_sim_line(parts));
     cpu_without += thread_cpu_s("modbus-server") - c0;
     active = true;
     std::this_thread::sleep_for(std::chrono::milliseconds(30));
     c0 = thread_cpu_s("modbus-server");
-    with.push_back(run_line(1.0, &server));
+    with.push_back(run_sim_line(parts));
     cpu_with += thread_cpu_s("modbus-server") - c0;
   }
   stop = true;
   for (auto& c : clients) c.join();
+  publisher.join();
   server.stop();
   const double fps_without = median(without), fps_with = median(with);
   std::printf("{\n  \"modbus\": {\"clients\": 16, \"poll_hz\": 100, \"registers_per_read\": 56, \"server_priority\": %d,\n",
               cfg.thread_priority);
   std::printf("    \"read_latency_ms\": %s,\n", latency.json().c_str());
-  std::printf("    \"rounds\": %d, \"loop_fps_without_clients_median\": %.1f, \"loop_fps_with_clients_median\": %.1f,\n",
-              rounds, fps_without, fps_with);
+  std::printf("    \"rounds\": %d, \"parts_per_round\": %d, \"line_fps_without_clients_median\": %.1f,\n", rounds,
+              parts, fps_without);
+  std::printf("    \"line_fps_with_clients_median\": %.1f,\n", fps_with);
   std::printf("    \"throughput_loss_pct\": %.2f,\n", 100.0 * (1.0 - fps_with / fps_without));
   std::printf("    \"server_thread_cpu_pct_of_one_core\": {\"without_clients\": %.2f, \"with_16_clients\": %.2f}},\n",
               100.0 * cpu_without / rounds, 100.0 * cpu_with / rounds);
