@@ -7,7 +7,6 @@
 #include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
-#include <regex>
 #include <sstream>
 #include <string>
 #include <sys/wait.h>
@@ -60,12 +59,21 @@ struct Line {
   }
 };
 
-// mbpoll prints "[ref]: \tvalue" per value.
+// mbpoll prints "[ref]: \tvalue" per value. (Parsed by hand: std::regex trips GCC 12 warnings
+// under ASan.)
 std::vector<long long> mbpoll_values(const std::string& out) {
   std::vector<long long> v;
-  static const std::regex line(R"(\[\d+\]:\s+(-?\d+))");
-  for (auto it = std::sregex_iterator(out.begin(), out.end(), line); it != std::sregex_iterator(); ++it)
-    v.push_back(std::stoll((*it)[1]));
+  std::istringstream lines(out);
+  std::string line;
+  while (std::getline(lines, line)) {
+    const auto close = line.find("]:");
+    if (line.empty() || line[0] != '[' || close == std::string::npos) continue;
+    const auto ref = line.substr(1, close - 1);
+    if (ref.empty() || ref.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::istringstream value(line.substr(close + 2));
+    long long x = 0;
+    if (value >> x) v.push_back(x);
+  }
   return v;
 }
 
@@ -169,4 +177,21 @@ TEST_CASE("mbpoll reads the test values, runs the handshakes, and its counters m
   CHECK(counts == mine);
   CHECK(line.cell->resets() == 1);
   CHECK(table.active_recipe == 5);
+}
+
+TEST_CASE("with the word order swapped in config, mbpoll's default (low word first) reads the test values") {
+  if (!have("command -v mbpoll >/dev/null")) {
+    MESSAGE("SKIPPED: mbpoll is not installed");
+    return;
+  }
+  SteadyClock clock;
+  ModbusServerConfig c;
+  c.port = 0;
+  c.map.word_order = WordOrder::low_first;
+  ModbusServer server(c, clock);
+  REQUIRE(server.start().ok());
+  const Mbpoll mb{server.port()};
+  CHECK(mb.read("3:int", 2, 1)[0] == 0x12345678);
+  const auto r = run(mb.base() + "-t 3:float -r 4 -c 1 127.0.0.1");
+  CHECK(r.out.find("1234.5") != std::string::npos);
 }

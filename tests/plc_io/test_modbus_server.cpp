@@ -7,6 +7,9 @@
 #include <memory>
 #include <thread>
 
+#include <fcntl.h>
+#include <sys/resource.h>
+
 #include "conformance_cases.hpp"
 #include "plc_io/modbus_server.hpp"
 #include "tcp_client.hpp"
@@ -52,6 +55,8 @@ void expect_good_reply(TcpClient& c, std::uint16_t tid) {
 TEST_CASE("every malformed request gets its exact answer at once and the request behind it is answered") {
   Fixture f;
   double worst_ms = 0;
+  std::string worst_case;
+  std::vector<double> times;
   int checked = 0;
   for (const auto& k : conformance_cases()) {
     CAPTURE(k.name);
@@ -60,18 +65,22 @@ TEST_CASE("every malformed request gets its exact answer at once and the request
     c.send_bytes(concat(k.frame, read_input_frame(0x7777, 1, 1)));
     if (k.answer == Answer::close) {
       CHECK(c.closed_within(reply_wait_ms));
-      worst_ms = std::max(worst_ms, ms_since(t0));
     } else {
-      if (k.answer == Answer::reply) {
-        CHECK(c.recv_adu(reply_wait_ms) == k.reply);
-        worst_ms = std::max(worst_ms, ms_since(t0));
-      }
+      if (k.answer == Answer::reply) CHECK(c.recv_adu(reply_wait_ms) == k.reply);
       expect_good_reply(c, 0x7777);
+    }
+    const double ms = ms_since(t0);  // the answer (or close), plus the good reply behind it
+    times.push_back(ms);
+    if (ms > worst_ms) {
+      worst_ms = ms;
+      worst_case = k.name;
     }
     ++checked;
   }
   CHECK(checked >= 40);
-  MESSAGE("conformance: " << checked << " cases, slowest answer " << worst_ms << " ms");
+  std::sort(times.begin(), times.end());
+  MESSAGE("conformance: " << checked << " cases, median " << times[times.size() / 2] << " ms, slowest "
+                          << worst_ms << " ms (" << worst_case << ")");
   CHECK(worst_ms < 100.0);  // libmodbus 3.1.6 waits 500 ms here
   CHECK(f.server->stats().exceptions >= 40);
 }
@@ -252,4 +261,101 @@ TEST_CASE("sixteen clients polling at once are all answered") {
   for (auto& t : ts) t.join();
   CHECK(answered == 16 * 50);
   CHECK(f.server->stats().closed_full == 0);
+}
+
+TEST_CASE("an idle timeout, when configured, closes connections that stay silent") {
+  ModbusServerConfig c;
+  c.idle_timeout_ns = ns_from_ms(100);
+  Fixture f(c);
+  TcpClient idle(f.port());
+  TcpClient busy(f.port());
+  for (std::uint16_t i = 0; i < 30; ++i) {
+    busy.send_bytes(read_input_frame(i, 1, 1));
+    expect_good_reply(busy, i);
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  CHECK(idle.closed_within(reply_wait_ms));
+  busy.send_bytes(read_input_frame(99, 1, 1));
+  expect_good_reply(busy, 99);
+}
+
+TEST_CASE("the PLC's writes reach take_commands and the acknowledge comes back over the wire") {
+  Fixture f;
+  TcpClient plc(f.port());
+  plc.send_bytes(req(1, 1, {16, 0, 0, 0, 3, 6, 0, 0x04, 0, 9, 0, 1}));  // reset counters, recipe 9, beat 1
+  CHECK(plc.recv_adu(reply_wait_ms) == req(1, 1, {16, 0, 0, 0, 3}));
+  const auto cmd = f.server->take_commands();
+  CHECK(cmd.reset_counters);
+  CHECK(cmd.requested_recipe == 9);
+  CHECK(cmd.plc_heartbeat == 1);
+  f.server->publish(CellSnapshot{});
+  plc.send_bytes(read_input_frame(2, reg::ack, 1));
+  CHECK(plc.recv_adu(reply_wait_ms) == adu(2, 0, 5, 1, {4, 2, 0, 0x04}));
+}
+
+TEST_CASE("a flood of silent connections does not push out a PLC that polls slowly") {
+  ModbusServerConfig c;
+  c.max_connections = 16;
+  Fixture f(c);
+  TcpClient plc(f.port());
+  plc.send_bytes(read_input_frame(1, 1, 1));
+  expect_good_reply(plc, 1);
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));  // the PLC is now the idlest
+  std::vector<std::unique_ptr<TcpClient>> flood;
+  for (int i = 0; i < 40; ++i) flood.push_back(std::make_unique<TcpClient>(f.port()));
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  const auto t0 = std::chrono::steady_clock::now();
+  plc.send_bytes(read_input_frame(2, 1, 1));
+  expect_good_reply(plc, 2);
+  MESSAGE("PLC reply behind 40 silent connects: " << ms_since(t0) << " ms");
+  CHECK(f.server->stats().closed_full >= 24);
+  CHECK(f.server->stats().open <= 16);
+}
+
+TEST_CASE("answers queued before a framing error are sent before the connection closes") {
+  Fixture f;
+  TcpClient c(f.port());
+  c.send_bytes(concat(read_input_frame(5, 1, 1), adu(6, 0, 0, 1, {})));
+  expect_good_reply(c, 5);
+  CHECK(c.closed_within(reply_wait_ms));
+}
+
+TEST_CASE("connections on descriptors above 1024 are served (epoll, not select)") {
+  rlimit lim{};
+  getrlimit(RLIMIT_NOFILE, &lim);
+  if (lim.rlim_cur < 1200) {
+    MESSAGE("SKIPPED: RLIMIT_NOFILE " << lim.rlim_cur << " is too low to reach descriptor 1024");
+    return;
+  }
+  std::vector<int> filler;
+  while (filler.empty() || filler.back() < 1030) filler.push_back(::open("/dev/null", O_RDONLY | O_CLOEXEC));
+  {
+    Fixture f;
+    TcpClient c(f.port());
+    CHECK(c.fd() > 1024);
+    for (std::uint16_t i = 0; i < 5; ++i) {
+      c.send_bytes(read_input_frame(i, 1, 1));
+      expect_good_reply(c, i);
+    }
+  }
+  for (int fd : filler) ::close(fd);
+}
+
+TEST_CASE("a client that sends requests but never reads its replies is closed; the others are served") {
+  Fixture f;
+  TcpClient hog(f.port());
+  const int small = 4096;  // small buffers, so the backlog builds up at the server quickly
+  setsockopt(hog.fd(), SOL_SOCKET, SO_RCVBUF, &small, sizeof small);
+  std::vector<std::uint8_t> burst;
+  for (std::uint16_t i = 0; i < 1000; ++i) burst = concat(burst, read_input_frame(i, 0, reg::input_count));
+  TcpClient good(f.port());
+  bool hog_closed = false;
+  for (int round = 0; round < 200 && !hog_closed; ++round) {
+    const ssize_t n = ::send(hog.fd(), burst.data(), burst.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+    if (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK) hog_closed = true;
+    good.send_bytes(read_input_frame(static_cast<std::uint16_t>(round), 1, 1));
+    expect_good_reply(good, static_cast<std::uint16_t>(round));
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  CHECK(hog_closed);
 }
