@@ -110,10 +110,11 @@ double value_noise_1d(double x, std::uint64_t seed, int period) {
 }
 
 Pose make_pose(double px_per_mm, double angle_deg, double half_u_mm, double half_v_mm,
-               cv::Size& sprite_size) {
+               cv::Size& sprite_size, bool round_part) {
   Pose pose(px_per_mm, angle_deg, {0.0, 0.0});
-  const double ex = std::abs(pose.cos_a) * half_u_mm + std::abs(pose.sin_a) * half_v_mm;
-  const double ey = std::abs(pose.sin_a) * half_u_mm + std::abs(pose.cos_a) * half_v_mm;
+  double ex = std::abs(pose.cos_a) * half_u_mm + std::abs(pose.sin_a) * half_v_mm;
+  double ey = std::abs(pose.sin_a) * half_u_mm + std::abs(pose.cos_a) * half_v_mm;
+  if (round_part) ex = ey = half_u_mm;
   constexpr double kMarginPx = 3.0;  // keeps the outer ring transparent after anti-aliasing
   const int hx = static_cast<int>(std::ceil(ex * px_per_mm + kMarginPx));
   const int hy = static_cast<int>(std::ceil(ey * px_per_mm + kMarginPx));

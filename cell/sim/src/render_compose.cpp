@@ -119,8 +119,8 @@ void finish(const cv::Mat& buf, const Optics& optics, cv::Mat& frame) {
       for (int k = 0; k < n; ++k) {
         float v = b[x + k] * gain;
         if (sigma > 0) v += sigma * q[static_cast<std::size_t>((h >> (16 * k)) & 0xffffU)];
-        v = std::clamp(v, 0.0f, 255.0f);
-        o[x + k] = static_cast<std::uint8_t>(v + 0.5f);
+        // Round half to even: rounding halves up would bias every exactly-interpolated half level.
+        o[x + k] = static_cast<std::uint8_t>(std::lrint(std::clamp(v, 0.0f, 255.0f)));
       }
     }
   }

@@ -80,10 +80,11 @@ struct Pose {
   }
 };
 
-// Sprite sized to hold a part whose local extent is +-half_u x +-half_v at the pose's angle,
-// with the part centre on a pixel centre.
+// Sprite sized to hold a part whose local extent is +-half_u x +-half_v at the pose's angle (or,
+// for a round part, a circle of radius half_u whatever the angle), with the part centre on a pixel
+// centre.
 Pose make_pose(double px_per_mm, double angle_deg, double half_u_mm, double half_v_mm,
-               cv::Size& sprite_size);
+               cv::Size& sprite_size, bool round_part = false);
 
 // What a shader returns for one supersample.
 struct Sample {

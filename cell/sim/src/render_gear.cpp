@@ -219,7 +219,7 @@ void shade_edges(Canvas& c, double px_per_mm) {
 
 Sprite render_gear(const PartLook& look, double px_per_mm) {
   cv::Size size;
-  const Pose pose = make_pose(px_per_mm, look.angle_deg, kTipR, kTipR, size);
+  const Pose pose = make_pose(px_per_mm, look.angle_deg, kTipR, kTipR, size, true);
   const GearDefect defect = make_defect(look);
   const std::uint64_t grain_seed = mix64(look.seed ^ 0x9a1aULL);
   Canvas canvas = supersample(pose, size, [&](double u, double v, double wx, double wy) {
