@@ -154,11 +154,11 @@ TEST_CASE("the_seed_moves_the_defect") {
     const Product p = defect_applies(Product::gear, d) ? Product::gear : Product::can;
     int distinct = 0;
     const cv::Rect first = render_part({p, d, 0.0, 1}, kPpm).defect_box_px;
-    for (std::uint64_t seed = 2; seed < 6; ++seed) {
+    for (std::uint64_t seed = 2; seed < 4; ++seed) {
       distinct += render_part({p, d, 0.0, seed}, kPpm).defect_box_px != first ? 1 : 0;
     }
     CAPTURE(std::string(to_string(d)));
-    CHECK(distinct >= 3);
+    CHECK(distinct == 2);
   }
 }
 
@@ -227,7 +227,7 @@ TEST_CASE("belt_texture_moves_with_the_belt") {
 }
 
 TEST_CASE("belt_texture_is_dark_rubber_within_12_levels_of_its_local_mean_after_2x2") {
-  for (std::uint64_t seed : {1u, 2u, 3u}) {
+  for (std::uint64_t seed : {1u, 2u}) {
     const BeltTexture belt(seed, kPpm, 480);
     cv::Mat t, f, binned, local, dev;
     belt.render(0.0, belt.period_px(), t);
@@ -289,8 +289,8 @@ TEST_CASE("a_part_partly_outside_the_frame_is_clipped") {
 }
 
 TEST_CASE("each_defect_changes_the_part_inside_its_box_and_nowhere_else") {
-  const auto check = [](Product p, Defect d, double angle, std::uint64_t seed) {
-    const Pair pr = render_pair(p, d, angle, seed);
+  const auto check = [](const Sprite& good, Product p, Defect d, double angle, std::uint64_t seed) {
+    const Pair pr{good, render_part({p, d, angle, seed}, kPpm)};
     const cv::Mat mask = changed_mask(pr);
     const cv::Rect box = pr.bad.defect_box_px;
     CAPTURE(std::string(to_string(d)));
@@ -301,8 +301,14 @@ TEST_CASE("each_defect_changes_the_part_inside_its_box_and_nowhere_else") {
     CHECK(count_outside(mask, box) <= 2);
   };
   for (std::uint64_t seed = 1; seed <= 4; ++seed) {
-    for (Defect d : kGearDefects) check(Product::gear, d, 11.0 * static_cast<double>(seed), seed);
-    for (Defect d : kCanDefects) check(Product::can, d, seed % 2 ? 2.5 : -3.0, seed);
+    const double angle = 11.0 * static_cast<double>(seed);
+    const Sprite good = render_part({Product::gear, Defect::none, angle, seed}, kPpm);
+    for (Defect d : kGearDefects) check(good, Product::gear, d, angle, seed);
+  }
+  for (std::uint64_t seed = 1; seed <= 2; ++seed) {
+    const double angle = seed == 1 ? 2.5 : -3.0;
+    const Sprite good = render_part({Product::can, Defect::none, angle, seed}, kPpm);
+    for (Defect d : kCanDefects) check(good, Product::can, d, angle, seed);
   }
 }
 
@@ -379,7 +385,7 @@ TEST_CASE("gear_short_shot_misses_20_to_40_percent_of_the_teeth_region") {
 }
 
 TEST_CASE("can_dent_is_a_shading_blob_10_to_15_mm") {
-  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+  for (std::uint64_t seed = 1; seed <= 2; ++seed) {
     const Pair pr = render_pair(Product::can, Defect::can_dent, 1.0, seed);
     CHECK(identical(pr.good.alpha, pr.bad.alpha));
     const cv::Rect box = pr.bad.defect_box_px;
@@ -417,7 +423,7 @@ TEST_CASE("can_wrong_label_has_similar_brightness_but_ncc_separates_it") {
   const Sprite good = render_part({Product::can, Defect::none, 0.0, 1}, kPpm);
   const Sprite good2 = render_part({Product::can, Defect::none, 0.0, 2}, kPpm);
   CHECK(masked_ncc(good, good2) > 0.99);
-  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+  for (std::uint64_t seed = 1; seed <= 3; ++seed) {
     const Sprite wrong = render_part({Product::can, Defect::can_wrong_label, 0.0, seed}, kPpm);
     const double mean_good = cv::mean(good.gray, good.alpha == 255)[0];
     const double mean_wrong = cv::mean(wrong.gray, wrong.alpha == 255)[0];

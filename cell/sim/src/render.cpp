@@ -124,12 +124,16 @@ Pose make_pose(double px_per_mm, double angle_deg, double half_u_mm, double half
 }
 
 Sprite downsample(const Canvas& canvas, cv::Point2d center_px) {
-  cv::Mat premult;
-  cv::multiply(canvas.gray, canvas.coverage, premult);
+  Canvas premult{cv::Mat(), canvas.coverage};
+  cv::multiply(canvas.gray, canvas.coverage, premult.gray);
+  return downsample_premultiplied(premult, center_px);
+}
+
+Sprite downsample_premultiplied(const Canvas& canvas, cv::Point2d center_px) {
   const cv::Size small(canvas.gray.cols / kSupersample, canvas.gray.rows / kSupersample);
   cv::Mat p_small;
   cv::Mat a_small;
-  cv::resize(premult, p_small, small, 0, 0, cv::INTER_AREA);
+  cv::resize(canvas.gray, p_small, small, 0, 0, cv::INTER_AREA);
   cv::resize(canvas.coverage, a_small, small, 0, 0, cv::INTER_AREA);
   Sprite s;
   s.gray.create(small, CV_8UC1);

@@ -28,7 +28,7 @@ cv::Mat blur_periodic_x(const cv::Mat& field, double sigma_x, double sigma_y) {
   cv::copyMakeBorder(field, padded, 0, 0, pad, pad, cv::BORDER_WRAP);
   cv::Mat blurred;
   cv::GaussianBlur(padded, blurred, cv::Size(0, 0), sigma_x, sigma_y, cv::BORDER_REFLECT);
-  return blurred(cv::Rect(pad, 0, field.cols, field.rows)).clone();
+  return blurred(cv::Rect(pad, 0, field.cols, field.rows));  // a view; callers only read it
 }
 
 cv::Mat normal_field(int rows, int cols, std::uint64_t seed) {
@@ -41,9 +41,15 @@ cv::Mat normal_field(int rows, int cols, std::uint64_t seed) {
 // Scales a zero-mean field to the wanted standard deviation, then limits it smoothly.
 void scale_and_limit(cv::Mat& f, double measured_std, double want_std, double limit) {
   const double k = measured_std > 0 ? want_std / measured_std : 0.0;
-  f.forEach<float>([&](float& x, const int*) {
-    x = static_cast<float>(limit * std::tanh(k * x / limit));
-  });
+  // y = x / sqrt(1 + (x / limit)^2): linear for small x, never beyond +-limit.
+  const auto kf = static_cast<float>(k), inv_limit2 = static_cast<float>(1.0 / (limit * limit));
+  for (int y = 0; y < f.rows; ++y) {
+    float* r = f.ptr<float>(y);
+    for (int x = 0; x < f.cols; ++x) {
+      const float v = kf * r[x];
+      r[x] = v / std::sqrt(1.0f + v * v * inv_limit2);
+    }
+  }
 }
 
 double std_after_2x2(const cv::Mat& f) {
@@ -54,7 +60,7 @@ double std_after_2x2(const cv::Mat& f) {
   return sd[0];
 }
 
-// Adds amplitude * profile(distance) around a point or segment, wrapping in x.
+// Adds profile(squared distance) around a point or segment, wrapping in x.
 template <class Profile>
 void stamp(cv::Mat& levels, cv::Point2d a, cv::Point2d b, double reach_px, Profile profile) {
   const int period = levels.cols;
@@ -70,8 +76,8 @@ void stamp(cv::Mat& levels, cv::Point2d a, cv::Point2d b, double reach_px, Profi
       const cv::Point2d p(x, y);
       const double t = std::clamp((p - a).dot(ab) / len2, 0.0, 1.0);
       const cv::Point2d q = a + ab * t;
-      const double d = std::hypot(p.x - q.x, p.y - q.y);
-      if (d <= reach_px) row[((x % period) + period) % period] += static_cast<float>(profile(d));
+      const double d2 = (p - q).dot(p - q);
+      if (d2 <= reach_px * reach_px) row[((x % period) + period) % period] += static_cast<float>(profile(d2));
     }
   }
 }
@@ -84,7 +90,7 @@ void add_specks_and_scratches(cv::Mat& levels, double px_per_mm, std::uint64_t s
     const cv::Point2d c(rng.uniform(0, levels.cols), rng.uniform(0, levels.rows));
     const double sigma = std::max(0.5, rng.uniform(0.15, 0.5) * px_per_mm);
     const double amp = rng.uniform() < 0.8 ? rng.uniform(2.5, kSpeckMax) : -rng.uniform(2.0, 4.0);
-    stamp(levels, c, c, 3.0 * sigma, [&](double d) { return amp * std::exp(-d * d / (2 * sigma * sigma)); });
+    stamp(levels, c, c, 3.0 * sigma, [&](double d2) { return amp * std::exp(-d2 / (2 * sigma * sigma)); });
   }
   const int scratches = static_cast<int>(area / 50000.0);
   for (int i = 0; i < scratches; ++i) {
@@ -94,14 +100,23 @@ void add_specks_and_scratches(cv::Mat& levels, double px_per_mm, std::uint64_t s
     const cv::Point2d b = a + cv::Point2d(std::cos(ang), std::sin(ang)) * len;
     const double amp = rng.uniform(2.5, 4.0);
     constexpr double kSigma = 0.45;
-    stamp(levels, a, b, 3.0 * kSigma, [&](double d) { return amp * std::exp(-d * d / (2 * kSigma * kSigma)); });
+    stamp(levels, a, b, 3.0 * kSigma, [&](double d2) { return amp * std::exp(-d2 / (2 * kSigma * kSigma)); });
   }
 }
 
-// Periodic 1-D value noise along x with about one lattice point per spacing_px.
-double periodic_noise_x(int x, double spacing_px, std::uint64_t seed) {
-  const int knots = std::max(2, static_cast<int>(std::lround(BeltTexture::kPeriodPx / spacing_px)));
-  return detail::value_noise_1d(static_cast<double>(x) * knots / BeltTexture::kPeriodPx, seed, knots);
+// Periodic 1-D value noise along x with about one lattice point per spacing_px, one row of it.
+void periodic_noise_row(double spacing_px, std::uint64_t seed, std::vector<double>& out) {
+  const int p = BeltTexture::kPeriodPx;
+  const int knots = std::max(2, static_cast<int>(std::lround(p / spacing_px)));
+  std::vector<double> k(static_cast<std::size_t>(knots) + 1);
+  for (int i = 0; i <= knots; ++i) k[i] = detail::value_noise_1d(i, seed, knots);
+  out.resize(p);
+  for (int x = 0; x < p; ++x) {
+    const double t = static_cast<double>(x) * knots / p;
+    const int i = static_cast<int>(t);
+    const double f = t - i;
+    out[x] = k[i] + f * f * (3.0 - 2.0 * f) * (k[i + 1] - k[i]);
+  }
 }
 
 // Wear streaks: each row brighter or darker by a small amount that drifts slowly along the belt,
@@ -109,13 +124,12 @@ double periodic_noise_x(int x, double spacing_px, std::uint64_t seed) {
 cv::Mat streak_field(int rows, double px_per_mm, std::uint64_t seed) {
   cv::Mat f(rows, BeltTexture::kPeriodPx, CV_32FC1);
   Rng rng(seed);
+  std::vector<double> drift;
   for (int y = 0; y < rows; ++y) {
     const double level = rng.normal();
-    const std::uint64_t row_seed = rng.next();
+    periodic_noise_row(10.0 * px_per_mm, rng.next(), drift);
     float* r = f.ptr<float>(y);
-    for (int x = 0; x < f.cols; ++x) {
-      r[x] = static_cast<float>(level * (0.6 + 0.4 * periodic_noise_x(x, 10.0 * px_per_mm, row_seed)));
-    }
+    for (int x = 0; x < f.cols; ++x) r[x] = static_cast<float>(level * (0.6 + 0.4 * drift[x]));
   }
   cv::GaussianBlur(f, f, cv::Size(1, 5), 0.0, 0.8, cv::BORDER_REFLECT);
   return f;
@@ -124,11 +138,9 @@ cv::Mat streak_field(int rows, double px_per_mm, std::uint64_t seed) {
 // Slow brightness variation over tens of millimetres (separable, periodic in x).
 cv::Mat shade_field(int rows, double px_per_mm, std::uint64_t seed) {
   const double spacing = 40.0 * px_per_mm;
-  std::vector<double> fx(BeltTexture::kPeriodPx), gx(BeltTexture::kPeriodPx);
-  for (int x = 0; x < BeltTexture::kPeriodPx; ++x) {
-    fx[x] = periodic_noise_x(x, spacing, seed);
-    gx[x] = periodic_noise_x(x, spacing, seed ^ 0x77ULL);
-  }
+  std::vector<double> fx, gx;
+  periodic_noise_row(spacing, seed, fx);
+  periodic_noise_row(spacing, seed ^ 0x77ULL, gx);
   cv::Mat f(rows, BeltTexture::kPeriodPx, CV_32FC1);
   for (int y = 0; y < rows; ++y) {
     const double fy = detail::value_noise_1d(y / spacing, seed ^ 0x55ULL);
@@ -159,7 +171,10 @@ BeltTexture::BeltTexture(std::uint64_t seed, double px_per_mm, int height_px) : 
   shade -= m[0];
   scale_and_limit(shade, sd[0], kShadeStd, 3.0 * kShadeStd);
 
-  cv::Mat levels = grain + streak + shade + kMeanGray;
+  cv::Mat levels = streak;
+  levels += grain;
+  levels += shade;
+  levels += kMeanGray;
   add_specks_and_scratches(levels, px_per_mm, detail::mix64(seed ^ 0x4ULL));
   cv::copyMakeBorder(levels, levels_, 0, 0, 0, 1, cv::BORDER_WRAP);  // column p repeats column 0
 }

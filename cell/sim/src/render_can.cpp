@@ -179,7 +179,7 @@ void draw_design(const LabelDesign& d, LabelRaster& lr) {
 
 LabelRaster make_raster(double px_per_mm) {
   LabelRaster lr;
-  lr.px_per_mm = std::min(kSupersample * px_per_mm, 16.0);
+  lr.px_per_mm = std::min(2.5 * px_per_mm, 16.0);  // finer than the sprite, coarser than its supersamples
   const cv::Size size(static_cast<int>(std::ceil(2 * kLabelHalfS * lr.px_per_mm)) + 2,
                       static_cast<int>(std::ceil((kLabelZ1 - kLabelZ0) * lr.px_per_mm)) + 2);
   lr.albedo = cv::Mat(size, CV_8UC1, cv::Scalar(0));
@@ -309,6 +309,104 @@ Light make_light() {
   return l;
 }
 
+// The can's columns (constant u) and rows (constant v) in the part's own axis-aligned grid.
+struct LocalGrid {
+  double px_per_mm;  // supersamples per mm
+  int cols, rows;
+  double u(int i) const { return (i + 0.5 - 0.5 * cols) / px_per_mm; }
+  double v(int j) const { return (j + 0.5 - 0.5 * rows) / px_per_mm; }
+};
+
+// The light and half vector expressed in the part's frame (the light is fixed in the world).
+Light light_in_part_frame(const Pose& pose) {
+  const Light w = make_light();
+  Light l = w;
+  l.lx = pose.cos_a * w.lx - pose.sin_a * w.ly;
+  l.ly = pose.sin_a * w.lx + pose.cos_a * w.ly;
+  l.hx = pose.cos_a * w.hx - pose.sin_a * w.hy;
+  l.hy = pose.sin_a * w.hx + pose.cos_a * w.hy;
+  return l;
+}
+
+// Shades the can upright in its own frame, where every row shares its silhouette width and
+// every column its place on the label; the result is then turned into the sprite.
+Canvas shade_local(const LocalGrid& grid, const LabelRaster& label, const CanDefect& defect,
+                   const Light& light, std::uint64_t seed) {
+  Canvas c{cv::Mat(grid.rows, grid.cols, CV_32FC1, cv::Scalar(0)),
+           cv::Mat(grid.rows, grid.cols, CV_32FC1, cv::Scalar(0))};
+  // Per column: arc length on the label, and the drawn aluminium's streaks along the axis.
+  std::vector<double> label_x(static_cast<std::size_t>(grid.cols));
+  std::vector<float> brushed(static_cast<std::size_t>(grid.cols));
+  const std::uint64_t brush_seed = mix64(seed ^ 0xb125ULL);
+  for (int i = 0; i < grid.cols; ++i) {
+    const double s = kRadius * std::asin(std::clamp(grid.u(i) / kRadius, -1.0, 1.0));
+    label_x[i] = label.to_px(s, 0.0).x;
+    brushed[i] = static_cast<float>(1.0 + 0.05 * value_noise(s / 0.3, 0.5, brush_seed));
+  }
+  for (int j = 0; j < grid.rows; ++j) {
+    const double v = grid.v(j);
+    double slope = 0.0;
+    const double hw = half_width(v, slope);
+    if (hw <= 0.0) continue;
+    const bool on_label = v >= kLabelZ0 && v <= kLabelZ1;
+    const double label_y = label.to_px(0.0, v).y;
+    float* g = c.gray.ptr<float>(j);
+    float* a = c.coverage.ptr<float>(j);
+    for (int i = 0; i < grid.cols; ++i) {
+      const double u = grid.u(i);
+      if (std::abs(u) >= hw) continue;
+      const double xn = u / hw;
+      const double zn = std::sqrt(1.0 - xn * xn);
+      double nx = xn, ny = -slope, nz = zn;  // surface of revolution about the axis
+      if (defect.kind == Defect::can_dent) {
+        const cv::Point2d grad = dent_gradient(defect, u, v);
+        nx -= grad.x * zn;
+        ny -= grad.y * zn;
+      }
+      const double inv = 1.0 / std::sqrt(nx * nx + ny * ny + nz * nz);
+      const double diffuse = std::max(0.0, (nx * light.lx + ny * light.ly + nz * light.lz) * inv);
+      const double nh = std::max(0.0, (nx * light.hx + ny * light.hy + nz * light.hz) * inv);
+      const double metal = 255.0 * (0.30 * brushed[i] * (0.25 + 0.75 * diffuse) + 0.85 * pow_int(nh, 24));
+      double gray = metal;
+      if (on_label) {
+        const cv::Point2d lp(label_x[i], label_y);
+        const double cov = bilinear(label.coverage, lp) / 255.0;
+        if (cov > 0.0) {
+          const double albedo = bilinear(label.albedo, lp) / 255.0;
+          const double printed = 255.0 * (albedo * (0.18 + 0.62 * diffuse) + 0.28 * pow_int(nh, 48));
+          gray = cov * printed + (1.0 - cov) * metal;
+        }
+      }
+      g[i] = static_cast<float>(gray);
+      a[i] = 1.0f;
+    }
+  }
+  return c;
+}
+
+// Turns the upright local canvas into the sprite's supersampled canvas (bilinear, inverse map).
+// The local gray is zero outside the silhouette, so it already is premultiplied by coverage.
+Canvas turn_into_sprite(const Canvas& local, const LocalGrid& grid, const Pose& pose, cv::Size sprite) {
+  // Sprite supersample (I, J) -> sprite px -> mm from the centre -> part-local mm -> local sample.
+  const double k = 1.0 / (kSupersample * pose.px_per_mm);  // mm per sprite supersample
+  const double x0 = (0.5 / kSupersample - 0.5 - pose.center_px.x) / pose.px_per_mm;
+  const double y0 = (0.5 / kSupersample - 0.5 - pose.center_px.y) / pose.px_per_mm;
+  const double r = grid.px_per_mm;
+  const double cu = 0.5 * grid.cols - 0.5, cv0 = 0.5 * grid.rows - 0.5;
+  // u = c dx - s dy, v = s dx + c dy with dx = x0 + k I, dy = y0 + k J; local i = u r + cu.
+  const cv::Matx23d m(r * pose.cos_a * k, -r * pose.sin_a * k,
+                      r * (pose.cos_a * x0 - pose.sin_a * y0) + cu,
+                      r * pose.sin_a * k, r * pose.cos_a * k,
+                      r * (pose.sin_a * x0 + pose.cos_a * y0) + cv0);
+  const cv::Size ss(sprite.width * kSupersample, sprite.height * kSupersample);
+  Canvas out;
+  for (auto [from, to] : {std::pair{&local.gray, &out.gray}, std::pair{&local.coverage, &out.coverage}}) {
+    cv::warpAffine(*from, *to, m, ss, cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT,
+                   cv::Scalar(0));
+  }
+  return out;
+}
+
 }  // namespace
 
 Sprite render_can(const PartLook& look, double px_per_mm) {
@@ -322,44 +420,11 @@ Sprite render_can(const PartLook& look, double px_per_mm) {
     match_mean(label, good_mean);
   }
   const CanDefect defect = make_defect(look, label);
-  const Light light = make_light();
-  const std::uint64_t brush_seed = mix64(look.seed ^ 0xb125ULL);
-  Canvas canvas = supersample(pose, size, [&](double u, double v, double, double) {
-    Sample out;
-    double slope = 0.0;
-    const double hw = half_width(v, slope);
-    if (std::abs(u) >= hw) return out;
-    const double xn = u / hw;
-    const double zn = std::sqrt(1.0 - xn * xn);
-    double nx = xn, ny = -slope, nz = zn;  // surface of revolution about the axis
-    if (defect.kind == Defect::can_dent) {
-      const cv::Point2d g = dent_gradient(defect, u, v);
-      nx -= g.x * zn;
-      ny -= g.y * zn;
-    }
-    const double nn = std::sqrt(nx * nx + ny * ny + nz * nz);
-    const cv::Point2d nw = pose.to_world_dir(nx / nn, ny / nn);
-    const double n_z = nz / nn;
-    const double diffuse = std::max(0.0, nw.x * light.lx + nw.y * light.ly + n_z * light.lz);
-    const double nh = std::max(0.0, nw.x * light.hx + nw.y * light.hy + n_z * light.hz);
-    const double s = kRadius * std::asin(std::clamp(xn * hw / kRadius, -1.0, 1.0));
-    const double brushed = 1.0 + 0.05 * value_noise(s / 0.3, v / 40.0, brush_seed);
-    const double metal = 255.0 * (0.30 * brushed * (0.25 + 0.75 * diffuse) + 0.85 * pow_int(nh, 24));
-    double g = metal;
-    if (v >= kLabelZ0 && v <= kLabelZ1) {
-      const cv::Point2d lp = label.to_px(s, v);
-      const double cov = bilinear(label.coverage, lp) / 255.0;
-      if (cov > 0.0) {
-        const double albedo = bilinear(label.albedo, lp) / 255.0;
-        const double printed = 255.0 * (albedo * (0.18 + 0.62 * diffuse) + 0.28 * pow_int(nh, 48));
-        g = cov * printed + (1.0 - cov) * metal;
-      }
-    }
-    out.gray = static_cast<float>(g);
-    out.coverage = 1.0f;
-    return out;
-  });
-  Sprite sprite = downsample(canvas, pose.center_px);
+  const double ss_per_mm = kSupersample * px_per_mm;
+  const LocalGrid grid{ss_per_mm, 2 * static_cast<int>(std::ceil((kRadius + 1.0) * ss_per_mm)),
+                       2 * static_cast<int>(std::ceil((kHalfLength + 1.0) * ss_per_mm))};
+  const Canvas local = shade_local(grid, label, defect, light_in_part_frame(pose), look.seed);
+  Sprite sprite = downsample_premultiplied(turn_into_sprite(local, grid, pose, size), pose.center_px);
   sprite.defect_box_px = box_of_points(pose, defect.outline, 1.0, size);
   return sprite;
 }

@@ -126,6 +126,8 @@ Canvas supersample(const Pose& pose, cv::Size sprite_size, Shade&& shade) {
 
 // Area-averages the canvas down to the sprite (premultiplied, so edges blend right) and quantises.
 Sprite downsample(const Canvas& canvas, cv::Point2d center_px);
+// The same for a canvas whose gray plane already holds gray * coverage.
+Sprite downsample_premultiplied(const Canvas& canvas, cv::Point2d center_px);
 
 // Bounding box in sprite pixels of part-local points, grown by pad_px and clipped to the sprite.
 cv::Rect box_of_points(const Pose& pose, const std::vector<cv::Point2d>& local_mm, double pad_px,

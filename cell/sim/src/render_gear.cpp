@@ -155,7 +155,7 @@ double segment_distance(cv::Point2d p, cv::Point2d a, cv::Point2d b, double& t) 
   const cv::Point2d ab = b - a;
   t = std::clamp((p - a).dot(ab) / ab.dot(ab), 0.0, 1.0);
   const cv::Point2d q = a + ab * t;
-  return std::hypot(p.x - q.x, p.y - q.y);
+  return std::sqrt((p - q).dot(p - q));
 }
 
 // 1 away from the crack, dark on its centre line; the crack narrows towards its inner end.
@@ -224,7 +224,7 @@ Sprite render_gear(const PartLook& look, double px_per_mm) {
   const std::uint64_t grain_seed = mix64(look.seed ^ 0x9a1aULL);
   Canvas canvas = supersample(pose, size, [&](double u, double v, double wx, double wy) {
     Sample s;
-    const double r = std::hypot(u, v);
+    const double r = std::sqrt(u * u + v * v);
     if (r > kTipR || r < kBoreR) return s;
     const double phi = std::atan2(v, u);
     if (!gear_material(r, phi) || removed_by(defect, u, v, r, phi)) return s;
