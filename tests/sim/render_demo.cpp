@@ -24,15 +24,24 @@ struct Scene {
   std::vector<PlacedSprite> placed;
 };
 
-void build_scene(Scene& sc) {
-  const PartLook looks[] = {
-      {Product::can, Defect::none, 1.5, 11},   {Product::can, Defect::can_dent, -2.0, 12},
-      {Product::gear, Defect::none, 13.0, 21}, {Product::gear, Defect::gear_notch, 40.0, 22},
-      {Product::gear, Defect::gear_missing_tooth, 77.0, 23}, {Product::gear, Defect::none, 5.0, 24},
+// Three frames' worth of parts: between them every defect appears once.
+void build_scene(Scene& sc, int which = 0) {
+  const std::vector<std::vector<PartLook>> sets = {
+      {{Product::can, Defect::none, 1.5, 11}, {Product::can, Defect::can_dent, -2.0, 12},
+       {Product::gear, Defect::none, 13.0, 21}, {Product::gear, Defect::gear_notch, 40.0, 22},
+       {Product::gear, Defect::gear_missing_tooth, 77.0, 23}, {Product::gear, Defect::none, 5.0, 24}},
+      {{Product::can, Defect::can_torn_label, 2.5, 13}, {Product::can, Defect::can_wrong_label, -1.0, 14},
+       {Product::gear, Defect::gear_crack, 3.0, 25}, {Product::gear, Defect::gear_short_shot, 50.0, 26},
+       {Product::gear, Defect::none, 91.0, 27}, {Product::gear, Defect::none, 14.0, 28}},
+      {{Product::can, Defect::can_missing_label, 0.5, 15}, {Product::can, Defect::none, -2.8, 16},
+       {Product::gear, Defect::none, 33.0, 29}, {Product::gear, Defect::gear_notch, 140.0, 30},
+       {Product::gear, Defect::gear_crack, 200.0, 31}, {Product::gear, Defect::gear_short_shot, 270.0, 32}},
   };
   const cv::Point2d where[] = {{130.5, 235.25}, {345.3, 250.0}, {520.0, 90.0},
                                {545.2, 240.6}, {520.7, 395.1}, {630.0, 300.0}};
-  for (const auto& l : looks) sc.sprites.push_back(render_part(l, kPxPerMm));
+  sc.sprites.clear();
+  sc.placed.clear();
+  for (const auto& l : sets[static_cast<std::size_t>(which)]) sc.sprites.push_back(render_part(l, kPxPerMm));
   for (std::size_t i = 0; i < sc.sprites.size(); ++i) sc.placed.push_back({&sc.sprites[i], where[i]});
 }
 
@@ -114,20 +123,24 @@ int main(int argc, char** argv) {
   }
   const std::string dir = argv[1];
   Scene sc;
-  build_scene(sc);
   cv::Mat frame(480, 640, CV_8UC1);
-  Optics optics;
-  optics.gain = 1.1;
-  optics.noise_sigma = 2.0;
-  optics.motion_blur_px = 1.5;
-  compose_frame(sc.belt, 123.4, sc.placed, optics, frame);
-  cv::imwrite(dir + "/sim_frame.png", frame);
+  const double gains[] = {1.1, 0.75, 1.25};
+  for (int i = 0; i < 3; ++i) {
+    build_scene(sc, i);
+    Optics optics;
+    optics.gain = gains[i];
+    optics.noise_sigma = 2.0;
+    optics.motion_blur_px = 1.5 * i;
+    optics.noise_seed = static_cast<std::uint64_t>(i);
+    compose_frame(sc.belt, 123.4 + 700.0 * i, sc.placed, optics, frame);
+    cv::imwrite(dir + "/sim_frame_" + std::to_string(i + 1) + ".png", frame);
+  }
   cv::imwrite(dir + "/sim_gears.png",
               mosaic(Product::gear, {Defect::none, Defect::gear_missing_tooth, Defect::gear_notch,
                                      Defect::gear_crack, Defect::gear_short_shot}, 4));
   cv::imwrite(dir + "/sim_cans.png",
               mosaic(Product::can, {Defect::none, Defect::can_dent, Defect::can_torn_label,
                                     Defect::can_missing_label, Defect::can_wrong_label}, 1));
-  std::printf("wrote %s/sim_frame.png, sim_gears.png, sim_cans.png\n", dir.c_str());
+  std::printf("wrote %s/sim_frame_{1,2,3}.png, sim_gears.png, sim_cans.png\n", dir.c_str());
   return 0;
 }
