@@ -1,6 +1,8 @@
 # cell_sim: the simulated line (belt, camera, products with defects, reject arm) behind the same
 # interfaces the real line uses.
 add_library(cell_sim
+  src/line.cpp
+  src/twins.cpp
   src/render.cpp
   src/render_gear.cpp
   src/render_can.cpp
