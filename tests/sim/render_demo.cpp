@@ -2,6 +2,7 @@
 //   render_demo OUT_DIR          frames and defect mosaics into OUT_DIR
 //   render_demo --bench [N]      prints JSON timings (sprite rendering, compose_frame)
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -77,6 +78,13 @@ double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// CPU time of the whole process (all threads), in ms: robust when the machine is shared.
+double cpu_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
+
 int bench(int n) {
   auto t0 = std::chrono::steady_clock::now();
   Scene sc;
@@ -92,24 +100,37 @@ int bench(int n) {
   Optics optics;
   optics.motion_blur_px = 0.0;
   compose_frame(sc.belt, 0.0, sc.placed, optics, frame);  // warm-up (noise table)
+  struct Timing {
+    double wall_ms, cpu_ms;
+  };
   const auto run = [&](double blur, const std::vector<PlacedSprite>& parts) {
     optics.motion_blur_px = blur;
     const auto s = std::chrono::steady_clock::now();
+    const double c0 = cpu_ms();
     for (int i = 0; i < n; ++i) {
       optics.noise_seed = static_cast<std::uint64_t>(i);
       compose_frame(sc.belt, 0.37 * i, parts, optics, frame);
     }
-    return ms_since(s) / n;
+    return Timing{ms_since(s) / n, (cpu_ms() - c0) / n};
   };
-  const double empty_ms = run(0.0, {});
-  const double scene_ms = run(0.0, sc.placed);
-  const double blur_ms = run(4.5, sc.placed);
+  const Timing empty = run(0.0, {});
+  const Timing scene = run(0.0, sc.placed);
+  const Timing blur = run(4.5, sc.placed);
+  double c0 = cpu_ms();
+  for (int i = 0; i < 5; ++i) render_part({Product::can, Defect::none, 1.0, static_cast<std::uint64_t>(i)}, kPxPerMm);
+  const double can_cpu_ms = (cpu_ms() - c0) / 5;
+  c0 = cpu_ms();
+  for (int i = 0; i < 20; ++i) render_part({Product::gear, Defect::none, 1.0, static_cast<std::uint64_t>(i)}, kPxPerMm);
+  const double gear_cpu_ms = (cpu_ms() - c0) / 20;
   std::printf(
-      "{\"frame\": \"640x480\", \"px_per_mm\": %.1f, \"frames\": %d, \"belt_texture_build_ms\": %.2f,"
-      " \"render_gear_sprite_ms\": %.2f, \"render_can_sprite_ms\": %.2f,"
-      " \"compose_belt_only_ms\": %.3f, \"compose_2cans_4gears_ms\": %.3f,"
-      " \"compose_2cans_4gears_blur4.5_ms\": %.3f}\n",
-      kPxPerMm, n, belt_ms, gear_ms, can_ms, empty_ms, scene_ms, blur_ms);
+      "{\"frame\": \"640x480\", \"px_per_mm\": %.1f, \"frames\": %d, \"belt_texture_build_ms\": %.1f,"
+      " \"render_gear_sprite_ms\": %.2f, \"render_gear_sprite_cpu_ms\": %.2f,"
+      " \"render_can_sprite_ms\": %.1f, \"render_can_sprite_cpu_ms\": %.1f,"
+      " \"compose_belt_only_ms\": %.3f, \"compose_belt_only_cpu_ms\": %.3f,"
+      " \"compose_2cans_4gears_ms\": %.3f, \"compose_2cans_4gears_cpu_ms\": %.3f,"
+      " \"compose_2cans_4gears_blur4.5_ms\": %.3f, \"compose_2cans_4gears_blur4.5_cpu_ms\": %.3f}\n",
+      kPxPerMm, n, belt_ms, gear_ms, gear_cpu_ms, can_ms, can_cpu_ms, empty.wall_ms, empty.cpu_ms,
+      scene.wall_ms, scene.cpu_ms, blur.wall_ms, blur.cpu_ms);
   return 0;
 }
 

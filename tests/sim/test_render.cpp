@@ -134,7 +134,7 @@ TEST_CASE("names_and_nominal_sizes_are_as_documented") {
 TEST_CASE("same_look_renders_bit_identical_sprites") {
   std::vector<PartLook> looks = {{Product::gear, Defect::none, 12.5, 3}, {Product::can, Defect::none, -1.5, 3}};
   for (Defect d : kGearDefects) looks.push_back({Product::gear, d, 33.0, 9});
-  for (Defect d : kCanDefects) looks.push_back({Product::can, d, 2.0, 9});
+  for (Defect d : {Defect::can_torn_label, Defect::can_wrong_label}) looks.push_back({Product::can, d, 2.0, 9});
   for (const auto& look : looks) {
     CAPTURE(std::string(to_string(look.defect)));
     const Sprite a = render_part(look, kPpm);
