@@ -5,6 +5,8 @@
 #include <cmath>
 #include <vector>
 
+#include <opencv2/imgproc.hpp>
+
 #include "render_detail.hpp"
 
 namespace cell::sim {
@@ -60,70 +62,74 @@ void blend_sprite(cv::Mat& buf, const Sprite& s, cv::Point2d center_in_frame) {
 void motion_blur_x(cv::Mat& buf, double len_px) {
   const int k = static_cast<int>(std::ceil(len_px / 2.0 - 0.5));
   if (k <= 0) return;
-  const double end_w = len_px / 2.0 - k + 0.5;
-  const int w = buf.cols;
-  std::vector<float> row(static_cast<std::size_t>(w + 2 * k));
-  std::vector<double> pre(row.size() + 1);
-  for (int y = 0; y < buf.rows; ++y) {
-    float* o = buf.ptr<float>(y);
-    for (int i = 0; i < w + 2 * k; ++i) row[i] = o[std::clamp(i - k, 0, w - 1)];
-    pre[0] = 0.0;
-    for (std::size_t i = 0; i < row.size(); ++i) pre[i + 1] = pre[i] + row[i];
-    for (int x = 0; x < w; ++x) {
-      const int c = x + k;
-      const double inner = pre[c + k] - pre[c - k + 1];
-      const double ends = static_cast<double>(row[c - k]) + row[c + k];
-      o[x] = static_cast<float>((inner + end_w * ends) / len_px);
-    }
-  }
+  cv::Mat kernel(1, 2 * k + 1, CV_32F, cv::Scalar(1.0 / len_px));
+  const double end_w = (len_px / 2.0 - k + 0.5) / len_px;
+  kernel.at<float>(0, 0) = static_cast<float>(end_w);
+  kernel.at<float>(0, 2 * k) = static_cast<float>(end_w);
+  const cv::Mat one(1, 1, CV_32F, cv::Scalar(1.0));
+  cv::sepFilter2D(buf, buf, CV_32F, kernel, one, cv::Point(-1, -1), 0.0, cv::BORDER_REPLICATE);
 }
 
-// Standard normal quantiles at (i + 0.5) / 65536: a uniform 16-bit draw indexes a Gaussian sample.
-// An immutable table, built once (Newton steps on erfc from the previous quantile).
-const std::array<float, 65536>& normal_quantiles() {
-  static const std::array<float, 65536> table = [] {
-    std::array<float, 65536> t{};
-    double x = -4.5;
-    for (int i = 0; i < 65536; ++i) {
-      const double p = (i + 0.5) / 65536.0;
-      for (int it = 0; it < 50; ++it) {
+// Standard normal quantiles at (i + 0.5) / 4096, rescaled to unit variance: a uniform 12-bit draw
+// indexes a Gaussian sample (tails end at 3.5 sigma). Small enough to stay in the L1 cache. An
+// immutable table, built once (Newton steps on erfc from the previous quantile).
+constexpr int kQuantileBits = 12;
+constexpr int kQuantiles = 1 << kQuantileBits;
+
+const std::array<float, kQuantiles>& normal_quantiles() {
+  static const std::array<float, kQuantiles> table = [] {
+    std::array<double, kQuantiles> q{};
+    double x = -4.0;
+    double sum2 = 0.0;
+    for (int i = 0; i < kQuantiles; ++i) {
+      const double p = (i + 0.5) / kQuantiles;
+      for (int it = 0; it < 60; ++it) {
         const double cdf = 0.5 * std::erfc(-x / std::sqrt(2.0));
         const double pdf = std::exp(-0.5 * x * x) / std::sqrt(2.0 * detail::kPi);
         const double step = (cdf - p) / pdf;
         x -= step;
         if (std::abs(step) < 1e-12) break;
       }
-      t[static_cast<std::size_t>(i)] = static_cast<float>(x);
+      q[static_cast<std::size_t>(i)] = x;
+      sum2 += x * x;
     }
+    const double scale = 1.0 / std::sqrt(sum2 / kQuantiles);
+    std::array<float, kQuantiles> t{};
+    for (std::size_t i = 0; i < t.size(); ++i) t[i] = static_cast<float>(q[i] * scale);
     return t;
   }();
   return table;
 }
 
-void finish(const cv::Mat& buf, const Optics& optics, cv::Mat& frame) {
-  const auto gain = static_cast<float>(optics.gain);
-  const auto sigma = static_cast<float>(optics.noise_sigma);
+// One row of noise: sample k of the row comes from 12 bits of a hash of (seed, row, k / 4), so a
+// pixel's noise depends only on its place and the seed.
+void noise_row(std::uint64_t seed, int y, int cols, float sigma, float* out) {
   const auto& q = normal_quantiles();
-  const std::uint64_t seed = detail::mix64(optics.noise_seed ^ 0x0f1ce5ULL);
-  const int blocks_per_row = (buf.cols + 3) / 4;
-  for (int y = 0; y < buf.rows; ++y) {
-    const float* b = buf.ptr<float>(y);
-    auto* o = frame.ptr<std::uint8_t>(y);
-    for (int x = 0; x < buf.cols; x += 4) {
-      std::uint64_t h = 0;
-      if (sigma > 0) {
-        h = detail::mix64(seed + static_cast<std::uint64_t>(y * blocks_per_row + x / 4) *
-                                     0x9e3779b97f4a7c15ULL);
-      }
-      const int n = std::min(4, buf.cols - x);
-      for (int k = 0; k < n; ++k) {
-        float v = b[x + k] * gain;
-        if (sigma > 0) v += sigma * q[static_cast<std::size_t>((h >> (16 * k)) & 0xffffU)];
-        // Round half to even: rounding halves up would bias every exactly-interpolated half level.
-        o[x + k] = static_cast<std::uint8_t>(std::lrint(std::clamp(v, 0.0f, 255.0f)));
-      }
+  const std::uint64_t row_key = seed + static_cast<std::uint64_t>(y) * 0xd1b54a32d192ed03ULL;
+  for (int x = 0; x < cols; x += 4) {
+    const std::uint64_t h = detail::mix64(row_key + static_cast<std::uint64_t>(x / 4) * 0x9e3779b97f4a7c15ULL);
+    const int n = std::min(4, cols - x);
+    for (int k = 0; k < n; ++k) {
+      out[x + k] = sigma * q[static_cast<std::size_t>((h >> (kQuantileBits * k)) & (kQuantiles - 1))];
     }
   }
+}
+
+// Gain and noise in place, then rounding (half to even, as cvRound: rounding ties up would bias
+// exactly interpolated halves) and saturation to 8 bits.
+void finish(cv::Mat& buf, const Optics& optics, cv::Mat& frame) {
+  const auto gain = static_cast<float>(optics.gain);
+  const auto sigma = static_cast<float>(optics.noise_sigma);
+  const std::uint64_t seed = detail::mix64(optics.noise_seed ^ 0x0f1ce5ULL);
+  const int cols = buf.cols;
+  std::vector<float> noise(static_cast<std::size_t>(cols), 0.0f);
+  for (int y = 0; y < buf.rows; ++y) {
+    if (sigma > 0) noise_row(seed, y, cols, sigma, noise.data());
+    float* __restrict b = buf.ptr<float>(y);
+    const float* __restrict n = noise.data();
+    for (int x = 0; x < cols; ++x) b[x] = b[x] * gain + n[x];
+  }
+  buf.convertTo(frame, CV_8UC1);
 }
 
 }  // namespace
