@@ -17,17 +17,27 @@ namespace cell::sim {
 
 enum class Product { can, gear };
 
+// The gear: 18 involute teeth, module 1 mm (tip circle 20 mm, root circle 15.5 mm), a 5 mm bore.
+// The can: 66 mm diameter, 115 mm long, label from 47 mm before to 50 mm after its centre.
 // Defect names: to_string gives the enumerator's name ("none", "gear_notch", "can_dent", ...).
+// Every defect sits at a place drawn from PartLook::seed; its box is returned in the sprite.
 enum class Defect {
   none,
-  gear_missing_tooth,  // one tooth gone down to the root circle
-  gear_notch,          // a 3 mm (tangential) x 2 mm (radial) bite through the rim, belt shows through
-  gear_crack,          // a dark line ~0.3 mm wide, ~5 mm long, from the tooth root radially inward
-  gear_short_shot,     // an incompletely filled sector (20-40 % of the teeth) with a ragged edge
-  can_dent,            // a local shading blob 10-15 mm across (dark on one side, bright on the other)
-  can_torn_label,      // a ragged strip of the label torn off, bare aluminium beneath
-  can_missing_label,   // the whole label gone, bare aluminium
-  can_wrong_label,     // another design of similar overall brightness
+  gear_missing_tooth,  // one tooth gone down to the root circle (about 3.3 mm^2 of plastic)
+  gear_notch,          // a bite 3 mm wide (tangential) reaching 2 mm below the root circle: 6 mm^2
+                       // of solid rim plus the tooth material above it (about 9.3 mm^2 in all);
+                       // the belt shows through
+  gear_crack,          // a dark line 0.3 mm wide (narrowing inward), 5 mm long, from a tooth gap
+                       // radially inward; nothing falls out (alpha unchanged)
+  gear_short_shot,     // a sector of 72-144 degrees (20-40 % of the teeth) not filled beyond a
+                       // ragged flow front about 1 mm inside the root circle
+  can_dent,            // a pressed-in spot 10-15 mm across: shading dark on one side, bright on the
+                       // other, the highlight bent (alpha unchanged)
+  can_torn_label,      // a ragged strip 8-14 mm wide, 25-40 mm long torn from a label edge, bare
+                       // aluminium beneath, a thin white paper edge around it
+  can_missing_label,   // the whole label gone, bare aluminium (box = the label's area)
+  can_wrong_label,     // another design drawn from the seed, mean brightness matched to the good
+                       // label's (box = the label's area)
 };
 
 const char* to_string(Product product);
@@ -50,8 +60,11 @@ struct Sprite {
   cv::Rect defect_box_px;     // bounding box of the defect inside the sprite; empty when none
 };
 
-// Renders at 4x supersampling and area-averages down. Throws std::invalid_argument when the
-// defect does not belong to the product or px_per_mm is not in (0, 50].
+// Renders at 4x supersampling and area-averages down (premultiplied). Same look and px_per_mm give
+// the same sprite bit for bit; the same seed with and without a defect gives the same part, so the
+// pair differs only inside defect_box_px. Costs about 3 ms (gear) and 35 ms (can) of CPU at 3 px/mm:
+// render once per part, reuse every frame. Throws std::invalid_argument when the defect does not
+// belong to the product or px_per_mm is not in (0, 50].
 Sprite render_part(const PartLook& look, double px_per_mm);
 
 struct PartSizeMm {
@@ -96,9 +109,12 @@ struct Optics {
   std::uint64_t noise_seed = 0;
 };
 
-// Belt at belt_offset_px, then each sprite blended at its subpixel centre (bilinear, partly
-// outside the frame is clipped), then gain, motion blur along x, noise, rounding and saturation to
-// 8 bits. frame must be pre-sized CV_8UC1 with at most belt.height_px() rows.
+// Belt at belt_offset_px, then each sprite blended at its subpixel centre (bilinear on the
+// premultiplied sprite; parts partly or wholly outside the frame are clipped), then gain, motion
+// blur along x, noise (Gaussian from a table, tails end at 3.5 sigma; a pixel's noise depends only
+// on noise_seed and its place), rounding half to even and saturation to 8 bits. frame must be
+// pre-sized CV_8UC1 with at most belt.height_px() rows. About 0.6 ms of CPU for 640x480 with six
+// parts (single thread; the motion blur's filter may use OpenCV's threads).
 void compose_frame(const BeltTexture& belt, double belt_offset_px,
                    const std::vector<PlacedSprite>& sprites, const Optics& optics, cv::Mat& frame);
 
