@@ -395,7 +395,9 @@ TEST_CASE("can_dent_is_a_shading_blob_10_to_15_mm") {
     CAPTURE(seed);
     CHECK(box.width / kPpm > 10.0);
     CHECK(box.width / kPpm < 17.0);
-    CHECK(hi - lo > 30.0);
+    CHECK(hi - lo > 60.0);
+    cv::Mat strong = cv::abs(diff) > 45.0;  // well above the inspection's usual thresholds
+    CHECK(cv::countNonZero(strong) / (kPpm * kPpm) > 5.0);
   }
 }
 

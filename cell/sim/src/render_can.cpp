@@ -255,7 +255,7 @@ CanDefect make_defect(const PartLook& look, LabelRaster& lr) {
   switch (look.defect) {
     case Defect::can_dent: {
       d.dent_radius = 0.5 * rng.uniform(10.0, 15.0);
-      d.dent_depth = rng.uniform(1.3, 2.0);
+      d.dent_depth = rng.uniform(2.2, 3.0);
       d.dent_center = {rng.uniform(-18.0, 18.0), rng.uniform(-40.0, 44.0)};
       for (double su : {-1.0, 1.0}) {
         for (double sv : {-1.0, 1.0}) {
@@ -273,6 +273,15 @@ CanDefect make_defect(const PartLook& look, LabelRaster& lr) {
     default: break;
   }
   return d;
+}
+
+// Creased metal around a dent scatters the light away: a dark ring at about 70 % of its radius.
+double dent_crease(const CanDefect& d, double u, double v) {
+  const cv::Point2d p = cv::Point2d(u, v) - d.dent_center;
+  const double r2 = p.dot(p);
+  if (r2 >= d.dent_radius * d.dent_radius) return 1.0;
+  const double t = (std::sqrt(r2) / d.dent_radius - 0.7) / 0.12;
+  return 1.0 - 0.35 * std::exp(-t * t);
 }
 
 // Surface height change of a dent (negative: pressed in); returns its gradient.
@@ -377,6 +386,7 @@ Canvas shade_local(const LocalGrid& grid, const LabelRaster& label, const CanDef
           gray = cov * printed + (1.0 - cov) * metal;
         }
       }
+      if (defect.kind == Defect::can_dent) gray *= dent_crease(defect, u, v);
       g[i] = static_cast<float>(gray);
       a[i] = 1.0f;
     }
