@@ -129,6 +129,7 @@ TEST_CASE("names_and_nominal_sizes_are_as_documented") {
   CHECK_FALSE(defect_applies(Product::gear, Defect::can_dent));
   CHECK_THROWS_AS(render_part({Product::gear, Defect::can_dent, 0.0, 1}, kPpm), std::invalid_argument);
   CHECK_THROWS_AS(render_part({Product::can, Defect::none, 0.0, 1}, 0.0), std::invalid_argument);
+  CHECK_THROWS_AS(render_part({Product::can, Defect::none, 0.0, 1}, kMaxPxPerMm * 1.01), std::invalid_argument);
 }
 
 TEST_CASE("same_look_renders_bit_identical_sprites") {

@@ -57,8 +57,9 @@ PartSizeMm nominal_size(Product product) {
 }
 
 Sprite render_part(const PartLook& look, double px_per_mm) {
-  if (!(px_per_mm > 0.0 && px_per_mm <= 50.0)) {
-    throw std::invalid_argument("render_part: px_per_mm must be in (0, 50]");
+  // Above ~12 px/mm a can's supersampled canvas passes 100 MB; the cell's cameras see 1-6 px/mm.
+  if (!(px_per_mm > 0.0 && px_per_mm <= kMaxPxPerMm)) {
+    throw std::invalid_argument("render_part: px_per_mm must be in (0, 12]");
   }
   if (!defect_applies(look.product, look.defect)) {
     throw std::invalid_argument(std::string("render_part: defect ") + to_string(look.defect) +

@@ -154,7 +154,7 @@ cv::Mat shade_field(int rows, double px_per_mm, std::uint64_t seed) {
 }  // namespace
 
 BeltTexture::BeltTexture(std::uint64_t seed, double px_per_mm, int height_px) : height_px_(height_px) {
-  CV_Assert(height_px > 0 && px_per_mm > 0.0);
+  CV_Assert(height_px > 0 && px_per_mm > 0.0 && px_per_mm <= kMaxPxPerMm);
   const int p = kPeriodPx;
   cv::Mat grain = blur_periodic_x(normal_field(height_px, p, seed ^ 0x1ULL),
                                   std::max(0.6, 0.22 * px_per_mm), std::max(0.6, 0.22 * px_per_mm));
@@ -180,7 +180,7 @@ BeltTexture::BeltTexture(std::uint64_t seed, double px_per_mm, int height_px) : 
 }
 
 void BeltTexture::render_levels(double offset_px, int width_px, int rows, cv::Mat& out) const {
-  CV_Assert(width_px > 0 && rows > 0 && rows <= height_px_);
+  CV_Assert(width_px > 0 && rows > 0 && rows <= height_px_ && std::isfinite(offset_px));
   out.create(rows, width_px, CV_32FC1);
   const int p = kPeriodPx;
   // Frame column x shows texture column x - offset (the belt moved offset towards +x).

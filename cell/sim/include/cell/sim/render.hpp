@@ -64,7 +64,8 @@ struct Sprite {
 // the same sprite bit for bit; the same seed with and without a defect gives the same part, so the
 // pair differs only inside defect_box_px. Costs about 3 ms (gear) and 35 ms (can) of CPU at 3 px/mm:
 // render once per part, reuse every frame. Throws std::invalid_argument when the defect does not
-// belong to the product or px_per_mm is not in (0, 50].
+// belong to the product or px_per_mm is not in (0, kMaxPxPerMm].
+inline constexpr double kMaxPxPerMm = 12.0;
 Sprite render_part(const PartLook& look, double px_per_mm);
 
 struct PartSizeMm {
