@@ -132,26 +132,32 @@ Sprite downsample(const Canvas& canvas, cv::Point2d center_px) {
 
 Sprite downsample_premultiplied(const Canvas& canvas, cv::Point2d center_px) {
   const cv::Size small(canvas.gray.cols / kSupersample, canvas.gray.rows / kSupersample);
-  cv::Mat p_small;
-  cv::Mat a_small;
-  cv::resize(canvas.gray, p_small, small, 0, 0, cv::INTER_AREA);
-  cv::resize(canvas.coverage, a_small, small, 0, 0, cv::INTER_AREA);
   Sprite s;
   s.gray.create(small, CV_8UC1);
   s.alpha.create(small, CV_8UC1);
+  downsample_band(canvas, s, 0);
+  s.center_px = center_px;
+  return s;
+}
+
+void downsample_band(const Canvas& band, Sprite& sprite, int first_row) {
+  const cv::Size small(band.gray.cols / kSupersample, band.gray.rows / kSupersample);
+  CV_Assert(small.width == sprite.gray.cols && first_row + small.height <= sprite.gray.rows);
+  cv::Mat p_small;
+  cv::Mat a_small;
+  cv::resize(band.gray, p_small, small, 0, 0, cv::INTER_AREA);
+  cv::resize(band.coverage, a_small, small, 0, 0, cv::INTER_AREA);
   for (int y = 0; y < small.height; ++y) {
     const float* p = p_small.ptr<float>(y);
     const float* a = a_small.ptr<float>(y);
-    auto* g8 = s.gray.ptr<std::uint8_t>(y);
-    auto* a8 = s.alpha.ptr<std::uint8_t>(y);
+    auto* g8 = sprite.gray.ptr<std::uint8_t>(first_row + y);
+    auto* a8 = sprite.alpha.ptr<std::uint8_t>(first_row + y);
     for (int x = 0; x < small.width; ++x) {
       const float cov = std::clamp(a[x], 0.0f, 1.0f);
       a8[x] = cv::saturate_cast<std::uint8_t>(cov * 255.0f);
       g8[x] = cov > 1e-4f ? cv::saturate_cast<std::uint8_t>(p[x] / cov) : std::uint8_t{0};
     }
   }
-  s.center_px = center_px;
-  return s;
 }
 
 cv::Rect box_of_points(const Pose& pose, const std::vector<cv::Point2d>& local_mm, double pad_px,

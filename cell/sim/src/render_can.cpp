@@ -337,31 +337,39 @@ Light light_in_part_frame(const Pose& pose) {
   return l;
 }
 
-// Shades the can upright in its own frame, where every row shares its silhouette width and
-// every column its place on the label; the result is then turned into the sprite.
-Canvas shade_local(const LocalGrid& grid, const LabelRaster& label, const CanDefect& defect,
-                   const Light& light, std::uint64_t seed) {
-  Canvas c{cv::Mat(grid.rows, grid.cols, CV_32FC1, cv::Scalar(0)),
-           cv::Mat(grid.rows, grid.cols, CV_32FC1, cv::Scalar(0))};
-  // Per column: arc length on the label, and the drawn aluminium's streaks along the axis.
-  std::vector<double> label_x(static_cast<std::size_t>(grid.cols));
-  std::vector<float> brushed(static_cast<std::size_t>(grid.cols));
+// Per local column: where it lies on the label, and the drawn aluminium's streaks along the axis.
+struct Columns {
+  std::vector<double> label_x;
+  std::vector<float> brushed;
+};
+
+Columns make_columns(const LocalGrid& grid, const LabelRaster& label, std::uint64_t seed) {
+  Columns c{std::vector<double>(static_cast<std::size_t>(grid.cols)),
+            std::vector<float>(static_cast<std::size_t>(grid.cols))};
   const std::uint64_t brush_seed = mix64(seed ^ 0xb125ULL);
   for (int i = 0; i < grid.cols; ++i) {
     const double s = kRadius * std::asin(std::clamp(grid.u(i) / kRadius, -1.0, 1.0));
-    label_x[i] = label.to_px(s, 0.0).x;
-    brushed[i] = static_cast<float>(1.0 + 0.05 * value_noise(s / 0.3, 0.5, brush_seed));
+    c.label_x[i] = label.to_px(s, 0.0).x;
+    c.brushed[i] = static_cast<float>(1.0 + 0.05 * value_noise(s / 0.3, 0.5, brush_seed));
   }
-  for (int j = 0; j < grid.rows; ++j) {
+  return c;
+}
+
+// Shades a region of the can upright in its own frame, where every row shares its silhouette
+// width and every column its place on the label; the result is then turned into the sprite.
+Canvas shade_local(const LocalGrid& grid, cv::Rect region, const Columns& columns,
+                   const LabelRaster& label, const CanDefect& defect, const Light& light) {
+  Canvas c{cv::Mat(region.size(), CV_32FC1, cv::Scalar(0)), cv::Mat(region.size(), CV_32FC1, cv::Scalar(0))};
+  for (int j = region.y; j < region.y + region.height; ++j) {
     const double v = grid.v(j);
     double slope = 0.0;
     const double hw = half_width(v, slope);
     if (hw <= 0.0) continue;
     const bool on_label = v >= kLabelZ0 && v <= kLabelZ1;
     const double label_y = label.to_px(0.0, v).y;
-    float* g = c.gray.ptr<float>(j);
-    float* a = c.coverage.ptr<float>(j);
-    for (int i = 0; i < grid.cols; ++i) {
+    float* g = c.gray.ptr<float>(j - region.y) - region.x;
+    float* a = c.coverage.ptr<float>(j - region.y) - region.x;
+    for (int i = region.x; i < region.x + region.width; ++i) {
       const double u = grid.u(i);
       if (std::abs(u) >= hw) continue;
       const double xn = u / hw;
@@ -375,10 +383,11 @@ Canvas shade_local(const LocalGrid& grid, const LabelRaster& label, const CanDef
       const double inv = 1.0 / std::sqrt(nx * nx + ny * ny + nz * nz);
       const double diffuse = std::max(0.0, (nx * light.lx + ny * light.ly + nz * light.lz) * inv);
       const double nh = std::max(0.0, (nx * light.hx + ny * light.hy + nz * light.hz) * inv);
-      const double metal = 255.0 * (0.30 * brushed[i] * (0.25 + 0.75 * diffuse) + 0.85 * pow_int(nh, 24));
+      const double metal =
+          255.0 * (0.30 * columns.brushed[i] * (0.25 + 0.75 * diffuse) + 0.85 * pow_int(nh, 24));
       double gray = metal;
       if (on_label) {
-        const cv::Point2d lp(label_x[i], label_y);
+        const cv::Point2d lp(columns.label_x[i], label_y);
         const double cov = bilinear(label.coverage, lp) / 255.0;
         if (cov > 0.0) {
           const double albedo = bilinear(label.albedo, lp) / 255.0;
@@ -394,27 +403,58 @@ Canvas shade_local(const LocalGrid& grid, const LabelRaster& label, const CanDef
   return c;
 }
 
-// Turns the upright local canvas into the sprite's supersampled canvas (bilinear, inverse map).
-// The local gray is zero outside the silhouette, so it already is premultiplied by coverage.
-Canvas turn_into_sprite(const Canvas& local, const LocalGrid& grid, const Pose& pose, cv::Size sprite) {
-  // Sprite supersample (I, J) -> sprite px -> mm from the centre -> part-local mm -> local sample.
+// Sprite supersample (I, J) -> local grid sample (i, j), as an affine map.
+// Sprite px -> mm from the centre -> part-local mm: u = c dx - s dy, v = s dx + c dy with
+// dx = x0 + k I, dy = y0 + k J; then i = u r + cu, j = v r + cv.
+cv::Matx23d local_from_sprite(const LocalGrid& grid, const Pose& pose) {
   const double k = 1.0 / (kSupersample * pose.px_per_mm);  // mm per sprite supersample
   const double x0 = (0.5 / kSupersample - 0.5 - pose.center_px.x) / pose.px_per_mm;
   const double y0 = (0.5 / kSupersample - 0.5 - pose.center_px.y) / pose.px_per_mm;
   const double r = grid.px_per_mm;
   const double cu = 0.5 * grid.cols - 0.5, cv0 = 0.5 * grid.rows - 0.5;
-  // u = c dx - s dy, v = s dx + c dy with dx = x0 + k I, dy = y0 + k J; local i = u r + cu.
-  const cv::Matx23d m(r * pose.cos_a * k, -r * pose.sin_a * k,
-                      r * (pose.cos_a * x0 - pose.sin_a * y0) + cu,
-                      r * pose.sin_a * k, r * pose.cos_a * k,
-                      r * (pose.sin_a * x0 + pose.cos_a * y0) + cv0);
-  const cv::Size ss(sprite.width * kSupersample, sprite.height * kSupersample);
-  Canvas out;
-  for (auto [from, to] : {std::pair{&local.gray, &out.gray}, std::pair{&local.coverage, &out.coverage}}) {
-    cv::warpAffine(*from, *to, m, ss, cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT,
-                   cv::Scalar(0));
+  return {r * pose.cos_a * k, -r * pose.sin_a * k, r * (pose.cos_a * x0 - pose.sin_a * y0) + cu,
+          r * pose.sin_a * k, r * pose.cos_a * k, r * (pose.sin_a * x0 + pose.cos_a * y0) + cv0};
+}
+
+// The local samples a band of sprite supersample rows [j0, j0 + rows) reads, with a margin.
+cv::Rect band_source(const cv::Matx23d& m, int ss_width, int j0, int rows, const LocalGrid& grid) {
+  double i_lo = 1e300, i_hi = -1e300, j_lo = 1e300, j_hi = -1e300;
+  for (int x : {0, ss_width - 1}) {
+    for (int y : {j0, j0 + rows - 1}) {
+      const double i = m(0, 0) * x + m(0, 1) * y + m(0, 2);
+      const double j = m(1, 0) * x + m(1, 1) * y + m(1, 2);
+      i_lo = std::min(i_lo, i), i_hi = std::max(i_hi, i), j_lo = std::min(j_lo, j), j_hi = std::max(j_hi, j);
+    }
   }
-  return out;
+  const cv::Rect r(static_cast<int>(std::floor(i_lo)) - 2, static_cast<int>(std::floor(j_lo)) - 2,
+                   static_cast<int>(std::ceil(i_hi - i_lo)) + 5, static_cast<int>(std::ceil(j_hi - j_lo)) + 5);
+  return r & cv::Rect(0, 0, grid.cols, grid.rows);
+}
+
+// Shades and turns the can band by band, so the working buffers stay small and are reused.
+// The local gray is zero outside the silhouette, so it already is premultiplied by coverage.
+void render_bands(const LocalGrid& grid, const Pose& pose, const Columns& columns,
+                  const LabelRaster& label, const CanDefect& defect, Sprite& sprite) {
+  constexpr int kBandRows = 16 * kSupersample;
+  const cv::Matx23d m = local_from_sprite(grid, pose);
+  const Light light = light_in_part_frame(pose);
+  const int ss_w = sprite.gray.cols * kSupersample, ss_h = sprite.gray.rows * kSupersample;
+  for (int j0 = 0; j0 < ss_h; j0 += kBandRows) {
+    const int rows = std::min(kBandRows, ss_h - j0);
+    Canvas band{cv::Mat(rows, ss_w, CV_32FC1, cv::Scalar(0)), cv::Mat(rows, ss_w, CV_32FC1, cv::Scalar(0))};
+    const cv::Rect src = band_source(m, ss_w, j0, rows, grid);
+    if (!src.empty()) {
+      const Canvas local = shade_local(grid, src, columns, label, defect, light);
+      cv::Matx23d mb = m;
+      mb(0, 2) += m(0, 1) * j0 - src.x;
+      mb(1, 2) += m(1, 1) * j0 - src.y;
+      cv::warpAffine(local.gray, band.gray, mb, band.gray.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
+                     cv::BORDER_CONSTANT, cv::Scalar(0));
+      cv::warpAffine(local.coverage, band.coverage, mb, band.gray.size(),
+                     cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT, cv::Scalar(0));
+    }
+    downsample_band(band, sprite, j0 / kSupersample);
+  }
 }
 
 }  // namespace
@@ -433,8 +473,11 @@ Sprite render_can(const PartLook& look, double px_per_mm) {
   const double ss_per_mm = kSupersample * px_per_mm;
   const LocalGrid grid{ss_per_mm, 2 * static_cast<int>(std::ceil((kRadius + 1.0) * ss_per_mm)),
                        2 * static_cast<int>(std::ceil((kHalfLength + 1.0) * ss_per_mm))};
-  const Canvas local = shade_local(grid, label, defect, light_in_part_frame(pose), look.seed);
-  Sprite sprite = downsample_premultiplied(turn_into_sprite(local, grid, pose, size), pose.center_px);
+  Sprite sprite;
+  sprite.gray.create(size, CV_8UC1);
+  sprite.alpha.create(size, CV_8UC1);
+  sprite.center_px = pose.center_px;
+  render_bands(grid, pose, make_columns(grid, label, look.seed), label, defect, sprite);
   sprite.defect_box_px = box_of_points(pose, defect.outline, 1.0, size);
   return sprite;
 }

@@ -128,6 +128,9 @@ Canvas supersample(const Pose& pose, cv::Size sprite_size, Shade&& shade) {
 Sprite downsample(const Canvas& canvas, cv::Point2d center_px);
 // The same for a canvas whose gray plane already holds gray * coverage.
 Sprite downsample_premultiplied(const Canvas& canvas, cv::Point2d center_px);
+// One horizontal band of a premultiplied canvas (a multiple of kSupersample rows) into the sprite
+// rows from first_row on; the sprite's planes are already allocated.
+void downsample_band(const Canvas& band, Sprite& sprite, int first_row);
 
 // Bounding box in sprite pixels of part-local points, grown by pad_px and clipped to the sprite.
 cv::Rect box_of_points(const Pose& pose, const std::vector<cv::Point2d>& local_mm, double pad_px,
