@@ -62,7 +62,7 @@ struct Sprite {
 
 // Renders at 4x supersampling and area-averages down (premultiplied). Same look and px_per_mm give
 // the same sprite bit for bit; the same seed with and without a defect gives the same part, so the
-// pair differs only inside defect_box_px. Costs about 3 ms (gear) and 35 ms (can) of CPU at 3 px/mm:
+// pair differs only inside defect_box_px. Costs about 3 ms (gear) and 30-45 ms (can) of CPU at 3 px/mm:
 // render once per part, reuse every frame. Throws std::invalid_argument when the defect does not
 // belong to the product or px_per_mm is not in (0, kMaxPxPerMm].
 inline constexpr double kMaxPxPerMm = 12.0;
@@ -114,7 +114,7 @@ struct Optics {
 // premultiplied sprite; parts partly or wholly outside the frame are clipped), then gain, motion
 // blur along x, noise (Gaussian from a table, tails end at 3.5 sigma; a pixel's noise depends only
 // on noise_seed and its place), rounding half to even and saturation to 8 bits. frame must be
-// pre-sized CV_8UC1 with at most belt.height_px() rows. About 0.6 ms of CPU for 640x480 with six
+// pre-sized CV_8UC1 with at most belt.height_px() rows. About 0.6-0.8 ms of CPU for 640x480 with six
 // parts (single thread; the motion blur's filter may use OpenCV's threads).
 void compose_frame(const BeltTexture& belt, double belt_offset_px,
                    const std::vector<PlacedSprite>& sprites, const Optics& optics, cv::Mat& frame);
