@@ -2,9 +2,9 @@
 //   render_demo OUT_DIR          frames and defect mosaics into OUT_DIR
 //   render_demo --bench [N]      prints JSON timings (sprite rendering, compose_frame)
 #include <chrono>
-#include <ctime>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <string>
 #include <vector>
 
@@ -28,22 +28,33 @@ struct Scene {
 // Three frames' worth of parts: between them every defect appears once.
 void build_scene(Scene& sc, int which = 0) {
   const std::vector<std::vector<PartLook>> sets = {
-      {{Product::can, Defect::none, 1.5, 11}, {Product::can, Defect::can_dent, -2.0, 12},
-       {Product::gear, Defect::none, 13.0, 21}, {Product::gear, Defect::gear_notch, 40.0, 22},
-       {Product::gear, Defect::gear_missing_tooth, 77.0, 23}, {Product::gear, Defect::none, 5.0, 24}},
-      {{Product::can, Defect::can_torn_label, 2.5, 13}, {Product::can, Defect::can_wrong_label, -1.0, 14},
-       {Product::gear, Defect::gear_crack, 3.0, 25}, {Product::gear, Defect::gear_short_shot, 50.0, 26},
-       {Product::gear, Defect::none, 91.0, 27}, {Product::gear, Defect::none, 14.0, 28}},
-      {{Product::can, Defect::can_missing_label, 0.5, 15}, {Product::can, Defect::none, -2.8, 16},
-       {Product::gear, Defect::none, 33.0, 29}, {Product::gear, Defect::gear_notch, 140.0, 30},
-       {Product::gear, Defect::gear_crack, 200.0, 31}, {Product::gear, Defect::gear_short_shot, 270.0, 32}},
+      {{Product::can, Defect::none, 1.5, 11},
+       {Product::can, Defect::can_dent, -2.0, 12},
+       {Product::gear, Defect::none, 13.0, 21},
+       {Product::gear, Defect::gear_notch, 40.0, 22},
+       {Product::gear, Defect::gear_missing_tooth, 77.0, 23},
+       {Product::gear, Defect::none, 5.0, 24}},
+      {{Product::can, Defect::can_torn_label, 2.5, 13},
+       {Product::can, Defect::can_wrong_label, -1.0, 14},
+       {Product::gear, Defect::gear_crack, 3.0, 25},
+       {Product::gear, Defect::gear_short_shot, 50.0, 26},
+       {Product::gear, Defect::none, 91.0, 27},
+       {Product::gear, Defect::none, 14.0, 28}},
+      {{Product::can, Defect::can_missing_label, 0.5, 15},
+       {Product::can, Defect::none, -2.8, 16},
+       {Product::gear, Defect::none, 33.0, 29},
+       {Product::gear, Defect::gear_notch, 140.0, 30},
+       {Product::gear, Defect::gear_crack, 200.0, 31},
+       {Product::gear, Defect::gear_short_shot, 270.0, 32}},
   };
   const cv::Point2d where[] = {{130.5, 235.25}, {345.3, 250.0}, {520.0, 90.0},
-                               {545.2, 240.6}, {520.7, 395.1}, {630.0, 300.0}};
+                               {545.2, 240.6},  {520.7, 395.1}, {630.0, 300.0}};
   sc.sprites.clear();
   sc.placed.clear();
-  for (const auto& l : sets[static_cast<std::size_t>(which)]) sc.sprites.push_back(render_part(l, kPxPerMm));
-  for (std::size_t i = 0; i < sc.sprites.size(); ++i) sc.placed.push_back({&sc.sprites[i], where[i]});
+  for (const auto& l : sets[static_cast<std::size_t>(which)])
+    sc.sprites.push_back(render_part(l, kPxPerMm));
+  for (std::size_t i = 0; i < sc.sprites.size(); ++i)
+    sc.placed.push_back({&sc.sprites[i], where[i]});
 }
 
 cv::Mat mosaic(Product product, const std::vector<Defect>& defects, int zoom) {
@@ -51,7 +62,8 @@ cv::Mat mosaic(Product product, const std::vector<Defect>& defects, int zoom) {
   BeltTexture belt(3, kPxPerMm, 480);
   for (std::size_t i = 0; i < defects.size(); ++i) {
     const double k = static_cast<double>(i);
-    const Sprite s = render_part({product, defects[i], product == Product::gear ? 17.0 * k : 2.0, 100 + i}, kPxPerMm);
+    const Sprite s = render_part(
+        {product, defects[i], product == Product::gear ? 17.0 * k : 2.0, 100 + i}, kPxPerMm);
     cv::Mat frame(s.gray.rows + 20, s.gray.cols + 20, CV_8UC1);
     const PlacedSprite p{&s, s.center_px + cv::Point2d(10, 10)};
     compose_frame(belt, 50.0 * k, {p}, Optics{}, frame);
@@ -63,7 +75,8 @@ cv::Mat mosaic(Product product, const std::vector<Defect>& defects, int zoom) {
                        s.defect_box_px.width * zoom, s.defect_box_px.height * zoom);
       cv::rectangle(big, b, cv::Scalar(0, 0, 255), 1);
     }
-    cv::putText(big, to_string(defects[i]), {4, 14}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 255, 255}, 1);
+    cv::putText(big, to_string(defects[i]), {4, 14}, cv::FONT_HERSHEY_SIMPLEX, 0.45, {0, 255, 255},
+                1);
     tiles.push_back(big);
   }
   int h = 0;
@@ -117,18 +130,22 @@ int bench(int n) {
   const Timing scene = run(0.0, sc.placed);
   const Timing blur = run(4.5, sc.placed);
   double c0 = cpu_ms();
-  for (int i = 0; i < 5; ++i) render_part({Product::can, Defect::none, 1.0, static_cast<std::uint64_t>(i)}, kPxPerMm);
+  for (int i = 0; i < 5; ++i)
+    render_part({Product::can, Defect::none, 1.0, static_cast<std::uint64_t>(i)}, kPxPerMm);
   const double can_cpu_ms = (cpu_ms() - c0) / 5;
   c0 = cpu_ms();
-  for (int i = 0; i < 20; ++i) render_part({Product::gear, Defect::none, 1.0, static_cast<std::uint64_t>(i)}, kPxPerMm);
+  for (int i = 0; i < 20; ++i)
+    render_part({Product::gear, Defect::none, 1.0, static_cast<std::uint64_t>(i)}, kPxPerMm);
   const double gear_cpu_ms = (cpu_ms() - c0) / 20;
   std::printf(
-      "{\"frame\": \"640x480\", \"px_per_mm\": %.1f, \"frames\": %d, \"belt_texture_build_ms\": %.1f,"
+      "{\"frame\": \"640x480\", \"px_per_mm\": %.1f, \"frames\": %d, \"belt_texture_build_ms\": "
+      "%.1f,"
       " \"render_gear_sprite_ms\": %.2f, \"render_gear_sprite_cpu_ms\": %.2f,"
       " \"render_can_sprite_ms\": %.1f, \"render_can_sprite_cpu_ms\": %.1f,"
       " \"compose_belt_only_ms\": %.3f, \"compose_belt_only_cpu_ms\": %.3f,"
       " \"compose_2cans_4gears_ms\": %.3f, \"compose_2cans_4gears_cpu_ms\": %.3f,"
-      " \"compose_2cans_4gears_blur4.5_ms\": %.3f, \"compose_2cans_4gears_blur4.5_cpu_ms\": %.3f}\n",
+      " \"compose_2cans_4gears_blur4.5_ms\": %.3f, \"compose_2cans_4gears_blur4.5_cpu_ms\": "
+      "%.3f}\n",
       kPxPerMm, n, belt_ms, gear_ms, gear_cpu_ms, can_ms, can_cpu_ms, empty.wall_ms, empty.cpu_ms,
       scene.wall_ms, scene.cpu_ms, blur.wall_ms, blur.cpu_ms);
   return 0;
@@ -137,7 +154,8 @@ int bench(int n) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc >= 2 && std::string(argv[1]) == "--bench") return bench(argc >= 3 ? std::atoi(argv[2]) : 500);
+  if (argc >= 2 && std::string(argv[1]) == "--bench")
+    return bench(argc >= 3 ? std::atoi(argv[2]) : 500);
   if (argc < 2) {
     std::fprintf(stderr, "usage: render_demo OUT_DIR | --bench [N]\n");
     return 2;
@@ -157,11 +175,14 @@ int main(int argc, char** argv) {
     cv::imwrite(dir + "/sim_frame_" + std::to_string(i + 1) + ".png", frame);
   }
   cv::imwrite(dir + "/sim_gears.png",
-              mosaic(Product::gear, {Defect::none, Defect::gear_missing_tooth, Defect::gear_notch,
-                                     Defect::gear_crack, Defect::gear_short_shot}, 4));
-  cv::imwrite(dir + "/sim_cans.png",
-              mosaic(Product::can, {Defect::none, Defect::can_dent, Defect::can_torn_label,
-                                    Defect::can_missing_label, Defect::can_wrong_label}, 1));
+              mosaic(Product::gear,
+                     {Defect::none, Defect::gear_missing_tooth, Defect::gear_notch,
+                      Defect::gear_crack, Defect::gear_short_shot},
+                     4));
+  cv::imwrite(dir + "/sim_cans.png", mosaic(Product::can,
+                                            {Defect::none, Defect::can_dent, Defect::can_torn_label,
+                                             Defect::can_missing_label, Defect::can_wrong_label},
+                                            1));
   std::printf("wrote %s/sim_frame_{1,2,3}.png, sim_gears.png, sim_cans.png\n", dir.c_str());
   return 0;
 }

@@ -127,15 +127,19 @@ TEST_CASE("names_and_nominal_sizes_are_as_documented") {
   CHECK(nominal_size(Product::can).across_mm == 115.0);
   CHECK(defect_applies(Product::gear, Defect::gear_crack));
   CHECK_FALSE(defect_applies(Product::gear, Defect::can_dent));
-  CHECK_THROWS_AS(render_part({Product::gear, Defect::can_dent, 0.0, 1}, kPpm), std::invalid_argument);
+  CHECK_THROWS_AS(render_part({Product::gear, Defect::can_dent, 0.0, 1}, kPpm),
+                  std::invalid_argument);
   CHECK_THROWS_AS(render_part({Product::can, Defect::none, 0.0, 1}, 0.0), std::invalid_argument);
-  CHECK_THROWS_AS(render_part({Product::can, Defect::none, 0.0, 1}, kMaxPxPerMm * 1.01), std::invalid_argument);
+  CHECK_THROWS_AS(render_part({Product::can, Defect::none, 0.0, 1}, kMaxPxPerMm * 1.01),
+                  std::invalid_argument);
 }
 
 TEST_CASE("same_look_renders_bit_identical_sprites") {
-  std::vector<PartLook> looks = {{Product::gear, Defect::none, 12.5, 3}, {Product::can, Defect::none, -1.5, 3}};
+  std::vector<PartLook> looks = {{Product::gear, Defect::none, 12.5, 3},
+                                 {Product::can, Defect::none, -1.5, 3}};
   for (Defect d : kGearDefects) looks.push_back({Product::gear, d, 33.0, 9});
-  for (Defect d : {Defect::can_torn_label, Defect::can_wrong_label}) looks.push_back({Product::can, d, 2.0, 9});
+  for (Defect d : {Defect::can_torn_label, Defect::can_wrong_label})
+    looks.push_back({Product::can, d, 2.0, 9});
   for (const auto& look : looks) {
     CAPTURE(std::string(to_string(look.defect)));
     const Sprite a = render_part(look, kPpm);
@@ -262,8 +266,8 @@ TEST_CASE("part_centroid_follows_subpixel_placement_within_0_05_px") {
     const cv::Point2d c0(320.0, 240.0);
     const cv::Point2d ref =
         centroid_of_difference(compose(belt, 0.0, {{&s, c0}}, o), compose(belt, 0.0, {}, o));
-    for (const cv::Point2d shift : {cv::Point2d(0.25, 0.0), cv::Point2d(0.5, 0.75), cv::Point2d(-0.37, 0.11),
-                                     cv::Point2d(3.6, -2.2)}) {
+    for (const cv::Point2d shift : {cv::Point2d(0.25, 0.0), cv::Point2d(0.5, 0.75),
+                                    cv::Point2d(-0.37, 0.11), cv::Point2d(3.6, -2.2)}) {
       const cv::Point2d c = centroid_of_difference(compose(belt, shift.x, {{&s, c0 + shift}}, o),
                                                    compose(belt, shift.x, {}, o));
       CAPTURE(std::string(to_string(p)));
@@ -359,7 +363,7 @@ TEST_CASE("gear_crack_is_a_thin_dark_line_about_5_mm_long") {
     const double dark = cv::mean(premultiplied(pr.good) - premultiplied(pr.bad), mask)[0];
     CAPTURE(seed);
     CHECK(longest / kPpm == doctest::Approx(5.0).epsilon(0.25));
-    CHECK(dark > 20.0);  // darker, not brighter
+    CHECK(dark > 20.0);                                         // darker, not brighter
     CHECK(static_cast<double>(pts.size()) / kPpm < 5.0 * 2.0);  // thin: at most ~2 px wide
   }
 }
@@ -377,7 +381,8 @@ TEST_CASE("gear_short_shot_misses_20_to_40_percent_of_the_teeth_region") {
       }
     }
     teeth_region /= kPpm * kPpm;
-    const double missing_teeth = removed_area_mm2(pr, kPpm) - removed_area_mm2(pr, kPpm, 7.75 * kPpm);
+    const double missing_teeth =
+        removed_area_mm2(pr, kPpm) - removed_area_mm2(pr, kPpm, 7.75 * kPpm);
     CAPTURE(seed);
     CHECK(missing_teeth / teeth_region > 0.18);
     CHECK(missing_teeth / teeth_region < 0.48);
@@ -482,12 +487,14 @@ TEST_CASE("motion_blur_spreads_vertical_edges_along_x_only") {
     }
     return n;
   };
-  const cv::Mat row_sharp = sharp(cv::Rect(20, 80, 40, 1)), row_blur = blurred(cv::Rect(20, 80, 40, 1));
+  const cv::Mat row_sharp = sharp(cv::Rect(20, 80, 40, 1)),
+                row_blur = blurred(cv::Rect(20, 80, 40, 1));
   CHECK(ramp_width(row_sharp) <= 1);
   CHECK(ramp_width(row_blur) >= 4);
   CHECK(ramp_width(row_blur) <= 6);
   // Across the belt (a horizontal edge, read down a column) the blur changes nothing.
-  const cv::Mat col_sharp = sharp(cv::Rect(80, 20, 1, 40)).t(), col_blur = blurred(cv::Rect(80, 20, 1, 40)).t();
+  const cv::Mat col_sharp = sharp(cv::Rect(80, 20, 1, 40)).t(),
+                col_blur = blurred(cv::Rect(80, 20, 1, 40)).t();
   CHECK(ramp_width(col_sharp) <= 1);
   CHECK(ramp_width(col_blur) <= 1);
   CHECK(cv::mean(blurred(cv::Rect(70, 70, 20, 20)))[0] == doctest::Approx(200.0).epsilon(0.005));

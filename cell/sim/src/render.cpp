@@ -12,46 +12,62 @@ namespace cell::sim {
 
 const char* to_string(Product product) {
   switch (product) {
-    case Product::can: return "can";
-    case Product::gear: return "gear";
+    case Product::can:
+      return "can";
+    case Product::gear:
+      return "gear";
   }
   return "unknown";
 }
 
 const char* to_string(Defect defect) {
   switch (defect) {
-    case Defect::none: return "none";
-    case Defect::gear_missing_tooth: return "gear_missing_tooth";
-    case Defect::gear_notch: return "gear_notch";
-    case Defect::gear_crack: return "gear_crack";
-    case Defect::gear_short_shot: return "gear_short_shot";
-    case Defect::can_dent: return "can_dent";
-    case Defect::can_torn_label: return "can_torn_label";
-    case Defect::can_missing_label: return "can_missing_label";
-    case Defect::can_wrong_label: return "can_wrong_label";
+    case Defect::none:
+      return "none";
+    case Defect::gear_missing_tooth:
+      return "gear_missing_tooth";
+    case Defect::gear_notch:
+      return "gear_notch";
+    case Defect::gear_crack:
+      return "gear_crack";
+    case Defect::gear_short_shot:
+      return "gear_short_shot";
+    case Defect::can_dent:
+      return "can_dent";
+    case Defect::can_torn_label:
+      return "can_torn_label";
+    case Defect::can_missing_label:
+      return "can_missing_label";
+    case Defect::can_wrong_label:
+      return "can_wrong_label";
   }
   return "unknown";
 }
 
 bool defect_applies(Product product, Defect defect) {
   switch (defect) {
-    case Defect::none: return true;
+    case Defect::none:
+      return true;
     case Defect::gear_missing_tooth:
     case Defect::gear_notch:
     case Defect::gear_crack:
-    case Defect::gear_short_shot: return product == Product::gear;
+    case Defect::gear_short_shot:
+      return product == Product::gear;
     case Defect::can_dent:
     case Defect::can_torn_label:
     case Defect::can_missing_label:
-    case Defect::can_wrong_label: return product == Product::can;
+    case Defect::can_wrong_label:
+      return product == Product::can;
   }
   return false;
 }
 
 PartSizeMm nominal_size(Product product) {
   switch (product) {
-    case Product::can: return {66.0, 115.0};
-    case Product::gear: return {20.0, 20.0};
+    case Product::can:
+      return {66.0, 115.0};
+    case Product::gear:
+      return {20.0, 20.0};
   }
   return {0.0, 0.0};
 }
@@ -92,8 +108,8 @@ double value_noise(double x, double y, std::uint64_t seed) {
   const double tx = fade(x - fx);
   const double ty = fade(y - fy);
   const double a = lattice(ix, iy, seed) + tx * (lattice(ix + 1, iy, seed) - lattice(ix, iy, seed));
-  const double b = lattice(ix, iy + 1, seed) +
-                   tx * (lattice(ix + 1, iy + 1, seed) - lattice(ix, iy + 1, seed));
+  const double b =
+      lattice(ix, iy + 1, seed) + tx * (lattice(ix + 1, iy + 1, seed) - lattice(ix, iy + 1, seed));
   return a + ty * (b - a);
 }
 

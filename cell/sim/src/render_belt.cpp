@@ -14,12 +14,12 @@ namespace {
 using detail::Rng;
 
 constexpr double kMeanGray = 45.0;
-constexpr double kGrainStd2x2 = 2.0;    // fine grain, std after 2x2 averaging
-constexpr double kGrainLimit = 5.0;     // soft limit of the grain, gray levels
-constexpr double kStreakStd = 0.6;      // wear streaks along x
+constexpr double kGrainStd2x2 = 2.0;  // fine grain, std after 2x2 averaging
+constexpr double kGrainLimit = 5.0;   // soft limit of the grain, gray levels
+constexpr double kStreakStd = 0.6;    // wear streaks along x
 constexpr double kStreakLimit = 1.5;
-constexpr double kShadeStd = 1.2;       // slow variation over many millimetres
-constexpr double kSpeckMax = 5.0;       // specks and scratches stay this close to the surface
+constexpr double kShadeStd = 1.2;  // slow variation over many millimetres
+constexpr double kSpeckMax = 5.0;  // specks and scratches stay this close to the surface
 
 // Gaussian blur of a field that is periodic in x (rows are not periodic).
 cv::Mat blur_periodic_x(const cv::Mat& field, double sigma_x, double sigma_y) {
@@ -67,7 +67,8 @@ void stamp(cv::Mat& levels, cv::Point2d a, cv::Point2d b, double reach_px, Profi
   const int x0 = static_cast<int>(std::floor(std::min(a.x, b.x) - reach_px));
   const int x1 = static_cast<int>(std::ceil(std::max(a.x, b.x) + reach_px));
   const int y0 = std::max(0, static_cast<int>(std::floor(std::min(a.y, b.y) - reach_px)));
-  const int y1 = std::min(levels.rows - 1, static_cast<int>(std::ceil(std::max(a.y, b.y) + reach_px)));
+  const int y1 =
+      std::min(levels.rows - 1, static_cast<int>(std::ceil(std::max(a.y, b.y) + reach_px)));
   const cv::Point2d ab = b - a;
   const double len2 = std::max(ab.dot(ab), 1e-12);
   for (int y = y0; y <= y1; ++y) {
@@ -77,7 +78,8 @@ void stamp(cv::Mat& levels, cv::Point2d a, cv::Point2d b, double reach_px, Profi
       const double t = std::clamp((p - a).dot(ab) / len2, 0.0, 1.0);
       const cv::Point2d q = a + ab * t;
       const double d2 = (p - q).dot(p - q);
-      if (d2 <= reach_px * reach_px) row[((x % period) + period) % period] += static_cast<float>(profile(d2));
+      if (d2 <= reach_px * reach_px)
+        row[((x % period) + period) % period] += static_cast<float>(profile(d2));
     }
   }
 }
@@ -90,7 +92,8 @@ void add_specks_and_scratches(cv::Mat& levels, double px_per_mm, std::uint64_t s
     const cv::Point2d c(rng.uniform(0, levels.cols), rng.uniform(0, levels.rows));
     const double sigma = std::max(0.5, rng.uniform(0.15, 0.5) * px_per_mm);
     const double amp = rng.uniform() < 0.8 ? rng.uniform(2.5, kSpeckMax) : -rng.uniform(2.0, 4.0);
-    stamp(levels, c, c, 3.0 * sigma, [&](double d2) { return amp * std::exp(-d2 / (2 * sigma * sigma)); });
+    stamp(levels, c, c, 3.0 * sigma,
+          [&](double d2) { return amp * std::exp(-d2 / (2 * sigma * sigma)); });
   }
   const int scratches = static_cast<int>(area / 50000.0);
   for (int i = 0; i < scratches; ++i) {
@@ -100,7 +103,8 @@ void add_specks_and_scratches(cv::Mat& levels, double px_per_mm, std::uint64_t s
     const cv::Point2d b = a + cv::Point2d(std::cos(ang), std::sin(ang)) * len;
     const double amp = rng.uniform(2.5, 4.0);
     constexpr double kSigma = 0.45;
-    stamp(levels, a, b, 3.0 * kSigma, [&](double d2) { return amp * std::exp(-d2 / (2 * kSigma * kSigma)); });
+    stamp(levels, a, b, 3.0 * kSigma,
+          [&](double d2) { return amp * std::exp(-d2 / (2 * kSigma * kSigma)); });
   }
 }
 
@@ -153,7 +157,8 @@ cv::Mat shade_field(int rows, double px_per_mm, std::uint64_t seed) {
 
 }  // namespace
 
-BeltTexture::BeltTexture(std::uint64_t seed, double px_per_mm, int height_px) : height_px_(height_px) {
+BeltTexture::BeltTexture(std::uint64_t seed, double px_per_mm, int height_px)
+    : height_px_(height_px) {
   CV_Assert(height_px > 0 && px_per_mm > 0.0 && px_per_mm <= kMaxPxPerMm);
   const int p = kPeriodPx;
   cv::Mat grain = blur_periodic_x(normal_field(height_px, p, seed ^ 0x1ULL),

@@ -72,7 +72,10 @@ float bilinear(const cv::Mat& m, cv::Point2d p) {
 // What a label looks like; the good design is fixed, wrong designs are drawn from a seed.
 struct LabelDesign {
   int background = 205;
-  struct Band { double z0, z1; int level; };
+  struct Band {
+    double z0, z1;
+    int level;
+  };
   std::vector<Band> bands;
   double disc_s = -17.0, disc_z = -15.0, disc_r = 13.0;
   int disc_level = 45, ring_level = 215;
@@ -89,8 +92,10 @@ struct LabelDesign {
 
 LabelDesign good_design() {
   LabelDesign d;
-  d.bands = {{kLabelZ0, kLabelZ0 + 7.0, 40}, {kLabelZ0 + 8.5, kLabelZ0 + 9.7, 120},
-             {kLabelZ1 - 8.0, kLabelZ1, 80}, {kLabelZ1 - 10.0, kLabelZ1 - 9.2, 150}};
+  d.bands = {{kLabelZ0, kLabelZ0 + 7.0, 40},
+             {kLabelZ0 + 8.5, kLabelZ0 + 9.7, 120},
+             {kLabelZ1 - 8.0, kLabelZ1, 80},
+             {kLabelZ1 - 10.0, kLabelZ1 - 9.2, 150}};
   return d;
 }
 
@@ -116,7 +121,8 @@ LabelDesign wrong_design(std::uint64_t seed) {
   d.brand_z = rng.uniform(-20.0, 30.0);
   d.brand_h = rng.uniform(7.0, 13.0);
   d.brand_level = rng.uniform_int(0, 1) != 0 ? rng.uniform_int(10, 60) : rng.uniform_int(190, 250);
-  const int fonts[] = {cv::FONT_HERSHEY_SIMPLEX, cv::FONT_HERSHEY_TRIPLEX, cv::FONT_HERSHEY_COMPLEX};
+  const int fonts[] = {cv::FONT_HERSHEY_SIMPLEX, cv::FONT_HERSHEY_TRIPLEX,
+                       cv::FONT_HERSHEY_COMPLEX};
   d.font = fonts[rng.uniform_int(0, 2)];
   d.wave_z = rng.uniform(-35.0, 40.0);
   d.wave_amp = rng.uniform(2.0, 8.0);
@@ -138,8 +144,9 @@ void draw_text_blocks(const LabelDesign& d, LabelRaster& lr) {
     double s = -30.0 + rng.uniform(0.0, 3.0);
     while (s < 30.0) {
       const double word = rng.uniform(2.0, 7.0);
-      cv::rectangle(lr.albedo, lr.to_fixed(s, z), lr.to_fixed(std::min(s + word, 30.0), z + kLineMm),
-                    cv::Scalar(d.blocks_level), cv::FILLED, cv::LINE_AA, 4);
+      cv::rectangle(lr.albedo, lr.to_fixed(s, z),
+                    lr.to_fixed(std::min(s + word, 30.0), z + kLineMm), cv::Scalar(d.blocks_level),
+                    cv::FILLED, cv::LINE_AA, 4);
       s += word + rng.uniform(1.0, 2.0);
     }
   }
@@ -148,12 +155,14 @@ void draw_text_blocks(const LabelDesign& d, LabelRaster& lr) {
 void draw_design(const LabelDesign& d, LabelRaster& lr) {
   lr.albedo.setTo(cv::Scalar(d.background));
   for (const auto& b : d.bands) {
-    cv::rectangle(lr.albedo, lr.to_fixed(-kLabelHalfS - 1, b.z0), lr.to_fixed(kLabelHalfS + 1, b.z1),
-                  cv::Scalar(b.level), cv::FILLED, cv::LINE_AA, 4);
+    cv::rectangle(lr.albedo, lr.to_fixed(-kLabelHalfS - 1, b.z0),
+                  lr.to_fixed(kLabelHalfS + 1, b.z1), cv::Scalar(b.level), cv::FILLED, cv::LINE_AA,
+                  4);
   }
   std::vector<cv::Point> wave;
   for (double s = -kLabelHalfS - 1; s <= kLabelHalfS + 1; s += 0.5) {
-    wave.push_back(lr.to_fixed(s, d.wave_z + d.wave_amp * std::sin(2 * kPi * s / d.wave_period + d.wave_phase)));
+    wave.push_back(lr.to_fixed(
+        s, d.wave_z + d.wave_amp * std::sin(2 * kPi * s / d.wave_period + d.wave_phase)));
   }
   cv::polylines(lr.albedo, wave, false, cv::Scalar(d.wave_level),
                 static_cast<int>(std::lround(2 * d.wave_half * lr.px_per_mm)), cv::LINE_AA, 4);
@@ -162,16 +171,19 @@ void draw_design(const LabelDesign& d, LabelRaster& lr) {
   const auto r16 = [&](double mm) { return static_cast<int>(std::lround(mm * lr.px_per_mm * 16)); };
   cv::circle(lr.albedo, disc, r16(d.disc_r), cv::Scalar(d.disc_level), cv::FILLED, cv::LINE_AA, 4);
   cv::circle(lr.albedo, disc, r16(d.disc_r * 0.8), cv::Scalar(d.ring_level),
-             std::max(1, static_cast<int>(std::lround(0.08 * d.disc_r * lr.px_per_mm))), cv::LINE_AA, 4);
-  const auto put = [&](const std::string& text, double s, double z, double h_mm, int level, int font) {
+             std::max(1, static_cast<int>(std::lround(0.08 * d.disc_r * lr.px_per_mm))),
+             cv::LINE_AA, 4);
+  const auto put = [&](const std::string& text, double s, double z, double h_mm, int level,
+                       int font) {
     const double scale = h_mm * lr.px_per_mm / 22.0;  // Hershey capitals are about 22 units tall
     const int thick = std::max(1, static_cast<int>(std::lround(h_mm * lr.px_per_mm / 7.0)));
     int base = 0;
     const cv::Size ts = cv::getTextSize(text, font, scale, thick, &base);
     const cv::Point2d c = lr.to_px(s, z);
-    cv::putText(lr.albedo, text, cv::Point(static_cast<int>(c.x) - ts.width / 2,
-                                           static_cast<int>(c.y) + ts.height / 2),
-                font, scale, cv::Scalar(level), thick, cv::LINE_AA);
+    cv::putText(
+        lr.albedo, text,
+        cv::Point(static_cast<int>(c.x) - ts.width / 2, static_cast<int>(c.y) + ts.height / 2),
+        font, scale, cv::Scalar(level), thick, cv::LINE_AA);
   };
   put(d.mark, d.disc_s, d.disc_z, d.disc_r, d.ring_level, d.font);
   put(d.brand, d.brand_s, d.brand_z, d.brand_h, d.brand_level, d.font);
@@ -179,7 +191,8 @@ void draw_design(const LabelDesign& d, LabelRaster& lr) {
 
 LabelRaster make_raster(double px_per_mm) {
   LabelRaster lr;
-  lr.px_per_mm = std::min(2.5 * px_per_mm, 16.0);  // finer than the sprite, coarser than its supersamples
+  lr.px_per_mm =
+      std::min(2.5 * px_per_mm, 16.0);  // finer than the sprite, coarser than its supersamples
   const cv::Size size(static_cast<int>(std::ceil(2 * kLabelHalfS * lr.px_per_mm)) + 2,
                       static_cast<int>(std::ceil((kLabelZ1 - kLabelZ0) * lr.px_per_mm)) + 2);
   lr.albedo = cv::Mat(size, CV_8UC1, cv::Scalar(0));
@@ -221,7 +234,8 @@ void tear_label(LabelRaster& lr, Rng& rng, std::vector<cv::Point2d>& outline) {
   constexpr int kSteps = 40;
   for (int side = -1; side <= 1; side += 2) {
     for (int i = 0; i <= kSteps; ++i) {
-      const double t = side < 0 ? static_cast<double>(i) / kSteps : static_cast<double>(kSteps - i) / kSteps;
+      const double t =
+          side < 0 ? static_cast<double>(i) / kSteps : static_cast<double>(kSteps - i) / kSteps;
       const double taper = 1.0 - 0.55 * t * t;
       const double ragged = 0.9 * value_noise_1d(t * 14.0, side < 0 ? s1 : s2) +
                             0.3 * value_noise_1d(t * 55.0, (side < 0 ? s1 : s2) ^ 7ULL);
@@ -233,7 +247,8 @@ void tear_label(LabelRaster& lr, Rng& rng, std::vector<cv::Point2d>& outline) {
   // Torn paper shows a thin white fibre edge around the hole.
   cv::polylines(lr.albedo, poly, true, cv::Scalar(245),
                 std::max(1, static_cast<int>(std::lround(1.0 * lr.px_per_mm))), cv::LINE_AA, 4);
-  cv::fillPoly(lr.coverage, std::vector<std::vector<cv::Point>>{poly}, cv::Scalar(0), cv::LINE_AA, 4);
+  cv::fillPoly(lr.coverage, std::vector<std::vector<cv::Point>>{poly}, cv::Scalar(0), cv::LINE_AA,
+               4);
   for (const auto& p : mm) {
     for (double ds : {-0.6, 0.6}) {
       const double z = std::clamp(p.y + ds, kLabelZ0, kLabelZ1);
@@ -264,13 +279,18 @@ CanDefect make_defect(const PartLook& look, LabelRaster& lr) {
       }
       break;
     }
-    case Defect::can_torn_label: tear_label(lr, rng, d.outline); break;
+    case Defect::can_torn_label:
+      tear_label(lr, rng, d.outline);
+      break;
     case Defect::can_missing_label:
       lr.coverage.setTo(cv::Scalar(0));
       label_box_outline(d.outline);
       break;
-    case Defect::can_wrong_label: label_box_outline(d.outline); break;
-    default: break;
+    case Defect::can_wrong_label:
+      label_box_outline(d.outline);
+      break;
+    default:
+      break;
   }
   return d;
 }
@@ -359,7 +379,8 @@ Columns make_columns(const LocalGrid& grid, const LabelRaster& label, std::uint6
 // width and every column its place on the label; the result is then turned into the sprite.
 Canvas shade_local(const LocalGrid& grid, cv::Rect region, const Columns& columns,
                    const LabelRaster& label, const CanDefect& defect, const Light& light) {
-  Canvas c{cv::Mat(region.size(), CV_32FC1, cv::Scalar(0)), cv::Mat(region.size(), CV_32FC1, cv::Scalar(0))};
+  Canvas c{cv::Mat(region.size(), CV_32FC1, cv::Scalar(0)),
+           cv::Mat(region.size(), CV_32FC1, cv::Scalar(0))};
   for (int j = region.y; j < region.y + region.height; ++j) {
     const double v = grid.v(j);
     double slope = 0.0;
@@ -391,7 +412,8 @@ Canvas shade_local(const LocalGrid& grid, cv::Rect region, const Columns& column
         const double cov = bilinear(label.coverage, lp) / 255.0;
         if (cov > 0.0) {
           const double albedo = bilinear(label.albedo, lp) / 255.0;
-          const double printed = 255.0 * (albedo * (0.18 + 0.62 * diffuse) + 0.28 * pow_int(nh, 48));
+          const double printed =
+              255.0 * (albedo * (0.18 + 0.62 * diffuse) + 0.28 * pow_int(nh, 48));
           gray = cov * printed + (1.0 - cov) * metal;
         }
       }
@@ -413,7 +435,7 @@ cv::Matx23d local_from_sprite(const LocalGrid& grid, const Pose& pose) {
   const double r = grid.px_per_mm;
   const double cu = 0.5 * grid.cols - 0.5, cv0 = 0.5 * grid.rows - 0.5;
   return {r * pose.cos_a * k, -r * pose.sin_a * k, r * (pose.cos_a * x0 - pose.sin_a * y0) + cu,
-          r * pose.sin_a * k, r * pose.cos_a * k, r * (pose.sin_a * x0 + pose.cos_a * y0) + cv0};
+          r * pose.sin_a * k, r * pose.cos_a * k,  r * (pose.sin_a * x0 + pose.cos_a * y0) + cv0};
 }
 
 // The local samples a band of sprite supersample rows [j0, j0 + rows) reads, with a margin.
@@ -423,11 +445,13 @@ cv::Rect band_source(const cv::Matx23d& m, int ss_width, int j0, int rows, const
     for (int y : {j0, j0 + rows - 1}) {
       const double i = m(0, 0) * x + m(0, 1) * y + m(0, 2);
       const double j = m(1, 0) * x + m(1, 1) * y + m(1, 2);
-      i_lo = std::min(i_lo, i), i_hi = std::max(i_hi, i), j_lo = std::min(j_lo, j), j_hi = std::max(j_hi, j);
+      i_lo = std::min(i_lo, i), i_hi = std::max(i_hi, i), j_lo = std::min(j_lo, j),
+      j_hi = std::max(j_hi, j);
     }
   }
   const cv::Rect r(static_cast<int>(std::floor(i_lo)) - 2, static_cast<int>(std::floor(j_lo)) - 2,
-                   static_cast<int>(std::ceil(i_hi - i_lo)) + 5, static_cast<int>(std::ceil(j_hi - j_lo)) + 5);
+                   static_cast<int>(std::ceil(i_hi - i_lo)) + 5,
+                   static_cast<int>(std::ceil(j_hi - j_lo)) + 5);
   return r & cv::Rect(0, 0, grid.cols, grid.rows);
 }
 
@@ -441,15 +465,16 @@ void render_bands(const LocalGrid& grid, const Pose& pose, const Columns& column
   const int ss_w = sprite.gray.cols * kSupersample, ss_h = sprite.gray.rows * kSupersample;
   for (int j0 = 0; j0 < ss_h; j0 += kBandRows) {
     const int rows = std::min(kBandRows, ss_h - j0);
-    Canvas band{cv::Mat(rows, ss_w, CV_32FC1, cv::Scalar(0)), cv::Mat(rows, ss_w, CV_32FC1, cv::Scalar(0))};
+    Canvas band{cv::Mat(rows, ss_w, CV_32FC1, cv::Scalar(0)),
+                cv::Mat(rows, ss_w, CV_32FC1, cv::Scalar(0))};
     const cv::Rect src = band_source(m, ss_w, j0, rows, grid);
     if (!src.empty()) {
       const Canvas local = shade_local(grid, src, columns, label, defect, light);
       cv::Matx23d mb = m;
       mb(0, 2) += m(0, 1) * j0 - src.x;
       mb(1, 2) += m(1, 1) * j0 - src.y;
-      cv::warpAffine(local.gray, band.gray, mb, band.gray.size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
-                     cv::BORDER_CONSTANT, cv::Scalar(0));
+      cv::warpAffine(local.gray, band.gray, mb, band.gray.size(),
+                     cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT, cv::Scalar(0));
       cv::warpAffine(local.coverage, band.coverage, mb, band.gray.size(),
                      cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT, cv::Scalar(0));
     }

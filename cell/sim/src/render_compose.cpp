@@ -15,7 +15,8 @@ namespace {
 // Blends one sprite, bilinearly resampled at a fractional translation. The sprite's premultiplied
 // planes get a zero ring so every frame pixel the sprite touches reads valid samples.
 void blend_sprite(cv::Mat& buf, const Sprite& s, cv::Point2d center_in_frame) {
-  CV_Assert(s.gray.type() == CV_8UC1 && s.alpha.type() == CV_8UC1 && s.gray.size() == s.alpha.size());
+  CV_Assert(s.gray.type() == CV_8UC1 && s.alpha.type() == CV_8UC1 &&
+            s.gray.size() == s.alpha.size());
   const double tx = center_in_frame.x - s.center_px.x;
   const double ty = center_in_frame.y - s.center_px.y;
   if (!(std::abs(tx) < 1e9 && std::abs(ty) < 1e9)) return;
@@ -107,10 +108,12 @@ void noise_row(std::uint64_t seed, int y, int cols, float sigma, float* out) {
   const auto& q = normal_quantiles();
   const std::uint64_t row_key = seed + static_cast<std::uint64_t>(y) * 0xd1b54a32d192ed03ULL;
   for (int x = 0; x < cols; x += 4) {
-    const std::uint64_t h = detail::mix64(row_key + static_cast<std::uint64_t>(x / 4) * 0x9e3779b97f4a7c15ULL);
+    const std::uint64_t h =
+        detail::mix64(row_key + static_cast<std::uint64_t>(x / 4) * 0x9e3779b97f4a7c15ULL);
     const int n = std::min(4, cols - x);
     for (int k = 0; k < n; ++k) {
-      out[x + k] = sigma * q[static_cast<std::size_t>((h >> (kQuantileBits * k)) & (kQuantiles - 1))];
+      out[x + k] =
+          sigma * q[static_cast<std::size_t>((h >> (kQuantileBits * k)) & (kQuantiles - 1))];
     }
   }
 }

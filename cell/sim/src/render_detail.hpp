@@ -98,8 +98,8 @@ struct Canvas {
   cv::Mat coverage;  // CV_32FC1
 };
 
-// Calls shade(u_mm, v_mm, world_dx_mm, world_dy_mm) for every supersample of the sprite. world_d* is
-// the sample's offset from the part centre in the image frame (lighting is fixed in the world).
+// Calls shade(u_mm, v_mm, world_dx_mm, world_dy_mm) for every supersample of the sprite. world_d*
+// is the sample's offset from the part centre in the image frame (lighting is fixed in the world).
 template <class Shade>
 Canvas supersample(const Pose& pose, cv::Size sprite_size, Shade&& shade) {
   const int w = sprite_size.width * kSupersample;

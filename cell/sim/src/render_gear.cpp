@@ -14,7 +14,7 @@ namespace {
 
 constexpr int kTeeth = 18;
 constexpr double kModuleMm = 1.0;
-constexpr double kPitchR = 0.5 * kModuleMm * kTeeth;  // 9.0
+constexpr double kPitchR = 0.5 * kModuleMm * kTeeth;   // 9.0
 constexpr double kTipR = kPitchR + kModuleMm;          // 10.0
 constexpr double kRootR = kPitchR - 1.25 * kModuleMm;  // 7.75
 constexpr double kPressureAngle = 20.0 * kPi / 180.0;
@@ -53,8 +53,8 @@ cv::Point2d polar(double r, double phi) { return {r * std::cos(phi), r * std::si
 // The geometry of one defect in part-local millimetres, drawn from the part's seed.
 struct GearDefect {
   Defect kind = Defect::none;
-  double angle = 0.0;         // where on the gear (radians, part-local)
-  double half_span = 0.0;     // short shot: half of the missing sector (radians)
+  double angle = 0.0;              // where on the gear (radians, part-local)
+  double half_span = 0.0;          // short shot: half of the missing sector (radians)
   std::vector<cv::Point2d> crack;  // crack centre line, rim to inside
   std::uint64_t seed = 0;
   std::vector<cv::Point2d> outline;  // points bounding the defect, for its box
@@ -70,8 +70,8 @@ constexpr double kShortShotFrontR = kRootR - 1.0;
 double short_shot_front_r(const GearDefect& d, double rel) {
   const double ragged = 0.45 * value_noise_1d(rel * 22.0, d.seed) +
                         0.15 * value_noise_1d(rel * 80.0, d.seed ^ 0xabcdULL);
-  const double rise = smoothstep(d.half_span - kShortShotTaper, d.half_span + kShortShotTaper,
-                                 std::abs(rel));
+  const double rise =
+      smoothstep(d.half_span - kShortShotTaper, d.half_span + kShortShotTaper, std::abs(rel));
   return kShortShotFrontR + ragged + rise * (kTipR + 0.5 - kShortShotFrontR);
 }
 
@@ -91,7 +91,8 @@ GearDefect make_defect(const PartLook& look) {
   switch (look.defect) {
     case Defect::gear_missing_tooth: {
       d.angle = rng.uniform_int(0, kTeeth - 1) * kPitchAngle;
-      sector_outline(d.outline, kRootR, kTipR, d.angle - kPitchAngle / 2, d.angle + kPitchAngle / 2);
+      sector_outline(d.outline, kRootR, kTipR, d.angle - kPitchAngle / 2,
+                     d.angle + kPitchAngle / 2);
       break;
     }
     case Defect::gear_notch: {
@@ -128,7 +129,8 @@ GearDefect make_defect(const PartLook& look) {
       sector_outline(d.outline, kShortShotFrontR - 0.7, kTipR, d.angle - reach, d.angle + reach);
       break;
     }
-    default: break;
+    default:
+      break;
   }
   return d;
 }
@@ -147,7 +149,8 @@ bool removed_by(const GearDefect& d, double u, double v, double r, double phi) {
       if (std::abs(rel) > d.half_span + kShortShotTaper) return false;
       return r > short_shot_front_r(d, rel);
     }
-    default: return false;
+    default:
+      return false;
   }
 }
 
@@ -237,8 +240,7 @@ Sprite render_gear(const PartLook& look, double px_per_mm) {
   shade_edges(canvas, px_per_mm);
   Sprite sprite = downsample(canvas, pose.center_px);
   // Edge shading reaches kEdgeShadeMm past a removed outline: the box includes it.
-  sprite.defect_box_px =
-      box_of_points(pose, defect.outline, 1.0 + kEdgeShadeMm * px_per_mm, size);
+  sprite.defect_box_px = box_of_points(pose, defect.outline, 1.0 + kEdgeShadeMm * px_per_mm, size);
   return sprite;
 }
 

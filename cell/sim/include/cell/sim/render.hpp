@@ -48,23 +48,23 @@ bool defect_applies(Product product, Defect defect);
 struct PartLook {
   Product product = Product::gear;
   Defect defect = Defect::none;
-  double angle_deg = 0.0;   // rotation of the part on the belt
-  std::uint64_t seed = 0;   // where the defect sits, its ragged edges, the wrong label's design
+  double angle_deg = 0.0;  // rotation of the part on the belt
+  std::uint64_t seed = 0;  // where the defect sits, its ragged edges, the wrong label's design
 };
 
 // A part rendered once, alpha-blended into every frame it appears in.
 struct Sprite {
-  cv::Mat gray;               // CV_8UC1: the part's intensity where alpha > 0 (not premultiplied)
-  cv::Mat alpha;              // CV_8UC1: coverage 0..255, 0 = belt shows through; outer 1 px ring is 0
-  cv::Point2d center_px;      // the part's centre (gear axis, can centre) inside the sprite
-  cv::Rect defect_box_px;     // bounding box of the defect inside the sprite; empty when none
+  cv::Mat gray;            // CV_8UC1: the part's intensity where alpha > 0 (not premultiplied)
+  cv::Mat alpha;           // CV_8UC1: coverage 0..255, 0 = belt shows through; outer 1 px ring is 0
+  cv::Point2d center_px;   // the part's centre (gear axis, can centre) inside the sprite
+  cv::Rect defect_box_px;  // bounding box of the defect inside the sprite; empty when none
 };
 
 // Renders at 4x supersampling and area-averages down (premultiplied). Same look and px_per_mm give
 // the same sprite bit for bit; the same seed with and without a defect gives the same part, so the
-// pair differs only inside defect_box_px. Costs about 3 ms (gear) and 30-45 ms (can) of CPU at 3 px/mm:
-// render once per part, reuse every frame. Throws std::invalid_argument when the defect does not
-// belong to the product or px_per_mm is not in (0, kMaxPxPerMm].
+// pair differs only inside defect_box_px. Costs about 3 ms (gear) and 30-45 ms (can) of CPU at 3
+// px/mm: render once per part, reuse every frame. Throws std::invalid_argument when the defect does
+// not belong to the product or px_per_mm is not in (0, kMaxPxPerMm].
 inline constexpr double kMaxPxPerMm = 12.0;
 Sprite render_part(const PartLook& look, double px_per_mm);
 
@@ -90,7 +90,8 @@ class BeltTexture {
   int height_px() const { return height_px_; }
   int period_px() const { return kPeriodPx; }
 
-  // Gray levels of the belt rows [0, rows) at offset_px, as floats (what compose_frame starts from).
+  // Gray levels of the belt rows [0, rows) at offset_px, as floats (what compose_frame starts
+  // from).
   void render_levels(double offset_px, int width_px, int rows, cv::Mat& out_f32) const;
 
  private:
@@ -114,8 +115,8 @@ struct Optics {
 // premultiplied sprite; parts partly or wholly outside the frame are clipped), then gain, motion
 // blur along x, noise (Gaussian from a table, tails end at 3.5 sigma; a pixel's noise depends only
 // on noise_seed and its place), rounding half to even and saturation to 8 bits. frame must be
-// pre-sized CV_8UC1 with at most belt.height_px() rows. About 0.6-0.8 ms of CPU for 640x480 with six
-// parts (single thread; the motion blur's filter may use OpenCV's threads).
+// pre-sized CV_8UC1 with at most belt.height_px() rows. About 0.6-0.8 ms of CPU for 640x480 with
+// six parts (single thread; the motion blur's filter may use OpenCV's threads).
 void compose_frame(const BeltTexture& belt, double belt_offset_px,
                    const std::vector<PlacedSprite>& sprites, const Optics& optics, cv::Mat& frame);
 
