@@ -503,8 +503,8 @@ TEST_CASE("motion_blur_spreads_vertical_edges_along_x_only") {
 TEST_CASE("gear_turned_by_one_tooth_pitch_looks_the_same") {
   for (double a : {0.0, 13.0}) {
     const Sprite s0 = render_part({Product::gear, Defect::none, a, 5}, kPpm);
-    const Sprite s1 = render_part({Product::gear, Defect::none, a + 360.0 / 18.0, 5}, kPpm);
-    const Sprite half = render_part({Product::gear, Defect::none, a + 10.0, 5}, kPpm);
+    const Sprite s1 = render_part({Product::gear, Defect::none, a + 360.0 / kGearTeeth, 5}, kPpm);
+    const Sprite half = render_part({Product::gear, Defect::none, a + 180.0 / kGearTeeth, 5}, kPpm);
     cv::Mat d1, dh;
     cv::absdiff(premultiplied(s0), premultiplied(s1), d1);
     cv::absdiff(premultiplied(s0), premultiplied(half), dh);

@@ -12,7 +12,7 @@
 namespace cell::sim::detail {
 namespace {
 
-constexpr int kTeeth = 18;
+constexpr int kTeeth = kGearTeeth;
 constexpr double kModuleMm = 1.0;
 constexpr double kPitchR = 0.5 * kModuleMm * kTeeth;   // 9.0
 constexpr double kTipR = kPitchR + kModuleMm;          // 10.0

@@ -73,6 +73,8 @@ struct PartSizeMm {
   double across_mm;  // extent across the belt (y) at angle 0
 };
 PartSizeMm nominal_size(Product product);  // gear 20 x 20, can 66 x 115
+// The gear looks the same turned by 360 / kGearTeeth degrees (a matcher need search no wider).
+inline constexpr int kGearTeeth = 18;
 
 // The belt surface: dark rubber (mean gray ~45) with a fine grain (within about +-6 levels after
 // 2x2 averaging), faint wear streaks along the belt and sparse dust specks. Periodic in x.
