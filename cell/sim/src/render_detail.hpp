@@ -80,10 +80,11 @@ struct Pose {
   }
 };
 
-// Sprite sized to hold a part whose local extent is +-half_u x +-half_v at the pose's angle,
-// with the part centre on a pixel centre.
+// Sprite sized to hold a part whose local extent is +-half_u x +-half_v at the pose's angle (or,
+// for a round part, a circle of radius half_u whatever the angle), with the part centre on a pixel
+// centre.
 Pose make_pose(double px_per_mm, double angle_deg, double half_u_mm, double half_v_mm,
-               cv::Size& sprite_size);
+               cv::Size& sprite_size, bool round_part = false);
 
 // What a shader returns for one supersample.
 struct Sample {
@@ -97,8 +98,8 @@ struct Canvas {
   cv::Mat coverage;  // CV_32FC1
 };
 
-// Calls shade(u_mm, v_mm, world_dx_mm, world_dy_mm) for every supersample of the sprite. world_d* is
-// the sample's offset from the part centre in the image frame (lighting is fixed in the world).
+// Calls shade(u_mm, v_mm, world_dx_mm, world_dy_mm) for every supersample of the sprite. world_d*
+// is the sample's offset from the part centre in the image frame (lighting is fixed in the world).
 template <class Shade>
 Canvas supersample(const Pose& pose, cv::Size sprite_size, Shade&& shade) {
   const int w = sprite_size.width * kSupersample;
@@ -125,6 +126,11 @@ Canvas supersample(const Pose& pose, cv::Size sprite_size, Shade&& shade) {
 
 // Area-averages the canvas down to the sprite (premultiplied, so edges blend right) and quantises.
 Sprite downsample(const Canvas& canvas, cv::Point2d center_px);
+// The same for a canvas whose gray plane already holds gray * coverage.
+Sprite downsample_premultiplied(const Canvas& canvas, cv::Point2d center_px);
+// One horizontal band of a premultiplied canvas (a multiple of kSupersample rows) into the sprite
+// rows from first_row on; the sprite's planes are already allocated.
+void downsample_band(const Canvas& band, Sprite& sprite, int first_row);
 
 // Bounding box in sprite pixels of part-local points, grown by pad_px and clipped to the sprite.
 cv::Rect box_of_points(const Pose& pose, const std::vector<cv::Point2d>& local_mm, double pad_px,
