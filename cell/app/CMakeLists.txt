@@ -4,7 +4,6 @@ add_library(cell_app
   src/inspector.cpp
   src/run_command.cpp
   src/sim_run.cpp
-  src/sim_recipe.cpp
   src/sim_report.cpp
   src/event_store.cpp
   src/history_command.cpp

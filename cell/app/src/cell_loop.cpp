@@ -118,7 +118,10 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
   const auto ids = tracker_.update(obs, belt.travel_mm);
   for (std::size_t i = 0; i < ids.size(); ++i) {
     Pending& p = parts_[ids[i]];
-    if (p.judged || !inspectable(kept[i]->box_px, frame.image.size())) continue;
+    if (p.judged || obs[i].x_mm < config_.inspect_from_x_mm ||
+        !inspectable(kept[i]->box_px, frame.image.size())) {
+      continue;
+    }
     const Inspection in = inspector_.inspect(frame.image, kept[i]->box_px);
     PartEvent e;
     e.part_id = ids[i];

@@ -65,6 +65,9 @@ void add_run_command(CLI::App& cli) {
   run->add_flag("--real-time", opts->real_time, "run on the wall clock instead of virtual time");
   run->add_flag("--json", opts->json, "print the table as one JSON object (keys in README)");
   run->add_option("--events", opts->events_path, "write one JSON line per part to FILE");
+  run->add_option("--recipes", opts->recipes_dir, "recipe library folder")->capture_default_str();
+  run->add_option("--can-recipe", opts->can_recipe, "recipe for the cans")->capture_default_str();
+  run->add_option("--gear-recipe", opts->gear_recipe, "recipe for the gears")->capture_default_str();
   run->add_option("--db", opts->db_path, "record every verdict and the counters in this SQLite file (durable)");
   run->footer("Exit status: 0 when every part was judged right against the simulator's truth, 3 otherwise.");
   run->callback([opts] {

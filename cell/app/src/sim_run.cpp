@@ -11,7 +11,7 @@
 #include "cell/app/bounded_queue.hpp"
 #include "cell/app/cell_loop.hpp"
 #include "cell/app/event_store.hpp"
-#include "cell/app/sim_recipe.hpp"
+#include "recipes/library.hpp"
 #include "cell/sim/twins.hpp"
 
 namespace cell::app {
@@ -42,6 +42,16 @@ class Progress {
   int total_;
   clock::time_point start_, last_{};
 };
+
+// The recipe the operator would select for this product, from the library. A recipe that does
+// not load stops the run with the loader's message (file, key, line, expectation).
+recipes::Recipe load_recipe_for(const SimRunOptions& o, sim::Product product) {
+  const std::string& name = product == sim::Product::can ? o.can_recipe : o.gear_recipe;
+  recipes::RecipeLibrary library(o.recipes_dir);
+  auto r = library.load_by_name(name);
+  if (!r) throw std::runtime_error("recipe " + name + ": " + r.error().message());
+  return std::move(r).value();
+}
 
 // Real time: acquisition, processing and actuation each on their own thread, as on a real line.
 // Frames pass through a short bounded queue; rejects fire at their absolute times.
@@ -103,6 +113,10 @@ LoopConfig loop_config(const SimRunOptions& o, const sim::LineConfig& line, sim:
   c.tracker.view_exit_x_mm = sim::field_of_view_x_mm(line) / 2.0;
   // Association gate: well under the spacing of two parts, well over a box-centre's wobble.
   c.tracker.gate_mm = std::max(5.0, 0.35 * sim::nominal_size(product).along_mm);
+  // Trigger half way between where a part is first wholly in view and the optical axis: at the
+  // highest speed the auto frame rate still gives a whole view past it.
+  const double whole_from_x = -(sim::field_of_view_x_mm(line) - sim::nominal_size(product).along_mm) / 2.0;
+  c.inspect_from_x_mm = whole_from_x / 2.0;
   c.reject.arm_x_mm = o.arm_x_mm;
   c.reject.latency_ms = o.arm_latency_ms;  // calibrated: the cell knows its arm's latency
   return c;
@@ -132,7 +146,7 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
   }
   const LoopConfig config = loop_config(o, lc, product);
   std::vector<PartEvent> events;
-  const recipes::Recipe recipe = minimal_sim_recipe(product, lc.px_per_mm);
+  const recipes::Recipe recipe = load_recipe_for(o, product);
   // The verdict is on disk before anything else hears of it.
   auto sink = [&](const PartEvent& e) {
     if (store) store->record(e, recipe.name);

@@ -4,18 +4,18 @@ name: "can330"
 number: 1
 match:
   method: ncc
-  min_score: 0.938
-  angle_min_deg: -8.763842683261538
-  angle_max_deg: 8.763842683261538
+  min_score: 0.937
+  angle_min_deg: -8.76024390165463
+  angle_max_deg: 8.76024390165463
   scale_min: 1
   scale_max: 1
   pyramid_levels: 0
 size:
-  x_mm: 57
-  y_mm: 95
-  tolerance_mm: 1
+  x_mm: 66.33
+  y_mm: 114.33
+  tolerance_mm: 13.99
 defect:
-  threshold: 24
+  threshold: 22
   min_area_mm2: 1
 reasons:
   no_match: true

@@ -31,6 +31,9 @@ struct LoopConfig {
   double min_part_area_fraction = 0.25;
   // A track seen fewer times than this before it leaves is noise, not a part.
   int min_views = 2;
+  // The trigger line: a part is inspected on its first whole view with its centre downstream of
+  // this x (mm from the optical axis), nearer the axis where the view is least distorted.
+  double inspect_from_x_mm = -1e9;
 };
 
 struct PartEvent {

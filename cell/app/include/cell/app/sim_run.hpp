@@ -27,6 +27,9 @@ struct SimRunOptions {
   bool json = false;
   std::string events_path;
   std::string db_path;  // durable event store (SQLite); empty = none
+  std::string recipes_dir = "recipes/products";  // the recipe library
+  std::string can_recipe = "can330";             // recipe run on the cans
+  std::string gear_recipe = "gear20";            // recipe run on the gears
 };
 
 struct SimRunResult {
