@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <numbers>
 #include <random>
+#include <string>
 
 #include <opencv2/imgproc.hpp>
 
@@ -51,26 +52,26 @@ int trials() {
   return e ? std::max(1, std::atoi(e)) * 10 : 60;
 }
 
-}  // namespace
+struct Tally {
+  int false_reports = 0, missed = 0, boxes_off = 0, not_located = 0;
+  double worst_axis_px = 0;
+};
 
-TEST_CASE("simulated gears: no defect on good parts, every notch found with its box over it") {
-  const Model m = gear_model();
+// n good and n defective gears through locate + verify at the given defect threshold.
+Tally run_gears(const Model& m, sim::Defect defect, double threshold, int n) {
   const sim::BeltTexture belt(7, kPxPerMm, 240);
   std::mt19937 rng(99);
   std::uniform_real_distribution<double> ua(-180, 180), ug(0.7, 1.3), uo(0, 4000), uf(0, 1);
-  const double min_area_px = 1.0 * kPxPerMm * kPxPerMm;  // 1 mm^2, as the recipe states it
   vision::VerifyParams vp;
-  vp.defect_threshold = 45;
-  vp.min_defect_area_px = min_area_px;
+  vp.defect_threshold = threshold;
+  vp.min_defect_area_px = 1.0 * kPxPerMm * kPxPerMm;  // 1 mm^2, as the recipe states it
   vision::Searcher searcher;
   std::vector<vision::Match> found;
-  int false_reports = 0, missed = 0, boxes_off = 0, not_located = 0;
-  double worst_centre_px = 0;
-  const int n = trials();
+  Tally tally;
   for (int i = 0; i < 2 * n; ++i) {
-    const bool notched = i >= n;
+    const bool defective = i >= n;
     sim::PartLook look;
-    look.defect = notched ? sim::Defect::gear_notch : sim::Defect::none;
+    look.defect = defective ? defect : sim::Defect::none;
     look.angle_deg = ua(rng);
     look.seed = static_cast<std::uint64_t>(i);
     const sim::Sprite sprite = sim::render_part(look, kPxPerMm);
@@ -82,35 +83,28 @@ TEST_CASE("simulated gears: no defect on good parts, every notch found with its 
     cv::Mat frame(240, 360, CV_8UC1);
     sim::compose_frame(belt, uo(rng), {sim::PlacedSprite{&sprite, centre}}, optics, frame);
 
+    // Centres within +-10 px of the true one, as a blob centroid would give them.
     vision::SearchParams sp;
     sp.roi = cv::Rect(static_cast<int>(centre.x) - 10, static_cast<int>(centre.y) - 10, 21, 21);
     sp.min_score = 0.3;
     searcher.find(m.model, frame, sp, found);
-    CAPTURE(i); CAPTURE(look.angle_deg); CAPTURE(optics.gain);
     if (found.empty()) {
-      ++not_located;
+      ++tally.not_located;
       continue;
     }
-    // Where the match puts the gear's axis (the template centre is not exactly on it).
+    // Where the match puts the gear's axis (the template centre need not be on it).
     const double r = found[0].angle_deg * std::numbers::pi / 180.0;
     const cv::Point2d d = m.axis_offset;
     const cv::Point2d axis(found[0].center_px.x + std::cos(r) * d.x + std::sin(r) * d.y,
                            found[0].center_px.y - std::sin(r) * d.x + std::cos(r) * d.y);
-    worst_centre_px = std::max(worst_centre_px, std::hypot(axis.x - centre.x, axis.y - centre.y));
-    if (std::getenv("CELL_VISION_VERBOSE")) {
-      vision::Match truth_pose;
-      truth_pose.center_px = centre;
-      truth_pose.angle_deg = look.angle_deg;
-      MESSAGE("truth-pose ncc " << vision::verify(m.model, frame, truth_pose, vp).score);
-    }
-    if (std::getenv("CELL_VISION_VERBOSE")) MESSAGE(i << " err " << std::hypot(axis.x - centre.x, axis.y - centre.y) << " angle " << look.angle_deg << " found " << found[0].angle_deg << " score " << found[0].score << " sprite " << sprite.gray.size() << " c " << sprite.center_px);
+    tally.worst_axis_px = std::max(tally.worst_axis_px, std::hypot(axis.x - centre.x, axis.y - centre.y));
     const vision::Verification v = vision::verify(m.model, frame, found[0], vp);
-    if (!notched) {
-      if (!v.defects.empty()) ++false_reports;
+    if (!defective) {
+      if (!v.defects.empty()) ++tally.false_reports;
       continue;
     }
     if (v.defects.empty()) {
-      ++missed;
+      ++tally.missed;
       continue;
     }
     // The sprite's defect box, in frame coordinates.
@@ -118,14 +112,41 @@ TEST_CASE("simulated gears: no defect on good parts, every notch found with its 
                                                             static_cast<int>(std::lround(centre.y - sprite.center_px.y)));
     bool over = false;
     for (const auto& def : v.defects) over = over || (def.box_px & truth).area() > 0;
-    if (!over) ++boxes_off;
+    if (!over) ++tally.boxes_off;
   }
-  MESSAGE(n << " good + " << n << " notched simulated gears: " << false_reports << " false reports, " << missed
-            << " notches missed, " << boxes_off << " boxes off the notch, " << not_located
-            << " not located; worst axis error " << worst_centre_px << " px; axis offset " << m.axis_offset);
-  CHECK(not_located == 0);
-  CHECK(false_reports == 0);
-  CHECK(missed == 0);
-  CHECK(boxes_off == 0);
-  CHECK(worst_centre_px < 0.5);
+  return tally;
+}
+
+}  // namespace
+
+TEST_CASE("simulated gears: no defect on good parts, every notch found with its box over it") {
+  const int n = trials();
+  const Tally t = run_gears(gear_model(), sim::Defect::gear_notch, 45, n);
+  MESSAGE(n << " good + " << n << " notched gears at threshold 45: " << t.false_reports << " false reports, " << t.missed
+            << " notches missed, " << t.boxes_off << " boxes off the notch, " << t.not_located
+            << " not located; worst axis error " << t.worst_axis_px << " px");
+  CHECK(t.not_located == 0);
+  CHECK(t.false_reports == 0);
+  CHECK(t.missed == 0);
+  CHECK(t.boxes_off == 0);
+  CHECK(t.worst_axis_px < 0.5);
+}
+
+// A 0.3 mm crack is about one pixel wide at 3 px/mm and loses most of its contrast to sampling:
+// threshold 45 misses it, 15 grey levels (after the gain fit) finds it and leaves good parts clean.
+TEST_CASE("simulated gears at threshold 15: every gear defect type found, good parts clean") {
+  const Model m = gear_model();
+  const int n = std::max(10, trials() / 2);
+  for (sim::Defect d : {sim::Defect::gear_missing_tooth, sim::Defect::gear_notch, sim::Defect::gear_crack,
+                        sim::Defect::gear_short_shot}) {
+    const Tally t = run_gears(m, d, 15, n);
+    const std::string name = sim::to_string(d);
+    CAPTURE(name);
+    MESSAGE(name << ": " << n << " good + " << n << " defective, " << t.false_reports << " false reports, "
+                              << t.missed << " missed, " << t.boxes_off << " boxes off the defect");
+    CHECK(t.not_located == 0);
+    CHECK(t.false_reports == 0);
+    CHECK(t.missed == 0);
+    CHECK(t.boxes_off == 0);
+  }
 }
