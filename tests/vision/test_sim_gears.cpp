@@ -174,8 +174,10 @@ TEST_CASE("simulated gears: no defect on good parts, every notch found with its 
 
 // Every gear defect of the simulator, with a tolerance learned from 40 good gears and a global
 // threshold of 12 grey levels. A 0.3 mm crack is about one pixel wide at 3 px/mm and loses most of
-// its contrast to resampling: threshold 45 misses it, and even here about one in ten stays below
-// the tolerance (measured: 24 of 250), so cracks are held to at least 75 % found.
+// its contrast to resampling: threshold 45 misses it, and even here about one in eight stays below
+// the tolerance, so cracks are held to at least 75 % found. Measured with CELL_VISION_TRIALS=100
+// (500 + 500 per type): 61 of 500 cracks missed, and one of the 500 good gears reported (0.2 %):
+// this setting trades that for the cracks; threshold 45 (the first test) reports none of 1000.
 TEST_CASE("simulated gears, learned tolerance: every defect type found, good parts clean") {
   const Model m = gear_model();
   const cv::Mat learned = learned_tolerance(m, 40);
