@@ -31,6 +31,14 @@
 //   The floors at N (one grey level per pixel) make a flat template well defined for L1/L2: an
 //   identical window scores 1 and the score falls to 0 by ~1.4 grey levels of mean difference
 //   (L2: ~1.4 rms). L1 and L2 are not gain invariant; NCC is.
+//
+// Search (details in match.cpp): a Gaussian pyramid up to a top of ~16 px; angle step
+// atan(2 / size) per level (at most 1 degree at full resolution), scale step 2 / size. At the top
+// every pose is screened at every position by a correlation (exact zero-mean numerator, window
+// variance from integral images over an axis-aligned window; also for L1/L2 models), then each
+// candidate is refined level by level on the 3 nearest poses with the model's own score, and the
+// full-resolution peak is fitted by log-parabolas in x, y and angle (and scale). A top level that
+// cannot tell angles apart (a gear whose teeth blur away) seeds refinement from spread angles.
 #pragma once
 
 #include <cstddef>
