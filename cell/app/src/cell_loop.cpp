@@ -133,6 +133,12 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     e.x_mm = centre.x_mm;
     e.y_mm = centre.y_mm;
     e.belt_u_mm = centre.x_mm - belt.travel_mm;
+    // The leading edge from the part's located outline when the match is trusted; otherwise
+    // (a part that does not look like the recipe) from its silhouette's box.
+    const bool trusted = in.located && in.outline_px.width > 0;
+    const cv::Rect& box = kept[i]->box_px;
+    const double lead_px = trusted ? in.outline_px.x + in.outline_px.width : box.x + box.width;
+    e.lead_u_mm = calibration::to_belt_mm(config_.frame, lead_px - 0.5, obs[i].y_mm).x_mm - belt.travel_mm;
     e.verdict = in.verdict;
     e.score = in.score;
     e.angle_deg = in.angle_deg;
@@ -165,14 +171,13 @@ void CellLoop::judge_departed(double travel_mm) {
     e.belt_u_mm = t.u_mm;
     e.x_mm = t.x_at(travel_mm);
     e.y_mm = t.y_mm;
+    e.lead_u_mm = t.u_mm + inspector_.recipe().size_x_mm / 2.0;
     e.verdict = {false, Reason::not_inspected};
     give_verdict(e);
   }
 }
 
 void CellLoop::give_verdict(PartEvent e) {
-  const double half_length_mm = inspector_.recipe().size_x_mm > 0 ? inspector_.recipe().size_x_mm / 2.0
-                                                                   : 0.0;
   {
     std::lock_guard lock(mutex_);
     e.sequence = next_sequence_++;
@@ -182,8 +187,7 @@ void CellLoop::give_verdict(PartEvent e) {
     } else {
       ++counters_.rejected;
       ++counters_.rejected_by_reason[static_cast<std::size_t>(e.verdict.reason)];
-      e.reject_scheduled = scheduler_.schedule(e.part_id, e.belt_u_mm + half_length_mm,
-                                               e.travel_at_capture_mm);
+      e.reject_scheduled = scheduler_.schedule(e.part_id, e.lead_u_mm, e.travel_at_capture_mm);
       if (!e.reject_scheduled) ++counters_.rejects_too_late;
     }
   }

@@ -1,5 +1,7 @@
 #include "cell/app/inspector.hpp"
 
+#include <opencv2/imgproc.hpp>
+
 #include <algorithm>
 #include <cmath>
 
@@ -35,6 +37,45 @@ cv::Rect search_roi(const cv::Rect& blob, cv::Size templ, cv::Size image) {
   return roi & cv::Rect(0, 0, image.width, image.height);
 }
 
+// The part's convex outline in the template, relative to the template centre. Where the part ends
+// is read from the template image itself (the level of its border, which is belt, against the
+// level inside), so the reject arm aims at the part's real edge whatever point of the part the
+// template happens to be centred on.
+std::vector<cv::Point2d> part_outline(const cv::Mat& templ) {
+  std::vector<std::uint8_t> border, all;
+  for (int y = 0; y < templ.rows; ++y) {
+    for (int x = 0; x < templ.cols; ++x) {
+      const bool edge = x < 2 || y < 2 || x >= templ.cols - 2 || y >= templ.rows - 2;
+      (edge ? border : all).push_back(templ.at<std::uint8_t>(y, x));
+    }
+  }
+  std::vector<cv::Point2d> out;
+  if (border.empty() || all.empty()) return out;
+  auto median = [](std::vector<std::uint8_t>& v) {
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    return static_cast<double>(v[v.size() / 2]);
+  };
+  const double belt = median(border);
+  const double inside = median(all);
+  // A low step, so a part's shaded (dark) side still counts as part.
+  const double step = std::max(6.0, 0.06 * std::abs(inside - belt));
+  cv::Mat diff;
+  cv::absdiff(templ, cv::Scalar(belt), diff);
+  cv::Mat fg = diff > step;
+  cv::morphologyEx(fg, fg, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(fg, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
+  if (contours.empty()) return out;
+  const auto largest = std::max_element(contours.begin(), contours.end(), [](const auto& a, const auto& b) {
+    return cv::contourArea(a) < cv::contourArea(b);
+  });
+  std::vector<cv::Point> hull;
+  cv::convexHull(*largest, hull);
+  const cv::Point2d c((templ.cols - 1) / 2.0, (templ.rows - 1) / 2.0);
+  for (const cv::Point& p : hull) out.emplace_back(p.x - c.x, p.y - c.y);
+  return out;
+}
+
 }  // namespace
 
 const char* to_string(Reason r) {
@@ -50,7 +91,7 @@ const char* to_string(Reason r) {
 }
 
 Inspector::Inspector(const recipes::Recipe& recipe, calibration::BeltFrame frame)
-    : recipe_(recipe), frame_(frame), model_(train(recipe)) {
+    : recipe_(recipe), frame_(frame), model_(train(recipe)), outline_(part_outline(recipe.template_image)) {
   verify_params_.defect_threshold = recipe.defect_threshold;
   verify_params_.min_defect_area_px = recipe.min_defect_area_mm2 * frame.px_per_mm * frame.px_per_mm;
 }
@@ -74,6 +115,7 @@ Inspection Inspector::inspect(const cv::Mat& image, const cv::Rect& blob_px) {
   in.score = m.score;
   in.center_px = m.center_px;
   in.angle_deg = m.angle_deg;
+  place_outline(m, in);
   const vision::Verification v = vision::verify(model_, image, m, verify_params_);
   const double ppm2 = frame_.px_per_mm * frame_.px_per_mm;
   for (const auto& d : v.defects) in.defects.push_back({d.box_px, d.area_px / ppm2});
@@ -81,6 +123,22 @@ Inspection Inspector::inspect(const cv::Mat& image, const cv::Rect& blob_px) {
   in.size_across_mm = v.size_across_px / frame_.px_per_mm;
   in.verdict = decide(in);
   return in;
+}
+
+void Inspector::place_outline(const vision::Match& m, Inspection& in) const {
+  if (outline_.empty()) return;
+  // The match's pose maps template offsets to the image as cv::getRotationMatrix2D does.
+  const double a = m.angle_deg * CV_PI / 180.0;
+  const double c = std::cos(a) * m.scale, s = std::sin(a) * m.scale;
+  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+  for (const cv::Point2d& p : outline_) {
+    const double x = m.center_px.x + c * p.x + s * p.y;
+    const double y = m.center_px.y - s * p.x + c * p.y;
+    x0 = std::min(x0, x), x1 = std::max(x1, x), y0 = std::min(y0, y), y1 = std::max(y1, y);
+  }
+  // Pixel centres are at integers: the outline's outer pixels cover half a pixel more.
+  in.outline_px = cv::Rect2d(x0 - 0.5, y0 - 0.5, x1 - x0 + 1.0, y1 - y0 + 1.0);
+  in.center_px = {(x0 + x1) / 2.0, (y0 + y1) / 2.0};
 }
 
 Verdict Inspector::decide(const Inspection& in) const {

@@ -162,6 +162,7 @@ nlohmann::json event_json(const JudgedPart& p) {
       {"capture_time_s", plc_io::s_from_ns(e.capture_time)},
       {"belt_travel_mm", e.travel_at_capture_mm},
       {"belt_u_mm", e.belt_u_mm},
+      {"lead_u_mm", e.lead_u_mm},
       {"x_mm", e.x_mm},
       {"y_mm", e.y_mm},
       {"verdict", e.verdict.accept ? "accept" : "reject"},

@@ -49,6 +49,10 @@ void Line::lay_out_parts() {
   const double y_span = std::max(0.0, fov_y / 2.0 - size.across_mm / 2.0 - 8.0);
   const auto defects = defects_of(config_.product);
 
+  // Longest extent along the belt a part can have at its angle (cans turn by at most 3 degrees).
+  const double max_length_mm = config_.product == Product::gear
+                                   ? size.along_mm
+                                   : size.along_mm + size.across_mm * std::sin(3.0 * std::numbers::pi / 180.0);
   // The first part's trailing edge starts just upstream of the view; each next one further up.
   double u = -fov_x / 2.0 - kViewMarginMm - size.along_mm / 2.0;
   parts_.reserve(static_cast<std::size_t>(config_.parts));
@@ -64,10 +68,15 @@ void Line::lay_out_parts() {
     }
     p.u_mm = u;
     p.y_mm = (unit(rng) * 2.0 - 1.0) * y_span;
-    p.length_mm = size.along_mm;
+    // Extent along the belt at its angle (the length used for spacing and for which part stands
+    // in front of the arm). A gear is round; a can is near a rectangle from above.
+    const double a = p.look.angle_deg * std::numbers::pi / 180.0;
+    p.length_mm = config_.product == Product::gear
+                      ? size.along_mm
+                      : size.along_mm * std::abs(std::cos(a)) + size.across_mm * std::abs(std::sin(a));
     parts_.push_back(p);
     const double gap = config_.gap_min_mm + unit(rng) * (config_.gap_max_mm - config_.gap_min_mm);
-    u -= size.along_mm + gap;
+    u -= p.length_mm / 2.0 + gap + max_length_mm / 2.0;
   }
   sprites_.resize(parts_.size());
 }
@@ -121,16 +130,30 @@ void Line::render(plc_io::TimeNs t, cv::Mat& frame) {
   compose_frame(belt_, travel * ppm, placed, optics, frame);
 }
 
+// Where the part's leading (downstream) edge sits, from its centre: read off the rendered
+// silhouette, so a rounded or turned part is measured as the arm meets it.
+double Line::leading_offset_mm(std::size_t index) {
+  const Sprite& sp = sprite_of(index);
+  int last = -1;
+  for (int x = sp.alpha.cols - 1; x >= 0 && last < 0; --x) {
+    if (cv::countNonZero(sp.alpha.col(x) >= 128) > 0) last = x;
+  }
+  if (last < 0) return parts_[index].length_mm / 2.0;
+  return (last + 0.5 - sp.center_px.x) / config_.px_per_mm;
+}
+
 void Line::strike(plc_io::TimeNs command_time) {
   ArmStrike s;
   s.command_time = command_time;
   s.strike_time = command_time + plc_io::ns_from_ms(config_.arm_latency_ms);
   const double travel = travel_mm(s.strike_time);
-  // The part in front of the arm: the one whose leading edge is nearest the arm, if its body is
-  // within one part length of it.
+  // The part in front of the arm: the one whose leading edge is nearest the arm, if it is within
+  // one part length of it.
   double best = 1e18;
-  for (const TruthPart& p : parts_) {
-    const double error = p.u_mm + travel + p.length_mm / 2.0 - config_.arm_x_mm;
+  for (std::size_t i = 0; i < parts_.size(); ++i) {
+    const TruthPart& p = parts_[i];
+    if (std::abs(p.u_mm + travel - config_.arm_x_mm) > 2.0 * p.length_mm) continue;
+    const double error = p.u_mm + travel + leading_offset_mm(i) - config_.arm_x_mm;
     if (std::abs(error) < std::abs(best)) {
       best = error;
       s.part_index = p.index;

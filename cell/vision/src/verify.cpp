@@ -79,6 +79,7 @@ Aligned align(const MatchModel& model, const cv::Mat& image8u, const Match& m, i
   const bool judge = threshold >= 0;
   if (judge) a.defect.create(t.size(), CV_8U);
   const float g = static_cast<float>(a.gain), o = static_cast<float>(a.offset), thr = static_cast<float>(threshold);
+  const float inv_gain = 1.0f / std::max(0.1f, std::abs(g));
   for (int y = 0; y < t.rows; ++y) {
     const std::uint8_t* hi = tmax.ptr<std::uint8_t>(y);
     const std::uint8_t* lo = tmin.ptr<std::uint8_t>(y);
@@ -89,7 +90,9 @@ Aligned align(const MatchModel& model, const cv::Mat& image8u, const Match& m, i
     std::uint8_t* def = judge ? a.defect.ptr<std::uint8_t>(y) : nullptr;
     for (int x = 0; x < t.cols; ++x) {
       const float v = ar[x];
-      const float dev = cr[x] ? std::max({0.0f, v - (g * hi[x] + o), (g * lo[x] + o) - v}) : 0.0f;
+      // In the template's gray levels (divided by the fitted gain), so one threshold holds
+      // under dim and bright light alike.
+      const float dev = cr[x] ? std::max({0.0f, v - (g * hi[x] + o), (g * lo[x] + o) - v}) * inv_gain : 0.0f;
       d[x] = dev;
       if (def) def[x] = dev > (lt ? std::max(thr, lt[x]) : thr) ? 255 : 0;
     }

@@ -44,6 +44,7 @@ struct PartEvent {
   double x_mm = 0.0;                // centre at capture, from the optical axis
   double y_mm = 0.0;
   double belt_u_mm = 0.0;           // belt-fixed coordinate of the centre
+  double lead_u_mm = 0.0;           // belt-fixed coordinate of the leading (downstream) edge
   Verdict verdict;
   double score = 0.0;
   double angle_deg = 0.0;

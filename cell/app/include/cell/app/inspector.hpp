@@ -23,7 +23,8 @@ struct Inspection {
   Verdict verdict;
   bool located = false;
   double score = 0.0;         // the match's similarity (recipe method)
-  cv::Point2d center_px;      // located centre, subpixel
+  cv::Point2d center_px;      // the part's centre: the middle of its outline's box, subpixel
+  cv::Rect2d outline_px;      // the box of the part's outline at the located pose (image px)
   double angle_deg = 0.0;
   double size_along_mm = 0.0;
   double size_across_mm = 0.0;
@@ -41,6 +42,7 @@ class Inspector {
 
  private:
   Verdict decide(const Inspection& in) const;
+  void place_outline(const vision::Match& m, Inspection& in) const;
 
   recipes::Recipe recipe_;
   calibration::BeltFrame frame_;
@@ -48,6 +50,7 @@ class Inspector {
   vision::Searcher searcher_;
   vision::VerifyParams verify_params_;
   std::vector<vision::Match> matches_;
+  std::vector<cv::Point2d> outline_;  // the template part's convex outline, from the template centre
 };
 
 }  // namespace cell::app

@@ -82,6 +82,7 @@ class Line {
   void lay_out_parts();
   const Sprite& sprite_of(std::size_t index);
   double gain_at(plc_io::TimeNs t) const;
+  double leading_offset_mm(std::size_t index);
 
   LineConfig config_;
   double frame_rate_hz_;
