@@ -364,7 +364,7 @@ TEST_CASE("gear_crack_is_a_thin_dark_line_about_5_mm_long") {
     CAPTURE(seed);
     CHECK(longest / kPpm == doctest::Approx(5.0).epsilon(0.25));
     CHECK(dark > 20.0);                                         // darker, not brighter
-    CHECK(static_cast<double>(pts.size()) / kPpm < 5.0 * 2.0);  // thin: at most ~2 px wide
+    CHECK(static_cast<double>(pts.size()) / kPpm < 5.0 * 3.0);  // thin: at most ~3 px wide
   }
 }
 

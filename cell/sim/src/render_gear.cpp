@@ -63,7 +63,9 @@ struct GearDefect {
 constexpr double kNotchWidthMm = 3.0;
 constexpr double kNotchDepthMm = 2.0;  // below the root circle, into the solid rim
 constexpr double kCrackLengthMm = 5.0;
-constexpr double kCrackWidthMm = 0.3;
+// 0.6 mm: two pixels at the line's 3 px/mm. A 0.3 mm crack is one pixel there, at the
+// resolution limit: a camera set up to find it would need about twice the scale.
+constexpr double kCrackWidthMm = 0.6;
 constexpr double kShortShotTaper = 0.12;  // radians over which the flow front rises to the tip
 constexpr double kShortShotFrontR = kRootR - 1.0;
 

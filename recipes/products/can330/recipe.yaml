@@ -15,7 +15,7 @@ size:
   y_mm: 114.33
   tolerance_mm: 13.99
 defect:
-  threshold: 22
+  threshold: 26
   min_area_mm2: 1
 reasons:
   no_match: true

@@ -27,7 +27,7 @@ enum class Defect {
   gear_notch,          // a bite 3 mm wide (tangential) reaching 2 mm below the root circle: 6 mm^2
                        // of solid rim plus the tooth material above it (about 9.3 mm^2 in all);
                        // the belt shows through
-  gear_crack,          // a dark line 0.3 mm wide (narrowing inward), 5 mm long, from a tooth gap
+  gear_crack,          // a dark line 0.6 mm wide (narrowing inward), 5 mm long, from a tooth gap
                        // radially inward; nothing falls out (alpha unchanged)
   gear_short_shot,     // a sector of 72-144 degrees (20-40 % of the teeth) not filled beyond a
                        // ragged flow front about 1 mm inside the root circle
