@@ -7,6 +7,7 @@ add_library(cell_app
   src/sim_report.cpp
   src/event_store.cpp
   src/history_command.cpp
+  src/plc_link.cpp
   src/recipe_command.cpp
   src/calibrate_command.cpp
   src/teach.cpp

@@ -61,6 +61,16 @@ bool CellLoop::inspectable(const cv::Rect& blob, cv::Size image) const {
          blob.y + blob.height <= image.height - margin_y;
 }
 
+void CellLoop::reset_counters() {
+  std::lock_guard lock(mutex_);
+  counters_ = Counters{};
+}
+
+void CellLoop::set_reject_inhibit(bool inhibit) {
+  std::lock_guard lock(mutex_);
+  reject_inhibit_ = inhibit;
+}
+
 double CellLoop::expected_part_area_px() const {
   const auto& r = inspector_.recipe();
   const double ppm = config_.frame.px_per_mm;
@@ -212,10 +222,20 @@ void CellLoop::service_actuation(plc_io::TimeNs until) {
     if (command_time > until) return;
     dev_.clock.sleep_until(command_time);
     const plc_io::TimeNs fired_at = dev_.clock.now();
+    bool inhibited = false;
+    {
+      std::lock_guard lock(mutex_);
+      inhibited = reject_inhibit_;
+    }
     const plc_io::IoStatus st =
-        dev_.reject.pulse(fired_at, plc_io::ns_from_ms(config_.reject.pulse_ms));
+        inhibited ? plc_io::IoStatus::success()
+                  : dev_.reject.pulse(fired_at, plc_io::ns_from_ms(config_.reject.pulse_ms));
     std::lock_guard lock(mutex_);
     scheduler_.take_due(std::max(command_travel, now.travel_mm), now.speed_mm_s);
+    if (inhibited) {
+      ++counters_.rejects_inhibited;
+      continue;
+    }
     if (st.ok()) ++counters_.rejects_fired;
     counters_.max_fire_lateness_ms =
         std::max(counters_.max_fire_lateness_ms, plc_io::ms_from_ns(fired_at - command_time));

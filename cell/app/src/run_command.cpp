@@ -65,6 +65,12 @@ void add_run_command(CLI::App& cli) {
   run->add_flag("--real-time", opts->real_time, "run on the wall clock instead of virtual time");
   run->add_flag("--json", opts->json, "print the table as one JSON object (keys in README)");
   run->add_option("--events", opts->events_path, "write one JSON line per part to FILE");
+  run->add_option("--modbus", opts->modbus_port,
+                  "serve the PLC register map (docs/modbus-register-map.md) on this TCP port; 0 = any free "
+                  "port (printed on stderr); a real line uses 502")->check(CLI::Range(0, 65535));
+  run->add_option("--modbus-bind", opts->modbus_bind, "address the Modbus server binds")->capture_default_str();
+  run->add_option("--linger-s", opts->linger_s, "keep serving the final state this many seconds after the run")
+      ->check(CLI::Range(0.0, 3600.0))->capture_default_str();
   run->add_option("--recipes", opts->recipes_dir, "recipe library folder")->capture_default_str();
   run->add_option("--can-recipe", opts->can_recipe, "recipe for the cans")->capture_default_str();
   run->add_option("--gear-recipe", opts->gear_recipe, "recipe for the gears")->capture_default_str();

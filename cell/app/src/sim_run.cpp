@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <functional>
 #include <memory>
 #include <stdexcept>
 #include <thread>
@@ -11,6 +12,7 @@
 #include "cell/app/bounded_queue.hpp"
 #include "cell/app/cell_loop.hpp"
 #include "cell/app/event_store.hpp"
+#include "cell/app/plc_link.hpp"
 #include "recipes/library.hpp"
 #include "cell/sim/twins.hpp"
 
@@ -55,7 +57,8 @@ recipes::Recipe load_recipe_for(const SimRunOptions& o, sim::Product product) {
 
 // Real time: acquisition, processing and actuation each on their own thread, as on a real line.
 // Frames pass through a short bounded queue; rejects fire at their absolute times.
-void run_threaded(CellLoop& loop, plc_io::Clock& clock, Progress& progress) {
+void run_threaded(CellLoop& loop, plc_io::Clock& clock, Progress& progress,
+                  const std::function<void()>& each_cycle) {
   struct Grab {
     plc_io::IoStatus status;
     camera::Frame frame;
@@ -79,6 +82,7 @@ void run_threaded(CellLoop& loop, plc_io::Clock& clock, Progress& progress) {
   });
   while (auto g = frames.pop()) {
     loop.handle(g->status, g->frame);
+    each_cycle();
     progress.update(loop.counters());
   }
   acquisition.join();
@@ -128,7 +132,7 @@ struct BatchResult {
 };
 
 BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_t seed, bool show,
-                      EventStore* store) {
+                      EventStore* store, PlcLink* plc, bool last_batch) {
   const sim::LineConfig lc = line_config(o, product, seed);
   sim::Line line(lc);
   std::unique_ptr<plc_io::Clock> clock;
@@ -150,24 +154,42 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
   // The verdict is on disk before anything else hears of it.
   auto sink = [&](const PartEvent& e) {
     if (store) store->record(e, recipe.name);
+    if (plc) plc->add_result(e);
     events.push_back(e);
   };
   CellLoop loop({camera, belt, arm, *clock}, Inspector(recipe, config.frame), config, sink);
 
   Progress progress(show, sim::to_string(product), o.parts);
+  auto each_cycle = [&] {
+    if (plc) plc->cycle(loop, recipe.number, o.speed_mm_s, true);
+  };
   if (o.real_time) {
-    run_threaded(loop, *clock, progress);
+    run_threaded(loop, *clock, progress, each_cycle);
   } else {
     // Virtual time moves only with the loop, so one thread steps acquisition, processing and
     // actuation in order; every reject still fires at its own instant.
-    while (loop.cycle()) progress.update(loop.counters());
+    while (loop.cycle()) {
+      each_cycle();
+      progress.update(loop.counters());
+    }
   }
   loop.finish();
   progress.done();
+  const Counters at_end = loop.counters();  // the run's table, whatever the PLC does afterwards
+  if (plc) {
+    plc->cycle(loop, recipe.number, o.speed_mm_s, false);
+    // The final state stays readable (and the PLC's commands answered) a while after the run.
+    for (auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(last_batch ? o.linger_s : 0.0);
+         std::chrono::steady_clock::now() < until;) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      plc->cycle(loop, recipe.number, o.speed_mm_s, false);
+    }
+    plc->carry_over(loop);
+  }
   for (plc_io::Device* d : std::initializer_list<plc_io::Device*>{&camera, &belt, &arm}) d->close();
 
   BatchResult r;
-  r.table = score_run(line, events, loop.counters(), &r.judged);
+  r.table = score_run(line, events, at_end, &r.judged);
   return r;
 }
 
@@ -181,8 +203,20 @@ SimRunResult run_simulated_line(const SimRunOptions& o, bool show_progress) {
   SimRunResult result;
   std::unique_ptr<EventStore> store;
   if (!o.db_path.empty()) store = std::make_unique<EventStore>(o.db_path);
+  std::unique_ptr<PlcLink> plc;
+  plc_io::SteadyClock plc_clock;
+  if (o.modbus_port >= 0) {
+    plc_io::ModbusServerConfig mc;
+    mc.bind_address = o.modbus_bind;
+    mc.port = static_cast<std::uint16_t>(o.modbus_port);
+    plc = std::make_unique<PlcLink>(mc, plc_clock);
+    const auto st = plc->start();
+    if (!st.ok()) throw std::runtime_error("modbus server: " + st.message);
+    std::fprintf(stderr, "modbus: serving on %s:%u\n", o.modbus_bind.c_str(), static_cast<unsigned>(plc->port()));
+  }
   for (std::size_t i = 0; i < products.size(); ++i) {
-    BatchResult b = run_batch(o, products[i], o.seed + i, show_progress, store.get());
+    BatchResult b = run_batch(o, products[i], o.seed + i, show_progress, store.get(), plc.get(),
+                              i + 1 == products.size());
     result.judged.insert(result.judged.end(), b.judged.begin(), b.judged.end());
     result.tables.push_back(b.table);
   }

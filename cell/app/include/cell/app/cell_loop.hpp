@@ -65,6 +65,7 @@ struct Counters {
   std::array<std::uint64_t, kReasonCount> rejected_by_reason{};
   std::uint64_t rejects_fired = 0;
   std::uint64_t rejects_too_late = 0;  // the strike point had passed when the verdict came
+  std::uint64_t rejects_inhibited = 0; // due while the PLC inhibited rejects
   std::uint64_t spurious_tracks = 0;   // seen too few times to be a part
   double max_fire_lateness_ms = 0.0;
 };
@@ -98,6 +99,10 @@ class CellLoop {
   void finish();
 
   Counters counters() const;
+  // Zeroes the counters (the PLC's or maintenance's reset); verdicts already given stand.
+  void reset_counters();
+  // While inhibited, due rejects are dropped and counted, not fired (the PLC's reject inhibit).
+  void set_reject_inhibit(bool inhibit);
 
  private:
   struct Pending {
@@ -121,6 +126,7 @@ class CellLoop {
   Counters counters_;                      // guarded by mutex_
   mutable std::mutex mutex_;
   std::uint64_t next_sequence_ = 1;
+  bool reject_inhibit_ = false;  // guarded by mutex_
   plc_io::TimeNs frame_period_ = 0;
 };
 

@@ -27,6 +27,9 @@ struct SimRunOptions {
   bool json = false;
   std::string events_path;
   std::string db_path;  // durable event store (SQLite); empty = none
+  int modbus_port = -1;                 // serve the PLC map on this port (0: any free); -1: no PLC link
+  std::string modbus_bind = "127.0.0.1";
+  double linger_s = 0.0;                // keep serving the final state this long after the run
   std::string recipes_dir = "recipes/products";  // the recipe library
   std::string can_recipe = "can330";             // recipe run on the cans
   std::string gear_recipe = "gear20";            // recipe run on the gears

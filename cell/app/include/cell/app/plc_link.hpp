@@ -1,0 +1,38 @@
+#pragma once
+// The cell's side of the PLC link: publishes the cell's state and results to the Modbus TCP
+// server (one consistent snapshot per cycle, never blocking on a client) and acts on the PLC's
+// commands (online, reset counters, reject inhibit, recipe change).
+#include <memory>
+#include <vector>
+
+#include "cell/app/cell_loop.hpp"
+#include "plc_io/modbus_server.hpp"
+
+namespace cell::app {
+
+class PlcLink {
+ public:
+  PlcLink(plc_io::ModbusServerConfig config, const plc_io::Clock& clock);
+  ~PlcLink();
+
+  plc_io::IoStatus start();
+  void stop();
+  std::uint16_t port() const;
+
+  // Queues a verdict for the PLC's result FIFO (called from the loop's event sink).
+  void add_result(const PartEvent& e);
+  // Acts on what the PLC asked since the last cycle, then publishes the state. Called once per
+  // cycle by the processing thread.
+  void cycle(CellLoop& loop, int active_recipe, double belt_speed_mm_s, bool running);
+  // A run of several products is one cell to the PLC: a finished loop's counters carry over.
+  void carry_over(const CellLoop& loop);
+
+ private:
+  std::unique_ptr<plc_io::ModbusServer> server_;
+  std::vector<plc_io::InspectionResult> pending_;
+  bool online_ = false;
+  std::uint32_t last_sequence_ = 0;
+  Counters carried_;
+};
+
+}  // namespace cell::app

@@ -1,0 +1,99 @@
+#include "cell/app/plc_link.hpp"
+
+namespace cell::app {
+namespace {
+
+plc_io::RejectReason to_plc(Reason r) {
+  switch (r) {
+    case Reason::none: return plc_io::RejectReason::none;
+    case Reason::no_match: return plc_io::RejectReason::no_match;
+    case Reason::low_score: return plc_io::RejectReason::low_score;
+    case Reason::defect: return plc_io::RejectReason::defect;
+    case Reason::size: return plc_io::RejectReason::size;
+    case Reason::not_inspected: return plc_io::RejectReason::not_inspected;
+  }
+  return plc_io::RejectReason::none;
+}
+
+std::uint32_t u32(std::uint64_t v) { return static_cast<std::uint32_t>(v); }
+
+plc_io::CellCounters to_plc(const Counters& c) {
+  plc_io::CellCounters p;
+  p.total = u32(c.parts);
+  p.accepts = u32(c.accepted);
+  p.rejects = u32(c.rejected);
+  auto by = [&](Reason r) { return u32(c.rejected_by_reason[static_cast<std::size_t>(r)]); };
+  p.no_match = by(Reason::no_match);
+  p.low_score = by(Reason::low_score);
+  p.defect = by(Reason::defect);
+  p.size = by(Reason::size);
+  p.not_inspected = by(Reason::not_inspected);
+  p.rejects_fired = u32(c.rejects_fired);
+  return p;
+}
+
+Counters sum(Counters a, const Counters& b) {
+  a.parts += b.parts;
+  a.accepted += b.accepted;
+  a.rejected += b.rejected;
+  for (std::size_t i = 0; i < kReasonCount; ++i) a.rejected_by_reason[i] += b.rejected_by_reason[i];
+  a.rejects_fired += b.rejects_fired;
+  return a;
+}
+
+}  // namespace
+
+void PlcLink::carry_over(const CellLoop& loop) { carried_ = sum(carried_, loop.counters()); }
+
+PlcLink::PlcLink(plc_io::ModbusServerConfig config, const plc_io::Clock& clock)
+    : server_(std::make_unique<plc_io::ModbusServer>(std::move(config), clock)) {}
+
+PlcLink::~PlcLink() { stop(); }
+
+plc_io::IoStatus PlcLink::start() { return server_->start(); }
+void PlcLink::stop() { server_->stop(); }
+std::uint16_t PlcLink::port() const { return server_->port(); }
+
+void PlcLink::add_result(const PartEvent& e) {
+  plc_io::InspectionResult r;
+  r.sequence = u32(e.sequence);
+  r.verdict = e.verdict.accept ? plc_io::Verdict::accept : plc_io::Verdict::reject;
+  r.reason = to_plc(e.verdict.reason);
+  r.score = static_cast<float>(e.score);
+  r.x_mm = static_cast<float>(e.x_mm);
+  r.y_mm = static_cast<float>(e.y_mm);
+  r.angle_deg = static_cast<float>(e.angle_deg);
+  r.processing_time_us = static_cast<std::uint32_t>(e.processing_ms * 1000.0);
+  r.belt_at_capture_mm = e.travel_at_capture_mm;
+  pending_.push_back(r);
+  last_sequence_ = r.sequence;
+}
+
+void PlcLink::cycle(CellLoop& loop, int active_recipe, double belt_speed_mm_s, bool running) {
+  const plc_io::PlcCommands cmd = server_->take_commands();
+  online_ = cmd.online_request;
+  loop.set_reject_inhibit(cmd.reject_inhibit);
+  // The counters are zeroed before the snapshot that acknowledges the reset is published.
+  if (cmd.reset_counters) {
+    loop.reset_counters();
+    carried_ = Counters{};
+  }
+  if (cmd.recipe_change) {
+    // Switching products while the simulated line runs is not supported yet: only the active
+    // recipe is accepted, anything else is refused (the running recipe stays).
+    server_->report_recipe_change(*cmd.recipe_change == active_recipe);
+  }
+  plc_io::CellSnapshot s;
+  s.ready = true;
+  s.online = online_;
+  s.busy = running;
+  s.reject_armed = !cmd.reject_inhibit;
+  s.active_recipe = static_cast<std::uint16_t>(active_recipe);
+  s.sequence = last_sequence_;
+  s.counters = to_plc(sum(carried_, loop.counters()));
+  s.belt_speed_mm_s = static_cast<float>(belt_speed_mm_s);
+  server_->publish(s, pending_);
+  pending_.clear();
+}
+
+}  // namespace cell::app

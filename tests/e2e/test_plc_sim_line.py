@@ -1,0 +1,122 @@
+#!/usr/bin/python3
+"""The PLC's view of a running cell, through clients nobody here wrote.
+
+Starts `cell run` on the simulated line with its Modbus TCP server, polls the counters and status
+with pymodbus while the line runs, reads them again with mbpoll at the end, checks both against the
+cell's own JSON table, then resets the counters by the control-bit handshake.
+Usage: test_plc_sim_line.py PATH_TO_CELL
+"""
+import json
+import shutil
+import subprocess
+import sys
+import time
+
+SKIP = 77
+COUNTERS = 30  # input registers 30..53: u32 counters, high word first (docs/modbus-register-map.md)
+NAMES = ["total", "accepts", "rejects", "no_match", "low_score", "defect", "size", "not_inspected",
+         "rejects_fired"]
+BUSY_BIT = 1 << 2
+RESET_BIT = 1 << 2
+
+passed = failed = 0
+
+
+def check(ok, what):
+    global passed, failed
+    if ok:
+        passed += 1
+    else:
+        failed += 1
+        print("FAILED:", what)
+
+
+def u32s(regs):
+    return [(regs[i] << 16) | regs[i + 1] for i in range(0, len(regs), 2)]
+
+
+def read_counters(client):
+    rr = client.read_input_registers(COUNTERS, 2 * len(NAMES), slave=1)
+    return dict(zip(NAMES, u32s(rr.registers)))
+
+
+def main():
+    try:
+        from pymodbus.client import ModbusTcpClient
+    except ImportError:
+        print("SKIPPED: python3-pymodbus is not installed")
+        return SKIP
+    cell = sys.argv[1]
+    proc = subprocess.Popen(
+        [cell, "run", "--product", "gear", "--parts", "12", "--speed", "400", "--real-time",
+         "--modbus", "0", "--linger-s", "8", "--json"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stderr.readline()
+        port = int(line.strip().rsplit(":", 1)[1])
+        client = ModbusTcpClient("127.0.0.1", port=port, timeout=2)
+        check(client.connect(), "pymodbus connects")
+        check(client.read_input_registers(1, 1, slave=1).registers[0] == 0x1234, "test value 0x1234")
+
+        # While the line runs: busy, and the totals only ever grow.
+        seen_busy, history = False, []
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            status = client.read_input_registers(6, 1, slave=1).registers[0]
+            history.append(read_counters(client)["total"])
+            if status & BUSY_BIT:
+                seen_busy = True
+            elif seen_busy:
+                break
+            time.sleep(0.05)
+        check(seen_busy, "busy while the line runs")
+        check(history == sorted(history), "totals never go back while running")
+        check(len(set(history)) > 2, "counters seen changing while the line runs")
+
+        final = read_counters(client)
+        if shutil.which("mbpoll"):
+            out = subprocess.run(["mbpoll", "-m", "tcp", "-p", str(port), "-t", "3:int", "-B", "-0",
+                                  "-r", str(COUNTERS), "-c", str(len(NAMES)), "-1", "127.0.0.1"],
+                                 capture_output=True, text=True, timeout=10).stdout
+            values = [int(l.split()[-1]) for l in out.splitlines() if l.startswith("[")]
+            check(values == [final[n] for n in NAMES], "mbpoll reads the same counters as pymodbus")
+        else:
+            print("SKIPPED part: mbpoll is not installed")
+
+        # Reset by handshake: set the bit, wait for its ack with zeroed counters, clear it.
+        client.write_register(0, RESET_BIT, slave=1)
+        acked = False
+        for _ in range(100):
+            if client.read_input_registers(7, 1, slave=1).registers[0] & RESET_BIT:
+                acked = True
+                break
+            time.sleep(0.02)
+        check(acked, "reset counters acknowledged")
+        check(all(v == 0 for v in read_counters(client).values()), "counters zero after the reset")
+        client.write_register(0, 0, slave=1)
+        cleared = False
+        for _ in range(100):
+            if not client.read_input_registers(7, 1, slave=1).registers[0] & RESET_BIT:
+                cleared = True
+                break
+            time.sleep(0.02)
+        check(cleared, "ack cleared after the PLC clears the bit")
+        client.close()
+
+        table = json.loads(proc.communicate(timeout=60)[0])["total"]
+        by = table["rejected_by_reason"]
+        expected = {"total": table["parts_seen"], "accepts": table["accepted"], "rejects": table["rejected"],
+                    "no_match": by["no_match"], "low_score": by["low_score"], "defect": by["defect"],
+                    "size": by["size"], "not_inspected": by["not_inspected"],
+                    "rejects_fired": table["rejects_fired"]}
+        check(final == expected, f"PLC counters {final} equal the cell's table {expected}")
+        check(table["parts_seen"] == 12, "every part judged")
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    print(f"{passed} passed, {failed} failed")
+    return 0 if failed == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
