@@ -143,12 +143,13 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     e.x_mm = centre.x_mm;
     e.y_mm = centre.y_mm;
     e.belt_u_mm = centre.x_mm - belt.travel_mm;
-    // The leading edge from the part's located outline when the match is trusted; otherwise
-    // (a part that does not look like the recipe) from its silhouette's box.
-    const bool trusted = in.located && in.outline_px.width > 0;
+    // The leading edge: the centre of the part's last pixel on the located outline (its outline
+    // takes in the part's anti-aliased rim), or, when the part was not located, of its
+    // silhouette's box.
+    const bool located = in.located && in.outline_px.width > 0;
     const cv::Rect& box = kept[i]->box_px;
-    const double lead_px = trusted ? in.outline_px.x + in.outline_px.width : box.x + box.width;
-    e.lead_u_mm = calibration::to_belt_mm(config_.frame, lead_px - 0.5, obs[i].y_mm).x_mm - belt.travel_mm;
+    const double lead_px = located ? in.outline_px.x + in.outline_px.width - 0.5 : box.x + box.width - 1.0;
+    e.lead_u_mm = calibration::to_belt_mm(config_.frame, lead_px, 0.0).x_mm - belt.travel_mm;
     e.verdict = in.verdict;
     e.score = in.score;
     e.angle_deg = in.angle_deg;

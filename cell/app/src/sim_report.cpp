@@ -26,7 +26,7 @@ const sim::TruthPart* truth_of(const sim::Line& line, const PartEvent& e) {
 
 void score_arm(const sim::Line& line, const std::set<std::uint64_t>& rejected, RunTable& t) {
   std::set<std::uint64_t> struck;
-  double sum = 0;
+  double sum = 0, signed_sum = 0;
   for (const auto& s : line.strikes()) {
     ++t.strikes;
     if (!s.part_index || !rejected.contains(*s.part_index)) {
@@ -36,9 +36,13 @@ void score_arm(const sim::Line& line, const std::set<std::uint64_t>& rejected, R
     ++t.strikes_on_rejected_part;
     struck.insert(*s.part_index);
     sum += std::abs(s.position_error_mm);
+    signed_sum += s.position_error_mm;
     t.reject_error_max_mm = std::max(t.reject_error_max_mm, std::abs(s.position_error_mm));
   }
-  if (t.strikes_on_rejected_part) t.reject_error_mean_mm = sum / static_cast<double>(t.strikes_on_rejected_part);
+  if (t.strikes_on_rejected_part) {
+    t.reject_error_mean_mm = sum / static_cast<double>(t.strikes_on_rejected_part);
+    t.reject_error_bias_mm = signed_sum / static_cast<double>(t.strikes_on_rejected_part);
+  }
   for (auto idx : rejected) {
     if (!struck.contains(idx)) ++t.rejected_not_struck;
   }
@@ -151,6 +155,7 @@ nlohmann::json to_json(const RunTable& t) {
       {"rejected_not_struck", t.rejected_not_struck},
       {"reject_error_mean_mm", t.reject_error_mean_mm},
       {"reject_error_max_mm", t.reject_error_max_mm},
+      {"reject_error_bias_mm", t.reject_error_bias_mm},
   };
 }
 

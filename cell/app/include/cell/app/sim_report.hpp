@@ -33,6 +33,7 @@ struct RunTable {
   std::uint64_t strikes_on_wrong_part = 0;     // struck a part that was not rejected, or nothing
   std::uint64_t rejected_not_struck = 0;       // rejected parts the arm never hit
   double reject_error_mean_mm = 0;             // |leading edge - arm| at the strike, mean
+  double reject_error_bias_mm = 0;             // (leading edge - arm) at the strike, mean: + = late
   double reject_error_max_mm = 0;
 };
 
