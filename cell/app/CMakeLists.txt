@@ -8,6 +8,7 @@ add_library(cell_app
   src/event_store.cpp
   src/history_command.cpp
   src/plc_link.cpp
+  src/inspect_command.cpp
   src/recipe_command.cpp
   src/calibrate_command.cpp
   src/teach.cpp

@@ -4,3 +4,4 @@ cell_add_test(test_e2e_sim_line SOURCES test_sim_line.cpp LIBS cell_app LABELS e
 add_test(NAME test_plc_sim_line COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_plc_sim_line.py
          $<TARGET_FILE:cell> WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(test_plc_sim_line PROPERTIES LABELS "integration;e2e" SKIP_RETURN_CODE 77 TIMEOUT 180)
+cell_add_test(test_inspect_all SOURCES test_inspect_all.cpp LIBS cell_app LABELS e2e)

@@ -110,7 +110,21 @@ Inspection Inspector::inspect(const cv::Mat& image, const cv::Rect& blob_px) {
     in.verdict = decide(in);
     return in;
   }
-  const vision::Match& m = matches_.front();
+  return judge(image, matches_.front());
+}
+
+std::vector<Inspection> Inspector::inspect_all(const cv::Mat& image, int max_parts) {
+  vision::SearchParams sp;
+  sp.min_score = std::min(recipe_.min_score, 0.3);
+  sp.max_matches = std::max(1, max_parts);
+  searcher_.find(model_, image, sp, matches_);
+  std::vector<Inspection> out;
+  for (const vision::Match& m : matches_) out.push_back(judge(image, m));
+  return out;
+}
+
+Inspection Inspector::judge(const cv::Mat& image, const vision::Match& m) {
+  Inspection in;
   in.located = true;
   in.score = m.score;
   in.center_px = m.center_px;

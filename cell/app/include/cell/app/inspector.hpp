@@ -37,12 +37,15 @@ class Inspector {
 
   // Inspects the part detected in `blob_px` of `image`.
   Inspection inspect(const cv::Mat& image, const cv::Rect& blob_px);
+  // Finds and inspects every part in the whole image (at most `max_parts`), best first.
+  std::vector<Inspection> inspect_all(const cv::Mat& image, int max_parts);
 
   const recipes::Recipe& recipe() const { return recipe_; }
 
  private:
   Verdict decide(const Inspection& in) const;
   void place_outline(const vision::Match& m, Inspection& in) const;
+  Inspection judge(const cv::Mat& image, const vision::Match& m);
 
   recipes::Recipe recipe_;
   calibration::BeltFrame frame_;
