@@ -114,8 +114,53 @@ def main():
     finally:
         if proc.poll() is None:
             proc.kill()
+    watchdog_scenario(cell, ModbusTcpClient)
     print(f"{passed} passed, {failed} failed")
     return 0 if failed == 0 else 1
+
+
+def watchdog_scenario(cell, ModbusTcpClient):
+    """The PLC beats, stops (the cell must fault and reject everything), then beats again."""
+    FAULT_BIT = 1 << 5
+    proc = subprocess.Popen(
+        [cell, "run", "--product", "gear", "--parts", "40", "--speed", "400", "--real-time",
+         "--modbus", "0", "--plc-watchdog-ms", "300", "--linger-s", "1", "--json"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        port = int(proc.stderr.readline().strip().rsplit(":", 1)[1])
+        client = ModbusTcpClient("127.0.0.1", port=port, timeout=2)
+        client.connect()
+
+        def status():
+            return client.read_input_registers(6, 3, slave=1).registers  # status, ack, fault code
+
+        def beat_for(seconds, beat):
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                beat += 1
+                client.write_register(2, beat & 0xFFFF, slave=1)
+                time.sleep(0.05)
+            return beat
+
+        beat = beat_for(1.0, 0)
+        st = status()
+        check(not st[0] & FAULT_BIT and st[2] == 0, "no fault while the PLC beats")
+        time.sleep(1.0)  # the PLC stops beating
+        st = status()
+        check(st[0] & FAULT_BIT and st[2] == 1, "fault bit and fault code 1 once the heartbeat stops")
+        a1 = read_counters(client)
+        time.sleep(1.0)
+        a2 = read_counters(client)
+        check(a2["accepts"] == a1["accepts"] and a2["total"] > a1["total"],
+              "in the safe state parts keep coming and none is accepted")
+        beat_for(0.6, beat)
+        st = status()
+        check(not st[0] & FAULT_BIT and st[2] == 0, "fault clears when the heartbeat resumes")
+        client.close()
+        proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
 
 
 if __name__ == "__main__":

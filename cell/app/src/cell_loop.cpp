@@ -66,6 +66,16 @@ void CellLoop::reset_counters() {
   counters_ = Counters{};
 }
 
+void CellLoop::set_safe_state(bool safe) {
+  std::lock_guard lock(mutex_);
+  safe_state_ = safe;
+}
+
+bool CellLoop::in_safe_state() const {
+  std::lock_guard lock(mutex_);
+  return safe_state_;
+}
+
 void CellLoop::set_reject_inhibit(bool inhibit) {
   std::lock_guard lock(mutex_);
   reject_inhibit_ = inhibit;
@@ -191,6 +201,10 @@ void CellLoop::judge_departed(double travel_mm) {
 void CellLoop::give_verdict(PartEvent e) {
   {
     std::lock_guard lock(mutex_);
+    if (safe_state_ && e.verdict.accept) {
+      e.verdict = {false, Reason::not_inspected};
+      ++counters_.safe_state_rejects;
+    }
     e.sequence = next_sequence_++;
     ++counters_.parts;
     if (e.verdict.accept) {

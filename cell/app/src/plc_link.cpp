@@ -72,6 +72,9 @@ void PlcLink::add_result(const PartEvent& e) {
 void PlcLink::cycle(CellLoop& loop, int active_recipe, double belt_speed_mm_s, bool running) {
   const plc_io::PlcCommands cmd = server_->take_commands();
   online_ = cmd.online_request;
+  // The PLC's heartbeat stopped: it hears no verdicts, so the cell goes to its safe state until
+  // the heartbeat comes back.
+  loop.set_safe_state(cmd.watchdog_expired);
   loop.set_reject_inhibit(cmd.reject_inhibit);
   // The counters are zeroed before the snapshot that acknowledges the reset is published.
   if (cmd.reset_counters) {
@@ -85,6 +88,8 @@ void PlcLink::cycle(CellLoop& loop, int active_recipe, double belt_speed_mm_s, b
   }
   plc_io::CellSnapshot s;
   s.ready = true;
+  s.fault = cmd.watchdog_expired;
+  s.fault_code = cmd.watchdog_expired ? kFaultPlcWatchdog : 0;
   s.online = online_;
   s.busy = running;
   s.reject_armed = !cmd.reject_inhibit;

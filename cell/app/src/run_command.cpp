@@ -71,6 +71,9 @@ void add_run_command(CLI::App& cli) {
   run->add_option("--modbus-bind", opts->modbus_bind, "address the Modbus server binds")->capture_default_str();
   run->add_option("--linger-s", opts->linger_s, "keep serving the final state this many seconds after the run")
       ->check(CLI::Range(0.0, 3600.0))->capture_default_str();
+  run->add_option("--plc-watchdog-ms", opts->plc_watchdog_ms,
+                  "with --modbus: when the PLC's heartbeat (holding 2) stops this long, every part is rejected "
+                  "(safe state, fault code 1) until it beats again; 0 = off")->check(CLI::Range(0.0, 600000.0))->capture_default_str();
   run->add_option("--recipes", opts->recipes_dir, "recipe library folder")->capture_default_str();
   run->add_option("--can-recipe", opts->can_recipe, "recipe for the cans")->capture_default_str();
   run->add_option("--gear-recipe", opts->gear_recipe, "recipe for the gears")->capture_default_str();

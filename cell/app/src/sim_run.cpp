@@ -209,6 +209,7 @@ SimRunResult run_simulated_line(const SimRunOptions& o, bool show_progress) {
     plc_io::ModbusServerConfig mc;
     mc.bind_address = o.modbus_bind;
     mc.port = static_cast<std::uint16_t>(o.modbus_port);
+    mc.map.plc_watchdog_ns = plc_io::ns_from_ms(o.plc_watchdog_ms);
     plc = std::make_unique<PlcLink>(mc, plc_clock);
     const auto st = plc->start();
     if (!st.ok()) throw std::runtime_error("modbus server: " + st.message);

@@ -66,6 +66,7 @@ struct Counters {
   std::uint64_t rejects_fired = 0;
   std::uint64_t rejects_too_late = 0;  // the strike point had passed when the verdict came
   std::uint64_t rejects_inhibited = 0; // due while the PLC inhibited rejects
+  std::uint64_t safe_state_rejects = 0; // parts rejected because the cell was in its safe state
   std::uint64_t spurious_tracks = 0;   // seen too few times to be a part
   double max_fire_lateness_ms = 0.0;
 };
@@ -103,6 +104,11 @@ class CellLoop {
   void reset_counters();
   // While inhibited, due rejects are dropped and counted, not fired (the PLC's reject inhibit).
   void set_reject_inhibit(bool inhibit);
+  // The safe state (e.g. the PLC's watchdog expired: nobody hears the verdicts): every part is
+  // rejected as not_inspected, so nothing passes that the line could not account for. Cleared
+  // when the fault clears.
+  void set_safe_state(bool safe);
+  bool in_safe_state() const;
 
  private:
   struct Pending {
@@ -127,6 +133,7 @@ class CellLoop {
   mutable std::mutex mutex_;
   std::uint64_t next_sequence_ = 1;
   bool reject_inhibit_ = false;  // guarded by mutex_
+  bool safe_state_ = false;      // guarded by mutex_
   plc_io::TimeNs frame_period_ = 0;
 };
 

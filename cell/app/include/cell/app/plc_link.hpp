@@ -10,6 +10,9 @@
 
 namespace cell::app {
 
+// Fault codes the cell publishes (input register 8).
+constexpr std::uint16_t kFaultPlcWatchdog = 1;  // the PLC's heartbeat stopped
+
 class PlcLink {
  public:
   PlcLink(plc_io::ModbusServerConfig config, const plc_io::Clock& clock);

@@ -30,6 +30,7 @@ struct SimRunOptions {
   int modbus_port = -1;                 // serve the PLC map on this port (0: any free); -1: no PLC link
   std::string modbus_bind = "127.0.0.1";
   double linger_s = 0.0;                // keep serving the final state this long after the run
+  double plc_watchdog_ms = 0.0;         // safe state when the PLC's heartbeat stops this long; 0: off
   std::string recipes_dir = "recipes/products";  // the recipe library
   std::string can_recipe = "can330";             // recipe run on the cans
   std::string gear_recipe = "gear20";            // recipe run on the gears
