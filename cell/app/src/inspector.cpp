@@ -8,18 +8,9 @@
 namespace cell::app {
 namespace {
 
-vision::ScoreMethod to_vision(recipes::MatchMethod m) {
-  switch (m) {
-    case recipes::MatchMethod::l1: return vision::ScoreMethod::l1;
-    case recipes::MatchMethod::l2: return vision::ScoreMethod::l2;
-    case recipes::MatchMethod::ncc: return vision::ScoreMethod::ncc;
-  }
-  return vision::ScoreMethod::ncc;
-}
-
 vision::MatchModel train(const recipes::Recipe& r) {
   vision::ModelParams p;
-  p.method = to_vision(r.method);
+  p.method = to_score_method(r.method);
   p.angle_min_deg = r.angle_min_deg;
   p.angle_max_deg = r.angle_max_deg;
   p.scale_min = r.scale_min;
@@ -77,6 +68,15 @@ std::vector<cv::Point2d> part_outline(const cv::Mat& templ) {
 }
 
 }  // namespace
+
+vision::ScoreMethod to_score_method(recipes::MatchMethod m) {
+  switch (m) {
+    case recipes::MatchMethod::l1: return vision::ScoreMethod::l1;
+    case recipes::MatchMethod::l2: return vision::ScoreMethod::l2;
+    case recipes::MatchMethod::ncc: return vision::ScoreMethod::ncc;
+  }
+  return vision::ScoreMethod::ncc;
+}
 
 const char* to_string(Reason r) {
   switch (r) {

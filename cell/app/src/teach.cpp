@@ -97,15 +97,6 @@ std::optional<Segment> segment_part(const cv::Mat& gray, const cv::Rect& roi) {
   return s;
 }
 
-vision::ScoreMethod to_vision(recipes::MatchMethod m) {
-  switch (m) {
-    case recipes::MatchMethod::l1: return vision::ScoreMethod::l1;
-    case recipes::MatchMethod::l2: return vision::ScoreMethod::l2;
-    case recipes::MatchMethod::ncc: return vision::ScoreMethod::ncc;
-  }
-  return vision::ScoreMethod::ncc;
-}
-
 // Resamples `image` into the template frame at the match's pose (as verify does).
 cv::Mat to_template_frame(const cv::Mat& image, const vision::Match& m, cv::Size templ, int interp) {
   const cv::Point2f tc(static_cast<float>(templ.width - 1) / 2.0f, static_cast<float>(templ.height - 1) / 2.0f);
@@ -212,7 +203,7 @@ class Teacher {
     cv::Mat templ = ref.sample->gray(crop).clone();
     cv::Mat mask = ref.seg.mask(crop).clone();
     vision::ModelParams p;
-    p.method = to_vision(o_.method);
+    p.method = to_score_method(o_.method);
     vision::MatchModel model;
     try {
       model = vision::MatchModel::train(templ, mask, p);
@@ -264,7 +255,7 @@ class Teacher {
     r.min_defect_area_mm2 = o_.min_defect_area_mm2;
     r.max_parts_in_view = 4;
     vision::ModelParams p;
-    p.method = to_vision(r.method);
+    p.method = to_score_method(r.method);
     p.angle_min_deg = r.angle_min_deg;
     p.angle_max_deg = r.angle_max_deg;
     try {

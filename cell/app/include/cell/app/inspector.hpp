@@ -14,6 +14,9 @@
 
 namespace cell::app {
 
+// The matcher's score for a recipe's method.
+vision::ScoreMethod to_score_method(recipes::MatchMethod m);
+
 struct DefectMm {
   cv::Rect box_px;
   double area_mm2 = 0.0;
