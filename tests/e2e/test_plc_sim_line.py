@@ -60,6 +60,8 @@ def main():
 
         # While the line runs: busy, and the totals only ever grow.
         seen_busy, history = False, []
+        while not client.read_input_registers(6, 1, slave=1).registers[0] & BUSY_BIT:
+            time.sleep(0.02)
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
             status = client.read_input_registers(6, 1, slave=1).registers[0]
@@ -70,6 +72,7 @@ def main():
                 break
             time.sleep(0.05)
         check(seen_busy, "busy while the line runs")
+        check(recipe_changes(client), "recipe changes by handshake while the line runs")
         check(history == sorted(history), "totals never go back while running")
         check(len(set(history)) > 2, "counters seen changing while the line runs")
 
@@ -117,6 +120,37 @@ def main():
     watchdog_scenario(cell, ModbusTcpClient)
     print(f"{passed} passed, {failed} failed")
     return 0 if failed == 0 else 1
+
+
+def change_recipe(client, number):
+    """Execute recipe change (control bit 4) for `number`; returns (done, failed, active recipe)."""
+    EXECUTE, DONE, FAILED = 1 << 4, 1 << 6, 1 << 7
+    client.write_register(1, number, slave=1)  # the recipe number first, then execute
+    client.write_register(0, EXECUTE, slave=1)
+    result = None
+    for _ in range(300):
+        status, ack = client.read_input_registers(6, 2, slave=1).registers
+        if ack & EXECUTE and status & (DONE | FAILED):
+            result = (bool(status & DONE), bool(status & FAILED))
+            break
+        time.sleep(0.02)
+    client.write_register(0, 0, slave=1)
+    for _ in range(300):  # the handshake ends when the cell drops its ack
+        if not client.read_input_registers(7, 1, slave=1).registers[0] & EXECUTE:
+            break
+        time.sleep(0.02)
+    active = client.read_input_registers(9, 1, slave=1).registers[0]
+    return result, active
+
+
+def recipe_changes(client):
+    """A number no recipe has is refused and the running recipe stays; a known one is taken."""
+    check(client.read_input_registers(9, 1, slave=1).registers[0] == 2, "gear20 (2) runs at first")
+    refused, active = change_recipe(client, 99)
+    check(refused == (False, True) and active == 2, f"recipe 99 refused, 2 still active: {refused} {active}")
+    done, active = change_recipe(client, 1)
+    check(done == (True, False) and active == 1, f"recipe 1 (can330) taken: {done} {active}")
+    return done == (True, False)
 
 
 def watchdog_scenario(cell, ModbusTcpClient):

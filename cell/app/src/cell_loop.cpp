@@ -42,6 +42,7 @@ CellLoop::CellLoop(Devices devices, Inspector inspector, LoopConfig config, Even
       detector_(config.detector),
       tracker_(config.tracker),
       scheduler_(config.reject) {
+  active_recipe_number_ = inspector_.recipe().number;
   const double fps = dev_.camera.info().frame_rate_hz;
   frame_period_ = fps > 0 ? plc_io::ns_from_s(1.0 / fps) : plc_io::ns_from_ms(10);
 }
@@ -64,6 +65,18 @@ bool CellLoop::inspectable(const cv::Rect& blob, cv::Size image) const {
 void CellLoop::reset_counters() {
   std::lock_guard lock(mutex_);
   counters_ = Counters{};
+}
+
+void CellLoop::switch_recipe(Inspector next) {
+  inspector_ = std::move(next);
+  std::lock_guard lock(mutex_);
+  active_recipe_number_ = inspector_.recipe().number;
+  ++counters_.recipe_switches;
+}
+
+int CellLoop::active_recipe_number() const {
+  std::lock_guard lock(mutex_);
+  return active_recipe_number_;
 }
 
 void CellLoop::set_safe_state(bool safe) {

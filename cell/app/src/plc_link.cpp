@@ -1,5 +1,7 @@
 #include "cell/app/plc_link.hpp"
 
+#include <cstdio>
+
 namespace cell::app {
 namespace {
 
@@ -69,7 +71,7 @@ void PlcLink::add_result(const PartEvent& e) {
   last_sequence_ = r.sequence;
 }
 
-void PlcLink::cycle(CellLoop& loop, int active_recipe, double belt_speed_mm_s, bool running) {
+void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   const plc_io::PlcCommands cmd = server_->take_commands();
   online_ = cmd.online_request;
   // The PLC's heartbeat stopped: it hears no verdicts, so the cell goes to its safe state until
@@ -82,10 +84,20 @@ void PlcLink::cycle(CellLoop& loop, int active_recipe, double belt_speed_mm_s, b
     carried_ = Counters{};
   }
   if (cmd.recipe_change) {
-    // Switching products while the simulated line runs is not supported yet: only the active
-    // recipe is accepted, anything else is refused (the running recipe stays).
-    server_->report_recipe_change(*cmd.recipe_change == active_recipe);
+    // A failed switch leaves the running recipe in place and says why on stderr.
+    std::optional<std::string> why = std::string("no recipe switching configured");
+    if (switch_recipe_) why = switch_recipe_(loop, *cmd.recipe_change);
+    if (why) {
+      std::fprintf(stderr, "plc: recipe change to %u refused: %s\n", *cmd.recipe_change, why->c_str());
+      server_->report_recipe_change(false);
+    } else {
+      // Parts already judged keep their verdicts; every part not yet judged, in view or coming,
+      // is judged by the new recipe from the next frame on.
+      std::fprintf(stderr, "plc: recipe changed to %u\n", *cmd.recipe_change);
+      server_->report_recipe_change(true);
+    }
   }
+  const int active_recipe = loop.active_recipe_number();
   plc_io::CellSnapshot s;
   s.ready = true;
   s.fault = cmd.watchdog_expired;

@@ -161,7 +161,7 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
 
   Progress progress(show, sim::to_string(product), o.parts);
   auto each_cycle = [&] {
-    if (plc) plc->cycle(loop, recipe.number, o.speed_mm_s, true);
+    if (plc) plc->cycle(loop, o.speed_mm_s, true);
   };
   if (o.real_time) {
     run_threaded(loop, *clock, progress, each_cycle);
@@ -177,12 +177,12 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
   progress.done();
   const Counters at_end = loop.counters();  // the run's table, whatever the PLC does afterwards
   if (plc) {
-    plc->cycle(loop, recipe.number, o.speed_mm_s, false);
+    plc->cycle(loop, o.speed_mm_s, false);
     // The final state stays readable (and the PLC's commands answered) a while after the run.
     for (auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(last_batch ? o.linger_s : 0.0);
          std::chrono::steady_clock::now() < until;) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
-      plc->cycle(loop, recipe.number, o.speed_mm_s, false);
+      plc->cycle(loop, o.speed_mm_s, false);
     }
     plc->carry_over(loop);
   }
@@ -211,6 +211,21 @@ SimRunResult run_simulated_line(const SimRunOptions& o, bool show_progress) {
     mc.port = static_cast<std::uint16_t>(o.modbus_port);
     mc.map.plc_watchdog_ns = plc_io::ns_from_ms(o.plc_watchdog_ms);
     plc = std::make_unique<PlcLink>(mc, plc_clock);
+    // The PLC selects a recipe by number from the library; the loop takes it between frames.
+    plc->on_recipe_change([&o](CellLoop& loop, int number) -> std::optional<std::string> {
+      auto r = recipes::RecipeLibrary(o.recipes_dir).load_by_number(number);
+      if (!r) return r.error().message();
+      calibration::BeltFrame frame;
+      frame.px_per_mm = o.px_per_mm;
+      frame.axis_x_px = o.width / 2.0;
+      frame.axis_y_px = o.height / 2.0;
+      try {
+        loop.switch_recipe(Inspector(r.value(), frame));
+      } catch (const std::exception& e) {
+        return std::string("recipe ") + std::to_string(number) + ": " + e.what();
+      }
+      return std::nullopt;
+    });
     const auto st = plc->start();
     if (!st.ok()) throw std::runtime_error("modbus server: " + st.message);
     std::fprintf(stderr, "modbus: serving on %s:%u\n", o.modbus_bind.c_str(), static_cast<unsigned>(plc->port()));

@@ -7,6 +7,7 @@
 #include <functional>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <vector>
 
 #include "calibration/belt_frame.hpp"
@@ -67,6 +68,7 @@ struct Counters {
   std::uint64_t rejects_too_late = 0;  // the strike point had passed when the verdict came
   std::uint64_t rejects_inhibited = 0; // due while the PLC inhibited rejects
   std::uint64_t safe_state_rejects = 0; // parts rejected because the cell was in its safe state
+  std::uint64_t recipe_switches = 0;
   std::uint64_t spurious_tracks = 0;   // seen too few times to be a part
   double max_fire_lateness_ms = 0.0;
 };
@@ -100,6 +102,11 @@ class CellLoop {
   void finish();
 
   Counters counters() const;
+  // Switches the recipe. Call it on the processing thread, between frames (as the PLC link does):
+  // the next frame, and every part not yet judged, is judged by `next`; verdicts already given
+  // stand.
+  void switch_recipe(Inspector next);
+  int active_recipe_number() const;
   // Zeroes the counters (the PLC's or maintenance's reset); verdicts already given stand.
   void reset_counters();
   // While inhibited, due rejects are dropped and counted, not fired (the PLC's reject inhibit).
@@ -134,6 +141,7 @@ class CellLoop {
   std::uint64_t next_sequence_ = 1;
   bool reject_inhibit_ = false;  // guarded by mutex_
   bool safe_state_ = false;      // guarded by mutex_
+  int active_recipe_number_ = 0;             // guarded by mutex_
   plc_io::TimeNs frame_period_ = 0;
 };
 

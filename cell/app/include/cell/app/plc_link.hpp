@@ -2,7 +2,10 @@
 // The cell's side of the PLC link: publishes the cell's state and results to the Modbus TCP
 // server (one consistent snapshot per cycle, never blocking on a client) and acts on the PLC's
 // commands (online, reset counters, reject inhibit, recipe change).
+#include <functional>
 #include <memory>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "cell/app/cell_loop.hpp"
@@ -15,7 +18,11 @@ constexpr std::uint16_t kFaultPlcWatchdog = 1;  // the PLC's heartbeat stopped
 
 class PlcLink {
  public:
+  // Loads recipe `number` and hands it to the loop; returns why not when it cannot.
+  using RecipeSwitch = std::function<std::optional<std::string>(CellLoop& loop, int number)>;
+
   PlcLink(plc_io::ModbusServerConfig config, const plc_io::Clock& clock);
+  void on_recipe_change(RecipeSwitch f) { switch_recipe_ = std::move(f); }
   ~PlcLink();
 
   plc_io::IoStatus start();
@@ -26,7 +33,7 @@ class PlcLink {
   void add_result(const PartEvent& e);
   // Acts on what the PLC asked since the last cycle, then publishes the state. Called once per
   // cycle by the processing thread.
-  void cycle(CellLoop& loop, int active_recipe, double belt_speed_mm_s, bool running);
+  void cycle(CellLoop& loop, double belt_speed_mm_s, bool running);
   // A run of several products is one cell to the PLC: a finished loop's counters carry over.
   void carry_over(const CellLoop& loop);
 
@@ -36,6 +43,7 @@ class PlcLink {
   bool online_ = false;
   std::uint32_t last_sequence_ = 0;
   Counters carried_;
+  RecipeSwitch switch_recipe_;
 };
 
 }  // namespace cell::app
