@@ -4,6 +4,7 @@ pkg_check_modules(LIBYAML REQUIRED IMPORTED_TARGET yaml-0.1)
 add_library(safe_input
   safe_input/src/yaml.cpp
   safe_input/src/image.cpp
+  safe_input/src/input_error.cpp
 )
 target_include_directories(safe_input PUBLIC safe_input/include)
 target_link_libraries(safe_input PUBLIC opencv_core PRIVATE opencv_imgcodecs opencv_imgproc

@@ -253,16 +253,6 @@ std::string quoted(const std::string& s) {
 
 }  // namespace
 
-std::string CalibrationError::message() const {
-  std::ostringstream m;
-  m << file.string();
-  if (line > 0) m << ':' << line;
-  m << ": ";
-  if (!key.empty()) m << key << ": ";
-  m << "expected " << expected;
-  if (!got.empty()) m << ", got " << got;
-  return m.str();
-}
 
 CalibrationResult load_calibration(const std::filesystem::path& file) {
   try {

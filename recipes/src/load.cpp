@@ -260,17 +260,6 @@ class Loader {
 
 }  // namespace
 
-std::string RecipeError::message() const {
-  // ostringstream rather than string += : GCC 12 warns falsely (-Wrestrict) on the latter.
-  std::ostringstream m;
-  m << file.string();
-  if (line > 0) m << ':' << line;
-  m << ": ";
-  if (!key.empty()) m << key << ": ";
-  m << "expected " << expected;
-  if (!got.empty()) m << ", got " << got;
-  return m.str();
-}
 
 RecipeResult load_recipe(const std::filesystem::path& folder) {
   try {

@@ -10,6 +10,7 @@
 
 #include "calibration/belt_frame.hpp"
 #include "safe_input/expected.hpp"
+#include "safe_input/input_error.hpp"
 
 namespace calibration {
 
@@ -78,14 +79,7 @@ struct Calibration {
   RejectArm reject;
 };
 
-struct CalibrationError {
-  std::filesystem::path file;
-  std::string key;
-  int line = 0;
-  std::string expected;
-  std::string got;
-  std::string message() const;  // "FILE:LINE: KEY: expected ..., got ..."
-};
+using CalibrationError = safe_input::InputError;
 
 using CalibrationResult = safe_input::Expected<Calibration, CalibrationError>;
 

@@ -8,6 +8,7 @@
 
 #include "recipes/recipe.hpp"
 #include "safe_input/expected.hpp"
+#include "safe_input/input_error.hpp"
 
 namespace recipes {
 
@@ -19,15 +20,7 @@ inline constexpr int kMaxTemplateSidePx = 2048;
 inline constexpr int kMinTemplateSidePx = 8;
 inline constexpr std::int64_t kMaxTemplatePixels = 2048 * 2048;
 
-struct RecipeError {
-  std::filesystem::path file;  // recipe.yaml, or the image at fault
-  std::string key;             // dotted key ("match.min_score"), "" for the whole file
-  int line = 0;                // 1-based line in recipe.yaml, 0 when not at one line
-  std::string expected;
-  std::string got;
-  // "FILE:LINE: KEY: expected EXPECTED, got GOT"
-  std::string message() const;
-};
+using RecipeError = safe_input::InputError;
 
 using RecipeResult = safe_input::Expected<Recipe, RecipeError>;
 
