@@ -3,5 +3,7 @@ cell_add_test(test_e2e_sim_line SOURCES test_sim_line.cpp LIBS cell_app LABELS e
 # The PLC's view of the running cell through pymodbus and mbpoll (loopback, bounded in time).
 add_test(NAME test_plc_sim_line COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_plc_sim_line.py
          $<TARGET_FILE:cell> WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-set_tests_properties(test_plc_sim_line PROPERTIES LABELS "integration;e2e" SKIP_RETURN_CODE 77 TIMEOUT 180)
+# Real-time timing on 2 shared cores: not run under the sanitizers (the server itself is, by the
+# plc_io tests).
+set_tests_properties(test_plc_sim_line PROPERTIES LABELS "integration;e2e;no_sanitize" SKIP_RETURN_CODE 77 TIMEOUT 180)
 cell_add_test(test_inspect_all SOURCES test_inspect_all.cpp LIBS cell_app LABELS e2e)

@@ -192,6 +192,10 @@ def watchdog_scenario(cell, ModbusTcpClient):
         check(not st[0] & FAULT_BIT and st[2] == 0, "fault clears when the heartbeat resumes")
         client.close()
         proc.communicate(timeout=120)
+    except Exception as e:  # a lost link or a dead cell: say which, with the cell's own words
+        check(False, f"link to the running cell (watchdog): {e!r}; cell exit status {proc.poll()}")
+        if proc.poll() is not None:
+            print(proc.stderr.read()[-4000:])
     finally:
         if proc.poll() is None:
             proc.kill()
