@@ -90,6 +90,15 @@ void run_threaded(CellLoop& loop, plc_io::Clock& clock, Progress& progress,
   actuation.join();
 }
 
+// The simulated camera's belt frame: its scale, and the optical axis at the image centre.
+calibration::BeltFrame belt_frame_of(const SimRunOptions& o) {
+  calibration::BeltFrame f;
+  f.px_per_mm = o.px_per_mm;
+  f.axis_x_px = o.width / 2.0;
+  f.axis_y_px = o.height / 2.0;
+  return f;
+}
+
 sim::LineConfig line_config(const SimRunOptions& o, sim::Product product, std::uint64_t seed) {
   sim::LineConfig c;
   c.product = product;
@@ -111,9 +120,7 @@ sim::LineConfig line_config(const SimRunOptions& o, sim::Product product, std::u
 
 LoopConfig loop_config(const SimRunOptions& o, const sim::LineConfig& line, sim::Product product) {
   LoopConfig c;
-  c.frame.px_per_mm = line.px_per_mm;
-  c.frame.axis_x_px = line.width_px / 2.0;
-  c.frame.axis_y_px = line.height_px / 2.0;
+  c.frame = belt_frame_of(o);
   c.tracker.view_exit_x_mm = sim::field_of_view_x_mm(line) / 2.0;
   // Association gate: well under the spacing of two parts, well over a box-centre's wobble.
   c.tracker.gate_mm = std::max(5.0, 0.35 * sim::nominal_size(product).along_mm);
@@ -215,12 +222,8 @@ SimRunResult run_simulated_line(const SimRunOptions& o, bool show_progress) {
     plc->on_recipe_change([&o](CellLoop& loop, int number) -> std::optional<std::string> {
       auto r = recipes::RecipeLibrary(o.recipes_dir).load_by_number(number);
       if (!r) return r.error().message();
-      calibration::BeltFrame frame;
-      frame.px_per_mm = o.px_per_mm;
-      frame.axis_x_px = o.width / 2.0;
-      frame.axis_y_px = o.height / 2.0;
       try {
-        loop.switch_recipe(Inspector(r.value(), frame));
+        loop.switch_recipe(Inspector(r.value(), belt_frame_of(o)));
       } catch (const std::exception& e) {
         return std::string("recipe ") + std::to_string(number) + ": " + e.what();
       }

@@ -120,7 +120,6 @@ class CellLoop {
  private:
   struct Pending {
     bool judged = false;
-    PartEvent event;
   };
   void process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms);
   void judge_departed(double travel_mm);
