@@ -6,6 +6,7 @@ add_library(cell_vision
   src/kernels_scalar.cpp
   src/kernels_avx2.cpp
   src/verify.cpp
+  src/caliper.cpp
 )
 # Only the AVX2 kernels are compiled for AVX2; they are entered after a run-time CPU check.
 set_source_files_properties(src/kernels_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")

@@ -34,12 +34,10 @@ void check_perfect(const RunTable& t, int parts) {
   CHECK(t.strikes_on_wrong_part == 0);
   CHECK(t.rejected_not_struck == 0);
   CHECK(t.strikes == t.counters.rejected);
-  // The target is 1 mm; not yet reached. The arm aims at the taught outline's leading edge, and
-  // the simulator scores against the rendered silhouette's: a can's taught outline sits about
-  // 1.3 mm (up to 4 mm) off it, and a gear missing material at its front up to 2 mm. These
-  // bounds record where it stands, so a regression still fails.
-  CHECK(t.reject_error_mean_mm < (t.product == "gear" ? 0.8 : 2.0));
-  CHECK(t.reject_error_max_mm < (t.product == "gear" ? 2.0 : 5.0));
+  // The target: the arm strikes every rejected part within 1 mm of its leading edge (the
+  // rendered silhouette's, as the simulated arm meets it).
+  CHECK(t.reject_error_mean_mm < 0.5);
+  CHECK(t.reject_error_max_mm < 1.0);
 }
 
 }  // namespace

@@ -6,3 +6,4 @@ cell_add_test(test_vision_search SOURCES test_search.cpp LIBS cell_vision LABELS
 cell_add_test(test_vision_verify SOURCES test_verify.cpp LIBS cell_vision LABELS unit)
 # The simulator's own gear renders through locate + verify (the sim library draws, vision judges).
 cell_add_test(test_vision_sim_gears SOURCES test_sim_gears.cpp LIBS cell_vision cell_sim LABELS unit)
+cell_add_test(test_vision_caliper SOURCES test_caliper.cpp LIBS cell_vision LABELS unit)

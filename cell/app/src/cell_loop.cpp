@@ -166,12 +166,10 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     e.x_mm = centre.x_mm;
     e.y_mm = centre.y_mm;
     e.belt_u_mm = centre.x_mm - belt.travel_mm;
-    // The leading edge: the centre of the part's last pixel on the located outline (its outline
-    // takes in the part's anti-aliased rim), or, when the part was not located, of its
-    // silhouette's box.
-    const bool located = in.located && in.outline_px.width > 0;
+    // The leading edge: the inspection's aim (the centre of the part's last pixel downstream), or,
+    // when it has none, the end of the part's silhouette box.
     const cv::Rect& box = kept[i]->box_px;
-    const double lead_px = located ? in.outline_px.x + in.outline_px.width - 0.5 : box.x + box.width - 1.0;
+    const double lead_px = in.lead_x_px.value_or(box.x + box.width - 1.0);
     e.lead_u_mm = calibration::to_belt_mm(config_.frame, lead_px, 0.0).x_mm - belt.travel_mm;
     e.verdict = in.verdict;
     e.score = in.score;

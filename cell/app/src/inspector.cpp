@@ -2,6 +2,8 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "cell/vision/caliper.hpp"
+
 #include <algorithm>
 #include <cmath>
 
@@ -29,29 +31,33 @@ cv::Rect search_roi(const cv::Rect& blob, cv::Size templ, cv::Size image) {
 }
 
 // The part's convex outline in the template, relative to the template centre. Where the part ends
-// is read from the template image itself (the level of its border, which is belt, against the
-// level inside), so the reject arm aims at the part's real edge whatever point of the part the
-// template happens to be centred on.
+// is read from the template image itself (every pixel that stands out of the belt seen on the
+// template's border, bright or dark), so the reject arm aims at the part's real edge whatever
+// point of the part the template happens to be centred on.
 std::vector<cv::Point2d> part_outline(const cv::Mat& templ) {
-  std::vector<std::uint8_t> border, all;
-  for (int y = 0; y < templ.rows; ++y) {
-    for (int x = 0; x < templ.cols; ++x) {
-      const bool edge = x < 2 || y < 2 || x >= templ.cols - 2 || y >= templ.rows - 2;
-      (edge ? border : all).push_back(templ.at<std::uint8_t>(y, x));
+  std::vector<cv::Point2d> out;
+  if (templ.rows < 8 || templ.cols < 8) return out;
+  // Smoothed, so the step can sit just above the belt's own variation: a part's shaded side (a
+  // cylinder's limb, a few gray levels off the belt) still counts as part.
+  cv::Mat smooth;
+  cv::blur(templ, smooth, cv::Size(3, 3));
+  std::vector<std::uint8_t> border;
+  for (int y = 2; y < smooth.rows - 2; ++y) {
+    for (int x = 2; x < smooth.cols - 2; ++x) {
+      if (x < 4 || y < 4 || x >= smooth.cols - 4 || y >= smooth.rows - 4) border.push_back(smooth.at<std::uint8_t>(y, x));
     }
   }
-  std::vector<cv::Point2d> out;
-  if (border.empty() || all.empty()) return out;
-  auto median = [](std::vector<std::uint8_t>& v) {
+  auto median = [](std::vector<double> v) {
     std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
-    return static_cast<double>(v[v.size() / 2]);
+    return v[v.size() / 2];
   };
-  const double belt = median(border);
-  const double inside = median(all);
-  // A low step, so a part's shaded (dark) side still counts as part.
-  const double step = std::max(6.0, 0.06 * std::abs(inside - belt));
+  const double belt = median({border.begin(), border.end()});
+  std::vector<double> spread;
+  for (std::uint8_t b : border) spread.push_back(std::abs(b - belt));
+  const double sigma = 1.4826 * median(spread);
+  const double step = std::max(3.0, 4.0 * sigma);
   cv::Mat diff;
-  cv::absdiff(templ, cv::Scalar(belt), diff);
+  cv::absdiff(smooth, cv::Scalar(belt), diff);
   cv::Mat fg = diff > step;
   cv::morphologyEx(fg, fg, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
   std::vector<std::vector<cv::Point>> contours;
@@ -106,11 +112,32 @@ Inspection Inspector::inspect(const cv::Mat& image, const cv::Rect& blob_px) {
   sp.min_score = std::min(recipe_.min_score, 0.3);
   sp.max_matches = 1;
   searcher_.find(model_, image, sp, matches_);
-  if (matches_.empty()) {
+  if (!matches_.empty()) {
+    in = judge(image, matches_.front());
+  } else {
     in.verdict = decide(in);
-    return in;
   }
-  return judge(image, matches_.front());
+  aim(image, blob_px, in);
+  return in;
+}
+
+void Inspector::aim(const cv::Mat& image, const cv::Rect& blob_px, Inspection& in) const {
+  // From the blob's middle to past the part's end (the blob's, or the outline's where the blob is
+  // cut short) by what a poor pose may be off (4 mm), plus the belt the caliper reads its level
+  // from; no further, or the next part on the belt would be read as belt.
+  vision::CaliperParams p;
+  p.min_rows = std::max(p.min_rows, blob_px.height / 20);
+  const int beyond = static_cast<int>(std::ceil(4.0 * frame_.px_per_mm)) + 2 + p.belt_columns;
+  const int x0 = blob_px.x + blob_px.width / 2;
+  int end = blob_px.x + blob_px.width;
+  if (in.lead_x_px) end = std::max(end, static_cast<int>(std::ceil(*in.lead_x_px)) + 1);
+  const cv::Rect window(x0, blob_px.y, end + beyond - x0, blob_px.height);
+  // The edge the image shows wins over the located outline's: the template may stop short of a side
+  // that fades into the belt (a cylinder's shaded limb), the outline holds material a defective
+  // part lacks (a gear's missing front tooth), and a part that matches poorly (its print missing
+  // or wrong) may be located at a wrong angle, which swings the outline's leading corner by
+  // millimetres.
+  if (const auto seen = vision::last_part_column(image, window, p)) in.lead_x_px = *seen;
 }
 
 std::vector<Inspection> Inspector::inspect_all(const cv::Mat& image, int max_parts) {
@@ -152,6 +179,7 @@ void Inspector::place_outline(const vision::Match& m, Inspection& in) const {
   }
   // Pixel centres are at integers: the outline's outer pixels cover half a pixel more.
   in.outline_px = cv::Rect2d(x0 - 0.5, y0 - 0.5, x1 - x0 + 1.0, y1 - y0 + 1.0);
+  in.lead_x_px = x1;
   in.center_px = {(x0 + x1) / 2.0, (y0 + y1) / 2.0};
 }
 

@@ -2,6 +2,7 @@
 // One recipe's inspection of one detected part: locate it by template matching around the blob,
 // verify it against the golden template, check its size, and decide. The matching model is built
 // once, when the recipe is loaded, never per frame.
+#include <optional>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -28,6 +29,9 @@ struct Inspection {
   double score = 0.0;         // the match's similarity (recipe method)
   cv::Point2d center_px;      // the part's centre: the middle of its outline's box, subpixel
   cv::Rect2d outline_px;      // the box of the part's outline at the located pose (image px)
+  // The centre x of the part's last pixel downstream (image px): the reject arm's aim. From an
+  // edge caliper on the image, else from the outline at the located pose.
+  std::optional<double> lead_x_px;
   double angle_deg = 0.0;
   double size_along_mm = 0.0;
   double size_across_mm = 0.0;
@@ -49,6 +53,8 @@ class Inspector {
   Verdict decide(const Inspection& in) const;
   void place_outline(const vision::Match& m, Inspection& in) const;
   Inspection judge(const cv::Mat& image, const vision::Match& m);
+  // The reject arm's aim: where the part detected in `blob_px` ends downstream.
+  void aim(const cv::Mat& image, const cv::Rect& blob_px, Inspection& in) const;
 
   recipes::Recipe recipe_;
   calibration::BeltFrame frame_;
