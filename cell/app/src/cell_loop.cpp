@@ -23,13 +23,22 @@ double centre_along(int lo, int hi, int limit, double expected_px) {
   return centre;
 }
 
-tracking::Observation observe(const vision::Blob& b, const calibration::BeltFrame& f, cv::Size image,
+tracking::Observation observe(const vision::Blob& b, const calibration::PixelMapper& m, cv::Size image,
                               double part_x_px, double part_y_px) {
   const cv::Rect& r = b.box_px;
   const double cx = centre_along(r.x, r.x + r.width, image.width, part_x_px);
   const double cy = centre_along(r.y, r.y + r.height, image.height, part_y_px);
-  const auto mm = calibration::to_belt_mm(f, cx, cy);
-  return {mm.x_mm, mm.y_mm, r.width / f.px_per_mm, r.height / f.px_per_mm, !b.touches_edge};
+  const auto mm = m.to_belt_mm({cx, cy});
+  const double ppm = m.frame().px_per_mm;
+  return {mm.x_mm, mm.y_mm, r.width / ppm, r.height / ppm, !b.touches_edge};
+}
+
+calibration::Calibration as_calibration(const calibration::BeltFrame& frame, const calibration::Intrinsics& lens) {
+  calibration::Calibration c;
+  c.belt_frame.present = true;
+  c.belt_frame.frame = frame;
+  c.intrinsics = lens;
+  return c;
 }
 
 }  // namespace
@@ -39,6 +48,7 @@ CellLoop::CellLoop(Devices devices, Inspector inspector, LoopConfig config, Even
       inspector_(std::move(inspector)),
       config_(config),
       sink_(std::move(sink)),
+      mapper_(as_calibration(config.frame, config.lens)),
       detector_(config.detector),
       tracker_(config.tracker),
       scheduler_(config.reject) {
@@ -144,7 +154,7 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
   for (const auto& b : blobs) {
     if (b.area_px < min_area) continue;
     const auto& r = inspector_.recipe();
-    obs.push_back(observe(b, config_.frame, frame.image.size(), r.size_x_mm * config_.frame.px_per_mm,
+    obs.push_back(observe(b, mapper_, frame.image.size(), r.size_x_mm * config_.frame.px_per_mm,
                           r.size_y_mm * config_.frame.px_per_mm));
     kept.push_back(&b);
   }
@@ -161,7 +171,7 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     e.capture_time = frame.exposure;
     e.travel_at_capture_mm = belt.travel_mm;
     const auto centre = in.located
-                            ? calibration::to_belt_mm(config_.frame, in.center_px.x, in.center_px.y)
+                            ? mapper_.to_belt_mm(in.center_px)
                             : calibration::BeltPointMm{obs[i].x_mm, obs[i].y_mm};
     e.x_mm = centre.x_mm;
     e.y_mm = centre.y_mm;
@@ -170,7 +180,8 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     // when it has none, the end of the part's silhouette box.
     const cv::Rect& box = kept[i]->box_px;
     const double lead_px = in.lead_x_px.value_or(box.x + box.width - 1.0);
-    e.lead_u_mm = calibration::to_belt_mm(config_.frame, lead_px, 0.0).x_mm - belt.travel_mm;
+    const double centre_y_px = in.located ? in.center_px.y : box.y + (box.height - 1) / 2.0;
+    e.lead_u_mm = mapper_.to_belt_mm({lead_px, centre_y_px}).x_mm - belt.travel_mm;
     e.verdict = in.verdict;
     e.score = in.score;
     e.angle_deg = in.angle_deg;

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "calibration/belt_frame.hpp"
+#include "calibration/pixel_mapper.hpp"
 #include "cell/app/inspector.hpp"
 #include "cell/camera/camera.hpp"
 #include "cell/tracking/reject_scheduler.hpp"
@@ -27,6 +28,9 @@ struct LoopConfig {
   tracking::TrackerParams tracker;
   tracking::RejectSchedulerParams reject;
   calibration::BeltFrame frame;
+  // The camera's lens (the calibration's intrinsics): image points are undistorted before they
+  // are placed on the belt. Not present: the image is taken as distortion-free.
+  calibration::Intrinsics lens;
   plc_io::TimeNs frame_timeout = plc_io::ns_from_ms(500);
   // A blob smaller than this fraction of the recipe's part area is debris, not a part.
   double min_part_area_fraction = 0.25;
@@ -131,6 +135,7 @@ class CellLoop {
   Inspector inspector_;
   LoopConfig config_;
   EventSink sink_;
+  calibration::PixelMapper mapper_;  // image px -> belt mm (undistorted), from lens and frame
   vision::Detector detector_;
   tracking::Tracker tracker_;
   tracking::RejectScheduler scheduler_;  // guarded by mutex_
