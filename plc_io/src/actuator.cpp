@@ -5,18 +5,24 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <limits>
 
 namespace plc_io {
 namespace {
 constexpr TimeNs never = std::numeric_limits<TimeNs>::max();
 
-// When the belt reaches `target_mm` between samples a and b (linear in between).
-TimeNs crossing_time(const BeltSample& a, const BeltSample& b, double target_mm) {
-  const double span = b.travel_mm - a.travel_mm;
+// Where the belt will be `lead_ns` after the sample at its current speed: a pulse sent now acts
+// there (the arm's latency).
+double reach_mm(const BeltSample& s, TimeNs lead_ns) { return s.travel_mm + s.speed_mm_s * s_from_ns(lead_ns); }
+
+// When the reach crosses `target_mm` between samples a and b (linear in between).
+TimeNs crossing_time(const BeltSample& a, const BeltSample& b, double target_mm, TimeNs lead_ns) {
+  const double from = reach_mm(a, lead_ns);
+  const double span = reach_mm(b, lead_ns) - from;
   if (span <= 0 || b.time <= a.time) return b.time;
-  const double f = std::clamp((target_mm - a.travel_mm) / span, 0.0, 1.0);
-  return a.time + static_cast<TimeNs>(f * static_cast<double>(b.time - a.time));
+  const double f = std::clamp((target_mm - from) / span, 0.0, 1.0);
+  return a.time + static_cast<TimeNs>(std::ceil(f * static_cast<double>(b.time - a.time)));
 }
 }  // namespace
 
@@ -33,10 +39,10 @@ void Actuator::schedule_at_time(TimeNs at, std::uint32_t part_id) {
   wake_.notify_one();
 }
 
-void Actuator::schedule_at_travel(double travel_mm, std::uint32_t part_id) {
+void Actuator::schedule_at_travel(double travel_mm, std::uint32_t part_id, TimeNs lead_ns) {
   {
     std::lock_guard lock(mutex_);
-    queue_.push_back({0, travel_mm, part_id});
+    queue_.push_back({0, travel_mm, part_id, lead_ns});
   }
   wake_.notify_one();
 }
@@ -79,6 +85,16 @@ void Actuator::fire(const Entry& e, TimeNs scheduled) {
 }
 
 std::size_t Actuator::fire_due(TimeNs until) {
+  if (belt_ == nullptr || !have_sample_ || last_sample_.time >= until) return fire_due_step(until);
+  std::size_t fired = 0;
+  for (TimeNs t = last_sample_.time;;) {
+    t = std::min(until, t + config_.belt_poll_ns);
+    fired += fire_due_step(t);
+    if (t >= until) return fired;
+  }
+}
+
+std::size_t Actuator::fire_due_step(TimeNs until) {
   BeltSample now_sample{};
   const bool use_belt = belt_ != nullptr && belt_->read(until, now_sample).ok();
   const BeltSample prev = have_sample_ ? last_sample_ : now_sample;
@@ -92,8 +108,8 @@ std::size_t Actuator::fire_due(TimeNs until) {
       for (std::size_t i = 0; i < queue_.size(); ++i) {
         TimeNs ti = never;
         if (!queue_[i].travel_mm) ti = queue_[i].at <= until ? queue_[i].at : never;
-        else if (use_belt && now_sample.travel_mm >= *queue_[i].travel_mm)
-          ti = crossing_time(prev, now_sample, *queue_[i].travel_mm);
+        else if (use_belt && reach_mm(now_sample, queue_[i].lead_ns) >= *queue_[i].travel_mm)
+          ti = crossing_time(prev, now_sample, *queue_[i].travel_mm, queue_[i].lead_ns);
         if (ti < t) {
           t = ti;
           best = i;
@@ -110,6 +126,8 @@ std::size_t Actuator::fire_due(TimeNs until) {
   if (use_belt) {
     last_sample_ = now_sample;
     have_sample_ = true;
+  } else if (have_sample_) {
+    last_sample_.time = until;  // a failed read is not re-stepped
   }
   return fired;
 }
@@ -145,7 +163,7 @@ std::optional<TimeNs> Actuator::next_time_due(TimeNs now, const BeltSample* belt
     TimeNs t = never;
     if (!queue_[i].travel_mm) t = queue_[i].at;
     else if (belt) {
-      const double remaining_mm = *queue_[i].travel_mm - belt->travel_mm;
+      const double remaining_mm = *queue_[i].travel_mm - reach_mm(*belt, queue_[i].lead_ns);
       if (remaining_mm <= 0) t = now;
       else if (belt->speed_mm_s > 0) t = now + static_cast<TimeNs>(remaining_mm / belt->speed_mm_s * 1e9);
     }

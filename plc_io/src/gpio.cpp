@@ -162,6 +162,8 @@ std::uint64_t GpioQuadratureEncoder::decode_errors() const {
 
 // ---- GpioEdgeInput ----
 
+std::string GpioEdgeInput::name() const { return "gpio input " + config_.chip + ":" + std::to_string(config_.line); }
+
 IoStatus GpioEdgeInput::open() {
   if (auto e = validate(config_); !e.empty()) return IoStatus::fail(IoCode::config, e);
   if (auto st = line_.request_edges(config_.chip, config_.line, config_.active_low, consumer_name); !st.ok())
@@ -181,12 +183,19 @@ void GpioEdgeInput::run() {
   const int active = config_.active_low ? GPIOD_LINE_EVENT_FALLING_EDGE : GPIOD_LINE_EVENT_RISING_EDGE;
   pollfd fd{gpiod_line_event_get_fd(line_.get()), POLLIN, 0};
   while (running_) {
-    if (poll(&fd, 1, event_poll_ms) <= 0) continue;
+    if (::poll(&fd, 1, event_poll_ms) <= 0) continue;
     gpiod_line_event ev{};
     if (gpiod_line_event_read(line_.get(), &ev) != 0 || ev.event_type != active) continue;
     std::lock_guard lock(mutex_);
     edges_.push_back(clock_.now());  // the clock's time, a few microseconds after the edge
   }
+}
+
+IoStatus GpioEdgeInput::poll(TimeNs /*now*/, std::vector<TimeNs>& edges) {
+  if (!line_.is_open()) return IoStatus::fail(IoCode::not_open, name() + ": not open");
+  const auto taken = take_edges();
+  edges.insert(edges.end(), taken.begin(), taken.end());
+  return IoStatus::success();
 }
 
 std::vector<TimeNs> GpioEdgeInput::take_edges() {

@@ -32,6 +32,18 @@ tracking::Observation observe(const vision::Blob& b, const calibration::BeltFram
   return {mm.x_mm, mm.y_mm, r.width / f.px_per_mm, r.height / f.px_per_mm, !b.touches_edge};
 }
 
+plc_io::ActuatorConfig actuator_config(const LoopConfig& c) {
+  plc_io::ActuatorConfig a;
+  a.pulse_ns = plc_io::ns_from_ms(c.reject.pulse_ms);
+  a.try_realtime_priority = c.actuation_realtime_priority;
+  return a;
+}
+
+std::optional<plc_io::RejectConfirmWatcher> confirm_watcher(const Devices& d, const LoopConfig& c) {
+  if (d.confirm == nullptr) return std::nullopt;
+  return plc_io::RejectConfirmWatcher(plc_io::ConfirmConfig{c.confirm_window_ns});
+}
+
 }  // namespace
 
 CellLoop::CellLoop(Devices devices, Inspector inspector, LoopConfig config, EventSink sink)
@@ -41,11 +53,15 @@ CellLoop::CellLoop(Devices devices, Inspector inspector, LoopConfig config, Even
       sink_(std::move(sink)),
       detector_(config.detector),
       tracker_(config.tracker),
-      scheduler_(config.reject) {
+      scheduler_(config.reject),
+      actuator_(dev_.reject, dev_.clock, actuator_config(config), &dev_.belt),
+      confirm_(confirm_watcher(dev_, config)) {
   active_recipe_number_ = inspector_.recipe().number;
   const double fps = dev_.camera.info().frame_rate_hz;
   frame_period_ = fps > 0 ? plc_io::ns_from_s(1.0 / fps) : plc_io::ns_from_ms(10);
 }
+
+CellLoop::~CellLoop() { stop_threads(); }
 
 Counters CellLoop::counters() const {
   std::lock_guard lock(mutex_);
@@ -89,9 +105,17 @@ bool CellLoop::in_safe_state() const {
   return safe_state_;
 }
 
-void CellLoop::set_reject_inhibit(bool inhibit) {
+void CellLoop::set_reject_inhibit(bool inhibit) { actuator_.set_inhibit(inhibit); }
+
+LoopFaults CellLoop::faults() const {
   std::lock_guard lock(mutex_);
-  reject_inhibit_ = inhibit;
+  return faults_;
+}
+
+void CellLoop::clear_faults() {
+  std::lock_guard lock(mutex_);
+  faults_ = LoopFaults{};
+  if (confirm_) confirm_->clear_fault();
 }
 
 double CellLoop::expected_part_area_px() const {
@@ -212,6 +236,7 @@ void CellLoop::judge_departed(double travel_mm) {
 }
 
 void CellLoop::give_verdict(PartEvent e) {
+  std::optional<double> strike_travel;
   {
     std::lock_guard lock(mutex_);
     if (safe_state_ && e.verdict.accept) {
@@ -225,54 +250,105 @@ void CellLoop::give_verdict(PartEvent e) {
     } else {
       ++counters_.rejected;
       ++counters_.rejected_by_reason[static_cast<std::size_t>(e.verdict.reason)];
-      e.reject_scheduled = scheduler_.schedule(e.part_id, e.lead_u_mm, e.travel_at_capture_mm);
+      strike_travel = scheduler_.strike_travel_mm(e.lead_u_mm, e.travel_at_capture_mm);
+      e.reject_scheduled = strike_travel.has_value();
       if (!e.reject_scheduled) ++counters_.rejects_too_late;
     }
   }
+  // Held in belt travel, fired early by the arm's latency at the belt's speed when it gets there.
+  if (strike_travel)
+    actuator_.schedule_at_travel(*strike_travel, static_cast<std::uint32_t>(e.part_id),
+                                 plc_io::ns_from_ms(config_.reject.latency_ms));
   if (sink_) sink_(e);
 }
 
-void CellLoop::service_actuation(plc_io::TimeNs until) {
-  for (;;) {
-    plc_io::BeltSample now;
-    std::optional<tracking::PendingPulse> next;
-    double command_travel = 0;
-    {
-      std::lock_guard lock(mutex_);
-      next = scheduler_.next();
-      if (!next) return;
-      dev_.belt.read(dev_.clock.now(), now);
-      if (now.speed_mm_s <= 0) return;  // a stopped belt holds the reject point
-      command_travel = scheduler_.command_travel_mm(*next, now.speed_mm_s);
-    }
-    const double wait_s = std::max(0.0, (command_travel - now.travel_mm) / now.speed_mm_s);
-    const plc_io::TimeNs command_time = now.time + static_cast<plc_io::TimeNs>(std::ceil(wait_s * 1e9));
-    if (command_time > until) return;
-    dev_.clock.sleep_until(command_time);
-    const plc_io::TimeNs fired_at = dev_.clock.now();
-    bool inhibited = false;
-    {
-      std::lock_guard lock(mutex_);
-      inhibited = reject_inhibit_;
-    }
-    const plc_io::IoStatus st =
-        inhibited ? plc_io::IoStatus::success()
-                  : dev_.reject.pulse(fired_at, plc_io::ns_from_ms(config_.reject.pulse_ms));
-    std::lock_guard lock(mutex_);
-    scheduler_.take_due(std::max(command_travel, now.travel_mm), now.speed_mm_s);
-    if (inhibited) {
-      ++counters_.rejects_inhibited;
+// What the actuation fired since the last call: counted, and each expects its confirmation.
+void CellLoop::collect_fired() {
+  const auto fired = actuator_.take_fired();
+  const std::uint64_t inhibited = actuator_.inhibited();
+  std::lock_guard lock(mutex_);
+  counters_.rejects_inhibited += inhibited - inhibited_seen_;
+  inhibited_seen_ = inhibited;
+  for (const plc_io::FiredPulse& f : fired) {
+    if (!f.status.ok()) {
+      ++counters_.reject_output_faults;
+      faults_.reject_output = true;
       continue;
     }
-    if (st.ok()) ++counters_.rejects_fired;
-    counters_.max_fire_lateness_ms =
-        std::max(counters_.max_fire_lateness_ms, plc_io::ms_from_ns(fired_at - command_time));
+    ++counters_.rejects_fired;
+    counters_.max_fire_lateness_ms = std::max(counters_.max_fire_lateness_ms, plc_io::ms_from_ns(f.lateness()));
+    if (confirm_) confirm_->expect(f.part_id, f.fired);
   }
+}
+
+// Matches the sensor's edges up to `now` to the pulses fired, and decides the windows that have
+// closed: a missing confirmation latches the confirm fault.
+void CellLoop::poll_confirmation(plc_io::TimeNs now) {
+  if (dev_.confirm == nullptr) return;
+  edges_.clear();
+  const plc_io::IoStatus st = dev_.confirm->poll(now, edges_);  // may be I/O: not under the lock
+  std::lock_guard lock(mutex_);
+  if (!st.ok()) ++counters_.confirm_input_faults;
+  for (const plc_io::TimeNs edge : edges_) confirm_->on_confirm(edge);
+  for (const plc_io::ConfirmOutcome& o : confirm_->poll(now)) {
+    if (o.confirmed) {
+      ++counters_.rejects_confirmed;
+    } else {
+      ++counters_.rejects_unconfirmed;
+      faults_.reject_confirm = true;
+    }
+  }
+}
+
+void CellLoop::service_actuation(plc_io::TimeNs until) {
+  actuator_.fire_due(until);
+  collect_fired();
+  poll_confirmation(until);
+}
+
+void CellLoop::start_actuation() {
+  if (field_running_) return;
+  actuator_.start();
+  field_running_ = true;
+  field_thread_ = std::thread([this] { run_field_io(); });
+}
+
+void CellLoop::run_field_io() {
+  for (plc_io::TimeNs next = dev_.clock.now(); field_running_; next += config_.field_poll_ns) {
+    dev_.clock.sleep_until(next);
+    collect_fired();
+    poll_confirmation(dev_.clock.now());
+  }
+}
+
+void CellLoop::stop_threads() {
+  actuator_.stop();
+  field_running_ = false;
+  if (field_thread_.joinable()) field_thread_.join();
 }
 
 void CellLoop::finish() {
   judge_departed(std::numeric_limits<double>::infinity());
-  service_actuation(std::numeric_limits<plc_io::TimeNs>::max());
+  // What is still scheduled fires when the belt gets there; a belt that never does (stopped for
+  // good) leaves it pending after this bound, and it is not counted as fired.
+  constexpr plc_io::TimeNs kDrainBound = plc_io::ns_from_s(60);
+  const plc_io::TimeNs started = dev_.clock.now();
+  const bool threaded = field_running_;
+  for (plc_io::TimeNs t = started; actuator_.pending() > 0 && t - started < kDrainBound;) {
+    t += threaded ? config_.field_poll_ns : std::max<plc_io::TimeNs>(frame_period_, 1);
+    if (threaded) dev_.clock.sleep_until(t);
+    else service_actuation(t);
+  }
+  // The last pulse's confirmation window closes before the run's counters are final.
+  const plc_io::TimeNs settle = std::max(started, dev_.clock.now()) + config_.confirm_window_ns + plc_io::ns_from_ms(1);
+  if (threaded) {
+    dev_.clock.sleep_until(settle);
+    stop_threads();
+    collect_fired();
+    poll_confirmation(dev_.clock.now());
+  } else {
+    service_actuation(settle);
+  }
 }
 
 }  // namespace cell::app

@@ -31,7 +31,17 @@ plc_io::CellCounters to_plc(const Counters& c) {
   p.size = by(Reason::size);
   p.not_inspected = by(Reason::not_inspected);
   p.rejects_fired = u32(c.rejects_fired);
+  p.rejects_confirmed = u32(c.rejects_confirmed);
+  p.confirm_faults = u32(c.rejects_unconfirmed);
   return p;
+}
+
+// The first active fault in this order: the PLC's watchdog, the reject confirmation, the output.
+std::uint16_t fault_code(bool watchdog_expired, const LoopFaults& f) {
+  if (watchdog_expired) return kFaultPlcWatchdog;
+  if (f.reject_confirm) return kFaultRejectConfirm;
+  if (f.reject_output) return kFaultRejectOutput;
+  return 0;
 }
 
 Counters sum(Counters a, const Counters& b) {
@@ -40,6 +50,8 @@ Counters sum(Counters a, const Counters& b) {
   a.rejected += b.rejected;
   for (std::size_t i = 0; i < kReasonCount; ++i) a.rejected_by_reason[i] += b.rejected_by_reason[i];
   a.rejects_fired += b.rejects_fired;
+  a.rejects_confirmed += b.rejects_confirmed;
+  a.rejects_unconfirmed += b.rejects_unconfirmed;
   return a;
 }
 
@@ -78,6 +90,9 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   // the heartbeat comes back.
   loop.set_safe_state(cmd.watchdog_expired);
   loop.set_reject_inhibit(cmd.reject_inhibit);
+  // Clear fault: the latched field-I/O faults (a jam that persists latches again at its next
+  // missing confirmation).
+  if (cmd.clear_fault) loop.clear_faults();
   // The counters are zeroed before the snapshot that acknowledges the reset is published.
   if (cmd.reset_counters) {
     loop.reset_counters();
@@ -100,8 +115,10 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   const int active_recipe = loop.active_recipe_number();
   plc_io::CellSnapshot s;
   s.ready = true;
-  s.fault = cmd.watchdog_expired;
-  s.fault_code = cmd.watchdog_expired ? kFaultPlcWatchdog : 0;
+  const LoopFaults faults = loop.faults();
+  s.fault = cmd.watchdog_expired || faults.any();
+  s.fault_code = fault_code(cmd.watchdog_expired, faults);
+  s.reject_confirm_fault = faults.reject_confirm;
   s.online = online_;
   s.busy = running;
   s.reject_armed = !cmd.reject_inhibit;

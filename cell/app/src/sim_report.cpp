@@ -100,6 +100,9 @@ RunTable sum_tables(const std::vector<RunTable>& tables) {
     c.rejected += t.counters.rejected;
     for (std::size_t i = 0; i < kReasonCount; ++i) c.rejected_by_reason[i] += t.counters.rejected_by_reason[i];
     c.rejects_fired += t.counters.rejects_fired;
+    c.rejects_confirmed += t.counters.rejects_confirmed;
+    c.rejects_unconfirmed += t.counters.rejects_unconfirmed;
+    c.reject_output_faults += t.counters.reject_output_faults;
     c.rejects_too_late += t.counters.rejects_too_late;
     c.spurious_tracks += t.counters.spurious_tracks;
     c.max_fire_lateness_ms = std::max(c.max_fire_lateness_ms, t.counters.max_fire_lateness_ms);
@@ -139,6 +142,9 @@ nlohmann::json to_json(const RunTable& t) {
       {"rejected", t.counters.rejected},
       {"rejected_by_reason", by_reason},
       {"rejects_fired", t.counters.rejects_fired},
+      {"rejects_confirmed", t.counters.rejects_confirmed},
+      {"rejects_unconfirmed", t.counters.rejects_unconfirmed},
+      {"reject_output_faults", t.counters.reject_output_faults},
       {"rejects_too_late", t.counters.rejects_too_late},
       {"spurious_tracks", t.counters.spurious_tracks},
       {"parts_on_belt", t.parts_on_belt},
@@ -221,6 +227,9 @@ std::string format_tables(const std::vector<RunTable>& tables) {
   row("  false rejects", [&](const RunTable& t) { return num(t.false_rejects); });
   row("  parts never judged", [&](const RunTable& t) { return num(t.never_judged); });
   row("  duplicate verdicts", [&](const RunTable& t) { return num(t.duplicate_verdicts); });
+  row("reject pulses fired", [&](const RunTable& t) { return num(t.counters.rejects_fired); });
+  row("  confirmed", [&](const RunTable& t) { return num(t.counters.rejects_confirmed); });
+  row("  not confirmed (confirm fault)", [&](const RunTable& t) { return num(t.counters.rejects_unconfirmed); });
   row("reject arm: strikes", [&](const RunTable& t) { return num(t.strikes); });
   row("  on the rejected part", [&](const RunTable& t) { return num(t.strikes_on_rejected_part); });
   row("  on a wrong part or nothing", [&](const RunTable& t) { return num(t.strikes_on_wrong_part); });

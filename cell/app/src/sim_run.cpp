@@ -57,14 +57,13 @@ recipes::Recipe load_recipe_for(const SimRunOptions& o, sim::Product product) {
 
 // Real time: acquisition, processing and actuation each on their own thread, as on a real line.
 // Frames pass through a short bounded queue; rejects fire at their absolute times.
-void run_threaded(CellLoop& loop, plc_io::Clock& clock, Progress& progress,
-                  const std::function<void()>& each_cycle) {
+void run_threaded(CellLoop& loop, Progress& progress, const std::function<void()>& each_cycle) {
   struct Grab {
     plc_io::IoStatus status;
     camera::Frame frame;
   };
   BoundedQueue<Grab> frames(4);
-  std::atomic<bool> running{true};
+  loop.start_actuation();
   std::thread acquisition([&] {
     for (;;) {
       Grab g;
@@ -74,20 +73,12 @@ void run_threaded(CellLoop& loop, plc_io::Clock& clock, Progress& progress,
     }
     frames.close();
   });
-  std::thread actuation([&] {
-    while (running) {
-      loop.service_actuation(clock.now() + plc_io::ns_from_ms(1));
-      clock.sleep_until(clock.now() + plc_io::ns_from_ms(0.25));
-    }
-  });
   while (auto g = frames.pop()) {
     loop.handle(g->status, g->frame);
     each_cycle();
     progress.update(loop.counters());
   }
   acquisition.join();
-  running = false;
-  actuation.join();
 }
 
 // The simulated camera's belt frame: its scale, and the optical axis at the image centre.
@@ -148,10 +139,11 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
   } else {
     clock = std::make_unique<plc_io::VirtualClock>();
   }
-  sim::SimCamera camera(line, *clock);
+  sim::SimCamera camera(line, *clock, o.faults);
   sim::SimBelt belt(line);
-  sim::SimRejectArm arm(line);
-  for (plc_io::Device* d : std::initializer_list<plc_io::Device*>{&camera, &belt, &arm}) {
+  sim::SimRejectArm arm(line, o.faults);
+  sim::SimRejectConfirm confirm(line);
+  for (plc_io::Device* d : std::initializer_list<plc_io::Device*>{&camera, &belt, &arm, &confirm}) {
     const auto st = d->open();
     if (!st.ok()) throw std::runtime_error(d->name() + ": " + st.message);
   }
@@ -164,14 +156,15 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
     if (plc) plc->add_result(e);
     events.push_back(e);
   };
-  CellLoop loop({camera, belt, arm, *clock}, Inspector(recipe, config.frame), config, sink);
+  CellLoop loop({camera, belt, arm, *clock, &confirm}, Inspector(recipe, config.frame), config, sink);
 
   Progress progress(show, sim::to_string(product), o.parts);
   auto each_cycle = [&] {
     if (plc) plc->cycle(loop, o.speed_mm_s, true);
+    if (o.each_cycle) o.each_cycle(loop);
   };
   if (o.real_time) {
-    run_threaded(loop, *clock, progress, each_cycle);
+    run_threaded(loop, progress, each_cycle);
   } else {
     // Virtual time moves only with the loop, so one thread steps acquisition, processing and
     // actuation in order; every reject still fires at its own instant.
@@ -193,7 +186,7 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
     }
     plc->carry_over(loop);
   }
-  for (plc_io::Device* d : std::initializer_list<plc_io::Device*>{&camera, &belt, &arm}) d->close();
+  for (plc_io::Device* d : std::initializer_list<plc_io::Device*>{&camera, &belt, &arm, &confirm}) d->close();
 
   BatchResult r;
   r.table = score_run(line, events, at_end, &r.judged);

@@ -82,14 +82,42 @@ void Line::lay_out_parts() {
 }
 
 double Line::travel_mm(plc_io::TimeNs t) const {
-  return config_.belt_speed_mm_s * plc_io::s_from_ns(t);
+  const double ts = plc_io::s_from_ns(t);
+  double travel = 0.0, from_s = 0.0, speed = config_.belt_speed_mm_s;
+  for (const SpeedChange& c : config_.speed_changes) {
+    if (c.at_s >= ts) break;
+    travel += speed * (c.at_s - from_s);
+    from_s = c.at_s;
+    speed = c.speed_mm_s;
+  }
+  return travel + speed * (ts - from_s);
+}
+
+double Line::speed_mm_s(plc_io::TimeNs t) const {
+  double speed = config_.belt_speed_mm_s;
+  for (const SpeedChange& c : config_.speed_changes)
+    if (c.at_s <= plc_io::s_from_ns(t)) speed = c.speed_mm_s;
+  return speed;
+}
+
+// The first time the belt has travelled `travel_mm` (the inverse of travel_mm()); 0 if never.
+plc_io::TimeNs Line::time_at_travel(double travel_mm) const {
+  double travel = 0.0, from_s = 0.0, speed = config_.belt_speed_mm_s;
+  for (const SpeedChange& c : config_.speed_changes) {
+    const double reached = travel + speed * (c.at_s - from_s);
+    if (reached >= travel_mm && speed > 0) break;
+    travel = reached;
+    from_s = c.at_s;
+    speed = c.speed_mm_s;
+  }
+  if (speed <= 0) return plc_io::ns_from_s(from_s);  // it ends stopped: the run ends there
+  return plc_io::ns_from_s(from_s + (travel_mm - travel) / speed);
 }
 
 plc_io::TimeNs Line::end_time() const {
-  if (parts_.empty() || config_.belt_speed_mm_s <= 0) return 0;
+  if (parts_.empty()) return 0;
   const TruthPart& last = parts_.back();
-  const double travel = config_.arm_x_mm - (last.u_mm - last.length_mm / 2.0) + 20.0;
-  return plc_io::ns_from_s(travel / config_.belt_speed_mm_s);
+  return time_at_travel(config_.arm_x_mm - (last.u_mm - last.length_mm / 2.0) + 20.0);
 }
 
 double Line::gain_at(plc_io::TimeNs t) const {
@@ -105,6 +133,7 @@ const Sprite& Line::sprite_of(std::size_t index) {
 }
 
 void Line::render(plc_io::TimeNs t, cv::Mat& frame) {
+  std::lock_guard lock(world_mutex_);
   frame.create(config_.height_px, config_.width_px, CV_8UC1);
   const double travel = travel_mm(t);
   const double half_fov = field_of_view_x_mm(config_) / 2.0;
@@ -125,7 +154,7 @@ void Line::render(plc_io::TimeNs t, cv::Mat& frame) {
   optics.gain = gain_at(t);
   optics.noise_sigma = config_.noise_sigma;
   optics.motion_blur_px =
-      config_.motion_blur ? config_.belt_speed_mm_s * config_.exposure_us * 1e-6 * ppm : 0.0;
+      config_.motion_blur ? speed_mm_s(t) * config_.exposure_us * 1e-6 * ppm : 0.0;
   optics.noise_seed = config_.seed * 1000003 + frames_rendered_++;
   compose_frame(belt_, travel * ppm, placed, optics, frame);
 }
@@ -142,7 +171,19 @@ double Line::leading_offset_mm(std::size_t index) {
   return (last + 0.5 - sp.center_px.x) / config_.px_per_mm;
 }
 
+std::size_t Line::strike_count() const {
+  std::lock_guard lock(world_mutex_);
+  return strikes_.size();
+}
+
+std::optional<ArmStrike> Line::strike_at(std::size_t index) const {
+  std::lock_guard lock(world_mutex_);
+  if (index >= strikes_.size()) return std::nullopt;
+  return strikes_[index];
+}
+
 void Line::strike(plc_io::TimeNs command_time) {
+  std::lock_guard lock(world_mutex_);
   ArmStrike s;
   s.command_time = command_time;
   s.strike_time = command_time + plc_io::ns_from_ms(config_.arm_latency_ms);

@@ -43,7 +43,7 @@ IoStatus SimCamera::grab(camera::Frame& out, plc_io::TimeNs timeout) {
 IoStatus SimBelt::read(plc_io::TimeNs now, plc_io::BeltSample& out) {
   out.time = now;
   out.travel_mm = line_.travel_mm(now);
-  out.speed_mm_s = line_.config().belt_speed_mm_s;
+  out.speed_mm_s = line_.speed_mm_s(now);
   return IoStatus::success();
 }
 
@@ -52,9 +52,32 @@ IoStatus SimRejectArm::open() {
   return IoStatus::success();
 }
 
+bool SimRejectArm::jammed(std::uint64_t pulse_number) const {
+  const std::uint64_t from = faults_.arm_jammed_from_pulse;
+  return from != 0 && pulse_number >= from && pulse_number < from + faults_.arm_jammed_pulses;
+}
+
 IoStatus SimRejectArm::pulse(plc_io::TimeNs now, plc_io::TimeNs /*length_ns*/) {
   if (!open_) return IoStatus::fail(IoCode::not_open, "sim-reject-arm: pulse() before open()");
-  line_.strike(now);
+  // A jammed arm: the output was driven (the pulse succeeds), the arm did not move.
+  if (!jammed(++pulses_)) line_.strike(now);
+  return IoStatus::success();
+}
+
+IoStatus SimRejectConfirm::open() {
+  open_ = true;
+  seen_ = line_.strike_count();
+  return IoStatus::success();
+}
+
+IoStatus SimRejectConfirm::poll(plc_io::TimeNs now, std::vector<plc_io::TimeNs>& edges) {
+  if (!open_) return IoStatus::fail(IoCode::not_open, "sim-reject-confirm: poll() before open()");
+  // Strikes come in time order (one arm, one latency), so the first not yet due ends the scan.
+  while (const auto s = line_.strike_at(seen_)) {
+    if (s->strike_time + delay_ns_ > now) break;
+    edges.push_back(s->strike_time + delay_ns_);
+    ++seen_;
+  }
   return IoStatus::success();
 }
 

@@ -4,10 +4,16 @@
 
 namespace cell::tracking {
 
-bool RejectScheduler::schedule(std::uint64_t part_id, double lead_u_mm, double travel_now_mm) {
+std::optional<double> RejectScheduler::strike_travel_mm(double lead_u_mm, double travel_now_mm) const {
   const double strike = params_.arm_x_mm - lead_u_mm;
-  if (strike < travel_now_mm) return false;
-  const PendingPulse p{part_id, strike};
+  if (strike < travel_now_mm) return std::nullopt;
+  return strike;
+}
+
+bool RejectScheduler::schedule(std::uint64_t part_id, double lead_u_mm, double travel_now_mm) {
+  const auto strike = strike_travel_mm(lead_u_mm, travel_now_mm);
+  if (!strike) return false;
+  const PendingPulse p{part_id, *strike};
   const auto at = std::upper_bound(
       pending_.begin(), pending_.end(), p,
       [](const PendingPulse& a, const PendingPulse& b) { return a.strike_travel_mm < b.strike_travel_mm; });

@@ -1,9 +1,10 @@
 #pragma once
 // The actuation thread: a queue of scheduled reject pulses, fired through a RejectOutput at their
 // time (absolute-time sleep through the Clock) or at a belt travel (re-estimated from the belt's
-// position and speed, so stops and speed changes do not move the reject point). Each firing's
-// lateness is measured. Two ways to run: start() a real-time thread, or step it under virtual
-// time with fire_due(until).
+// position and speed, so stops and speed changes do not move the reject point; early by the
+// arm's latency times the belt's speed at that moment). Each firing's lateness is measured. Two
+// ways to run, one implementation: start() a real-time thread, or step it under virtual time with
+// fire_due(until). The cell's loop uses it for every reject, simulated or real.
 #include <condition_variable>
 #include <cstdint>
 #include <mutex>
@@ -41,14 +42,17 @@ class Actuator {
   ~Actuator();
 
   void schedule_at_time(TimeNs at, std::uint32_t part_id);
-  void schedule_at_travel(double travel_mm, std::uint32_t part_id);
+  // Fires when the belt is `lead_ns` (the arm's latency) short of `travel_mm` at its current
+  // speed, i.e. when travel + speed x lead reaches travel_mm: a stopped belt holds the pulse.
+  void schedule_at_travel(double travel_mm, std::uint32_t part_id, TimeNs lead_ns = 0);
   void set_inhibit(bool inhibit);  // while set, due pulses are dropped (counted), not fired
 
   void start();
   void stop();
   // Virtual time: fires, in order, every entry due at or before `until` (the clock is moved to
-  // each entry's time first). Travel entries are due when the belt read at `until` reaches them;
-  // their time is interpolated between the previous step and `until`. Returns how many fired.
+  // each entry's time first). With a belt, it is read every belt_poll_ns up to `until`, as the
+  // thread does; a travel entry's time is interpolated between the two reads around its point.
+  // Returns how many fired.
   std::size_t fire_due(TimeNs until);
 
   std::vector<FiredPulse> take_fired();
@@ -61,8 +65,10 @@ class Actuator {
     TimeNs at = 0;              // time entries
     std::optional<double> travel_mm;  // travel entries
     std::uint32_t part_id = 0;
+    TimeNs lead_ns = 0;         // travel entries: fire this long before the belt gets there
   };
   void run();
+  std::size_t fire_due_step(TimeNs until);
   void fire(const Entry& e, TimeNs scheduled);
   std::optional<TimeNs> next_time_due(TimeNs now, const BeltSample* belt, std::size_t& index);
 

@@ -12,6 +12,7 @@
 
 #include "plc_io/belt_position.hpp"
 #include "plc_io/belt_sources.hpp"
+#include "plc_io/confirm_input.hpp"
 #include "plc_io/quadrature.hpp"
 #include "plc_io/reject_output.hpp"
 
@@ -93,12 +94,14 @@ class GpioQuadratureEncoder final : public BeltPosition {
 };
 
 // Active edges of one input line (e.g. the reject confirmation sensor), stamped with the clock.
-class GpioEdgeInput {
+class GpioEdgeInput final : public ConfirmInput {
  public:
   GpioEdgeInput(GpioLineConfig config, const Clock& clock) : config_(std::move(config)), clock_(clock) {}
-  ~GpioEdgeInput() { close(); }
-  IoStatus open();
-  void close();
+  ~GpioEdgeInput() override { close(); }
+  std::string name() const override;
+  IoStatus open() override;
+  void close() override;
+  IoStatus poll(TimeNs now, std::vector<TimeNs>& edges) override;
   std::vector<TimeNs> take_edges();
 
  private:

@@ -4,6 +4,7 @@
 // rising edge stamped with the poll's time (resolution = the poll period).
 #include <vector>
 
+#include "plc_io/confirm_input.hpp"
 #include "plc_io/modbus_link.hpp"
 
 namespace plc_io {
@@ -14,12 +15,17 @@ struct ModbusEdgeInputConfig {
   bool active_value = true;  // the input value that means "confirmed"
 };
 
-class ModbusEdgeInput {
+std::string validate(const ModbusEdgeInputConfig& c);
+
+class ModbusEdgeInput final : public ConfirmInput {
  public:
   ModbusEdgeInput(ModbusEdgeInputConfig config, const Clock& clock)
       : config_(std::move(config)), link_(config_.link, clock) {}
+  std::string name() const override;
+  IoStatus open() override;
+  void close() override { link_.disconnect(); }
   // Reads the input once; appends `now` to `edges` if it became active since the last poll.
-  IoStatus poll(TimeNs now, std::vector<TimeNs>& edges);
+  IoStatus poll(TimeNs now, std::vector<TimeNs>& edges) override;
 
  private:
   ModbusEdgeInputConfig config_;

@@ -1,13 +1,17 @@
 #pragma once
 // The cell's cycle: grab -> detect -> track -> inspect -> decide -> schedule the reject, and the
-// actuation that fires scheduled rejects at their belt position. The loop talks to devices only
-// through their interfaces; the simulated line and a real line run this same code.
+// actuation that fires scheduled rejects at their belt position (plc_io::Actuator, the one
+// implementation, stepped under virtual time or on its own thread in real time) and checks each
+// against the reject confirmation sensor. The loop talks to devices only through their
+// interfaces; the simulated line and a real line run this same code.
 #include <array>
+#include <atomic>
 #include <cstdint>
 #include <functional>
 #include <map>
 #include <mutex>
 #include <optional>
+#include <thread>
 #include <vector>
 
 #include "calibration/belt_frame.hpp"
@@ -16,8 +20,11 @@
 #include "cell/tracking/reject_scheduler.hpp"
 #include "cell/tracking/tracker.hpp"
 #include "cell/vision/detector.hpp"
+#include "plc_io/actuator.hpp"
 #include "plc_io/belt_position.hpp"
 #include "plc_io/clock.hpp"
+#include "plc_io/confirm_input.hpp"
+#include "plc_io/reject_confirm.hpp"
 #include "plc_io/reject_output.hpp"
 
 namespace cell::app {
@@ -35,6 +42,11 @@ struct LoopConfig {
   // The trigger line: a part is inspected on its first whole view with its centre downstream of
   // this x (mm from the optical axis), nearer the axis where the view is least distorted.
   double inspect_from_x_mm = -1e9;
+  // Every pulse expects one confirmation within this window (when a confirm input is present).
+  plc_io::TimeNs confirm_window_ns = plc_io::ns_from_ms(150);
+  // Real time: how often the field-I/O thread collects fired pulses and polls the confirm input.
+  plc_io::TimeNs field_poll_ns = plc_io::ns_from_ms(1);
+  bool actuation_realtime_priority = true;  // SCHED_FIFO for the actuation thread, if allowed
 };
 
 struct PartEvent {
@@ -65,6 +77,10 @@ struct Counters {
   std::uint64_t rejected = 0;
   std::array<std::uint64_t, kReasonCount> rejected_by_reason{};
   std::uint64_t rejects_fired = 0;
+  std::uint64_t rejects_confirmed = 0;    // the confirmation sensor saw it within the window
+  std::uint64_t rejects_unconfirmed = 0;  // no confirmation within the window (confirm fault)
+  std::uint64_t reject_output_faults = 0; // pulses the output refused (e.g. remote I/O link down)
+  std::uint64_t confirm_input_faults = 0; // confirm input reads that failed
   std::uint64_t rejects_too_late = 0;  // the strike point had passed when the verdict came
   std::uint64_t rejects_inhibited = 0; // due while the PLC inhibited rejects
   std::uint64_t safe_state_rejects = 0; // parts rejected because the cell was in its safe state
@@ -78,6 +94,14 @@ struct Devices {
   plc_io::BeltPosition& belt;
   plc_io::RejectOutput& reject;
   plc_io::Clock& clock;
+  plc_io::ConfirmInput* confirm = nullptr;  // none: pulses are not confirmed
+};
+
+// Faults the loop latches until they are cleared (the PLC's clear-fault bit, clear_faults()).
+struct LoopFaults {
+  bool reject_confirm = false;  // a pulse was not confirmed within the window
+  bool reject_output = false;   // the reject output refused a pulse
+  bool any() const { return reject_confirm || reject_output; }
 };
 
 class CellLoop {
@@ -85,20 +109,22 @@ class CellLoop {
   using EventSink = std::function<void(const PartEvent&)>;
 
   CellLoop(Devices devices, Inspector inspector, LoopConfig config, EventSink sink);
+  ~CellLoop();
 
   // One cycle on one thread: acquire, handle, then fire the rejects due before the next frame.
   // Returns false when the camera reports the end of its stream. (Virtual time.)
   bool cycle();
-  // The same steps for separate threads (real time): acquisition calls acquire() and hands the
-  // result to the processing thread, which calls handle(); the actuation thread calls
-  // service_actuation().
+  // The same steps for separate threads (real time): start_actuation() starts the actuation
+  // thread (fires at absolute times) and the field-I/O thread (confirmations); acquisition calls
+  // acquire() and hands the result to the processing thread, which calls handle().
+  void start_actuation();
   plc_io::IoStatus acquire(camera::Frame& frame);
   void handle(const plc_io::IoStatus& grabbed, const camera::Frame& frame);
-  // Fires every scheduled reject whose command time is at or before `until`, each at its time
-  // (absolute sleeps on the clock). Called between frames under virtual time, or by the
-  // actuation thread in real time.
+  // Virtual time: fires every scheduled reject due by `until`, each at its instant, then
+  // collects the fired pulses and the confirmations up to `until`.
   void service_actuation(plc_io::TimeNs until);
-  // Judges what is still tracked (end of a run) and fires what remains scheduled.
+  // Judges what is still tracked (end of a run), fires what remains scheduled once the belt gets
+  // there, waits out the last confirmation window, and stops the threads.
   void finish();
 
   Counters counters() const;
@@ -116,12 +142,20 @@ class CellLoop {
   // when the fault clears.
   void set_safe_state(bool safe);
   bool in_safe_state() const;
+  // Latched field-I/O faults. They stay until cleared; the next failure latches again. The cell
+  // keeps judging, counting and firing meanwhile: the fault tells the PLC, which stops the line.
+  LoopFaults faults() const;
+  void clear_faults();
 
  private:
   struct Pending {
     bool judged = false;
   };
   void process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms);
+  void collect_fired();
+  void poll_confirmation(plc_io::TimeNs now);
+  void run_field_io();
+  void stop_threads();
   void judge_departed(double travel_mm);
   void give_verdict(PartEvent event);
   double expected_part_area_px() const;
@@ -133,12 +167,18 @@ class CellLoop {
   EventSink sink_;
   vision::Detector detector_;
   tracking::Tracker tracker_;
-  tracking::RejectScheduler scheduler_;  // guarded by mutex_
+  tracking::RejectScheduler scheduler_;     // where each strike is; the queue is the actuator's
+  plc_io::Actuator actuator_;
+  std::optional<plc_io::RejectConfirmWatcher> confirm_;  // guarded by mutex_
+  LoopFaults faults_;                                    // guarded by mutex_
+  std::uint64_t inhibited_seen_ = 0;                     // guarded by mutex_
+  std::vector<plc_io::TimeNs> edges_;                    // field-I/O side only
+  std::thread field_thread_;
+  std::atomic<bool> field_running_{false};
   std::map<std::uint64_t, Pending> parts_;  // by track id, until the track departs
   Counters counters_;                      // guarded by mutex_
   mutable std::mutex mutex_;
   std::uint64_t next_sequence_ = 1;
-  bool reject_inhibit_ = false;  // guarded by mutex_
   bool safe_state_ = false;      // guarded by mutex_
   int active_recipe_number_ = 0;             // guarded by mutex_
   plc_io::TimeNs frame_period_ = 0;

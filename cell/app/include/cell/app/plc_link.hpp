@@ -15,6 +15,8 @@ namespace cell::app {
 
 // Fault codes the cell publishes (input register 8).
 constexpr std::uint16_t kFaultPlcWatchdog = 1;  // the PLC's heartbeat stopped
+constexpr std::uint16_t kFaultRejectConfirm = 2;  // a reject pulse was not confirmed in its window
+constexpr std::uint16_t kFaultRejectOutput = 3;   // the reject output refused a pulse
 
 class PlcLink {
  public:

@@ -1,10 +1,12 @@
 #pragma once
 // A run of the simulated line through the cell's loop, scored against the simulator's truth.
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
 #include "cell/app/sim_report.hpp"
+#include "cell/sim/twins.hpp"
 
 namespace cell::app {
 
@@ -34,6 +36,8 @@ struct SimRunOptions {
   std::string recipes_dir = "recipes/products";  // the recipe library
   std::string can_recipe = "can330";             // recipe run on the cans
   std::string gear_recipe = "gear20";            // recipe run on the gears
+  sim::SimFaults faults;                         // injected into the twins (tests)
+  std::function<void(CellLoop&)> each_cycle;     // called after every cycle (tests observe the loop)
 };
 
 struct SimRunResult {

@@ -5,6 +5,7 @@
 // twins.hpp) are the same interfaces a real line's devices implement.
 #include <cstdint>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <vector>
 
@@ -15,11 +16,19 @@
 
 namespace cell::sim {
 
+// The belt runs at belt_speed_mm_s from the start, then at each change's speed from its time on
+// (a stop is speed 0): the world's belt, which the encoder twin reads and the camera sees.
+struct SpeedChange {
+  double at_s = 0.0;
+  double speed_mm_s = 0.0;
+};
+
 struct LineConfig {
   Product product = Product::gear;
   int parts = 100;
   double defect_rate = 0.25;       // fraction of parts made defective (defect kind drawn uniformly)
   double belt_speed_mm_s = 40.0;
+  std::vector<SpeedChange> speed_changes;  // in time order; empty = constant speed
   int width_px = 640;
   int height_px = 480;
   double px_per_mm = 3.0;
@@ -67,23 +76,30 @@ class Line {
   const LineConfig& config() const { return config_; }
   double frame_rate_hz() const { return frame_rate_hz_; }
   double travel_mm(plc_io::TimeNs t) const;
+  double speed_mm_s(plc_io::TimeNs t) const;
   // Time at which the last part has passed the arm: the run is over.
   plc_io::TimeNs end_time() const;
 
   // Renders what the camera sees at time t into `frame` (CV_8UC1, width x height).
   void render(plc_io::TimeNs t, cv::Mat& frame);
 
+  // The arm struck (its command at `command_time`). Thread-safe against render() and strike_at():
+  // in real time the actuation thread strikes while the processing thread renders.
   void strike(plc_io::TimeNs command_time);
+  std::size_t strike_count() const;
+  std::optional<ArmStrike> strike_at(std::size_t index) const;
 
   const std::vector<TruthPart>& truth() const { return parts_; }
-  const std::vector<ArmStrike>& strikes() const { return strikes_; }
+  const std::vector<ArmStrike>& strikes() const { return strikes_; }  // after the run
 
  private:
   void lay_out_parts();
   const Sprite& sprite_of(std::size_t index);
   double gain_at(plc_io::TimeNs t) const;
   double leading_offset_mm(std::size_t index);
+  plc_io::TimeNs time_at_travel(double travel_mm) const;
 
+  mutable std::mutex world_mutex_;  // sprites_ and strikes_: shared by the camera and the arm
   LineConfig config_;
   double frame_rate_hz_;
   BeltTexture belt_;

@@ -6,6 +6,7 @@
 #include "cell/camera/camera.hpp"
 #include "cell/sim/line.hpp"
 #include "plc_io/belt_position.hpp"
+#include "plc_io/confirm_input.hpp"
 #include "plc_io/reject_output.hpp"
 
 namespace cell::sim {
@@ -14,6 +15,11 @@ namespace cell::sim {
 struct SimFaults {
   std::uint64_t camera_silent_from_frame = 0;  // 0 = never; else grab() times out from this frame
   std::uint64_t camera_silent_frames = 0;      // how many frames the camera stays silent
+  // The arm jams: from its pulse number `arm_jammed_from_pulse` (1-based; 0 = never) for
+  // `arm_jammed_pulses` pulses the output is driven but the arm does not move, so nothing is
+  // struck and the confirmation sensor sees nothing.
+  std::uint64_t arm_jammed_from_pulse = 0;
+  std::uint64_t arm_jammed_pulses = 0;
 };
 
 // A camera at a fixed frame rate. grab() sleeps on the clock until the next exposure (a jump
@@ -35,7 +41,7 @@ class SimCamera final : public camera::Camera {
   std::uint64_t next_sequence_ = 0;
 };
 
-// The belt's travel as an ideal encoder would report it.
+// The belt's travel and speed as an ideal encoder would report them (through speed changes).
 class SimBelt final : public plc_io::BeltPosition {
  public:
   explicit SimBelt(const Line& line) : line_(line) {}
@@ -51,15 +57,36 @@ class SimBelt final : public plc_io::BeltPosition {
 // The reject arm: records where each part was when the arm struck (after its true latency).
 class SimRejectArm final : public plc_io::RejectOutput {
  public:
-  explicit SimRejectArm(Line& line) : line_(line) {}
+  explicit SimRejectArm(Line& line, SimFaults faults = {}) : line_(line), faults_(faults) {}
   std::string name() const override { return "sim-reject-arm"; }
   plc_io::IoStatus open() override;
   void close() override { open_ = false; }
   plc_io::IoStatus pulse(plc_io::TimeNs now, plc_io::TimeNs length_ns) override;
 
  private:
+  bool jammed(std::uint64_t pulse_number) const;
   Line& line_;
+  SimFaults faults_;
   bool open_ = false;
+  std::uint64_t pulses_ = 0;
+};
+
+// The confirmation sensor at the arm: one activation `delay_ns` after each strike the arm
+// really made (a jammed arm makes none).
+class SimRejectConfirm final : public plc_io::ConfirmInput {
+ public:
+  explicit SimRejectConfirm(const Line& line, plc_io::TimeNs delay_ns = plc_io::ns_from_ms(5))
+      : line_(line), delay_ns_(delay_ns) {}
+  std::string name() const override { return "sim-reject-confirm"; }
+  plc_io::IoStatus open() override;
+  void close() override { open_ = false; }
+  plc_io::IoStatus poll(plc_io::TimeNs now, std::vector<plc_io::TimeNs>& edges) override;
+
+ private:
+  const Line& line_;
+  plc_io::TimeNs delay_ns_;
+  bool open_ = false;
+  std::size_t seen_ = 0;  // strikes already reported
 };
 
 }  // namespace cell::sim

@@ -29,6 +29,10 @@ class RejectScheduler {
   // (and schedules nothing) if the strike point has already passed at `travel_now_mm`.
   bool schedule(std::uint64_t part_id, double lead_u_mm, double travel_now_mm);
 
+  // The belt travel at which that leading edge reaches the arm, or nullopt if it has passed at
+  // `travel_now_mm` (what schedule() decides, for a caller that keeps its own queue).
+  std::optional<double> strike_travel_mm(double lead_u_mm, double travel_now_mm) const;
+
   // Belt travel at which the command for `p` must be issued at belt speed `speed_mm_s`.
   double command_travel_mm(const PendingPulse& p, double speed_mm_s) const;
 
