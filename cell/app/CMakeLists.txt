@@ -1,6 +1,8 @@
 # cell_app: configuration, the real-time loop, the CLI. The only place where everything meets.
 add_library(cell_app
   src/cell_loop.cpp
+  src/field_io.cpp
+  src/field_io_config.cpp
   src/inspector.cpp
   src/run_command.cpp
   src/sim_run.cpp

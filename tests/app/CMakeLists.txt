@@ -1,3 +1,5 @@
 # The running cell's field I/O: reject confirmation, the reject output and encoder chosen by
 # configuration, encoder-based reject timing through belt stops and speed changes.
 cell_add_test(test_app_reject_confirm SOURCES test_reject_confirm.cpp LIBS cell_app LABELS e2e)
+cell_add_test(test_app_field_io_config SOURCES test_field_io_config.cpp LIBS cell_app LABELS integration)
+set_tests_properties(test_app_field_io_config PROPERTIES TIMEOUT 120)

@@ -78,8 +78,17 @@ void add_run_command(CLI::App& cli) {
   run->add_option("--can-recipe", opts->can_recipe, "recipe for the cans")->capture_default_str();
   run->add_option("--gear-recipe", opts->gear_recipe, "recipe for the gears")->capture_default_str();
   run->add_option("--db", opts->db_path, "record every verdict and the counters in this SQLite file (durable)");
+  auto io_path = std::make_shared<std::string>();
+  run->add_option("--io", *io_path,
+                  "field I/O file (YAML): reject output, confirm input, encoder (README \"Field I/O\", "
+                  "config/field-io.example.yaml); default: the simulator's twins");
   run->footer("Exit status: 0 when every part was judged right against the simulator's truth, 3 otherwise.");
-  run->callback([opts] {
+  run->callback([opts, io_path] {
+    if (!io_path->empty()) {
+      auto io = load_field_io(*io_path);
+      if (!io) throw std::runtime_error(io.error().message());
+      opts->field_io = io.value();
+    }
     const int rc = run_and_report(*opts);
     if (rc != 0) throw CLI::RuntimeError(rc);
   });

@@ -140,14 +140,11 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
     clock = std::make_unique<plc_io::VirtualClock>();
   }
   sim::SimCamera camera(line, *clock, o.faults);
-  sim::SimBelt belt(line);
-  sim::SimRejectArm arm(line, o.faults);
-  sim::SimRejectConfirm confirm(line);
-  for (plc_io::Device* d : std::initializer_list<plc_io::Device*>{&camera, &belt, &arm, &confirm}) {
-    const auto st = d->open();
-    if (!st.ok()) throw std::runtime_error(d->name() + ": " + st.message);
-  }
-  const LoopConfig config = loop_config(o, lc, product);
+  FieldDevices field(o.field_io, line, *clock, o.faults);
+  if (const auto st = camera.open(); !st.ok()) throw std::runtime_error(camera.name() + ": " + st.message);
+  if (const auto st = field.open(); !st.ok()) throw std::runtime_error(st.message);
+  LoopConfig config = loop_config(o, lc, product);
+  apply_field_io(o.field_io, config);
   std::vector<PartEvent> events;
   const recipes::Recipe recipe = load_recipe_for(o, product);
   // The verdict is on disk before anything else hears of it.
@@ -156,7 +153,8 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
     if (plc) plc->add_result(e);
     events.push_back(e);
   };
-  CellLoop loop({camera, belt, arm, *clock, &confirm}, Inspector(recipe, config.frame), config, sink);
+  CellLoop loop({camera, field.belt(), field.reject(), *clock, field.confirm()}, Inspector(recipe, config.frame),
+                config, sink);
 
   Progress progress(show, sim::to_string(product), o.parts);
   auto each_cycle = [&] {
@@ -186,7 +184,8 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
     }
     plc->carry_over(loop);
   }
-  for (plc_io::Device* d : std::initializer_list<plc_io::Device*>{&camera, &belt, &arm, &confirm}) d->close();
+  field.close();
+  camera.close();
 
   BatchResult r;
   r.table = score_run(line, events, at_end, &r.judged);

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "cell/app/field_io.hpp"
 #include "cell/app/sim_report.hpp"
 #include "cell/sim/twins.hpp"
 
@@ -36,6 +37,7 @@ struct SimRunOptions {
   std::string recipes_dir = "recipes/products";  // the recipe library
   std::string can_recipe = "can330";             // recipe run on the cans
   std::string gear_recipe = "gear20";            // recipe run on the gears
+  FieldIoConfig field_io;                        // reject output, confirm input, encoder (--io)
   sim::SimFaults faults;                         // injected into the twins (tests)
   std::function<void(CellLoop&)> each_cycle;     // called after every cycle (tests observe the loop)
 };

@@ -1,0 +1,72 @@
+#pragma once
+// The cell's field I/O chosen by configuration (`cell run --io FILE`): the reject output, the
+// reject confirmation input and the belt encoder, each a real backend or the simulator's twin.
+// The file is validated once, at start-up, into FieldIoConfig (errors name the file, key and
+// line); the devices are then built behind their plc_io interfaces, so the loop never knows
+// which it drives. Keys, defaults and ranges: README "Field I/O", config/field-io.example.yaml.
+#include <filesystem>
+#include <memory>
+
+#include "cell/app/cell_loop.hpp"
+#include "cell/sim/twins.hpp"
+#include "plc_io/belt_sources.hpp"
+#include "plc_io/gpio.hpp"
+#include "plc_io/modbus_coil_reject_output.hpp"
+#include "plc_io/modbus_edge_input.hpp"
+#include "safe_input/expected.hpp"
+#include "safe_input/input_error.hpp"
+
+namespace cell::app {
+
+enum class RejectOutputKind { sim, gpio, modbus_coil };
+enum class ConfirmInputKind { sim, gpio, modbus_input, none };
+enum class EncoderKind { sim, quadrature, modbus_counter, configured_speed };
+
+// Plain values; the default is the simulator's twins for everything (what `cell run` uses
+// without --io). Only the block of the chosen kind is used.
+struct FieldIoConfig {
+  RejectOutputKind reject = RejectOutputKind::sim;
+  double pulse_ms = 20.0;  // reject pulse length
+  plc_io::GpioLineConfig reject_gpio;
+  plc_io::ModbusCoilConfig reject_coil;
+
+  ConfirmInputKind confirm = ConfirmInputKind::sim;
+  double confirm_window_ms = 150.0;  // from the pulse to the latest acceptable confirmation
+  plc_io::GpioLineConfig confirm_gpio;
+  plc_io::ModbusEdgeInputConfig confirm_modbus;
+
+  EncoderKind encoder = EncoderKind::sim;
+  plc_io::GpioQuadratureConfig quadrature;
+  plc_io::ModbusCounterConfig counter;
+  double configured_speed_mm_s = 40.0;
+};
+
+safe_input::Expected<FieldIoConfig, safe_input::InputError> load_field_io(const std::filesystem::path& file);
+
+// The pulse length and confirmation window the configuration sets on the loop.
+void apply_field_io(const FieldIoConfig& io, LoopConfig& loop);
+
+// The devices, owned here; the loop borrows them. The simulator's twins act on `line`.
+class FieldDevices {
+ public:
+  FieldDevices(const FieldIoConfig& io, sim::Line& line, plc_io::Clock& clock, const sim::SimFaults& faults);
+  FieldDevices(const FieldDevices&) = delete;
+  FieldDevices& operator=(const FieldDevices&) = delete;
+  ~FieldDevices() { close(); }
+
+  // Opens every device; the first that fails is named in the status, and the rest stay closed.
+  plc_io::IoStatus open();
+  void close();
+
+  plc_io::RejectOutput& reject() { return *reject_; }
+  plc_io::BeltPosition& belt() { return *belt_; }
+  plc_io::ConfirmInput* confirm() { return confirm_.get(); }  // null: no confirmation
+
+ private:
+  std::unique_ptr<plc_io::RejectOutput> reject_;
+  std::unique_ptr<plc_io::ConfirmInput> confirm_;
+  std::unique_ptr<plc_io::BeltPosition> belt_;
+  bool open_ = false;
+};
+
+}  // namespace cell::app

@@ -1,0 +1,73 @@
+// The field devices a FieldIoConfig names, built behind their plc_io interfaces: a real backend
+// or the simulator's twin, chosen here once, so the loop has no `if (sim)`.
+#include "cell/app/field_io.hpp"
+
+namespace cell::app {
+namespace {
+
+std::unique_ptr<plc_io::RejectOutput> make_reject(const FieldIoConfig& io, sim::Line& line, plc_io::Clock& clock,
+                                                  const sim::SimFaults& faults) {
+  switch (io.reject) {
+    case RejectOutputKind::gpio: return std::make_unique<plc_io::GpioRejectOutput>(io.reject_gpio, clock);
+    case RejectOutputKind::modbus_coil: return std::make_unique<plc_io::ModbusCoilRejectOutput>(io.reject_coil, clock);
+    case RejectOutputKind::sim: break;
+  }
+  return std::make_unique<sim::SimRejectArm>(line, faults);
+}
+
+std::unique_ptr<plc_io::ConfirmInput> make_confirm(const FieldIoConfig& io, const sim::Line& line,
+                                                   const plc_io::Clock& clock) {
+  switch (io.confirm) {
+    case ConfirmInputKind::gpio: return std::make_unique<plc_io::GpioEdgeInput>(io.confirm_gpio, clock);
+    case ConfirmInputKind::modbus_input: return std::make_unique<plc_io::ModbusEdgeInput>(io.confirm_modbus, clock);
+    case ConfirmInputKind::none: return nullptr;
+    case ConfirmInputKind::sim: break;
+  }
+  return std::make_unique<sim::SimRejectConfirm>(line);
+}
+
+std::unique_ptr<plc_io::BeltPosition> make_belt(const FieldIoConfig& io, const sim::Line& line,
+                                                const plc_io::Clock& clock) {
+  switch (io.encoder) {
+    case EncoderKind::quadrature: return std::make_unique<plc_io::GpioQuadratureEncoder>(io.quadrature);
+    case EncoderKind::modbus_counter: return std::make_unique<plc_io::ModbusCounterEncoder>(io.counter, clock);
+    case EncoderKind::configured_speed: return std::make_unique<plc_io::ConfiguredSpeedBelt>(io.configured_speed_mm_s);
+    case EncoderKind::sim: break;
+  }
+  return std::make_unique<sim::SimBelt>(line);
+}
+
+}  // namespace
+
+FieldDevices::FieldDevices(const FieldIoConfig& io, sim::Line& line, plc_io::Clock& clock,
+                           const sim::SimFaults& faults)
+    : reject_(make_reject(io, line, clock, faults)),
+      confirm_(make_confirm(io, line, clock)),
+      belt_(make_belt(io, line, clock)) {}
+
+plc_io::IoStatus FieldDevices::open() {
+  std::vector<plc_io::Device*> devices{reject_.get(), belt_.get()};
+  if (confirm_) devices.push_back(confirm_.get());
+  for (plc_io::Device* d : devices) {
+    const plc_io::IoStatus st = d->open();
+    if (!st.ok()) {
+      for (plc_io::Device* opened : devices) {
+        if (opened == d) break;
+        opened->close();
+      }
+      return plc_io::IoStatus::fail(st.code, d->name() + ": " + st.message);
+    }
+  }
+  open_ = true;
+  return plc_io::IoStatus::success();
+}
+
+void FieldDevices::close() {
+  if (!open_) return;
+  reject_->close();  // the output back to its safe level first
+  if (confirm_) confirm_->close();
+  belt_->close();
+  open_ = false;
+}
+
+}  // namespace cell::app
