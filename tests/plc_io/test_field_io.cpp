@@ -4,6 +4,7 @@
 
 #include <filesystem>
 
+#include "plc_io/actuator.hpp"
 #include "plc_io/belt_sources.hpp"
 #include "plc_io/gpio.hpp"
 #include "plc_io/quadrature.hpp"
@@ -140,4 +141,44 @@ TEST_CASE("a GPIO chip that does not exist fails open() with a status naming it,
   CHECK(enc.read(0, s).code == IoCode::not_open);
   GpioEdgeInput in(l, clock);
   CHECK_FALSE(in.open().ok());
+}
+
+namespace {
+// Records the clock at each pulse (no wire: the actuator's timing alone).
+struct RecordingOutput final : RejectOutput {
+  std::vector<TimeNs> pulses;
+  std::string name() const override { return "recording"; }
+  IoStatus open() override { return {}; }
+  void close() override {}
+  IoStatus pulse(TimeNs now, TimeNs) override {
+    pulses.push_back(now);
+    return {};
+  }
+};
+}  // namespace
+
+TEST_CASE("a travel entry fires early by the arm's latency times the belt's speed at that moment, through a stop") {
+  VirtualClock clock;
+  RecordingOutput out;
+  ConfiguredSpeedBelt belt(250.0);
+  Actuator act(out, clock, ActuatorConfig{}, &belt);
+  // 250 mm/s until 1 s (250 mm), stopped until 2 s, then 500 mm/s. With 100 ms of latency the
+  // pulse goes when travel + 500 x 0.1 = 500, i.e. at travel 450: 2 s + 200 mm / 500 mm/s.
+  act.schedule_at_travel(500.0, 1, ns_from_ms(100));
+  // Before the stop, at 250 mm/s: travel + 25 = 200 at travel 175, 0.7 s.
+  act.schedule_at_travel(200.0, 2, ns_from_ms(100));
+  for (TimeNs t = 0; t <= ns_from_s(3); t += ns_from_ms(100)) {  // steps coarser than the belt polls
+    act.fire_due(t);  // the belt is read up to t at the speed it had, then changes
+    if (t == ns_from_s(1)) belt.set_speed(t, 0.0);
+    if (t == ns_from_s(2)) belt.set_speed(t, 500.0);
+    clock.sleep_until(t);
+  }
+  const auto fired = act.take_fired();
+  REQUIRE(fired.size() == 2);
+  CHECK(fired[0].part_id == 2);
+  CHECK(std::llabs(fired[0].scheduled - ns_from_ms(700)) <= ns_from_ms(1));
+  CHECK(fired[1].part_id == 1);
+  CHECK(std::llabs(fired[1].scheduled - ns_from_ms(2400)) <= ns_from_ms(1));
+  REQUIRE(out.pulses.size() == 2);
+  CHECK(out.pulses[1] >= fired[1].scheduled);  // never early
 }

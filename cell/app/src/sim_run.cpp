@@ -96,6 +96,7 @@ sim::LineConfig line_config(const SimRunOptions& o, sim::Product product, std::u
   c.parts = o.parts;
   c.defect_rate = o.defect_rate;
   c.belt_speed_mm_s = o.speed_mm_s;
+  c.speed_changes = o.speed_changes;
   c.width_px = o.width;
   c.height_px = o.height;
   c.px_per_mm = o.px_per_mm;

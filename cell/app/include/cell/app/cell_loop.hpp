@@ -128,6 +128,7 @@ class CellLoop {
   void finish();
 
   Counters counters() const;
+  std::size_t pending_rejects() const { return actuator_.pending(); }  // scheduled, not yet fired
   // Switches the recipe. Call it on the processing thread, between frames (as the PLC link does):
   // the next frame, and every part not yet judged, is judged by `next`; verdicts already given
   // stand.

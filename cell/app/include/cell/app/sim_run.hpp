@@ -15,6 +15,7 @@ struct SimRunOptions {
   std::string product = "both";
   int parts = 100;
   double speed_mm_s = 40.0;
+  std::vector<sim::SpeedChange> speed_changes;  // the belt's speed profile after the start (tests)
   double defect_rate = 0.25;
   std::uint64_t seed = 1;
   double frame_rate_hz = 0.0;
