@@ -4,3 +4,5 @@ cell_add_test(test_app_reject_confirm SOURCES test_reject_confirm.cpp LIBS cell_
 cell_add_test(test_app_field_io_config SOURCES test_field_io_config.cpp LIBS cell_app LABELS integration)
 set_tests_properties(test_app_field_io_config PROPERTIES TIMEOUT 120)
 cell_add_test(test_app_encoder_speed_profile SOURCES test_encoder_speed_profile.cpp LIBS cell_app LABELS e2e)
+cell_add_test(test_app_confirm_fault_plc SOURCES test_confirm_fault_plc.cpp LIBS cell_app LABELS integration)
+set_tests_properties(test_app_confirm_fault_plc PROPERTIES TIMEOUT 120)

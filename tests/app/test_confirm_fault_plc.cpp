@@ -1,0 +1,107 @@
+// The confirm fault as the PLC sees it: a jammed arm's missing confirmations show in the map
+// (status bits 5 and 9, fault code 2, count_confirm_faults), and the PLC's clear-fault bit, by
+// its handshake, clears them. The PLC here is libmodbus's client on loopback.
+#include <doctest/doctest.h>
+#include <modbus/modbus.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <array>
+
+#include "cell/app/plc_link.hpp"
+#include "cell/app/sim_run.hpp"
+#include "plc_io/plc_map.hpp"
+
+namespace reg = plc_io::reg;
+using plc_io::bit;
+using plc_io::ControlBit;
+using plc_io::StatusBit;
+
+namespace {
+
+// A loopback port free at the time of asking (the server binds it right after).
+int free_port() {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in sa{};
+  sa.sin_family = AF_INET;
+  sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  bind(fd, reinterpret_cast<sockaddr*>(&sa), sizeof sa);
+  socklen_t len = sizeof sa;
+  getsockname(fd, reinterpret_cast<sockaddr*>(&sa), &len);
+  close(fd);
+  return ntohs(sa.sin_port);
+}
+
+struct Plc {
+  modbus_t* ctx = nullptr;
+  explicit Plc(int port) {
+    ctx = modbus_new_tcp("127.0.0.1", port);
+    modbus_set_slave(ctx, 1);
+    modbus_set_response_timeout(ctx, 1, 0);
+  }
+  ~Plc() {
+    modbus_close(ctx);
+    modbus_free(ctx);
+  }
+  bool connect() { return modbus_connect(ctx) == 0; }
+  std::array<std::uint16_t, reg::input_count> read() {
+    std::array<std::uint16_t, reg::input_count> r{};
+    REQUIRE(modbus_read_input_registers(ctx, 0, reg::input_count, r.data()) == reg::input_count);
+    return r;
+  }
+  void control(std::uint16_t bits) { REQUIRE(modbus_write_register(ctx, reg::control, bits) == 1); }
+};
+
+std::uint32_t u32_at(const std::array<std::uint16_t, reg::input_count>& r, std::uint16_t at) {
+  return static_cast<std::uint32_t>(r[at]) << 16 | r[at + 1u];  // high word first (the default)
+}
+
+}  // namespace
+
+TEST_CASE("the PLC sees the confirm fault and its count, and clears it with the clear-fault handshake") {
+  constexpr std::uint64_t jammed = 2;
+  cell::app::SimRunOptions o;
+  o.product = "gear";
+  o.parts = 24;
+  o.speed_mm_s = 400.0;
+  o.defect_rate = 0.5;
+  o.seed = 22;
+  o.recipes_dir = CELL_SOURCE_DIR "/recipes/products";
+  o.faults.arm_jammed_from_pulse = 2;
+  o.faults.arm_jammed_pulses = jammed;
+  o.modbus_port = free_port();
+  Plc plc(o.modbus_port);
+  enum class Step { wait_fault, wait_ack, cleared } step = Step::wait_fault;
+  bool connected = false, refaulted = false;
+  o.each_cycle = [&](cell::app::CellLoop& loop) {
+    if (!connected) connected = plc.connect();  // the server is up once the run has started
+    if (!connected) return;
+    const auto r = plc.read();
+    const bool fault_bits = (r[reg::status] & bit(StatusBit::reject_confirm_fault)) != 0;
+    if (step == Step::wait_fault && loop.counters().rejects_unconfirmed == jammed) {
+      CHECK(fault_bits);
+      CHECK((r[reg::status] & bit(StatusBit::fault)) != 0);
+      CHECK(r[reg::fault_code] == cell::app::kFaultRejectConfirm);
+      CHECK(u32_at(r, reg::count_confirm_faults) == jammed);
+      plc.control(bit(ControlBit::clear_fault));
+      step = Step::wait_ack;
+    } else if (step == Step::wait_ack && (r[reg::ack] & bit(ControlBit::clear_fault)) != 0) {
+      CHECK_FALSE(fault_bits);  // cleared in the snapshot that acknowledges the request
+      CHECK(r[reg::fault_code] == 0);
+      CHECK(u32_at(r, reg::count_confirm_faults) == jammed);  // the count stays: nothing is lost
+      plc.control(0);
+      step = Step::cleared;
+    } else if (step == Step::cleared) {
+      refaulted = refaulted || fault_bits;
+      CHECK(u32_at(r, reg::count_rejects_confirmed) == loop.counters().rejects_confirmed);
+    }
+  };
+  const auto run = cell::app::run_simulated_line(o, false);
+  REQUIRE(connected);
+  CHECK(step == Step::cleared);
+  CHECK_FALSE(refaulted);  // the freed arm is confirmed again
+  REQUIRE(run.tables.size() == 1);
+  CHECK(run.tables[0].counters.rejects_unconfirmed == jammed);
+  CHECK(run.tables[0].counters.rejects_confirmed == run.tables[0].counters.rejects_fired - jammed);
+}
