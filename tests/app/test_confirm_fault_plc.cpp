@@ -10,7 +10,7 @@
 #include <array>
 
 #include "cell/app/plc_link.hpp"
-#include "cell/app/sim_run.hpp"
+#include "short_run.hpp"
 #include "plc_io/plc_map.hpp"
 
 namespace reg = plc_io::reg;
@@ -61,13 +61,7 @@ std::uint32_t u32_at(const std::array<std::uint16_t, reg::input_count>& r, std::
 
 TEST_CASE("the PLC sees the confirm fault and its count, and clears it with the clear-fault handshake") {
   constexpr std::uint64_t jammed = 2;
-  cell::app::SimRunOptions o;
-  o.product = "gear";
-  o.parts = 24;
-  o.speed_mm_s = 400.0;
-  o.defect_rate = 0.5;
-  o.seed = 22;
-  o.recipes_dir = CELL_SOURCE_DIR "/recipes/products";
+  cell::app::SimRunOptions o = short_run("gear", 24, 22);
   o.faults.arm_jammed_from_pulse = 2;
   o.faults.arm_jammed_pulses = jammed;
   o.modbus_port = free_port();

@@ -6,24 +6,17 @@
 
 #include <algorithm>
 
-#include "cell/app/sim_run.hpp"
+#include "short_run.hpp"
 
 namespace {
 
-constexpr double kSpeedMmS = 400.0;
 constexpr double kStopAtS = 1.5, kRestartAtS = 2.5;
 constexpr double kFrameRateHz = 12.0;
 
 cell::app::SimRunOptions profiled_run(const std::string& product, std::uint64_t seed) {
-  cell::app::SimRunOptions o;
-  o.product = product;
-  o.parts = 16;
-  o.speed_mm_s = kSpeedMmS;
-  o.speed_changes = {{kStopAtS, 0.0}, {kRestartAtS, kSpeedMmS / 2.0}};
-  o.defect_rate = 0.4;
-  o.seed = seed;
+  cell::app::SimRunOptions o = short_run(product, 16, seed, 0.4);
+  o.speed_changes = {{kStopAtS, 0.0}, {kRestartAtS, o.speed_mm_s / 2.0}};
   o.frame_rate_hz = kFrameRateHz;  // at least the auto rate of both products at this speed
-  o.recipes_dir = CELL_SOURCE_DIR "/recipes/products";
   return o;
 }
 

@@ -11,7 +11,7 @@
 
 #include "../plc_io/modbus_peer.hpp"
 #include "cell/app/field_io.hpp"
-#include "cell/app/sim_run.hpp"
+#include "short_run.hpp"
 
 using cell::app::FieldIoConfig;
 using cell::app::load_field_io;
@@ -44,13 +44,7 @@ std::string refusal(const std::string& text) {
 }
 
 cell::app::SimRunOptions short_gear_run(const FieldIoConfig& io) {
-  cell::app::SimRunOptions o;
-  o.product = "gear";
-  o.parts = 16;
-  o.speed_mm_s = 400.0;
-  o.defect_rate = 0.5;
-  o.seed = 31;
-  o.recipes_dir = CELL_SOURCE_DIR "/recipes/products";
+  cell::app::SimRunOptions o = short_run("gear", 16, 31);
   o.field_io = io;
   return o;
 }

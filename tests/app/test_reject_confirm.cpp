@@ -3,28 +3,13 @@
 // move), so the sensor sees nothing and the cell counts it and latches the confirm fault.
 #include <doctest/doctest.h>
 
-#include "cell/app/sim_run.hpp"
+#include "short_run.hpp"
 
 using cell::app::CellLoop;
 using cell::app::SimRunOptions;
 
-namespace {
-
-SimRunOptions gear_run(int parts, std::uint64_t seed) {
-  SimRunOptions o;
-  o.product = "gear";
-  o.parts = parts;
-  o.speed_mm_s = 400.0;
-  o.defect_rate = 0.5;
-  o.seed = seed;
-  o.recipes_dir = CELL_SOURCE_DIR "/recipes/products";
-  return o;
-}
-
-}  // namespace
-
 TEST_CASE("without a jam every fired reject is confirmed and no fault is raised") {
-  SimRunOptions o = gear_run(16, 21);
+  SimRunOptions o = short_run("gear", 16, 21);
   bool saw_fault = false;
   o.each_cycle = [&](CellLoop& loop) { saw_fault = saw_fault || loop.faults().reject_confirm; };
   const auto r = cell::app::run_simulated_line(o, false);
@@ -39,7 +24,7 @@ TEST_CASE("without a jam every fired reject is confirmed and no fault is raised"
 
 TEST_CASE("an arm jammed for 3 pulses gives 3 missing confirmations, latches the fault until cleared") {
   constexpr std::uint64_t jammed = 3;
-  SimRunOptions o = gear_run(24, 22);
+  SimRunOptions o = short_run("gear", 24, 22);
   o.faults.arm_jammed_from_pulse = 2;
   o.faults.arm_jammed_pulses = jammed;
   bool saw_fault = false, cleared = false, faulted_after_clear = false;
