@@ -145,6 +145,7 @@ nlohmann::json to_json(const RunTable& t) {
       {"rejects_confirmed", t.counters.rejects_confirmed},
       {"rejects_unconfirmed", t.counters.rejects_unconfirmed},
       {"reject_output_faults", t.counters.reject_output_faults},
+      {"reject_fire_lateness_max_ms", t.counters.max_fire_lateness_ms},
       {"rejects_too_late", t.counters.rejects_too_late},
       {"spurious_tracks", t.counters.spurious_tracks},
       {"parts_on_belt", t.parts_on_belt},
