@@ -57,3 +57,17 @@ TEST_CASE("an arm jammed for 3 pulses gives 3 missing confirmations, latches the
   CHECK_FALSE(faulted_after_clear);  // the freed arm is confirmed again: the fault stays clear
   CHECK(confirmed_after_clear > 0);
 }
+
+TEST_CASE("rejects inhibited by the PLC are counted, not fired, and no confirmation is expected for them") {
+  SimRunOptions o = short_run("gear", 16, 23);
+  o.each_cycle = [](CellLoop& loop) { loop.set_reject_inhibit(true); };
+  const auto r = cell::app::run_simulated_line(o, false);
+  REQUIRE(r.tables.size() == 1);
+  const auto& t = r.tables[0];
+  REQUIRE(t.counters.rejected > 0);
+  // The first frame's cycle runs before the first inhibit; no reject is due that early.
+  CHECK(t.counters.rejects_inhibited == t.counters.rejected);
+  CHECK(t.counters.rejects_fired == 0);
+  CHECK(t.counters.rejects_unconfirmed == 0);
+  CHECK(t.strikes == 0);
+}
