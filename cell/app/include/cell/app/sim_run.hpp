@@ -1,10 +1,13 @@
 #pragma once
 // A run of the simulated line through the cell's loop, scored against the simulator's truth.
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
+#include "cell/app/field_io.hpp"
 #include "cell/app/sim_report.hpp"
+#include "cell/sim/twins.hpp"
 
 namespace cell::app {
 
@@ -12,6 +15,7 @@ struct SimRunOptions {
   std::string product = "both";
   int parts = 100;
   double speed_mm_s = 40.0;
+  std::vector<sim::SpeedChange> speed_changes;  // the belt's speed profile after the start (tests)
   double defect_rate = 0.25;
   std::uint64_t seed = 1;
   double frame_rate_hz = 0.0;
@@ -34,6 +38,9 @@ struct SimRunOptions {
   std::string recipes_dir = "recipes/products";  // the recipe library
   std::string can_recipe = "can330";             // recipe run on the cans
   std::string gear_recipe = "gear20";            // recipe run on the gears
+  FieldIoConfig field_io;                        // reject output, confirm input, encoder (--io)
+  sim::SimFaults faults;                         // injected into the twins (tests)
+  std::function<void(CellLoop&)> each_cycle;     // called after every cycle (tests observe the loop)
 };
 
 struct SimRunResult {
