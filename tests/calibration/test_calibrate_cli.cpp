@@ -103,3 +103,67 @@ TEST_CASE("calibrate_subcommands_build_one_calibration_file") {
   CHECK(calibration::to_yaml(calibration::load_calibration(file).value()) == before);
   fs::remove_all(dir);
 }
+
+// The whole maintenance chain on the simulated line: a chessboard lying on the belt, seen by the
+// simulated camera's geometry (3 px/mm, optical axis at the image centre, no distortion), gives the
+// belt frame; the arm is entered; `cell run --calibration` then works in that frame and aims by it.
+TEST_CASE("cell_run_works_in_the_calibrated_belt_frame_and_refuses_a_calibration_over_its_limits") {
+  const fs::path dir = fs::temp_directory_path() / ("cell-calib-run-" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  TrueCamera sim_camera;
+  sim_camera.fx = sim_camera.fy = 3.0 * 400.0;  // 3 px/mm at 400 mm
+  sim_camera.cx = 319.5;                         // the image centre, in pixel-centre coordinates
+  sim_camera.cy = 239.5;
+  sim_camera.dist = {};
+  const RayMap rays(sim_camera, 2);
+  const calibration::BoardSpec board{9, 6, 10.0};
+  cv::Vec3d r, t;
+  board_pose(board, 0, 0, 0, 0, 0, 400, r, t);
+  REQUIRE(cv::imwrite((dir / "belt.png").string(), render_board(rays, board, r, t, 1.0, 5)));
+
+  auto calibrate = [&](const std::string& file, double arm_x_mm) {
+    const Run scale = run("calibrate scale --new --image " + (dir / "belt.png").string() +
+                          " --board 9x6 --square 10 --file " + file);
+    CAPTURE(scale.out);
+    REQUIRE(scale.status == 0);
+    const Run rej = run("calibrate reject --latency-ms 15 --arm-x-mm " + std::to_string(arm_x_mm) + " --file " + file);
+    CAPTURE(rej.out);
+    REQUIRE(rej.status == 0);
+  };
+  const std::string good = (dir / "good.yaml").string();
+  const std::string arm_off = (dir / "arm-off.yaml").string();
+  calibrate(good, 300.0);    // where the simulated arm is (cell run's default --arm-x)
+  calibrate(arm_off, 304.0); // an arm measured 4 mm wrong
+  const auto cal = calibration::load_calibration(good);
+  REQUIRE_MESSAGE(cal.has_value(), cal.error().message());
+  CHECK(cal->belt_frame.frame.px_per_mm == doctest::Approx(3.0).epsilon(0.002));
+
+  const std::string short_run = "run --product gear --parts 12 --speed 400 --defect-rate 0.5 --seed 5 --json --calibration ";
+  const Run ok = run(short_run + good);
+  CAPTURE(ok.out);
+  REQUIRE(ok.status == 0);
+  const auto max_error = [](const std::string& out) {
+    const auto at = out.find("\"reject_error_max_mm\"", out.find("\"total\""));
+    REQUIRE(at != std::string::npos);
+    return std::stod(out.substr(out.find(':', at) + 1));
+  };
+  CHECK(max_error(ok.out) < 1.0);
+  // The cell believes the calibration: an arm calibrated 4 mm downstream of where it is fires late
+  // by those 4 mm.
+  const Run off = run(short_run + arm_off);
+  CHECK(max_error(off.out) > 3.0);
+
+  // A belt frame fitted worse than the stated limit is refused at start, naming file and key.
+  std::string text = calibration::to_yaml(cal.value());
+  const auto key = text.find("residual_px:", text.find("belt_frame:"));
+  REQUIRE(key != std::string::npos);
+  text.replace(key, text.find('\n', key) - key, "residual_px: 0.9");
+  std::ofstream(dir / "over.yaml") << text;
+  const Run over = run(short_run + (dir / "over.yaml").string());
+  CAPTURE(over.out);
+  CHECK(over.status == 2);
+  CHECK(over.out.find("over.yaml") != std::string::npos);
+  CHECK(over.out.find("residual_px") != std::string::npos);
+  fs::remove_all(dir);
+}

@@ -82,12 +82,23 @@ void add_run_command(CLI::App& cli) {
   run->add_option("--io", *io_path,
                   "field I/O file (YAML): reject output, confirm input, encoder (README \"Field I/O\", "
                   "config/field-io.example.yaml); default: the simulator's twins");
-  run->footer("Exit status: 0 when every part was judged right against the simulator's truth, 3 otherwise.");
-  run->callback([opts, io_path] {
+  auto calibration_path = std::make_shared<std::string>();
+  run->add_option("--calibration", *calibration_path,
+                  "calibration file (YAML, written by `cell calibrate`, docs/calibration.md): the belt frame, "
+                  "lens and reject arm the cell works with; refused when its residuals exceed the stated "
+                  "limits; default: the simulated camera's ideal frame and the arm options");
+  run->footer("Exit status: 0 when every part was judged right against the simulator's truth, 3 otherwise;\n"
+              "2 when a file (recipe, --io, --calibration) is refused.");
+  run->callback([opts, io_path, calibration_path] {
     if (!io_path->empty()) {
       auto io = load_field_io(*io_path);
       if (!io) throw std::runtime_error(io.error().message());
       opts->field_io = io.value();
+    }
+    if (!calibration_path->empty()) {
+      auto cal = calibration::load_calibration(*calibration_path);
+      if (!cal) throw std::runtime_error(cal.error().message());
+      opts->calibration = cal.value();
     }
     const int rc = run_and_report(*opts);
     if (rc != 0) throw CLI::RuntimeError(rc);

@@ -81,8 +81,10 @@ void run_threaded(CellLoop& loop, Progress& progress, const std::function<void()
   acquisition.join();
 }
 
-// The simulated camera's belt frame: its scale, and the optical axis at the image centre.
+// The belt frame the cell works in: the calibration's, else the simulated camera's own (its
+// scale, and the optical axis at the image centre).
 calibration::BeltFrame belt_frame_of(const SimRunOptions& o) {
+  if (o.calibration && o.calibration->belt_frame.present) return o.calibration->belt_frame.frame;
   calibration::BeltFrame f;
   f.px_per_mm = o.px_per_mm;
   f.axis_x_px = o.width / 2.0;
@@ -122,6 +124,13 @@ LoopConfig loop_config(const SimRunOptions& o, const sim::LineConfig& line, sim:
   c.inspect_from_x_mm = whole_from_x / 2.0;
   c.reject.arm_x_mm = o.arm_x_mm;
   c.reject.latency_ms = o.arm_latency_ms;  // calibrated: the cell knows its arm's latency
+  if (o.calibration) {
+    c.lens = o.calibration->intrinsics;
+    if (o.calibration->reject.present) {
+      c.reject.arm_x_mm = o.calibration->reject.arm_x_mm;
+      c.reject.latency_ms = o.calibration->reject.latency_ms;
+    }
+  }
   return c;
 }
 

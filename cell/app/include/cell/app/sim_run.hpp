@@ -2,9 +2,11 @@
 // A run of the simulated line through the cell's loop, scored against the simulator's truth.
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "calibration/calibration.hpp"
 #include "cell/app/field_io.hpp"
 #include "cell/app/sim_report.hpp"
 #include "cell/sim/twins.hpp"
@@ -39,6 +41,10 @@ struct SimRunOptions {
   std::string can_recipe = "can330";             // recipe run on the cans
   std::string gear_recipe = "gear20";            // recipe run on the gears
   FieldIoConfig field_io;                        // reject output, confirm input, encoder (--io)
+  // The cell's calibration (--calibration): its belt frame, lens and reject arm replace the
+  // simulated camera's ideal frame and the arm options as far as the cell knows them (the
+  // simulated line itself still follows the options). None: the cell knows the line exactly.
+  std::optional<calibration::Calibration> calibration;
   sim::SimFaults faults;                         // injected into the twins (tests)
   std::function<void(CellLoop&)> each_cycle;     // called after every cycle (tests observe the loop)
 };
