@@ -6,3 +6,6 @@ set_tests_properties(test_app_field_io_config PROPERTIES TIMEOUT 120)
 cell_add_test(test_app_encoder_speed_profile SOURCES test_encoder_speed_profile.cpp LIBS cell_app LABELS e2e)
 cell_add_test(test_app_confirm_fault_plc SOURCES test_confirm_fault_plc.cpp LIBS cell_app LABELS integration)
 set_tests_properties(test_app_confirm_fault_plc PROPERTIES TIMEOUT 120)
+# The PLC's belt speed for a cell without an encoder (libmodbus client on loopback).
+cell_add_test(test_app_plc_belt_speed SOURCES test_plc_belt_speed.cpp LIBS cell_app LABELS integration)
+set_tests_properties(test_app_plc_belt_speed PROPERTIES TIMEOUT 120)

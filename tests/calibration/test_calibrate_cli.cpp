@@ -139,7 +139,8 @@ TEST_CASE("cell_run_works_in_the_calibrated_belt_frame_and_refuses_a_calibration
   REQUIRE_MESSAGE(cal.has_value(), cal.error().message());
   CHECK(cal->belt_frame.frame.px_per_mm == doctest::Approx(3.0).epsilon(0.002));
 
-  const std::string short_run = "run --product gear --parts 12 --speed 400 --defect-rate 0.5 --seed 5 --json --calibration ";
+  const std::string short_run = std::string("run --product gear --parts 12 --speed 400 --defect-rate 0.5 --seed 5 --json --recipes ") +
+                                CELL_SOURCE_DIR "/recipes/products --calibration ";
   const Run ok = run(short_run + good);
   CAPTURE(ok.out);
   REQUIRE(ok.status == 0);

@@ -163,7 +163,16 @@ void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& fram
   }
   const double started = wall_ms();
   dev_.belt.read(frame.exposure, belt);
+  {
+    std::lock_guard lock(mutex_);
+    belt_speed_mm_s_ = belt.speed_mm_s;
+  }
   process(frame, belt, started);
+}
+
+double CellLoop::belt_speed_mm_s() const {
+  std::lock_guard lock(mutex_);
+  return belt_speed_mm_s_;
 }
 
 void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms) {
@@ -185,6 +194,8 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
   const auto ids = tracker_.update(obs, belt.travel_mm);
   for (std::size_t i = 0; i < ids.size(); ++i) {
     Pending& p = parts_[ids[i]];
+    p.last_seen = frame.exposure;
+    p.last_seen_travel_mm = belt.travel_mm;
     if (p.judged || obs[i].x_mm < config_.inspect_from_x_mm ||
         !inspectable(kept[i]->box_px, frame.image.size())) {
       continue;
@@ -224,6 +235,7 @@ void CellLoop::judge_departed(double travel_mm) {
   for (const tracking::Track& t : tracker_.take_departed(travel_mm)) {
     auto it = parts_.find(t.id);
     const bool judged = it != parts_.end() && it->second.judged;
+    const Pending seen = it != parts_.end() ? it->second : Pending{};
     if (it != parts_.end()) parts_.erase(it);
     if (judged) continue;
     if (t.views < config_.min_views) {
@@ -234,9 +246,11 @@ void CellLoop::judge_departed(double travel_mm) {
     // Nothing leaves the cell unjudged.
     PartEvent e;
     e.part_id = t.id;
-    e.travel_at_capture_mm = travel_mm;
+    // Where and when it was last seen: the verdict's "capture".
+    e.capture_time = seen.last_seen;
+    e.travel_at_capture_mm = seen.last_seen_travel_mm;
     e.belt_u_mm = t.u_mm;
-    e.x_mm = t.x_at(travel_mm);
+    e.x_mm = t.x_at(seen.last_seen_travel_mm);
     e.y_mm = t.y_mm;
     e.lead_u_mm = t.u_mm + inspector_.recipe().size_x_mm / 2.0;
     e.verdict = {false, Reason::not_inspected};

@@ -98,6 +98,10 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
     loop.reset_counters();
     carried_ = Counters{};
   }
+  if (cmd.belt_speed_mm_s && cmd.belt_speed_mm_s != plc_belt_speed_ && belt_speed_sink_) {
+    plc_belt_speed_ = cmd.belt_speed_mm_s;
+    belt_speed_sink_(*cmd.belt_speed_mm_s);
+  }
   if (cmd.recipe_change) {
     // A failed switch leaves the running recipe in place and says why on stderr.
     std::optional<std::string> why = std::string("no recipe switching configured");

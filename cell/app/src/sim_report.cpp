@@ -11,10 +11,13 @@ namespace cell::app {
 namespace {
 
 const sim::TruthPart* truth_of(const sim::Line& line, const PartEvent& e) {
+  // The part's belt coordinate in the simulator's travel: the cell's own travel may differ from it
+  // (a configured belt speed that is not the belt's), so it is placed from where it was seen, when.
+  const double u_mm = e.x_mm - line.travel_mm(e.capture_time);
   const sim::TruthPart* best = nullptr;
   double best_d = 1e18;
   for (const auto& p : line.truth()) {
-    const double d = std::hypot(p.u_mm - e.belt_u_mm, p.y_mm - e.y_mm);
+    const double d = std::hypot(p.u_mm - u_mm, p.y_mm - e.y_mm);
     if (d < best_d) {
       best_d = d;
       best = &p;

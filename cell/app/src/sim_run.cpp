@@ -166,9 +166,17 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
   CellLoop loop({camera, field.belt(), field.reject(), *clock, field.confirm()}, Inspector(recipe, config.frame),
                 config, sink);
 
+  // Without an encoder the PLC may tell the cell the belt's speed; the cell publishes the speed it
+  // works with either way.
+  if (plc) {
+    plc_io::ConfiguredSpeedBelt* configured = field.configured_speed();
+    plc->on_belt_speed(configured ? PlcLink::BeltSpeedSink([configured, &clock](double v) {
+      configured->set_speed(clock->now(), v);
+    }) : nullptr);
+  }
   Progress progress(show, sim::to_string(product), o.parts);
   auto each_cycle = [&] {
-    if (plc) plc->cycle(loop, o.speed_mm_s, true);
+    if (plc) plc->cycle(loop, loop.belt_speed_mm_s(), true);
     if (o.each_cycle) o.each_cycle(loop);
   };
   if (o.real_time) {
@@ -185,14 +193,15 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
   progress.done();
   const Counters at_end = loop.counters();  // the run's table, whatever the PLC does afterwards
   if (plc) {
-    plc->cycle(loop, o.speed_mm_s, false);
+    plc->cycle(loop, loop.belt_speed_mm_s(), false);
     // The final state stays readable (and the PLC's commands answered) a while after the run.
     for (auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(last_batch ? o.linger_s : 0.0);
          std::chrono::steady_clock::now() < until;) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
-      plc->cycle(loop, o.speed_mm_s, false);
+      plc->cycle(loop, loop.belt_speed_mm_s(), false);
     }
     plc->carry_over(loop);
+    plc->on_belt_speed(nullptr);  // the belt source goes with this batch
   }
   field.close();
   camera.close();

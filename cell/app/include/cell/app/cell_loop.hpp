@@ -132,6 +132,8 @@ class CellLoop {
   void finish();
 
   Counters counters() const;
+  // The belt speed the cell works with: its belt source's estimate at the last frame.
+  double belt_speed_mm_s() const;
   std::size_t pending_rejects() const { return actuator_.pending(); }  // scheduled, not yet fired
   // Switches the recipe. Call it on the processing thread, between frames (as the PLC link does):
   // the next frame, and every part not yet judged, is judged by `next`; verdicts already given
@@ -155,6 +157,8 @@ class CellLoop {
  private:
   struct Pending {
     bool judged = false;
+    plc_io::TimeNs last_seen = 0;   // exposure of the last frame it was seen in
+    double last_seen_travel_mm = 0.0;
   };
   void process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms);
   void collect_fired();
@@ -183,6 +187,7 @@ class CellLoop {
   std::atomic<bool> field_running_{false};
   std::map<std::uint64_t, Pending> parts_;  // by track id, until the track departs
   Counters counters_;                      // guarded by mutex_
+  double belt_speed_mm_s_ = 0.0;           // guarded by mutex_
   mutable std::mutex mutex_;
   std::uint64_t next_sequence_ = 1;
   bool safe_state_ = false;      // guarded by mutex_

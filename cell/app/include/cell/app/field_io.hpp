@@ -61,6 +61,8 @@ class FieldDevices {
   plc_io::RejectOutput& reject() { return *reject_; }
   plc_io::BeltPosition& belt() { return *belt_; }
   plc_io::ConfirmInput* confirm() { return confirm_.get(); }  // null: no confirmation
+  // The configured-speed belt source (no encoder), whose speed the PLC may set; else null.
+  plc_io::ConfiguredSpeedBelt* configured_speed() { return dynamic_cast<plc_io::ConfiguredSpeedBelt*>(belt_.get()); }
 
  private:
   std::unique_ptr<plc_io::RejectOutput> reject_;

@@ -25,6 +25,12 @@ class PlcLink {
 
   PlcLink(plc_io::ModbusServerConfig config, const plc_io::Clock& clock);
   void on_recipe_change(RecipeSwitch f) { switch_recipe_ = std::move(f); }
+  // The PLC's belt speed (holding 3-4), for a cell without an encoder: called when it changes.
+  using BeltSpeedSink = std::function<void(double speed_mm_s)>;
+  void on_belt_speed(BeltSpeedSink f) {
+    belt_speed_sink_ = std::move(f);
+    plc_belt_speed_.reset();  // a new belt source hears the PLC's speed afresh
+  }
   ~PlcLink();
 
   plc_io::IoStatus start();
@@ -46,6 +52,8 @@ class PlcLink {
   std::uint32_t last_sequence_ = 0;
   Counters carried_;
   RecipeSwitch switch_recipe_;
+  BeltSpeedSink belt_speed_sink_;
+  std::optional<float> plc_belt_speed_;  // the last value handed to the sink
 };
 
 }  // namespace cell::app
