@@ -172,10 +172,9 @@ void write_drawn(const fs::path& dir, bool nut, int good, int bad, unsigned seed
 
 TEST_CASE("teach_from_simulated_gears_separates_fresh_parts") { teach_and_judge("gear", "gear20", 2); }
 
-// Known shortfall: a can taught from 8 + 4 samples still false-rejects about 1 fresh part in 10
-// (lighting-dependent highlights and the label's edges); reported, not yet required.
-// Slow (the can template is 206x349 px): runs when CELL_TEACH_EVAL_PARTS is set.
-TEST_CASE("teach_from_simulated_cans_separates_fresh_parts" * doctest::may_fail()) {
+// Slow (the can template is 206x349 px): runs when CELL_TEACH_EVAL_PARTS is set (200: the
+// acceptance figure).
+TEST_CASE("teach_from_simulated_cans_separates_fresh_parts") {
   if (std::getenv("CELL_TEACH_EVAL_PARTS") == nullptr) return;
   teach_and_judge("can", "can330", 1);
 }
@@ -192,6 +191,7 @@ void teach_and_judge_drawn(bool nut) {
                       (tmp.path() / "lib").string() + " --px-per-mm 2");
     CAPTURE(t.out);
     REQUIRE(t.status == 0);
+    if (nut) CHECK(t.out.find("6-fold symmetric, aligned over one period") != std::string::npos);
     const auto r = recipes::load_recipe(tmp.path() / "lib" / name);
     REQUIRE_MESSAGE(r.has_value(), r.error().message());
     const Table tab = judge(r.value(), tmp.path() / "eval");
@@ -204,8 +204,9 @@ void teach_and_judge_drawn(bool nut) {
 
 TEST_CASE("teach_works_on_a_washer_the_simulator_never_draws") { teach_and_judge_drawn(false); }
 
-// Known shortfall: the six-fold symmetric nut aligns at mixed phases, so its teach is refused.
-TEST_CASE("teach_works_on_a_nut_the_simulator_never_draws" * doctest::may_fail()) { teach_and_judge_drawn(true); }
+// Six-fold symmetric: aligned over a full turn its samples settle on mixed phases; teach finds the
+// symmetry and aligns them over one period.
+TEST_CASE("teach_works_on_a_nut_the_simulator_never_draws") { teach_and_judge_drawn(true); }
 
 TEST_CASE("teach_refuses_a_recipe_that_cannot_separate_good_from_bad") {
   TempDir tmp;

@@ -108,6 +108,58 @@ cv::Mat to_template_frame(const cv::Mat& image, const vision::Match& m, cv::Size
   return out;
 }
 
+// Rotational symmetry. A part that looks like itself turned by 360/n degrees (a hex nut: n = 6,
+// a 20-tooth gear: 20) has n equally good alignments in a full turn, and a search over the whole
+// turn can settle on different ones for different samples, or on none precisely. Such a part is
+// searched over one period only: every pose of it is one of those.
+constexpr int kMaxSymmetryOrder = 36;  // a round part: searched over +-5 degrees, not a full turn
+
+// Similarity (zero-mean correlation over the care pixels both share) of the template with itself
+// turned by `angle_deg` about `centre`.
+double turned_similarity(const cv::Mat& templ, const cv::Mat& mask, cv::Point2f centre, double angle_deg) {
+  const cv::Mat M = cv::getRotationMatrix2D(centre, angle_deg, 1.0);
+  cv::Mat turned, turned_mask, a, b;
+  cv::warpAffine(templ, turned, M, templ.size(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  cv::warpAffine(mask, turned_mask, M, templ.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+  const cv::Mat both = (mask > 0) & (turned_mask > 0);
+  if (cv::countNonZero(both) < 32) return 0.0;
+  templ.convertTo(a, CV_64F);
+  turned.convertTo(b, CV_64F);
+  const double ma = cv::mean(a, both)[0], mb = cv::mean(b, both)[0];
+  a -= ma, b -= mb;
+  const cv::Mat care = both / 255;
+  cv::Mat care64;
+  care.convertTo(care64, CV_64F);
+  const double ab = cv::sum(a.mul(b).mul(care64))[0], aa = cv::sum(a.mul(a).mul(care64))[0],
+               bb = cv::sum(b.mul(b).mul(care64))[0];
+  return aa > 0 && bb > 0 ? ab / std::sqrt(aa * bb) : 0.0;
+}
+
+// The largest n <= kMaxSymmetryOrder for which the part turned by every multiple of 360/n is
+// nearer to itself than to its least similar turn: within a third of the way from the worst turn
+// to a perfect match. 1 when it has no rotational symmetry.
+int symmetry_order(const cv::Mat& templ, const cv::Mat& mask, cv::Point2f centre) {
+  const cv::Mat care = mask.empty() ? cv::Mat(templ.size(), CV_8UC1, cv::Scalar(255)) : mask;
+  std::vector<double> turned(360, 1.0);  // by whole degrees
+  double worst = 1.0;
+  for (int deg = 1; deg < 360; ++deg) {
+    turned[static_cast<std::size_t>(deg)] = turned_similarity(templ, care, centre, deg);
+    if (deg >= 5 && deg <= 355) worst = std::min(worst, turned[static_cast<std::size_t>(deg)]);
+  }
+  const double alike = std::max(0.8, 1.0 - (1.0 - worst) / 3.0);
+  for (int n = kMaxSymmetryOrder; n >= 2; --n) {
+    bool symmetric = true;
+    for (int k = 1; k < n && symmetric; ++k)
+      symmetric = turned[static_cast<std::size_t>(std::lround(360.0 * k / n)) % 360] >= alike;
+    if (symmetric) return n;
+  }
+  return 1;
+}
+
+// Half the search range that covers one period of an n-fold symmetric part, with a degree of
+// overlap so a part lying right at the period's edge is still found.
+double half_period_deg(int order) { return order <= 1 ? 180.0 : std::min(180.0, 180.0 / order + 1.0); }
+
 struct Located {
   const TeachSample* sample;
   Segment seg;
@@ -202,25 +254,28 @@ class Teacher {
     if (crop.width < 8 || crop.height < 8) return fail(ref.sample->name + ": the part is too small");
     cv::Mat templ = ref.sample->gray(crop).clone();
     cv::Mat mask = ref.seg.mask(crop).clone();
-    vision::ModelParams p;
-    p.method = to_score_method(o_.method);
-    vision::MatchModel model;
+    symmetry_ = symmetry_order(templ, mask, cv::Point2f(static_cast<float>(c.x - crop.x), static_cast<float>(c.y - crop.y)));
+    // A symmetric part is aligned both over a full turn and over one period, and the one that
+    // aligns the goods better is kept: a full turn can settle on mixed phases (a hex nut), while
+    // one period cannot follow what breaks the symmetry (a gear's shading that turns with it).
+    std::optional<Alignment> best;
     try {
-      model = vision::MatchModel::train(templ, mask, p);
-      // The care mask must not stop the matcher finding the part in the very image it was cut
-      // from; when it does, the whole rectangle is used (and the summary says so).
-      if (!locate(model, searcher_, ref)) {
-        mask_dropped_ = true;
-        model = vision::MatchModel::train(templ, cv::Mat(), p);
+      best = align_goods(templ, mask, 180.0);
+      if (symmetry_ > 1) {
+        std::optional<Alignment> period = align_goods(templ, mask, half_period_deg(symmetry_));
+        if (period && (!best || period->worst_score > best->worst_score)) best = std::move(period);
       }
     } catch (const std::exception& e) {
       return fail(std::string("a trainable template, got: ") + e.what());
     }
+    if (!best) return fail(unmatched_ + ": the part does not match the first good sample");
+    aligned_range_ = best->range_deg;
+    mask_dropped_ = best->mask_dropped;
     cv::Mat sum(templ.size(), CV_64F, cv::Scalar(0)), votes(templ.size(), CV_64F, cv::Scalar(0));
     double max_abs_angle = 0.0;
-    for (Located& l : good_) {
-      l.match = locate(model, searcher_, l);
-      if (!l.match) return fail(l.sample->name + ": the part does not match the first good sample");
+    for (std::size_t i = 0; i < good_.size(); ++i) {
+      Located& l = good_[i];
+      l.match = best->matches[i];
       max_abs_angle = std::max(max_abs_angle, std::abs(l.match->angle_deg));
       cv::Mat a, m;
       to_template_frame(l.sample->gray, *l.match, templ.size(), cv::INTER_LINEAR).convertTo(a, CV_64F);
@@ -236,10 +291,45 @@ class Teacher {
     drop_unstable_pixels();
     if (cv::countNonZero(mask_) < 32) return fail("a part mask agreed on by the good samples, got almost none");
     // Rotation range: what the good samples showed (parts that keep their orientation, like a
-    // can lying across the belt), else a full turn.
-    angle_range_ = o_.angle_range_deg ? *o_.angle_range_deg
-                   : max_abs_angle <= 15.0 ? std::max(5.0, 1.5 * max_abs_angle + 2.0) : 180.0;
+    // can lying across the belt), else a full turn, or one period of a symmetric part.
+    const double learned = max_abs_angle <= 15.0 ? std::max(5.0, 1.5 * max_abs_angle + 2.0) : 180.0;
+    angle_range_ = o_.angle_range_deg ? *o_.angle_range_deg : std::min(learned, aligned_range_);
     return true;
+  }
+
+  struct Alignment {
+    double range_deg = 180.0;
+    bool mask_dropped = false;
+    std::vector<vision::Match> matches;  // one per good sample
+    double worst_score = 1.0;
+  };
+
+  // Every good sample located with the first one's crop as template, searched over +-range_deg;
+  // empty (and unmatched_ names it) when one of them is not found.
+  std::optional<Alignment> align_goods(const cv::Mat& templ, const cv::Mat& mask, double range_deg) {
+    vision::ModelParams p;
+    p.method = to_score_method(o_.method);
+    p.angle_min_deg = -range_deg;
+    p.angle_max_deg = range_deg;
+    Alignment a;
+    a.range_deg = range_deg;
+    vision::MatchModel model = vision::MatchModel::train(templ, mask, p);
+    // The care mask must not stop the matcher finding the part in the very image it was cut
+    // from; when it does, the whole rectangle is used (and the summary says so).
+    if (!locate(model, searcher_, good_.front())) {
+      a.mask_dropped = true;
+      model = vision::MatchModel::train(templ, cv::Mat(), p);
+    }
+    for (const Located& l : good_) {
+      const auto m = locate(model, searcher_, l);
+      if (!m) {
+        unmatched_ = l.sample->name;
+        return std::nullopt;
+      }
+      a.matches.push_back(*m);
+      a.worst_score = std::min(a.worst_score, m->score);
+    }
+    return a;
   }
 
   bool set_thresholds() {
@@ -423,7 +513,11 @@ class Teacher {
     std::ostringstream o;
     const auto& r = recipe_;
     o << "template " << r.template_image.cols << "x" << r.template_image.rows << " px, angle +-"
-      << angle_range_ << " deg, size " << r.size_x_mm << " x " << r.size_y_mm << " mm +- "
+      << angle_range_ << " deg"
+      << (symmetry_ > 1 ? " (" + std::to_string(symmetry_) + "-fold symmetric, aligned over " +
+                              (aligned_range_ < 180.0 ? "one period)" : "a full turn)")
+                        : "")
+      << ", size " << r.size_x_mm << " x " << r.size_y_mm << " mm +- "
       << r.size_tolerance_mm << (dropped_px_ > 0 && !mask_dropped_ ? ", " + std::to_string(dropped_px_) + " unstable px made don't-care" : "")
       << (mask_dropped_ ? ", no care mask (the matcher did not locate the part with it)" : "")
       << "\n";
@@ -454,6 +548,9 @@ class Teacher {
   vision::MatchModel model_;
   cv::Mat golden_, mask_;
   double angle_range_ = 180.0;
+  int symmetry_ = 1;  // order of the part's rotational symmetry
+  double aligned_range_ = 180.0;  // the search range the goods were aligned with
+  std::string unmatched_;         // the good sample the alignment did not find
   bool mask_dropped_ = false;
   int dropped_px_ = 0;  // care pixels dropped as unstable across the good samples
   std::vector<cv::Mat> aligned_;  // each good sample in the template frame, CV_64F
