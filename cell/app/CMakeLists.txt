@@ -13,6 +13,8 @@ add_library(cell_app
   src/calibrate_command.cpp
   src/teach.cpp
   src/teach_command.cpp
+  src/control_channel.cpp
+  src/recipe_control.cpp
 )
 target_include_directories(cell_app PUBLIC include)
 target_link_libraries(cell_app PUBLIC cell_vision cell_tracking cell_camera cell_sim plc_io recipes

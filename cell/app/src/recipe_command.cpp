@@ -1,10 +1,12 @@
-// `cell recipe list | show NAME | check PATH | schema`: the operator's view of the recipe library.
+// `cell recipe list | show NAME | check PATH | schema`: the operator's view of the recipe library;
+// `cell recipe switch NAME|NUMBER | active --control PATH`: the running cell's recipe.
 #include <CLI/CLI.hpp>
 
 #include <iostream>
 #include <memory>
 
 #include "cell/app/commands.hpp"
+#include "cell/app/control_channel.hpp"
 #include "recipes/library.hpp"
 #include "recipes/schema.hpp"
 
@@ -15,7 +17,25 @@ struct RecipeOptions {
   std::string library = "recipes/products";
   std::string name;
   std::string path;
+  std::string which;    // switch: a recipe name or product number
+  std::string control;  // the running cell's control socket
 };
+
+// Longer than the cell takes to load a recipe and reach the next frame (its own limit is 5 s).
+constexpr int kControlAnswerTimeoutMs = 15000;
+
+// Sends one request to the running cell and prints its answer; a refusal (or no answer) exits 1.
+void ask_cell(const std::string& control, const std::string& request) {
+  std::string why;
+  const auto reply = request_control(control, request, kControlAnswerTimeoutMs, why);
+  if (!reply) {
+    std::cerr << why << "\n";
+    throw CLI::RuntimeError(2);
+  }
+  const bool refused = reply->rfind("refused", 0) == 0 || reply->rfind("error", 0) == 0;
+  (refused ? std::cerr : std::cout) << *reply << "\n";
+  if (refused) throw CLI::RuntimeError(1);
+}
 
 void print_summary(const recipes::Recipe& r) {
   std::cout << r.number << "\t" << r.name << "\t" << recipes::to_string(r.method) << "\t"
@@ -70,6 +90,15 @@ void add_recipe_command(CLI::App& cli) {
   auto* show = recipe->add_subcommand("show", "one recipe's keys as loaded (defaults filled in)");
   auto* check = recipe->add_subcommand("check", "validate a recipe folder or recipe.yaml");
   auto* schema = recipe->add_subcommand("schema", "print the table of recipe.yaml keys (Markdown)");
+  auto* switch_to = recipe->add_subcommand(
+      "switch", "switch the running cell (`cell run --control PATH`) to another recipe between parts");
+  auto* active = recipe->add_subcommand("active", "the running cell's recipe and how often it was switched");
+  switch_to->add_option("recipe", opt->which, "recipe name, or product number")->required();
+  for (auto* sub : {switch_to, active})
+    sub->add_option("--control", opt->control, "the cell's control socket (cell run --control)")->required();
+  switch_to->footer("Exit status: 0 switched, 1 refused (the old recipe keeps running), 2 no answer from the cell.");
+  switch_to->callback([opt] { ask_cell(opt->control, "switch " + opt->which); });
+  active->callback([opt] { ask_cell(opt->control, "status"); });
   for (auto* sub : {list, show})
     sub->add_option("--library", opt->library, "recipe library folder")->capture_default_str();
   show->add_option("name", opt->name, "recipe name (its folder's name)")->required();

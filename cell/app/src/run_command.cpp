@@ -77,6 +77,9 @@ void add_run_command(CLI::App& cli) {
   run->add_option("--recipes", opts->recipes_dir, "recipe library folder")->capture_default_str();
   run->add_option("--can-recipe", opts->can_recipe, "recipe for the cans")->capture_default_str();
   run->add_option("--gear-recipe", opts->gear_recipe, "recipe for the gears")->capture_default_str();
+  run->add_option("--control", opts->control_path,
+                  "serve the operator's control channel on this Unix socket (mode 0660): `cell recipe switch "
+                  "NAME|NUMBER --control PATH` and `cell recipe active --control PATH`");
   run->add_option("--db", opts->db_path, "record every verdict and the counters in this SQLite file (durable)");
   run->footer("Exit status: 0 when every part was judged right against the simulator's truth, 3 otherwise.");
   run->callback([opts] {

@@ -13,6 +13,7 @@
 #include "cell/app/cell_loop.hpp"
 #include "cell/app/event_store.hpp"
 #include "cell/app/plc_link.hpp"
+#include "cell/app/recipe_control.hpp"
 #include "recipes/library.hpp"
 #include "cell/sim/twins.hpp"
 
@@ -139,7 +140,8 @@ struct BatchResult {
 };
 
 BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_t seed, bool show,
-                      EventStore* store, PlcLink* plc, bool last_batch) {
+                      EventStore* store, PlcLink* plc, bool last_batch, RecipeSwitcher& switcher,
+                      ControlServer* control) {
   const sim::LineConfig lc = line_config(o, product, seed);
   sim::Line line(lc);
   std::unique_ptr<plc_io::Clock> clock;
@@ -158,9 +160,11 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
   const LoopConfig config = loop_config(o, lc, product);
   std::vector<PartEvent> events;
   const recipes::Recipe recipe = load_recipe_for(o, product);
-  // The verdict is on disk before anything else hears of it.
+  switcher.started(recipe);
+  // The verdict is on disk before anything else hears of it, under the recipe that judged it.
   auto sink = [&](const PartEvent& e) {
-    if (store) store->record(e, recipe.name);
+    switcher.note_verdict(e.sequence);
+    if (store) store->record(e, switcher.active_name());
     if (plc) plc->add_result(e);
     events.push_back(e);
   };
@@ -169,6 +173,7 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
   Progress progress(show, sim::to_string(product), o.parts);
   auto each_cycle = [&] {
     if (plc) plc->cycle(loop, o.speed_mm_s, true);
+    if (control) control->service(loop);
   };
   if (o.real_time) {
     run_threaded(loop, *clock, progress, each_cycle);
@@ -210,6 +215,19 @@ SimRunResult run_simulated_line(const SimRunOptions& o, bool show_progress) {
   SimRunResult result;
   std::unique_ptr<EventStore> store;
   if (!o.db_path.empty()) store = std::make_unique<EventStore>(o.db_path);
+  // One switching path for the PLC and the operator's control channel.
+  RecipeSwitcher switcher(o.recipes_dir, belt_frame_of(o));
+  std::unique_ptr<ControlServer> control;
+  if (!o.control_path.empty()) {
+    ControlConfig cc;
+    cc.socket_path = o.control_path;
+    control = std::make_unique<ControlServer>(cc, [&switcher](const std::string& request) {
+      return decide_control_request(switcher, request);
+    });
+    const auto st = control->start();
+    if (!st.ok()) throw std::runtime_error("control channel: " + st.message);
+    std::fprintf(stderr, "control: listening on %s\n", o.control_path.c_str());
+  }
   std::unique_ptr<PlcLink> plc;
   plc_io::SteadyClock plc_clock;
   if (o.modbus_port >= 0) {
@@ -219,15 +237,9 @@ SimRunResult run_simulated_line(const SimRunOptions& o, bool show_progress) {
     mc.map.plc_watchdog_ns = plc_io::ns_from_ms(o.plc_watchdog_ms);
     plc = std::make_unique<PlcLink>(mc, plc_clock);
     // The PLC selects a recipe by number from the library; the loop takes it between frames.
-    plc->on_recipe_change([&o](CellLoop& loop, int number) -> std::optional<std::string> {
-      auto r = recipes::RecipeLibrary(o.recipes_dir).load_by_number(number);
-      if (!r) return r.error().message();
-      try {
-        loop.switch_recipe(Inspector(r.value(), belt_frame_of(o)));
-      } catch (const std::exception& e) {
-        return std::string("recipe ") + std::to_string(number) + ": " + e.what();
-      }
-      return std::nullopt;
+    plc->on_recipe_change([&switcher](CellLoop& loop, int number) -> std::optional<std::string> {
+      const SwitchOutcome s = switcher.switch_to(loop, std::to_string(number), "plc");
+      return s.switched ? std::nullopt : std::optional<std::string>(s.why);
     });
     const auto st = plc->start();
     if (!st.ok()) throw std::runtime_error("modbus server: " + st.message);
@@ -235,7 +247,7 @@ SimRunResult run_simulated_line(const SimRunOptions& o, bool show_progress) {
   }
   for (std::size_t i = 0; i < products.size(); ++i) {
     BatchResult b = run_batch(o, products[i], o.seed + i, show_progress, store.get(), plc.get(),
-                              i + 1 == products.size());
+                              i + 1 == products.size(), switcher, control.get());
     result.judged.insert(result.judged.end(), b.judged.begin(), b.judged.end());
     result.tables.push_back(b.table);
   }

@@ -31,6 +31,7 @@ struct SimRunOptions {
   std::string modbus_bind = "127.0.0.1";
   double linger_s = 0.0;                // keep serving the final state this long after the run
   double plc_watchdog_ms = 0.0;         // safe state when the PLC's heartbeat stops this long; 0: off
+  std::string control_path;             // the operator's control socket (`cell recipe switch`); empty: none
   std::string recipes_dir = "recipes/products";  // the recipe library
   std::string can_recipe = "can330";             // recipe run on the cans
   std::string gear_recipe = "gear20";            // recipe run on the gears

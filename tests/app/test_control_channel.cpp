@@ -1,0 +1,186 @@
+// The control channel as a client sees it: one line in, one line out, bounded in size and time,
+// clients served one after another, and a socket only the cell's user and group may use. The
+// switch itself, through a running loop, is tested end to end (tests/e2e/test_recipe_switch.py).
+#include <doctest/doctest.h>
+
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstring>
+#include <fstream>
+#include <thread>
+
+#include "cell/app/control_channel.hpp"
+#include "cell/app/recipe_control.hpp"
+#include "recipe_fixture.hpp"
+
+using cell::app::ControlConfig;
+using cell::app::ControlDecision;
+using cell::app::ControlServer;
+using cell::app::request_control;
+using recipes_test::TempDir;
+
+namespace {
+
+// Answers every request at once with "echo: REQUEST" (no work for the cell).
+ControlDecision echo(const std::string& request) {
+  ControlDecision d;
+  d.immediate = "echo: " + request;
+  return d;
+}
+
+ControlConfig config_in(const TempDir& dir) {
+  ControlConfig c;
+  c.socket_path = (dir.path() / "cell.sock").string();
+  c.request_timeout_ms = 300;
+  c.answer_timeout_ms = 300;
+  return c;
+}
+
+std::string ask(const ControlConfig& c, const std::string& request) {
+  std::string why;
+  const auto reply = request_control(c.socket_path, request, 5000, why);
+  return reply ? *reply : "no reply: " + why;
+}
+
+// A raw client that sends `bytes` (no newline unless given) and reads what comes back.
+std::string raw_exchange(const std::string& path, const std::string& bytes) {
+  const int fd = socket(AF_UNIX, SOCK_STREAM, 0);
+  REQUIRE(fd >= 0);
+  sockaddr_un a{};
+  a.sun_family = AF_UNIX;
+  std::memcpy(a.sun_path, path.c_str(), path.size() + 1);
+  REQUIRE(connect(fd, reinterpret_cast<const sockaddr*>(&a), sizeof(a)) == 0);
+  if (!bytes.empty()) REQUIRE(send(fd, bytes.data(), bytes.size(), MSG_NOSIGNAL) > 0);
+  std::string got;
+  char buf[256];
+  for (ssize_t n; (n = recv(fd, buf, sizeof(buf), 0)) > 0;) got.append(buf, static_cast<std::size_t>(n));
+  close(fd);
+  return got;
+}
+
+}  // namespace
+
+TEST_CASE("control_socket_is_only_for_the_cells_user_and_group") {
+  TempDir dir;
+  ControlServer server(config_in(dir), echo);
+  REQUIRE(server.start().ok());
+  struct stat st {};
+  REQUIRE(lstat(config_in(dir).socket_path.c_str(), &st) == 0);
+  CHECK(S_ISSOCK(st.st_mode));
+  CHECK((st.st_mode & 0777) == 0660);
+  server.stop();
+  CHECK_FALSE(std::filesystem::exists(config_in(dir).socket_path));
+}
+
+TEST_CASE("control_clients_are_answered_one_after_another") {
+  TempDir dir;
+  ControlServer server(config_in(dir), echo);
+  REQUIRE(server.start().ok());
+  std::vector<std::thread> clients;
+  std::vector<std::string> replies(6);
+  for (std::size_t i = 0; i < replies.size(); ++i)
+    clients.emplace_back([&, i] { replies[i] = ask(config_in(dir), "status " + std::to_string(i)); });
+  for (auto& t : clients) t.join();
+  for (std::size_t i = 0; i < replies.size(); ++i) CHECK(replies[i] == "echo: status " + std::to_string(i));
+}
+
+TEST_CASE("control_refuses_a_request_longer_than_its_limit_and_keeps_serving") {
+  TempDir dir;
+  ControlServer server(config_in(dir), echo);
+  REQUIRE(server.start().ok());
+  const std::string reply = raw_exchange(config_in(dir).socket_path, std::string(10000, 'x') + "\n");
+  CHECK(reply.rfind("error: request longer than 256 bytes", 0) == 0);
+  CHECK(ask(config_in(dir), "status") == "echo: status");
+}
+
+TEST_CASE("control_drops_a_client_that_never_finishes_its_line") {
+  TempDir dir;
+  ControlServer server(config_in(dir), echo);
+  REQUIRE(server.start().ok());
+  const std::string reply = raw_exchange(config_in(dir).socket_path, "swit");  // and then silence
+  CHECK(reply.rfind("error: no complete request line within 300 ms", 0) == 0);
+  CHECK(ask(config_in(dir), "status") == "echo: status");
+}
+
+TEST_CASE("control_withdraws_work_the_cell_did_not_take_in_time") {
+  TempDir dir;
+  bool ran = false;
+  ControlServer server(config_in(dir), [&](const std::string&) {
+    ControlDecision d;
+    d.work = [&](cell::app::CellLoop&) {
+      ran = true;
+      return std::string("done");
+    };
+    return d;
+  });
+  REQUIRE(server.start().ok());
+  // Nobody calls service(): no frames, so the request is refused, not left to act on later.
+  CHECK(ask(config_in(dir), "switch gear20").rfind("refused: the cell did not take the request", 0) == 0);
+  CHECK_FALSE(ran);
+}
+
+TEST_CASE("control_replaces_a_stale_socket_but_not_a_live_one_or_a_file") {
+  TempDir dir;
+  const ControlConfig c = config_in(dir);
+  {
+    ControlServer first(c, echo);
+    REQUIRE(first.start().ok());
+    ControlServer second(c, echo);
+    const auto st = second.start();
+    CHECK_FALSE(st.ok());
+    CHECK(st.message.find("another cell is listening") != std::string::npos);
+  }
+  // A socket file left behind by a cell that died.
+  const int fd = socket(AF_UNIX, SOCK_STREAM, 0);
+  sockaddr_un a{};
+  a.sun_family = AF_UNIX;
+  std::memcpy(a.sun_path, c.socket_path.c_str(), c.socket_path.size() + 1);
+  REQUIRE(bind(fd, reinterpret_cast<const sockaddr*>(&a), sizeof(a)) == 0);
+  close(fd);
+  {
+    ControlServer after_crash(c, echo);
+    CHECK(after_crash.start().ok());
+    CHECK(ask(c, "status") == "echo: status");
+  }
+  std::ofstream(c.socket_path) << "not a socket";
+  ControlServer on_a_file(c, echo);
+  const auto st = on_a_file.start();
+  CHECK_FALSE(st.ok());
+  CHECK(st.message.find("is not a socket") != std::string::npos);
+  CHECK(std::filesystem::exists(c.socket_path));
+}
+
+TEST_CASE("control_client_says_when_no_cell_listens") {
+  TempDir dir;
+  std::string why;
+  CHECK_FALSE(request_control((dir.path() / "none.sock").string(), "status", 1000, why).has_value());
+  CHECK(why.find("cannot reach the cell") != std::string::npos);
+}
+
+TEST_CASE("recipe_switch_is_prepared_from_the_library_by_name_or_number") {
+  TempDir lib;
+  recipes_test::write_valid_recipe(lib.path(), "alpha", 11);
+  const auto broken = recipes_test::write_valid_recipe(lib.path(), "broken", 12);
+  recipes_test::replace_in_file(broken / "recipe.yaml", "min_score: 0.8", "min_score: 1.5");
+  calibration::BeltFrame frame;
+  frame.px_per_mm = 3.0;
+  const cell::app::RecipeSwitcher switcher(lib.path(), frame);
+  const auto by_name = switcher.prepare("alpha");
+  REQUIRE(by_name.inspector.has_value());
+  CHECK(by_name.inspector->recipe().number == 11);
+  const auto by_number = switcher.prepare("11");
+  REQUIRE(by_number.inspector.has_value());
+  CHECK(by_number.inspector->recipe().name == "alpha");
+  const auto unknown = switcher.prepare("nosuch");
+  CHECK_FALSE(unknown.inspector.has_value());
+  CHECK(unknown.why.find("no recipe named 'nosuch'") != std::string::npos);
+  const auto damaged = switcher.prepare("broken");
+  CHECK_FALSE(damaged.inspector.has_value());
+  CHECK(damaged.why.find("match.min_score") != std::string::npos);
+  CHECK_FALSE(switcher.prepare("99").inspector.has_value());
+  CHECK_FALSE(switcher.prepare("../broken").inspector.has_value());
+}
