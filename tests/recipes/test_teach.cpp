@@ -86,11 +86,16 @@ Table judge(const recipes::Recipe& r, const fs::path& dir) {
   return t;
 }
 
-void teach_and_judge(const std::string& product, const std::string& name, int number) {
+// Teaches from 8 good + 4 bad samples of seed `teach_seed`, judges fresh sample images (seed 2),
+// and, when `on_the_line`, runs the simulated line with the taught recipe (exit 0: 0 escapes,
+// 0 false rejects, 0 never judged).
+void teach_and_judge(const std::string& product, const std::string& name, int number, int teach_seed = 1,
+                     bool on_the_line = false) {
   TempDir tmp;
   const std::string teach_dir = (tmp.path() / "teach").string();
   const std::string eval_dir = (tmp.path() / "eval").string();
-  REQUIRE(run("samples --product " + product + " --good 8 --bad 4 --seed 1 --out " + teach_dir).status == 0);
+  REQUIRE(run("samples --product " + product + " --good 8 --bad 4 --seed " + std::to_string(teach_seed) +
+              " --out " + teach_dir).status == 0);
   const int n = eval_parts();
   const int bad = n / 4;
   REQUIRE(run("samples --product " + product + " --good " + std::to_string(n - bad) + " --bad " +
@@ -110,6 +115,12 @@ void teach_and_judge(const std::string& product, const std::string& name, int nu
             << " bad fresh parts: " << tab.escapes << " escapes, " << tab.false_rejects << " false rejects\n";
   CHECK(tab.escapes == 0);
   CHECK(tab.false_rejects == 0);
+  if (on_the_line) {
+    const Run line = run("run --product " + product + " --parts " + std::to_string(n) + " --" + product +
+                         "-recipe " + name + " --recipes " + (tmp.path() / "lib").string());
+    CAPTURE(line.out);
+    CHECK(line.status == 0);
+  }
 }
 
 // A flat washer (or a hex nut) lying on a light woven belt under uneven light: drawn here, not by
@@ -173,10 +184,13 @@ void write_drawn(const fs::path& dir, bool nut, int good, int bad, unsigned seed
 TEST_CASE("teach_from_simulated_gears_separates_fresh_parts") { teach_and_judge("gear", "gear20", 2); }
 
 // Slow (the can template is 206x349 px): runs when CELL_TEACH_EVAL_PARTS is set (200: the
-// acceptance figure).
+// acceptance figure). Seed 4's eight goods all measure the can's full length, while on the line
+// a can's shaded lids sometimes fall below the size threshold (2 mm shorter): a tolerance taken
+// from the samples' spread alone false-rejected 2 cans in 100; teach now measures how the size
+// moves with the threshold.
 TEST_CASE("teach_from_simulated_cans_separates_fresh_parts") {
   if (std::getenv("CELL_TEACH_EVAL_PARTS") == nullptr) return;
-  teach_and_judge("can", "can330", 1);
+  teach_and_judge("can", "can330", 1, 4, true);
 }
 
 void teach_and_judge_drawn(bool nut) {

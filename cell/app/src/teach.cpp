@@ -97,6 +97,36 @@ std::optional<Segment> segment_part(const cv::Mat& gray, const cv::Rect& roi) {
   return s;
 }
 
+// The part's extent in a template, as the line measures it: the largest region (closed by 5 px)
+// that differs from the border's median by more than `fraction` of the part's contrast, at
+// least 8 gray levels.
+cv::Size2d extent_px(const cv::Mat& templ, const cv::Mat& mask, double fraction) {
+  cv::Mat border_mask(templ.size(), CV_8UC1, cv::Scalar(255));
+  border_mask(cv::Rect(2, 2, templ.cols - 4, templ.rows - 4)).setTo(0);
+  const cv::Mat inside = mask.empty() ? ~border_mask : (mask > 0) & ~border_mask;
+  auto median_of = [&](const cv::Mat& where) {
+    std::vector<unsigned char> v;
+    for (int y = 0; y < templ.rows; ++y)
+      for (int x = 0; x < templ.cols; ++x)
+        if (where.at<unsigned char>(y, x)) v.push_back(templ.at<unsigned char>(y, x));
+    if (v.empty()) return 0.0;
+    std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+    return static_cast<double>(v[v.size() / 2]);
+  };
+  const double background = median_of(border_mask), part = median_of(inside);
+  cv::Mat diff;
+  cv::absdiff(templ, cv::Scalar(background), diff);
+  cv::Mat fg = diff > std::max(8.0, fraction * std::abs(part - background));
+  cv::morphologyEx(fg, fg, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, {5, 5}));
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(fg, labels, stats, centroids, 8, CV_32S);
+  int best = 0;
+  for (int i = 1; i < n; ++i)
+    if (best == 0 || stats.at<int>(i, cv::CC_STAT_AREA) > stats.at<int>(best, cv::CC_STAT_AREA)) best = i;
+  if (best == 0) return {};
+  return {static_cast<double>(stats.at<int>(best, cv::CC_STAT_WIDTH)), static_cast<double>(stats.at<int>(best, cv::CC_STAT_HEIGHT))};
+}
+
 // Resamples `image` into the template frame at the match's pose (as verify does).
 cv::Mat to_template_frame(const cv::Mat& image, const vision::Match& m, cv::Size templ, int interp) {
   const cv::Point2f tc(static_cast<float>(templ.width - 1) / 2.0f, static_cast<float>(templ.height - 1) / 2.0f);
@@ -159,6 +189,24 @@ int symmetry_order(const cv::Mat& templ, const cv::Mat& mask, cv::Point2f centre
 // Half the search range that covers one period of an n-fold symmetric part, with a degree of
 // overlap so a part lying right at the period's edge is still found.
 double half_period_deg(int order) { return order <= 1 ? 180.0 : std::min(180.0, 180.0 / order + 1.0); }
+
+// An elongated part lying near an axis of the belt (a can across it) is turned upright before it
+// is cropped, so the recipe's angle 0 is the belt's axis rather than the first sample's tilt: the
+// angle the line reports, and the sizes measured along the template's axes, are then the belt's.
+constexpr double kDeskewMaxDeg = 15.0;          // a part tilted more is not lying along an axis
+constexpr double kDeskewMinElongation = 1.2;    // long over short axis: below, no long axis to use
+
+// The turn (degrees, as cv::getRotationMatrix2D takes it) that brings the part's long axis, from
+// the second moments of its silhouette, onto the nearest image axis; 0 when there is none.
+double deskew_angle_deg(const cv::Mat& part_mask) {
+  const cv::Moments m = cv::moments(part_mask, true);
+  const double spread = std::sqrt(4.0 * m.mu11 * m.mu11 + (m.mu20 - m.mu02) * (m.mu20 - m.mu02));
+  const double major = (m.mu20 + m.mu02 + spread) / 2.0, minor = (m.mu20 + m.mu02 - spread) / 2.0;
+  if (minor <= 0.0 || std::sqrt(major / minor) < kDeskewMinElongation) return 0.0;
+  const double axis_deg = 0.5 * std::atan2(2.0 * m.mu11, m.mu20 - m.mu02) * 180.0 / CV_PI;
+  const double to_axis = axis_deg - 90.0 * std::round(axis_deg / 90.0);
+  return std::abs(to_axis) <= kDeskewMaxDeg ? to_axis : 0.0;
+}
 
 struct Located {
   const TeachSample* sample;
@@ -247,13 +295,21 @@ class Teacher {
     for (const Located& l : good_) box.width = std::max(box.width, l.seg.box.width), box.height = std::max(box.height, l.seg.box.height);
     const int margin = 4;
     const cv::Point2d c = ref.seg.centroid;
+    cv::Mat upright = ref.sample->gray, upright_mask = ref.seg.mask;
+    deskew_deg_ = deskew_angle_deg(ref.seg.mask);
+    if (deskew_deg_ != 0.0) {
+      const cv::Mat turn = cv::getRotationMatrix2D(cv::Point2f(c), deskew_deg_, 1.0);
+      cv::warpAffine(ref.sample->gray, upright, turn, upright.size(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      cv::warpAffine(ref.seg.mask, upright_mask, turn, upright.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT,
+                     cv::Scalar(0));
+    }
     cv::Rect crop(static_cast<int>(std::lround(c.x - box.width / 2.0)) - margin,
                   static_cast<int>(std::lround(c.y - box.height / 2.0)) - margin, box.width + 2 * margin,
                   box.height + 2 * margin);
     crop &= cv::Rect(0, 0, ref.sample->gray.cols, ref.sample->gray.rows);
     if (crop.width < 8 || crop.height < 8) return fail(ref.sample->name + ": the part is too small");
-    cv::Mat templ = ref.sample->gray(crop).clone();
-    cv::Mat mask = ref.seg.mask(crop).clone();
+    cv::Mat templ = upright(crop).clone();
+    cv::Mat mask = upright_mask(crop).clone();
     symmetry_ = symmetry_order(templ, mask, cv::Point2f(static_cast<float>(c.x - crop.x), static_cast<float>(c.y - crop.y)));
     // A symmetric part is aligned both over a full turn and over one period, and the one that
     // aligns the goods better is kept: a full turn can settle on mixed phases (a hex nut), while
@@ -404,7 +460,7 @@ class Teacher {
     const double floor_mm2 = o_.min_defect_area_mm2;
     // Thresholds where the goods are clean (largest region under half the minimum area) and
     // where every bad that needs it still shows a region of 1.3 times the minimum area; the defect
-    // threshold goes in the middle of the overlap.
+    // threshold goes a third of the way into the overlap.
     std::vector<double> ts, gs, bs;
     for (double t = 10.0; t <= 160.0; t += 2.0) {
       double g = 0.0, b = need_defect.empty() ? 0.0 : 1e18;
@@ -425,7 +481,9 @@ class Teacher {
       pick = lo.value_or(ts.size() - 1);
       r.defect_threshold = std::min(255.0, std::ceil(ts[pick] * 1.2 + 4.0));
     } else if (lo && hi && *hi >= *lo) {
-      pick = (*lo + *hi) / 2;
+      // A third of the way from where the goods are clean: the line's defects come weaker than
+      // the few bad samples taught (a shallow dent), and the middle of a wide range misses them.
+      pick = *lo + (*hi - *lo) / 3;
       r.defect_threshold = ts[pick];
       res_.bad_caught_up_to_gray = bs[pick];
     } else {
@@ -465,8 +523,27 @@ class Teacher {
     double dev = 0.0;
     for (std::size_t i = 0; i < xs.size(); ++i)
       dev = std::max({dev, std::abs(xs[i] - r.size_x_mm), std::abs(ys[i] - r.size_y_mm)});
-    r.size_tolerance_mm = std::round(std::max(1.0, 3.0 * dev) * 100.0) / 100.0;
+    // The spread between samples is a sample of the line's spread (hence 3x); the wobble is
+    // already an extreme (a fifth more for margin).
+    const double wobble = size_wobble_mm();
+    res_.size_wobble_mm = wobble;
+    r.size_tolerance_mm = std::round(std::max({1.0, 3.0 * dev, 1.2 * wobble}) * 100.0) / 100.0;
     return true;
+  }
+
+  // The size the line measures (vision::verify) is the part's extent where it differs from the
+  // belt by a quarter of its contrast. Where an outline fades into the belt (a can's shaded lids)
+  // that extent jumps when the contrast changes a little (another label phase, other light):
+  // eight samples may all fall on one side. The golden template is measured at thresholds a
+  // fifth below and above the quarter; returns the largest change, mm.
+  double size_wobble_mm() const {
+    const cv::Size2d at = extent_px(golden_, mask_, 0.25);
+    double worst = 0.0;
+    for (double fraction : {0.2, 0.3}) {
+      const cv::Size2d e = extent_px(golden_, mask_, fraction);
+      worst = std::max({worst, std::abs(e.width - at.width), std::abs(e.height - at.height)});
+    }
+    return worst / o_.px_per_mm;
   }
 
   // The same Inspector the line runs decides every sample.
@@ -517,8 +594,9 @@ class Teacher {
       << (symmetry_ > 1 ? " (" + std::to_string(symmetry_) + "-fold symmetric, aligned over " +
                               (aligned_range_ < 180.0 ? "one period)" : "a full turn)")
                         : "")
+      << (deskew_deg_ != 0.0 ? ", template turned upright by " + fmt2(deskew_deg_) + " deg" : "")
       << ", size " << r.size_x_mm << " x " << r.size_y_mm << " mm +- "
-      << r.size_tolerance_mm << (dropped_px_ > 0 && !mask_dropped_ ? ", " + std::to_string(dropped_px_) + " unstable px made don't-care" : "")
+      << r.size_tolerance_mm << " (wobble " << fmt2(res_.size_wobble_mm) << ")" << (dropped_px_ > 0 && !mask_dropped_ ? ", " + std::to_string(dropped_px_) + " unstable px made don't-care" : "")
       << (mask_dropped_ ? ", no care mask (the matcher did not locate the part with it)" : "")
       << "\n";
     o << "score: worst good " << fmt2(res_.worst_good_score);
@@ -549,6 +627,7 @@ class Teacher {
   cv::Mat golden_, mask_;
   double angle_range_ = 180.0;
   int symmetry_ = 1;  // order of the part's rotational symmetry
+  double deskew_deg_ = 0.0;  // the first good sample turned by this to make the template upright
   double aligned_range_ = 180.0;  // the search range the goods were aligned with
   std::string unmatched_;         // the good sample the alignment did not find
   bool mask_dropped_ = false;

@@ -4,18 +4,18 @@ name: "can330"
 number: 1
 match:
   method: ncc
-  min_score: 0.937
-  angle_min_deg: -8.76024390165463
-  angle_max_deg: 8.76024390165463
+  min_score: 0.935
+  angle_min_deg: -7.952088417367925
+  angle_max_deg: 7.952088417367925
   scale_min: 1
   scale_max: 1
   pyramid_levels: 0
 size:
-  x_mm: 66.33
-  y_mm: 114.33
-  tolerance_mm: 13.99
+  x_mm: 65.67
+  y_mm: 112.67
+  tolerance_mm: 14.01
 defect:
-  threshold: 26
+  threshold: 20
   min_area_mm2: 1
 reasons:
   no_match: true

@@ -52,6 +52,7 @@ struct TeachResult {
   double defect_ratio = 0.0;                     // the latter over the former
   std::optional<double> good_clean_from_t;       // lowest threshold where the goods are clean
   std::optional<double> bad_caught_to_t;         // highest where every bad still shows a defect
+  double size_wobble_mm = 0.0;                   // a good's size under half-pixel and noise changes
   std::string summary;                           // human-readable margins and verdicts
 };
 
