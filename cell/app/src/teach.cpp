@@ -97,6 +97,36 @@ std::optional<Segment> segment_part(const cv::Mat& gray, const cv::Rect& roi) {
   return s;
 }
 
+// The part's extent in a template, as the line measures it: the largest region (closed by 5 px)
+// that differs from the border's median by more than `fraction` of the part's contrast, at
+// least 8 gray levels.
+cv::Size2d extent_px(const cv::Mat& templ, const cv::Mat& mask, double fraction) {
+  cv::Mat border_mask(templ.size(), CV_8UC1, cv::Scalar(255));
+  border_mask(cv::Rect(2, 2, templ.cols - 4, templ.rows - 4)).setTo(0);
+  const cv::Mat inside = mask.empty() ? ~border_mask : (mask > 0) & ~border_mask;
+  auto median_of = [&](const cv::Mat& where) {
+    std::vector<unsigned char> v;
+    for (int y = 0; y < templ.rows; ++y)
+      for (int x = 0; x < templ.cols; ++x)
+        if (where.at<unsigned char>(y, x)) v.push_back(templ.at<unsigned char>(y, x));
+    if (v.empty()) return 0.0;
+    std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+    return static_cast<double>(v[v.size() / 2]);
+  };
+  const double background = median_of(border_mask), part = median_of(inside);
+  cv::Mat diff;
+  cv::absdiff(templ, cv::Scalar(background), diff);
+  cv::Mat fg = diff > std::max(8.0, fraction * std::abs(part - background));
+  cv::morphologyEx(fg, fg, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, {5, 5}));
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(fg, labels, stats, centroids, 8, CV_32S);
+  int best = 0;
+  for (int i = 1; i < n; ++i)
+    if (best == 0 || stats.at<int>(i, cv::CC_STAT_AREA) > stats.at<int>(best, cv::CC_STAT_AREA)) best = i;
+  if (best == 0) return {};
+  return {static_cast<double>(stats.at<int>(best, cv::CC_STAT_WIDTH)), static_cast<double>(stats.at<int>(best, cv::CC_STAT_HEIGHT))};
+}
+
 // Resamples `image` into the template frame at the match's pose (as verify does).
 cv::Mat to_template_frame(const cv::Mat& image, const vision::Match& m, cv::Size templ, int interp) {
   const cv::Point2f tc(static_cast<float>(templ.width - 1) / 2.0f, static_cast<float>(templ.height - 1) / 2.0f);
@@ -106,6 +136,76 @@ cv::Mat to_template_frame(const cv::Mat& image, const vision::Match& m, cv::Size
   cv::Mat out;
   cv::warpAffine(image, out, M, templ, interp | cv::WARP_INVERSE_MAP, cv::BORDER_REPLICATE);
   return out;
+}
+
+// Rotational symmetry. A part that looks like itself turned by 360/n degrees (a hex nut: n = 6,
+// a 20-tooth gear: 20) has n equally good alignments in a full turn, and a search over the whole
+// turn can settle on different ones for different samples, or on none precisely. Such a part is
+// searched over one period only: every pose of it is one of those.
+constexpr int kMaxSymmetryOrder = 36;  // a round part: searched over +-5 degrees, not a full turn
+
+// Similarity (zero-mean correlation over the care pixels both share) of the template with itself
+// turned by `angle_deg` about `centre`.
+double turned_similarity(const cv::Mat& templ, const cv::Mat& mask, cv::Point2f centre, double angle_deg) {
+  const cv::Mat M = cv::getRotationMatrix2D(centre, angle_deg, 1.0);
+  cv::Mat turned, turned_mask, a, b;
+  cv::warpAffine(templ, turned, M, templ.size(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  cv::warpAffine(mask, turned_mask, M, templ.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+  const cv::Mat both = (mask > 0) & (turned_mask > 0);
+  if (cv::countNonZero(both) < 32) return 0.0;
+  templ.convertTo(a, CV_64F);
+  turned.convertTo(b, CV_64F);
+  const double ma = cv::mean(a, both)[0], mb = cv::mean(b, both)[0];
+  a -= ma, b -= mb;
+  const cv::Mat care = both / 255;
+  cv::Mat care64;
+  care.convertTo(care64, CV_64F);
+  const double ab = cv::sum(a.mul(b).mul(care64))[0], aa = cv::sum(a.mul(a).mul(care64))[0],
+               bb = cv::sum(b.mul(b).mul(care64))[0];
+  return aa > 0 && bb > 0 ? ab / std::sqrt(aa * bb) : 0.0;
+}
+
+// The largest n <= kMaxSymmetryOrder for which the part turned by every multiple of 360/n is
+// nearer to itself than to its least similar turn: within a third of the way from the worst turn
+// to a perfect match. 1 when it has no rotational symmetry.
+int symmetry_order(const cv::Mat& templ, const cv::Mat& mask, cv::Point2f centre) {
+  const cv::Mat care = mask.empty() ? cv::Mat(templ.size(), CV_8UC1, cv::Scalar(255)) : mask;
+  std::vector<double> turned(360, 1.0);  // by whole degrees
+  double worst = 1.0;
+  for (int deg = 1; deg < 360; ++deg) {
+    turned[static_cast<std::size_t>(deg)] = turned_similarity(templ, care, centre, deg);
+    if (deg >= 5 && deg <= 355) worst = std::min(worst, turned[static_cast<std::size_t>(deg)]);
+  }
+  const double alike = std::max(0.8, 1.0 - (1.0 - worst) / 3.0);
+  for (int n = kMaxSymmetryOrder; n >= 2; --n) {
+    bool symmetric = true;
+    for (int k = 1; k < n && symmetric; ++k)
+      symmetric = turned[static_cast<std::size_t>(std::lround(360.0 * k / n)) % 360] >= alike;
+    if (symmetric) return n;
+  }
+  return 1;
+}
+
+// Half the search range that covers one period of an n-fold symmetric part, with a degree of
+// overlap so a part lying right at the period's edge is still found.
+double half_period_deg(int order) { return order <= 1 ? 180.0 : std::min(180.0, 180.0 / order + 1.0); }
+
+// An elongated part lying near an axis of the belt (a can across it) is turned upright before it
+// is cropped, so the recipe's angle 0 is the belt's axis rather than the first sample's tilt: the
+// angle the line reports, and the sizes measured along the template's axes, are then the belt's.
+constexpr double kDeskewMaxDeg = 15.0;          // a part tilted more is not lying along an axis
+constexpr double kDeskewMinElongation = 1.2;    // long over short axis: below, no long axis to use
+
+// The turn (degrees, as cv::getRotationMatrix2D takes it) that brings the part's long axis, from
+// the second moments of its silhouette, onto the nearest image axis; 0 when there is none.
+double deskew_angle_deg(const cv::Mat& part_mask) {
+  const cv::Moments m = cv::moments(part_mask, true);
+  const double spread = std::sqrt(4.0 * m.mu11 * m.mu11 + (m.mu20 - m.mu02) * (m.mu20 - m.mu02));
+  const double major = (m.mu20 + m.mu02 + spread) / 2.0, minor = (m.mu20 + m.mu02 - spread) / 2.0;
+  if (minor <= 0.0 || std::sqrt(major / minor) < kDeskewMinElongation) return 0.0;
+  const double axis_deg = 0.5 * std::atan2(2.0 * m.mu11, m.mu20 - m.mu02) * 180.0 / CV_PI;
+  const double to_axis = axis_deg - 90.0 * std::round(axis_deg / 90.0);
+  return std::abs(to_axis) <= kDeskewMaxDeg ? to_axis : 0.0;
 }
 
 struct Located {
@@ -195,32 +295,43 @@ class Teacher {
     for (const Located& l : good_) box.width = std::max(box.width, l.seg.box.width), box.height = std::max(box.height, l.seg.box.height);
     const int margin = 4;
     const cv::Point2d c = ref.seg.centroid;
+    cv::Mat upright = ref.sample->gray, upright_mask = ref.seg.mask;
+    deskew_deg_ = deskew_angle_deg(ref.seg.mask);
+    if (deskew_deg_ != 0.0) {
+      const cv::Mat turn = cv::getRotationMatrix2D(cv::Point2f(c), deskew_deg_, 1.0);
+      cv::warpAffine(ref.sample->gray, upright, turn, upright.size(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      cv::warpAffine(ref.seg.mask, upright_mask, turn, upright.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT,
+                     cv::Scalar(0));
+    }
     cv::Rect crop(static_cast<int>(std::lround(c.x - box.width / 2.0)) - margin,
                   static_cast<int>(std::lround(c.y - box.height / 2.0)) - margin, box.width + 2 * margin,
                   box.height + 2 * margin);
     crop &= cv::Rect(0, 0, ref.sample->gray.cols, ref.sample->gray.rows);
     if (crop.width < 8 || crop.height < 8) return fail(ref.sample->name + ": the part is too small");
-    cv::Mat templ = ref.sample->gray(crop).clone();
-    cv::Mat mask = ref.seg.mask(crop).clone();
-    vision::ModelParams p;
-    p.method = to_score_method(o_.method);
-    vision::MatchModel model;
+    cv::Mat templ = upright(crop).clone();
+    cv::Mat mask = upright_mask(crop).clone();
+    symmetry_ = symmetry_order(templ, mask, cv::Point2f(static_cast<float>(c.x - crop.x), static_cast<float>(c.y - crop.y)));
+    // A symmetric part is aligned both over a full turn and over one period, and the one that
+    // aligns the goods better is kept: a full turn can settle on mixed phases (a hex nut), while
+    // one period cannot follow what breaks the symmetry (a gear's shading that turns with it).
+    std::optional<Alignment> best;
     try {
-      model = vision::MatchModel::train(templ, mask, p);
-      // The care mask must not stop the matcher finding the part in the very image it was cut
-      // from; when it does, the whole rectangle is used (and the summary says so).
-      if (!locate(model, searcher_, ref)) {
-        mask_dropped_ = true;
-        model = vision::MatchModel::train(templ, cv::Mat(), p);
+      best = align_goods(templ, mask, 180.0);
+      if (symmetry_ > 1) {
+        std::optional<Alignment> period = align_goods(templ, mask, half_period_deg(symmetry_));
+        if (period && (!best || period->worst_score > best->worst_score)) best = std::move(period);
       }
     } catch (const std::exception& e) {
       return fail(std::string("a trainable template, got: ") + e.what());
     }
+    if (!best) return fail(unmatched_ + ": the part does not match the first good sample");
+    aligned_range_ = best->range_deg;
+    mask_dropped_ = best->mask_dropped;
     cv::Mat sum(templ.size(), CV_64F, cv::Scalar(0)), votes(templ.size(), CV_64F, cv::Scalar(0));
     double max_abs_angle = 0.0;
-    for (Located& l : good_) {
-      l.match = locate(model, searcher_, l);
-      if (!l.match) return fail(l.sample->name + ": the part does not match the first good sample");
+    for (std::size_t i = 0; i < good_.size(); ++i) {
+      Located& l = good_[i];
+      l.match = best->matches[i];
       max_abs_angle = std::max(max_abs_angle, std::abs(l.match->angle_deg));
       cv::Mat a, m;
       to_template_frame(l.sample->gray, *l.match, templ.size(), cv::INTER_LINEAR).convertTo(a, CV_64F);
@@ -236,10 +347,45 @@ class Teacher {
     drop_unstable_pixels();
     if (cv::countNonZero(mask_) < 32) return fail("a part mask agreed on by the good samples, got almost none");
     // Rotation range: what the good samples showed (parts that keep their orientation, like a
-    // can lying across the belt), else a full turn.
-    angle_range_ = o_.angle_range_deg ? *o_.angle_range_deg
-                   : max_abs_angle <= 15.0 ? std::max(5.0, 1.5 * max_abs_angle + 2.0) : 180.0;
+    // can lying across the belt), else a full turn, or one period of a symmetric part.
+    const double learned = max_abs_angle <= 15.0 ? std::max(5.0, 1.5 * max_abs_angle + 2.0) : 180.0;
+    angle_range_ = o_.angle_range_deg ? *o_.angle_range_deg : std::min(learned, aligned_range_);
     return true;
+  }
+
+  struct Alignment {
+    double range_deg = 180.0;
+    bool mask_dropped = false;
+    std::vector<vision::Match> matches;  // one per good sample
+    double worst_score = 1.0;
+  };
+
+  // Every good sample located with the first one's crop as template, searched over +-range_deg;
+  // empty (and unmatched_ names it) when one of them is not found.
+  std::optional<Alignment> align_goods(const cv::Mat& templ, const cv::Mat& mask, double range_deg) {
+    vision::ModelParams p;
+    p.method = to_score_method(o_.method);
+    p.angle_min_deg = -range_deg;
+    p.angle_max_deg = range_deg;
+    Alignment a;
+    a.range_deg = range_deg;
+    vision::MatchModel model = vision::MatchModel::train(templ, mask, p);
+    // The care mask must not stop the matcher finding the part in the very image it was cut
+    // from; when it does, the whole rectangle is used (and the summary says so).
+    if (!locate(model, searcher_, good_.front())) {
+      a.mask_dropped = true;
+      model = vision::MatchModel::train(templ, cv::Mat(), p);
+    }
+    for (const Located& l : good_) {
+      const auto m = locate(model, searcher_, l);
+      if (!m) {
+        unmatched_ = l.sample->name;
+        return std::nullopt;
+      }
+      a.matches.push_back(*m);
+      a.worst_score = std::min(a.worst_score, m->score);
+    }
+    return a;
   }
 
   bool set_thresholds() {
@@ -314,7 +460,7 @@ class Teacher {
     const double floor_mm2 = o_.min_defect_area_mm2;
     // Thresholds where the goods are clean (largest region under half the minimum area) and
     // where every bad that needs it still shows a region of 1.3 times the minimum area; the defect
-    // threshold goes in the middle of the overlap.
+    // threshold goes a third of the way into the overlap.
     std::vector<double> ts, gs, bs;
     for (double t = 10.0; t <= 160.0; t += 2.0) {
       double g = 0.0, b = need_defect.empty() ? 0.0 : 1e18;
@@ -335,7 +481,9 @@ class Teacher {
       pick = lo.value_or(ts.size() - 1);
       r.defect_threshold = std::min(255.0, std::ceil(ts[pick] * 1.2 + 4.0));
     } else if (lo && hi && *hi >= *lo) {
-      pick = (*lo + *hi) / 2;
+      // A third of the way from where the goods are clean: the line's defects come weaker than
+      // the few bad samples taught (a shallow dent), and the middle of a wide range misses them.
+      pick = *lo + (*hi - *lo) / 3;
       r.defect_threshold = ts[pick];
       res_.bad_caught_up_to_gray = bs[pick];
     } else {
@@ -375,8 +523,27 @@ class Teacher {
     double dev = 0.0;
     for (std::size_t i = 0; i < xs.size(); ++i)
       dev = std::max({dev, std::abs(xs[i] - r.size_x_mm), std::abs(ys[i] - r.size_y_mm)});
-    r.size_tolerance_mm = std::round(std::max(1.0, 3.0 * dev) * 100.0) / 100.0;
+    // The spread between samples is a sample of the line's spread (hence 3x); the wobble is
+    // already an extreme (a fifth more for margin).
+    const double wobble = size_wobble_mm();
+    res_.size_wobble_mm = wobble;
+    r.size_tolerance_mm = std::round(std::max({1.0, 3.0 * dev, 1.2 * wobble}) * 100.0) / 100.0;
     return true;
+  }
+
+  // The size the line measures (vision::verify) is the part's extent where it differs from the
+  // belt by a quarter of its contrast. Where an outline fades into the belt (a can's shaded lids)
+  // that extent jumps when the contrast changes a little (another label phase, other light):
+  // eight samples may all fall on one side. The golden template is measured at thresholds a
+  // fifth below and above the quarter; returns the largest change, mm.
+  double size_wobble_mm() const {
+    const cv::Size2d at = extent_px(golden_, mask_, 0.25);
+    double worst = 0.0;
+    for (double fraction : {0.2, 0.3}) {
+      const cv::Size2d e = extent_px(golden_, mask_, fraction);
+      worst = std::max({worst, std::abs(e.width - at.width), std::abs(e.height - at.height)});
+    }
+    return worst / o_.px_per_mm;
   }
 
   // The same Inspector the line runs decides every sample.
@@ -423,8 +590,13 @@ class Teacher {
     std::ostringstream o;
     const auto& r = recipe_;
     o << "template " << r.template_image.cols << "x" << r.template_image.rows << " px, angle +-"
-      << angle_range_ << " deg, size " << r.size_x_mm << " x " << r.size_y_mm << " mm +- "
-      << r.size_tolerance_mm << (dropped_px_ > 0 && !mask_dropped_ ? ", " + std::to_string(dropped_px_) + " unstable px made don't-care" : "")
+      << angle_range_ << " deg"
+      << (symmetry_ > 1 ? " (" + std::to_string(symmetry_) + "-fold symmetric, aligned over " +
+                              (aligned_range_ < 180.0 ? "one period)" : "a full turn)")
+                        : "")
+      << (deskew_deg_ != 0.0 ? ", template turned upright by " + fmt2(deskew_deg_) + " deg" : "")
+      << ", size " << r.size_x_mm << " x " << r.size_y_mm << " mm +- "
+      << r.size_tolerance_mm << " (wobble " << fmt2(res_.size_wobble_mm) << ")" << (dropped_px_ > 0 && !mask_dropped_ ? ", " + std::to_string(dropped_px_) + " unstable px made don't-care" : "")
       << (mask_dropped_ ? ", no care mask (the matcher did not locate the part with it)" : "")
       << "\n";
     o << "score: worst good " << fmt2(res_.worst_good_score);
@@ -454,6 +626,10 @@ class Teacher {
   vision::MatchModel model_;
   cv::Mat golden_, mask_;
   double angle_range_ = 180.0;
+  int symmetry_ = 1;  // order of the part's rotational symmetry
+  double deskew_deg_ = 0.0;  // the first good sample turned by this to make the template upright
+  double aligned_range_ = 180.0;  // the search range the goods were aligned with
+  std::string unmatched_;         // the good sample the alignment did not find
   bool mask_dropped_ = false;
   int dropped_px_ = 0;  // care pixels dropped as unstable across the good samples
   std::vector<cv::Mat> aligned_;  // each good sample in the template frame, CV_64F
