@@ -205,9 +205,11 @@ void ModbusServer::run() {
           if (a_silent != b_silent) return a_silent;
           return a.second.last_activity < b.second.last_activity;
         });
+        {
+          std::lock_guard lock(map_mutex_);  // counted before the close, as in expire()
+          ++l.stats.closed_full;
+        }
         close_conn(l.conns, l.epoll_fd, oldest->first);
-        std::lock_guard lock(map_mutex_);
-        ++l.stats.closed_full;
       }
       set_keepalive(fd, config_);
       Connection& c = l.conns[fd];
@@ -290,9 +292,12 @@ void ModbusServer::run() {
     std::sort(doomed.begin(), doomed.end());
     doomed.erase(std::unique(doomed.begin(), doomed.end()), doomed.end());
     for (int fd : doomed) {
+      {
+        // Counted before the close, so whoever sees the connection closed also sees it counted.
+        std::lock_guard lock(map_mutex_);
+        ++l.stats.closed_timeout;
+      }
       close_conn(l.conns, l.epoll_fd, fd);
-      std::lock_guard lock(map_mutex_);
-      ++l.stats.closed_timeout;
     }
     return wait_ms;
   };
