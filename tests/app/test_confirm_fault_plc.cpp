@@ -20,19 +20,6 @@ using plc_io::StatusBit;
 
 namespace {
 
-// A loopback port free at the time of asking (the server binds it right after).
-int free_port() {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in sa{};
-  sa.sin_family = AF_INET;
-  sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  bind(fd, reinterpret_cast<sockaddr*>(&sa), sizeof sa);
-  socklen_t len = sizeof sa;
-  getsockname(fd, reinterpret_cast<sockaddr*>(&sa), &len);
-  close(fd);
-  return ntohs(sa.sin_port);
-}
-
 struct Plc {
   modbus_t* ctx = nullptr;
   explicit Plc(int port) {

@@ -17,18 +17,6 @@ namespace reg = plc_io::reg;
 
 namespace {
 
-int free_port() {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in sa{};
-  sa.sin_family = AF_INET;
-  sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  bind(fd, reinterpret_cast<sockaddr*>(&sa), sizeof sa);
-  socklen_t len = sizeof sa;
-  getsockname(fd, reinterpret_cast<sockaddr*>(&sa), &len);
-  close(fd);
-  return ntohs(sa.sin_port);
-}
-
 // A run whose cell believes the belt runs at half its real 400 mm/s until the PLC (if
 // `plc_tells`) writes the real speed at its first poll. Returns the run and the published speeds.
 struct Outcome {

@@ -12,6 +12,8 @@ import subprocess
 import sys
 import time
 
+from e2e_checks import check, summary
+
 SKIP = 77
 COUNTERS = 30  # input registers 30..53: u32 counters, high word first (docs/modbus-register-map.md)
 NAMES = ["total", "accepts", "rejects", "no_match", "low_score", "defect", "size", "not_inspected",
@@ -19,16 +21,6 @@ NAMES = ["total", "accepts", "rejects", "no_match", "low_score", "defect", "size
 BUSY_BIT = 1 << 2
 RESET_BIT = 1 << 2
 
-passed = failed = 0
-
-
-def check(ok, what):
-    global passed, failed
-    if ok:
-        passed += 1
-    else:
-        failed += 1
-        print("FAILED:", what)
 
 
 def u32s(regs):
@@ -118,8 +110,7 @@ def main():
         if proc.poll() is None:
             proc.kill()
     watchdog_scenario(cell, ModbusTcpClient)
-    print(f"{passed} passed, {failed} failed")
-    return 0 if failed == 0 else 1
+    return summary()
 
 
 def change_recipe(client, number):

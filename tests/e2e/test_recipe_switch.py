@@ -18,19 +18,11 @@ import sys
 import tempfile
 import time
 
+from e2e_checks import check, summary
+
 PARTS = 120
 RUN = ["run", "--product", "can", "--parts", str(PARTS), "--seed", "5"]
 
-passed = failed = 0
-
-
-def check(ok, what):
-    global passed, failed
-    if ok:
-        passed += 1
-    else:
-        failed += 1
-        print("FAILED:", what)
 
 
 def ask(cell, sock, *args):
@@ -154,8 +146,7 @@ def main():
         arriving = [e for e in after if e["truth"] and e["truth"]["index"] > last_before + 3]
         wrong = [e["seq"] for e in arriving if (e["verdict"] == "accept") != (e["truth"]["defect"] == "none")]
         check(len(arriving) > 5 and not wrong, f"back on can330 the arriving cans are judged right (wrong: {wrong})")
-    print(f"{passed} passed, {failed} failed")
-    return 1 if failed else 0
+    return summary()
 
 
 if __name__ == "__main__":
