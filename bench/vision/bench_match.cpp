@@ -13,6 +13,7 @@
 #include <iostream>
 #include <numeric>
 #include <random>
+#include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -137,6 +138,17 @@ json full_turn(cv::Size frame, int runs, int baseline_angles) {
     scenes.push_back(scene_with(templ, frame, truths.back(), 100 + i));
   }
   searcher.find(model, scenes[0], SearchParams{}, out);  // warm
+  // The same searches with the plain AVX2 kernels, for CPUs without AVX-VNNI.
+  std::vector<double> avx2_times;
+  if (detail::avx2_vnni_kernels() && detail::avx2_kernels()) {
+    detail::override_best_kernels(detail::avx2_kernels());
+    for (int i = 0; i < runs; ++i) {
+      const auto t0 = Clock::now();
+      searcher.find(model, scenes[static_cast<std::size_t>(i)], SearchParams{}, out);
+      avx2_times.push_back(ms_since(t0));
+    }
+    detail::override_best_kernels(nullptr);
+  }
   for (int i = 0; i < runs; ++i) {
     const auto t0 = Clock::now();
     searcher.find(model, scenes[static_cast<std::size_t>(i)], SearchParams{}, out);
@@ -161,7 +173,10 @@ json full_turn(cv::Size frame, int runs, int baseline_angles) {
   }
   const double base = median(per_angle) * 360;
   const double med = median(times);
+  json avx2_only = avx2_times.empty() ? json() : json(median(avx2_times));
   return {{"frame", std::to_string(frame.width) + "x" + std::to_string(frame.height)},
+          {"kernels", detail::best_kernels().name},
+          {"median_ms_plain_avx2_kernels", avx2_only},
           {"template_px", 128},
           {"angle_range_deg", 360},
           {"runs", runs},
@@ -278,8 +293,35 @@ json kernels() {
   SpanTemplate st;
   make_span_template(templ, cv::Mat(), 0.0, 1.0, st);
   json out = json::object();
-  for (const Kernels* k : {&scalar_kernels(), avx2_kernels()}) {
+  // The top-level screen: one 16 px pose (the 128 px template's top level) over a 160 x 128 image.
+  SpanTemplate top_pose;
+  cv::Mat top_templ;
+  cv::resize(templ, top_templ, cv::Size(16, 16), 0, 0, cv::INTER_AREA);
+  make_span_template(top_templ, cv::Mat(), 30.0, 1.0, top_pose);
+  QuadTemplate quads;
+  make_quad_template(top_pose, top_templ.size(), quads);
+  cv::Mat top_img;
+  cv::resize(img, top_img, cv::Size(160, 128), 0, 0, cv::INTER_AREA);
+  std::vector<std::uint32_t> qr;
+  std::size_t qstride = 0;
+  build_quad_rows(top_img, qr, qstride);
+  std::vector<std::int32_t> num(4 * qstride);
+  for (const Kernels* k : {&scalar_kernels(), avx2_kernels(), avx2_vnni_kernels()}) {
     if (!k) continue;
+    const int nx = top_img.cols - top_pose.box_w + 1, ny = top_img.rows - top_pose.box_h + 1;
+    std::int64_t macs = 0;
+    const auto ts = Clock::now();
+    for (int rep = 0; rep < 20; ++rep)
+      for (int y0 = 0; y0 + 4 <= ny; y0 += 4) {
+        k->screen(quads, qr.data(), qstride, y0, nx, num.data(), qstride);
+        macs += 4 * static_cast<std::int64_t>(quads.taps.size()) * 4 * ((nx + 15) / 16 * 16);
+      }
+    const double screen_gmacs = static_cast<double>(macs) / (ms_since(ts) / 1e3) / 1e9;
+    if (num[0] == 42) std::cerr << "";
+    if (k == avx2_vnni_kernels()) {
+      out[k->name] = {{"screen_gmacs_per_s", screen_gmacs}};
+      continue;
+    }
     std::int64_t guard = 0;
     std::int64_t comparisons = 0;
     const auto t0 = Clock::now();
@@ -301,10 +343,12 @@ json kernels() {
     const double l2_s = ms_since(t1) / 1e3;
     if (guard == 42) std::cerr << "";
     out[k->name] = {{"l1_gcomparisons_per_s", static_cast<double>(comparisons) / l1_s / 1e9},
-                    {"l2_ncc_sums_gcomparisons_per_s", static_cast<double>(c2) / l2_s / 1e9}};
+                    {"l2_ncc_sums_gcomparisons_per_s", static_cast<double>(c2) / l2_s / 1e9},
+                    {"screen_gmacs_per_s", screen_gmacs}};
   }
   out["memory_read_gbytes_per_s"] = memory_read_gbps();
-  out["note"] = "one comparison reads one image byte (plus template and mask bytes from cache)";
+  out["note"] = "one comparison reads one image byte (plus template and mask bytes from cache); "
+                "screen: top-level screening multiply-adds (u8 pixel x s8 tap), 16 px pose over 160x128";
   return out;
 }
 
@@ -333,17 +377,28 @@ json memory() {
 
 int main(int argc, char** argv) {
   cv::setNumThreads(1);
-  const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  // Usage: bench_match [--quick] [SECTION...]; no section = all (sections: the JSON keys below).
+  bool quick = false;
+  std::vector<std::string> only;
+  for (int i = 1; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--quick") == 0) quick = true;
+    else only.emplace_back(argv[i]);
+  }
+  const auto wanted = [&](const std::string& key) {
+    return only.empty() || std::find(only.begin(), only.end(), key) != only.end();
+  };
   json j;
   j["bench"] = "vision.match";
   j["kernels_isa"] = detail::best_kernels().name;
   j["threads"] = 1;
-  j["full_turn_640x480"] = full_turn(cv::Size(640, 480), quick ? 5 : 21, quick ? 3 : 7);
-  j["full_turn_1280x1024"] = full_turn(cv::Size(1280, 1024), quick ? 3 : 11, quick ? 1 : 3);
-  j["translation_only_640x480"] = translation_only();
-  j["inspection_100px"] = inspection();
-  j["memory"] = memory();  // before the bandwidth test's large buffer raises the peak RSS
-  j["kernels"] = kernels();
+  j["mode"] = quick ? "quick" : "full";
+  if (wanted("full_turn_640x480")) j["full_turn_640x480"] = full_turn(cv::Size(640, 480), quick ? 5 : 21, quick ? 3 : 7);
+  if (wanted("full_turn_1280x1024"))
+    j["full_turn_1280x1024"] = full_turn(cv::Size(1280, 1024), quick ? 3 : 11, quick ? 1 : 3);
+  if (wanted("translation_only_640x480")) j["translation_only_640x480"] = translation_only();
+  if (wanted("inspection_100px")) j["inspection_100px"] = inspection();
+  if (wanted("memory")) j["memory"] = memory();  // before the bandwidth test's large buffer raises the peak RSS
+  if (wanted("kernels")) j["kernels"] = kernels();
   std::cout << j.dump(2) << "\n";
   return 0;
 }

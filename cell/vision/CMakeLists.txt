@@ -5,10 +5,13 @@ add_library(cell_vision
   src/match.cpp
   src/kernels_scalar.cpp
   src/kernels_avx2.cpp
+  src/kernels_vnni.cpp
   src/verify.cpp
 )
-# Only the AVX2 kernels are compiled for AVX2; they are entered after a run-time CPU check.
+# Only the AVX2 and AVX-VNNI kernels are compiled for those instruction sets; they are entered
+# after a run-time CPU check.
 set_source_files_properties(src/kernels_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")
+set_source_files_properties(src/kernels_vnni.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mavxvnni")
 target_include_directories(cell_vision PUBLIC include)
 target_link_libraries(cell_vision PUBLIC opencv_core opencv_imgproc)
 cell_target_defaults(cell_vision)

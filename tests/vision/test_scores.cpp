@@ -1,7 +1,9 @@
 // Score maps equal a plain nested-loop reference (double accumulators) and cv::matchTemplate.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <random>
 
 #include <opencv2/imgproc.hpp>
@@ -221,10 +223,12 @@ TEST_CASE("pyr_down equals cv::pyrDown on random sizes") {
   }
 }
 
-TEST_CASE("screening, best-map and pyramid-row kernels: AVX2 equals scalar equals the direct sum") {
+TEST_CASE("screening, best-map and pyramid-row kernels: AVX2 (and AVX-VNNI) equal scalar equal the direct sum") {
   using namespace cell::vision::detail;
   std::mt19937 rng(21);
   const Kernels* avx = avx2_kernels();
+  const Kernels* vnni = avx2_vnni_kernels();
+  if (!vnni) MESSAGE("no AVX-VNNI on this CPU; its screen is not compared");
   for (int trial = 0; trial < 20; ++trial) {
     const int tw = 8 + static_cast<int>(rng() % 30), th = 8 + static_cast<int>(rng() % 30);
     cv::setRNGSeed(trial);
@@ -232,36 +236,46 @@ TEST_CASE("screening, best-map and pyramid-row kernels: AVX2 equals scalar equal
     const cv::Mat mask = trial % 2 ? random_mask(rng, t.size()) : cv::Mat();
     SpanTemplate st;
     make_span_template(t, mask, static_cast<double>(rng() % 360), 1.0, st);
-    PairTemplate pt;
-    make_pair_template(st, t.size(), pt);
-    // Zero-sum taps: a flat window correlates to exactly 0.
+    QuadTemplate qt;
+    make_quad_template(st, t.size(), qt);
+    // Zero-sum int8 taps within the bound the kernels rely on: a flat window correlates to 0.
     long tap_sum = 0;
-    for (std::int32_t v : pt.taps) tap_sum += static_cast<std::int16_t>(v & 0xffff) + (v >> 16);
+    int tap_max = 0;
+    for (std::int32_t v : qt.taps)
+      for (int q = 0; q < 4; ++q) {
+        const int tap = static_cast<std::int8_t>(static_cast<std::uint32_t>(v) >> (8 * q));
+        tap_sum += tap;
+        tap_max = std::max(tap_max, std::abs(tap));
+      }
     CHECK(tap_sum == 0);
-    const cv::Mat img = random_image(rng, st.box_w + 20, st.box_h + 9, false);
-    const std::size_t stride = static_cast<std::size_t>(img.cols) + 16;
-    std::vector<std::int32_t> pr(stride * static_cast<std::size_t>(img.rows + 4), 0);
-    for (int y = 0; y < img.rows; ++y)
-      for (int x = 0; x < img.cols; ++x)
-        pr[static_cast<std::size_t>(y) * stride + static_cast<std::size_t>(x)] =
-            img.at<uchar>(y, x) | (x + 1 < img.cols ? img.at<uchar>(y, x + 1) << 16 : 0);
+    CHECK(tap_max <= kMaxScreenTap);
+    CHECK(tap_max >= kMaxScreenTap - 2);  // the largest deviation uses the full int8 range
+    cv::Mat img = random_image(rng, st.box_w + 20, st.box_h + 9, false);
+    // 255-heavy images stress the int16 pair sums of maddubs.
+    if (trial % 4 == 0) img.setTo(255, img > 100);
+    std::size_t stride = 0;
+    std::vector<std::uint32_t> qr;
+    build_quad_rows(img, qr, stride);
     const int nx = img.cols - st.box_w + 1;
     const std::size_t ostride = stride;
-    std::vector<std::int32_t> a(4 * ostride), b(4 * ostride);
-    scalar_kernels().screen(pt, pr.data(), stride, 1, nx, a.data(), ostride);
-    if (avx) avx->screen(pt, pr.data(), stride, 1, nx, b.data(), ostride);
+    std::vector<std::int32_t> a(4 * ostride), b(4 * ostride), c(4 * ostride);
+    scalar_kernels().screen(qt, qr.data(), stride, 1, nx, a.data(), ostride);
+    if (avx) avx->screen(qt, qr.data(), stride, 1, nx, b.data(), ostride);
+    if (vnni) vnni->screen(qt, qr.data(), stride, 1, nx, c.data(), ostride);
     CAPTURE(trial);
     for (int r = 0; r < 4 && 1 + r + st.box_h <= img.rows; ++r)
       for (int x = 0; x < nx; ++x) {
         long direct = 0;
-        for (std::size_t k = 0; k < pt.taps.size(); ++k) {
-          const int ta = static_cast<std::int16_t>(pt.taps[k] & 0xffff), tb = pt.taps[k] >> 16;
-          const int yy = 1 + r + pt.dy[k], xx = x + pt.dx[k];
-          direct += ta * img.at<uchar>(yy, xx) + (xx + 1 < img.cols ? tb * img.at<uchar>(yy, xx + 1) : 0);
-        }
+        for (std::size_t k = 0; k < qt.taps.size(); ++k)
+          for (int q = 0; q < 4; ++q) {
+            const int tap = static_cast<std::int8_t>(static_cast<std::uint32_t>(qt.taps[k]) >> (8 * q));
+            const int yy = 1 + r + qt.dy[k], xx = x + qt.dx[k] + q;
+            if (xx < img.cols) direct += tap * img.at<uchar>(yy, xx);
+          }
         const std::size_t i = static_cast<std::size_t>(r) * ostride + static_cast<std::size_t>(x);
         CHECK(a[i] == direct);
         if (avx) CHECK(b[i] == direct);
+        if (vnni) CHECK(c[i] == direct);
       }
     if (!avx) continue;
     std::vector<float> inv(static_cast<std::size_t>(nx)), best1(inv.size(), -1.0f), best2(inv.size(), -1.0f);

@@ -35,21 +35,29 @@ struct SpanTemplate {
   std::size_t bytes() const { return spans.size() * sizeof(Span) + t.size() + m.size(); }
 };
 
-// Top-level screening form of a pose: the zero-mean template 2*(T - mean T) on care pixels, as
-// horizontal pairs of int16 taps packed in an int32 (low = left pixel), for the pair-row kernel.
-struct PairTemplate {
+// Top-level screening form of a pose: the zero-mean template k * (T - mean T) on care pixels,
+// rounded to int8 with |tap| <= kMaxScreenTap and summing to exactly 0, as quads of horizontally
+// adjacent taps packed in an int32 (low byte = left pixel), for the quad-row kernel. Four taps per
+// 32-bit lane let one instruction do 32 multiply-adds (u8 image x s8 taps: _mm256_maddubs_epi16,
+// or _mm256_dpbusd_avx_epi32 with AVX-VNNI); int8 taps cost the screen < 0.1 % of its correlation.
+struct QuadTemplate {
   std::vector<std::int32_t> taps;
-  std::vector<std::int16_t> dy, dx;  // box position of each pair's left pixel
+  std::vector<std::int16_t> dy, dx;  // box position of each quad's left pixel
   double inv_norm = 0;               // 1 / sqrt(n * sum taps^2), 0 for a flat template
   int win_w = 0, win_h = 0;          // axis-aligned window approximating the footprint
   int win_x = 0, win_y = 0;          // its offset from the box's top-left
   std::size_t bytes() const { return taps.size() * 8; }
 };
+// Two products of a pixel and a tap then fit the int16 lane of _mm256_maddubs_epi16 unsaturated
+// (2 * 255 * 64 < 32767), so every kernel returns the same exact sums.
+constexpr int kMaxScreenTap = 64;
 
-// Pair rows of an image: pr[y * stride + x] = I(x, y) | I(x + 1, y) << 16 (0 past the right edge).
+// Quad rows of an image: qr[y * stride + x] = I(x, y) | I(x+1, y) << 8 | I(x+2, y) << 16 |
+// I(x+3, y) << 24 (0 past the right edge), then 4 rows of zeros; stride = cols + 16.
 // screen computes, for output rows y0..y0+3 and x in [0, nx rounded up to 16),
-// out[r * ostride + x] = sum over pairs of taps . (I(x+dx, y0+r+dy), I(x+dx+1, y0+r+dy)).
-// pr must be readable 16 columns and 4 rows past every box the outputs touch.
+// out[r * ostride + x] = sum over quads of taps . (I(x+dx+q, y0+r+dy), q = 0..3).
+// qr must be readable 16 columns and 4 rows past every box the outputs touch.
+void build_quad_rows(const cv::Mat& img8u, std::vector<std::uint32_t>& qr, std::size_t& stride);
 
 struct Sums {
   std::int64_t ti = 0, i = 0, ii = 0;  // sum m*T*I, sum m*I, sum m*I^2
@@ -60,7 +68,7 @@ struct Kernels {
   void (*sums)(const SpanTemplate&, const std::uint8_t* img, std::size_t stride, Sums& out);
   std::int64_t (*ti)(const SpanTemplate&, const std::uint8_t* img, std::size_t stride);
   std::int64_t (*sad)(const SpanTemplate&, const std::uint8_t* img, std::size_t stride);
-  void (*screen)(const PairTemplate& t, const std::int32_t* pr, std::size_t stride, int y0, int nx,
+  void (*screen)(const QuadTemplate& t, const std::uint32_t* qr, std::size_t stride, int y0, int nx,
                  std::int32_t* out, std::size_t ostride);
   // best[x] = max(best[x], num[x] * scale * inv[x]); pose[x] = p where it grew; x < n.
   void (*update_best)(const std::int32_t* num, const float* inv, float scale, int n, float* best, int* pose, int p);
@@ -75,9 +83,16 @@ inline int reflect101(int i, int n) { return i < 0 ? -i : (i >= n ? 2 * n - 2 - 
 void pyr_row_h_scalar(const std::uint8_t* src, int w, std::uint16_t* out, int dw);
 void pyr_row_v_scalar(const std::uint16_t* const rows[5], int dw, std::uint8_t* out);
 
+// The AVX-VNNI screen (kernels_vnni.cpp); call only where avx2_vnni_kernels() is not null.
+void screen_avx2_vnni(const QuadTemplate& t, const std::uint32_t* qr, std::size_t stride, int y0, int nx,
+                      std::int32_t* out, std::size_t ostride);
+
 const Kernels& scalar_kernels();
-const Kernels* avx2_kernels();  // nullptr when the CPU lacks AVX2
-const Kernels& best_kernels();  // chosen once at run time
+const Kernels* avx2_kernels();       // nullptr when the CPU lacks AVX2
+const Kernels* avx2_vnni_kernels();  // AVX2 with the AVX-VNNI screen; nullptr without AVX-VNNI
+const Kernels& best_kernels();       // the fastest the CPU runs, chosen once at run time
+// Benchmarks only: make best_kernels() return k (nullptr: back to the CPU's choice).
+void override_best_kernels(const Kernels* k);
 
 // Builds the span form of templ (CV_8UC1) with mask (CV_8UC1, 255 = care; empty = all care),
 // rotated by angle_deg and scaled by scale about its centre ((w-1)/2, (h-1)/2), bilinear.
@@ -86,7 +101,7 @@ void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_
                         SpanTemplate& out);
 
 // The screening form of a level's template at a pose (same box geometry as make_span_template).
-void make_pair_template(const SpanTemplate& pose, cv::Size level_templ_size, PairTemplate& out);
+void make_quad_template(const SpanTemplate& pose, cv::Size level_templ_size, QuadTemplate& out);
 
 // Gaussian pyramid step, equal to cv::pyrDown (5x5 binomial, reflect-101 border, rounded), but
 // into caller-owned buffers so a warm search allocates nothing.

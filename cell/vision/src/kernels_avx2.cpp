@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "kernels.hpp"
+#include "screen_quads.hpp"
 
 namespace cell::vision::detail {
 namespace {
@@ -153,40 +154,12 @@ std::int64_t sad_avx2(const SpanTemplate& t, const std::uint8_t* img, std::size_
   return hsum_epi64(acc) + tail;
 }
 
-// Register-blocked: 4 output rows x 16 outputs = 8 int32 accumulators; one broadcast tap feeds
-// 8 madds. Taps are 2*(T - mean) <= 510 and pixels <= 255, so a madd adds < 2^18 per lane and a
-// box of up to 8000 care pixels stays far below 2^31.
-void screen_avx2(const PairTemplate& t, const std::int32_t* pr, std::size_t stride, int y0, int nx,
+void screen_avx2(const QuadTemplate& t, const std::uint32_t* qr, std::size_t stride, int y0, int nx,
                  std::int32_t* out, std::size_t ostride) {
-  const std::size_t np = t.taps.size();
-  for (int x = 0; x < nx; x += 16) {
-    __m256i a00 = _mm256_setzero_si256(), a01 = a00, a10 = a00, a11 = a00, a20 = a00, a21 = a00, a30 = a00, a31 = a00;
-    for (std::size_t k = 0; k < np; ++k) {
-      const __m256i tap = _mm256_set1_epi32(t.taps[k]);
-      const std::int32_t* r0 = pr + static_cast<std::size_t>(y0 + t.dy[k]) * stride + t.dx[k] + x;
-      const std::int32_t* r1 = r0 + stride;
-      const std::int32_t* r2 = r1 + stride;
-      const std::int32_t* r3 = r2 + stride;
-      auto ld = [](const std::int32_t* p) { return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)); };
-      a00 = _mm256_add_epi32(a00, _mm256_madd_epi16(ld(r0), tap));
-      a01 = _mm256_add_epi32(a01, _mm256_madd_epi16(ld(r0 + 8), tap));
-      a10 = _mm256_add_epi32(a10, _mm256_madd_epi16(ld(r1), tap));
-      a11 = _mm256_add_epi32(a11, _mm256_madd_epi16(ld(r1 + 8), tap));
-      a20 = _mm256_add_epi32(a20, _mm256_madd_epi16(ld(r2), tap));
-      a21 = _mm256_add_epi32(a21, _mm256_madd_epi16(ld(r2 + 8), tap));
-      a30 = _mm256_add_epi32(a30, _mm256_madd_epi16(ld(r3), tap));
-      a31 = _mm256_add_epi32(a31, _mm256_madd_epi16(ld(r3 + 8), tap));
-    }
-    auto st = [](std::int32_t* p, __m256i v) { _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), v); };
-    st(out + x, a00);
-    st(out + x + 8, a01);
-    st(out + ostride + x, a10);
-    st(out + ostride + x + 8, a11);
-    st(out + 2 * ostride + x, a20);
-    st(out + 2 * ostride + x + 8, a21);
-    st(out + 3 * ostride + x, a30);
-    st(out + 3 * ostride + x + 8, a31);
-  }
+  const __m256i ones = _mm256_set1_epi16(1);
+  screen_quads(t, qr, stride, y0, nx, out, ostride, [ones](__m256i acc, __m256i pixels, __m256i taps) {
+    return _mm256_add_epi32(acc, _mm256_madd_epi16(_mm256_maddubs_epi16(pixels, taps), ones));
+  });
 }
 
 void update_best_avx2(const std::int32_t* num, const float* inv, float scale, int n, float* best, int* pose, int p) {
@@ -256,9 +229,14 @@ void pyr_row_v_avx2(const std::uint16_t* const r[5], int dw, std::uint8_t* o) {
 
 const Kernels kAvx2{&sums_avx2, &ti_avx2, &sad_avx2, &screen_avx2, &update_best_avx2,
                     &pyr_row_h_avx2, &pyr_row_v_avx2, "avx2"};
+const Kernels kAvx2Vnni{&sums_avx2, &ti_avx2, &sad_avx2, &screen_avx2_vnni, &update_best_avx2,
+                        &pyr_row_h_avx2, &pyr_row_v_avx2, "avx2+avxvnni"};
 
 }  // namespace
 
 const Kernels* avx2_kernels() { return __builtin_cpu_supports("avx2") ? &kAvx2 : nullptr; }
+const Kernels* avx2_vnni_kernels() {
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("avxvnni") ? &kAvx2Vnni : nullptr;
+}
 
 }  // namespace cell::vision::detail

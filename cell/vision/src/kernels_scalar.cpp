@@ -55,16 +55,21 @@ std::int64_t sad_scalar(const SpanTemplate& t, const std::uint8_t* img, std::siz
   return sad;
 }
 
-void screen_scalar(const PairTemplate& t, const std::int32_t* pr, std::size_t stride, int y0, int nx,
+void screen_scalar(const QuadTemplate& t, const std::uint32_t* qr, std::size_t stride, int y0, int nx,
                    std::int32_t* out, std::size_t ostride) {
   const int nx16 = (nx + 15) / 16 * 16;
   for (int r = 0; r < 4; ++r) {
     std::int32_t* o = out + static_cast<std::size_t>(r) * ostride;
     for (int x = 0; x < nx16; ++x) o[x] = 0;
     for (std::size_t k = 0; k < t.taps.size(); ++k) {
-      const std::int32_t a = static_cast<std::int16_t>(t.taps[k] & 0xffff), b = t.taps[k] >> 16;
-      const std::int32_t* row = pr + static_cast<std::size_t>(y0 + r + t.dy[k]) * stride + t.dx[k];
-      for (int x = 0; x < nx16; ++x) o[x] += a * (row[x] & 0xffff) + b * (row[x] >> 16);
+      std::int32_t tap[4];
+      for (int q = 0; q < 4; ++q) tap[q] = static_cast<std::int8_t>(static_cast<std::uint32_t>(t.taps[k]) >> (8 * q));
+      const std::uint32_t* row = qr + static_cast<std::size_t>(y0 + r + t.dy[k]) * stride + t.dx[k];
+      for (int x = 0; x < nx16; ++x) {
+        std::int32_t v = 0;
+        for (int q = 0; q < 4; ++q) v += tap[q] * static_cast<std::int32_t>((row[x] >> (8 * q)) & 0xffu);
+        o[x] += v;
+      }
     }
   }
 }
@@ -134,9 +139,32 @@ void add_row_spans(int row, const std::vector<std::uint8_t>& care, const std::ve
 
 const Kernels& scalar_kernels() { return kScalar; }
 
+namespace {
+const Kernels* g_override = nullptr;
+}
+
 const Kernels& best_kernels() {
-  static const Kernels* const chosen = avx2_kernels() ? avx2_kernels() : &kScalar;
-  return *chosen;
+  static const Kernels* const chosen =
+      avx2_vnni_kernels() ? avx2_vnni_kernels() : (avx2_kernels() ? avx2_kernels() : &kScalar);
+  return g_override ? *g_override : *chosen;
+}
+
+void override_best_kernels(const Kernels* k) { g_override = k; }
+
+void build_quad_rows(const cv::Mat& img, std::vector<std::uint32_t>& qr, std::size_t& stride) {
+  CV_Assert(img.type() == CV_8UC1);
+  stride = static_cast<std::size_t>(img.cols) + 16;
+  qr.assign(stride * static_cast<std::size_t>(img.rows + 4), 0);
+  for (int y = 0; y < img.rows; ++y) {
+    const std::uint8_t* r = img.ptr<std::uint8_t>(y);
+    std::uint32_t* o = qr.data() + static_cast<std::size_t>(y) * stride;
+    const int n = img.cols;
+    for (int x = 0; x < n; ++x) {
+      std::uint32_t v = 0;
+      for (int q = 0; q < 4 && x + q < n; ++q) v |= static_cast<std::uint32_t>(r[x + q]) << (8 * q);
+      o[x] = v;
+    }
+  }
 }
 
 void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_deg, double scale,
@@ -242,17 +270,17 @@ void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_
   out.full_box = n == static_cast<std::int64_t>(out.box_w) * out.box_h;
 }
 
-void make_pair_template(const SpanTemplate& pose, cv::Size ts, PairTemplate& out) {
+void make_quad_template(const SpanTemplate& pose, cv::Size ts, QuadTemplate& out) {
   out.taps.clear();
   out.dy.clear();
   out.dx.clear();
   const double mean = pose.n ? static_cast<double>(pose.st) / static_cast<double>(pose.n) : 0.0;
-  // Taps k * (T - mean), scaled to +-500 so low-contrast top levels keep their precision
-  // (|tap| <= 511 keeps the kernel's int32 lanes safe).
+  // Taps k * (T - mean), the largest deviation scaled to kMaxScreenTap - 1 so a low-contrast top
+  // level keeps its precision; the zero-sum nudge below moves a tap by at most 1.
   double dev = 0;
   for (std::size_t i = 0; i < pose.t.size(); ++i)
     if (pose.m[i]) dev = std::max(dev, std::abs(pose.t[i] - mean));
-  const double k = dev > 0 ? 500.0 / dev : 0.0;
+  const double k = dev > 0 ? (kMaxScreenTap - 1) / dev : 0.0;
   // Rounded taps, then nudged so they sum to exactly zero: otherwise the residual times the
   // window's mean grey level leaks into the correlation, which dominates on flat windows.
   std::vector<double> exact;
@@ -278,16 +306,16 @@ void make_pair_template(const SpanTemplate& pose, cv::Size ts, PairTemplate& out
   }
   double norm = 0;
   for (const Span& sp : pose.spans) {
-    for (int j = 0; j < sp.len; j += 2) {
-      std::int32_t v[2] = {0, 0};
-      for (int q = 0; q < 2 && j + q < sp.len; ++q) {
-        const std::size_t i = static_cast<std::size_t>(sp.off + j + q);
-        v[q] = tap[i];
-        norm += static_cast<double>(v[q]) * v[q];
+    for (int j = 0; j < sp.len; j += 4) {
+      std::uint32_t packed = 0;
+      for (int q = 0; q < 4 && j + q < sp.len; ++q) {
+        const int v = tap[static_cast<std::size_t>(sp.off + j + q)];
+        CV_DbgAssert(std::abs(v) <= kMaxScreenTap);
+        norm += static_cast<double>(v) * v;
+        packed |= (static_cast<std::uint32_t>(v) & 0xffu) << (8 * q);
       }
-      if (v[0] == 0 && v[1] == 0) continue;
-      out.taps.push_back(static_cast<std::int32_t>((static_cast<std::uint32_t>(v[0]) & 0xffffu) |
-                                                   (static_cast<std::uint32_t>(v[1]) << 16)));
+      if (packed == 0) continue;
+      out.taps.push_back(static_cast<std::int32_t>(packed));
       out.dy.push_back(static_cast<std::int16_t>(sp.dy));
       out.dx.push_back(static_cast<std::int16_t>(sp.dx + j));
     }

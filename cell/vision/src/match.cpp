@@ -32,7 +32,7 @@ struct Level {
   bool full_turn = false;
   std::vector<double> angles, scales;
   std::vector<SpanTemplate> poses;  // index = angle_index * scales.size() + scale_index
-  std::vector<PairTemplate> screens;  // top level only: the screening form of each pose
+  std::vector<QuadTemplate> screens;  // top level only: the screening form of each pose
   bool angle_blind = false;           // top level only: see kTopAngleBlindNcc
   int max_box = 0;                  // largest pose box side
 };
@@ -68,7 +68,8 @@ struct SearchScratch {
   std::vector<std::uint16_t> pyr_rows;
   std::vector<std::int64_t> integ, integ2;  // top level window sums
   int integ_w = 0;
-  std::vector<std::int32_t> pair_rows, num;  // top level pair rows, screening numerators
+  std::vector<std::uint32_t> quad_rows;  // top level quad rows
+  std::vector<std::int32_t> num;         // screening numerators
   std::deque<WindowStats> windows;  // 1 / window sd per window shape (deque: stable references)
   std::size_t windows_used = 0;
   cv::Mat best, best_pose;
@@ -87,7 +88,7 @@ namespace {
 using detail::Candidate;
 using detail::Level;
 using detail::ModelData;
-using detail::PairTemplate;
+using detail::QuadTemplate;
 using detail::PosePeak;
 using detail::WindowStats;
 using detail::SearchScratch;
@@ -481,20 +482,8 @@ const WindowStats& window_stats(SearchScratch& s, const cv::Mat& img, int w, int
   return ws;
 }
 
-// Pair rows of the top level image, padded so the screening kernel may read past the edges.
-void build_pair_rows(const cv::Mat& img, SearchScratch& s, std::size_t& stride) {
-  stride = static_cast<std::size_t>(img.cols) + 16;
-  s.pair_rows.assign(stride * static_cast<std::size_t>(img.rows + 4), 0);
-  for (int y = 0; y < img.rows; ++y) {
-    const std::uint8_t* r = img.ptr<std::uint8_t>(y);
-    std::int32_t* o = s.pair_rows.data() + static_cast<std::size_t>(y) * stride;
-    for (int x = 0; x < img.cols; ++x)
-      o[x] = static_cast<std::int32_t>(r[x] | (x + 1 < img.cols ? r[x + 1] << 16 : 0));
-  }
-}
-
 // Screening at the top level: for every pose and position, an NCC whose numerator is exact (the
-// zero-mean template against the image, pair-row kernel) and whose window variance comes from the
+// zero-mean template against the image, quad-row kernel) and whose window variance comes from the
 // axis-aligned window approximating the pose's footprint (integral images). The best pose per centre
 // pixel is kept.
 void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
@@ -506,7 +495,7 @@ void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
   s.best_pose.create(img.rows, img.cols, CV_32S);
   build_integrals(img, s);
   std::size_t stride = 0;
-  build_pair_rows(img, s, stride);
+  detail::build_quad_rows(img, s.quad_rows, stride);
   s.windows_used = 0;
   const std::size_t ostride = static_cast<std::size_t>(img.cols) + 16;
   s.num.resize(4 * ostride);
@@ -516,7 +505,7 @@ void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
       break;
     }
     const SpanTemplate& t = lv.poses[p];
-    const PairTemplate& pt = lv.screens[p];
+    const QuadTemplate& pt = lv.screens[p];
     const int nx = img.cols - t.box_w + 1, ny = img.rows - t.box_h + 1;
     if (nx <= 0 || ny <= 0 || pt.inv_norm == 0) continue;
     const WindowStats& ws = window_stats(s, img, pt.win_w, pt.win_h);
@@ -525,7 +514,7 @@ void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
     const int yhi = std::min(ny - 1, static_cast<int>(std::floor(centre_roi.y + centre_roi.height)) - cyi);
     const float inv_norm = static_cast<float>(pt.inv_norm);
     for (int y0 = ylo; y0 <= yhi; y0 += 4) {
-      s.k->screen(pt, s.pair_rows.data(), stride, y0, nx, s.num.data(), ostride);
+      s.k->screen(pt, s.quad_rows.data(), stride, y0, nx, s.num.data(), ostride);
       for (int r = 0; r < 4 && y0 + r <= yhi; ++r) {
         const int y = y0 + r;
         const std::int32_t* num = s.num.data() + static_cast<std::size_t>(r) * ostride;
@@ -715,7 +704,7 @@ MatchModel MatchModel::train(const cv::Mat& templ8u, const cv::Mat& mask8u, cons
                     self_similarity(top.templ, top.mask, 2 * top.angle_step) > kTopAngleBlindNcc;
   top.screens.resize(top.poses.size());
   for (std::size_t p = 0; p < top.poses.size(); ++p) {
-    detail::make_pair_template(top.poses[p], top.templ.size(), top.screens[p]);
+    detail::make_quad_template(top.poses[p], top.templ.size(), top.screens[p]);
     md->bytes += top.screens[p].bytes();
   }
   md->bytes += md->templ.total() * 2;
