@@ -100,6 +100,22 @@ cv::Mat scene_with(const cv::Mat& templ, cv::Size size, const Truth& t, int seed
   return scene;
 }
 
+// The box of the part's footprint in the scene (the care mask placed at the pose): what the
+// detector reports for a whole part.
+cv::Rect part_box(const cv::Mat& mask, cv::Size size, const Truth& t) {
+  const cv::Point2d c((mask.cols - 1) / 2.0, (mask.rows - 1) / 2.0);
+  cv::Mat a = cv::getRotationMatrix2D(c, t.angle, 1.0);
+  a.at<double>(0, 2) += t.x - c.x;
+  a.at<double>(1, 2) += t.y - c.y;
+  cv::Mat placed;
+  cv::warpAffine(mask, placed, a, size, cv::INTER_NEAREST);
+  return cv::boundingRect(placed);
+}
+
+// The cell locates a part with a relaxed minimum score (inspector.cpp: min(recipe, 0.3)) so a
+// damaged part is reported as low_score rather than no_match.
+constexpr double kCellMinScore = 0.3;
+
 double angle_err(double a, double b) {
   double d = std::fmod(a - b, 360.0);
   if (d > 180) d -= 360;
@@ -226,8 +242,9 @@ json translation_only() {
           {"opencv_centre", {cv_centre.x, cv_centre.y}}};
 }
 
-// One ~100 px part in a 640x480 frame: the detector's blob gives its centre to a few px, so the
-// search covers centres within +-12 px of the blob centroid at any angle, then verify.
+// One ~100 px part in a 640x480 frame, searched as the cell searches it: the window is
+// search_window() of the part's box (what the detector reports: the box of its footprint), any
+// angle, the cell's relaxed minimum score, one match; then verify.
 json inspection() {
   cv::Mat templ(100, 100, CV_8UC1, cv::Scalar(60));
   cv::Mat mask(100, 100, CV_8UC1, cv::Scalar(0));
@@ -237,9 +254,10 @@ json inspection() {
   const MatchModel model = MatchModel::train(templ, mask, ModelParams{});
   const Truth t{321.3, 240.6, 77.0};
   const cv::Mat scene = scene_with(templ, cv::Size(640, 480), t, 9);
+  const cv::Rect blob = part_box(mask, scene.size(), t);
   SearchParams sp;
-  const cv::Point blob(static_cast<int>(t.x) + 5, static_cast<int>(t.y) - 4);  // an off-centre centroid
-  sp.roi = cv::Rect(blob.x - 12, blob.y - 12, 25, 25);
+  sp.roi = search_window(blob, model.template_size(), scene.size());
+  sp.min_score = kCellMinScore;
   Searcher searcher;
   std::vector<Match> out;
   searcher.find(model, scene, sp, out);
@@ -252,23 +270,29 @@ json inspection() {
     if (!out.empty()) defects += verify(model, scene, out[0], VerifyParams{}).defects.size();
     total_ms.push_back(ms_since(t0));
   }
-  // Baseline: one masked cv::matchTemplate over the same ROI at the right angle only.
+  // Baseline: one masked cv::matchTemplate over the same window at the right angle only.
+  const cv::Rect region = cv::Rect(sp.roi.x - 50, sp.roi.y - 50, sp.roi.width + 100, sp.roi.height + 100) &
+                          cv::Rect(0, 0, scene.cols, scene.rows);
   cv::Mat r;
   std::vector<double> base;
   for (int i = 0; i < 5; ++i) {
     const auto t0 = Clock::now();
-    cv::matchTemplate(scene(cv::Rect(sp.roi.x - 50, sp.roi.y - 50, 125, 125)), templ, r, cv::TM_CCOEFF_NORMED, mask);
+    cv::matchTemplate(scene(region), templ, r, cv::TM_CCOEFF_NORMED, mask);
     base.push_back(ms_since(t0));
   }
   return {{"part_px", 100},
-          {"roi_px", 25},
+          {"blob_px", {blob.x, blob.y, blob.width, blob.height}},
+          {"window_px", {sp.roi.x, sp.roi.y, sp.roi.width, sp.roi.height}},
+          {"window", "search_window(blob): the blob grown by a quarter of the template on each side, as the cell"},
+          {"min_score", sp.min_score},
           {"position_error_px", out.empty() ? -1.0 : std::hypot(out[0].center_px.x - t.x, out[0].center_px.y - t.y)},
+          {"angle_error_deg", out.empty() ? -1.0 : angle_err(out[0].angle_deg, t.angle)},
           {"angle_range_deg", 360},
           {"locate_median_ms", median(locate_ms)},
           {"locate_and_verify_median_ms", median(total_ms)},
           {"found", !out.empty()},
           {"defects_on_good_part", defects},
-          {"baseline", "one masked cv::matchTemplate TM_CCOEFF_NORMED over the ROI, one angle"},
+          {"baseline", "one masked cv::matchTemplate TM_CCOEFF_NORMED over the window, one angle"},
           {"baseline_ms", median(base)}};
 }
 

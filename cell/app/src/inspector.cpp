@@ -19,15 +19,6 @@ vision::MatchModel train(const recipes::Recipe& r) {
   return vision::MatchModel::train(r.template_image, r.template_mask, p);
 }
 
-// The search window: the blob grown by a quarter of the template, so a part whose blob is cut
-// short (a short shot, a dark label) is still searched whole.
-cv::Rect search_roi(const cv::Rect& blob, cv::Size templ, cv::Size image) {
-  const int mx = templ.width / 4 + 2;
-  const int my = templ.height / 4 + 2;
-  cv::Rect roi(blob.x - mx, blob.y - my, blob.width + 2 * mx, blob.height + 2 * my);
-  return roi & cv::Rect(0, 0, image.width, image.height);
-}
-
 // The part's convex outline in the template, relative to the template centre. Where the part ends
 // is read from the template image itself (the level of its border, which is belt, against the
 // level inside), so the reject arm aims at the part's real edge whatever point of the part the
@@ -100,7 +91,7 @@ Inspection Inspector::inspect(const cv::Mat& image, const cv::Rect& blob_px) {
   Inspection in;
   vision::SearchParams sp;
   // The part's centre lies inside its blob; search a little wider for a cut-short blob.
-  sp.roi = search_roi(blob_px, model_.template_size(), image.size());
+  sp.roi = vision::search_window(blob_px, model_.template_size(), image.size());
   // Candidates well below the recipe's score are still located, so a damaged part is reported
   // as low_score (with its position) rather than no_match.
   sp.min_score = std::min(recipe_.min_score, 0.3);

@@ -43,6 +43,7 @@ struct SpanTemplate {
 struct QuadTemplate {
   std::vector<std::int32_t> taps;
   std::vector<std::int16_t> dy, dx;  // box position of each quad's left pixel
+  std::int64_t care = 0;             // care pixels screened (n)
   double inv_norm = 0;               // 1 / sqrt(n * sum taps^2), 0 for a flat template
   int win_w = 0, win_h = 0;          // axis-aligned window approximating the footprint
   int win_x = 0, win_y = 0;          // its offset from the box's top-left
@@ -100,8 +101,11 @@ void override_best_kernels(const Kernels* k);
 void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_deg, double scale,
                         SpanTemplate& out);
 
-// The screening form of a level's template at a pose (same box geometry as make_span_template).
-void make_quad_template(const SpanTemplate& pose, cv::Size level_templ_size, QuadTemplate& out);
+// The screening form of a level's template at a pose (same box geometry as make_span_template),
+// over the care pixels of every keep_every-th quad of each row (1 = all; a sparser screen costs
+// less where the search window is small enough to afford fewer pixels, see match.cpp).
+void make_quad_template(const SpanTemplate& pose, cv::Size level_templ_size, QuadTemplate& out,
+                        int keep_every = 1);
 
 // Gaussian pyramid step, equal to cv::pyrDown (5x5 binomial, reflect-101 border, rounded), but
 // into caller-owned buffers so a warm search allocates nothing.

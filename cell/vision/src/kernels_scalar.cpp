@@ -270,23 +270,40 @@ void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_
   out.full_box = n == static_cast<std::int64_t>(out.box_w) * out.box_h;
 }
 
-void make_quad_template(const SpanTemplate& pose, cv::Size ts, QuadTemplate& out) {
+void make_quad_template(const SpanTemplate& pose, cv::Size ts, QuadTemplate& out, int keep_every) {
   out.taps.clear();
   out.dy.clear();
   out.dx.clear();
-  const double mean = pose.n ? static_cast<double>(pose.st) / static_cast<double>(pose.n) : 0.0;
+  // The care pixels screened: those of every keep_every-th quad of a row, staggered by row so the
+  // kept quads spread evenly over the footprint.
+  std::vector<std::uint8_t> used(pose.t.size(), 0);
+  int row = -1, quad_in_row = 0;
+  for (const Span& sp : pose.spans) {
+    if (sp.dy != row) row = sp.dy, quad_in_row = 0;
+    for (int j = 0; j < sp.len; j += 4, ++quad_in_row) {
+      if ((quad_in_row + row) % keep_every != 0) continue;
+      for (int q = 0; q < 4 && j + q < sp.len; ++q) {
+        const std::size_t i = static_cast<std::size_t>(sp.off + j + q);
+        used[i] = pose.m[i] ? 1 : 0;
+      }
+    }
+  }
+  std::int64_t n = 0, sum = 0;
+  for (std::size_t i = 0; i < used.size(); ++i)
+    if (used[i]) ++n, sum += pose.t[i];
+  const double mean = n ? static_cast<double>(sum) / static_cast<double>(n) : 0.0;
   // Taps k * (T - mean), the largest deviation scaled to kMaxScreenTap - 1 so a low-contrast top
   // level keeps its precision; the zero-sum nudge below moves a tap by at most 1.
   double dev = 0;
   for (std::size_t i = 0; i < pose.t.size(); ++i)
-    if (pose.m[i]) dev = std::max(dev, std::abs(pose.t[i] - mean));
+    if (used[i]) dev = std::max(dev, std::abs(pose.t[i] - mean));
   const double k = dev > 0 ? (kMaxScreenTap - 1) / dev : 0.0;
   // Rounded taps, then nudged so they sum to exactly zero: otherwise the residual times the
   // window's mean grey level leaks into the correlation, which dominates on flat windows.
   std::vector<double> exact;
   std::vector<int> tap;
   for (std::size_t i = 0; i < pose.t.size(); ++i) {
-    const double e = pose.m[i] ? k * (pose.t[i] - mean) : 0.0;
+    const double e = used[i] ? k * (pose.t[i] - mean) : 0.0;
     exact.push_back(e);
     tap.push_back(static_cast<int>(std::lround(e)));
   }
@@ -297,7 +314,7 @@ void make_quad_template(const SpanTemplate& pose, cv::Size ts, QuadTemplate& out
     std::size_t best = 0;
     double worst = -1e300;
     for (std::size_t i = 0; i < tap.size(); ++i) {
-      if (!pose.m[i]) continue;
+      if (!used[i]) continue;
       const double err = (tap[i] - exact[i]) * (residual > 0 ? 1.0 : -1.0);
       if (err > worst) worst = err, best = i;
     }
@@ -320,7 +337,8 @@ void make_quad_template(const SpanTemplate& pose, cv::Size ts, QuadTemplate& out
       out.dx.push_back(static_cast<std::int16_t>(sp.dx + j));
     }
   }
-  out.inv_norm = norm > 0 ? 1.0 / std::sqrt(norm * static_cast<double>(pose.n)) : 0.0;
+  out.care = n;
+  out.inv_norm = norm > 0 ? 1.0 / std::sqrt(norm * static_cast<double>(n)) : 0.0;
   // Window: the template's own box (scaled), turned by 90 degrees when the pose is nearer to that.
   const double rad = pose.angle_deg * std::numbers::pi / 180.0;
   const bool turned = std::abs(std::sin(rad)) > std::abs(std::cos(rad));

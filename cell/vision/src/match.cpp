@@ -10,6 +10,7 @@
 //   3. At full resolution the peak is fitted by parabolas in x, y (per pose) and in angle/scale
 //      (over the per-pose peaks); matches are then suppressed by rotated-box overlap.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <deque>
 #include <limits>
@@ -32,7 +33,10 @@ struct Level {
   bool full_turn = false;
   std::vector<double> angles, scales;
   std::vector<SpanTemplate> poses;  // index = angle_index * scales.size() + scale_index
-  std::vector<QuadTemplate> screens;  // top level only: the screening form of each pose
+  // Top level only: the screening form of each pose, [d][pose] over every (1 << d)-th
+  // quad (d < kScreenDensities), and the mean care pixels a pose screens at each d.
+  std::vector<std::vector<QuadTemplate>> screens;
+  std::vector<double> screen_care;
   bool angle_blind = false;           // top level only: see kTopAngleBlindNcc
   int max_box = 0;                  // largest pose box side
 };
@@ -74,7 +78,10 @@ struct SearchScratch {
   std::size_t windows_used = 0;
   cv::Mat best, best_pose;
   std::vector<Candidate> top;
-  std::vector<Match> found;
+  std::vector<Match> found, kept;
+  // The score a candidate must still be able to beat: min_score until max_matches distinct matches
+  // are found, then the weakest of them (see raise_bar).
+  double bar = 0;
   std::vector<PosePeak> peaks;
   SearchStats stats;
   SearchParams params;
@@ -97,6 +104,15 @@ using detail::Sums;
 
 constexpr double kRelaxPerLevel = 0.9;
 constexpr int kTopTexturedSide = 16;
+// The top-level scan may screen a sparse subset of each pose's pixels (every 2nd or 4th quad of
+// a row: half or a quarter of the cost) when that still tells the part from chance: the largest
+// correlation chance gives over the scan's P positions x A poses with N screened pixels is about
+// sqrt(2 ln(P A) / N), and must stay below kMaxScanNoise, well under the ~0.7 a true match
+// scores at the top. (128 px template, 16 px top: a whole 640x480 frame 0.31 with every pixel,
+// 0.43 with half; 1280x1024 0.33 / 0.46. A 100 px part in its inspection window, 25 px top:
+// 0.26 / 0.37 / 0.53.) An 8 px top over 640x480, 0.57, misses parts.
+constexpr double kMaxScanNoise = 0.45;
+constexpr int kScreenDensities = 3;
 constexpr double kMaxFullResStepDeg = 1.0;
 // A top level whose template still correlates above this with itself turned by two angle steps is
 // angle-blind (a gear whose teeth blur away looks round there): its best angle is noise, so each
@@ -108,6 +124,10 @@ constexpr double kSeedSpacingSteps = 3.0;
 // textured part the highest top-level maximum can sit a pixel or two off while the true one
 // next to it is lower; both are refined and the final overlap test merges them.
 constexpr double kTopDuplicateRadius = 2.5;
+// A match's screening score at the top is 0.6..0.8 of its final score (the top level's self-
+// similarity under half-pixel and half-step misalignment). Once max_matches matches are found, a
+// candidate whose top score is below this share of the weakest cannot beat it and is not refined.
+constexpr double kTopShareOfFinal = 0.5;
 
 double deg2rad(double d) { return d * std::numbers::pi / 180.0; }
 
@@ -317,32 +337,60 @@ void log_parabola(double a, double b, double c, double& off, double& value) {
   parabola(a, b, c, off, value);
 }
 
+// Scores of one pose around a start position, each position scored once (the radius scan and the
+// climb's overlapping 3x3 neighbourhoods share them). Positions beyond the grid are scored afresh.
+class PoseScores {
+ public:
+  PoseScores(const Scorer& sc, int l, const SpanTemplate& t, int x0, int y0) : sc_(sc), l_(l), t_(t), x0_(x0), y0_(y0) {
+    v_.fill(kUnscored);
+  }
+  double at(int x, int y) {
+    const int i = x - x0_ + kHalf, j = y - y0_ + kHalf;
+    if (i < 0 || j < 0 || i >= kSide || j >= kSide) return sc_.at(l_, t_, x, y);
+    double& v = v_[static_cast<std::size_t>(j * kSide + i)];
+    if (v == kUnscored) v = sc_.at(l_, t_, x, y);
+    return v;
+  }
+
+ private:
+  static constexpr int kHalf = 9;  // radius 2 + 6 climb steps + 1 neighbour
+  static constexpr int kSide = 2 * kHalf + 1;
+  static constexpr double kUnscored = -10;
+  const Scorer& sc_;
+  int l_;
+  const SpanTemplate& t_;
+  int x0_, y0_;
+  std::array<double, kSide * kSide> v_;
+};
+
 // Best position of one pose near the box top-left (x, y): hill climb on 3x3 neighbourhoods.
 PosePeak climb(const Scorer& sc, int l, const SpanTemplate& t, int pose, int x, int y, int radius) {
   PosePeak pk;
   pk.pose = pose;
+  PoseScores scores(sc, l, t, x, y);
   int cx = x, cy = y;
   if (radius > 1) {
     double best = -3;
     for (int dy = -radius; dy <= radius; ++dy)
       for (int dx = -radius; dx <= radius; ++dx) {
-        const double v = sc.at(l, t, x + dx, y + dy);
+        const double v = scores.at(x + dx, y + dy);
         if (v > best) best = v, cx = x + dx, cy = y + dy;
       }
   }
-  double g[3][3];
   for (int it = 0; it < 6; ++it) {
-    int bi = 1, bj = 1;
+    int bx = cx, by = cy;
     for (int dy = -1; dy <= 1; ++dy)
-      for (int dx = -1; dx <= 1; ++dx) {
-        g[dy + 1][dx + 1] = sc.at(l, t, cx + dx, cy + dy);
-        if (g[dy + 1][dx + 1] > g[bi][bj]) bi = dy + 1, bj = dx + 1;
-      }
-    if (g[1][1] <= -2) return pk;
-    if (bi == 1 && bj == 1) break;
-    cx += bj - 1;
-    cy += bi - 1;
+      for (int dx = -1; dx <= 1; ++dx)
+        if (scores.at(cx + dx, cy + dy) > scores.at(bx, by)) bx = cx + dx, by = cy + dy;
+    if (scores.at(cx, cy) <= -2) return pk;
+    if (bx == cx && by == cy) break;
+    cx = bx;
+    cy = by;
   }
+  double g[3][3];
+  for (int dy = -1; dy <= 1; ++dy)
+    for (int dx = -1; dx <= 1; ++dx) g[dy + 1][dx + 1] = scores.at(cx + dx, cy + dy);
+  if (g[1][1] <= -2) return pk;
   pk.bx = cx;
   pk.by = cy;
   pk.score = g[1][1];
@@ -410,7 +458,7 @@ bool refine_level(const Scorer& sc, int l, Candidate& c, cv::Point2d centre, int
     if (!moved) break;
   }
   const PosePeak* best = score_pose(best_a, best_s);
-  if (!best || !best->valid() || best->score < threshold_at(sc.s.params.min_score, l)) return false;
+  if (!best || !best->valid() || best->score < threshold_at(sc.s.bar, l)) return false;
 
   // Sub-step angle and scale from parabolas through the neighbouring poses' peaks.
   double angle = lv.angles[static_cast<std::size_t>(best_a)];
@@ -486,7 +534,7 @@ const WindowStats& window_stats(SearchScratch& s, const cv::Mat& img, int w, int
 // zero-mean template against the image, quad-row kernel) and whose window variance comes from the
 // axis-aligned window approximating the pose's footprint (integral images). The best pose per centre
 // pixel is kept.
-void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
+void scan_top(const Scorer& sc, int L, int density, const cv::Rect2d& centre_roi) {
   const Level& lv = sc.md.levels[static_cast<std::size_t>(L)];
   SearchScratch& s = sc.s;
   const cv::Mat& img = s.pyr[static_cast<std::size_t>(L)];
@@ -505,7 +553,7 @@ void scan_top(const Scorer& sc, int L, const cv::Rect2d& centre_roi) {
       break;
     }
     const SpanTemplate& t = lv.poses[p];
-    const QuadTemplate& pt = lv.screens[p];
+    const QuadTemplate& pt = lv.screens[static_cast<std::size_t>(density)][p];
     const int nx = img.cols - t.box_w + 1, ny = img.rows - t.box_h + 1;
     if (nx <= 0 || ny <= 0 || pt.inv_norm == 0) continue;
     const WindowStats& ws = window_stats(s, img, pt.win_w, pt.win_h);
@@ -586,6 +634,32 @@ void add_angle_seeds(const Level& top, const ModelParams& p, SearchScratch& s) {
 
 // ---- overlap ----------------------------------------------------------------------------------
 
+double overlap(const Match& a, const Match& b, cv::Size ts);
+
+// Greedy non-maximum suppression of `found` (sorted by score on return) into `out`, at most n.
+void suppress(std::vector<Match>& found, const SearchParams& params, cv::Size ts, std::size_t n,
+              std::vector<Match>& out) {
+  out.clear();
+  std::sort(found.begin(), found.end(), [](const Match& a, const Match& b) { return a.score > b.score; });
+  for (const Match& m : found) {
+    if (out.size() >= n) break;
+    bool suppressed = false;
+    for (const Match& o : out) suppressed = suppressed || overlap(m, o, ts) > params.max_overlap;
+    if (!suppressed) out.push_back(m);
+  }
+}
+
+// Once max_matches distinct matches are found, a further candidate matters only if it can beat the
+// weakest of them: its refinement is then held to that score (relaxed per level like min_score),
+// so candidates that cannot win drop out at the first level below the top instead of being
+// refined at full resolution.
+void raise_bar(SearchScratch& s, cv::Size ts) {
+  const std::size_t n = static_cast<std::size_t>(std::max(1, s.params.max_matches));
+  if (s.found.size() < n) return;
+  suppress(s.found, s.params, ts, n, s.kept);
+  if (s.kept.size() == n) s.bar = std::max(s.bar, s.kept.back().score);
+}
+
 struct Quad {
   double x[4], y[4];
 };
@@ -651,6 +725,43 @@ double overlap(const Match& a, const Match& b, cv::Size ts) {
   return ua > 0 ? ia / ua : 0.0;
 }
 
+// Screening forms and the angle-blind test of the top level.
+void prepare_scan_level(Level& lv, const ModelParams& params, std::size_t& bytes) {
+  lv.angle_blind = params.angle_max_deg > params.angle_min_deg &&
+                   self_similarity(lv.templ, lv.mask, 2 * lv.angle_step) > kTopAngleBlindNcc;
+  lv.screens.assign(kScreenDensities, {});
+  lv.screen_care.assign(kScreenDensities, 0.0);
+  for (int d = 0; d < kScreenDensities; ++d) {
+    std::vector<QuadTemplate>& screens = lv.screens[static_cast<std::size_t>(d)];
+    screens.resize(lv.poses.size());
+    std::int64_t care = 0;
+    for (std::size_t p = 0; p < lv.poses.size(); ++p) {
+      detail::make_quad_template(lv.poses[p], lv.templ.size(), screens[p], 1 << d);
+      bytes += screens[p].bytes();
+      care += screens[p].care;
+    }
+    lv.screen_care[static_cast<std::size_t>(d)] = static_cast<double>(care) / static_cast<double>(lv.poses.size());
+  }
+}
+
+// The largest correlation chance gives a scan of level l at density d over centres in roi
+// (full-resolution px).
+double scan_noise(const Level& lv, int l, int d, const cv::Rect& roi) {
+  const double f = std::ldexp(1.0, -l);
+  const double positions = (roi.width * f + 1) * (roi.height * f + 1);
+  const double poses = static_cast<double>(lv.poses.size());
+  const double care = std::max(1.0, lv.screen_care[static_cast<std::size_t>(d)]);
+  return std::sqrt(2.0 * std::log(std::max(2.0, positions * poses)) / care);
+}
+
+// The sparsest screen of the top level L whose chance correlation over centres in roi stays below
+// kMaxScanNoise (the full screen is used whatever its figure).
+int screen_density(const Level& top, int L, const cv::Rect& roi) {
+  int d = 0;
+  while (d + 1 < kScreenDensities && scan_noise(top, L, d + 1, roi) <= kMaxScanNoise) ++d;
+  return d;
+}
+
 }  // namespace
 
 // ---- MatchModel ---------------------------------------------------------------------------------
@@ -699,14 +810,7 @@ MatchModel MatchModel::train(const cv::Mat& templ8u, const cv::Mat& mask8u, cons
     md->bytes += t.total() * 2;
     md->levels.push_back(std::move(lv));
   }
-  Level& top = md->levels.back();
-  top.angle_blind = params.angle_max_deg > params.angle_min_deg &&
-                    self_similarity(top.templ, top.mask, 2 * top.angle_step) > kTopAngleBlindNcc;
-  top.screens.resize(top.poses.size());
-  for (std::size_t p = 0; p < top.poses.size(); ++p) {
-    detail::make_quad_template(top.poses[p], top.templ.size(), top.screens[p]);
-    md->bytes += top.screens[p].bytes();
-  }
+  prepare_scan_level(md->levels.back(), params, md->bytes);
   md->bytes += md->templ.total() * 2;
   MatchModel model;
   model.data_ = std::move(md);
@@ -721,6 +825,13 @@ const cv::Mat& MatchModel::templ() const { return data_->templ; }
 const cv::Mat& MatchModel::mask() const { return data_->mask; }
 
 // ---- Searcher -----------------------------------------------------------------------------------
+
+cv::Rect search_window(const cv::Rect& blob, cv::Size templ, cv::Size image) {
+  const int mx = templ.width / 4 + 2;
+  const int my = templ.height / 4 + 2;
+  const cv::Rect roi(blob.x - mx, blob.y - my, blob.width + 2 * mx, blob.height + 2 * my);
+  return roi & cv::Rect(0, 0, image.width, image.height);
+}
 
 Searcher::Searcher() : s_(std::make_unique<detail::SearchScratch>()) {}
 Searcher::~Searcher() = default;
@@ -744,12 +855,14 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
   if (model.empty() || image8u.empty()) return;
   CV_Assert(image8u.type() == CV_8UC1);
   const ModelData& md = model.data();
-  const int L = static_cast<int>(md.levels.size()) - 1;
 
   // Searched region: the ROI grown by the largest pose box so parts centred near its edge fit.
   const cv::Rect full(0, 0, image8u.cols, image8u.rows);
   const cv::Rect roi = params.roi.area() > 0 ? (params.roi & full) : full;
   if (roi.area() == 0) return;
+  const int L = static_cast<int>(md.levels.size()) - 1;
+  const int density = screen_density(md.levels.back(), L, roi);
+  s.stats.screen_density = density;
   const int grow = md.levels[0].max_box / 2 + 2;
   const cv::Rect region = cv::Rect(roi.x - grow, roi.y - grow, roi.width + 2 * grow, roi.height + 2 * grow) & full;
 
@@ -762,17 +875,19 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
   const double f = std::ldexp(1.0, -L);
   const cv::Rect2d centre_roi((roi.x - region.x) * f - 1, (roi.y - region.y) * f - 1, roi.width * f + 2, roi.height * f + 2);
   Scorer sc{md, s};
-  scan_top(sc, L, centre_roi);
+  scan_top(sc, L, density, centre_roi);
 
-  if (top.angle_blind && md.levels.size() > 1) add_angle_seeds(top, md.params, s);
+  if (top.angle_blind && L > 0) add_angle_seeds(top, md.params, s);
 
   s.found.clear();
+  s.bar = params.min_score;
   const cv::Size ts = md.templ.size();
   for (const Candidate& top_c : s.top) {
     if (sc.budget_spent()) {
       s.stats.budget_exhausted = true;
       break;
     }
+    if (top_c.score < kTopShareOfFinal * s.bar) continue;
     Candidate c = top_c;
     bool alive = true;
     for (int l = L - 1; l >= 0 && alive; --l) alive = refine_level(sc, l, c, predict_centre(md, l, c), l == L - 1 ? 2 : 1);
@@ -788,14 +903,9 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
                                                               static_cast<int>(std::lround(m.center_px.y)))))
       continue;
     s.found.push_back(m);
+    raise_bar(s, ts);
   }
-  std::sort(s.found.begin(), s.found.end(), [](const Match& a, const Match& b) { return a.score > b.score; });
-  for (const Match& m : s.found) {
-    if (static_cast<int>(out.size()) >= std::max(1, params.max_matches)) break;
-    bool suppressed = false;
-    for (const Match& o : out) suppressed = suppressed || overlap(m, o, ts) > params.max_overlap;
-    if (!suppressed) out.push_back(m);
-  }
+  suppress(s.found, params, ts, static_cast<std::size_t>(std::max(1, params.max_matches)), out);
 }
 
 // ---- score maps ---------------------------------------------------------------------------------

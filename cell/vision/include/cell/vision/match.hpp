@@ -107,6 +107,11 @@ struct SearchParams {
   std::int64_t work_budget = 0;
 };
 
+// The window of centres to search for a part whose detector blob is `blob` (image px): the blob
+// grown by a quarter of the template (+2 px) on each side, clipped to the image, so a part whose
+// blob is cut short (a short shot, a dark label) is still searched whole. For SearchParams::roi.
+cv::Rect search_window(const cv::Rect& blob, cv::Size templ, cv::Size image);
+
 struct Match {
   cv::Point2d center_px;  // template centre in the image, subpixel
   double angle_deg = 0;   // rotation template -> image, refined (subpixel)
@@ -117,6 +122,7 @@ struct Match {
 struct SearchStats {
   std::int64_t work = 0;          // template-pixel comparisons spent
   int top_candidates = 0;         // candidates kept at the top pyramid level
+  int screen_density = 0;         // the top-level screen used every (1 << this)-th quad of pixels
   bool budget_exhausted = false;
 };
 
