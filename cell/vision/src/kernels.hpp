@@ -55,7 +55,7 @@ constexpr int kMaxScreenTap = 64;
 
 // Quad rows of an image: qr[y * stride + x] = I(x, y) | I(x+1, y) << 8 | I(x+2, y) << 16 |
 // I(x+3, y) << 24 (0 past the right edge), then 4 rows of zeros; stride = cols + 16.
-// screen computes, for output rows y0..y0+3 and x in [0, nx rounded up to 16),
+// screen computes, for output rows y0..y0+3 and x in [0, nx) (and possibly on to nx rounded up to 16),
 // out[r * ostride + x] = sum over quads of taps . (I(x+dx+q, y0+r+dy), q = 0..3).
 // qr must be readable 16 columns and 4 rows past every box the outputs touch.
 void build_quad_rows(const cv::Mat& img8u, std::vector<std::uint32_t>& qr, std::size_t& stride);

@@ -128,6 +128,9 @@ constexpr double kTopDuplicateRadius = 2.5;
 // similarity under half-pixel and half-step misalignment). Once max_matches matches are found, a
 // candidate whose top score is below this share of the weakest cannot beat it and is not refined.
 constexpr double kTopShareOfFinal = 0.5;
+// On a level below the top, a match's pose nearest to the predicted angle (up to half a step of
+// that level plus half a top step away) still scores over half of its peak there.
+constexpr double kAbandonShare = 0.5;
 
 double deg2rad(double d) { return d * std::numbers::pi / 180.0; }
 
@@ -433,6 +436,11 @@ bool refine_level(const Scorer& sc, int l, Candidate& c, cv::Point2d centre, int
     peaks.push_back(climb(sc, l, t, p, bx, by, radius));
     return &peaks.back();
   };
+  const double threshold = threshold_at(sc.s.bar, l);
+  // A candidate whose nearest pose scores under kAbandonShare of the threshold will not climb to
+  // it on the neighbouring poses: spare their climbs.
+  const PosePeak* nearest = score_pose(a0, s0);
+  if (nearest && nearest->valid() && nearest->score < kAbandonShare * threshold) return false;
   // The three nearest angles (x three scales), extended while the best sits on the edge.
   int best_a = a0, best_s = s0;
   double best_peak = -3;
@@ -458,7 +466,7 @@ bool refine_level(const Scorer& sc, int l, Candidate& c, cv::Point2d centre, int
     if (!moved) break;
   }
   const PosePeak* best = score_pose(best_a, best_s);
-  if (!best || !best->valid() || best->score < threshold_at(sc.s.bar, l)) return false;
+  if (!best || !best->valid() || best->score < threshold) return false;
 
   // Sub-step angle and scale from parabolas through the neighbouring poses' peaks.
   double angle = lv.angles[static_cast<std::size_t>(best_a)];
@@ -880,6 +888,7 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
   if (top.angle_blind && L > 0) add_angle_seeds(top, md.params, s);
 
   s.found.clear();
+  s.peaks.reserve(64);  // refine_level keeps pointers into it while it grows
   s.bar = params.min_score;
   const cv::Size ts = md.templ.size();
   for (const Candidate& top_c : s.top) {

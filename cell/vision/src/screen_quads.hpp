@@ -17,7 +17,8 @@ template <class Dot4>
 inline void screen_quads(const QuadTemplate& t, const std::uint32_t* qr, std::size_t stride, int y0, int nx,
                          std::int32_t* out, std::size_t ostride, Dot4 dot4) {
   const std::size_t nq = t.taps.size();
-  for (int x = 0; x < nx; x += 16) {
+  int x = 0;
+  for (; x + 8 < nx; x += 16) {
     __m256i a00 = _mm256_setzero_si256(), a01 = a00, a10 = a00, a11 = a00, a20 = a00, a21 = a00, a30 = a00, a31 = a00;
     for (std::size_t k = 0; k < nq; ++k) {
       const __m256i tap = _mm256_set1_epi32(t.taps[k]);
@@ -44,6 +45,24 @@ inline void screen_quads(const QuadTemplate& t, const std::uint32_t* qr, std::si
     st(out + 2 * ostride + x + 8, a21);
     st(out + 3 * ostride + x, a30);
     st(out + 3 * ostride + x + 8, a31);
+  }
+  // A last column of at most 8 outputs (a narrow window's scan): half the work of a full step.
+  if (x < nx) {
+    __m256i a0 = _mm256_setzero_si256(), a1 = a0, a2 = a0, a3 = a0;
+    for (std::size_t k = 0; k < nq; ++k) {
+      const __m256i tap = _mm256_set1_epi32(t.taps[k]);
+      const std::uint32_t* r0 = qr + static_cast<std::size_t>(y0 + t.dy[k]) * stride + t.dx[k] + x;
+      auto ld = [](const std::uint32_t* p) { return _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)); };
+      a0 = dot4(a0, ld(r0), tap);
+      a1 = dot4(a1, ld(r0 + stride), tap);
+      a2 = dot4(a2, ld(r0 + 2 * stride), tap);
+      a3 = dot4(a3, ld(r0 + 3 * stride), tap);
+    }
+    auto st = [](std::int32_t* p, __m256i v) { _mm256_storeu_si256(reinterpret_cast<__m256i*>(p), v); };
+    st(out + x, a0);
+    st(out + ostride + x, a1);
+    st(out + 2 * ostride + x, a2);
+    st(out + 3 * ostride + x, a3);
   }
 }
 

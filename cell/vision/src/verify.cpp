@@ -2,6 +2,7 @@
 #include "cell/vision/verify.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
@@ -114,45 +115,77 @@ cv::Rect image_box(const cv::Matx23d& fwd, const cv::Rect& r) {
   return {ix0, iy0, ix1 - ix0, iy1 - iy0};
 }
 
+// Box of the largest 8-connected group of set pixels (ties: the lowest label); empty when none.
+// Labels, then one pass for areas and boxes: OpenCV's labelling with statistics costs ten times
+// the labelling alone on a 100 px part.
+cv::Rect largest_component_box(const cv::Mat& fg) {
+  cv::Mat labels;
+  const int n = cv::connectedComponents(fg, labels, 8, CV_32S);
+  if (n <= 1) return {};
+  std::vector<int> area(static_cast<std::size_t>(n), 0), x0(area.size(), fg.cols), y0(area.size(), fg.rows),
+      x1(area.size(), -1), y1(area.size(), -1);
+  for (int y = 0; y < labels.rows; ++y) {
+    const int* r = labels.ptr<int>(y);
+    for (int x = 0; x < labels.cols; ++x) {
+      const auto i = static_cast<std::size_t>(r[x]);
+      if (i == 0) continue;
+      ++area[i];
+      x0[i] = std::min(x0[i], x);
+      x1[i] = std::max(x1[i], x);
+      y0[i] = std::min(y0[i], y);
+      y1[i] = std::max(y1[i], y);
+    }
+  }
+  std::size_t best = 1;
+  for (std::size_t i = 2; i < area.size(); ++i)
+    if (area[i] > area[best]) best = i;
+  return {x0[best], y0[best], x1[best] - x0[best] + 1, y1[best] - y0[best] + 1};
+}
+
 // Extent of the part along the template axes: the largest blob of the aligned image that differs
 // from the background by more than a quarter of the part's contrast. The background level is read
 // on the template's border, which a taught template keeps as background (or, where the care mask
 // covers the border, the level the mask excludes). A global Otsu split is not used: a printed part
 // (a can's dark label print) would be cut through the print, not at its outline.
+// Median grey level of a histogram holding n > 0 pixels.
+double histogram_median(const std::array<int, 256>& h, int n) {
+  int seen = 0;
+  for (int v = 0; v < 256; ++v)
+    if ((seen += h[static_cast<std::size_t>(v)]) > n / 2) return v;
+  return 255;
+}
+
 void measure_size(const MatchModel& model, const Aligned& a, double scale, Verification& out) {
   const cv::Mat& mask = model.mask();
-  std::vector<float> border, inside;
+  // Medians from histograms: no per-pixel storage.
+  std::array<int, 256> border{}, inside{};
+  int n_border = 0, n_inside = 0;
   for (int y = 0; y < a.part.rows; ++y) {
+    const std::uint8_t* pr = a.part.ptr<std::uint8_t>(y);
+    const std::uint8_t* mr = mask.ptr<std::uint8_t>(y);
+    const bool edge_row = y < 2 || y >= a.part.rows - 2;
     for (int x = 0; x < a.part.cols; ++x) {
-      const bool edge = x < 2 || y < 2 || x >= a.part.cols - 2 || y >= a.part.rows - 2;
-      const float v = a.part.at<std::uint8_t>(y, x);
-      if (edge) {
-        border.push_back(v);
-      } else if (mask.at<std::uint8_t>(y, x)) {
-        inside.push_back(v);
+      if (edge_row || x < 2 || x >= a.part.cols - 2) {
+        ++border[pr[x]];
+        ++n_border;
+      } else if (mr[x]) {
+        ++inside[pr[x]];
+        ++n_inside;
       }
     }
   }
-  if (border.empty() || inside.empty()) return;
-  auto median = [](std::vector<float>& v) {
-    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
-    return static_cast<double>(v[v.size() / 2]);
-  };
-  const double background = median(border);
-  const double part = median(inside);
+  if (n_border == 0 || n_inside == 0) return;
+  const double background = histogram_median(border, n_border);
+  const double part = histogram_median(inside, n_inside);
   const double step = std::max(8.0, 0.25 * std::abs(part - background));
   cv::Mat diff;
   cv::absdiff(a.part, cv::Scalar(background), diff);
   cv::Mat fg = diff > step;
   cv::morphologyEx(fg, fg, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
-  cv::Mat labels, stats, centroids;
-  const int n = cv::connectedComponentsWithStats(fg, labels, stats, centroids, 8, CV_32S);
-  int best = -1;
-  for (int i = 1; i < n; ++i)
-    if (best < 0 || stats.at<int>(i, cv::CC_STAT_AREA) > stats.at<int>(best, cv::CC_STAT_AREA)) best = i;
-  if (best < 0) return;
-  out.size_along_px = stats.at<int>(best, cv::CC_STAT_WIDTH) * scale;
-  out.size_across_px = stats.at<int>(best, cv::CC_STAT_HEIGHT) * scale;
+  const cv::Rect box = largest_component_box(fg);
+  if (box.empty()) return;
+  out.size_along_px = box.width * scale;
+  out.size_across_px = box.height * scale;
 }
 
 }  // namespace
