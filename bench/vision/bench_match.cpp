@@ -2,6 +2,7 @@
 // Baselines are measured in the same run: cv::matchTemplate (TM_CCOEFF_NORMED) for search,
 // a plain memory read for kernel throughput.
 #include <sys/resource.h>
+#include <time.h>
 
 #include <algorithm>
 #include <atomic>
@@ -54,13 +55,32 @@ void* memalign(std::size_t align, std::size_t n) { note(); return __libc_memalig
 }
 
 using namespace cell::vision;
-using Clock = std::chrono::steady_clock;
+// Timings are the calling thread's CPU time: the benchmark is single-threaded and shares its
+// cores with other work, whose time slices must not count. The headline figures also carry the
+// wall-clock median of the same runs.
+struct Clock {
+  using duration = std::chrono::nanoseconds;
+  using rep = duration::rep;
+  using period = duration::period;
+  using time_point = std::chrono::time_point<Clock>;
+  static constexpr bool is_steady = true;
+  static time_point now() {
+    timespec ts{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return time_point(duration(static_cast<rep>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec));
+  }
+};
+using Wall = std::chrono::steady_clock;
 using nlohmann::json;
 
 namespace {
 
 double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+double wall_ms_since(Wall::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Wall::now() - t0).count();
 }
 
 double median(std::vector<double> v) {
@@ -165,10 +185,13 @@ json full_turn(cv::Size frame, int runs, int baseline_angles) {
     }
     detail::override_best_kernels(nullptr);
   }
+  std::vector<double> wall_times;
   for (int i = 0; i < runs; ++i) {
+    const auto w0 = Wall::now();
     const auto t0 = Clock::now();
     searcher.find(model, scenes[static_cast<std::size_t>(i)], SearchParams{}, out);
     times.push_back(ms_since(t0));
+    wall_times.push_back(wall_ms_since(w0));
     const Truth& t = truths[static_cast<std::size_t>(i)];
     if (out.empty()) {
       ++misses;
@@ -197,6 +220,7 @@ json full_turn(cv::Size frame, int runs, int baseline_angles) {
           {"angle_range_deg", 360},
           {"runs", runs},
           {"median_ms", med},
+          {"median_wall_ms", median(wall_times)},
           {"max_ms", *std::max_element(times.begin(), times.end())},
           {"baseline", "cv::matchTemplate TM_CCOEFF_NORMED per 1-degree step, rotated template"},
           {"baseline_ms_per_angle", median(per_angle)},
@@ -256,19 +280,21 @@ json inspection() {
   const cv::Mat scene = scene_with(templ, cv::Size(640, 480), t, 9);
   const cv::Rect blob = part_box(mask, scene.size(), t);
   SearchParams sp;
-  sp.roi = search_window(blob, model.template_size(), scene.size());
+  sp.roi = search_window(blob, model, scene.size());
   sp.min_score = kCellMinScore;
   Searcher searcher;
   std::vector<Match> out;
   searcher.find(model, scene, sp, out);
-  std::vector<double> locate_ms, total_ms;
+  std::vector<double> locate_ms, total_ms, total_wall_ms;
   std::size_t defects = 0;
-  for (int i = 0; i < 50; ++i) {
+  for (int i = 0; i < 200; ++i) {
+    const auto w0 = Wall::now();
     const auto t0 = Clock::now();
     searcher.find(model, scene, sp, out);
     locate_ms.push_back(ms_since(t0));
     if (!out.empty()) defects += verify(model, scene, out[0], VerifyParams{}).defects.size();
     total_ms.push_back(ms_since(t0));
+    total_wall_ms.push_back(wall_ms_since(w0));
   }
   // Baseline: one masked cv::matchTemplate over the same window at the right angle only.
   const cv::Rect region = cv::Rect(sp.roi.x - 50, sp.roi.y - 50, sp.roi.width + 100, sp.roi.height + 100) &
@@ -283,13 +309,15 @@ json inspection() {
   return {{"part_px", 100},
           {"blob_px", {blob.x, blob.y, blob.width, blob.height}},
           {"window_px", {sp.roi.x, sp.roi.y, sp.roi.width, sp.roi.height}},
-          {"window", "search_window(blob): the blob grown by a quarter of the template on each side, as the cell"},
+          {"window", "search_window(blob), as the cell: the blob grown by a quarter of the template, narrowed to "
+                     "the centres whose template box reaches every side of the blob"},
           {"min_score", sp.min_score},
           {"position_error_px", out.empty() ? -1.0 : std::hypot(out[0].center_px.x - t.x, out[0].center_px.y - t.y)},
           {"angle_error_deg", out.empty() ? -1.0 : angle_err(out[0].angle_deg, t.angle)},
           {"angle_range_deg", 360},
           {"locate_median_ms", median(locate_ms)},
           {"locate_and_verify_median_ms", median(total_ms)},
+          {"locate_and_verify_median_wall_ms", median(total_wall_ms)},
           {"found", !out.empty()},
           {"defects_on_good_part", defects},
           {"baseline", "one masked cv::matchTemplate TM_CCOEFF_NORMED over the window, one angle"},
@@ -391,7 +419,16 @@ json memory() {
   g_counting = false;
   rusage ru{};
   getrusage(RUSAGE_SELF, &ru);
+  // Model sizes over a full turn for the sizes the issue names (textured square templates),
+  // trained after the peak resident memory was read.
+  json sizes = json::object();
+  for (int px : {100, 128, 200}) {
+    const MatchModel m = MatchModel::train(texture(px, px, 20 + px, 2.0), cv::Mat(), ModelParams{});
+    sizes[std::to_string(px) + "px"] = m.memory_bytes();
+  }
+
   return {{"model_bytes_128px_full_turn", model.memory_bytes()},
+          {"model_bytes_full_turn", sizes},
           {"model_limit_bytes", 32u << 20},
           {"allocations_in_10_warm_searches", g_allocs.load()},
           {"peak_rss_bytes", static_cast<long>(ru.ru_maxrss) * 1024}};
@@ -415,6 +452,7 @@ int main(int argc, char** argv) {
   j["bench"] = "vision.match";
   j["kernels_isa"] = detail::best_kernels().name;
   j["threads"] = 1;
+  j["clock"] = "thread CPU time (CLOCK_THREAD_CPUTIME_ID); *_wall_ms: steady_clock over the same runs";
   j["mode"] = quick ? "quick" : "full";
   if (wanted("full_turn_640x480")) j["full_turn_640x480"] = full_turn(cv::Size(640, 480), quick ? 5 : 21, quick ? 3 : 7);
   if (wanted("full_turn_1280x1024"))

@@ -273,3 +273,33 @@ TEST_CASE("frames smaller than the template, empty ROIs and empty models find no
   REQUIRE(found.size() == 1);
   CHECK(std::hypot(found[0].center_px.x - 131.5, found[0].center_px.y - 131.5) < 0.05);
 }
+
+TEST_CASE("search_window: a whole part's blob pins the centre; a cut-short or merged blob keeps it wide") {
+  const cv::Mat templ = texture(100, 100, 41);
+  const MatchModel model = MatchModel::train(templ, cv::Mat(), ModelParams{});
+  const cv::Size image(640, 480);
+  // A whole part: its 100 px box turned 30 degrees spans ~137 px; its centre is the blob's.
+  const cv::Rect whole(252, 172, 137, 137);
+  const cv::Rect w = search_window(whole, model, image);
+  const cv::Rect grown(whole.x - 27, whole.y - 27, whole.width + 54, whole.height + 54);
+  CHECK(w.contains(cv::Point(320, 240)));
+  CHECK((w & grown) == w);                 // never wider than the grown blob
+  CHECK(w.width < grown.width / 2);        // and far narrower for a whole part
+  // Every window centre keeps the template's box (half-diagonal 71 px + 12 px slack) over every
+  // side of the blob.
+  CHECK(w.x + w.width - 1 - whole.x <= 83);
+  CHECK(whole.x + whole.width - 1 - w.x <= 83);
+  // Cut short: only the left 40 px of a part seen; its centre lies up to ~50 px right of the blob.
+  const cv::Rect cut(300, 190, 40, 100);
+  const cv::Rect wc = search_window(cut, model, image);
+  CHECK(wc.contains(cv::Point(350, 240)));
+  CHECK(wc.width > w.width);
+  // Two touching parts in one blob (wider than any part): the grown blob, not an empty window.
+  const cv::Rect merged(100, 200, 300, 100);
+  const cv::Rect wm = search_window(merged, model, image);
+  CHECK(wm.x == merged.x - 27);
+  CHECK(wm.width == merged.width + 54);
+  CHECK(wm.height < merged.height + 54);   // the other axis is still one part high
+  // Clipped to the image.
+  CHECK(search_window(cv::Rect(0, 0, 60, 60), model, image).x == 0);
+}

@@ -91,7 +91,7 @@ Inspection Inspector::inspect(const cv::Mat& image, const cv::Rect& blob_px) {
   Inspection in;
   vision::SearchParams sp;
   // The part's centre lies inside its blob; search a little wider for a cut-short blob.
-  sp.roi = vision::search_window(blob_px, model_.template_size(), image.size());
+  sp.roi = vision::search_window(blob_px, model_, image.size());
   // Candidates well below the recipe's score are still located, so a damaged part is reported
   // as low_score (with its position) rather than no_match.
   sp.min_score = std::min(recipe_.min_score, 0.3);

@@ -2,11 +2,13 @@
 //
 // Search outline (see match.hpp for the scores):
 //   1. Top pyramid level: every pose (angle x scale on that level's grid, angle step atan(2/size))
-//      is scored at every position; the best pose per centre pixel forms a map whose local maxima
-//      above a relaxed threshold (min_score * 0.9^level) are the candidates.
+//      is screened at every position (int8 quad kernels; a sparse screen where chance allows,
+//      see kMaxScanNoise); the best pose per centre pixel forms a map whose local maxima above a
+//      relaxed threshold (min_score * 0.9^level) are the candidates.
 //   2. Each candidate is refined level by level, depth first: its centre doubles, the three
 //      nearest poses of the finer grid are scored around it with a hill climb, and it is dropped
-//      when it falls below that level's threshold.
+//      when it falls below that level's threshold - min_score relaxed, or, once max_matches
+//      matches are found, the weakest of them relaxed (the "bar").
 //   3. At full resolution the peak is fitted by parabolas in x, y (per pose) and in angle/scale
 //      (over the per-pose peaks); matches are then suppressed by rotated-box overlap.
 #include <algorithm>
@@ -124,10 +126,6 @@ constexpr double kSeedSpacingSteps = 3.0;
 // textured part the highest top-level maximum can sit a pixel or two off while the true one
 // next to it is lower; both are refined and the final overlap test merges them.
 constexpr double kTopDuplicateRadius = 2.5;
-// A match's screening score at the top is 0.6..0.8 of its final score (the top level's self-
-// similarity under half-pixel and half-step misalignment). Once max_matches matches are found, a
-// candidate whose top score is below this share of the weakest cannot beat it and is not refined.
-constexpr double kTopShareOfFinal = 0.5;
 // On a level below the top, a match's pose nearest to the predicted angle (up to half a step of
 // that level plus half a top step away) still scores over half of its peak there.
 constexpr double kAbandonShare = 0.5;
@@ -566,19 +564,25 @@ void scan_top(const Scorer& sc, int L, int density, const cv::Rect2d& centre_roi
     if (nx <= 0 || ny <= 0 || pt.inv_norm == 0) continue;
     const WindowStats& ws = window_stats(s, img, pt.win_w, pt.win_h);
     const int cxi = static_cast<int>(std::floor(t.cx)), cyi = static_cast<int>(std::floor(t.cy));
+    // Only box positions whose centre lies in the centre ROI (the region around it holds the boxes).
     const int ylo = std::max(0, static_cast<int>(std::ceil(centre_roi.y)) - cyi);
     const int yhi = std::min(ny - 1, static_cast<int>(std::floor(centre_roi.y + centre_roi.height)) - cyi);
+    const int xlo = std::max(0, static_cast<int>(std::ceil(centre_roi.x)) - cxi);
+    const int xhi = std::min(nx - 1, static_cast<int>(std::floor(centre_roi.x + centre_roi.width)) - cxi);
+    const int n = xhi - xlo + 1;
+    if (n <= 0) continue;
     const float inv_norm = static_cast<float>(pt.inv_norm);
     for (int y0 = ylo; y0 <= yhi; y0 += 4) {
-      s.k->screen(pt, s.quad_rows.data(), stride, y0, nx, s.num.data(), ostride);
+      s.k->screen(pt, s.quad_rows.data() + xlo, stride, y0, n, s.num.data(), ostride);
       for (int r = 0; r < 4 && y0 + r <= yhi; ++r) {
         const int y = y0 + r;
         const std::int32_t* num = s.num.data() + static_cast<std::size_t>(r) * ostride;
-        const float* inv = ws.inv_sd.data() + static_cast<std::size_t>(y + pt.win_y) * static_cast<std::size_t>(ws.cols) + pt.win_x;
-        s.k->update_best(num, inv, inv_norm, nx, s.best.ptr<float>(y + cyi) + cxi, s.best_pose.ptr<int>(y + cyi) + cxi,
-                         static_cast<int>(p));
+        const float* inv =
+            ws.inv_sd.data() + static_cast<std::size_t>(y + pt.win_y) * static_cast<std::size_t>(ws.cols) + pt.win_x + xlo;
+        s.k->update_best(num, inv, inv_norm, n, s.best.ptr<float>(y + cyi) + cxi + xlo,
+                         s.best_pose.ptr<int>(y + cyi) + cxi + xlo, static_cast<int>(p));
       }
-      s.stats.work += t.n * nx * std::min(4, yhi - y0 + 1);
+      s.stats.work += t.n * n * std::min(4, yhi - y0 + 1);
     }
   }
   // Local maxima of the best-pose map above the relaxed threshold.
@@ -834,10 +838,33 @@ const cv::Mat& MatchModel::mask() const { return data_->mask; }
 
 // ---- Searcher -----------------------------------------------------------------------------------
 
-cv::Rect search_window(const cv::Rect& blob, cv::Size templ, cv::Size image) {
+namespace {
+
+// Centres c in [lo, hi] with every blob side within reach of c: [blob_hi - reach, blob_lo + reach],
+// kept only where that is not empty (a blob wider than a part is more than one part).
+void within_reach(int& lo, int& len, int blob_lo, int blob_len, int reach) {
+  const int a = blob_lo + blob_len - 1 - reach, b = blob_lo + reach;
+  if (a > b) return;
+  const int l = std::max(lo, a), h = std::min(lo + len - 1, b);
+  if (l <= h) lo = l, len = h - l + 1;
+}
+
+}  // namespace
+
+cv::Rect search_window(const cv::Rect& blob, const MatchModel& model, cv::Size image) {
+  const cv::Size templ = model.template_size();
   const int mx = templ.width / 4 + 2;
   const int my = templ.height / 4 + 2;
-  const cv::Rect roi(blob.x - mx, blob.y - my, blob.width + 2 * mx, blob.height + 2 * my);
+  cv::Rect roi(blob.x - mx, blob.y - my, blob.width + 2 * mx, blob.height + 2 * my);
+  // Each side of the blob touches a pixel of the part, and the whole part lies inside the template's
+  // box at the match, whatever its angle: the centre is within the box's half-diagonal (times the
+  // largest scale, plus slack for the detector's box) of every side. For a whole part this pins the
+  // centre far tighter than the grown blob; a cut-short blob leaves it correspondingly wider.
+  const double scale = model.empty() ? 1.0 : model.params().scale_max;
+  const int slack = std::max(8, std::max(templ.width, templ.height) / 8);
+  const int reach = static_cast<int>(std::ceil(0.5 * std::hypot(templ.width, templ.height) * scale)) + slack;
+  within_reach(roi.x, roi.width, blob.x, blob.width, reach);
+  within_reach(roi.y, roi.height, blob.y, blob.height, reach);
   return roi & cv::Rect(0, 0, image.width, image.height);
 }
 
@@ -896,7 +923,6 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
       s.stats.budget_exhausted = true;
       break;
     }
-    if (top_c.score < kTopShareOfFinal * s.bar) continue;
     Candidate c = top_c;
     bool alive = true;
     for (int l = L - 1; l >= 0 && alive; --l) alive = refine_level(sc, l, c, predict_centre(md, l, c), l == L - 1 ? 2 : 1);

@@ -52,15 +52,23 @@ Aligned align(const MatchModel& model, const cv::Mat& image8u, const Match& m, i
     const std::uint8_t* tr = t.ptr<std::uint8_t>(y);
     const std::uint8_t* ar = a.part.ptr<std::uint8_t>(y);
     const std::uint8_t* cr = a.care.ptr<std::uint8_t>(y);
+    // One row's sums fit 32 bits (255^2 per pixel, rows far below 33 000 px): they vectorise.
+    std::int32_t rn = 0, rt = 0, ra = 0, rtt = 0, rta = 0, raa = 0;
     for (int x = 0; x < t.cols; ++x) {
-      const std::int64_t c = cr[x] ? 1 : 0, tv = tr[x] * c, av = ar[x] * c;
-      n += c;
-      st += tv;
-      sa += av;
-      stt += tv * tv;
-      sta += tv * av;
-      saa += av * av;
+      const std::int32_t c = cr[x] ? 1 : 0, tv = tr[x] * c, av = ar[x] * c;
+      rn += c;
+      rt += tv;
+      ra += av;
+      rtt += tv * tv;
+      rta += tv * av;
+      raa += av * av;
     }
+    n += rn;
+    st += rt;
+    sa += ra;
+    stt += rtt;
+    sta += rta;
+    saa += raa;
   }
   const double dn = static_cast<double>(std::max<std::int64_t>(n, 1));
   const double vt = static_cast<double>(stt) - static_cast<double>(st) * static_cast<double>(st) / dn;

@@ -34,11 +34,13 @@
 //
 // Search (details in match.cpp): a Gaussian pyramid up to a top of ~16 px; angle step
 // atan(2 / size) per level (at most 1 degree at full resolution), scale step 2 / size. At the top
-// every pose is screened at every position by a correlation (exact zero-mean numerator, window
-// variance from integral images over an axis-aligned window; also for L1/L2 models), then each
-// candidate is refined level by level on the 3 nearest poses with the model's own score, and the
-// full-resolution peak is fitted by log-parabolas in x, y and angle (and scale). A top level that
-// cannot tell angles apart (a gear whose teeth blur away) seeds refinement from spread angles.
+// every pose is screened at every position by a correlation (zero-mean int8 template, exact integer
+// numerator, window variance from integral images over an axis-aligned window; also for L1/L2
+// models; over a sparse subset of the pixels where the window is small enough for that), then
+// each candidate is refined level by level on the 3 nearest poses with the model's own score, and
+// the full-resolution peak is fitted by log-parabolas in x, y and angle (and scale). Once
+// max_matches matches are found, later candidates are held to the weakest of them. A top level
+// that cannot tell angles apart (a gear whose teeth blur away) seeds refinement from spread angles.
 #pragma once
 
 #include <cstddef>
@@ -107,10 +109,13 @@ struct SearchParams {
   std::int64_t work_budget = 0;
 };
 
-// The window of centres to search for a part whose detector blob is `blob` (image px): the blob
-// grown by a quarter of the template (+2 px) on each side, clipped to the image, so a part whose
-// blob is cut short (a short shot, a dark label) is still searched whole. For SearchParams::roi.
-cv::Rect search_window(const cv::Rect& blob, cv::Size templ, cv::Size image);
+// The window of centres to search for a part whose detector blob is `blob` (image px), for
+// SearchParams::roi: the blob grown by a quarter of the template (+2 px) on each side, so a part
+// whose blob is cut short (a short shot, a dark label) is still searched whole; narrowed, on each
+// axis where the blob is no wider than one part, to the centres from which the template's box
+// (turned any way, at the largest scale, plus max(8 px, template / 8) for the detector's box) still
+// reaches every side of the blob; clipped to the image.
+cv::Rect search_window(const cv::Rect& blob, const MatchModel& model, cv::Size image);
 
 struct Match {
   cv::Point2d center_px;  // template centre in the image, subpixel
