@@ -2,6 +2,7 @@
 // Baselines are measured in the same run: cv::matchTemplate (TM_CCOEFF_NORMED) for search,
 // a plain memory read for kernel throughput.
 #include <sys/resource.h>
+#include <time.h>
 
 #include <algorithm>
 #include <atomic>
@@ -13,6 +14,7 @@
 #include <iostream>
 #include <numeric>
 #include <random>
+#include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -53,13 +55,32 @@ void* memalign(std::size_t align, std::size_t n) { note(); return __libc_memalig
 }
 
 using namespace cell::vision;
-using Clock = std::chrono::steady_clock;
+// Timings are the calling thread's CPU time: the benchmark is single-threaded and shares its
+// cores with other work, whose time slices must not count. The headline figures also carry the
+// wall-clock median of the same runs.
+struct Clock {
+  using duration = std::chrono::nanoseconds;
+  using rep = duration::rep;
+  using period = duration::period;
+  using time_point = std::chrono::time_point<Clock>;
+  static constexpr bool is_steady = true;
+  static time_point now() {
+    timespec ts{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return time_point(duration(static_cast<rep>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec));
+  }
+};
+using Wall = std::chrono::steady_clock;
 using nlohmann::json;
 
 namespace {
 
 double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+double wall_ms_since(Wall::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Wall::now() - t0).count();
 }
 
 double median(std::vector<double> v) {
@@ -99,6 +120,22 @@ cv::Mat scene_with(const cv::Mat& templ, cv::Size size, const Truth& t, int seed
   return scene;
 }
 
+// The box of the part's footprint in the scene (the care mask placed at the pose): what the
+// detector reports for a whole part.
+cv::Rect part_box(const cv::Mat& mask, cv::Size size, const Truth& t) {
+  const cv::Point2d c((mask.cols - 1) / 2.0, (mask.rows - 1) / 2.0);
+  cv::Mat a = cv::getRotationMatrix2D(c, t.angle, 1.0);
+  a.at<double>(0, 2) += t.x - c.x;
+  a.at<double>(1, 2) += t.y - c.y;
+  cv::Mat placed;
+  cv::warpAffine(mask, placed, a, size, cv::INTER_NEAREST);
+  return cv::boundingRect(placed);
+}
+
+// The cell locates a part with a relaxed minimum score (inspector.cpp: min(recipe, 0.3)) so a
+// damaged part is reported as low_score rather than no_match.
+constexpr double kCellMinScore = 0.3;
+
 double angle_err(double a, double b) {
   double d = std::fmod(a - b, 360.0);
   if (d > 180) d -= 360;
@@ -137,10 +174,24 @@ json full_turn(cv::Size frame, int runs, int baseline_angles) {
     scenes.push_back(scene_with(templ, frame, truths.back(), 100 + i));
   }
   searcher.find(model, scenes[0], SearchParams{}, out);  // warm
+  // The same searches with the plain AVX2 kernels, for CPUs without AVX-VNNI.
+  std::vector<double> avx2_times;
+  if (detail::avx2_vnni_kernels() && detail::avx2_kernels()) {
+    detail::override_best_kernels(detail::avx2_kernels());
+    for (int i = 0; i < runs; ++i) {
+      const auto t0 = Clock::now();
+      searcher.find(model, scenes[static_cast<std::size_t>(i)], SearchParams{}, out);
+      avx2_times.push_back(ms_since(t0));
+    }
+    detail::override_best_kernels(nullptr);
+  }
+  std::vector<double> wall_times;
   for (int i = 0; i < runs; ++i) {
+    const auto w0 = Wall::now();
     const auto t0 = Clock::now();
     searcher.find(model, scenes[static_cast<std::size_t>(i)], SearchParams{}, out);
     times.push_back(ms_since(t0));
+    wall_times.push_back(wall_ms_since(w0));
     const Truth& t = truths[static_cast<std::size_t>(i)];
     if (out.empty()) {
       ++misses;
@@ -161,11 +212,15 @@ json full_turn(cv::Size frame, int runs, int baseline_angles) {
   }
   const double base = median(per_angle) * 360;
   const double med = median(times);
+  json avx2_only = avx2_times.empty() ? json() : json(median(avx2_times));
   return {{"frame", std::to_string(frame.width) + "x" + std::to_string(frame.height)},
+          {"kernels", detail::best_kernels().name},
+          {"median_ms_plain_avx2_kernels", avx2_only},
           {"template_px", 128},
           {"angle_range_deg", 360},
           {"runs", runs},
           {"median_ms", med},
+          {"median_wall_ms", median(wall_times)},
           {"max_ms", *std::max_element(times.begin(), times.end())},
           {"baseline", "cv::matchTemplate TM_CCOEFF_NORMED per 1-degree step, rotated template"},
           {"baseline_ms_per_angle", median(per_angle)},
@@ -211,8 +266,9 @@ json translation_only() {
           {"opencv_centre", {cv_centre.x, cv_centre.y}}};
 }
 
-// One ~100 px part in a 640x480 frame: the detector's blob gives its centre to a few px, so the
-// search covers centres within +-12 px of the blob centroid at any angle, then verify.
+// One ~100 px part in a 640x480 frame, searched as the cell searches it: the window is
+// search_window() of the part's box (what the detector reports: the box of its footprint), any
+// angle, the cell's relaxed minimum score, one match; then verify.
 json inspection() {
   cv::Mat templ(100, 100, CV_8UC1, cv::Scalar(60));
   cv::Mat mask(100, 100, CV_8UC1, cv::Scalar(0));
@@ -222,38 +278,49 @@ json inspection() {
   const MatchModel model = MatchModel::train(templ, mask, ModelParams{});
   const Truth t{321.3, 240.6, 77.0};
   const cv::Mat scene = scene_with(templ, cv::Size(640, 480), t, 9);
+  const cv::Rect blob = part_box(mask, scene.size(), t);
   SearchParams sp;
-  const cv::Point blob(static_cast<int>(t.x) + 5, static_cast<int>(t.y) - 4);  // an off-centre centroid
-  sp.roi = cv::Rect(blob.x - 12, blob.y - 12, 25, 25);
+  sp.roi = search_window(blob, model, scene.size());
+  sp.min_score = kCellMinScore;
   Searcher searcher;
   std::vector<Match> out;
   searcher.find(model, scene, sp, out);
-  std::vector<double> locate_ms, total_ms;
+  std::vector<double> locate_ms, total_ms, total_wall_ms;
   std::size_t defects = 0;
-  for (int i = 0; i < 50; ++i) {
+  for (int i = 0; i < 200; ++i) {
+    const auto w0 = Wall::now();
     const auto t0 = Clock::now();
     searcher.find(model, scene, sp, out);
     locate_ms.push_back(ms_since(t0));
     if (!out.empty()) defects += verify(model, scene, out[0], VerifyParams{}).defects.size();
     total_ms.push_back(ms_since(t0));
+    total_wall_ms.push_back(wall_ms_since(w0));
   }
-  // Baseline: one masked cv::matchTemplate over the same ROI at the right angle only.
+  // Baseline: one masked cv::matchTemplate over the same window at the right angle only.
+  const cv::Rect region = cv::Rect(sp.roi.x - 50, sp.roi.y - 50, sp.roi.width + 100, sp.roi.height + 100) &
+                          cv::Rect(0, 0, scene.cols, scene.rows);
   cv::Mat r;
   std::vector<double> base;
   for (int i = 0; i < 5; ++i) {
     const auto t0 = Clock::now();
-    cv::matchTemplate(scene(cv::Rect(sp.roi.x - 50, sp.roi.y - 50, 125, 125)), templ, r, cv::TM_CCOEFF_NORMED, mask);
+    cv::matchTemplate(scene(region), templ, r, cv::TM_CCOEFF_NORMED, mask);
     base.push_back(ms_since(t0));
   }
   return {{"part_px", 100},
-          {"roi_px", 25},
+          {"blob_px", {blob.x, blob.y, blob.width, blob.height}},
+          {"window_px", {sp.roi.x, sp.roi.y, sp.roi.width, sp.roi.height}},
+          {"window", "search_window(blob), as the cell: the blob grown by a quarter of the template, narrowed to "
+                     "the centres whose template box reaches every side of the blob"},
+          {"min_score", sp.min_score},
           {"position_error_px", out.empty() ? -1.0 : std::hypot(out[0].center_px.x - t.x, out[0].center_px.y - t.y)},
+          {"angle_error_deg", out.empty() ? -1.0 : angle_err(out[0].angle_deg, t.angle)},
           {"angle_range_deg", 360},
           {"locate_median_ms", median(locate_ms)},
           {"locate_and_verify_median_ms", median(total_ms)},
+          {"locate_and_verify_median_wall_ms", median(total_wall_ms)},
           {"found", !out.empty()},
           {"defects_on_good_part", defects},
-          {"baseline", "one masked cv::matchTemplate TM_CCOEFF_NORMED over the ROI, one angle"},
+          {"baseline", "one masked cv::matchTemplate TM_CCOEFF_NORMED over the window, one angle"},
           {"baseline_ms", median(base)}};
 }
 
@@ -278,8 +345,35 @@ json kernels() {
   SpanTemplate st;
   make_span_template(templ, cv::Mat(), 0.0, 1.0, st);
   json out = json::object();
-  for (const Kernels* k : {&scalar_kernels(), avx2_kernels()}) {
+  // The top-level screen: one 16 px pose (the 128 px template's top level) over a 160 x 128 image.
+  SpanTemplate top_pose;
+  cv::Mat top_templ;
+  cv::resize(templ, top_templ, cv::Size(16, 16), 0, 0, cv::INTER_AREA);
+  make_span_template(top_templ, cv::Mat(), 30.0, 1.0, top_pose);
+  QuadTemplate quads;
+  make_quad_template(top_pose, top_templ.size(), quads);
+  cv::Mat top_img;
+  cv::resize(img, top_img, cv::Size(160, 128), 0, 0, cv::INTER_AREA);
+  std::vector<std::uint32_t> qr;
+  std::size_t qstride = 0;
+  build_quad_rows(top_img, qr, qstride);
+  std::vector<std::int32_t> num(4 * qstride);
+  for (const Kernels* k : {&scalar_kernels(), avx2_kernels(), avx2_vnni_kernels()}) {
     if (!k) continue;
+    const int nx = top_img.cols - top_pose.box_w + 1, ny = top_img.rows - top_pose.box_h + 1;
+    std::int64_t macs = 0;
+    const auto ts = Clock::now();
+    for (int rep = 0; rep < 20; ++rep)
+      for (int y0 = 0; y0 + 4 <= ny; y0 += 4) {
+        k->screen(quads, qr.data(), qstride, y0, nx, num.data(), qstride);
+        macs += 4 * static_cast<std::int64_t>(quads.taps.size()) * 4 * ((nx + 15) / 16 * 16);
+      }
+    const double screen_gmacs = static_cast<double>(macs) / (ms_since(ts) / 1e3) / 1e9;
+    if (num[0] == 42) std::cerr << "";
+    if (k == avx2_vnni_kernels()) {
+      out[k->name] = {{"screen_gmacs_per_s", screen_gmacs}};
+      continue;
+    }
     std::int64_t guard = 0;
     std::int64_t comparisons = 0;
     const auto t0 = Clock::now();
@@ -301,10 +395,12 @@ json kernels() {
     const double l2_s = ms_since(t1) / 1e3;
     if (guard == 42) std::cerr << "";
     out[k->name] = {{"l1_gcomparisons_per_s", static_cast<double>(comparisons) / l1_s / 1e9},
-                    {"l2_ncc_sums_gcomparisons_per_s", static_cast<double>(c2) / l2_s / 1e9}};
+                    {"l2_ncc_sums_gcomparisons_per_s", static_cast<double>(c2) / l2_s / 1e9},
+                    {"screen_gmacs_per_s", screen_gmacs}};
   }
   out["memory_read_gbytes_per_s"] = memory_read_gbps();
-  out["note"] = "one comparison reads one image byte (plus template and mask bytes from cache)";
+  out["note"] = "one comparison reads one image byte (plus template and mask bytes from cache); "
+                "screen: top-level screening multiply-adds (u8 pixel x s8 tap), 16 px pose over 160x128";
   return out;
 }
 
@@ -323,7 +419,16 @@ json memory() {
   g_counting = false;
   rusage ru{};
   getrusage(RUSAGE_SELF, &ru);
+  // Model sizes over a full turn for the sizes the issue names (textured square templates),
+  // trained after the peak resident memory was read.
+  json sizes = json::object();
+  for (int px : {100, 128, 200}) {
+    const MatchModel m = MatchModel::train(texture(px, px, 20 + px, 2.0), cv::Mat(), ModelParams{});
+    sizes[std::to_string(px) + "px"] = m.memory_bytes();
+  }
+
   return {{"model_bytes_128px_full_turn", model.memory_bytes()},
+          {"model_bytes_full_turn", sizes},
           {"model_limit_bytes", 32u << 20},
           {"allocations_in_10_warm_searches", g_allocs.load()},
           {"peak_rss_bytes", static_cast<long>(ru.ru_maxrss) * 1024}};
@@ -333,17 +438,29 @@ json memory() {
 
 int main(int argc, char** argv) {
   cv::setNumThreads(1);
-  const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  // Usage: bench_match [--quick] [SECTION...]; no section = all (sections: the JSON keys below).
+  bool quick = false;
+  std::vector<std::string> only;
+  for (int i = 1; i < argc; ++i) {
+    if (std::strcmp(argv[i], "--quick") == 0) quick = true;
+    else only.emplace_back(argv[i]);
+  }
+  const auto wanted = [&](const std::string& key) {
+    return only.empty() || std::find(only.begin(), only.end(), key) != only.end();
+  };
   json j;
   j["bench"] = "vision.match";
   j["kernels_isa"] = detail::best_kernels().name;
   j["threads"] = 1;
-  j["full_turn_640x480"] = full_turn(cv::Size(640, 480), quick ? 5 : 21, quick ? 3 : 7);
-  j["full_turn_1280x1024"] = full_turn(cv::Size(1280, 1024), quick ? 3 : 11, quick ? 1 : 3);
-  j["translation_only_640x480"] = translation_only();
-  j["inspection_100px"] = inspection();
-  j["memory"] = memory();  // before the bandwidth test's large buffer raises the peak RSS
-  j["kernels"] = kernels();
+  j["clock"] = "thread CPU time (CLOCK_THREAD_CPUTIME_ID); *_wall_ms: steady_clock over the same runs";
+  j["mode"] = quick ? "quick" : "full";
+  if (wanted("full_turn_640x480")) j["full_turn_640x480"] = full_turn(cv::Size(640, 480), quick ? 5 : 21, quick ? 3 : 7);
+  if (wanted("full_turn_1280x1024"))
+    j["full_turn_1280x1024"] = full_turn(cv::Size(1280, 1024), quick ? 3 : 11, quick ? 1 : 3);
+  if (wanted("translation_only_640x480")) j["translation_only_640x480"] = translation_only();
+  if (wanted("inspection_100px")) j["inspection_100px"] = inspection();
+  if (wanted("memory")) j["memory"] = memory();  // before the bandwidth test's large buffer raises the peak RSS
+  if (wanted("kernels")) j["kernels"] = kernels();
   std::cout << j.dump(2) << "\n";
   return 0;
 }
