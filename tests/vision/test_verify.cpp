@@ -220,3 +220,35 @@ TEST_CASE("a dark spot on the face is a defect; area and box are in image px") {
   CHECK(v.defects[0].box_px.contains(cv::Point(static_cast<int>(p.x), static_cast<int>(p.y))));
   CHECK(v.defects[0].max_deviation > 60);
 }
+
+TEST_CASE("a defect over a small hole in the care mask is judged on the filled mask; large holes stay") {
+  // A care mask with a small hole (a pixel patch teach found unstable) where the spot will be, and
+  // a large one elsewhere; both enclosed by the part.
+  cv::Mat care = gear_mask();
+  const int c = (kT - 1) / 2;
+  cv::rectangle(care, cv::Rect(c - 15 - 3, c + 12 - 3, 7, 7), cv::Scalar(0), cv::FILLED);  // 49 px
+  cv::rectangle(care, cv::Rect(c + 5, c - 25, 14, 14), cv::Scalar(0), cv::FILLED);        // 196 px
+  const cv::Mat judged = with_small_holes_filled(care, 100);
+  CHECK(cv::countNonZero(judged(cv::Rect(c - 18, c + 9, 7, 7))) == 49);  // the small hole: care again
+  CHECK(cv::countNonZero(judged(cv::Rect(c + 5, c - 25, 14, 14))) == 0);  // the large one: kept
+  CHECK(cv::countNonZero(judged) == cv::countNonZero(care) + 49);
+  // The belt around the part is not a hole: it touches the border.
+  CHECK(judged.at<std::uint8_t>(0, 0) == 0);
+
+  const MatchModel holed = MatchModel::train(gear_template(), care, ModelParams{});
+  std::mt19937 rng(3);
+  Scene s = make_scene(rng, false);
+  const cv::Point2d p = place(s.pose, -15, 12);
+  cv::rectangle(s.image, cv::Rect(static_cast<int>(p.x) - 3, static_cast<int>(p.y) - 3, 7, 7), cv::Scalar(20), cv::FILLED);
+  Searcher searcher;
+  SearchParams sp;
+  sp.min_score = 0.6;
+  const auto found = searcher.find(holed, s.image, sp);
+  REQUIRE(found.size() == 1);
+  VerifyParams vp;
+  CHECK(verify(holed, s.image, found[0], vp).defects.empty());  // hidden by the hole
+  vp.judged_mask = judged;
+  const Verification v = verify(holed, s.image, found[0], vp);
+  REQUIRE(v.defects.size() == 1);
+  CHECK(v.defects[0].box_px.contains(cv::Point(static_cast<int>(p.x), static_cast<int>(p.y))));
+}

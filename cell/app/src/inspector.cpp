@@ -75,6 +75,10 @@ vision::ScoreMethod to_score_method(recipes::MatchMethod m) {
   return vision::ScoreMethod::ncc;
 }
 
+cv::Mat judged_mask(const vision::MatchModel& model, double min_defect_area_px) {
+  return vision::with_small_holes_filled(model.mask(), 4.0 * min_defect_area_px);
+}
+
 const char* to_string(Reason r) {
   switch (r) {
     case Reason::none: return "none";
@@ -91,6 +95,7 @@ Inspector::Inspector(const recipes::Recipe& recipe, calibration::BeltFrame frame
     : recipe_(recipe), frame_(frame), model_(train(recipe)), outline_(part_outline(recipe.template_image)) {
   verify_params_.defect_threshold = recipe.defect_threshold;
   verify_params_.min_defect_area_px = recipe.min_defect_area_mm2 * frame.px_per_mm * frame.px_per_mm;
+  verify_params_.judged_mask = judged_mask(model_, verify_params_.min_defect_area_px);
 }
 
 Inspection Inspector::inspect(const cv::Mat& image, const cv::Rect& blob_px) {

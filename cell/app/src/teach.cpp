@@ -232,6 +232,7 @@ double largest_defect_px(const vision::MatchModel& model, const Located& l, doub
   vision::VerifyParams vp;
   vp.defect_threshold = t;
   vp.min_defect_area_px = min_area_px;
+  vp.judged_mask = judged_mask(model, min_area_px);
   double worst = 0.0;
   for (const auto& d : vision::verify(model, l.sample->gray, *l.match, vp).defects)
     worst = std::max(worst, d.area_px);

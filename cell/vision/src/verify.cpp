@@ -32,7 +32,7 @@ struct Aligned {
 
 // threshold < 0: no defect mask (learning). learned: optional CV_32F per-pixel tolerance.
 Aligned align(const MatchModel& model, const cv::Mat& image8u, const Match& m, int edge_margin_px,
-              double threshold = -1, const cv::Mat& learned = cv::Mat()) {
+              double threshold = -1, const cv::Mat& learned = cv::Mat(), const cv::Mat& judged = cv::Mat()) {
   if (model.empty()) throw std::invalid_argument("verify: empty model");
   CV_Assert(image8u.type() == CV_8UC1);
   Aligned a;
@@ -77,6 +77,14 @@ Aligned align(const MatchModel& model, const cv::Mat& image8u, const Match& m, i
   a.gain = vt > 0 ? cov / vt : 1.0;
   a.offset = n > 0 ? (static_cast<double>(sa) - a.gain * static_cast<double>(st)) / dn : 0.0;
   a.ncc = vt > 0 && va > 0 ? cov / std::sqrt(vt * va) : 0.0;
+  // The fit and the score use the model's care pixels; deviations are judged on `judged` when given.
+  if (!judged.empty()) {
+    CV_Assert(judged.type() == CV_8UC1 && judged.size() == model.template_size());
+    if (edge_margin_px > 0)
+      cv::erode(judged, a.care, cv::Mat(), cv::Point(-1, -1), edge_margin_px, cv::BORDER_CONSTANT, cv::Scalar(0));
+    else
+      a.care = judged.clone();
+  }
 
   // Edge-fair deviation: distance from the part's value to the range the fitted template takes
   // within one pixel. For gain >= 0 that range is gain * [min3x3 T, max3x3 T] + offset.
@@ -202,7 +210,7 @@ Verification verify(const MatchModel& model, const cv::Mat& image8u, const Match
   if (!params.learned_tolerance.empty())
     CV_Assert(params.learned_tolerance.type() == CV_32F && params.learned_tolerance.size() == model.template_size());
   const Aligned a = align(model, image8u, match, params.edge_margin_px, std::max(0.0, params.defect_threshold),
-                          params.learned_tolerance);
+                          params.learned_tolerance, params.judged_mask);
   Verification out;
   out.gain = a.gain;
   out.offset = a.offset;
@@ -245,6 +253,20 @@ cv::Mat learn_tolerance(const MatchModel& model, const std::vector<GoodSample>& 
   // moves edges by up to a pixel.
   cv::dilate(worst, worst, cv::Mat());
   return worst * safety + margin;
+}
+
+cv::Mat with_small_holes_filled(const cv::Mat& care, double max_hole_px) {
+  CV_Assert(care.type() == CV_8UC1);
+  cv::Mat out = care.clone();
+  cv::Mat holes = care == 0, labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(holes, labels, stats, centroids, 8, CV_32S);
+  for (int i = 1; i < n; ++i) {
+    const int x = stats.at<int>(i, cv::CC_STAT_LEFT), y = stats.at<int>(i, cv::CC_STAT_TOP);
+    const int w = stats.at<int>(i, cv::CC_STAT_WIDTH), h = stats.at<int>(i, cv::CC_STAT_HEIGHT);
+    const bool enclosed = x > 0 && y > 0 && x + w < care.cols && y + h < care.rows;
+    if (enclosed && stats.at<int>(i, cv::CC_STAT_AREA) <= max_hole_px) out.setTo(255, labels == i);
+  }
+  return out;
 }
 
 }  // namespace cell::vision

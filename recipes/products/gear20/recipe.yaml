@@ -15,7 +15,7 @@ size:
   y_mm: 20.33
   tolerance_mm: 1
 defect:
-  threshold: 26
+  threshold: 28
   min_area_mm2: 1
 reasons:
   no_match: true

@@ -18,6 +18,11 @@ namespace cell::app {
 // The matcher's score for a recipe's method.
 vision::ScoreMethod to_score_method(recipes::MatchMethod m);
 
+// The pixels judged for defects: the recipe's care mask with its small holes (up to four minimum
+// defect areas) made care again, so a defect cannot hide in one. Teach and inspection use this
+// one rule, so the thresholds teach sets hold on the line.
+cv::Mat judged_mask(const vision::MatchModel& model, double min_defect_area_px);
+
 struct DefectMm {
   cv::Rect box_px;
   double area_mm2 = 0.0;

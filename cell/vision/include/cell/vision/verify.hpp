@@ -29,6 +29,9 @@ struct VerifyParams {
   double min_defect_area_px = 20;  // smaller groups are noise
   int edge_margin_px = 1;          // care mask erosion, template px
   cv::Mat learned_tolerance;       // optional CV_32F template-sized map from learn_tolerance()
+  // Optional CV_8U template-sized mask of the pixels judged for defects (the gain/offset fit and the
+  // score keep the model's mask). Empty: the model's mask.
+  cv::Mat judged_mask;
 };
 
 struct DefectRegion {
@@ -49,6 +52,12 @@ struct Verification {
 
 Verification verify(const MatchModel& model, const cv::Mat& image8u, const Match& match,
                     const VerifyParams& params);
+
+// The care mask with its small enclosed holes (at most `max_hole_px` pixels) made care again: the
+// pixels to judge for defects. A teach makes pixels that varied among the good samples don't-care,
+// which is right for the score, but a small hole inside the part hides a defect over it, and the
+// matcher prefers the pose that puts a defect there (a missing gear tooth over a hole).
+cv::Mat with_small_holes_filled(const cv::Mat& care, double max_hole_px);
 
 struct GoodSample {
   cv::Mat image8u;
