@@ -183,15 +183,12 @@ void write_drawn(const fs::path& dir, bool nut, int good, int bad, unsigned seed
 
 TEST_CASE("teach_from_simulated_gears_separates_fresh_parts") { teach_and_judge("gear", "gear20", 2); }
 
-// Slow (the can template is 206x349 px): runs when CELL_TEACH_EVAL_PARTS is set (200: the
-// acceptance figure). Seed 4's eight goods all measure the can's full length, while on the line
-// a can's shaded lids sometimes fall below the size threshold (2 mm shorter): a tolerance taken
-// from the samples' spread alone false-rejected 2 cans in 100; teach now measures how the size
-// moves with the threshold.
-TEST_CASE("teach_from_simulated_cans_separates_fresh_parts") {
-  if (std::getenv("CELL_TEACH_EVAL_PARTS") == nullptr) return;
-  teach_and_judge("can", "can330", 1, 4, true);
-}
+// 12 fresh parts in the suite (about 8 s); CELL_TEACH_EVAL_PARTS=200 is the acceptance run.
+// Seed 4's eight goods all measure the can's full length, while on the line a can's shaded lids
+// sometimes fall below the size threshold (2 mm shorter): a tolerance taken from the samples'
+// spread alone false-rejected 2 cans in 100; teach now measures how the size moves with the
+// threshold.
+TEST_CASE("teach_from_simulated_cans_separates_fresh_parts") { teach_and_judge("can", "can330", 1, 4, true); }
 
 void teach_and_judge_drawn(bool nut) {
   {
