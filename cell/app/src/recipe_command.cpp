@@ -84,7 +84,7 @@ void run_check(const RecipeOptions& o) {
 
 void add_recipe_command(CLI::App& cli) {
   auto opt = std::make_shared<RecipeOptions>();
-  auto* recipe = cli.add_subcommand("recipe", "list, show and check product recipes");
+  auto* recipe = cli.add_subcommand("recipe", "list, show and check product recipes; switch the running cell's recipe");
   recipe->require_subcommand(1);
   auto* list = recipe->add_subcommand("list", "every recipe in the library, bad ones with why");
   auto* show = recipe->add_subcommand("show", "one recipe's keys as loaded (defaults filled in)");
