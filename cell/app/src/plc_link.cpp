@@ -44,20 +44,9 @@ std::uint16_t fault_code(bool watchdog_expired, const LoopFaults& f) {
   return 0;
 }
 
-Counters sum(Counters a, const Counters& b) {
-  a.parts += b.parts;
-  a.accepted += b.accepted;
-  a.rejected += b.rejected;
-  for (std::size_t i = 0; i < kReasonCount; ++i) a.rejected_by_reason[i] += b.rejected_by_reason[i];
-  a.rejects_fired += b.rejects_fired;
-  a.rejects_confirmed += b.rejects_confirmed;
-  a.rejects_unconfirmed += b.rejects_unconfirmed;
-  return a;
-}
-
 }  // namespace
 
-void PlcLink::carry_over(const CellLoop& loop) { carried_ = sum(carried_, loop.counters()); }
+void PlcLink::carry_over(const CellLoop& loop) { carried_ += loop.counters(); }
 
 PlcLink::PlcLink(plc_io::ModbusServerConfig config, const plc_io::Clock& clock)
     : server_(std::make_unique<plc_io::ModbusServer>(std::move(config), clock)) {}
@@ -128,7 +117,9 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   s.reject_armed = !cmd.reject_inhibit;
   s.active_recipe = static_cast<std::uint16_t>(active_recipe);
   s.sequence = last_sequence_;
-  s.counters = to_plc(sum(carried_, loop.counters()));
+  Counters total = carried_;
+  total += loop.counters();
+  s.counters = to_plc(total);
   s.belt_speed_mm_s = static_cast<float>(belt_speed_mm_s);
   server_->publish(s, pending_);
   pending_.clear();

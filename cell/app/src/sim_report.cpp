@@ -95,20 +95,7 @@ RunTable sum_tables(const std::vector<RunTable>& tables) {
   s.product = "total";
   double error_sum = 0;
   for (const auto& t : tables) {
-    auto& c = s.counters;
-    c.frames += t.counters.frames;
-    c.camera_faults += t.counters.camera_faults;
-    c.parts += t.counters.parts;
-    c.accepted += t.counters.accepted;
-    c.rejected += t.counters.rejected;
-    for (std::size_t i = 0; i < kReasonCount; ++i) c.rejected_by_reason[i] += t.counters.rejected_by_reason[i];
-    c.rejects_fired += t.counters.rejects_fired;
-    c.rejects_confirmed += t.counters.rejects_confirmed;
-    c.rejects_unconfirmed += t.counters.rejects_unconfirmed;
-    c.reject_output_faults += t.counters.reject_output_faults;
-    c.rejects_too_late += t.counters.rejects_too_late;
-    c.spurious_tracks += t.counters.spurious_tracks;
-    c.max_fire_lateness_ms = std::max(c.max_fire_lateness_ms, t.counters.max_fire_lateness_ms);
+    s.counters += t.counters;
     s.parts_on_belt += t.parts_on_belt;
     s.defective_on_belt += t.defective_on_belt;
     s.correct_accepts += t.correct_accepts;

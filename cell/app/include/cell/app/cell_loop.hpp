@@ -4,6 +4,7 @@
 // implementation, stepped under virtual time or on its own thread in real time) and checks each
 // against the reject confirmation sensor. The loop talks to devices only through their
 // interfaces; the simulated line and a real line run this same code.
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <cstdint>
@@ -91,6 +92,29 @@ struct Counters {
   std::uint64_t recipe_switches = 0;
   std::uint64_t spurious_tracks = 0;   // seen too few times to be a part
   double max_fire_lateness_ms = 0.0;
+
+  // Two runs' counters as one (a run of several products is one cell): counts add, the worst
+  // lateness is the worse of the two.
+  Counters& operator+=(const Counters& o) {
+    frames += o.frames;
+    camera_faults += o.camera_faults;
+    parts += o.parts;
+    accepted += o.accepted;
+    rejected += o.rejected;
+    for (std::size_t i = 0; i < kReasonCount; ++i) rejected_by_reason[i] += o.rejected_by_reason[i];
+    rejects_fired += o.rejects_fired;
+    rejects_confirmed += o.rejects_confirmed;
+    rejects_unconfirmed += o.rejects_unconfirmed;
+    reject_output_faults += o.reject_output_faults;
+    confirm_input_faults += o.confirm_input_faults;
+    rejects_too_late += o.rejects_too_late;
+    rejects_inhibited += o.rejects_inhibited;
+    safe_state_rejects += o.safe_state_rejects;
+    recipe_switches += o.recipe_switches;
+    spurious_tracks += o.spurious_tracks;
+    max_fire_lateness_ms = std::max(max_fire_lateness_ms, o.max_fire_lateness_ms);
+    return *this;
+  }
 };
 
 struct Devices {
