@@ -233,6 +233,55 @@ json full_turn(cv::Size frame, int runs, int baseline_angles) {
           {"model_bytes", model.memory_bytes()}};
 }
 
+// Sub-pixel accuracy over many scenes, the grid's parabola fit alone against that fit aligned by
+// least squares (the default), with each mode's search time.
+json accuracy(int scenes) {
+  const cv::Mat templ = texture(128, 128, 1, 2.0);
+  const MatchModel model = MatchModel::train(templ, cv::Mat(), ModelParams{});
+  std::mt19937 rng(4242);
+  std::uniform_real_distribution<double> ux(100, 540), uy(100, 380), ua(-180, 180);
+  std::vector<cv::Mat> images;
+  std::vector<Truth> truths;
+  for (int i = 0; i < scenes; ++i) {
+    truths.push_back({ux(rng), uy(rng), ua(rng)});
+    images.push_back(scene_with(templ, cv::Size(640, 480), truths.back(), 500 + i));
+  }
+  Searcher searcher;
+  std::vector<Match> out;
+  json j = {{"frame", "640x480"}, {"template_px", 128}, {"angle_range_deg", 360}, {"scenes", scenes},
+            {"renderer", "cv::warpAffine INTER_LINEAR of the template onto a belt texture"}};
+  const std::pair<const char*, SearchParams::Subpixel> modes[] = {
+      {"interpolation", SearchParams::Subpixel::interpolation}, {"least_squares", SearchParams::Subpixel::least_squares}};
+  for (const auto& [name, mode] : modes) {
+    SearchParams sp;
+    sp.subpixel = mode;
+    std::vector<double> times, px, deg;
+    int misses = 0;
+    for (int i = 0; i < scenes; ++i) {
+      const auto t0 = Clock::now();
+      searcher.find(model, images[static_cast<std::size_t>(i)], sp, out);
+      times.push_back(ms_since(t0));
+      const Truth& t = truths[static_cast<std::size_t>(i)];
+      if (out.empty()) {
+        ++misses;
+        continue;
+      }
+      px.push_back(std::hypot(out[0].center_px.x - t.x, out[0].center_px.y - t.y));
+      deg.push_back(angle_err(out[0].angle_deg, t.angle));
+    }
+    const auto mean = [](const std::vector<double>& v) {
+      return v.empty() ? 0.0 : std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
+    };
+    j[name] = {{"misses", misses},
+               {"worst_position_error_px", px.empty() ? 0.0 : *std::max_element(px.begin(), px.end())},
+               {"mean_position_error_px", mean(px)},
+               {"worst_angle_error_deg", deg.empty() ? 0.0 : *std::max_element(deg.begin(), deg.end())},
+               {"mean_angle_error_deg", mean(deg)},
+               {"median_ms", median(times)}};
+  }
+  return j;
+}
+
 json translation_only() {
   const cv::Mat templ = texture(128, 128, 2, 2.0);
   ModelParams mp;
@@ -457,6 +506,7 @@ int main(int argc, char** argv) {
   if (wanted("full_turn_640x480")) j["full_turn_640x480"] = full_turn(cv::Size(640, 480), quick ? 5 : 21, quick ? 3 : 7);
   if (wanted("full_turn_1280x1024"))
     j["full_turn_1280x1024"] = full_turn(cv::Size(1280, 1024), quick ? 3 : 11, quick ? 1 : 3);
+  if (wanted("accuracy_640x480")) j["accuracy_640x480"] = accuracy(quick ? 40 : 200);
   if (wanted("translation_only_640x480")) j["translation_only_640x480"] = translation_only();
   if (wanted("inspection_100px")) j["inspection_100px"] = inspection();
   if (wanted("memory")) j["memory"] = memory();  // before the bandwidth test's large buffer raises the peak RSS

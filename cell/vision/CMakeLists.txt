@@ -3,6 +3,7 @@
 add_library(cell_vision
   src/detector.cpp
   src/match.cpp
+  src/refine.cpp
   src/kernels_scalar.cpp
   src/kernels_avx2.cpp
   src/kernels_vnni.cpp

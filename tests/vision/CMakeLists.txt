@@ -7,3 +7,6 @@ cell_add_test(test_vision_verify SOURCES test_verify.cpp LIBS cell_vision LABELS
 # The simulator's own gear renders through locate + verify (the sim library draws, vision judges).
 cell_add_test(test_vision_sim_gears SOURCES test_sim_gears.cpp LIBS cell_vision cell_sim LABELS unit)
 cell_add_test(test_vision_caliper SOURCES test_caliper.cpp LIBS cell_vision LABELS unit)
+# The least-squares refinement, scalar against AVX2 (internal header).
+cell_add_test(test_vision_refine SOURCES test_refine.cpp LIBS cell_vision LABELS unit)
+target_include_directories(test_vision_refine PRIVATE ${PROJECT_SOURCE_DIR}/cell/vision/src)

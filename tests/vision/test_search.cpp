@@ -35,13 +35,17 @@ struct Pose {
 // Renders master (whose region `crop` is the template) into `scene` so that the template centre
 // lands on (pose.x, pose.y) rotated by pose.angle. Pixels outside the template's rotated
 // footprint are left alone unless `whole` (then the master's surroundings come along).
+// Bilinear, not cv::INTER_CUBIC: OpenCV's cubic (a = -0.75) shifts this texture by up to 0.045 px
+// at a quarter-pixel phase (measured against an a = -0.5 cubic and a bilinear rendering, which
+// agree within 0.002 px), which near 0 or 90 degrees adds up to a 0.09 degree turn across a 64 px
+// template: the ruler would be off by nearly the tolerance it checks.
 void render(const cv::Mat& master, const cv::Rect& crop, const Pose& pose, cv::Mat& scene, bool whole) {
   const cv::Point2d c(crop.x + (crop.width - 1) / 2.0, crop.y + (crop.height - 1) / 2.0);
   cv::Mat a = cv::getRotationMatrix2D(c, pose.angle, 1.0);
   a.at<double>(0, 2) += pose.x - c.x;
   a.at<double>(1, 2) += pose.y - c.y;
   cv::Mat warped;
-  cv::warpAffine(master, warped, a, scene.size(), cv::INTER_CUBIC, cv::BORDER_REFLECT);
+  cv::warpAffine(master, warped, a, scene.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
   if (whole) {
     warped.copyTo(scene);
     return;

@@ -64,6 +64,25 @@ struct Sums {
   std::int64_t ti = 0, i = 0, ii = 0;  // sum m*T*I, sum m*I, sum m*I^2
 };
 
+// The least-squares refinement's points (refine.hpp), as arrays of n floats.
+struct RefinePoints {
+  const float* px = nullptr;  // offset from the template centre
+  const float* py = nullptr;
+  const float* t = nullptr;   // zero-mean template value
+  const float* sd[4] = {};    // steepest-descent images; np of them are used
+  std::size_t n = 0;
+  int np = 0;
+};
+
+// Sums over the points of v = I(W(p)) - 128, I sampled bilinearly at W(p) = (w[0] px + w[1] py +
+// w[2], w[3] px + w[4] py + w[5]). The caller guarantees 0 <= x < cols - 3 and 0 <= y < rows - 1
+// for every point (the vector kernel reads four bytes from each of the two rows). The kernels
+// accumulate in float lanes in different orders: they agree to about 1e-6 relative, not exactly.
+struct RefineSums {
+  double v = 0, vv = 0, vt = 0;  // sum v, sum v^2, sum v t
+  double vsd[4] = {};            // sum v sd[k]
+};
+
 // img points to the image pixel under the template box's top-left corner.
 struct Kernels {
   void (*sums)(const SpanTemplate&, const std::uint8_t* img, std::size_t stride, Sums& out);
@@ -76,6 +95,8 @@ struct Kernels {
   // Pyramid rows: horizontal binomial at even columns (reflect-101), and the vertical combination.
   void (*pyr_row_h)(const std::uint8_t* src, int w, std::uint16_t* out, int dw);
   void (*pyr_row_v)(const std::uint16_t* const rows[5], int dw, std::uint8_t* out);
+  void (*refine_sums)(const RefinePoints& p, const float w[6], const std::uint8_t* img, std::size_t stride,
+                      RefineSums& out);
   const char* name;
 };
 
@@ -83,6 +104,9 @@ inline int reflect101(int i, int n) { return i < 0 ? -i : (i >= n ? 2 * n - 2 - 
 // Scalar pyramid rows, also used by the AVX2 kernels for their borders.
 void pyr_row_h_scalar(const std::uint8_t* src, int w, std::uint16_t* out, int dw);
 void pyr_row_v_scalar(const std::uint16_t* const rows[5], int dw, std::uint8_t* out);
+// Scalar refinement sums over points [begin, n), also the AVX2 kernel's tail.
+void refine_sums_scalar_from(const RefinePoints& p, std::size_t begin, const float w[6], const std::uint8_t* img,
+                             std::size_t stride, RefineSums& out);
 
 // The AVX-VNNI screen (kernels_vnni.cpp); call only where avx2_vnni_kernels() is not null.
 void screen_avx2_vnni(const QuadTemplate& t, const std::uint32_t* qr, std::size_t stride, int y0, int nx,

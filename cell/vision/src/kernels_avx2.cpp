@@ -227,10 +227,57 @@ void pyr_row_v_avx2(const std::uint16_t* const r[5], int dw, std::uint8_t* o) {
     o[x] = static_cast<std::uint8_t>((r[0][x] + 4 * r[1][x] + 6 * r[2][x] + 4 * r[3][x] + r[4][x] + 128) >> 8);
 }
 
+double hsum_ps(__m256 v) {
+  alignas(32) float a[8];
+  _mm256_store_ps(a, v);
+  double s = 0;
+  for (float f : a) s += f;
+  return s;
+}
+
+// Eight points at a time: two 32-bit gathers per point (four bytes of its two rows), bilinear in
+// float lanes. Lane sums stay small enough for float: v is centred on 128 and sd has zero mean.
+void refine_sums_avx2(const RefinePoints& p, const float w[6], const std::uint8_t* img, std::size_t stride,
+                      RefineSums& out) {
+  const __m256 w0 = _mm256_set1_ps(w[0]), w1 = _mm256_set1_ps(w[1]), w2 = _mm256_set1_ps(w[2]);
+  const __m256 w3 = _mm256_set1_ps(w[3]), w4 = _mm256_set1_ps(w[4]), w5 = _mm256_set1_ps(w[5]);
+  const __m256i vstride = _mm256_set1_epi32(static_cast<int>(stride)), byte = _mm256_set1_epi32(0xFF);
+  const __m256 c128 = _mm256_set1_ps(128.0f);
+  const int* row0 = reinterpret_cast<const int*>(img);
+  const int* row1 = reinterpret_cast<const int*>(img + stride);
+  __m256 sv = _mm256_setzero_ps(), svv = sv, svt = sv;
+  __m256 sd[4] = {sv, sv, sv, sv};
+  auto lo = [&](__m256i g) { return _mm256_cvtepi32_ps(_mm256_and_si256(g, byte)); };
+  auto hi = [&](__m256i g) { return _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(g, 8), byte)); };
+  std::size_t i = 0;
+  for (; i + 8 <= p.n; i += 8) {
+    const __m256 px = _mm256_loadu_ps(p.px + i), py = _mm256_loadu_ps(p.py + i);
+    const __m256 x = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(w0, px), _mm256_mul_ps(w1, py)), w2);
+    const __m256 y = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(w3, px), _mm256_mul_ps(w4, py)), w5);
+    const __m256i ix = _mm256_cvttps_epi32(x), iy = _mm256_cvttps_epi32(y);
+    const __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(ix)), fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(iy));
+    const __m256i off = _mm256_add_epi32(_mm256_mullo_epi32(iy, vstride), ix);
+    const __m256i g0 = _mm256_i32gather_epi32(row0, off, 1), g1 = _mm256_i32gather_epi32(row1, off, 1);
+    const __m256 p00 = lo(g0), p01 = hi(g0), p10 = lo(g1), p11 = hi(g1);
+    const __m256 top = _mm256_add_ps(p00, _mm256_mul_ps(fx, _mm256_sub_ps(p01, p00)));
+    const __m256 bottom = _mm256_add_ps(p10, _mm256_mul_ps(fx, _mm256_sub_ps(p11, p10)));
+    const __m256 v = _mm256_sub_ps(_mm256_add_ps(top, _mm256_mul_ps(fy, _mm256_sub_ps(bottom, top))), c128);
+    sv = _mm256_add_ps(sv, v);
+    svv = _mm256_add_ps(svv, _mm256_mul_ps(v, v));
+    svt = _mm256_add_ps(svt, _mm256_mul_ps(v, _mm256_loadu_ps(p.t + i)));
+    for (int k = 0; k < p.np; ++k) sd[k] = _mm256_add_ps(sd[k], _mm256_mul_ps(v, _mm256_loadu_ps(p.sd[k] + i)));
+  }
+  out.v += hsum_ps(sv);
+  out.vv += hsum_ps(svv);
+  out.vt += hsum_ps(svt);
+  for (int k = 0; k < p.np; ++k) out.vsd[k] += hsum_ps(sd[k]);
+  refine_sums_scalar_from(p, i, w, img, stride, out);
+}
+
 const Kernels kAvx2{&sums_avx2, &ti_avx2, &sad_avx2, &screen_avx2, &update_best_avx2,
-                    &pyr_row_h_avx2, &pyr_row_v_avx2, "avx2"};
+                    &pyr_row_h_avx2, &pyr_row_v_avx2, &refine_sums_avx2, "avx2"};
 const Kernels kAvx2Vnni{&sums_avx2, &ti_avx2, &sad_avx2, &screen_avx2_vnni, &update_best_avx2,
-                        &pyr_row_h_avx2, &pyr_row_v_avx2, "avx2+avxvnni"};
+                        &pyr_row_h_avx2, &pyr_row_v_avx2, &refine_sums_avx2, "avx2+avxvnni"};
 
 }  // namespace
 

@@ -99,10 +99,34 @@ void pyr_row_v_scalar(const std::uint16_t* const r[5], int dw, std::uint8_t* o) 
     o[x] = static_cast<std::uint8_t>((r[0][x] + 4 * r[1][x] + 6 * r[2][x] + 4 * r[3][x] + r[4][x] + 128) >> 8);
 }
 
+void refine_sums_scalar_from(const RefinePoints& p, std::size_t begin, const float w[6], const std::uint8_t* img,
+                             std::size_t stride, RefineSums& out) {
+  for (std::size_t i = begin; i < p.n; ++i) {
+    const float x = w[0] * p.px[i] + w[1] * p.py[i] + w[2];
+    const float y = w[3] * p.px[i] + w[4] * p.py[i] + w[5];
+    const int ix = static_cast<int>(x), iy = static_cast<int>(y);
+    const float fx = x - static_cast<float>(ix), fy = y - static_cast<float>(iy);
+    const std::uint8_t* r0 = img + static_cast<std::size_t>(iy) * stride + static_cast<std::size_t>(ix);
+    const std::uint8_t* r1 = r0 + stride;
+    const float top = r0[0] + fx * static_cast<float>(r0[1] - r0[0]);
+    const float bottom = r1[0] + fx * static_cast<float>(r1[1] - r1[0]);
+    const double v = top + fy * (bottom - top) - 128.0f;
+    out.v += v;
+    out.vv += v * v;
+    out.vt += v * p.t[i];
+    for (int k = 0; k < p.np; ++k) out.vsd[k] += v * p.sd[k][i];
+  }
+}
+
 namespace {
 
+void refine_sums_scalar(const RefinePoints& p, const float w[6], const std::uint8_t* img, std::size_t stride,
+                        RefineSums& out) {
+  refine_sums_scalar_from(p, 0, w, img, stride, out);
+}
+
 const Kernels kScalar{&sums_scalar, &ti_scalar, &sad_scalar, &screen_scalar, &update_best_scalar,
-                      &pyr_row_h_scalar, &pyr_row_v_scalar, "scalar"};
+                      &pyr_row_h_scalar, &pyr_row_v_scalar, &refine_sums_scalar, "scalar"};
 
 // Appends the spans of one box row; runs are padded with don't-care pixels to a multiple of 8
 // (inside the box) so the vector kernels rarely need a scalar tail.

@@ -11,6 +11,7 @@
 //      matches are found, the weakest of them relaxed (the "bar").
 //   3. At full resolution the peak is fitted by parabolas in x, y (per pose) and in angle/scale
 //      (over the per-pose peaks); matches are then suppressed by rotated-box overlap.
+//   4. Each match kept is aligned by least squares from that fit (refine.hpp).
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -23,6 +24,7 @@
 
 #include "cell/vision/match.hpp"
 #include "kernels.hpp"
+#include "refine.hpp"
 
 namespace cell::vision {
 namespace detail {
@@ -47,6 +49,7 @@ struct ModelData {
   ModelParams params;
   cv::Mat templ, mask;
   std::vector<Level> levels;  // [0] = full resolution
+  RefineModel refine;         // the final least-squares step's points (see refine.hpp)
   std::size_t bytes = 0;
 };
 
@@ -98,6 +101,8 @@ using detail::Candidate;
 using detail::Level;
 using detail::ModelData;
 using detail::QuadTemplate;
+using detail::RefineModel;
+using detail::RefinePose;
 using detail::PosePeak;
 using detail::WindowStats;
 using detail::SearchScratch;
@@ -823,6 +828,8 @@ MatchModel MatchModel::train(const cv::Mat& templ8u, const cv::Mat& mask8u, cons
     md->levels.push_back(std::move(lv));
   }
   prepare_scan_level(md->levels.back(), params, md->bytes);
+  md->refine = detail::make_refine_model(md->templ, md->mask, params.scale_max > params.scale_min);
+  md->bytes += md->refine.bytes();
   md->bytes += md->templ.total() * 2;
   MatchModel model;
   model.data_ = std::move(md);
@@ -847,6 +854,17 @@ void within_reach(int& lo, int& len, int blob_lo, int blob_len, int reach) {
   if (a > b) return;
   const int l = std::max(lo, a), h = std::min(lo + len - 1, b);
   if (l <= h) lo = l, len = h - l + 1;
+}
+
+// The least-squares step from the grid's fit, trusted within what the grid could be off by: a pixel
+// and a full-resolution angle step (the fit is already within a fraction of each).
+void refine_match(const ModelData& md, const cv::Mat& image8u, const detail::Kernels& k, Match& m) {
+  RefinePose p{m.center_px.x, m.center_px.y, m.angle_deg, m.scale};
+  const double max_turn = std::max(0.5, md.levels[0].angle_step);
+  if (!detail::refine_pose(md.refine, image8u, p, 1.0, max_turn, k)) return;
+  m.center_px = {p.x, p.y};
+  m.angle_deg = normalize_angle(p.angle_deg);
+  m.scale = p.scale;
 }
 
 }  // namespace
@@ -941,6 +959,8 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
     raise_bar(s, ts);
   }
   suppress(s.found, params, ts, static_cast<std::size_t>(std::max(1, params.max_matches)), out);
+  if (params.subpixel == SearchParams::Subpixel::least_squares)
+    for (Match& m : out) refine_match(md, image8u, *s.k, m);
 }
 
 // ---- score maps ---------------------------------------------------------------------------------

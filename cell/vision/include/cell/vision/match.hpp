@@ -41,6 +41,9 @@
 // the full-resolution peak is fitted by log-parabolas in x, y and angle (and scale). Once
 // max_matches matches are found, later candidates are held to the weakest of them. A top level
 // that cannot tell angles apart (a gear whose teeth blur away) seeds refinement from spread angles.
+// Last, each returned match is aligned by least squares (Gauss-Newton on the full-resolution
+// template's strongest-gradient pixels, gain and offset eliminated; see src/refine.hpp): the grid
+// fit is good to about 0.1 px / 0.2 deg, the least-squares pose to about 0.02 px / 0.05 deg.
 #pragma once
 
 #include <cstddef>
@@ -107,6 +110,10 @@ struct SearchParams {
   // image pixel); 0 = unlimited. When spent, the search stops refining further candidates and
   // returns what it has found so far (SearchStats::budget_exhausted).
   std::int64_t work_budget = 0;
+  // How the returned pose is made sub-pixel: the grid's parabola fit alone (interpolation), or that
+  // fit then aligned by least squares (least_squares; a few microseconds per match).
+  enum class Subpixel { interpolation, least_squares };
+  Subpixel subpixel = Subpixel::least_squares;
 };
 
 // The window of centres to search for a part whose detector blob is `blob` (image px), for
@@ -121,7 +128,9 @@ struct Match {
   cv::Point2d center_px;  // template centre in the image, subpixel
   double angle_deg = 0;   // rotation template -> image, refined (subpixel)
   double scale = 1;
-  double score = 0;       // similarity at the refined integer pose, as defined above
+  // Similarity of the best grid pose (a trained rotation at an integer position) next to the
+  // refined one, as defined above: what min_score and the suppression compare.
+  double score = 0;
 };
 
 struct SearchStats {
