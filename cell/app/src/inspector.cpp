@@ -96,6 +96,7 @@ Inspector::Inspector(const recipes::Recipe& recipe, calibration::BeltFrame frame
   verify_params_.defect_threshold = recipe.defect_threshold;
   verify_params_.min_defect_area_px = recipe.min_defect_area_mm2 * frame.px_per_mm * frame.px_per_mm;
   verify_params_.judged_mask = judged_mask(model_, verify_params_.min_defect_area_px);
+  verifier_ = vision::Verifier(model_, verify_params_);
 }
 
 Inspection Inspector::inspect(const cv::Mat& image, const cv::Rect& blob_px) {
@@ -153,7 +154,7 @@ Inspection Inspector::judge(const cv::Mat& image, const vision::Match& m) {
   in.center_px = m.center_px;
   in.angle_deg = m.angle_deg;
   place_outline(m, in);
-  const vision::Verification v = vision::verify(model_, image, m, verify_params_);
+  const vision::Verification v = verifier_.verify(image, m);
   const double ppm2 = frame_.px_per_mm * frame_.px_per_mm;
   for (const auto& d : v.defects) in.defects.push_back({d.box_px, d.area_px / ppm2});
   in.size_along_mm = v.size_along_px / frame_.px_per_mm;

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <memory>
 #include <numbers>
 #include <stdexcept>
 #include <vector>
@@ -24,26 +25,41 @@ cv::Matx23d template_to_image(const MatchModel& model, const Match& m) {
 
 struct Aligned {
   cv::Mat part;       // CV_8U, the image resampled into the template frame
-  cv::Mat care;       // CV_8U, eroded care mask
-  cv::Mat deviation;  // CV_32F, edge-fair deviation, 0 outside care
+  cv::Mat deviation;  // CV_32F, edge-fair deviation, 0 outside the judged care pixels
   cv::Mat defect;     // CV_8U, 255 where deviation > tolerance (only when a tolerance was given)
   double gain = 1, offset = 0, ncc = 0;
 };
 
+}  // namespace
+
+// What does not change from part to part: the care masks (eroded by the edge margin) and the range
+// the template takes within one pixel.
+struct Verifier::Prepared {
+  MatchModel model;
+  VerifyParams params;
+  cv::Mat fit_care;     // model mask, eroded: the gain/offset fit and the score
+  cv::Mat judged_care;  // judged mask (or the model's), eroded: the deviations
+  cv::Mat tmax, tmin;   // 3x3 max and min of the template
+};
+
+namespace {
+
+cv::Mat eroded(const cv::Mat& mask, int margin_px) {
+  if (margin_px <= 0) return mask.clone();
+  cv::Mat out;
+  cv::erode(mask, out, cv::Mat(), cv::Point(-1, -1), margin_px, cv::BORDER_CONSTANT, cv::Scalar(0));
+  return out;
+}
+
 // threshold < 0: no defect mask (learning). learned: optional CV_32F per-pixel tolerance.
-Aligned align(const MatchModel& model, const cv::Mat& image8u, const Match& m, int edge_margin_px,
-              double threshold = -1, const cv::Mat& learned = cv::Mat(), const cv::Mat& judged = cv::Mat()) {
-  if (model.empty()) throw std::invalid_argument("verify: empty model");
+Aligned align(const Verifier::Prepared& pr, const cv::Mat& image8u, const Match& m, double threshold = -1,
+              const cv::Mat& learned = cv::Mat()) {
   CV_Assert(image8u.type() == CV_8UC1);
+  const MatchModel& model = pr.model;
   Aligned a;
   const cv::Matx23d fwd = template_to_image(model, m);
   cv::warpAffine(image8u, a.part, cv::Mat(fwd), model.template_size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
                  cv::BORDER_REPLICATE);
-  // Into a new buffer: the model's mask is shared and must stay untouched.
-  if (edge_margin_px > 0)
-    cv::erode(model.mask(), a.care, cv::Mat(), cv::Point(-1, -1), edge_margin_px, cv::BORDER_CONSTANT, cv::Scalar(0));
-  else
-    a.care = model.mask().clone();
 
   // Least-squares gain/offset of the template onto the part over the care pixels (integer sums).
   const cv::Mat& t = model.templ();
@@ -51,7 +67,7 @@ Aligned align(const MatchModel& model, const cv::Mat& image8u, const Match& m, i
   for (int y = 0; y < t.rows; ++y) {
     const std::uint8_t* tr = t.ptr<std::uint8_t>(y);
     const std::uint8_t* ar = a.part.ptr<std::uint8_t>(y);
-    const std::uint8_t* cr = a.care.ptr<std::uint8_t>(y);
+    const std::uint8_t* cr = pr.fit_care.ptr<std::uint8_t>(y);
     // One row's sums fit 32 bits (255^2 per pixel, rows far below 33 000 px): they vectorise.
     std::int32_t rn = 0, rt = 0, ra = 0, rtt = 0, rta = 0, raa = 0;
     for (int x = 0; x < t.cols; ++x) {
@@ -77,21 +93,11 @@ Aligned align(const MatchModel& model, const cv::Mat& image8u, const Match& m, i
   a.gain = vt > 0 ? cov / vt : 1.0;
   a.offset = n > 0 ? (static_cast<double>(sa) - a.gain * static_cast<double>(st)) / dn : 0.0;
   a.ncc = vt > 0 && va > 0 ? cov / std::sqrt(vt * va) : 0.0;
-  // The fit and the score use the model's care pixels; deviations are judged on `judged` when given.
-  if (!judged.empty()) {
-    CV_Assert(judged.type() == CV_8UC1 && judged.size() == model.template_size());
-    if (edge_margin_px > 0)
-      cv::erode(judged, a.care, cv::Mat(), cv::Point(-1, -1), edge_margin_px, cv::BORDER_CONSTANT, cv::Scalar(0));
-    else
-      a.care = judged.clone();
-  }
 
   // Edge-fair deviation: distance from the part's value to the range the fitted template takes
   // within one pixel. For gain >= 0 that range is gain * [min3x3 T, max3x3 T] + offset.
-  cv::Mat tmax, tmin;
-  cv::dilate(t, tmax, cv::Mat(), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
-  cv::erode(t, tmin, cv::Mat(), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
-  if (a.gain < 0) std::swap(tmax, tmin);
+  const cv::Mat& tmax = a.gain < 0 ? pr.tmin : pr.tmax;
+  const cv::Mat& tmin = a.gain < 0 ? pr.tmax : pr.tmin;
   a.deviation.create(t.size(), CV_32F);
   const bool judge = threshold >= 0;
   if (judge) a.defect.create(t.size(), CV_8U);
@@ -101,7 +107,7 @@ Aligned align(const MatchModel& model, const cv::Mat& image8u, const Match& m, i
     const std::uint8_t* hi = tmax.ptr<std::uint8_t>(y);
     const std::uint8_t* lo = tmin.ptr<std::uint8_t>(y);
     const std::uint8_t* ar = a.part.ptr<std::uint8_t>(y);
-    const std::uint8_t* cr = a.care.ptr<std::uint8_t>(y);
+    const std::uint8_t* cr = pr.judged_care.ptr<std::uint8_t>(y);
     const float* lt = learned.empty() ? nullptr : learned.ptr<float>(y);
     float* d = a.deviation.ptr<float>(y);
     std::uint8_t* def = judge ? a.defect.ptr<std::uint8_t>(y) : nullptr;
@@ -206,11 +212,27 @@ void measure_size(const MatchModel& model, const Aligned& a, double scale, Verif
 
 }  // namespace
 
-Verification verify(const MatchModel& model, const cv::Mat& image8u, const Match& match, const VerifyParams& params) {
+Verifier::Verifier(const MatchModel& model, const VerifyParams& params) {
+  if (model.empty()) throw std::invalid_argument("verify: empty model");
   if (!params.learned_tolerance.empty())
     CV_Assert(params.learned_tolerance.type() == CV_32F && params.learned_tolerance.size() == model.template_size());
-  const Aligned a = align(model, image8u, match, params.edge_margin_px, std::max(0.0, params.defect_threshold),
-                          params.learned_tolerance, params.judged_mask);
+  if (!params.judged_mask.empty())
+    CV_Assert(params.judged_mask.type() == CV_8UC1 && params.judged_mask.size() == model.template_size());
+  auto pr = std::make_shared<Prepared>();
+  pr->model = model;
+  pr->params = params;
+  pr->fit_care = eroded(model.mask(), params.edge_margin_px);
+  pr->judged_care = params.judged_mask.empty() ? pr->fit_care : eroded(params.judged_mask, params.edge_margin_px);
+  cv::dilate(model.templ(), pr->tmax, cv::Mat(), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  cv::erode(model.templ(), pr->tmin, cv::Mat(), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  prepared_ = std::move(pr);
+}
+
+Verification Verifier::verify(const cv::Mat& image8u, const Match& match) const {
+  if (!prepared_) throw std::invalid_argument("verify: empty verifier");
+  const MatchModel& model = prepared_->model;
+  const VerifyParams& params = prepared_->params;
+  const Aligned a = align(*prepared_, image8u, match, std::max(0.0, params.defect_threshold), params.learned_tolerance);
   Verification out;
   out.gain = a.gain;
   out.offset = a.offset;
@@ -242,11 +264,18 @@ Verification verify(const MatchModel& model, const cv::Mat& image8u, const Match
   return out;
 }
 
+Verification verify(const MatchModel& model, const cv::Mat& image8u, const Match& match, const VerifyParams& params) {
+  return Verifier(model, params).verify(image8u, match);
+}
+
 cv::Mat learn_tolerance(const MatchModel& model, const std::vector<GoodSample>& samples, double safety, double margin) {
   if (samples.empty()) throw std::invalid_argument("learn_tolerance: no good samples");
   cv::Mat worst(model.template_size(), CV_32F, cv::Scalar(0));
+  VerifyParams whole;
+  whole.edge_margin_px = 0;
+  const Verifier verifier(model, whole);
   for (const GoodSample& g : samples) {
-    const Aligned a = align(model, g.image8u, g.match, 0);
+    const Aligned a = align(verifier.prepared(), g.image8u, g.match);
     worst = cv::max(worst, a.deviation);
   }
   // A deviation seen at one pixel is allowed at its neighbours: the next part's sub-pixel phase

@@ -66,6 +66,7 @@ class Inspector {
   vision::MatchModel model_;
   vision::Searcher searcher_;
   vision::VerifyParams verify_params_;
+  vision::Verifier verifier_;  // prepared from model_ and verify_params_ when the recipe loads
   std::vector<vision::Match> matches_;
   std::vector<cv::Point2d> outline_;  // the template part's convex outline, from the template centre
 };

@@ -16,6 +16,7 @@
 //   5. Defective pixels are grouped 8-connected; groups of at least min_defect_area_px are reported.
 #pragma once
 
+#include <memory>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -50,6 +51,25 @@ struct Verification {
   bool ok() const { return defects.empty(); }
 };
 
+// Verification prepared once for a model and its parameters: the eroded care masks and the
+// template's local range are fixed per recipe, so an inspector builds one when the recipe loads.
+// Immutable once built; copies share the prepared state.
+class Verifier {
+ public:
+  struct Prepared;
+  Verifier() = default;
+  // Throws std::invalid_argument for an empty model, and fails an assertion for a learned
+  // tolerance or judged mask of the wrong type or size.
+  Verifier(const MatchModel& model, const VerifyParams& params);
+  bool empty() const { return !prepared_; }
+  Verification verify(const cv::Mat& image8u, const Match& match) const;
+  const Prepared& prepared() const { return *prepared_; }
+
+ private:
+  std::shared_ptr<const Prepared> prepared_;
+};
+
+// One-off form: prepares a Verifier for this call.
 Verification verify(const MatchModel& model, const cv::Mat& image8u, const Match& match,
                     const VerifyParams& params);
 
