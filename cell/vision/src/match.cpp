@@ -424,7 +424,7 @@ cv::Point2d predict_centre(const ModelData& md, int l, const Candidate& c) {
 // Refines candidate c on level l around the predicted centre. Returns false when it drops out.
 bool refine_level(const Scorer& sc, int l, Candidate& c, cv::Point2d centre, int radius) {
   const Level& lv = sc.md.levels[static_cast<std::size_t>(l)];
-  const double x = centre.x, y = centre.y;
+  double x = centre.x, y = centre.y;
   const int a0 = angle_index(lv, c.angle), s0 = scale_index(lv, c.scale);
   const bool multi_scale = lv.scales.size() > 1;
   std::vector<PosePeak>& peaks = sc.s.peaks;
@@ -443,7 +443,15 @@ bool refine_level(const Scorer& sc, int l, Candidate& c, cv::Point2d centre, int
   // A candidate whose nearest pose scores under kAbandonShare of the threshold will not climb to
   // it on the neighbouring poses: spare their climbs.
   const PosePeak* nearest = score_pose(a0, s0);
-  if (nearest && nearest->valid() && nearest->score < kAbandonShare * threshold) return false;
+  if (nearest && nearest->valid()) {
+    if (nearest->score < kAbandonShare * threshold) return false;
+    // The other poses start from the nearest one's peak, a neighbouring angle peaks within a pixel
+    // of it: a 3x3 start instead of the whole radius.
+    const SpanTemplate& tn = lv.poses[static_cast<std::size_t>(nearest->pose)];
+    x = nearest->bx + tn.cx;
+    y = nearest->by + tn.cy;
+    radius = 1;
+  }
   // The three nearest angles (x three scales), extended while the best sits on the edge.
   int best_a = a0, best_s = s0;
   double best_peak = -3;
