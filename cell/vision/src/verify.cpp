@@ -179,30 +179,41 @@ double histogram_median(const std::array<int, 256>& h, int n) {
 
 void measure_size(const MatchModel& model, const Aligned& a, double scale, Verification& out) {
   const cv::Mat& mask = model.mask();
-  // Medians from histograms: no per-pixel storage.
+  const cv::Mat& part = a.part;
+  if (part.rows < 5 || part.cols < 5) return;
+  // Medians from histograms: no per-pixel storage. The border is the outer two rows and columns.
   std::array<int, 256> border{}, inside{};
   int n_border = 0, n_inside = 0;
-  for (int y = 0; y < a.part.rows; ++y) {
-    const std::uint8_t* pr = a.part.ptr<std::uint8_t>(y);
+  for (int y = 0; y < part.rows; ++y) {
+    const std::uint8_t* pr = part.ptr<std::uint8_t>(y);
+    if (y < 2 || y >= part.rows - 2) {
+      for (int x = 0; x < part.cols; ++x) ++border[pr[x]];
+      n_border += part.cols;
+      continue;
+    }
+    const int right = part.cols - 2;
+    ++border[pr[0]], ++border[pr[1]], ++border[pr[right]], ++border[pr[right + 1]];
+    n_border += 4;
     const std::uint8_t* mr = mask.ptr<std::uint8_t>(y);
-    const bool edge_row = y < 2 || y >= a.part.rows - 2;
-    for (int x = 0; x < a.part.cols; ++x) {
-      if (edge_row || x < 2 || x >= a.part.cols - 2) {
-        ++border[pr[x]];
-        ++n_border;
-      } else if (mr[x]) {
-        ++inside[pr[x]];
-        ++n_inside;
-      }
+    for (int x = 2; x < right; ++x) {
+      const int care = mr[x] ? 1 : 0;
+      inside[pr[x]] += care;
+      n_inside += care;
     }
   }
-  if (n_border == 0 || n_inside == 0) return;
+  if (n_inside == 0) return;
   const double background = histogram_median(border, n_border);
-  const double part = histogram_median(inside, n_inside);
-  const double step = std::max(8.0, 0.25 * std::abs(part - background));
-  cv::Mat diff;
-  cv::absdiff(a.part, cv::Scalar(background), diff);
-  cv::Mat fg = diff > step;
+  const double level = histogram_median(inside, n_inside);
+  const double step = std::max(8.0, 0.25 * std::abs(level - background));
+  // |A - background| > step by table: one lookup a pixel.
+  std::array<std::uint8_t, 256> differs{};
+  for (int v = 0; v < 256; ++v) differs[static_cast<std::size_t>(v)] = std::abs(v - background) > step ? 255 : 0;
+  cv::Mat fg(part.size(), CV_8UC1);
+  for (int y = 0; y < part.rows; ++y) {
+    const std::uint8_t* pr = part.ptr<std::uint8_t>(y);
+    std::uint8_t* fr = fg.ptr<std::uint8_t>(y);
+    for (int x = 0; x < part.cols; ++x) fr[x] = differs[pr[x]];
+  }
   cv::morphologyEx(fg, fg, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
   const cv::Rect box = largest_component_box(fg);
   if (box.empty()) return;
