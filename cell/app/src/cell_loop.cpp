@@ -33,6 +33,66 @@ tracking::Observation observe(const vision::Blob& b, const calibration::PixelMap
   return {mm.x_mm, mm.y_mm, r.width / ppm, r.height / ppm, !b.touches_edge};
 }
 
+// The most a single part can cover in the image: its box at the recipe's worst angle, plus the
+// size tolerance, and the area of its box at the nominal size.
+struct PartFootprint {
+  double width_px = 0.0;   // along the belt (image x)
+  double height_px = 0.0;  // across it (image y)
+  double area_px = 0.0;
+};
+
+// The largest of along*|cos a| + across*|sin a| for a in [lo, hi] degrees: the extent along x of
+// an along-by-across box turned by a. Within each quadrant it is a shifted cosine, so its maximum
+// is at an end of the range or where tan a = across / along.
+double widest_extent(double along, double across, double lo, double hi) {
+  auto extent = [&](double a_deg) {
+    const double a = a_deg * CV_PI / 180.0;
+    return along * std::abs(std::cos(a)) + across * std::abs(std::sin(a));
+  };
+  const double peak = std::atan2(across, along) * 180.0 / CV_PI;
+  double best = std::max(extent(lo), extent(hi));
+  for (const double a : {peak, -peak, 180.0 - peak, peak - 180.0}) {
+    if (a > lo && a < hi) best = std::max(best, extent(a));
+  }
+  return best;
+}
+
+PartFootprint footprint_of(const recipes::Recipe& r, double px_per_mm) {
+  PartFootprint f;
+  if (r.size_x_mm <= 0 || r.size_y_mm <= 0) return f;  // no size: nothing is joined
+  const double lo = std::max(r.angle_min_deg, -180.0), hi = std::min(r.angle_max_deg, 180.0);
+  f.width_px = (widest_extent(r.size_x_mm, r.size_y_mm, lo, hi) + r.size_tolerance_mm) * px_per_mm;
+  f.height_px = (widest_extent(r.size_y_mm, r.size_x_mm, lo, hi) + r.size_tolerance_mm) * px_per_mm;
+  f.area_px = r.size_x_mm * r.size_y_mm * px_per_mm * px_per_mm;
+  return f;
+}
+
+// The detector knows nothing of parts: a part whose print matches the belt in a band across it (a
+// wrong label) can come out as two boxes. A piece big enough to pass for a part starts a track of
+// its own that is never inspectable and leaves as a phantom not_inspected part; a smaller piece is
+// dropped, and what is left of the part is a fragment that is never inspectable either. Pieces
+// that together are no more than one part are one part: their joint box fits the footprint, and
+// their pixels add up to no more than the part's box holds. Two whole parts, each filling well
+// over half its box, fail the second test.
+void join_fragments(std::vector<vision::Blob>& pieces, const PartFootprint& f) {
+  if (f.area_px <= 0) return;
+  for (bool again = true; again;) {
+    again = false;
+    for (std::size_t i = 0; i < pieces.size() && !again; ++i) {
+      for (std::size_t j = i + 1; j < pieces.size() && !again; ++j) {
+        const cv::Rect box = pieces[i].box_px | pieces[j].box_px;
+        if (box.width > f.width_px || box.height > f.height_px || pieces[i].area_px + pieces[j].area_px > f.area_px)
+          continue;
+        pieces[i].box_px = box;
+        pieces[i].area_px += pieces[j].area_px;
+        pieces[i].touches_edge = pieces[i].touches_edge || pieces[j].touches_edge;
+        pieces.erase(pieces.begin() + static_cast<std::ptrdiff_t>(j));
+        again = true;
+      }
+    }
+  }
+}
+
 calibration::Calibration as_calibration(const calibration::BeltFrame& frame, const calibration::Intrinsics& lens) {
   calibration::Calibration c;
   c.belt_frame.present = true;
@@ -182,25 +242,28 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
   }
   const auto blobs = detector_.detect(frame.image);
   const double min_area = config_.min_part_area_fraction * expected_part_area_px();
-  std::vector<tracking::Observation> obs;
-  std::vector<const vision::Blob*> kept;
+  const double min_fragment_area = config_.min_fragment_area_fraction * expected_part_area_px();
+  std::vector<vision::Blob> kept;
   for (const auto& b : blobs) {
-    if (b.area_px < min_area) continue;
+    if (b.area_px >= min_fragment_area) kept.push_back(b);
+  }
+  join_fragments(kept, footprint_of(inspector_.recipe(), config_.frame.px_per_mm));
+  std::erase_if(kept, [&](const vision::Blob& b) { return b.area_px < min_area; });
+  std::vector<tracking::Observation> obs;
+  for (const vision::Blob& b : kept) {
     const auto& r = inspector_.recipe();
     obs.push_back(observe(b, mapper_, frame.image.size(), r.size_x_mm * config_.frame.px_per_mm,
                           r.size_y_mm * config_.frame.px_per_mm));
-    kept.push_back(&b);
   }
   const auto ids = tracker_.update(obs, belt.travel_mm);
   for (std::size_t i = 0; i < ids.size(); ++i) {
     Pending& p = parts_[ids[i]];
     p.last_seen = frame.exposure;
     p.last_seen_travel_mm = belt.travel_mm;
-    if (p.judged || obs[i].x_mm < config_.inspect_from_x_mm ||
-        !inspectable(kept[i]->box_px, frame.image.size())) {
+    if (p.judged || obs[i].x_mm < config_.inspect_from_x_mm || !inspectable(kept[i].box_px, frame.image.size())) {
       continue;
     }
-    const Inspection in = inspector_.inspect(frame.image, kept[i]->box_px);
+    const Inspection in = inspector_.inspect(frame.image, kept[i].box_px);
     PartEvent e;
     e.part_id = ids[i];
     e.capture_time = frame.exposure;
@@ -213,7 +276,7 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     e.belt_u_mm = centre.x_mm - belt.travel_mm;
     // The leading edge: the inspection's aim (the centre of the part's last pixel downstream), or,
     // when it has none, the end of the part's silhouette box.
-    const cv::Rect& box = kept[i]->box_px;
+    const cv::Rect& box = kept[i].box_px;
     const double lead_px = in.lead_x_px.value_or(box.x + box.width - 1.0);
     const double centre_y_px = in.located ? in.center_px.y : box.y + (box.height - 1) / 2.0;
     e.lead_u_mm = mapper_.to_belt_mm({lead_px, centre_y_px}).x_mm - belt.travel_mm;

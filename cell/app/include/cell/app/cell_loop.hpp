@@ -42,6 +42,10 @@ struct LoopConfig {
   plc_io::TimeNs frame_timeout = plc_io::ns_from_ms(500);
   // A blob smaller than this fraction of the recipe's part area is debris, not a part.
   double min_part_area_fraction = 0.25;
+  // Blobs of at least this fraction that together make no more than one part (a part cut in two by
+  // a band of print that matches the belt) are joined into one before that test; smaller ones
+  // (specks, a rim's sliver) are left alone.
+  double min_fragment_area_fraction = 0.1;
   // A track seen fewer times than this before it leaves is noise, not a part.
   int min_views = 2;
   // The trigger line: a part is inspected on its first whole view with its centre downstream of
