@@ -17,5 +17,8 @@ cell_add_test(test_control_channel
 target_include_directories(test_control_channel PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../recipes)
 # GCC 12 reports false -Wrestrict on std::string assignment/concatenation at -O2 (GCC bug 105651).
 target_compile_options(test_control_channel PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+# A part that leaves unjudged (frames too far apart to see it in the inspection zone) is aimed at by the
+# caliper's leading edge.
+cell_add_test(test_app_unjudged_aim SOURCES test_unjudged_aim.cpp LIBS cell_app LABELS e2e)
 # A part the detector boxes in two pieces (a belt-coloured band across it) is one part, one verdict.
 cell_add_test(test_app_part_fragments SOURCES test_part_fragments.cpp LIBS cell_app LABELS e2e)

@@ -260,7 +260,9 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     Pending& p = parts_[ids[i]];
     p.last_seen = frame.exposure;
     p.last_seen_travel_mm = belt.travel_mm;
-    if (p.judged || obs[i].x_mm < config_.inspect_from_x_mm || !inspectable(kept[i].box_px, frame.image.size())) {
+    if (p.judged) continue;
+    if (obs[i].x_mm < config_.inspect_from_x_mm || !inspectable(kept[i].box_px, frame.image.size())) {
+      note_leading_edge(p, frame.image, kept[i].box_px, belt.travel_mm);
       continue;
     }
     const Inspection in = inspector_.inspect(frame.image, kept[i].box_px);
@@ -294,6 +296,18 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
   judge_departed(belt.travel_mm);
 }
 
+// A part not judged yet may leave unjudged: where it ends is measured on every view until it is
+// judged, so its reject is aimed at its edge rather than at its centre plus half the recipe's
+// length (a turned or oversized part is longer than that; a centre from cut-short views is coarse).
+void CellLoop::note_leading_edge(Pending& p, const cv::Mat& image, const cv::Rect& box, double travel_mm) const {
+  const auto lead_px = inspector_.leading_edge_px(image, box);
+  if (!lead_px) return;
+  const double lead_u = mapper_.to_belt_mm({*lead_px, box.y + (box.height - 1) / 2.0}).x_mm - travel_mm;
+  // The mean of every view: like the track's centre, each view refines where the edge sits on the belt.
+  const double n = static_cast<double>(p.lead_views++);
+  p.lead_u_mm = (p.lead_u_mm.value_or(0.0) * n + lead_u) / (n + 1.0);
+}
+
 void CellLoop::judge_departed(double travel_mm) {
   for (const tracking::Track& t : tracker_.take_departed(travel_mm)) {
     auto it = parts_.find(t.id);
@@ -315,7 +329,7 @@ void CellLoop::judge_departed(double travel_mm) {
     e.belt_u_mm = t.u_mm;
     e.x_mm = t.x_at(seen.last_seen_travel_mm);
     e.y_mm = t.y_mm;
-    e.lead_u_mm = t.u_mm + inspector_.recipe().size_x_mm / 2.0;
+    e.lead_u_mm = seen.lead_u_mm.value_or(t.u_mm + inspector_.recipe().size_x_mm / 2.0);
     e.verdict = {false, Reason::not_inspected};
     give_verdict(e);
   }

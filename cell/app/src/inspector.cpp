@@ -118,6 +118,21 @@ Inspection Inspector::inspect(const cv::Mat& image, const cv::Rect& blob_px) {
 }
 
 void Inspector::aim(const cv::Mat& image, const cv::Rect& blob_px, Inspection& in) const {
+  // The edge the image shows wins over the located outline's: the template may stop short of a side
+  // that fades into the belt (a cylinder's shaded limb), the outline holds material a defective
+  // part lacks (a gear's missing front tooth), and a part that matches poorly (its print missing
+  // or wrong) may be located at a wrong angle, which swings the outline's leading corner by
+  // millimetres.
+  if (const auto seen = caliper_lead_x_px(image, blob_px, in.lead_x_px, false)) in.lead_x_px = *seen;
+}
+
+std::optional<double> Inspector::leading_edge_px(const cv::Mat& image, const cv::Rect& blob_px) const {
+  return caliper_lead_x_px(image, blob_px, std::nullopt, true);
+}
+
+std::optional<double> Inspector::caliper_lead_x_px(const cv::Mat& image, const cv::Rect& blob_px,
+                                                   std::optional<double> outline_lead_x_px,
+                                                   bool whole_window_only) const {
   // From the blob's middle to past the part's end (the blob's, or the outline's where the blob is
   // cut short) by what a poor pose may be off (4 mm), plus the belt the caliper reads its level
   // from; no further, or the next part on the belt would be read as belt.
@@ -126,14 +141,11 @@ void Inspector::aim(const cv::Mat& image, const cv::Rect& blob_px, Inspection& i
   const int beyond = static_cast<int>(std::ceil(4.0 * frame_.px_per_mm)) + 2 + p.belt_columns;
   const int x0 = blob_px.x + blob_px.width / 2;
   int end = blob_px.x + blob_px.width;
-  if (in.lead_x_px) end = std::max(end, static_cast<int>(std::ceil(*in.lead_x_px)) + 1);
+  if (outline_lead_x_px) end = std::max(end, static_cast<int>(std::ceil(*outline_lead_x_px)) + 1);
   const cv::Rect window(x0, blob_px.y, end + beyond - x0, blob_px.height);
-  // The edge the image shows wins over the located outline's: the template may stop short of a side
-  // that fades into the belt (a cylinder's shaded limb), the outline holds material a defective
-  // part lacks (a gear's missing front tooth), and a part that matches poorly (its print missing
-  // or wrong) may be located at a wrong angle, which swings the outline's leading corner by
-  // millimetres.
-  if (const auto seen = vision::last_part_column(image, window, p)) in.lead_x_px = *seen;
+  // A window the image cuts short downstream may end on the part, not on belt.
+  if (whole_window_only && window.x + window.width > image.cols) return std::nullopt;
+  return vision::last_part_column(image, window, p);
 }
 
 std::vector<Inspection> Inspector::inspect_all(const cv::Mat& image, int max_parts) {

@@ -187,12 +187,17 @@ class CellLoop {
     bool judged = false;
     plc_io::TimeNs last_seen = 0;   // exposure of the last frame it was seen in
     double last_seen_travel_mm = 0.0;
+    // Belt-fixed coordinate of its leading edge by the caliper, the mean of the views measured
+    // while it was not judged (for a part that leaves unjudged); none when no view showed its end.
+    std::optional<double> lead_u_mm;
+    int lead_views = 0;
   };
   void process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms);
   void collect_fired();
   void poll_confirmation(plc_io::TimeNs now);
   void run_field_io();
   void stop_threads();
+  void note_leading_edge(Pending& p, const cv::Mat& image, const cv::Rect& box, double travel_mm) const;
   void judge_departed(double travel_mm);
   void give_verdict(PartEvent event);
   double expected_part_area_px() const;

@@ -52,6 +52,11 @@ class Inspector {
   // Finds and inspects every part in the whole image (at most `max_parts`), best first.
   std::vector<Inspection> inspect_all(const cv::Mat& image, int max_parts);
 
+  // Where the part detected in `blob_px` ends downstream (the centre x of its last pixel, image
+  // px), by the same edge caliper the inspection aims with, without inspecting it: the aim of a
+  // part that leaves unjudged. Nothing when the part's end is not in view with belt beyond it.
+  std::optional<double> leading_edge_px(const cv::Mat& image, const cv::Rect& blob_px) const;
+
   const recipes::Recipe& recipe() const { return recipe_; }
 
  private:
@@ -60,6 +65,10 @@ class Inspector {
   Inspection judge(const cv::Mat& image, const vision::Match& m);
   // The reject arm's aim: where the part detected in `blob_px` ends downstream.
   void aim(const cv::Mat& image, const cv::Rect& blob_px, Inspection& in) const;
+  // The caliper both use: from the blob's middle to just past its end (or the located outline's),
+  // optionally refusing a window the image cuts short downstream.
+  std::optional<double> caliper_lead_x_px(const cv::Mat& image, const cv::Rect& blob_px,
+                                          std::optional<double> outline_lead_x_px, bool whole_window_only) const;
 
   recipes::Recipe recipe_;
   calibration::BeltFrame frame_;
