@@ -98,7 +98,12 @@ def main():
         check(cleared, "ack cleared after the PLC clears the bit")
         client.close()
 
-        table = json.loads(proc.communicate(timeout=60)[0])["total"]
+        out, err = proc.communicate(timeout=60)
+        table = json.loads(out)["total"]
+        # One line per change, from the one switching path, saying the PLC asked.
+        check(err.count("recipe (plc, asked for '99'): refused") == 1 and
+              err.count("recipe (plc, asked for '1'): switched") == 1 and "plc: recipe" not in err,
+              "each recipe change the PLC asked for is logged once, naming the PLC: " + err[-1500:])
         by = table["rejected_by_reason"]
         expected = {"total": table["parts_seen"], "accepts": table["accepted"], "rejects": table["rejected"],
                     "no_match": by["no_match"], "low_score": by["low_score"], "defect": by["defect"],

@@ -92,17 +92,16 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
     belt_speed_sink_(*cmd.belt_speed_mm_s);
   }
   if (cmd.recipe_change) {
-    // A failed switch leaves the running recipe in place and says why on stderr.
-    std::optional<std::string> why = std::string("no recipe switching configured");
-    if (switch_recipe_) why = switch_recipe_(loop, *cmd.recipe_change);
-    if (why) {
-      std::fprintf(stderr, "plc: recipe change to %u refused: %s\n", *cmd.recipe_change, why->c_str());
+    // A failed switch leaves the running recipe in place. The switch logs its own outcome, naming
+    // who asked (RecipeSwitcher): only a request nobody could act on is logged here.
+    if (!switch_recipe_) {
+      std::fprintf(stderr, "plc: recipe change to %u refused: no recipe switching configured\n", *cmd.recipe_change);
       server_->report_recipe_change(false);
     } else {
       // Parts already judged keep their verdicts; every part not yet judged, in view or coming,
       // is judged by the new recipe from the next frame on.
-      std::fprintf(stderr, "plc: recipe changed to %u\n", *cmd.recipe_change);
-      server_->report_recipe_change(true);
+      const std::optional<std::string> why = switch_recipe_(loop, *cmd.recipe_change);
+      server_->report_recipe_change(!why.has_value());
     }
   }
   const int active_recipe = loop.active_recipe_number();

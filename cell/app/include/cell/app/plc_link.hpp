@@ -20,7 +20,8 @@ constexpr std::uint16_t kFaultRejectOutput = 3;   // the reject output refused a
 
 class PlcLink {
  public:
-  // Loads recipe `number` and hands it to the loop; returns why not when it cannot.
+  // Loads recipe `number` and hands it to the loop; returns why not when it cannot. It logs the
+  // outcome itself (the PLC link does not log it again).
   using RecipeSwitch = std::function<std::optional<std::string>(CellLoop& loop, int number)>;
 
   PlcLink(plc_io::ModbusServerConfig config, const plc_io::Clock& clock);
