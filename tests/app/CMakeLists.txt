@@ -9,7 +9,8 @@ set_tests_properties(test_app_confirm_fault_plc PROPERTIES TIMEOUT 120)
 # The PLC's belt speed for a cell without an encoder (libmodbus client on loopback).
 cell_add_test(test_app_plc_belt_speed SOURCES test_plc_belt_speed.cpp LIBS cell_app LABELS integration)
 set_tests_properties(test_app_plc_belt_speed PROPERTIES TIMEOUT 120)
-# The operator's control channel to a running cell (a Unix socket in a temp folder; no network).
+# The operator's control channel to a running cell (a Unix socket in a temp folder; no network),
+# also while the cell lingers after a short simulated run.
 cell_add_test(test_control_channel
   SOURCES test_control_channel.cpp ../recipes/recipe_fixture.cpp
   LIBS cell_app recipes opencv_imgcodecs opencv_imgproc

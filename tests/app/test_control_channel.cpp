@@ -8,6 +8,7 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstring>
 #include <fstream>
@@ -16,6 +17,7 @@
 #include "cell/app/control_channel.hpp"
 #include "cell/app/recipe_control.hpp"
 #include "recipe_fixture.hpp"
+#include "short_run.hpp"
 
 using cell::app::ControlConfig;
 using cell::app::ControlDecision;
@@ -183,4 +185,28 @@ TEST_CASE("recipe_switch_is_prepared_from_the_library_by_name_or_number") {
   CHECK(damaged.why.find("match.min_score") != std::string::npos);
   CHECK_FALSE(switcher.prepare("99").inspector.has_value());
   CHECK_FALSE(switcher.prepare("../broken").inspector.has_value());
+}
+
+TEST_CASE("control_is_served_while_the_cell_lingers_after_its_run") {
+  TempDir dir;
+  cell::app::SimRunOptions o = short_run("gear", 2, 7);
+  o.control_path = (dir.path() / "cell.sock").string();
+  o.linger_s = 2.0;
+  std::atomic<std::uint64_t> cycles{0};
+  o.each_cycle = [&cycles](cell::app::CellLoop&) { ++cycles; };
+  std::string reply;
+  std::thread client([&] {
+    // Wait for the line's last cycle: cycles stop coming (a virtual-time run steps them back to
+    // back). A request made while the line still runs is answered by a cycle, so waiting too
+    // little cannot fail this test; only an unserved linger can.
+    for (std::uint64_t seen = 0; seen == 0 || seen != cycles.load();) {
+      seen = cycles.load();
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    std::string why;
+    reply = request_control(o.control_path, "status", 5000, why).value_or("no reply: " + why);
+  });
+  cell::app::run_simulated_line(o, false);
+  client.join();
+  CHECK(reply.rfind("active: gear20 (2); switches 0; last part sequence 2", 0) == 0);
 }

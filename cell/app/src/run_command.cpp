@@ -69,7 +69,7 @@ void add_run_command(CLI::App& cli) {
                   "serve the PLC register map (docs/modbus-register-map.md) on this TCP port; 0 = any free "
                   "port (printed on stderr); a real line uses 502")->check(CLI::Range(0, 65535));
   run->add_option("--modbus-bind", opts->modbus_bind, "address the Modbus server binds")->capture_default_str();
-  run->add_option("--linger-s", opts->linger_s, "keep serving the final state this many seconds after the run")
+  run->add_option("--linger-s", opts->linger_s, "keep serving the final state (--modbus, --control) this many seconds after the run")
       ->check(CLI::Range(0.0, 3600.0))->capture_default_str();
   run->add_option("--plc-watchdog-ms", opts->plc_watchdog_ms,
                   "with --modbus: when the PLC's heartbeat (holding 2) stops this long, every part is rejected "

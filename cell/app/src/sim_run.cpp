@@ -197,14 +197,18 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
   loop.finish();
   progress.done();
   const Counters at_end = loop.counters();  // the run's table, whatever the PLC does afterwards
-  if (plc) {
-    plc->cycle(loop, loop.belt_speed_mm_s(), false);
-    // The final state stays readable (and the PLC's commands answered) a while after the run.
+  if (plc) plc->cycle(loop, loop.belt_speed_mm_s(), false);
+  // The final state stays readable, and the PLC's commands and the operator's requests answered,
+  // a while after the run.
+  if (plc || control) {
     for (auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(last_batch ? o.linger_s : 0.0);
          std::chrono::steady_clock::now() < until;) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
-      plc->cycle(loop, loop.belt_speed_mm_s(), false);
+      if (plc) plc->cycle(loop, loop.belt_speed_mm_s(), false);
+      if (control) control->service(loop);
     }
+  }
+  if (plc) {
     plc->carry_over(loop);
     plc->on_belt_speed(nullptr);  // the belt source goes with this batch
   }

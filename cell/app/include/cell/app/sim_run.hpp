@@ -35,7 +35,7 @@ struct SimRunOptions {
   std::string db_path;  // durable event store (SQLite); empty = none
   int modbus_port = -1;                 // serve the PLC map on this port (0: any free); -1: no PLC link
   std::string modbus_bind = "127.0.0.1";
-  double linger_s = 0.0;                // keep serving the final state this long after the run
+  double linger_s = 0.0;                // keep serving the PLC and the control channel this long after the run
   double plc_watchdog_ms = 0.0;         // safe state when the PLC's heartbeat stops this long; 0: off
   std::string control_path;             // the operator's control socket (`cell recipe switch`); empty: none
   std::string recipes_dir = "recipes/products";  // the recipe library
