@@ -9,7 +9,8 @@ set_tests_properties(test_app_confirm_fault_plc PROPERTIES TIMEOUT 120)
 # The PLC's belt speed for a cell without an encoder (libmodbus client on loopback).
 cell_add_test(test_app_plc_belt_speed SOURCES test_plc_belt_speed.cpp LIBS cell_app LABELS integration)
 set_tests_properties(test_app_plc_belt_speed PROPERTIES TIMEOUT 120)
-# The operator's control channel to a running cell (a Unix socket in a temp folder; no network).
+# The operator's control channel to a running cell (a Unix socket in a temp folder; no network),
+# also while the cell lingers after a short simulated run.
 cell_add_test(test_control_channel
   SOURCES test_control_channel.cpp ../recipes/recipe_fixture.cpp
   LIBS cell_app recipes opencv_imgcodecs opencv_imgproc
@@ -17,3 +18,8 @@ cell_add_test(test_control_channel
 target_include_directories(test_control_channel PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../recipes)
 # GCC 12 reports false -Wrestrict on std::string assignment/concatenation at -O2 (GCC bug 105651).
 target_compile_options(test_control_channel PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+# A part that leaves unjudged (frames too far apart to see it in the inspection zone) is aimed at by the
+# caliper's leading edge.
+cell_add_test(test_app_unjudged_aim SOURCES test_unjudged_aim.cpp LIBS cell_app LABELS e2e)
+# A part the detector boxes in two pieces (a belt-coloured band across it) is one part, one verdict.
+cell_add_test(test_app_part_fragments SOURCES test_part_fragments.cpp LIBS cell_app LABELS e2e)

@@ -42,6 +42,10 @@ struct LoopConfig {
   plc_io::TimeNs frame_timeout = plc_io::ns_from_ms(500);
   // A blob smaller than this fraction of the recipe's part area is debris, not a part.
   double min_part_area_fraction = 0.25;
+  // Blobs of at least this fraction that together make no more than one part (a part cut in two by
+  // a band of print that matches the belt) are joined into one before that test; smaller ones
+  // (specks, a rim's sliver) are left alone.
+  double min_fragment_area_fraction = 0.1;
   // A track seen fewer times than this before it leaves is noise, not a part.
   int min_views = 2;
   // The trigger line: a part is inspected on its first whole view with its centre downstream of
@@ -183,12 +187,17 @@ class CellLoop {
     bool judged = false;
     plc_io::TimeNs last_seen = 0;   // exposure of the last frame it was seen in
     double last_seen_travel_mm = 0.0;
+    // Belt-fixed coordinate of its leading edge by the caliper, the mean of the views measured
+    // while it was not judged (for a part that leaves unjudged); none when no view showed its end.
+    std::optional<double> lead_u_mm;
+    int lead_views = 0;
   };
   void process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms);
   void collect_fired();
   void poll_confirmation(plc_io::TimeNs now);
   void run_field_io();
   void stop_threads();
+  void note_leading_edge(Pending& p, const cv::Mat& image, const cv::Rect& box, double travel_mm) const;
   void judge_departed(double travel_mm);
   void give_verdict(PartEvent event);
   double expected_part_area_px() const;
