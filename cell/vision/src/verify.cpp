@@ -146,16 +146,22 @@ cv::Rect largest_component_box(const cv::Mat& fg) {
   if (n <= 1) return {};
   std::vector<int> area(static_cast<std::size_t>(n), 0), x0(area.size(), fg.cols), y0(area.size(), fg.rows),
       x1(area.size(), -1), y1(area.size(), -1);
+  // By runs of one label along each row: a part's rows are long runs, so few updates.
   for (int y = 0; y < labels.rows; ++y) {
     const int* r = labels.ptr<int>(y);
-    for (int x = 0; x < labels.cols; ++x) {
-      const auto i = static_cast<std::size_t>(r[x]);
-      if (i == 0) continue;
-      ++area[i];
-      x0[i] = std::min(x0[i], x);
-      x1[i] = std::max(x1[i], x);
-      y0[i] = std::min(y0[i], y);
-      y1[i] = std::max(y1[i], y);
+    for (int x = 0; x < labels.cols;) {
+      const int label = r[x];
+      int end = x + 1;
+      while (end < labels.cols && r[end] == label) ++end;
+      if (label != 0) {
+        const auto i = static_cast<std::size_t>(label);
+        area[i] += end - x;
+        x0[i] = std::min(x0[i], x);
+        x1[i] = std::max(x1[i], end - 1);
+        y0[i] = std::min(y0[i], y);
+        y1[i] = std::max(y1[i], y);
+      }
+      x = end;
     }
   }
   std::size_t best = 1;
