@@ -1,6 +1,7 @@
 // Matcher benchmark (single thread). Prints one JSON object on stdout.
 // Baselines are measured in the same run: cv::matchTemplate (TM_CCOEFF_NORMED) for search,
 // a plain memory read for kernel throughput.
+#include <sched.h>
 #include <sys/resource.h>
 #include <time.h>
 
@@ -335,16 +336,43 @@ json inspection() {
   std::vector<Match> out;
   searcher.find(model, scene, sp, out);
   const Verifier verifier(model, VerifyParams{});  // prepared when the recipe loads, as the cell does
-  std::vector<double> locate_ms, total_ms, total_wall_ms;
   std::size_t defects = 0;
-  for (int i = 0; i < 200; ++i) {
-    const auto w0 = Wall::now();
-    const auto t0 = Clock::now();
-    searcher.find(model, scene, sp, out);
-    locate_ms.push_back(ms_since(t0));
-    if (!out.empty()) defects += verifier.verify(scene, out[0]).defects.size();
-    total_ms.push_back(ms_since(t0));
-    total_wall_ms.push_back(wall_ms_since(w0));
+  struct Times {
+    std::vector<double> locate_ms, total_ms, total_wall_ms;
+  };
+  auto run = [&](Times& into) {
+    for (int i = 0; i < 200; ++i) {
+      const auto w0 = Wall::now();
+      const auto t0 = Clock::now();
+      searcher.find(model, scene, sp, out);
+      into.locate_ms.push_back(ms_since(t0));
+      if (!out.empty()) defects += verifier.verify(scene, out[0]).defects.size();
+      into.total_ms.push_back(ms_since(t0));
+      into.total_wall_ms.push_back(wall_ms_since(w0));
+    }
+  };
+  Times warm, all;
+  run(warm);
+  run(all);
+  // Again pinned to each CPU in turn: on a shared (virtual) machine the cores need not run alike,
+  // and a cell pins its inspection thread.
+  json per_cpu = json::array();
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  if (sched_getaffinity(0, sizeof(allowed), &allowed) == 0) {
+    for (int cpu = 0; cpu < CPU_SETSIZE; ++cpu) {
+      if (!CPU_ISSET(cpu, &allowed)) continue;
+      cpu_set_t one;
+      CPU_ZERO(&one);
+      CPU_SET(cpu, &one);
+      if (sched_setaffinity(0, sizeof(one), &one) != 0) continue;
+      Times pinned;
+      run(pinned);
+      per_cpu.push_back({{"cpu", cpu},
+                         {"locate_median_ms", median(pinned.locate_ms)},
+                         {"locate_and_verify_median_ms", median(pinned.total_ms)}});
+    }
+    sched_setaffinity(0, sizeof(allowed), &allowed);
   }
   // Baseline: one masked cv::matchTemplate over the same window at the right angle only.
   const cv::Rect region = cv::Rect(sp.roi.x - 50, sp.roi.y - 50, sp.roi.width + 100, sp.roi.height + 100) &
@@ -365,9 +393,10 @@ json inspection() {
           {"position_error_px", out.empty() ? -1.0 : std::hypot(out[0].center_px.x - t.x, out[0].center_px.y - t.y)},
           {"angle_error_deg", out.empty() ? -1.0 : angle_err(out[0].angle_deg, t.angle)},
           {"angle_range_deg", 360},
-          {"locate_median_ms", median(locate_ms)},
-          {"locate_and_verify_median_ms", median(total_ms)},
-          {"locate_and_verify_median_wall_ms", median(total_wall_ms)},
+          {"locate_median_ms", median(all.locate_ms)},
+          {"locate_and_verify_median_ms", median(all.total_ms)},
+          {"locate_and_verify_median_wall_ms", median(all.total_wall_ms)},
+          {"pinned", per_cpu},
           {"found", !out.empty()},
           {"defects_on_good_part", defects},
           {"baseline", "one masked cv::matchTemplate TM_CCOEFF_NORMED over the window, one angle"},
