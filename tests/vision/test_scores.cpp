@@ -311,3 +311,31 @@ TEST_CASE("masked scores on flat windows are finite (OpenCV's masked modes gave 
   CHECK(lo == 0.0);
   CHECK(l2.at<double>(7, 5) == 0.0);
 }
+
+TEST_CASE("warp_bilinear: AVX2 gives the scalar kernel's bytes, both within a grey level of cv::warpAffine") {
+  std::mt19937 rng(77);
+  cv::Mat img(240, 320, CV_8UC1);
+  cv::randu(img, 0, 256);
+  cv::GaussianBlur(img, img, cv::Size(0, 0), 1.5);
+  const detail::Kernels* avx2 = detail::avx2_kernels();
+  for (int trial = 0; trial < 20; ++trial) {
+    const double a = (static_cast<double>(rng() % 36000) / 100.0) * CV_PI / 180.0;
+    const double sc = 0.8 + static_cast<double>(rng() % 40) / 100.0;
+    // Trials 0..9 well inside the image; 10..19 run off its edges (the replicated border).
+    const double cx = static_cast<double>(trial < 10 ? 100 + rng() % 120 : rng() % 320);
+    const double cy = static_cast<double>(trial < 10 ? 80 + rng() % 80 : rng() % 240);
+    const cv::Size out_size(37 + static_cast<int>(rng() % 60), 29 + static_cast<int>(rng() % 60));
+    const float w[6] = {static_cast<float>(sc * std::cos(a)), static_cast<float>(sc * std::sin(a)), static_cast<float>(cx),
+                        static_cast<float>(-sc * std::sin(a)), static_cast<float>(sc * std::cos(a)), static_cast<float>(cy)};
+    cv::Mat scalar(out_size, CV_8UC1), vec(out_size, CV_8UC1), ref;
+    detail::scalar_kernels().warp_bilinear(img, w, scalar);
+    const cv::Matx23d m(w[0], w[1], w[2], w[3], w[4], w[5]);
+    cv::warpAffine(img, ref, cv::Mat(m), out_size, cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_REPLICATE);
+    CAPTURE(trial);
+    CHECK(cv::norm(scalar, ref, cv::NORM_INF) <= 1.0);
+    if (avx2) {
+      avx2->warp_bilinear(img, w, vec);
+      CHECK(cv::norm(scalar, vec, cv::NORM_INF) == 0.0);
+    }
+  }
+}

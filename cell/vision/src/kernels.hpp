@@ -97,6 +97,11 @@ struct Kernels {
   void (*pyr_row_v)(const std::uint16_t* const rows[5], int dw, std::uint8_t* out);
   void (*refine_sums)(const RefinePoints& p, const float w[6], const std::uint8_t* img, std::size_t stride,
                       RefineSums& out);
+  // Resamples img into out: out(x, y) = I(w[0] x + w[1] y + w[2], w[3] x + w[4] y + w[5]),
+  // bilinear, rounded to nearest, the image's border replicated (cv::warpAffine with
+  // WARP_INVERSE_MAP and BORDER_REPLICATE, but in float, not OpenCV's 1/32 px steps: the two
+  // differ by at most one grey level). Both kernels give the same bytes.
+  void (*warp_bilinear)(const cv::Mat& img8u, const float w[6], cv::Mat& out8u);
   const char* name;
 };
 
@@ -104,6 +109,8 @@ inline int reflect101(int i, int n) { return i < 0 ? -i : (i >= n ? 2 * n - 2 - 
 // Scalar pyramid rows, also used by the AVX2 kernels for their borders.
 void pyr_row_h_scalar(const std::uint8_t* src, int w, std::uint16_t* out, int dw);
 void pyr_row_v_scalar(const std::uint16_t* const rows[5], int dw, std::uint8_t* out);
+// Scalar warp of out's rows [y0, y1) and columns [x0, out.cols), also the AVX2 kernel's border.
+void warp_bilinear_scalar_rows(const cv::Mat& img8u, const float w[6], cv::Mat& out8u, int y0, int y1, int x0);
 // Scalar refinement sums over points [begin, n), also the AVX2 kernel's tail.
 void refine_sums_scalar_from(const RefinePoints& p, std::size_t begin, const float w[6], const std::uint8_t* img,
                              std::size_t stride, RefineSums& out);

@@ -235,33 +235,39 @@ double hsum_ps(__m256 v) {
   return s;
 }
 
+// Bilinear samples of the image at eight points (sx, sy), each with a pixel right of and below it
+// inside the image: two 32-bit gathers (four bytes of each of the two rows) per point.
+__m256 bilinear8(const std::uint8_t* img, std::size_t stride, __m256 sx, __m256 sy) {
+  const __m256i byte = _mm256_set1_epi32(0xFF);
+  const int* row0 = reinterpret_cast<const int*>(img);
+  const int* row1 = reinterpret_cast<const int*>(img + stride);
+  const __m256i ix = _mm256_cvttps_epi32(sx), iy = _mm256_cvttps_epi32(sy);
+  const __m256 ax = _mm256_sub_ps(sx, _mm256_cvtepi32_ps(ix)), ay = _mm256_sub_ps(sy, _mm256_cvtepi32_ps(iy));
+  const __m256i off = _mm256_add_epi32(_mm256_mullo_epi32(iy, _mm256_set1_epi32(static_cast<int>(stride))), ix);
+  const __m256i g0 = _mm256_i32gather_epi32(row0, off, 1), g1 = _mm256_i32gather_epi32(row1, off, 1);
+  auto lo = [&](__m256i g) { return _mm256_cvtepi32_ps(_mm256_and_si256(g, byte)); };
+  auto hi = [&](__m256i g) { return _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(g, 8), byte)); };
+  const __m256 p00 = lo(g0), p01 = hi(g0), p10 = lo(g1), p11 = hi(g1);
+  const __m256 top = _mm256_add_ps(p00, _mm256_mul_ps(ax, _mm256_sub_ps(p01, p00)));
+  const __m256 bottom = _mm256_add_ps(p10, _mm256_mul_ps(ax, _mm256_sub_ps(p11, p10)));
+  return _mm256_add_ps(top, _mm256_mul_ps(ay, _mm256_sub_ps(bottom, top)));
+}
+
 // Eight points at a time: two 32-bit gathers per point (four bytes of its two rows), bilinear in
 // float lanes. Lane sums stay small enough for float: v is centred on 128 and sd has zero mean.
 void refine_sums_avx2(const RefinePoints& p, const float w[6], const std::uint8_t* img, std::size_t stride,
                       RefineSums& out) {
   const __m256 w0 = _mm256_set1_ps(w[0]), w1 = _mm256_set1_ps(w[1]), w2 = _mm256_set1_ps(w[2]);
   const __m256 w3 = _mm256_set1_ps(w[3]), w4 = _mm256_set1_ps(w[4]), w5 = _mm256_set1_ps(w[5]);
-  const __m256i vstride = _mm256_set1_epi32(static_cast<int>(stride)), byte = _mm256_set1_epi32(0xFF);
   const __m256 c128 = _mm256_set1_ps(128.0f);
-  const int* row0 = reinterpret_cast<const int*>(img);
-  const int* row1 = reinterpret_cast<const int*>(img + stride);
   __m256 sv = _mm256_setzero_ps(), svv = sv, svt = sv;
   __m256 sd[4] = {sv, sv, sv, sv};
-  auto lo = [&](__m256i g) { return _mm256_cvtepi32_ps(_mm256_and_si256(g, byte)); };
-  auto hi = [&](__m256i g) { return _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(g, 8), byte)); };
   std::size_t i = 0;
   for (; i + 8 <= p.n; i += 8) {
     const __m256 px = _mm256_loadu_ps(p.px + i), py = _mm256_loadu_ps(p.py + i);
     const __m256 x = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(w0, px), _mm256_mul_ps(w1, py)), w2);
     const __m256 y = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(w3, px), _mm256_mul_ps(w4, py)), w5);
-    const __m256i ix = _mm256_cvttps_epi32(x), iy = _mm256_cvttps_epi32(y);
-    const __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(ix)), fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(iy));
-    const __m256i off = _mm256_add_epi32(_mm256_mullo_epi32(iy, vstride), ix);
-    const __m256i g0 = _mm256_i32gather_epi32(row0, off, 1), g1 = _mm256_i32gather_epi32(row1, off, 1);
-    const __m256 p00 = lo(g0), p01 = hi(g0), p10 = lo(g1), p11 = hi(g1);
-    const __m256 top = _mm256_add_ps(p00, _mm256_mul_ps(fx, _mm256_sub_ps(p01, p00)));
-    const __m256 bottom = _mm256_add_ps(p10, _mm256_mul_ps(fx, _mm256_sub_ps(p11, p10)));
-    const __m256 v = _mm256_sub_ps(_mm256_add_ps(top, _mm256_mul_ps(fy, _mm256_sub_ps(bottom, top))), c128);
+    const __m256 v = _mm256_sub_ps(bilinear8(img, stride, x, y), c128);
     sv = _mm256_add_ps(sv, v);
     svv = _mm256_add_ps(svv, _mm256_mul_ps(v, v));
     svt = _mm256_add_ps(svt, _mm256_mul_ps(v, _mm256_loadu_ps(p.t + i)));
@@ -274,10 +280,46 @@ void refine_sums_avx2(const RefinePoints& p, const float w[6], const std::uint8_
   refine_sums_scalar_from(p, i, w, img, stride, out);
 }
 
+// Eight output pixels at a time where a whole row's samples lie inside the image with room for the
+// four-byte gathers (the map is affine, so the row's two ends decide); other rows, and a row's last
+// few pixels, by the scalar kernel, whose float arithmetic this repeats operation for operation.
+void warp_bilinear_avx2(const cv::Mat& img8u, const float w[6], cv::Mat& out8u) {
+  const int vec_end = out8u.cols - out8u.cols % 8;
+  const float safe_x = static_cast<float>(img8u.cols - 4), safe_y = static_cast<float>(img8u.rows - 2);
+  const __m256 w0 = _mm256_set1_ps(w[0]), w3 = _mm256_set1_ps(w[3]);
+  const __m256 lane = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7), half = _mm256_set1_ps(0.5f);
+  for (int y = 0; y < out8u.rows; ++y) {
+    const float fy = static_cast<float>(y);
+    const float last = static_cast<float>(std::max(0, vec_end - 1));
+    const float xa = w[1] * fy + w[2], ya = w[4] * fy + w[5];
+    const float xs[2] = {w[0] * 0.0f + xa, w[0] * last + xa}, ys[2] = {w[3] * 0.0f + ya, w[3] * last + ya};
+    const bool inside = vec_end > 0 && std::min(xs[0], xs[1]) >= 0 && std::max(xs[0], xs[1]) < safe_x &&
+                        std::min(ys[0], ys[1]) >= 0 && std::max(ys[0], ys[1]) < safe_y;
+    if (!inside) {
+      warp_bilinear_scalar_rows(img8u, w, out8u, y, y + 1, 0);
+      continue;
+    }
+    const __m256 row_x = _mm256_set1_ps(w[1] * fy), row_y = _mm256_set1_ps(w[4] * fy);
+    const __m256 c2 = _mm256_set1_ps(w[2]), c5 = _mm256_set1_ps(w[5]);
+    std::uint8_t* o = out8u.ptr<std::uint8_t>(y);
+    for (int x = 0; x < vec_end; x += 8) {
+      const __m256 fx = _mm256_add_ps(_mm256_set1_ps(static_cast<float>(x)), lane);
+      const __m256 sx = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(w0, fx), row_x), c2);
+      const __m256 sy = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(w3, fx), row_y), c5);
+      const __m256 v = _mm256_add_ps(bilinear8(img8u.data, img8u.step[0], sx, sy), half);
+      const __m256i q = _mm256_cvttps_epi32(v);
+      // 8 int32 -> 8 bytes (values are 0..255).
+      const __m128i q16 = _mm_packus_epi32(_mm256_castsi256_si128(q), _mm256_extracti128_si256(q, 1));
+      _mm_storel_epi64(reinterpret_cast<__m128i*>(o + x), _mm_packus_epi16(q16, q16));
+    }
+    warp_bilinear_scalar_rows(img8u, w, out8u, y, y + 1, vec_end);
+  }
+}
+
 const Kernels kAvx2{&sums_avx2, &ti_avx2, &sad_avx2, &screen_avx2, &update_best_avx2,
-                    &pyr_row_h_avx2, &pyr_row_v_avx2, &refine_sums_avx2, "avx2"};
+                    &pyr_row_h_avx2, &pyr_row_v_avx2, &refine_sums_avx2, &warp_bilinear_avx2, "avx2"};
 const Kernels kAvx2Vnni{&sums_avx2, &ti_avx2, &sad_avx2, &screen_avx2_vnni, &update_best_avx2,
-                        &pyr_row_h_avx2, &pyr_row_v_avx2, &refine_sums_avx2, "avx2+avxvnni"};
+                        &pyr_row_h_avx2, &pyr_row_v_avx2, &refine_sums_avx2, &warp_bilinear_avx2, "avx2+avxvnni"};
 
 }  // namespace
 

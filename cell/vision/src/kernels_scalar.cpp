@@ -118,7 +118,35 @@ void refine_sums_scalar_from(const RefinePoints& p, std::size_t begin, const flo
   }
 }
 
+void warp_bilinear_scalar_rows(const cv::Mat& img8u, const float w[6], cv::Mat& out8u, int y0, int y1, int x0) {
+  const float max_x = static_cast<float>(img8u.cols - 1), max_y = static_cast<float>(img8u.rows - 1);
+  const int last_x = std::max(0, img8u.cols - 2), last_y = std::max(0, img8u.rows - 2);
+  const std::size_t step = img8u.step[0];
+  const bool wide = img8u.cols > 1, tall = img8u.rows > 1;
+  for (int y = y0; y < y1; ++y) {
+    std::uint8_t* o = out8u.ptr<std::uint8_t>(y);
+    const float fy_ = static_cast<float>(y);
+    for (int x = x0; x < out8u.cols; ++x) {
+      const float fx_ = static_cast<float>(x);
+      const float sx = std::clamp(w[0] * fx_ + w[1] * fy_ + w[2], 0.0f, max_x);
+      const float sy = std::clamp(w[3] * fx_ + w[4] * fy_ + w[5], 0.0f, max_y);
+      const int ix = std::min(static_cast<int>(sx), last_x), iy = std::min(static_cast<int>(sy), last_y);
+      const float ax = sx - static_cast<float>(ix), ay = sy - static_cast<float>(iy);
+      const std::uint8_t* r0 = img8u.ptr<std::uint8_t>(iy) + ix;
+      const std::uint8_t* r1 = tall ? r0 + step : r0;
+      const float p01 = wide ? r0[1] : r0[0], p11 = wide ? r1[1] : r1[0];
+      const float top = r0[0] + ax * (p01 - r0[0]);
+      const float bottom = r1[0] + ax * (p11 - r1[0]);
+      o[x] = static_cast<std::uint8_t>(top + ay * (bottom - top) + 0.5f);
+    }
+  }
+}
+
 namespace {
+
+void warp_bilinear_scalar(const cv::Mat& img8u, const float w[6], cv::Mat& out8u) {
+  warp_bilinear_scalar_rows(img8u, w, out8u, 0, out8u.rows, 0);
+}
 
 void refine_sums_scalar(const RefinePoints& p, const float w[6], const std::uint8_t* img, std::size_t stride,
                         RefineSums& out) {
@@ -126,7 +154,7 @@ void refine_sums_scalar(const RefinePoints& p, const float w[6], const std::uint
 }
 
 const Kernels kScalar{&sums_scalar, &ti_scalar, &sad_scalar, &screen_scalar, &update_best_scalar,
-                      &pyr_row_h_scalar, &pyr_row_v_scalar, &refine_sums_scalar, "scalar"};
+                      &pyr_row_h_scalar, &pyr_row_v_scalar, &refine_sums_scalar, &warp_bilinear_scalar, "scalar"};
 
 // Appends the spans of one box row; runs are padded with don't-care pixels to a multiple of 8
 // (inside the box) so the vector kernels rarely need a scalar tail.

@@ -11,6 +11,8 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "kernels.hpp"
+
 namespace cell::vision {
 namespace {
 
@@ -58,8 +60,10 @@ Aligned align(const Verifier::Prepared& pr, const cv::Mat& image8u, const Match&
   const MatchModel& model = pr.model;
   Aligned a;
   const cv::Matx23d fwd = template_to_image(model, m);
-  cv::warpAffine(image8u, a.part, cv::Mat(fwd), model.template_size(), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
-                 cv::BORDER_REPLICATE);
+  const float w[6] = {static_cast<float>(fwd(0, 0)), static_cast<float>(fwd(0, 1)), static_cast<float>(fwd(0, 2)),
+                      static_cast<float>(fwd(1, 0)), static_cast<float>(fwd(1, 1)), static_cast<float>(fwd(1, 2))};
+  a.part.create(model.template_size(), CV_8UC1);
+  detail::best_kernels().warp_bilinear(image8u, w, a.part);
 
   // Least-squares gain/offset of the template onto the part over the care pixels (integer sums).
   const cv::Mat& t = model.templ();
