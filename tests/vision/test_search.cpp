@@ -73,10 +73,10 @@ void add_noise(cv::Mat& img, double sigma, int seed) {
   s.convertTo(img, CV_8U);
 }
 
-// Three scenes per size by default; CELL_VISION_TRIALS=N for a long run.
+// Ten scenes per size by default (60 in all, under a second); CELL_VISION_TRIALS=N for a long run.
 int trials_per_size() {
   const char* e = std::getenv("CELL_VISION_TRIALS");
-  return e ? std::max(1, std::atoi(e)) : 3;
+  return e ? std::max(1, std::atoi(e)) : 10;
 }
 
 }  // namespace
