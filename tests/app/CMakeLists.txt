@@ -23,3 +23,6 @@ target_compile_options(test_control_channel PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wn
 cell_add_test(test_app_unjudged_aim SOURCES test_unjudged_aim.cpp LIBS cell_app LABELS e2e)
 # A part the detector boxes in two pieces (a belt-coloured band across it) is one part, one verdict.
 cell_add_test(test_app_part_fragments SOURCES test_part_fragments.cpp LIBS cell_app LABELS e2e)
+# A can whose bare ends fade into the belt (no label), seen once or twice, is struck at its leading
+# edge: the caliper looks past its short blob, and a view the image cuts is not judged.
+cell_add_test(test_app_bare_end_aim SOURCES test_bare_end_aim.cpp LIBS cell_app LABELS e2e)

@@ -93,6 +93,25 @@ void join_fragments(std::vector<vision::Blob>& pieces, const PartFootprint& f) {
   }
 }
 
+// Where the caliper may look for the end of the part in `pieces[i]`. A blob shorter than the
+// recipe's shortest part is not the whole part (its bare end fades into the belt, or the image cuts
+// it): the part may end as far as the longest part reaches from the blob's upstream end, since the
+// blob lies within the part. The next blob downstream, beside it on the belt, bounds the search.
+EdgeReach reach_of(const std::vector<vision::Blob>& pieces, std::size_t i, const PartFootprint& f,
+                   double shortest_px) {
+  EdgeReach reach;
+  const cv::Rect& box = pieces[i].box_px;
+  if (f.width_px > 0 && box.width < shortest_px)
+    reach.part_may_end_x_px = box.x + static_cast<int>(std::ceil(f.width_px)) - 1;
+  for (std::size_t j = 0; j < pieces.size(); ++j) {
+    const cv::Rect& other = pieces[j].box_px;
+    const bool beside = other.y < box.y + box.height && box.y < other.y + other.height;
+    if (j == i || !beside || other.x < box.x + box.width) continue;
+    reach.next_part_x_px = std::min(reach.next_part_x_px.value_or(other.x), other.x);
+  }
+  return reach;
+}
+
 calibration::Calibration as_calibration(const calibration::BeltFrame& frame, const calibration::Intrinsics& lens) {
   calibration::Calibration c;
   c.belt_frame.present = true;
@@ -256,16 +275,24 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
                           r.size_y_mm * config_.frame.px_per_mm));
   }
   const auto ids = tracker_.update(obs, belt.travel_mm);
+  const auto& recipe = inspector_.recipe();
+  const PartFootprint footprint = footprint_of(recipe, config_.frame.px_per_mm);
+  const double shortest_px = (recipe.size_x_mm - recipe.size_tolerance_mm) * config_.frame.px_per_mm;
   for (std::size_t i = 0; i < ids.size(); ++i) {
     Pending& p = parts_[ids[i]];
     p.last_seen = frame.exposure;
     p.last_seen_travel_mm = belt.travel_mm;
     if (p.judged) continue;
+    const EdgeReach reach = reach_of(kept, i, footprint, shortest_px);
     if (obs[i].x_mm < config_.inspect_from_x_mm || !inspectable(kept[i].box_px, frame.image.size())) {
-      note_leading_edge(p, frame.image, kept[i].box_px, belt.travel_mm);
+      note_leading_edge(p, frame.image, kept[i].box_px, reach, belt.travel_mm);
       continue;
     }
-    const Inspection in = inspector_.inspect(frame.image, kept[i].box_px);
+    const Inspection in = inspector_.inspect(frame.image, kept[i].box_px, reach);
+    if (!inspector_.wholly_in_view(in, frame.image.size())) {
+      note_leading_edge(p, frame.image, kept[i].box_px, reach, belt.travel_mm);
+      continue;
+    }
     PartEvent e;
     e.part_id = ids[i];
     e.capture_time = frame.exposure;
@@ -299,8 +326,9 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
 // A part not judged yet may leave unjudged: where it ends is measured on every view until it is
 // judged, so its reject is aimed at its edge rather than at its centre plus half the recipe's
 // length (a turned or oversized part is longer than that; a centre from cut-short views is coarse).
-void CellLoop::note_leading_edge(Pending& p, const cv::Mat& image, const cv::Rect& box, double travel_mm) const {
-  const auto lead_px = inspector_.leading_edge_px(image, box);
+void CellLoop::note_leading_edge(Pending& p, const cv::Mat& image, const cv::Rect& box, const EdgeReach& reach,
+                                 double travel_mm) const {
+  const auto lead_px = inspector_.leading_edge_px(image, box, reach);
   if (!lead_px) return;
   const double lead_u = mapper_.to_belt_mm({*lead_px, box.y + (box.height - 1) / 2.0}).x_mm - travel_mm;
   // The mean of every view: like the track's centre, each view refines where the edge sits on the belt.

@@ -66,6 +66,10 @@ std::vector<cv::Point2d> part_outline(const cv::Mat& templ) {
 
 }  // namespace
 
+// What the pose of a part that matches poorly (its print missing or wrong) may be off along the
+// belt, mm: the caliper looks this far past the located outline's end.
+constexpr double kPoorPoseSlackMm = 4.0;
+
 vision::ScoreMethod to_score_method(recipes::MatchMethod m) {
   switch (m) {
     case recipes::MatchMethod::l1: return vision::ScoreMethod::l1;
@@ -99,7 +103,7 @@ Inspector::Inspector(const recipes::Recipe& recipe, calibration::BeltFrame frame
   verifier_ = vision::Verifier(model_, verify_params_);
 }
 
-Inspection Inspector::inspect(const cv::Mat& image, const cv::Rect& blob_px) {
+Inspection Inspector::inspect(const cv::Mat& image, const cv::Rect& blob_px, const EdgeReach& reach) {
   Inspection in;
   vision::SearchParams sp;
   // The part's centre lies inside its blob; search a little wider for a cut-short blob.
@@ -114,39 +118,59 @@ Inspection Inspector::inspect(const cv::Mat& image, const cv::Rect& blob_px) {
   } else {
     in.verdict = decide(in);
   }
-  aim(image, blob_px, in);
+  aim(image, blob_px, reach, in);
   return in;
 }
 
-void Inspector::aim(const cv::Mat& image, const cv::Rect& blob_px, Inspection& in) const {
+void Inspector::aim(const cv::Mat& image, const cv::Rect& blob_px, const EdgeReach& reach, Inspection& in) const {
   // The edge the image shows wins over the located outline's: the template may stop short of a side
   // that fades into the belt (a cylinder's shaded limb), the outline holds material a defective
   // part lacks (a gear's missing front tooth), and a part that matches poorly (its print missing
   // or wrong) may be located at a wrong angle, which swings the outline's leading corner by
   // millimetres.
-  if (const auto seen = caliper_lead_x_px(image, blob_px, in.lead_x_px, false)) in.lead_x_px = *seen;
+  // The located outline bounds where the part ends; only an unlocated part is searched as far as
+  // the longest part could reach.
+  EdgeReach bounded = reach;
+  if (in.located) bounded.part_may_end_x_px.reset();
+  if (const auto seen = caliper_lead_x_px(image, blob_px, in.lead_x_px, bounded, false)) in.lead_x_px = *seen;
 }
 
-std::optional<double> Inspector::leading_edge_px(const cv::Mat& image, const cv::Rect& blob_px) const {
-  return caliper_lead_x_px(image, blob_px, std::nullopt, true);
+std::optional<double> Inspector::leading_edge_px(const cv::Mat& image, const cv::Rect& blob_px,
+                                                 const EdgeReach& reach) const {
+  return caliper_lead_x_px(image, blob_px, std::nullopt, reach, true);
 }
 
 std::optional<double> Inspector::caliper_lead_x_px(const cv::Mat& image, const cv::Rect& blob_px,
-                                                   std::optional<double> outline_lead_x_px,
+                                                   std::optional<double> outline_lead_x_px, const EdgeReach& reach,
                                                    bool whole_window_only) const {
-  // From the blob's middle to past the part's end (the blob's, or the outline's where the blob is
-  // cut short) by what a poor pose may be off (4 mm), plus the belt the caliper reads its level
-  // from; no further, or the next part on the belt would be read as belt.
+  // From the blob's middle to past the part's end (the blob's, or the outline's or the reach's where
+  // the blob is cut short) by what a poor pose may be off (4 mm), plus the belt the caliper reads
+  // its level from; no further, or the next part on the belt would be read as belt.
   vision::CaliperParams p;
   p.min_rows = std::max(p.min_rows, blob_px.height / 20);
-  const int beyond = static_cast<int>(std::ceil(4.0 * frame_.px_per_mm)) + 2 + p.belt_columns;
+  const int beyond = static_cast<int>(std::ceil(kPoorPoseSlackMm * frame_.px_per_mm)) + 2 + p.belt_columns;
   const int x0 = blob_px.x + blob_px.width / 2;
   int end = blob_px.x + blob_px.width;
   if (outline_lead_x_px) end = std::max(end, static_cast<int>(std::ceil(*outline_lead_x_px)) + 1);
-  const cv::Rect window(x0, blob_px.y, end + beyond - x0, blob_px.height);
+  if (reach.part_may_end_x_px) end = std::max(end, *reach.part_may_end_x_px + 1);
+  // The caliper's belt is the window's last columns: where the part may still be, they are part,
+  // and the edge it finds is one inside the part (the image cuts the part, or its belt, short).
+  if (end + 2 + p.belt_columns > image.cols) return std::nullopt;
+  int window_end = end + beyond;
+  if (reach.next_part_x_px) window_end = std::min(window_end, *reach.next_part_x_px);
+  if (window_end < end + 2 + p.belt_columns) return std::nullopt;  // no belt before the next part
+  const cv::Rect window(x0, blob_px.y, window_end - x0, blob_px.height);
   // A window the image cuts short downstream may end on the part, not on belt.
   if (whole_window_only && window.x + window.width > image.cols) return std::nullopt;
   return vision::last_part_column(image, window, p);
+}
+
+bool Inspector::wholly_in_view(const Inspection& in, cv::Size image) const {
+  if (!in.located) return true;
+  // A well matched pose is where the part is; a poor one only within the slack.
+  const double slack = in.score >= recipe_.min_score ? 0.0 : kPoorPoseSlackMm * frame_.px_per_mm;
+  const cv::Rect2d& o = in.outline_px;
+  return o.x - slack >= 0 && o.y >= 0 && o.x + o.width + slack <= image.width && o.y + o.height <= image.height;
 }
 
 std::vector<Inspection> Inspector::inspect_all(const cv::Mat& image, int max_parts) {

@@ -197,7 +197,8 @@ class CellLoop {
   void poll_confirmation(plc_io::TimeNs now);
   void run_field_io();
   void stop_threads();
-  void note_leading_edge(Pending& p, const cv::Mat& image, const cv::Rect& box, double travel_mm) const;
+  void note_leading_edge(Pending& p, const cv::Mat& image, const cv::Rect& box, const EdgeReach& reach,
+                         double travel_mm) const;
   void judge_departed(double travel_mm);
   void give_verdict(PartEvent event);
   double expected_part_area_px() const;

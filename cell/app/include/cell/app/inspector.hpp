@@ -43,19 +43,34 @@ struct Inspection {
   std::vector<DefectMm> defects;
 };
 
+// How far the caliper may look for where a part ends downstream (image columns), beyond the blob
+// the detector saw: a blob shorter than the part (a label-less can's bare end fades into the belt)
+// does not end where the part does.
+struct EdgeReach {
+  // The part may end as far as this column (its blob's upstream end plus the longest part).
+  std::optional<int> part_may_end_x_px;
+  // The next part downstream starts here: the caliper's belt must lie before it.
+  std::optional<int> next_part_x_px;
+};
+
 class Inspector {
  public:
   Inspector(const recipes::Recipe& recipe, calibration::BeltFrame frame);
 
   // Inspects the part detected in `blob_px` of `image`.
-  Inspection inspect(const cv::Mat& image, const cv::Rect& blob_px);
+  Inspection inspect(const cv::Mat& image, const cv::Rect& blob_px, const EdgeReach& reach = {});
   // Finds and inspects every part in the whole image (at most `max_parts`), best first.
   std::vector<Inspection> inspect_all(const cv::Mat& image, int max_parts);
 
   // Where the part detected in `blob_px` ends downstream (the centre x of its last pixel, image
   // px), by the same edge caliper the inspection aims with, without inspecting it: the aim of a
   // part that leaves unjudged. Nothing when the part's end is not in view with belt beyond it.
-  std::optional<double> leading_edge_px(const cv::Mat& image, const cv::Rect& blob_px) const;
+  std::optional<double> leading_edge_px(const cv::Mat& image, const cv::Rect& blob_px,
+                                        const EdgeReach& reach = {}) const;
+
+  // The located part lies wholly in `image`, by what its pose may be off: a view the image cuts
+  // (the blob inside it, but short of the part) is to be judged, and aimed at, on a later view.
+  bool wholly_in_view(const Inspection& in, cv::Size image) const;
 
   const recipes::Recipe& recipe() const { return recipe_; }
 
@@ -64,11 +79,13 @@ class Inspector {
   void place_outline(const vision::Match& m, Inspection& in) const;
   Inspection judge(const cv::Mat& image, const vision::Match& m);
   // The reject arm's aim: where the part detected in `blob_px` ends downstream.
-  void aim(const cv::Mat& image, const cv::Rect& blob_px, Inspection& in) const;
-  // The caliper both use: from the blob's middle to just past its end (or the located outline's),
-  // optionally refusing a window the image cuts short downstream.
+  void aim(const cv::Mat& image, const cv::Rect& blob_px, const EdgeReach& reach, Inspection& in) const;
+  // The caliper both use: from the blob's middle to just past where the part may end (the blob's
+  // end, the located outline's, the reach's), refusing a window whose belt the image cuts off, and
+  // optionally one the image cuts short at all.
   std::optional<double> caliper_lead_x_px(const cv::Mat& image, const cv::Rect& blob_px,
-                                          std::optional<double> outline_lead_x_px, bool whole_window_only) const;
+                                          std::optional<double> outline_lead_x_px, const EdgeReach& reach,
+                                          bool whole_window_only) const;
 
   recipes::Recipe recipe_;
   calibration::BeltFrame frame_;
