@@ -26,3 +26,5 @@ cell_add_test(test_app_part_fragments SOURCES test_part_fragments.cpp LIBS cell_
 # A can whose bare ends fade into the belt (no label), seen once or twice, is struck at its leading
 # edge: the caliper looks past its short blob, and a view the image cuts is not judged.
 cell_add_test(test_app_bare_end_aim SOURCES test_bare_end_aim.cpp LIBS cell_app LABELS e2e)
+# A part that leaves unjudged between frames far apart is judged on its last view, in time for the arm.
+cell_add_test(test_app_departure_in_time SOURCES test_departure_in_time.cpp LIBS cell_app LABELS e2e)

@@ -320,7 +320,9 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     p.judged = true;
     give_verdict(e);
   }
-  judge_departed(belt.travel_mm);
+  // A part that will have left the view by the next frame is seen no more: it is judged now, not a
+  // frame later, when frames far apart for the belt's speed may have carried it past the arm.
+  judge_departed(belt.travel_mm + std::max(0.0, belt.speed_mm_s) * plc_io::s_from_ns(frame_period_));
 }
 
 // A part not judged yet may leave unjudged: where it ends is measured on every view until it is
