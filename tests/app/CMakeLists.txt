@@ -28,3 +28,5 @@ cell_add_test(test_app_part_fragments SOURCES test_part_fragments.cpp LIBS cell_
 cell_add_test(test_app_bare_end_aim SOURCES test_bare_end_aim.cpp LIBS cell_app LABELS e2e)
 # A part that leaves unjudged between frames far apart is judged on its last view, in time for the arm.
 cell_add_test(test_app_departure_in_time SOURCES test_departure_in_time.cpp LIBS cell_app LABELS e2e)
+# The lowest --fps `cell run` accepts for a belt speed: every part seen whole once where it is inspected.
+cell_add_test(test_app_frame_rate_floor SOURCES test_frame_rate_floor.cpp LIBS cell_app LABELS e2e)

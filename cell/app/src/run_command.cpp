@@ -53,7 +53,8 @@ void add_run_command(CLI::App& cli) {
   run->add_option("--seed", opts->seed, "random seed: the same seed gives the same table")->capture_default_str();
   run->add_option("--fps", opts->frame_rate_hz,
                   "camera frame rate, Hz; 0 = auto: at least 4 whole views of every part, never below 10 Hz "
-                  "(40 mm/s: 10 Hz; 2000 mm/s: 55 Hz for cans, 42 Hz for gears)")->capture_default_str();
+                  "(40 mm/s: 10 Hz; 2000 mm/s: 55 Hz for cans, 42 Hz for gears); refused below one whole view of every part "
+                  "where it is inspected (400 mm/s: 3.6 Hz for cans)")->capture_default_str();
   run->add_option("--px-per-mm", opts->px_per_mm, "camera scale on the belt")->check(CLI::Range(1.0, 20.0))->capture_default_str();
   run->add_option("--width", opts->width, "image width, px")->check(CLI::Range(64, 4096))->capture_default_str();
   run->add_option("--height", opts->height, "image height, px")->check(CLI::Range(64, 4096))->capture_default_str();
@@ -91,7 +92,7 @@ void add_run_command(CLI::App& cli) {
                   "lens and reject arm the cell works with; refused when its residuals exceed the stated "
                   "limits; default: the simulated camera's ideal frame and the arm options");
   run->footer("Exit status: 0 when every part was judged right against the simulator's truth, 3 otherwise;\n"
-              "2 when a file (recipe, --io, --calibration) is refused.");
+              "2 when a file (recipe, --io, --calibration) or an --fps too low for the belt speed is refused.");
   run->callback([opts, io_path, calibration_path] {
     if (!io_path->empty()) {
       auto io = load_field_io(*io_path);
@@ -103,6 +104,13 @@ void add_run_command(CLI::App& cli) {
       if (!cal) throw std::runtime_error(cal.error().message());
       opts->calibration = cal.value();
     }
+    // Frames too far apart for the belt's speed never show some parts whole: they would be rejected
+    // uninspected, and a part seen only once not judged at all (a defective one passes). That is a
+    // misconfigured camera, refused before the line starts.
+    if (const double needed = min_whole_view_frame_rate_hz(*opts); opts->frame_rate_hz > 0 && opts->frame_rate_hz < needed)
+      throw std::runtime_error(fmt::format("--fps {:g}: at {:g} mm/s the camera needs at least {:.2f} Hz to see every "
+                                           "part whole once where it is inspected", opts->frame_rate_hz,
+                                           opts->speed_mm_s, needed));
     const int rc = run_and_report(*opts);
     if (rc != 0) throw CLI::RuntimeError(rc);
   });

@@ -220,12 +220,30 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
   return r;
 }
 
-}  // namespace
-
-SimRunResult run_simulated_line(const SimRunOptions& o, bool show_progress) {
+std::vector<sim::Product> products_of(const SimRunOptions& o) {
   std::vector<sim::Product> products;
   if (o.product != "gear") products.push_back(sim::Product::can);
   if (o.product != "can") products.push_back(sim::Product::gear);
+  return products;
+}
+
+}  // namespace
+
+double min_whole_view_frame_rate_hz(const SimRunOptions& o) {
+  double needed = 0.0;
+  for (const sim::Product product : products_of(o)) {
+    const sim::LineConfig lc = line_config(o, product, o.seed);
+    // A part's centre is wholly in view up to half the free travel downstream of the axis, and is
+    // inspected from the trigger on: one frame at least must fall in between.
+    const double whole_to_x = (sim::field_of_view_x_mm(lc) - sim::nominal_size(product).along_mm) / 2.0;
+    const double zone_mm = whole_to_x - loop_config(o, lc, product).inspect_from_x_mm;
+    needed = std::max(needed, o.speed_mm_s / std::max(zone_mm, 1.0));
+  }
+  return needed;
+}
+
+SimRunResult run_simulated_line(const SimRunOptions& o, bool show_progress) {
+  const std::vector<sim::Product> products = products_of(o);
   const auto started = std::chrono::steady_clock::now();
   SimRunResult result;
   std::unique_ptr<EventStore> store;

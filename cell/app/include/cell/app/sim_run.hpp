@@ -59,4 +59,9 @@ struct SimRunResult {
 // Runs each product in turn (cans, then gears, for "both"), product i with seed + i.
 SimRunResult run_simulated_line(const SimRunOptions& options, bool show_progress);
 
+// The lowest frame rate (Hz) at which every part of the run's products is seen wholly in view past
+// the inspection trigger at least once at the options' belt speed: below it, parts leave
+// uninspected (rejected as not_inspected) and some are seen too few times to be judged at all.
+double min_whole_view_frame_rate_hz(const SimRunOptions& options);
+
 }  // namespace cell::app
