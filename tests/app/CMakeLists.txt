@@ -30,3 +30,5 @@ cell_add_test(test_app_bare_end_aim SOURCES test_bare_end_aim.cpp LIBS cell_app 
 cell_add_test(test_app_departure_in_time SOURCES test_departure_in_time.cpp LIBS cell_app LABELS e2e)
 # The lowest --fps `cell run` accepts for a belt speed: every part seen whole once where it is inspected.
 cell_add_test(test_app_frame_rate_floor SOURCES test_frame_rate_floor.cpp LIBS cell_app LABELS e2e)
+# `cell run --cpu N`: the frame loop pinned to one CPU, unpinned again after the run.
+cell_add_test(test_app_frame_loop_cpu SOURCES test_frame_loop_cpu.cpp LIBS cell_app LABELS integration)

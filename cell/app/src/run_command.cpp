@@ -64,6 +64,9 @@ void add_run_command(CLI::App& cli) {
   run->add_option("--arm-x", opts->arm_x_mm, "reject arm position downstream of the optical axis, mm")->capture_default_str();
   run->add_option("--arm-latency-ms", opts->arm_latency_ms, "reject arm latency, ms")->capture_default_str();
   run->add_flag("--real-time", opts->real_time, "run on the wall clock instead of virtual time");
+  run->add_option("--cpu", opts->frame_loop_cpu,
+                  "run the frame loop (detect, inspect, decide) pinned to this CPU; default: unpinned")
+      ->check(CLI::Range(0, 4095));
   run->add_flag("--json", opts->json, "print the table as one JSON object (keys in README)");
   run->add_option("--events", opts->events_path, "write one JSON line per part to FILE");
   run->add_option("--modbus", opts->modbus_port,
@@ -92,7 +95,8 @@ void add_run_command(CLI::App& cli) {
                   "lens and reject arm the cell works with; refused when its residuals exceed the stated "
                   "limits; default: the simulated camera's ideal frame and the arm options");
   run->footer("Exit status: 0 when every part was judged right against the simulator's truth, 3 otherwise;\n"
-              "2 when a file (recipe, --io, --calibration) or an --fps too low for the belt speed is refused.");
+              "2 when a file (recipe, --io, --calibration), an --fps too low for the belt speed or a --cpu\n"
+              "this process may not run on is refused.");
   run->callback([opts, io_path, calibration_path] {
     if (!io_path->empty()) {
       auto io = load_field_io(*io_path);
@@ -111,6 +115,9 @@ void add_run_command(CLI::App& cli) {
       throw std::runtime_error(fmt::format("--fps {:g}: at {:g} mm/s the camera needs at least {:.2f} Hz to see every "
                                            "part whole once where it is inspected", opts->frame_rate_hz,
                                            opts->speed_mm_s, needed));
+    if (opts->frame_loop_cpu >= 0 && !may_run_on_cpu(opts->frame_loop_cpu))
+      throw std::runtime_error(fmt::format("--cpu {}: not one of the CPUs this process may run on",
+                                           opts->frame_loop_cpu));
     const int rc = run_and_report(*opts);
     if (rc != 0) throw CLI::RuntimeError(rc);
   });

@@ -1,5 +1,10 @@
 #include "cell/app/sim_run.hpp"
 
+#include <pthread.h>
+#include <sched.h>
+
+#include <string>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -58,7 +63,33 @@ recipes::Recipe load_recipe_for(const SimRunOptions& o, sim::Product product) {
 
 // Real time: acquisition, processing and actuation each on their own thread, as on a real line.
 // Frames pass through a short bounded queue; rejects fire at their absolute times.
-void run_threaded(CellLoop& loop, Progress& progress, const std::function<void()>& each_cycle) {
+// Keeps the calling thread on one CPU while it lives, then gives it back its former CPUs. Threads
+// the calling thread starts meanwhile inherit the pin, so start them first.
+class PinnedThread {
+ public:
+  explicit PinnedThread(int cpu) {
+    if (cpu < 0) return;
+    if (pthread_getaffinity_np(pthread_self(), sizeof(before_), &before_) != 0)
+      throw std::runtime_error("--cpu: cannot read this thread's CPUs");
+    cpu_set_t one;
+    CPU_ZERO(&one);
+    if (cpu < CPU_SETSIZE) CPU_SET(cpu, &one);
+    if (cpu >= CPU_SETSIZE || !CPU_ISSET(cpu, &before_) || pthread_setaffinity_np(pthread_self(), sizeof(one), &one) != 0)
+      throw std::runtime_error("--cpu " + std::to_string(cpu) + ": not one of the CPUs this process may run on");
+    pinned_ = true;
+  }
+  ~PinnedThread() {
+    if (pinned_) pthread_setaffinity_np(pthread_self(), sizeof(before_), &before_);
+  }
+  PinnedThread(const PinnedThread&) = delete;
+  PinnedThread& operator=(const PinnedThread&) = delete;
+
+ private:
+  cpu_set_t before_{};
+  bool pinned_ = false;
+};
+
+void run_threaded(CellLoop& loop, Progress& progress, const std::function<void()>& each_cycle, int frame_loop_cpu) {
   struct Grab {
     plc_io::IoStatus status;
     camera::Frame frame;
@@ -74,6 +105,7 @@ void run_threaded(CellLoop& loop, Progress& progress, const std::function<void()
     }
     frames.close();
   });
+  const PinnedThread pin(frame_loop_cpu);  // the frame loop only: acquisition and actuation already run
   while (auto g = frames.pop()) {
     loop.handle(g->status, g->frame);
     each_cycle();
@@ -185,10 +217,11 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
     if (o.each_cycle) o.each_cycle(loop);
   };
   if (o.real_time) {
-    run_threaded(loop, progress, each_cycle);
+    run_threaded(loop, progress, each_cycle, o.frame_loop_cpu);
   } else {
     // Virtual time moves only with the loop, so one thread steps acquisition, processing and
     // actuation in order; every reject still fires at its own instant.
+    const PinnedThread pin(o.frame_loop_cpu);
     while (loop.cycle()) {
       each_cycle();
       progress.update(loop.counters());
@@ -228,6 +261,12 @@ std::vector<sim::Product> products_of(const SimRunOptions& o) {
 }
 
 }  // namespace
+
+bool may_run_on_cpu(int cpu) {
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  return cpu >= 0 && cpu < CPU_SETSIZE && sched_getaffinity(0, sizeof(allowed), &allowed) == 0 && CPU_ISSET(cpu, &allowed);
+}
 
 double min_whole_view_frame_rate_hz(const SimRunOptions& o) {
   double needed = 0.0;

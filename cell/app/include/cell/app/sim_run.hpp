@@ -30,6 +30,10 @@ struct SimRunOptions {
   double arm_x_mm = 300.0;
   double arm_latency_ms = 15.0;
   bool real_time = false;
+  // The CPU the frame loop (detect, inspect, decide) runs on; -1: wherever the scheduler puts it.
+  // A thread moved between cores starts on cold caches: pinned, an inspection's time stops
+  // depending on where it ran (bench/results/README.md).
+  int frame_loop_cpu = -1;
   bool json = false;
   std::string events_path;
   std::string db_path;  // durable event store (SQLite); empty = none
@@ -63,5 +67,8 @@ SimRunResult run_simulated_line(const SimRunOptions& options, bool show_progress
 // the inspection trigger at least once at the options' belt speed: below it, parts leave
 // uninspected (rejected as not_inspected) and some are seen too few times to be judged at all.
 double min_whole_view_frame_rate_hz(const SimRunOptions& options);
+
+// Whether this process may run on `cpu` (its affinity mask holds it): what --cpu accepts.
+bool may_run_on_cpu(int cpu);
 
 }  // namespace cell::app
