@@ -115,9 +115,6 @@ void add_run_command(CLI::App& cli) {
       throw std::runtime_error(fmt::format("--fps {:g}: at {:g} mm/s the camera needs at least {:.2f} Hz to see every "
                                            "part whole once where it is inspected", opts->frame_rate_hz,
                                            opts->speed_mm_s, needed));
-    if (opts->frame_loop_cpu >= 0 && !may_run_on_cpu(opts->frame_loop_cpu))
-      throw std::runtime_error(fmt::format("--cpu {}: not one of the CPUs this process may run on",
-                                           opts->frame_loop_cpu));
     const int rc = run_and_report(*opts);
     if (rc != 0) throw CLI::RuntimeError(rc);
   });

@@ -67,15 +67,15 @@ recipes::Recipe load_recipe_for(const SimRunOptions& o, sim::Product product) {
 // the calling thread starts meanwhile inherit the pin, so start them first.
 class PinnedThread {
  public:
+  // cpu < 0: leaves the thread alone. run_simulated_line has refused a CPU the process may not use.
   explicit PinnedThread(int cpu) {
     if (cpu < 0) return;
-    if (pthread_getaffinity_np(pthread_self(), sizeof(before_), &before_) != 0)
-      throw std::runtime_error("--cpu: cannot read this thread's CPUs");
     cpu_set_t one;
     CPU_ZERO(&one);
-    if (cpu < CPU_SETSIZE) CPU_SET(cpu, &one);
-    if (cpu >= CPU_SETSIZE || !CPU_ISSET(cpu, &before_) || pthread_setaffinity_np(pthread_self(), sizeof(one), &one) != 0)
-      throw std::runtime_error("--cpu " + std::to_string(cpu) + ": not one of the CPUs this process may run on");
+    CPU_SET(cpu, &one);
+    if (pthread_getaffinity_np(pthread_self(), sizeof(before_), &before_) != 0 ||
+        pthread_setaffinity_np(pthread_self(), sizeof(one), &one) != 0)
+      throw std::runtime_error("--cpu " + std::to_string(cpu) + ": cannot pin the frame loop");
     pinned_ = true;
   }
   ~PinnedThread() {
@@ -282,6 +282,9 @@ double min_whole_view_frame_rate_hz(const SimRunOptions& o) {
 }
 
 SimRunResult run_simulated_line(const SimRunOptions& o, bool show_progress) {
+  // Refused before the line, the PLC link or the control channel start.
+  if (o.frame_loop_cpu >= 0 && !may_run_on_cpu(o.frame_loop_cpu))
+    throw std::runtime_error("--cpu " + std::to_string(o.frame_loop_cpu) + ": not one of the CPUs this process may run on");
   const std::vector<sim::Product> products = products_of(o);
   const auto started = std::chrono::steady_clock::now();
   SimRunResult result;
