@@ -2,6 +2,7 @@
 # PanTiltHead). Each device has a real backend and a simulated twin.
 add_library(plc_io
   src/clock.cpp
+  src/log.cpp
   src/io_status.cpp
   src/register_words.cpp
   src/modbus_frame.cpp

@@ -3,6 +3,7 @@
 add_library(cell_sim
   src/line.cpp
   src/twins.cpp
+  src/frame_pump.cpp
   src/render.cpp
   src/render_gear.cpp
   src/render_can.cpp

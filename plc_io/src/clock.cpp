@@ -14,6 +14,8 @@ TimeNs monotonic_ns() {
 
 SteadyClock::SteadyClock() : origin_ns_(monotonic_ns()) {}
 
+void SteadyClock::restart() { origin_ns_ = monotonic_ns(); }
+
 TimeNs SteadyClock::now() const { return monotonic_ns() - origin_ns_; }
 
 void SteadyClock::sleep_until(TimeNs deadline) {

@@ -13,3 +13,9 @@ cell_add_test(test_inspect_all SOURCES test_inspect_all.cpp LIBS cell_app LABELS
 add_test(NAME test_recipe_switch COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_recipe_switch.py
          $<TARGET_FILE:cell> WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 set_tests_properties(test_recipe_switch PROPERTIES LABELS "e2e;no_sanitize" TIMEOUT 600)
+
+# The loop on the wall clock, both products at 40, 400 and 2000 mm/s, alone and beside a CPU hog:
+# every miss comes with a timing fault. Alone on the machine (RUN_SERIAL): other tests would be a
+# load of their own. CELL_RT_MATRIX=long for the issue's 200-part, 5-seed matrix.
+cell_add_test(test_e2e_realtime SOURCES test_realtime.cpp LIBS cell_app LABELS e2e)
+set_tests_properties(test_e2e_realtime PROPERTIES RUN_SERIAL TRUE TIMEOUT 600)

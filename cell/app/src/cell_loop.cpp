@@ -4,6 +4,10 @@
 #include <cmath>
 #include <limits>
 
+#include <fmt/format.h>
+
+#include "plc_io/log.hpp"
+
 namespace cell::app {
 namespace {
 
@@ -134,6 +138,14 @@ std::optional<plc_io::RejectConfirmWatcher> confirm_watcher(const Devices& d, co
 
 }  // namespace
 
+double Distribution::percentile(double p) const {
+  if (samples_ms.empty()) return 0.0;
+  std::vector<float> v = samples_ms;
+  const auto k = static_cast<std::size_t>(std::llround(std::clamp(p, 0.0, 100.0) / 100.0 * static_cast<double>(v.size() - 1)));
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
+  return v[k];
+}
+
 CellLoop::CellLoop(Devices devices, Inspector inspector, LoopConfig config, EventSink sink)
     : dev_(devices),
       inspector_(std::move(inspector)),
@@ -189,9 +201,81 @@ void CellLoop::set_safe_state(bool safe) {
   safe_state_ = safe;
 }
 
+bool CellLoop::safe_now() const { return safe_state_ || faults_.timing(); }
+
 bool CellLoop::in_safe_state() const {
   std::lock_guard lock(mutex_);
-  return safe_state_;
+  return safe_now();
+}
+
+LoopTiming CellLoop::timing() const {
+  std::lock_guard lock(mutex_);
+  return timing_;
+}
+
+void CellLoop::note_frames_dropped(std::uint64_t count) {
+  std::lock_guard lock(mutex_);
+  counters_.frames_dropped += count;
+}
+
+// A timing fault: the safe state from now until the belt has moved the hold further, whatever
+// else happens meanwhile. Logged when it starts, not at every frame that prolongs it.
+void CellLoop::enter_timing_fault(bool LoopFaults::*which, double travel_mm, const std::string& why) {
+  const double hold = config_.safe_hold_mm > 0 ? config_.safe_hold_mm : 2.0 * config_.tracker.view_exit_x_mm;
+  bool started = false;
+  {
+    std::lock_guard lock(mutex_);
+    if (!faults_.timing()) ++counters_.timing_faults;
+    started = !(faults_.*which);
+    faults_.*which = true;
+    timing_safe_until_mm_ = std::max(timing_safe_until_mm_, travel_mm + hold);
+  }
+  if (started) plc_io::logger("line")->warn("{}: safe state (every part rejected) for the next {:.0f} mm of belt", why, hold);
+}
+
+void CellLoop::update_timing_faults(double travel_mm) {
+  {
+    std::lock_guard lock(mutex_);
+    if (!faults_.timing() || travel_mm < timing_safe_until_mm_) return;
+    faults_.loop_behind = faults_.frames_lost = faults_.reject_late = false;
+  }
+  plc_io::logger("line")->info("timing faults cleared: the loop kept up for the hold (worst frame lag meanwhile {:.1f} ms)",
+                               worst_lag_ms_);
+  worst_lag_ms_ = 0.0;
+}
+
+// Is the loop keeping up with the belt? Called for every frame before it is processed.
+void CellLoop::check_timing(const camera::Frame& frame, const plc_io::BeltSample& belt) {
+  const plc_io::TimeNs lag = dev_.clock.now() - frame.exposure;
+  std::uint64_t gap = 0;
+  if (last_frame_sequence_ && frame.sequence > *last_frame_sequence_ + 1) gap = frame.sequence - *last_frame_sequence_ - 1;
+  const double moved_mm = last_frame_travel_mm_ ? belt.travel_mm - *last_frame_travel_mm_ : 0.0;
+  last_frame_sequence_ = frame.sequence;
+  last_frame_travel_mm_ = belt.travel_mm;
+  {
+    std::lock_guard lock(mutex_);
+    timing_.frame_lag.add(plc_io::ms_from_ns(lag));
+    counters_.frames_dropped += gap;
+    last_travel_mm_ = belt.travel_mm;
+  }
+  const plc_io::TimeNs bound = config_.max_frame_lag_ns > 0 ? config_.max_frame_lag_ns : 3 * frame_period_;
+  if (lag > bound) {
+    {
+      std::lock_guard lock(mutex_);
+      ++counters_.frames_late;
+    }
+    worst_lag_ms_ = std::max(worst_lag_ms_, plc_io::ms_from_ns(lag));
+    enter_timing_fault(&LoopFaults::loop_behind, belt.travel_mm,
+                       fmt::format("loop behind: frame {} processed {:.1f} ms after its exposure (bound {:.1f} ms)",
+                                   frame.sequence, plc_io::ms_from_ns(lag), plc_io::ms_from_ns(bound)));
+  }
+  // (A hundredth of a mm over: frames exactly one window apart, the lowest rate accepted, are not a fault.)
+  if (config_.whole_view_window_mm > 0 && moved_mm > config_.whole_view_window_mm + 0.01)
+    enter_timing_fault(&LoopFaults::frames_lost, belt.travel_mm,
+                       fmt::format("frames lost: {} missing before frame {}, the belt moved {:.1f} mm between two frames "
+                                   "processed and a part may have crossed the zone unseen (at most {:.1f} mm)",
+                                   gap, frame.sequence, moved_mm, config_.whole_view_window_mm));
+  update_timing_faults(belt.travel_mm);
 }
 
 void CellLoop::set_reject_inhibit(bool inhibit) { actuator_.set_inhibit(inhibit); }
@@ -246,6 +330,7 @@ void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& fram
     std::lock_guard lock(mutex_);
     belt_speed_mm_s_ = belt.speed_mm_s;
   }
+  check_timing(frame, belt);
   process(frame, belt, started);
 }
 
@@ -365,26 +450,43 @@ void CellLoop::judge_departed(double travel_mm) {
   }
 }
 
+// Where the belt is now, and the earliest travel a pulse sent now can strike at (the arm's latency
+// at the belt's speed later): a reject whose strike point is short of it is too late. Without a
+// reading, the frame's own travel stands in.
+double CellLoop::earliest_strike_travel_mm(double fallback_travel_mm) const {
+  plc_io::BeltSample now{};
+  if (!dev_.belt.read(dev_.clock.now(), now).ok()) return fallback_travel_mm;
+  return now.travel_mm + std::max(0.0, now.speed_mm_s) * config_.reject.latency_ms * 1e-3;
+}
+
 void CellLoop::give_verdict(PartEvent e) {
-  std::optional<double> strike_travel;
   {
     std::lock_guard lock(mutex_);
-    if (safe_state_ && e.verdict.accept) {
+    if (safe_now() && e.verdict.accept) {
       e.verdict = {false, Reason::not_inspected};
       ++counters_.safe_state_rejects;
     }
+  }
+  const std::optional<double> strike_travel =
+      e.verdict.accept ? std::nullopt
+                       : scheduler_.strike_travel_mm(e.lead_u_mm, earliest_strike_travel_mm(e.travel_at_capture_mm));
+  e.reject_scheduled = strike_travel.has_value();
+  {
+    std::lock_guard lock(mutex_);
     e.sequence = next_sequence_++;
+    timing_.verdict_lag.add(plc_io::ms_from_ns(dev_.clock.now() - e.capture_time));
     ++counters_.parts;
     if (e.verdict.accept) {
       ++counters_.accepted;
     } else {
       ++counters_.rejected;
       ++counters_.rejected_by_reason[static_cast<std::size_t>(e.verdict.reason)];
-      strike_travel = scheduler_.strike_travel_mm(e.lead_u_mm, e.travel_at_capture_mm);
-      e.reject_scheduled = strike_travel.has_value();
       if (!e.reject_scheduled) ++counters_.rejects_too_late;
     }
   }
+  if (!e.verdict.accept && !e.reject_scheduled)
+    enter_timing_fault(&LoopFaults::reject_late, e.travel_at_capture_mm,
+                       fmt::format("reject too late: part {} judged after its strike point had passed the arm", e.part_id));
   // Held in belt travel, fired early by the arm's latency at the belt's speed when it gets there.
   if (strike_travel)
     actuator_.schedule_at_travel(*strike_travel, static_cast<std::uint32_t>(e.part_id),
@@ -396,19 +498,34 @@ void CellLoop::give_verdict(PartEvent e) {
 void CellLoop::collect_fired() {
   const auto fired = actuator_.take_fired();
   const std::uint64_t inhibited = actuator_.inhibited();
-  std::lock_guard lock(mutex_);
-  counters_.rejects_inhibited += inhibited - inhibited_seen_;
-  inhibited_seen_ = inhibited;
-  for (const plc_io::FiredPulse& f : fired) {
-    if (!f.status.ok()) {
-      ++counters_.reject_output_faults;
-      faults_.reject_output = true;
-      continue;
+  std::optional<std::string> late;
+  double travel_mm = 0.0;
+  {
+    std::lock_guard lock(mutex_);
+    counters_.rejects_inhibited += inhibited - inhibited_seen_;
+    inhibited_seen_ = inhibited;
+    travel_mm = last_travel_mm_;
+    for (const plc_io::FiredPulse& f : fired) {
+      if (!f.status.ok()) {
+        ++counters_.reject_output_faults;
+        faults_.reject_output = true;
+        continue;
+      }
+      ++counters_.rejects_fired;
+      const double lateness_ms = plc_io::ms_from_ns(f.lateness());
+      counters_.max_fire_lateness_ms = std::max(counters_.max_fire_lateness_ms, lateness_ms);
+      timing_.fire_lateness.add(lateness_ms);
+      // The belt moved on while the pulse was late: past the tolerance, it struck off its point.
+      const double off_mm = std::max(0.0, belt_speed_mm_s_) * lateness_ms * 1e-3;
+      if (off_mm > config_.strike_tolerance_mm) {
+        ++counters_.pulses_late;
+        late = fmt::format("reject late: the pulse for part {} went out {:.2f} ms after its instant, {:.2f} mm of belt "
+                           "(tolerance {:.2f} mm)", f.part_id, lateness_ms, off_mm, config_.strike_tolerance_mm);
+      }
+      if (confirm_) confirm_->expect(f.part_id, f.fired);
     }
-    ++counters_.rejects_fired;
-    counters_.max_fire_lateness_ms = std::max(counters_.max_fire_lateness_ms, plc_io::ms_from_ns(f.lateness()));
-    if (confirm_) confirm_->expect(f.part_id, f.fired);
   }
+  if (late) enter_timing_fault(&LoopFaults::reject_late, travel_mm, *late);
 }
 
 // Matches the sensor's edges up to `now` to the pulses fired, and decides the windows that have

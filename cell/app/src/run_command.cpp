@@ -36,8 +36,7 @@ int run_and_report(const SimRunOptions& o) {
     std::cout << fmt::format("elapsed {:.1f} s ({} time), seed {}\n", r.elapsed_s,
                              o.real_time ? "real" : "virtual", o.seed);
   }
-  const bool perfect = total.escapes == 0 && total.false_rejects == 0 && total.never_judged == 0;
-  return perfect ? 0 : 3;
+  return total.all_right() ? 0 : 3;
 }
 
 }  // namespace
@@ -94,7 +93,8 @@ void add_run_command(CLI::App& cli) {
                   "calibration file (YAML, written by `cell calibrate`, docs/calibration.md): the belt frame, "
                   "lens and reject arm the cell works with; refused when its residuals exceed the stated "
                   "limits; default: the simulated camera's ideal frame and the arm options");
-  run->footer("Exit status: 0 when every part was judged right against the simulator's truth, 3 otherwise;\n"
+  run->footer("Exit status: 0 when every part was judged right against the simulator's truth and the arm struck\n"
+              "every rejected part within the strike tolerance and nothing else, 3 otherwise;\n"
               "2 when a file (recipe, --io, --calibration), an --fps too low for the belt speed or a --cpu\n"
               "this process may not run on is refused.");
   run->callback([opts, io_path, calibration_path] {

@@ -38,6 +38,7 @@ void score_arm(const sim::Line& line, const std::set<std::uint64_t>& rejected, R
     }
     ++t.strikes_on_rejected_part;
     struck.insert(*s.part_index);
+    if (std::abs(s.position_error_mm) > t.strike_tolerance_mm) ++t.strikes_outside_tolerance;
     sum += std::abs(s.position_error_mm);
     signed_sum += s.position_error_mm;
     t.reject_error_max_mm = std::max(t.reject_error_max_mm, std::abs(s.position_error_mm));
@@ -54,8 +55,9 @@ void score_arm(const sim::Line& line, const std::set<std::uint64_t>& rejected, R
 }  // namespace
 
 RunTable score_run(const sim::Line& line, const std::vector<PartEvent>& events,
-                   const Counters& counters, std::vector<JudgedPart>* judged) {
+                   const Counters& counters, std::vector<JudgedPart>* judged, double strike_tolerance_mm) {
   RunTable t;
+  t.strike_tolerance_mm = strike_tolerance_mm;
   t.product = sim::to_string(line.config().product);
   t.belt_speed_mm_s = line.config().belt_speed_mm_s;
   t.frame_rate_hz = line.frame_rate_hz();
@@ -93,9 +95,15 @@ RunTable score_run(const sim::Line& line, const std::vector<PartEvent>& events,
 RunTable sum_tables(const std::vector<RunTable>& tables) {
   RunTable s;
   s.product = "total";
-  double error_sum = 0;
+  double error_sum = 0, bias_sum = 0;
   for (const auto& t : tables) {
     s.counters += t.counters;
+    s.timing += t.timing;
+    s.strike_tolerance_mm = t.strike_tolerance_mm;
+    s.strikes_outside_tolerance += t.strikes_outside_tolerance;
+    bias_sum += t.reject_error_bias_mm * static_cast<double>(t.strikes_on_rejected_part);
+    // One camera for the run: the total shows its highest rate (products may differ).
+    s.frame_rate_hz = std::max(s.frame_rate_hz, t.frame_rate_hz);
     s.parts_on_belt += t.parts_on_belt;
     s.defective_on_belt += t.defective_on_belt;
     s.correct_accepts += t.correct_accepts;
@@ -112,8 +120,15 @@ RunTable sum_tables(const std::vector<RunTable>& tables) {
     s.reject_error_max_mm = std::max(s.reject_error_max_mm, t.reject_error_max_mm);
     s.belt_speed_mm_s = t.belt_speed_mm_s;
   }
-  if (s.strikes_on_rejected_part) s.reject_error_mean_mm = error_sum / static_cast<double>(s.strikes_on_rejected_part);
+  if (s.strikes_on_rejected_part) {
+    s.reject_error_mean_mm = error_sum / static_cast<double>(s.strikes_on_rejected_part);
+    s.reject_error_bias_mm = bias_sum / static_cast<double>(s.strikes_on_rejected_part);
+  }
   return s;
+}
+
+nlohmann::json distribution_json(const Distribution& d) {
+  return {{"count", d.count()}, {"p50", d.percentile(50)}, {"p99", d.percentile(99)}, {"max", d.max()}};
 }
 
 nlohmann::json to_json(const RunTable& t) {
@@ -153,6 +168,17 @@ nlohmann::json to_json(const RunTable& t) {
       {"reject_error_mean_mm", t.reject_error_mean_mm},
       {"reject_error_max_mm", t.reject_error_max_mm},
       {"reject_error_bias_mm", t.reject_error_bias_mm},
+      {"strike_tolerance_mm", t.strike_tolerance_mm},
+      {"strikes_outside_tolerance", t.strikes_outside_tolerance},
+      {"frames_dropped", t.counters.frames_dropped},
+      {"frames_late", t.counters.frames_late},
+      {"pulses_late", t.counters.pulses_late},
+      {"timing_faults", t.counters.timing_faults},
+      {"safe_state_rejects", t.counters.safe_state_rejects},
+      {"frame_lag_ms", distribution_json(t.timing.frame_lag)},
+      {"verdict_lag_ms", distribution_json(t.timing.verdict_lag)},
+      {"fire_lateness_ms", distribution_json(t.timing.fire_lateness)},
+      {"all_right", t.all_right()},
   };
 }
 
@@ -227,6 +253,20 @@ std::string format_tables(const std::vector<RunTable>& tables) {
   row("  rejected but not struck", [&](const RunTable& t) { return num(t.rejected_not_struck); });
   row("  position error mean (mm)", [](const RunTable& t) { return fmt::format("{:.3f}", t.reject_error_mean_mm); });
   row("  position error max (mm)", [](const RunTable& t) { return fmt::format("{:.3f}", t.reject_error_max_mm); });
+  row("  outside tolerance", [&](const RunTable& t) { return num(t.strikes_outside_tolerance); });
+  auto ms = [](double v) { return fmt::format("{:.2f}", v); };
+  row("loop: frame lag p50 (ms)", [&](const RunTable& t) { return ms(t.timing.frame_lag.percentile(50)); });
+  row("  frame lag p99 (ms)", [&](const RunTable& t) { return ms(t.timing.frame_lag.percentile(99)); });
+  row("  frame lag max (ms)", [&](const RunTable& t) { return ms(t.timing.frame_lag.max()); });
+  row("  exposure to verdict p50 (ms)", [&](const RunTable& t) { return ms(t.timing.verdict_lag.percentile(50)); });
+  row("  exposure to verdict p99 (ms)", [&](const RunTable& t) { return ms(t.timing.verdict_lag.percentile(99)); });
+  row("  exposure to verdict max (ms)", [&](const RunTable& t) { return ms(t.timing.verdict_lag.max()); });
+  row("  pulse lateness p99 (ms)", [&](const RunTable& t) { return ms(t.timing.fire_lateness.percentile(99)); });
+  row("  pulse lateness max (ms)", [&](const RunTable& t) { return ms(t.timing.fire_lateness.max()); });
+  row("  frames dropped", [&](const RunTable& t) { return num(t.counters.frames_dropped); });
+  row("  frames late", [&](const RunTable& t) { return num(t.counters.frames_late); });
+  row("  pulses late", [&](const RunTable& t) { return num(t.counters.pulses_late); });
+  row("  timing faults (safe state)", [&](const RunTable& t) { return num(t.counters.timing_faults); });
   return out;
 }
 

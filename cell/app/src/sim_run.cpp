@@ -106,7 +106,12 @@ void run_threaded(CellLoop& loop, Progress& progress, const std::function<void()
     frames.close();
   });
   const PinnedThread pin(frame_loop_cpu);  // the frame loop only: acquisition and actuation already run
+  std::size_t dropped_seen = 0;
   while (auto g = frames.pop()) {
+    if (const std::size_t dropped = frames.dropped(); dropped != dropped_seen) {
+      loop.note_frames_dropped(dropped - dropped_seen);
+      dropped_seen = dropped;
+    }
     loop.handle(g->status, g->frame);
     each_cycle();
     progress.update(loop.counters());
@@ -155,6 +160,9 @@ LoopConfig loop_config(const SimRunOptions& o, const sim::LineConfig& line, sim:
   // highest speed the auto frame rate still gives a whole view past it.
   const double whole_from_x = -(sim::field_of_view_x_mm(line) - sim::nominal_size(product).along_mm) / 2.0;
   c.inspect_from_x_mm = whole_from_x / 2.0;
+  // Past the trigger a part is wholly in view until its centre is this far downstream: frames
+  // further apart than that stretch may let a part cross unseen.
+  c.whole_view_window_mm = -whole_from_x - c.inspect_from_x_mm;
   c.reject.arm_x_mm = o.arm_x_mm;
   c.reject.latency_ms = o.arm_latency_ms;  // calibrated: the cell knows its arm's latency
   if (o.calibration) {
@@ -178,12 +186,14 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
   const sim::LineConfig lc = line_config(o, product, seed);
   sim::Line line(lc);
   std::unique_ptr<plc_io::Clock> clock;
+  plc_io::SteadyClock* wall_clock = nullptr;
   if (o.real_time) {
     clock = std::make_unique<plc_io::SteadyClock>();
+    wall_clock = static_cast<plc_io::SteadyClock*>(clock.get());
   } else {
     clock = std::make_unique<plc_io::VirtualClock>();
   }
-  sim::SimCamera camera(line, *clock, o.faults);
+  sim::SimCamera camera(line, *clock, o.faults, sim::SimCameraTiming{.render_ahead = o.real_time});
   FieldDevices field(o.field_io, line, *clock, o.faults);
   if (const auto st = camera.open(); !st.ok()) throw std::runtime_error(camera.name() + ": " + st.message);
   if (const auto st = field.open(); !st.ok()) throw std::runtime_error(st.message);
@@ -217,6 +227,8 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
     if (o.each_cycle) o.each_cycle(loop);
   };
   if (o.real_time) {
+    // The belt starts now, not when the recipes began to load: the line's time 0 is the run's.
+    wall_clock->restart();
     run_threaded(loop, progress, each_cycle, o.frame_loop_cpu);
   } else {
     // Virtual time moves only with the loop, so one thread steps acquisition, processing and
@@ -249,7 +261,8 @@ BatchResult run_batch(const SimRunOptions& o, sim::Product product, std::uint64_
   camera.close();
 
   BatchResult r;
-  r.table = score_run(line, events, at_end, &r.judged);
+  r.table = score_run(line, events, at_end, &r.judged, config.strike_tolerance_mm);
+  r.table.timing = loop.timing();
   return r;
 }
 
@@ -274,8 +287,7 @@ double min_whole_view_frame_rate_hz(const SimRunOptions& o) {
     const sim::LineConfig lc = line_config(o, product, o.seed);
     // A part's centre is wholly in view up to half the free travel downstream of the axis, and is
     // inspected from the trigger on: one frame at least must fall in between.
-    const double whole_to_x = (sim::field_of_view_x_mm(lc) - sim::nominal_size(product).along_mm) / 2.0;
-    const double zone_mm = whole_to_x - loop_config(o, lc, product).inspect_from_x_mm;
+    const double zone_mm = loop_config(o, lc, product).whole_view_window_mm;
     needed = std::max(needed, o.speed_mm_s / std::max(zone_mm, 1.0));
   }
   return needed;

@@ -79,6 +79,7 @@ void Line::lay_out_parts() {
     u -= p.length_mm / 2.0 + gap + max_length_mm / 2.0;
   }
   sprites_.resize(parts_.size());
+  leading_offsets_mm_.resize(parts_.size());
 }
 
 double Line::travel_mm(plc_io::TimeNs t) const {
@@ -125,30 +126,70 @@ double Line::gain_at(plc_io::TimeNs t) const {
   return config_.exposure_scale * (1.0 + config_.gain_drift * std::sin(phase));
 }
 
-const Sprite& Line::sprite_of(std::size_t index) {
-  if (!sprites_[index]) {
-    sprites_[index] = std::make_unique<Sprite>(render_part(parts_[index].look, config_.px_per_mm));
+std::shared_ptr<const Sprite> Line::sprite_of(std::size_t index) {
+  {
+    std::lock_guard lock(sprites_mutex_);
+    if (sprites_[index]) return sprites_[index];
   }
-  return *sprites_[index];
+  auto made = std::make_shared<const Sprite>(render_part(parts_[index].look, config_.px_per_mm));
+  // Where the part's leading (downstream) edge sits, from its centre: read off the rendered
+  // silhouette, so a rounded or turned part is measured as the arm meets it.
+  int last = -1;
+  for (int x = made->alpha.cols - 1; x >= 0 && last < 0; --x) {
+    if (cv::countNonZero(made->alpha.col(x) >= 128) > 0) last = x;
+  }
+  const double offset =
+      last < 0 ? parts_[index].length_mm / 2.0 : (last + 0.5 - made->center_px.x) / config_.px_per_mm;
+  std::lock_guard lock(sprites_mutex_);
+  leading_offsets_mm_[index] = offset;
+  if (!sprites_[index]) sprites_[index] = std::move(made);  // else another thread made the same one
+  return sprites_[index];
+}
+
+bool Line::gone_downstream(const TruthPart& p, double travel_mm) const {
+  return p.u_mm + travel_mm - p.length_mm / 2.0 > field_of_view_x_mm(config_) / 2.0 + kViewMarginMm;
+}
+
+bool Line::still_upstream(const TruthPart& p, double travel_mm) const {
+  return p.u_mm + travel_mm + p.length_mm / 2.0 < -field_of_view_x_mm(config_) / 2.0 - kViewMarginMm;
+}
+
+std::size_t Line::prepare_sprites(plc_io::TimeNs from, plc_io::TimeNs until) {
+  const double from_travel = travel_mm(from), until_travel = travel_mm(until);
+  std::size_t made = 0;
+  for (;;) {
+    std::size_t i = 0;
+    {
+      std::lock_guard lock(sprites_mutex_);
+      while (first_unprepared_ < parts_.size() && gone_downstream(parts_[first_unprepared_], from_travel))
+        ++first_unprepared_;
+      if (first_unprepared_ >= parts_.size() || still_upstream(parts_[first_unprepared_], until_travel)) return made;
+      i = first_unprepared_++;
+      if (sprites_[i]) continue;
+    }
+    sprite_of(i);
+    ++made;
+  }
 }
 
 void Line::render(plc_io::TimeNs t, cv::Mat& frame) {
-  std::lock_guard lock(world_mutex_);
   frame.create(config_.height_px, config_.width_px, CV_8UC1);
   const double travel = travel_mm(t);
-  const double half_fov = field_of_view_x_mm(config_) / 2.0;
   const double ppm = config_.px_per_mm;
+  std::vector<std::shared_ptr<const Sprite>> held;  // kept alive while the frame is composed
   std::vector<PlacedSprite> placed;
   for (std::size_t i = 0; i < parts_.size(); ++i) {
     const TruthPart& p = parts_[i];
-    const double x = p.u_mm + travel;
-    if (x - p.length_mm / 2.0 > half_fov + kViewMarginMm) {
+    if (gone_downstream(p, travel)) {
+      std::lock_guard lock(sprites_mutex_);
       sprites_[i].reset();  // gone downstream: free its sprite
       continue;
     }
-    if (x + p.length_mm / 2.0 < -half_fov - kViewMarginMm) break;  // the rest are further upstream
+    if (still_upstream(p, travel)) break;  // the rest are further upstream
+    const double x = p.u_mm + travel;
     const cv::Point2d centre(config_.width_px / 2.0 + x * ppm, config_.height_px / 2.0 + p.y_mm * ppm);
-    placed.push_back({&sprite_of(i), centre});
+    held.push_back(sprite_of(i));
+    placed.push_back({held.back().get(), centre});
   }
   Optics optics;
   optics.gain = gain_at(t);
@@ -159,31 +200,28 @@ void Line::render(plc_io::TimeNs t, cv::Mat& frame) {
   compose_frame(belt_, travel * ppm, placed, optics, frame);
 }
 
-// Where the part's leading (downstream) edge sits, from its centre: read off the rendered
-// silhouette, so a rounded or turned part is measured as the arm meets it.
 double Line::leading_offset_mm(std::size_t index) {
-  const Sprite& sp = sprite_of(index);
-  int last = -1;
-  for (int x = sp.alpha.cols - 1; x >= 0 && last < 0; --x) {
-    if (cv::countNonZero(sp.alpha.col(x) >= 128) > 0) last = x;
+  {
+    std::lock_guard lock(sprites_mutex_);
+    if (leading_offsets_mm_[index]) return *leading_offsets_mm_[index];
   }
-  if (last < 0) return parts_[index].length_mm / 2.0;
-  return (last + 0.5 - sp.center_px.x) / config_.px_per_mm;
+  sprite_of(index);  // a part struck that was never in view: its sprite is made now, once
+  std::lock_guard lock(sprites_mutex_);
+  return *leading_offsets_mm_[index];
 }
 
 std::size_t Line::strike_count() const {
-  std::lock_guard lock(world_mutex_);
+  std::lock_guard lock(strikes_mutex_);
   return strikes_.size();
 }
 
 std::optional<ArmStrike> Line::strike_at(std::size_t index) const {
-  std::lock_guard lock(world_mutex_);
+  std::lock_guard lock(strikes_mutex_);
   if (index >= strikes_.size()) return std::nullopt;
   return strikes_[index];
 }
 
 void Line::strike(plc_io::TimeNs command_time) {
-  std::lock_guard lock(world_mutex_);
   ArmStrike s;
   s.command_time = command_time;
   s.strike_time = command_time + plc_io::ns_from_ms(config_.arm_latency_ms);
@@ -202,6 +240,7 @@ void Line::strike(plc_io::TimeNs command_time) {
   }
   if (std::abs(best) > nominal_size(config_.product).along_mm) s.part_index.reset();
   s.position_error_mm = s.part_index ? best : 0.0;
+  std::lock_guard lock(strikes_mutex_);
   strikes_.push_back(s);
 }
 

@@ -377,10 +377,8 @@ Columns make_columns(const LocalGrid& grid, const LabelRaster& label, std::uint6
 
 // Shades a region of the can upright in its own frame, where every row shares its silhouette
 // width and every column its place on the label; the result is then turned into the sprite.
-Canvas shade_local(const LocalGrid& grid, cv::Rect region, const Columns& columns,
-                   const LabelRaster& label, const CanDefect& defect, const Light& light) {
-  Canvas c{cv::Mat(region.size(), CV_32FC1, cv::Scalar(0)),
-           cv::Mat(region.size(), CV_32FC1, cv::Scalar(0))};
+void shade_local(const LocalGrid& grid, cv::Rect region, const Columns& columns,
+                 const LabelRaster& label, const CanDefect& defect, const Light& light, Canvas& c) {
   for (int j = region.y; j < region.y + region.height; ++j) {
     const double v = grid.v(j);
     double slope = 0.0;
@@ -422,7 +420,16 @@ Canvas shade_local(const LocalGrid& grid, cv::Rect region, const Columns& column
       a[i] = 1.0f;
     }
   }
-  return c;
+}
+
+// A zeroed size-by-type view of `pool`, which grows as needed and is reused: a can's bands would
+// otherwise allocate (and the kernel zero) fresh megabytes for every band.
+cv::Mat zeroed_view(cv::Mat& pool, cv::Size size) {
+  if (pool.rows < size.height || pool.cols < size.width)
+    pool.create(std::max(pool.rows, size.height), std::max(pool.cols, size.width), CV_32FC1);
+  cv::Mat view = pool(cv::Rect(cv::Point(0, 0), size));
+  view.setTo(0);
+  return view;
 }
 
 // Sprite supersample (I, J) -> local grid sample (i, j), as an affine map.
@@ -463,13 +470,14 @@ void render_bands(const LocalGrid& grid, const Pose& pose, const Columns& column
   const cv::Matx23d m = local_from_sprite(grid, pose);
   const Light light = light_in_part_frame(pose);
   const int ss_w = sprite.gray.cols * kSupersample, ss_h = sprite.gray.rows * kSupersample;
+  Canvas band_pool, local_pool;
   for (int j0 = 0; j0 < ss_h; j0 += kBandRows) {
     const int rows = std::min(kBandRows, ss_h - j0);
-    Canvas band{cv::Mat(rows, ss_w, CV_32FC1, cv::Scalar(0)),
-                cv::Mat(rows, ss_w, CV_32FC1, cv::Scalar(0))};
+    Canvas band{zeroed_view(band_pool.gray, {ss_w, rows}), zeroed_view(band_pool.coverage, {ss_w, rows})};
     const cv::Rect src = band_source(m, ss_w, j0, rows, grid);
     if (!src.empty()) {
-      const Canvas local = shade_local(grid, src, columns, label, defect, light);
+      Canvas local{zeroed_view(local_pool.gray, src.size()), zeroed_view(local_pool.coverage, src.size())};
+      shade_local(grid, src, columns, label, defect, light, local);
       cv::Matx23d mb = m;
       mb(0, 2) += m(0, 1) * j0 - src.x;
       mb(1, 2) += m(1, 1) * j0 - src.y;

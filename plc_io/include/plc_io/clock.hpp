@@ -25,6 +25,9 @@ class Clock {
 class SteadyClock final : public Clock {
  public:
   SteadyClock();
+  // The run starts now: now() counts from here (what was set up before, a camera opened, recipes
+  // loaded, does not eat into the run's first seconds). Call it before any thread uses the clock.
+  void restart();
   TimeNs now() const override;
   void sleep_until(TimeNs deadline) override;
 

@@ -12,6 +12,7 @@
 #include <map>
 #include <mutex>
 #include <optional>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -56,6 +57,45 @@ struct LoopConfig {
   // Real time: how often the field-I/O thread collects fired pulses and polls the confirm input.
   plc_io::TimeNs field_poll_ns = plc_io::ns_from_ms(1);
   bool actuation_realtime_priority = true;  // SCHED_FIFO for the actuation thread, if allowed
+  // Keeping up. A frame whose processing starts later than this after its exposure means the loop
+  // is behind (0: three frame periods). A pulse fired so late that the belt moved more than
+  // strike_tolerance_mm meanwhile missed its point. The belt may travel at most whole_view_window_mm
+  // between two frames processed (the stretch past the trigger where every part is wholly in view;
+  // 0: not checked): more, and a part may have crossed the zone unseen. Each of these is a timing
+  // fault: the cell is in its safe state from it until the belt has moved safe_hold_mm more (0: the
+  // view's length), so every part that was in view meanwhile is rejected.
+  plc_io::TimeNs max_frame_lag_ns = 0;
+  double strike_tolerance_mm = 1.0;
+  double whole_view_window_mm = 0.0;
+  double safe_hold_mm = 0.0;
+};
+
+// Samples of one timing figure (ms), summarised by percentiles. Kept apart from the counters,
+// which are copied every cycle.
+struct Distribution {
+  std::vector<float> samples_ms;
+  void add(double ms) { samples_ms.push_back(static_cast<float>(ms)); }
+  Distribution& operator+=(const Distribution& o) {
+    samples_ms.insert(samples_ms.end(), o.samples_ms.begin(), o.samples_ms.end());
+    return *this;
+  }
+  std::size_t count() const { return samples_ms.size(); }
+  double percentile(double p) const;  // 0 when empty; p in [0, 100]
+  double max() const { return percentile(100.0); }
+};
+
+// How far behind the belt the loop worked: exposure to the start of processing (every frame),
+// exposure to the verdict (every part), a pulse's call after its due instant (every pulse).
+struct LoopTiming {
+  Distribution frame_lag;
+  Distribution verdict_lag;
+  Distribution fire_lateness;
+  LoopTiming& operator+=(const LoopTiming& o) {
+    frame_lag += o.frame_lag;
+    verdict_lag += o.verdict_lag;
+    fire_lateness += o.fire_lateness;
+    return *this;
+  }
 };
 
 struct PartEvent {
@@ -95,6 +135,10 @@ struct Counters {
   std::uint64_t safe_state_rejects = 0; // parts rejected because the cell was in its safe state
   std::uint64_t recipe_switches = 0;
   std::uint64_t spurious_tracks = 0;   // seen too few times to be a part
+  std::uint64_t frames_dropped = 0;    // never processed: gaps in the camera's sequence, queue overflows
+  std::uint64_t frames_late = 0;       // processed later than max_frame_lag after their exposure
+  std::uint64_t pulses_late = 0;       // fired so late that the belt moved past strike_tolerance_mm
+  std::uint64_t timing_faults = 0;     // times the cell entered its safe state for a timing fault
   double max_fire_lateness_ms = 0.0;
 
   // Two runs' counters as one (a run of several products is one cell): counts add, the worst
@@ -116,6 +160,10 @@ struct Counters {
     safe_state_rejects += o.safe_state_rejects;
     recipe_switches += o.recipe_switches;
     spurious_tracks += o.spurious_tracks;
+    frames_dropped += o.frames_dropped;
+    frames_late += o.frames_late;
+    pulses_late += o.pulses_late;
+    timing_faults += o.timing_faults;
     max_fire_lateness_ms = std::max(max_fire_lateness_ms, o.max_fire_lateness_ms);
     return *this;
   }
@@ -129,11 +177,17 @@ struct Devices {
   plc_io::ConfirmInput* confirm = nullptr;  // none: pulses are not confirmed
 };
 
-// Faults the loop latches until they are cleared (the PLC's clear-fault bit, clear_faults()).
+// The loop's faults. The field-I/O ones latch until they are cleared (the PLC's clear-fault bit,
+// clear_faults()); the timing ones last while the cell is in their safe state, and clear by
+// themselves once it has kept up for the hold.
 struct LoopFaults {
   bool reject_confirm = false;  // a pulse was not confirmed within the window
   bool reject_output = false;   // the reject output refused a pulse
-  bool any() const { return reject_confirm || reject_output; }
+  bool loop_behind = false;     // frames processed later than the bound after their exposure
+  bool frames_lost = false;     // frames missing where a part could have crossed the zone unseen
+  bool reject_late = false;     // a verdict after its strike point, or a pulse fired too late
+  bool timing() const { return loop_behind || frames_lost || reject_late; }
+  bool any() const { return reject_confirm || reject_output || timing(); }
 };
 
 class CellLoop {
@@ -160,6 +214,10 @@ class CellLoop {
   void finish();
 
   Counters counters() const;
+  LoopTiming timing() const;  // a copy of every sample so far: for the end of a run
+  // Frames lost between acquisition and processing (the runner's queue overflowed): counted, and a
+  // timing fault when a part could have crossed the zone unseen meanwhile.
+  void note_frames_dropped(std::uint64_t count);
   // The belt speed the cell works with: its belt source's estimate at the last frame.
   double belt_speed_mm_s() const;
   std::size_t pending_rejects() const { return actuator_.pending(); }  // scheduled, not yet fired
@@ -201,6 +259,11 @@ class CellLoop {
                          double travel_mm) const;
   void judge_departed(double travel_mm);
   void give_verdict(PartEvent event);
+  void check_timing(const camera::Frame& frame, const plc_io::BeltSample& belt);
+  void enter_timing_fault(bool LoopFaults::*which, double travel_mm, const std::string& why);
+  void update_timing_faults(double travel_mm);
+  bool safe_now() const;  // caller holds mutex_
+  double earliest_strike_travel_mm(double fallback_travel_mm) const;
   double expected_part_area_px() const;
   bool inspectable(const cv::Rect& blob, cv::Size image) const;
 
@@ -224,7 +287,13 @@ class CellLoop {
   double belt_speed_mm_s_ = 0.0;           // guarded by mutex_
   mutable std::mutex mutex_;
   std::uint64_t next_sequence_ = 1;
-  bool safe_state_ = false;      // guarded by mutex_
+  bool safe_state_ = false;      // guarded by mutex_ (set from outside: the PLC's watchdog)
+  double timing_safe_until_mm_ = -1e300;  // guarded by mutex_: the timing faults' hold
+  double last_travel_mm_ = 0.0;           // guarded by mutex_: at the last frame processed
+  LoopTiming timing_;                     // guarded by mutex_
+  std::optional<std::uint64_t> last_frame_sequence_;  // processing thread only
+  std::optional<double> last_frame_travel_mm_;        // processing thread only
+  double worst_lag_ms_ = 0.0;                          // processing thread only: while behind
   int active_recipe_number_ = 0;             // guarded by mutex_
   plc_io::TimeNs frame_period_ = 0;
 };

@@ -35,6 +35,14 @@ struct RunTable {
   double reject_error_mean_mm = 0;             // |leading edge - arm| at the strike, mean
   double reject_error_bias_mm = 0;             // (leading edge - arm) at the strike, mean: + = late
   double reject_error_max_mm = 0;
+  double strike_tolerance_mm = 1.0;            // a strike further than this from the edge missed its point
+  std::uint64_t strikes_outside_tolerance = 0; // strikes on the rejected part, but further than that
+  LoopTiming timing;                           // how far behind the belt the loop worked
+  // Every verdict right, and the arm struck every rejected part within the tolerance and nothing else.
+  bool all_right() const {
+    return escapes == 0 && false_rejects == 0 && never_judged == 0 && rejected_not_struck == 0 &&
+           strikes_on_wrong_part == 0 && strikes_outside_tolerance == 0;
+  }
 };
 
 // The truth part a verdict is about: nearest belt-fixed centre within half a part length.
@@ -44,7 +52,8 @@ struct JudgedPart {
 };
 
 RunTable score_run(const sim::Line& line, const std::vector<PartEvent>& events,
-                   const Counters& counters, std::vector<JudgedPart>* judged = nullptr);
+                   const Counters& counters, std::vector<JudgedPart>* judged = nullptr,
+                   double strike_tolerance_mm = 1.0);
 
 RunTable sum_tables(const std::vector<RunTable>& tables);
 

@@ -80,8 +80,14 @@ class Line {
   // Time at which the last part has passed the arm: the run is over.
   plc_io::TimeNs end_time() const;
 
-  // Renders what the camera sees at time t into `frame` (CV_8UC1, width x height).
+  // Renders what the camera sees at time t into `frame` (CV_8UC1, width x height). The parts'
+  // sprites are made on first need, or beforehand by prepare_sprites(); either way the same pixels.
   void render(plc_io::TimeNs t, cv::Mat& frame);
+  // Makes the sprite of every part that is in view at some time in [from, until] and has none yet
+  // (a can's costs tens of ms: on the wall clock a helper thread does this ahead of the camera, so a
+  // frame costs only its composition). Thread-safe against render() and strike(). Returns how many
+  // it made.
+  std::size_t prepare_sprites(plc_io::TimeNs from, plc_io::TimeNs until);
 
   // The arm struck (its command at `command_time`). Thread-safe against render() and strike_at():
   // in real time the actuation thread strikes while the processing thread renders.
@@ -94,19 +100,28 @@ class Line {
 
  private:
   void lay_out_parts();
-  const Sprite& sprite_of(std::size_t index);
+  // The sprite of part `index`, made (outside any lock) if it has none; its leading offset is kept.
+  std::shared_ptr<const Sprite> sprite_of(std::size_t index);
   double gain_at(plc_io::TimeNs t) const;
   double leading_offset_mm(std::size_t index);
   plc_io::TimeNs time_at_travel(double travel_mm) const;
+  bool gone_downstream(const TruthPart& p, double travel_mm) const;
+  bool still_upstream(const TruthPart& p, double travel_mm) const;
 
-  mutable std::mutex world_mutex_;  // sprites_ and strikes_: shared by the camera and the arm
   LineConfig config_;
   double frame_rate_hz_;
   BeltTexture belt_;
   std::vector<TruthPart> parts_;
-  std::vector<std::unique_ptr<Sprite>> sprites_;  // rendered once, when the part first comes into view
+  // Sprites are made once, when a part first comes into view (or ahead of it), and freed when it has
+  // passed; where each part's leading edge sits is read off its sprite then and kept, so the arm
+  // never waits for a sprite. The lock is held only to look up or store, never while rendering.
+  mutable std::mutex sprites_mutex_;
+  std::vector<std::shared_ptr<const Sprite>> sprites_;
+  std::vector<std::optional<double>> leading_offsets_mm_;
+  std::size_t first_unprepared_ = 0;  // prepare_sprites(): parts before this one have been made
+  mutable std::mutex strikes_mutex_;  // strikes_: the arm appends, the confirmation sensor reads
   std::vector<ArmStrike> strikes_;
-  std::uint64_t frames_rendered_ = 0;
+  std::uint64_t frames_rendered_ = 0;  // the camera's thread only
 };
 
 }  // namespace cell::sim

@@ -1,6 +1,7 @@
 #pragma once
 // The simulated line's devices: the same interfaces a real line's camera, encoder and reject
 // output implement, looking at (or acting on) the simulated world.
+#include <memory>
 #include <string>
 
 #include "cell/camera/camera.hpp"
@@ -22,21 +23,44 @@ struct SimFaults {
   std::uint64_t arm_jammed_pulses = 0;
 };
 
+namespace detail {
+class FramePump;
+}
+
+// How the simulated camera keeps time. Under virtual time it renders each frame when it is grabbed
+// (the clock waits for it). On the wall clock (render_ahead) it behaves as a real camera: frame k is
+// exposed at k / rate whatever the host does, made ahead by the simulator's own threads, and handed
+// over `readout_ns` after its exposure; a frame the renderer could not make in time is dropped (a
+// gap in the sequence numbers), never delivered late with the wrong time.
+struct SimCameraTiming {
+  bool render_ahead = false;
+  plc_io::TimeNs readout_ns = plc_io::ns_from_ms(1);
+  int frames_ahead = 3;  // frames made before they are taken, at most
+};
+
 // A camera at a fixed frame rate. grab() sleeps on the clock until the next exposure (a jump
 // under virtual time, a real wait under wall time) and renders the line at that instant.
 class SimCamera final : public camera::Camera {
  public:
-  SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults = {});
+  SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults = {}, SimCameraTiming timing = {});
+  ~SimCamera() override;
   std::string name() const override { return "sim-camera"; }
   plc_io::IoStatus open() override;
-  void close() override { open_ = false; }
+  void close() override;
   camera::CameraInfo info() const override;
   plc_io::IoStatus grab(camera::Frame& out, plc_io::TimeNs timeout) override;
+  // Frames lost because the renderer fell behind the wall clock (render_ahead only).
+  std::uint64_t frames_dropped() const;
 
  private:
+  bool silent(std::uint64_t sequence) const;
+  plc_io::IoStatus grab_ahead(camera::Frame& out, plc_io::TimeNs timeout);
+
   Line& line_;
   plc_io::Clock& clock_;
   SimFaults faults_;
+  SimCameraTiming timing_;
+  std::unique_ptr<detail::FramePump> pump_;  // render_ahead, while open
   bool open_ = false;
   std::uint64_t next_sequence_ = 0;
 };

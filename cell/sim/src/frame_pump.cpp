@@ -1,0 +1,122 @@
+#include "frame_pump.hpp"
+
+#include <pthread.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+namespace cell::sim::detail {
+namespace {
+// Sprites are made this far ahead of the wall clock: more than the longest a burst of new parts
+// takes to render, little enough to hold only a few parts' sprites.
+constexpr plc_io::TimeNs kSpriteLeadNs = plc_io::ns_from_ms(500);
+constexpr auto kIdlePoll = std::chrono::milliseconds(2);
+}  // namespace
+
+FramePump::FramePump(Line& line, const plc_io::Clock& clock, int frames_ahead, plc_io::TimeNs max_late_ns)
+    : line_(line),
+      clock_(clock),
+      frame_rate_hz_(line.frame_rate_hz()),
+      frames_ahead_(static_cast<std::size_t>(std::max(frames_ahead, 1))),
+      max_late_ns_(max_late_ns) {
+  line_.prepare_sprites(0, kSpriteLeadNs);  // the first parts, before the run's clock starts
+}
+
+void FramePump::start() {
+  if (frames_.joinable()) return;
+  sprites_ = std::thread([this] { make_sprites(); });
+  frames_ = std::thread([this] { make_frames(); });
+}
+
+FramePump::~FramePump() {
+  {
+    std::lock_guard lock(mutex_);
+    stopping_ = true;
+  }
+  changed_.notify_all();
+  if (frames_.joinable()) frames_.join();
+  if (sprites_.joinable()) sprites_.join();
+}
+
+// As the camera under virtual time stamps it, so both modes show the same instants.
+plc_io::TimeNs FramePump::exposure_of(std::uint64_t sequence) const {
+  return static_cast<plc_io::TimeNs>(std::llround(static_cast<double>(sequence) * 1e9 / frame_rate_hz_));
+}
+
+void FramePump::make_sprites() {
+  pthread_setname_np(pthread_self(), "sim-sprites");
+  std::unique_lock lock(mutex_);
+  while (!stopping_ && !finished_) {
+    lock.unlock();
+    const plc_io::TimeNs now = clock_.now();
+    const std::size_t made = line_.prepare_sprites(now, now + kSpriteLeadNs);
+    lock.lock();
+    if (made == 0) changed_.wait_for(lock, kIdlePoll);
+  }
+}
+
+void FramePump::make_frames() {
+  pthread_setname_np(pthread_self(), "sim-frames");
+  const plc_io::TimeNs end = line_.end_time();
+  for (std::uint64_t seq = 0;; ++seq) {
+    {
+      std::unique_lock lock(mutex_);
+      changed_.wait(lock, [&] { return stopping_ || ready_.size() < frames_ahead_; });
+      if (stopping_) return;
+    }
+    // Behind: the frames the renderer could not make in time are lost, as in a camera whose buffers
+    // overran; it goes on with the next exposure still to come.
+    const plc_io::TimeNs now = clock_.now();
+    if (now - exposure_of(seq) > max_late_ns_) {
+      const auto caught_up = static_cast<std::uint64_t>(std::ceil(plc_io::s_from_ns(now) * frame_rate_hz_));
+      std::lock_guard lock(mutex_);
+      dropped_ += caught_up - seq;
+      seq = caught_up;
+    }
+    if (exposure_of(seq) > end) break;
+    PumpedFrame f;
+    f.sequence = seq;
+    f.exposure = exposure_of(seq);
+    line_.render(f.exposure, f.image);
+    {
+      std::lock_guard lock(mutex_);
+      ready_.push_back(std::move(f));
+    }
+    changed_.notify_all();
+  }
+  {
+    std::lock_guard lock(mutex_);
+    finished_ = true;
+  }
+  changed_.notify_all();
+}
+
+std::optional<PumpedFrame> FramePump::next(plc_io::TimeNs deadline) {
+  std::unique_lock lock(mutex_);
+  for (;;) {
+    if (!ready_.empty()) {
+      PumpedFrame f = std::move(ready_.front());
+      ready_.pop_front();
+      lock.unlock();
+      changed_.notify_all();
+      return f;
+    }
+    if (finished_ || stopping_) return std::nullopt;
+    const plc_io::TimeNs left = deadline - clock_.now();
+    if (left <= 0) return std::nullopt;
+    changed_.wait_for(lock, std::chrono::nanoseconds(std::min<plc_io::TimeNs>(left, plc_io::ns_from_ms(5))));
+  }
+}
+
+bool FramePump::at_end() const {
+  std::lock_guard lock(mutex_);
+  return finished_ && ready_.empty();
+}
+
+std::uint64_t FramePump::dropped() const {
+  std::lock_guard lock(mutex_);
+  return dropped_;
+}
+
+}  // namespace cell::sim::detail
