@@ -36,11 +36,15 @@ plc_io::CellCounters to_plc(const Counters& c) {
   return p;
 }
 
-// The first active fault in this order: the PLC's watchdog, the reject confirmation, the output.
+// The first active fault in this order: the PLC's watchdog, the reject confirmation, the output,
+// then the timing faults.
 std::uint16_t fault_code(bool watchdog_expired, const LoopFaults& f) {
   if (watchdog_expired) return kFaultPlcWatchdog;
   if (f.reject_confirm) return kFaultRejectConfirm;
   if (f.reject_output) return kFaultRejectOutput;
+  if (f.loop_behind) return kFaultLoopBehind;
+  if (f.frames_lost) return kFaultFramesLost;
+  if (f.reject_late) return kFaultRejectLate;
   return 0;
 }
 

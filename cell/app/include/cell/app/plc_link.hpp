@@ -17,6 +17,9 @@ namespace cell::app {
 constexpr std::uint16_t kFaultPlcWatchdog = 1;  // the PLC's heartbeat stopped
 constexpr std::uint16_t kFaultRejectConfirm = 2;  // a reject pulse was not confirmed in its window
 constexpr std::uint16_t kFaultRejectOutput = 3;   // the reject output refused a pulse
+constexpr std::uint16_t kFaultLoopBehind = 4;     // frames processed later than the bound
+constexpr std::uint16_t kFaultFramesLost = 5;     // frames missing where a part could cross unseen
+constexpr std::uint16_t kFaultRejectLate = 6;     // a verdict or a pulse after its strike point
 
 class PlcLink {
  public:
