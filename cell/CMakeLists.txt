@@ -2,5 +2,7 @@
 add_subdirectory(vision)
 add_subdirectory(tracking)
 add_subdirectory(camera)
+add_subdirectory(line)
+add_subdirectory(services)
 add_subdirectory(sim)
 add_subdirectory(app)

@@ -10,7 +10,7 @@
 
 #include "short_run.hpp"
 
-using cell::app::Reason;
+using cell::line::Reason;
 
 namespace {
 

@@ -9,7 +9,7 @@
 
 #include <array>
 
-#include "cell/app/plc_link.hpp"
+#include "cell/services/plc_link.hpp"
 #include "short_run.hpp"
 #include "plc_io/plc_map.hpp"
 
@@ -55,7 +55,7 @@ TEST_CASE("the PLC sees the confirm fault and its count, and clears it with the 
   Plc plc(o.modbus_port);
   enum class Step { wait_fault, wait_ack, cleared } step = Step::wait_fault;
   bool connected = false, refaulted = false;
-  o.each_cycle = [&](cell::app::CellLoop& loop) {
+  o.each_cycle = [&](cell::line::CellLoop& loop) {
     if (!connected) connected = plc.connect();  // the server is up once the run has started
     if (!connected) return;
     const auto r = plc.read();
@@ -63,7 +63,7 @@ TEST_CASE("the PLC sees the confirm fault and its count, and clears it with the 
     if (step == Step::wait_fault && loop.counters().rejects_unconfirmed == jammed) {
       CHECK(fault_bits);
       CHECK((r[reg::status] & bit(StatusBit::fault)) != 0);
-      CHECK(r[reg::fault_code] == cell::app::kFaultRejectConfirm);
+      CHECK(r[reg::fault_code] == cell::services::kFaultRejectConfirm);
       CHECK(u32_at(r, reg::count_confirm_faults) == jammed);
       plc.control(bit(ControlBit::clear_fault));
       step = Step::wait_ack;

@@ -14,15 +14,15 @@
 #include <fstream>
 #include <thread>
 
-#include "cell/app/control_channel.hpp"
-#include "cell/app/recipe_control.hpp"
+#include "cell/services/control_channel.hpp"
+#include "cell/services/recipe_control.hpp"
 #include "recipe_fixture.hpp"
 #include "short_run.hpp"
 
-using cell::app::ControlConfig;
-using cell::app::ControlDecision;
-using cell::app::ControlServer;
-using cell::app::request_control;
+using cell::services::ControlConfig;
+using cell::services::ControlDecision;
+using cell::services::ControlServer;
+using cell::services::request_control;
 using recipes_test::TempDir;
 
 namespace {
@@ -113,7 +113,7 @@ TEST_CASE("control_withdraws_work_the_cell_did_not_take_in_time") {
   bool ran = false;
   ControlServer server(config_in(dir), [&](const std::string&) {
     ControlDecision d;
-    d.work = [&](cell::app::CellLoop&) {
+    d.work = [&](cell::line::CellLoop&) {
       ran = true;
       return std::string("done");
     };
@@ -170,7 +170,7 @@ TEST_CASE("recipe_switch_is_prepared_from_the_library_by_name_or_number") {
   recipes_test::replace_in_file(broken / "recipe.yaml", "min_score: 0.8", "min_score: 1.5");
   calibration::BeltFrame frame;
   frame.px_per_mm = 3.0;
-  const cell::app::RecipeSwitcher switcher(lib.path(), frame);
+  const cell::services::RecipeSwitcher switcher(lib.path(), frame);
   const auto by_name = switcher.prepare("alpha");
   REQUIRE(by_name.inspector.has_value());
   CHECK(by_name.inspector->recipe().number == 11);
@@ -193,7 +193,7 @@ TEST_CASE("control_is_served_while_the_cell_lingers_after_its_run") {
   o.control_path = (dir.path() / "cell.sock").string();
   o.linger_s = 2.0;
   std::atomic<std::uint64_t> cycles{0};
-  o.each_cycle = [&cycles](cell::app::CellLoop&) { ++cycles; };
+  o.each_cycle = [&cycles](cell::line::CellLoop&) { ++cycles; };
   std::string reply;
   std::thread client([&] {
     // Wait for the line's last cycle: cycles stop coming (a virtual-time run steps them back to

@@ -6,7 +6,7 @@
 
 #include "short_run.hpp"
 
-using cell::app::Reason;
+using cell::line::Reason;
 
 TEST_CASE("a part that leaves unjudged between frames far apart is struck at its leading edge") {
   cell::app::SimRunOptions o = short_run("can", 20, 1);

@@ -43,7 +43,7 @@ TEST_CASE("a belt stop and a speed change between inspection and the arm do not 
     auto o = profiled_run(product, 41);
     // Rejects are waiting between the camera and the arm while the belt stands still.
     std::size_t pending_while_stopped = 0;
-    o.each_cycle = [&](cell::app::CellLoop& loop) {
+    o.each_cycle = [&](cell::line::CellLoop& loop) {
       const double t_s = static_cast<double>(loop.counters().frames) / kFrameRateHz;
       if (t_s > kStopAtS + 0.1 && t_s < kRestartAtS - 0.1)
         pending_while_stopped = std::max(pending_while_stopped, loop.pending_rejects());

@@ -30,7 +30,7 @@ TEST_CASE("the frame loop runs on the CPU --cpu names, then the thread is unpinn
   o.frame_loop_cpu = last;
   std::set<int> seen;
   bool pinned_throughout = true;
-  o.each_cycle = [&](cell::app::CellLoop&) {
+  o.each_cycle = [&](cell::line::CellLoop&) {
     seen.insert(sched_getcpu());
     const cpu_set_t now = thread_cpus();
     pinned_throughout = pinned_throughout && CPU_COUNT(&now) == 1 && CPU_ISSET(last, &now);

@@ -5,7 +5,7 @@
 
 #include "short_run.hpp"
 
-using cell::app::Reason;
+using cell::line::Reason;
 
 TEST_CASE("the frame rate floor lies between a rate that leaves cans uninspected and one that does not") {
   cell::app::SimRunOptions o = short_run("can", 20, 1);

@@ -8,7 +8,7 @@
 #include <algorithm>
 #include <vector>
 
-#include "cell/app/cell_loop.hpp"
+#include "cell/line/cell_loop.hpp"
 #include "cell/app/sim_report.hpp"
 #include "cell/sim/line.hpp"
 #include "cell/sim/twins.hpp"
@@ -87,7 +87,7 @@ TEST_CASE("a can cut in two by a belt-coloured band is one part with one verdict
   REQUIRE(arm.open().ok());
 
   // The cell as `cell run` sets it up for cans (sim_run.cpp).
-  app::LoopConfig config;
+  line::LoopConfig config;
   config.frame.px_per_mm = lc.px_per_mm;
   config.frame.axis_x_px = lc.width_px / 2.0;
   config.frame.axis_y_px = lc.height_px / 2.0;
@@ -101,9 +101,9 @@ TEST_CASE("a can cut in two by a belt-coloured band is one part with one verdict
 
   auto recipe = recipes::RecipeLibrary(CELL_SOURCE_DIR "/recipes/products").load_by_name("can330");
   REQUIRE(recipe.has_value());
-  std::vector<app::PartEvent> events;
-  app::CellLoop loop({camera, belt, arm, clock, nullptr}, app::Inspector(recipe.value(), config.frame), config,
-                     [&](const app::PartEvent& e) { events.push_back(e); });
+  std::vector<line::PartEvent> events;
+  line::CellLoop loop({camera, belt, arm, clock, nullptr}, line::Inspector(recipe.value(), config.frame), config,
+                     [&](const line::PartEvent& e) { events.push_back(e); });
   while (loop.cycle()) {
   }
   loop.finish();
@@ -115,7 +115,7 @@ TEST_CASE("a can cut in two by a belt-coloured band is one part with one verdict
   CHECK(t.duplicate_verdicts == 0);
   CHECK(t.never_judged == 0);
   // Each can was wholly in view: it was inspected, not let go as not_inspected.
-  CHECK(t.counters.rejected_by_reason[static_cast<std::size_t>(app::Reason::not_inspected)] == 0);
+  CHECK(t.counters.rejected_by_reason[static_cast<std::size_t>(line::Reason::not_inspected)] == 0);
   CHECK(t.strikes_on_wrong_part == 0);
   CHECK(t.rejected_not_struck == 0);
   CHECK(t.reject_error_max_mm < 1.0);

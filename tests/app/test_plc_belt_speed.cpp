@@ -34,7 +34,7 @@ Outcome run_with_configured_speed(bool plc_tells) {
   modbus_set_response_timeout(ctx, 1, 0);
   bool connected = false;
   Outcome out;
-  o.each_cycle = [&](cell::app::CellLoop&) {
+  o.each_cycle = [&](cell::line::CellLoop&) {
     if (!connected) {
       connected = modbus_connect(ctx) == 0;
       if (!connected) return;

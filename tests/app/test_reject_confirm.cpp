@@ -5,7 +5,7 @@
 
 #include "short_run.hpp"
 
-using cell::app::CellLoop;
+using cell::line::CellLoop;
 using cell::app::SimRunOptions;
 
 TEST_CASE("without a jam every fired reject is confirmed and no fault is raised") {

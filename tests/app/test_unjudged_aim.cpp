@@ -7,7 +7,7 @@
 
 #include "short_run.hpp"
 
-using cell::app::Reason;
+using cell::line::Reason;
 
 TEST_CASE("a part never seen where it could be inspected is struck at its leading edge") {
   // Frames far apart for the belt's speed (133 mm of belt each, where `cell run` would pick 11 Hz):

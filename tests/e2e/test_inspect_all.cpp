@@ -1,7 +1,7 @@
 // cell inspect's core: every part in one frame located, verified and judged by the shipped recipe.
 #include <doctest/doctest.h>
 
-#include "cell/app/inspector.hpp"
+#include "cell/line/inspector.hpp"
 #include "cell/sim/render.hpp"
 #include "recipes/library.hpp"
 
@@ -9,7 +9,7 @@ TEST_CASE("inspect_all finds each gear once and rejects the notched one with its
   auto loaded = recipes::RecipeLibrary(CELL_SOURCE_DIR "/recipes/products").load_by_name("gear20");
   REQUIRE_MESSAGE(loaded.has_value(), loaded.error().message());
   calibration::BeltFrame frame;
-  cell::app::Inspector inspector(loaded.value(), frame);
+  cell::line::Inspector inspector(loaded.value(), frame);
 
   using cell::sim::Defect;
   const double ppm = 3.0;
@@ -36,7 +36,7 @@ TEST_CASE("inspect_all finds each gear once and rejects the notched one with its
   REQUIRE(found.size() == 3);
   for (std::size_t i = 0; i < parts.size(); ++i) {
     const auto& [defect, centre] = parts[i];
-    const auto it = std::find_if(found.begin(), found.end(), [&](const cell::app::Inspection& in) {
+    const auto it = std::find_if(found.begin(), found.end(), [&](const cell::line::Inspection& in) {
       return cv::norm(in.center_px - centre) < 1.5;
     });
     REQUIRE_MESSAGE(it != found.end(), "part ", i, " not found at its place");

@@ -19,7 +19,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "calibration/belt_frame.hpp"
-#include "cell/app/inspector.hpp"
+#include "cell/line/inspector.hpp"
 #include "cell/app/teach.hpp"
 #include "recipe_fixture.hpp"
 #include "recipes/load.hpp"
@@ -58,7 +58,7 @@ struct Table {
 Table judge(const recipes::Recipe& r, const fs::path& dir) {
   calibration::BeltFrame frame;
   frame.px_per_mm = r.template_px_per_mm;
-  cell::app::Inspector inspector(r, frame);
+  cell::line::Inspector inspector(r, frame);
   Table t;
   for (const char* kind : {"good", "bad"}) {
     const bool is_good = std::string(kind) == "good";

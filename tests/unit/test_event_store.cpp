@@ -8,11 +8,11 @@
 #include <random>
 #include <set>
 
-#include "cell/app/event_store.hpp"
+#include "cell/services/event_store.hpp"
 
-using cell::app::EventStore;
-using cell::app::PartEvent;
-using cell::app::Reason;
+using cell::services::EventStore;
+using cell::line::PartEvent;
+using cell::line::Reason;
 
 namespace {
 
@@ -64,7 +64,7 @@ TEST_CASE("event store refuses a file it cannot open, naming it") {
   try {
     EventStore s("/nonexistent-dir/cell.db");
     FAIL("opened a file in a missing directory");
-  } catch (const cell::app::EventStoreError& e) {
+  } catch (const cell::services::EventStoreError& e) {
     CHECK(std::string(e.what()).find("/nonexistent-dir/cell.db") != std::string::npos);
   }
 }

@@ -3,6 +3,9 @@
 #include "cell/app/field_io.hpp"
 
 namespace cell::app {
+
+// The line, as the commands and the composition root speak of it.
+using namespace cell::line;
 namespace {
 
 std::unique_ptr<plc_io::RejectOutput> make_reject(const FieldIoConfig& io, sim::Line& line, plc_io::Clock& clock,

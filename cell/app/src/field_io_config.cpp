@@ -13,6 +13,9 @@
 #include "safe_input/yaml.hpp"
 
 namespace cell::app {
+
+// The line, as the commands and the composition root speak of it.
+using namespace cell::line;
 namespace {
 
 using safe_input::Entry;

@@ -7,9 +7,13 @@
 #include <nlohmann/json.hpp>
 
 #include "cell/app/commands.hpp"
-#include "cell/app/event_store.hpp"
+#include "cell/services/event_store.hpp"
 
 namespace cell::app {
+
+// The line and its services, as the commands and the composition root speak of them.
+using namespace cell::line;
+using namespace cell::services;
 namespace {
 
 struct HistoryOptions {

@@ -10,11 +10,14 @@
 #include <opencv2/imgproc.hpp>
 
 #include "cell/app/commands.hpp"
-#include "cell/app/inspector.hpp"
+#include "cell/line/inspector.hpp"
 #include "recipes/library.hpp"
 #include "safe_input/image.hpp"
 
 namespace cell::app {
+
+// The line, as the commands and the composition root speak of it.
+using namespace cell::line;
 namespace {
 
 struct InspectOptions {

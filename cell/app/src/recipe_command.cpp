@@ -6,11 +6,15 @@
 #include <memory>
 
 #include "cell/app/commands.hpp"
-#include "cell/app/control_channel.hpp"
+#include "cell/services/control_channel.hpp"
 #include "recipes/library.hpp"
 #include "recipes/schema.hpp"
 
 namespace cell::app {
+
+// The line and its services, as the commands and the composition root speak of them.
+using namespace cell::line;
+using namespace cell::services;
 namespace {
 
 struct RecipeOptions {

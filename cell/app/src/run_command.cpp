@@ -12,6 +12,9 @@
 #include "cell/app/sim_run.hpp"
 
 namespace cell::app {
+
+// The line, as the commands and the composition root speak of it.
+using namespace cell::line;
 namespace {
 
 int run_and_report(const SimRunOptions& o) {

@@ -8,6 +8,9 @@
 #include <fmt/format.h>
 
 namespace cell::app {
+
+// The line, as the commands and the composition root speak of it.
+using namespace cell::line;
 namespace {
 
 const sim::TruthPart* truth_of(const sim::Line& line, const PartEvent& e) {

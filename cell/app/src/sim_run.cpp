@@ -14,15 +14,19 @@
 #include <stdexcept>
 #include <thread>
 
-#include "cell/app/bounded_queue.hpp"
-#include "cell/app/cell_loop.hpp"
-#include "cell/app/event_store.hpp"
-#include "cell/app/plc_link.hpp"
-#include "cell/app/recipe_control.hpp"
+#include "cell/line/bounded_queue.hpp"
+#include "cell/line/cell_loop.hpp"
+#include "cell/services/event_store.hpp"
+#include "cell/services/plc_link.hpp"
+#include "cell/services/recipe_control.hpp"
 #include "recipes/library.hpp"
 #include "cell/sim/twins.hpp"
 
 namespace cell::app {
+
+// The line and its services, as the commands and the composition root speak of them.
+using namespace cell::line;
+using namespace cell::services;
 namespace {
 
 class Progress {

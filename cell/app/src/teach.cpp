@@ -12,13 +12,16 @@
 #include <opencv2/imgproc.hpp>
 
 #include "calibration/belt_frame.hpp"
-#include "cell/app/inspector.hpp"
+#include "cell/line/inspector.hpp"
 #include "cell/vision/match.hpp"
 #include "cell/vision/verify.hpp"
 #include "recipes/load.hpp"
 #include "recipes/schema.hpp"
 
 namespace cell::app {
+
+// The line, as the commands and the composition root speak of it.
+using namespace cell::line;
 namespace {
 
 namespace fs = std::filesystem;

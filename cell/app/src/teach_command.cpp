@@ -17,6 +17,9 @@
 #include "safe_input/image.hpp"
 
 namespace cell::app {
+
+// The line, as the commands and the composition root speak of it.
+using namespace cell::line;
 namespace {
 
 namespace fs = std::filesystem;

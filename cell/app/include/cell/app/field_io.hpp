@@ -7,7 +7,7 @@
 #include <filesystem>
 #include <memory>
 
-#include "cell/app/cell_loop.hpp"
+#include "cell/line/cell_loop.hpp"
 #include "cell/sim/twins.hpp"
 #include "plc_io/belt_sources.hpp"
 #include "plc_io/gpio.hpp"
@@ -17,6 +17,9 @@
 #include "safe_input/input_error.hpp"
 
 namespace cell::app {
+
+// The line, as the commands and the composition root speak of it.
+using namespace cell::line;
 
 enum class RejectOutputKind { sim, gpio, modbus_coil };
 enum class ConfirmInputKind { sim, gpio, modbus_input, none };

@@ -7,10 +7,13 @@
 
 #include <nlohmann/json.hpp>
 
-#include "cell/app/cell_loop.hpp"
+#include "cell/line/cell_loop.hpp"
 #include "cell/sim/line.hpp"
 
 namespace cell::app {
+
+// The line, as the commands and the composition root speak of it.
+using namespace cell::line;
 
 struct RunTable {
   std::string product;

@@ -13,6 +13,9 @@
 
 namespace cell::app {
 
+// The line, as the commands and the composition root speak of it.
+using namespace cell::line;
+
 struct SimRunOptions {
   std::string product = "both";
   int parts = 100;

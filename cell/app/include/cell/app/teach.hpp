@@ -10,10 +10,13 @@
 
 #include <opencv2/core.hpp>
 
-#include "cell/app/verdict.hpp"
+#include "cell/line/verdict.hpp"
 #include "recipes/recipe.hpp"
 
 namespace cell::app {
+
+// The line, as the commands and the composition root speak of it.
+using namespace cell::line;
 
 struct TeachOptions {
   std::string name;

@@ -8,12 +8,12 @@
 #include <opencv2/core.hpp>
 
 #include "calibration/belt_frame.hpp"
-#include "cell/app/verdict.hpp"
+#include "cell/line/verdict.hpp"
 #include "cell/vision/match.hpp"
 #include "cell/vision/verify.hpp"
 #include "recipes/recipe.hpp"
 
-namespace cell::app {
+namespace cell::line {
 
 // The matcher's score for a recipe's method.
 vision::ScoreMethod to_score_method(recipes::MatchMethod m);
@@ -97,4 +97,4 @@ class Inspector {
   std::vector<cv::Point2d> outline_;  // the template part's convex outline, from the template centre
 };
 
-}  // namespace cell::app
+}  // namespace cell::line

@@ -8,10 +8,15 @@
 #include <string>
 #include <vector>
 
-#include "cell/app/cell_loop.hpp"
+#include "cell/line/cell_loop.hpp"
 #include "plc_io/modbus_server.hpp"
 
-namespace cell::app {
+namespace cell::services {
+
+// The line's own types, as the services speak of them.
+using line::CellLoop;
+using line::Counters;
+using line::PartEvent;
 
 // Fault codes the cell publishes (input register 8).
 constexpr std::uint16_t kFaultPlcWatchdog = 1;  // the PLC's heartbeat stopped
@@ -60,4 +65,4 @@ class PlcLink {
   std::optional<float> plc_belt_speed_;  // the last value handed to the sink
 };
 
-}  // namespace cell::app
+}  // namespace cell::services

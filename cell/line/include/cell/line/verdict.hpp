@@ -3,7 +3,7 @@
 #include <array>
 #include <cstddef>
 
-namespace cell::app {
+namespace cell::line {
 
 // Every part that enters the inspection zone gets exactly one verdict: accept, or reject with one
 // of these reasons. A part that leaves the view without one is rejected as not_inspected.
@@ -17,4 +17,4 @@ struct Verdict {
   Reason reason = Reason::not_inspected;
 };
 
-}  // namespace cell::app
+}  // namespace cell::line

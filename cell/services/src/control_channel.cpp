@@ -1,4 +1,4 @@
-#include "cell/app/control_channel.hpp"
+#include "cell/services/control_channel.hpp"
 
 #include <fcntl.h>
 #include <poll.h>
@@ -11,7 +11,9 @@
 #include <chrono>
 #include <cstring>
 
-namespace cell::app {
+namespace cell::services {
+
+using namespace line;  // the line's types, as the services speak of them
 namespace {
 
 using plc_io::IoCode;
@@ -230,4 +232,4 @@ std::optional<std::string> request_control(const std::string& socket_path, const
   return std::nullopt;
 }
 
-}  // namespace cell::app
+}  // namespace cell::services

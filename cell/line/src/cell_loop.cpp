@@ -1,4 +1,4 @@
-#include "cell/app/cell_loop.hpp"
+#include "cell/line/cell_loop.hpp"
 
 #include <chrono>
 #include <cmath>
@@ -8,7 +8,7 @@
 
 #include "plc_io/log.hpp"
 
-namespace cell::app {
+namespace cell::line {
 namespace {
 
 double wall_ms() {
@@ -598,4 +598,4 @@ void CellLoop::finish() {
   }
 }
 
-}  // namespace cell::app
+}  // namespace cell::line

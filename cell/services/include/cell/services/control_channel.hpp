@@ -15,9 +15,13 @@
 
 #include "plc_io/device.hpp"
 
-namespace cell::app {
-
+namespace cell::line {
 class CellLoop;
+}
+
+namespace cell::services {
+
+using line::CellLoop;
 
 struct ControlConfig {
   std::string socket_path;
@@ -77,4 +81,4 @@ class ControlServer {
 std::optional<std::string> request_control(const std::string& socket_path, const std::string& request,
                                             int timeout_ms, std::string& why);
 
-}  // namespace cell::app
+}  // namespace cell::services

@@ -1,8 +1,10 @@
-#include "cell/app/plc_link.hpp"
+#include "cell/services/plc_link.hpp"
 
 #include <cstdio>
 
-namespace cell::app {
+namespace cell::services {
+
+using namespace line;  // the line's types, as the services speak of them
 namespace {
 
 plc_io::RejectReason to_plc(Reason r) {
@@ -128,4 +130,4 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   pending_.clear();
 }
 
-}  // namespace cell::app
+}  // namespace cell::services

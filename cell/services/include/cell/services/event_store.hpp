@@ -10,12 +10,15 @@
 #include <string>
 #include <vector>
 
-#include "cell/app/cell_loop.hpp"
+#include "cell/line/cell_loop.hpp"
 
 struct sqlite3;
 struct sqlite3_stmt;
 
-namespace cell::app {
+namespace cell::services {
+
+// The line's own types, as the services speak of them.
+using line::PartEvent;
 
 class EventStoreError : public std::runtime_error {
  public:
@@ -67,4 +70,4 @@ class EventStore {
   sqlite3_stmt* bump_ = nullptr;
 };
 
-}  // namespace cell::app
+}  // namespace cell::services

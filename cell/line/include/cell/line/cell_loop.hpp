@@ -18,7 +18,7 @@
 
 #include "calibration/belt_frame.hpp"
 #include "calibration/pixel_mapper.hpp"
-#include "cell/app/inspector.hpp"
+#include "cell/line/inspector.hpp"
 #include "cell/camera/camera.hpp"
 #include "cell/tracking/reject_scheduler.hpp"
 #include "cell/tracking/tracker.hpp"
@@ -30,7 +30,7 @@
 #include "plc_io/reject_confirm.hpp"
 #include "plc_io/reject_output.hpp"
 
-namespace cell::app {
+namespace cell::line {
 
 struct LoopConfig {
   vision::DetectorParams detector;
@@ -298,4 +298,4 @@ class CellLoop {
   plc_io::TimeNs frame_period_ = 0;
 };
 
-}  // namespace cell::app
+}  // namespace cell::line

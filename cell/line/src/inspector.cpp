@@ -1,4 +1,4 @@
-#include "cell/app/inspector.hpp"
+#include "cell/line/inspector.hpp"
 
 #include <opencv2/imgproc.hpp>
 
@@ -7,7 +7,7 @@
 #include <algorithm>
 #include <cmath>
 
-namespace cell::app {
+namespace cell::line {
 namespace {
 
 vision::MatchModel train(const recipes::Recipe& r) {
@@ -230,4 +230,4 @@ Verdict Inspector::decide(const Inspection& in) const {
   return {true, Reason::none};
 }
 
-}  // namespace cell::app
+}  // namespace cell::line

@@ -11,10 +11,14 @@
 #include <string>
 
 #include "calibration/belt_frame.hpp"
-#include "cell/app/control_channel.hpp"
-#include "cell/app/inspector.hpp"
+#include "cell/services/control_channel.hpp"
+#include "cell/line/inspector.hpp"
 
-namespace cell::app {
+namespace cell::services {
+
+// The line's own types, as the services speak of them.
+using line::CellLoop;
+using line::Inspector;
 
 class CellLoop;
 
@@ -66,4 +70,4 @@ class RecipeSwitcher {
 // the channel's thread and applied by the processing thread.
 ControlDecision decide_control_request(RecipeSwitcher& switcher, const std::string& request);
 
-}  // namespace cell::app
+}  // namespace cell::services

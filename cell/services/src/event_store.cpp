@@ -1,10 +1,12 @@
-#include "cell/app/event_store.hpp"
+#include "cell/services/event_store.hpp"
 
 #include <sqlite3.h>
 
 #include <fmt/format.h>
 
-namespace cell::app {
+namespace cell::services {
+
+using namespace line;  // the line's types, as the services speak of them
 namespace {
 
 constexpr const char* kSchema = R"sql(
@@ -174,4 +176,4 @@ std::vector<StoredPart> EventStore::history(std::size_t limit, bool rejects_only
   return out;
 }
 
-}  // namespace cell::app
+}  // namespace cell::services

@@ -7,7 +7,7 @@
 #include <mutex>
 #include <optional>
 
-namespace cell::app {
+namespace cell::line {
 
 template <typename T>
 class BoundedQueue {
@@ -58,4 +58,4 @@ class BoundedQueue {
   std::condition_variable ready_;
 };
 
-}  // namespace cell::app
+}  // namespace cell::line

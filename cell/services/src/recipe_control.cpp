@@ -1,4 +1,4 @@
-#include "cell/app/recipe_control.hpp"
+#include "cell/services/recipe_control.hpp"
 
 #include <algorithm>
 #include <cctype>
@@ -6,10 +6,12 @@
 #include <exception>
 #include <memory>
 
-#include "cell/app/cell_loop.hpp"
+#include "cell/line/cell_loop.hpp"
 #include "recipes/library.hpp"
 
-namespace cell::app {
+namespace cell::services {
+
+using namespace line;  // the line's types, as the services speak of them
 namespace {
 
 // A product number is what the PLC sends: decimal digits only. Anything else is a recipe name.
@@ -108,4 +110,4 @@ ControlDecision decide_control_request(RecipeSwitcher& switcher, const std::stri
   return d;
 }
 
-}  // namespace cell::app
+}  // namespace cell::services
