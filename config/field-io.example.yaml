@@ -1,17 +1,18 @@
 # Field I/O for `cell run --io FILE`: which reject output, reject confirmation input and belt
 # encoder the cell drives. A section left out is the simulator's twin (what `cell run` uses
-# without --io). Each section's `type` picks the backend; only that backend's keys are allowed.
-# Every key, its unit, default and range: README "Field I/O".
+# without --io). Each section's `kind` picks the backend; only that backend's keys are allowed.
+# These are the line file's three field-I/O sections (docs/line.md has every key, unit, default
+# and range); `cell run --io FILE` takes them alone, over the line file's.
 
-# The reject arm's output: sim | gpio | modbus_coil
+# The reject arm's output: sim | gpio | modbus_coil | none
 reject_output:
-  type: modbus_coil
+  kind: modbus_coil
   host: 127.0.0.1          # the remote I/O device
   port: 502
   unit: 1
   address: 0               # coil, 0-based
   pulse_ms: 30             # how long the coil is held active
-  # type: gpio
+  # kind: gpio
   # chip: gpiochip0        # name, path, label or number
   # line: 17
   # active_low: false
@@ -19,7 +20,7 @@ reject_output:
 
 # The reject confirmation sensor: sim | gpio | modbus_input | none
 confirm_input:
-  type: modbus_input       # a discrete input on the same remote I/O
+  kind: modbus_input       # a discrete input on the same remote I/O
   host: 127.0.0.1
   port: 502
   unit: 1
@@ -28,17 +29,18 @@ confirm_input:
 
 # Belt travel: sim | quadrature | modbus_counter | configured_speed
 encoder:
-  type: modbus_counter
+  kind: modbus_counter
   host: 127.0.0.1
   port: 502
   unit: 1
   address: 10              # holding register(s) of the counter, 0-based
-  bits: 32                 # 16: one register; 32: two, high word first
+  bits: 32                 # 16: one register; 32: two
+  word_order: high_first
   mm_per_count: 0.05
-  # type: quadrature
+  # kind: quadrature
   # chip: gpiochip0
   # line_a: 5
   # line_b: 6
   # mm_per_count: 0.05
-  # type: configured_speed
+  # kind: configured_speed
   # speed_mm_s: 40

@@ -1,10 +1,11 @@
 # cell_app: main, the commands and the composition root. The only place where everything meets.
 add_library(cell_app
   src/field_io.cpp
-  src/field_io_config.cpp
+  src/line_file.cpp
+  src/composition.cpp
+  src/line_command.cpp
   src/run_command.cpp
   src/sim_run.cpp
-  src/sim_report.cpp
   src/history_command.cpp
   src/inspect_command.cpp
   src/recipe_command.cpp

@@ -4,8 +4,10 @@
 add_library(cell_line
   src/cell_loop.cpp
   src/inspector.cpp
+  src/truth.cpp
+  src/report.cpp
 )
 target_include_directories(cell_line PUBLIC include)
 target_link_libraries(cell_line PUBLIC cell_vision cell_tracking cell_camera plc_io recipes calibration
-  spdlog::spdlog fmt::fmt)
+  spdlog::spdlog fmt::fmt nlohmann_json::nlohmann_json)
 cell_target_defaults(cell_line)

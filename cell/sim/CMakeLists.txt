@@ -1,9 +1,10 @@
 # cell_sim: the simulated line (belt, camera, products with defects, reject arm) behind the same
-# interfaces the real line uses.
+# interfaces the real line uses, and its truth for scoring a run.
 add_library(cell_sim
   src/line.cpp
   src/twins.cpp
   src/frame_pump.cpp
+  src/scoring.cpp
   src/render.cpp
   src/render_gear.cpp
   src/render_can.cpp
@@ -11,5 +12,5 @@ add_library(cell_sim
   src/render_compose.cpp
 )
 target_include_directories(cell_sim PUBLIC include)
-target_link_libraries(cell_sim PUBLIC cell_camera plc_io opencv_core opencv_imgproc)
+target_link_libraries(cell_sim PUBLIC cell_line cell_camera plc_io fmt::fmt opencv_core opencv_imgproc)
 cell_target_defaults(cell_sim)

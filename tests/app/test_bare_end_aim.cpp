@@ -21,17 +21,17 @@ void check_struck_at_edges(double fps, std::uint64_t seed) {
   REQUIRE(r.tables.size() == 1);
   const auto& t = r.tables[0];
   int bare = 0;
-  for (const auto& p : r.judged) {
-    if (p.truth && p.truth->look.defect == cell::sim::Defect::can_missing_label) ++bare;
+  for (const auto& p : r.verdicts) {
+    if (p.part && p.part->label.ends_with(cell::sim::to_string(cell::sim::Defect::can_missing_label))) ++bare;
   }
   INFO(fps, " Hz, seed ", seed);
   CHECK(bare >= 2);
-  CHECK(t.escapes == 0);
-  CHECK(t.never_judged == 0);
-  CHECK(t.strikes_on_wrong_part == 0);
-  CHECK(t.rejected_not_struck == 0);
+  CHECK(t.truth->escapes == 0);
+  CHECK(t.truth->never_judged == 0);
+  CHECK(t.arm->strikes_on_wrong_part == 0);
+  CHECK(t.arm->rejected_not_struck == 0);
   // Every strike within 1 mm of the struck part's leading edge (as the simulated arm meets it).
-  CHECK(t.reject_error_max_mm < 1.0);
+  CHECK(t.arm->error_max_mm < 1.0);
 }
 
 }  // namespace

@@ -15,15 +15,15 @@ TEST_CASE("a part that leaves unjudged between frames far apart is struck at its
   REQUIRE(r.tables.size() == 1);
   const auto& t = r.tables[0];
   int unjudged = 0;
-  for (const auto& p : r.judged) {
+  for (const auto& p : r.verdicts) {
     if (p.event.verdict.reason != Reason::not_inspected) continue;
     ++unjudged;
     INFO("part ", p.event.part_id);
     CHECK(p.event.reject_scheduled);
   }
   CHECK(unjudged >= 3);
-  CHECK(t.escapes == 0);
-  CHECK(t.strikes_on_wrong_part == 0);
-  CHECK(t.rejected_not_struck == 0);
-  CHECK(t.reject_error_max_mm < 1.0);
+  CHECK(t.truth->escapes == 0);
+  CHECK(t.arm->strikes_on_wrong_part == 0);
+  CHECK(t.arm->rejected_not_struck == 0);
+  CHECK(t.arm->error_max_mm < 1.0);
 }

@@ -21,19 +21,19 @@ cell::app::SimRunOptions profiled_run(const std::string& product, std::uint64_t 
 }
 
 void check_strikes_on_parts(const cell::app::RunTable& t) {
-  INFO("product ", t.product);
-  CHECK(t.counters.parts == t.parts_on_belt);
-  CHECK(t.escapes == 0);
-  CHECK(t.false_rejects == 0);
-  CHECK(t.never_judged == 0);
+  INFO("product ", t.label);
+  CHECK(t.counters.parts == t.truth->parts_on_belt);
+  CHECK(t.truth->escapes == 0);
+  CHECK(t.truth->false_rejects == 0);
+  CHECK(t.truth->never_judged == 0);
   REQUIRE(t.counters.rejected > 0);
   CHECK(t.counters.rejects_fired == t.counters.rejected);
   CHECK(t.counters.rejects_confirmed == t.counters.rejects_fired);
-  CHECK(t.strikes == t.counters.rejected);
-  CHECK(t.strikes_on_wrong_part == 0);
-  CHECK(t.rejected_not_struck == 0);
-  CHECK(t.reject_error_mean_mm < (t.product == "gear" ? 0.8 : 2.0));  // the bounds of test_sim_line
-  CHECK(t.reject_error_max_mm < (t.product == "gear" ? 2.0 : 5.0));
+  CHECK(t.arm->strikes == t.counters.rejected);
+  CHECK(t.arm->strikes_on_wrong_part == 0);
+  CHECK(t.arm->rejected_not_struck == 0);
+  CHECK(t.arm->error_mean_mm < (t.label == "gear" ? 0.8 : 2.0));  // the bounds of test_sim_line
+  CHECK(t.arm->error_max_mm < (t.label == "gear" ? 2.0 : 5.0));
 }
 
 }  // namespace

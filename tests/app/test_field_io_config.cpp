@@ -73,7 +73,7 @@ TEST_CASE("the shipped example loads into the backends it names") {
 }
 
 TEST_CASE("a section left out is the simulator's twin; an empty file is all twins") {
-  const auto r = load_field_io(write_config("partial.yaml", "confirm_input:\n  type: none\n"));
+  const auto r = load_field_io(write_config("partial.yaml", "confirm_input:\n  kind: none\n"));
   REQUIRE_MESSAGE(r.has_value(), why_refused(r));
   CHECK(r.value().reject == cell::app::RejectOutputKind::sim);
   CHECK(r.value().confirm == cell::app::ConfirmInputKind::none);
@@ -81,30 +81,30 @@ TEST_CASE("a section left out is the simulator's twin; an empty file is all twin
 }
 
 TEST_CASE("a bad config is refused with the file, the key and its line") {
-  CHECK(refusal("reject_output:\n  type: modbus_coil\n  port: 70000\n").find(":3: reject_output.port: expected an integer in [1, 65535], got '70000'") !=
+  CHECK(refusal("reject_output:\n  kind: modbus_coil\n  port: 70000\n").find(":3: reject_output.port: expected an integer in [1, 65535], got '70000'") !=
         std::string::npos);
-  CHECK(refusal("reject_output:\n  type: relay\n").find(":2: reject_output.type: expected one of sim, gpio, modbus_coil") !=
+  CHECK(refusal("reject_output:\n  kind: relay\n").find(":2: reject_output.kind: expected one of sim, gpio, modbus_coil") !=
         std::string::npos);
-  CHECK(refusal("encoder:\n  speed_mm_s: 40\n").find("encoder.type: expected one of") != std::string::npos);
-  CHECK(refusal("confirm_input:\n  type: none\n  window_ms: 100\n").find(":3: confirm_input.window_ms: expected a key of confirm_input type none") !=
+  CHECK(refusal("encoder:\n  speed_mm_s: 40\n").find("encoder.kind: expected one of") != std::string::npos);
+  CHECK(refusal("confirm_input:\n  kind: none\n  window_ms: 100\n").find(":3: confirm_input.window_ms: expected a key of confirm_input kind none") !=
         std::string::npos);
-  CHECK(refusal("encoder:\n  type: modbus_counter\n  bits: 24\n").find(":3: encoder.bits: expected 16 or 32") != std::string::npos);
-  CHECK(refusal("encoder:\n  type: configured_speed\n  speed_mm_s: fast\n").find("encoder.speed_mm_s: expected a number") !=
+  CHECK(refusal("encoder:\n  kind: modbus_counter\n  bits: 24\n").find(":3: encoder.bits: expected 16 or 32") != std::string::npos);
+  CHECK(refusal("encoder:\n  kind: configured_speed\n  speed_mm_s: fast\n").find("encoder.speed_mm_s: expected a number") !=
         std::string::npos);
   CHECK(refusal("plc:\n  port: 502\n").find("plc: expected one of the sections") != std::string::npos);
   CHECK(refusal("reject_output: gpio\n").find("reject_output: expected a mapping") != std::string::npos);
 }
 
 TEST_CASE("GPIO configuration errors are refused at load, naming the key") {
-  CHECK(refusal("reject_output:\n  type: gpio\n  chip: gpiochip0\n  line: -1\n").find(":4: reject_output.line: expected an integer") !=
+  CHECK(refusal("reject_output:\n  kind: gpio\n  chip: gpiochip0\n  line: -1\n").find(":4: reject_output.line: expected an integer") !=
         std::string::npos);
-  CHECK(refusal("reject_output:\n  type: gpio\n  active_low: maybe\n").find("reject_output.active_low: expected true or false") !=
+  CHECK(refusal("reject_output:\n  kind: gpio\n  active_low: maybe\n").find("reject_output.active_low: expected true or false") !=
         std::string::npos);
-  CHECK(refusal("reject_output:\n  type: gpio\n  host: 10.0.0.5\n").find("reject_output.host: expected a key of reject_output type gpio") !=
+  CHECK(refusal("reject_output:\n  kind: gpio\n  host: 10.0.0.5\n").find("reject_output.host: expected a key of reject_output kind gpio") !=
         std::string::npos);
-  CHECK(refusal("encoder:\n  type: quadrature\n  line_a: 4\n  line_b: 4\n").find(":4: encoder.line_b: expected a line other than line_a") !=
+  CHECK(refusal("encoder:\n  kind: quadrature\n  line_a: 4\n  line_b: 4\n").find(":4: encoder.line_b: expected a line other than line_a") !=
         std::string::npos);
-  CHECK(refusal("confirm_input:\n  type: gpio\n  chip: ''\n").find("confirm_input.chip: expected a string") != std::string::npos);
+  CHECK(refusal("confirm_input:\n  kind: gpio\n  chip: ''\n").find("confirm_input.chip: expected a string of 1 to 64 characters") != std::string::npos);
 }
 
 TEST_CASE("a GPIO reject output on a machine without that gpiochip stops the run naming it (hardware: skips with a chip)") {
@@ -113,7 +113,7 @@ TEST_CASE("a GPIO reject output on a machine without that gpiochip stops the run
     return;
   }
   MESSAGE("no gpiochip on this machine: the GPIO line is not driven; only the refusal to start is checked");
-  const auto r = load_field_io(write_config("gpio.yaml", "reject_output:\n  type: gpio\n  chip: gpiochip7\n  line: 17\n"));
+  const auto r = load_field_io(write_config("gpio.yaml", "reject_output:\n  kind: gpio\n  chip: gpiochip7\n  line: 17\n"));
   REQUIRE_MESSAGE(r.has_value(), why_refused(r));
   try {
     (void)cell::app::run_simulated_line(short_gear_run(r.value()), false);
@@ -127,9 +127,9 @@ TEST_CASE("a modbus_coil reject output on a loopback peer gets one pulse per rej
   plc_io::SteadyClock peer_clock;
   test_modbus::ModbusPeer peer(peer_clock);
   const auto r = load_field_io(write_config(
-      "coil.yaml", "reject_output:\n  type: modbus_coil\n  host: 127.0.0.1\n  port: " + std::to_string(peer.port()) +
+      "coil.yaml", "reject_output:\n  kind: modbus_coil\n  host: 127.0.0.1\n  port: " + std::to_string(peer.port()) +
                        "\n  unit: 1\n  address: 5\n  pulse_ms: 12\n  response_timeout_ms: 500\n"
-                       "confirm_input:\n  type: none\n"));
+                       "confirm_input:\n  kind: none\n"));
   REQUIRE_MESSAGE(r.has_value(), why_refused(r));
   const auto run = cell::app::run_simulated_line(short_gear_run(r.value()), false);
   REQUIRE(run.tables.size() == 1);
@@ -147,5 +147,5 @@ TEST_CASE("a modbus_coil reject output on a loopback peer gets one pulse per rej
   }
   CHECK(on == c.rejected);
   CHECK(off == on + 2);  // each pulse ends inactive; plus the safe level at open and at close
-  CHECK(run.tables[0].strikes == 0);  // the simulated arm was not the output
+  CHECK(run.tables[0].arm->strikes == 0);  // the simulated arm was not the output
 }

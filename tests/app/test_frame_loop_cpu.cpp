@@ -37,7 +37,7 @@ TEST_CASE("the frame loop runs on the CPU --cpu names, then the thread is unpinn
   };
   const auto r = cell::app::run_simulated_line(o, false);
   REQUIRE(r.tables.size() == 1);
-  CHECK(r.tables[0].parts_on_belt == 4);
+  CHECK(r.tables[0].truth->parts_on_belt == 4);
   CHECK(r.tables[0].counters.parts == 4);
   CHECK(pinned_throughout);
   CHECK(seen == std::set<int>{last});

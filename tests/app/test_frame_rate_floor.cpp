@@ -24,14 +24,14 @@ TEST_CASE("at the frame rate floor every good can is inspected") {
   o.frame_rate_hz = cell::app::min_whole_view_frame_rate_hz(o);
   const auto r = cell::app::run_simulated_line(o, false);
   REQUIRE(r.tables.size() == 1);
-  for (const auto& p : r.judged) {
+  for (const auto& p : r.verdicts) {
     INFO("part ", p.event.part_id);
-    REQUIRE(p.truth);
+    REQUIRE(p.part);
     // A label-less can's blob is shorter than the can (its bare ends fade into the belt), so the
     // views that show it whole are fewer: it may leave uninspected, and is rejected all the same.
-    if (!p.truth->defective()) CHECK(p.event.verdict.reason != Reason::not_inspected);
+    if (!!p.part->good) CHECK(p.event.verdict.reason != Reason::not_inspected);
   }
-  CHECK(r.tables[0].never_judged == 0);
-  CHECK(r.tables[0].escapes == 0);
-  CHECK(r.tables[0].false_rejects == 0);
+  CHECK(r.tables[0].truth->never_judged == 0);
+  CHECK(r.tables[0].truth->escapes == 0);
+  CHECK(r.tables[0].truth->false_rejects == 0);
 }

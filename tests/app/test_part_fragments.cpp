@@ -8,38 +8,40 @@
 #include <algorithm>
 #include <vector>
 
-#include "cell/line/cell_loop.hpp"
-#include "cell/app/sim_report.hpp"
+#include <memory>
+
+#include "cell/app/sim_run.hpp"
 #include "cell/sim/line.hpp"
-#include "cell/sim/twins.hpp"
 #include "cell/vision/detector.hpp"
-#include "recipes/library.hpp"
 
 namespace {
 
 using namespace cell;
 
-// The simulated camera's frames with rows [row0, row0 + rows) replaced by the bare belt there (the
-// same line rendered without parts), and a count of the frames the detector splits a part in.
+// The camera's frames with rows [row0, row0 + rows) replaced by the bare belt there (the same line
+// rendered without parts), and a count of the frames the detector splits a part in.
 class BandedCamera final : public camera::Camera {
  public:
-  BandedCamera(sim::Line& line, sim::Line& bare, plc_io::Clock& clock, int row0, int rows)
-      : inner_(line, clock), bare_(bare), row0_(row0), rows_(rows) {}
-  std::string name() const override { return "banded-sim-camera"; }
-  plc_io::IoStatus open() override { return inner_.open(); }
-  void close() override { inner_.close(); }
-  camera::CameraInfo info() const override { return inner_.info(); }
+  BandedCamera(std::unique_ptr<camera::Camera> inner, const sim::LineConfig& line, int row0, int rows, int* split_frames)
+      : inner_(std::move(inner)), bare_(bare_config(line)), row0_(row0), rows_(rows), split_frames_(split_frames) {}
+  std::string name() const override { return "banded-" + inner_->name(); }
+  plc_io::IoStatus open() override { return inner_->open(); }
+  void close() override { inner_->close(); }
+  camera::CameraInfo info() const override { return inner_->info(); }
   plc_io::IoStatus grab(camera::Frame& out, plc_io::TimeNs timeout) override {
-    const plc_io::IoStatus st = inner_.grab(out, timeout);
+    const plc_io::IoStatus st = inner_->grab(out, timeout);
     if (!st.ok()) return st;
     bare_.render(out.exposure, belt_);
     belt_.rowRange(row0_, row0_ + rows_).copyTo(out.image.rowRange(row0_, row0_ + rows_));
     count_split(out.image);
     return st;
   }
-  int split_frames() const { return split_frames_; }
 
  private:
+  static sim::LineConfig bare_config(sim::LineConfig c) {
+    c.parts = 0;
+    return c;
+  }
   // Two boxes that share most of their extent along the belt: one part cut across.
   void count_split(const cv::Mat& image) {
     const auto blobs = detector_.detect(image);
@@ -49,74 +51,52 @@ class BandedCamera final : public camera::Camera {
         const cv::Rect& b = blobs[j].box_px;
         const int shared = std::min(a.x + a.width, b.x + b.width) - std::max(a.x, b.x);
         if (a.area() > 10000 && b.area() > 10000 && shared > std::min(a.width, b.width) / 2) {
-          ++split_frames_;
+          ++*split_frames_;
           return;
         }
       }
     }
   }
 
-  sim::SimCamera inner_;
-  sim::Line& bare_;
+  std::unique_ptr<camera::Camera> inner_;
+  sim::Line bare_;
   int row0_, rows_;
+  int* split_frames_;
   cv::Mat belt_;
   vision::Detector detector_;
-  int split_frames_ = 0;
 };
 
 }  // namespace
 
 TEST_CASE("a can cut in two by a belt-coloured band is one part with one verdict") {
-  sim::LineConfig lc;
-  lc.product = sim::Product::can;
-  lc.parts = 8;
-  lc.defect_rate = 0.0;
-  lc.belt_speed_mm_s = 400.0;
-  lc.seed = 21;
-  sim::Line line(lc);
-  sim::LineConfig bare_config = lc;
-  bare_config.parts = 0;
-  sim::Line bare(bare_config);
+  // The cell as `cell run` sets it up for cans, through the composition root; only the camera's
+  // frames carry the band.
+  app::SimRunOptions o;
+  o.product = "can";
+  o.parts = 8;
+  o.defect_rate = 0.0;
+  o.speed_mm_s = 400.0;
+  o.seed = 21;
+  o.recipes_dir = CELL_SOURCE_DIR "/recipes/products";
+  int split_frames = 0;
+  o.wrap_camera = [&](std::unique_ptr<camera::Camera> inner, const sim::Line* line) -> std::unique_ptr<camera::Camera> {
+    REQUIRE(line != nullptr);
+    // Every can covers the view's middle rows wherever it sits across the belt: a 7 mm band there.
+    const int middle = line->config().height_px / 2;
+    return std::make_unique<BandedCamera>(std::move(inner), line->config(), middle - 10, 20, &split_frames);
+  };
+  const auto r = app::run_simulated_line(o, false);
+  REQUIRE(r.tables.size() == 1);
+  const line::RunTable& t = r.tables[0];
 
-  plc_io::VirtualClock clock;
-  // Every can covers the view's middle rows wherever it sits across the belt: a 7 mm band there.
-  BandedCamera camera(line, bare, clock, lc.height_px / 2 - 10, 20);
-  sim::SimBelt belt(line);
-  sim::SimRejectArm arm(line);
-  REQUIRE(camera.open().ok());
-  REQUIRE(arm.open().ok());
-
-  // The cell as `cell run` sets it up for cans (sim_run.cpp).
-  line::LoopConfig config;
-  config.frame.px_per_mm = lc.px_per_mm;
-  config.frame.axis_x_px = lc.width_px / 2.0;
-  config.frame.axis_y_px = lc.height_px / 2.0;
-  const double fov_x = sim::field_of_view_x_mm(lc);
-  const double length = sim::nominal_size(lc.product).along_mm;
-  config.tracker.view_exit_x_mm = fov_x / 2.0;
-  config.tracker.gate_mm = std::max(5.0, 0.35 * length);
-  config.inspect_from_x_mm = -(fov_x - length) / 4.0;
-  config.reject.arm_x_mm = lc.arm_x_mm;
-  config.reject.latency_ms = lc.arm_latency_ms;
-
-  auto recipe = recipes::RecipeLibrary(CELL_SOURCE_DIR "/recipes/products").load_by_name("can330");
-  REQUIRE(recipe.has_value());
-  std::vector<line::PartEvent> events;
-  line::CellLoop loop({camera, belt, arm, clock, nullptr}, line::Inspector(recipe.value(), config.frame), config,
-                     [&](const line::PartEvent& e) { events.push_back(e); });
-  while (loop.cycle()) {
-  }
-  loop.finish();
-  const app::RunTable t = app::score_run(line, events, loop.counters());
-
-  REQUIRE(camera.split_frames() > 0);  // the band does cut the cans in two
-  CHECK(t.parts_on_belt == 8);
-  CHECK(t.counters.parts == t.parts_on_belt);
-  CHECK(t.duplicate_verdicts == 0);
-  CHECK(t.never_judged == 0);
+  REQUIRE(split_frames > 0);  // the band does cut the cans in two
+  CHECK(t.truth->parts_on_belt == 8);
+  CHECK(t.counters.parts == t.truth->parts_on_belt);
+  CHECK(t.truth->duplicate_verdicts == 0);
+  CHECK(t.truth->never_judged == 0);
   // Each can was wholly in view: it was inspected, not let go as not_inspected.
   CHECK(t.counters.rejected_by_reason[static_cast<std::size_t>(line::Reason::not_inspected)] == 0);
-  CHECK(t.strikes_on_wrong_part == 0);
-  CHECK(t.rejected_not_struck == 0);
-  CHECK(t.reject_error_max_mm < 1.0);
+  CHECK(t.arm->strikes_on_wrong_part == 0);
+  CHECK(t.arm->rejected_not_struck == 0);
+  CHECK(t.arm->error_max_mm < 1.0);
 }

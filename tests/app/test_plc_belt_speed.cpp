@@ -20,7 +20,7 @@ namespace {
 // A run whose cell believes the belt runs at half its real 400 mm/s until the PLC (if
 // `plc_tells`) writes the real speed at its first poll. Returns the run and the published speeds.
 struct Outcome {
-  cell::app::SimRunResult run;
+  cell::app::RunResult run;
   float published_first = -1.0f, published_last = -1.0f;
 };
 
@@ -65,12 +65,12 @@ TEST_CASE("the PLC's belt speed is what a cell without an encoder aims by, and w
   const auto& t = told.run.tables[0];
   CHECK(told.published_last == doctest::Approx(400.0f));
   CHECK(t.counters.rejected > 0);
-  CHECK(t.strikes_on_rejected_part == t.counters.rejected);
-  CHECK(t.reject_error_max_mm < 1.0);
+  CHECK(t.arm->strikes_on_rejected_part == t.counters.rejected);
+  CHECK(t.arm->error_max_mm < 1.0);
 
   // Not told, the cell aims by its configured 200 mm/s, publishes that, and misses.
   const Outcome untold = run_with_configured_speed(false);
   const auto& u = untold.run.tables[0];
   CHECK(untold.published_last == doctest::Approx(200.0f));
-  CHECK(u.strikes_on_rejected_part < u.counters.rejected);
+  CHECK(u.arm->strikes_on_rejected_part < u.counters.rejected);
 }

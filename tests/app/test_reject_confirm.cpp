@@ -51,7 +51,7 @@ TEST_CASE("an arm jammed for 3 pulses gives 3 missing confirmations, latches the
   CHECK(c.rejects_fired == c.rejected);
   CHECK(c.rejects_unconfirmed == jammed);
   CHECK(c.rejects_confirmed == c.rejects_fired - jammed);
-  CHECK(t.rejected_not_struck == jammed);  // the jammed arm really did not move
+  CHECK(t.arm->rejected_not_struck == jammed);  // the jammed arm really did not move
   CHECK(saw_fault);
   CHECK(cleared);
   CHECK_FALSE(faulted_after_clear);  // the freed arm is confirmed again: the fault stays clear
@@ -69,5 +69,5 @@ TEST_CASE("rejects inhibited by the PLC are counted, not fired, and no confirmat
   CHECK(t.counters.rejects_inhibited == t.counters.rejected);
   CHECK(t.counters.rejects_fired == 0);
   CHECK(t.counters.rejects_unconfirmed == 0);
-  CHECK(t.strikes == 0);
+  CHECK(t.arm->strikes == 0);
 }

@@ -19,19 +19,19 @@ TEST_CASE("a part never seen where it could be inspected is struck at its leadin
   REQUIRE(r.tables.size() == 1);
   const auto& t = r.tables[0];
   int unjudged = 0;
-  for (const auto& p : r.judged) {
+  for (const auto& p : r.verdicts) {
     if (p.event.verdict.reason != Reason::not_inspected) continue;
     ++unjudged;
-    REQUIRE(p.truth);
-    INFO("part ", p.event.part_id, ", truth ", p.truth->index);
+    REQUIRE(p.part);
+    INFO("part ", p.event.part_id, ", truth ", p.part->index);
     CHECK(p.event.reject_scheduled);
     // Centre plus half the recipe's length put these cans' edges 1 to 3 mm short.
-    CHECK(std::abs(p.event.lead_u_mm - p.truth->leading_edge_u_mm()) < 1.0);
+    CHECK(std::abs(p.event.lead_u_mm - (p.part->u_mm + p.part->length_mm / 2.0)) < 1.0);
   }
   CHECK(unjudged >= 2);
-  CHECK(t.never_judged == 0);
-  CHECK(t.strikes_on_wrong_part == 0);
-  CHECK(t.rejected_not_struck == 0);
+  CHECK(t.truth->never_judged == 0);
+  CHECK(t.arm->strikes_on_wrong_part == 0);
+  CHECK(t.arm->rejected_not_struck == 0);
   // Every strike, on inspected and unjudged parts alike, within 1 mm of the part's edge.
-  CHECK(t.reject_error_max_mm < 1.0);
+  CHECK(t.arm->error_max_mm < 1.0);
 }

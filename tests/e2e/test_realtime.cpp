@@ -95,11 +95,11 @@ void check_no_silent_miss(const RunTable& t, const std::string& label) {
   INFO(fmt::format("strikes {} (wrong {}, outside tolerance {}), rejected not struck {}, never judged {}, "
                    "escapes {}, false rejects {}; timing faults {}, frames dropped {}, late {}, pulses late {}, "
                    "rejects too late {}; frame lag p99 {:.1f} ms, worst strike {:.2f} mm",
-                   t.strikes, t.strikes_on_wrong_part, t.strikes_outside_tolerance, t.rejected_not_struck,
-                   t.never_judged, t.escapes, t.false_rejects, t.counters.timing_faults, t.counters.frames_dropped,
+                   t.arm->strikes, t.arm->strikes_on_wrong_part, t.arm->strikes_outside_tolerance, t.arm->rejected_not_struck,
+                   t.truth->never_judged, t.truth->escapes, t.truth->false_rejects, t.counters.timing_faults, t.counters.frames_dropped,
                    t.counters.frames_late, t.counters.pulses_late, t.counters.rejects_too_late,
-                   t.timing.frame_lag.percentile(99), t.reject_error_max_mm));
-  CHECK(t.escapes == 0);
+                   t.timing.frame_lag.percentile(99), t.arm->error_max_mm));
+  CHECK(t.truth->escapes == 0);
   CHECK(t.counters.frames > 0);
   CHECK(t.timing.frame_lag.count() == t.counters.frames);
   CHECK(t.timing.fire_lateness.count() == t.counters.rejects_fired);

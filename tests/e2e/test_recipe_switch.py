@@ -136,7 +136,7 @@ def main():
         under_gear = [v for s, r, v in rows if r == "gear20"]
         check(len(under_gear) > 0 and all(v == "reject" for v in under_gear), "a can judged by the gear recipe is rejected")
         after = [e for e in events("switched.jsonl") if e["seq"] > second]
-        escapes = [e["seq"] for e in after if e["truth"] and e["truth"]["defect"] != "none" and e["verdict"] == "accept"]
+        escapes = [e["seq"] for e in after if e["truth"] and not e["truth"]["good"] and e["verdict"] == "accept"]
         check(not escapes, f"no defective can passes after the switch back (escapes: {escapes})")
         # Cans in view across the switch back were tracked under the gear's geometry (a can cut by
         # the image border is placed by the active recipe's size), so a stale track of one may
@@ -144,7 +144,7 @@ def main():
         # into view after those few (at most 3 in view) is judged right.
         last_before = max(e["truth"]["index"] for e in events("switched.jsonl") if e["seq"] <= second and e["truth"])
         arriving = [e for e in after if e["truth"] and e["truth"]["index"] > last_before + 3]
-        wrong = [e["seq"] for e in arriving if (e["verdict"] == "accept") != (e["truth"]["defect"] == "none")]
+        wrong = [e["seq"] for e in arriving if (e["verdict"] == "accept") != e["truth"]["good"]]
         check(len(arriving) > 5 and not wrong, f"back on can330 the arriving cans are judged right (wrong: {wrong})")
     return summary()
 

@@ -22,22 +22,22 @@ SimRunOptions short_run(double speed_mm_s, int parts, std::uint64_t seed) {
 }
 
 void check_perfect(const RunTable& t, int parts) {
-  INFO("product ", t.product, " at ", t.belt_speed_mm_s, " mm/s");
-  CHECK(t.parts_on_belt == static_cast<std::uint64_t>(parts));
-  CHECK(t.counters.parts == t.parts_on_belt);  // one verdict per part, no more
-  CHECK(t.escapes == 0);
-  CHECK(t.false_rejects == 0);
-  CHECK(t.never_judged == 0);
-  CHECK(t.duplicate_verdicts == 0);
-  CHECK(t.correct_accepts + t.correct_rejects == t.parts_on_belt);
-  CHECK(t.defective_on_belt > 0);  // the run did exercise defects
-  CHECK(t.strikes_on_wrong_part == 0);
-  CHECK(t.rejected_not_struck == 0);
-  CHECK(t.strikes == t.counters.rejected);
+  INFO("product ", t.label, " at ", t.belt_speed_mm_s, " mm/s");
+  CHECK(t.truth->parts_on_belt == static_cast<std::uint64_t>(parts));
+  CHECK(t.counters.parts == t.truth->parts_on_belt);  // one verdict per part, no more
+  CHECK(t.truth->escapes == 0);
+  CHECK(t.truth->false_rejects == 0);
+  CHECK(t.truth->never_judged == 0);
+  CHECK(t.truth->duplicate_verdicts == 0);
+  CHECK(t.truth->correct_accepts + t.truth->correct_rejects == t.truth->parts_on_belt);
+  CHECK(t.truth->defective_on_belt > 0);  // the run did exercise defects
+  CHECK(t.arm->strikes_on_wrong_part == 0);
+  CHECK(t.arm->rejected_not_struck == 0);
+  CHECK(t.arm->strikes == t.counters.rejected);
   // The target: the arm strikes every rejected part within 1 mm of its leading edge (the
   // rendered silhouette's, as the simulated arm meets it).
-  CHECK(t.reject_error_mean_mm < 0.5);
-  CHECK(t.reject_error_max_mm < 1.0);
+  CHECK(t.arm->error_mean_mm < 0.5);
+  CHECK(t.arm->error_max_mm < 1.0);
 }
 
 }  // namespace
@@ -60,10 +60,10 @@ TEST_CASE("the same seed gives the same table and the same verdicts") {
   const auto a = cell::app::run_simulated_line(o, false);
   const auto b = cell::app::run_simulated_line(o, false);
   CHECK(cell::app::to_json(sum_tables(a.tables)) == cell::app::to_json(sum_tables(b.tables)));
-  REQUIRE(a.judged.size() == b.judged.size());
-  for (std::size_t i = 0; i < a.judged.size(); ++i) {
-    CHECK(a.judged[i].event.belt_u_mm == b.judged[i].event.belt_u_mm);
-    CHECK(a.judged[i].event.score == b.judged[i].event.score);
+  REQUIRE(a.verdicts.size() == b.verdicts.size());
+  for (std::size_t i = 0; i < a.verdicts.size(); ++i) {
+    CHECK(a.verdicts[i].event.belt_u_mm == b.verdicts[i].event.belt_u_mm);
+    CHECK(a.verdicts[i].event.score == b.verdicts[i].event.score);
   }
   o.seed = 6;
   const auto c = cell::app::run_simulated_line(o, false);

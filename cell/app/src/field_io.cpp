@@ -2,23 +2,42 @@
 // or the simulator's twin, chosen here once, so the loop has no `if (sim)`.
 #include "cell/app/field_io.hpp"
 
+#include <stdexcept>
+
 namespace cell::app {
 
 // The line, as the commands and the composition root speak of it.
 using namespace cell::line;
 namespace {
 
-std::unique_ptr<plc_io::RejectOutput> make_reject(const FieldIoConfig& io, sim::Line& line, plc_io::Clock& clock,
+// Footage has no arm: a pulse goes nowhere and always succeeds, so the run still counts what it
+// would have fired.
+class NoRejectOutput final : public plc_io::RejectOutput {
+ public:
+  std::string name() const override { return "no-reject-output"; }
+  plc_io::IoStatus open() override { return plc_io::IoStatus::success(); }
+  void close() override {}
+  plc_io::IoStatus pulse(plc_io::TimeNs, plc_io::TimeNs) override { return plc_io::IoStatus::success(); }
+};
+
+sim::Line& the_line(sim::Line* line, const char* device) {
+  // The line file refuses a sim device beside another camera; this is the programmer's check.
+  if (line == nullptr) throw std::logic_error(std::string(device) + ": kind sim needs the simulated line");
+  return *line;
+}
+
+std::unique_ptr<plc_io::RejectOutput> make_reject(const FieldIoConfig& io, sim::Line* line, plc_io::Clock& clock,
                                                   const sim::SimFaults& faults) {
   switch (io.reject) {
     case RejectOutputKind::gpio: return std::make_unique<plc_io::GpioRejectOutput>(io.reject_gpio, clock);
     case RejectOutputKind::modbus_coil: return std::make_unique<plc_io::ModbusCoilRejectOutput>(io.reject_coil, clock);
+    case RejectOutputKind::none: return std::make_unique<NoRejectOutput>();
     case RejectOutputKind::sim: break;
   }
-  return std::make_unique<sim::SimRejectArm>(line, faults);
+  return std::make_unique<sim::SimRejectArm>(the_line(line, "reject_output"), faults);
 }
 
-std::unique_ptr<plc_io::ConfirmInput> make_confirm(const FieldIoConfig& io, const sim::Line& line,
+std::unique_ptr<plc_io::ConfirmInput> make_confirm(const FieldIoConfig& io, sim::Line* line,
                                                    const plc_io::Clock& clock) {
   switch (io.confirm) {
     case ConfirmInputKind::gpio: return std::make_unique<plc_io::GpioEdgeInput>(io.confirm_gpio, clock);
@@ -26,10 +45,10 @@ std::unique_ptr<plc_io::ConfirmInput> make_confirm(const FieldIoConfig& io, cons
     case ConfirmInputKind::none: return nullptr;
     case ConfirmInputKind::sim: break;
   }
-  return std::make_unique<sim::SimRejectConfirm>(line);
+  return std::make_unique<sim::SimRejectConfirm>(the_line(line, "confirm_input"));
 }
 
-std::unique_ptr<plc_io::BeltPosition> make_belt(const FieldIoConfig& io, const sim::Line& line,
+std::unique_ptr<plc_io::BeltPosition> make_belt(const FieldIoConfig& io, sim::Line* line,
                                                 const plc_io::Clock& clock) {
   switch (io.encoder) {
     case EncoderKind::quadrature: return std::make_unique<plc_io::GpioQuadratureEncoder>(io.quadrature);
@@ -37,12 +56,12 @@ std::unique_ptr<plc_io::BeltPosition> make_belt(const FieldIoConfig& io, const s
     case EncoderKind::configured_speed: return std::make_unique<plc_io::ConfiguredSpeedBelt>(io.configured_speed_mm_s);
     case EncoderKind::sim: break;
   }
-  return std::make_unique<sim::SimBelt>(line);
+  return std::make_unique<sim::SimBelt>(the_line(line, "encoder"));
 }
 
 }  // namespace
 
-FieldDevices::FieldDevices(const FieldIoConfig& io, sim::Line& line, plc_io::Clock& clock,
+FieldDevices::FieldDevices(const FieldIoConfig& io, sim::Line* line, plc_io::Clock& clock,
                            const sim::SimFaults& faults)
     : reject_(make_reject(io, line, clock, faults)),
       confirm_(make_confirm(io, line, clock)),

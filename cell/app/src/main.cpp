@@ -12,6 +12,7 @@ int main(int argc, char** argv) {
   cli.require_subcommand(1);
   cli.footer("Run `cell SUBCOMMAND --help` for each subcommand's options.");
   cell::app::add_run_command(cli);
+  cell::app::add_line_command(cli);
   cell::app::add_inspect_command(cli);
   cell::app::add_history_command(cli);
   cell::app::add_recipe_command(cli);

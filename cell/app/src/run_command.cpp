@@ -1,43 +1,167 @@
-// `cell run`: the simulated line (default) through the same loop a real line uses.
+// `cell run`: the cell a line file describes (by default the shipped simulated line,
+// config/sim-line.yaml), with the command line's options over the file's values.
 #include <unistd.h>
 
+#include <atomic>
+#include <csignal>
 #include <fstream>
 #include <iostream>
 #include <memory>
+#include <optional>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
 #include "cell/app/commands.hpp"
-#include "cell/app/sim_run.hpp"
+#include "cell/app/composition.hpp"
+#include "cell/app/line_file.hpp"
 
 namespace cell::app {
-
-// The line, as the commands and the composition root speak of it.
-using namespace cell::line;
 namespace {
 
-int run_and_report(const SimRunOptions& o) {
+constexpr const char* kDefaultLineFile = "config/sim-line.yaml";
+
+std::atomic<bool> g_stop{false};
+extern "C" void on_stop_signal(int) { g_stop.store(true); }
+
+// What the command line sets over the line file; only what was given.
+struct Overrides {
+  std::string line_file;
+  std::optional<std::string> product, camera, recipe, recipes_dir, can_recipe, gear_recipe, modbus_bind, control, db,
+      io_file, calibration_file, truth_file, write_truth;
+  std::optional<int> parts, width, height, cpu, modbus_port;
+  std::optional<double> speed, defect_rate, fps, px_per_mm, noise, exposure_us, arm_x, arm_latency_ms, linger_s,
+      plc_watchdog_ms;
+  std::optional<std::uint64_t> seed;
+  bool motion_blur = false, real_time = false, json = false;
+  std::string events_path;
+};
+
+void refuse_unless_sim(const LineConfig& c, bool given, const char* option) {
+  if (given && c.camera != CameraKind::sim)
+    throw std::runtime_error(fmt::format("{}: applies to the simulated line, and the camera is not the simulator's", option));
+}
+
+// `--camera KIND:ARG`: file:PATH, aravis[:ID], v4l2:DEVICE, sim.
+void apply_camera(LineConfig& c, const std::string& spec) {
+  const auto colon = spec.find(':');
+  const std::string kind = spec.substr(0, colon), arg = colon == std::string::npos ? "" : spec.substr(colon + 1);
+  if (kind == "sim") c.camera = CameraKind::sim;
+  else if (kind == "file") c.camera = CameraKind::file, c.camera_config.video.source = arg;
+  else if (kind == "aravis") c.camera = CameraKind::aravis, c.camera_config.aravis.device_id = arg;
+  else if (kind == "v4l2") c.camera = CameraKind::v4l2, c.camera_config.video.source = arg;
+  else throw std::runtime_error("--camera " + spec + ": expected sim, file:PATH, aravis[:ID] or v4l2:DEVICE");
+  if ((kind == "file" || kind == "v4l2") && arg.empty()) throw std::runtime_error("--camera " + spec + ": the " + kind + " needs its path");
+  c.camera_config.kind = kind == "aravis" ? "aravis" : kind == "sim" ? "sim" : "video";
+  if (c.camera == CameraKind::sim) return;
+  // Another camera has no simulated arm, sensor or belt: the twins give way to what footage has.
+  using R = RejectOutputKind;
+  if (c.field_io.reject == R::sim) c.field_io.reject = R::none;
+  if (c.field_io.confirm == ConfirmInputKind::sim) c.field_io.confirm = ConfirmInputKind::none;
+  if (c.field_io.encoder == EncoderKind::sim) c.field_io.encoder = EncoderKind::configured_speed;
+}
+
+LineConfig configuration(const Overrides& o) {
+  LineConfig c;
+  const bool given_file = !o.line_file.empty();
+  const std::string file = given_file ? o.line_file : kDefaultLineFile;
+  if (given_file || std::filesystem::exists(file)) {
+    auto loaded = load_line_file(file);
+    if (!loaded) throw std::runtime_error(loaded.error().message());
+    c = loaded.value();
+  }
+  if (o.camera) apply_camera(c, *o.camera);
+  const bool sim = c.camera == CameraKind::sim;
+  refuse_unless_sim(c, o.product.has_value(), "--product");
+  refuse_unless_sim(c, o.parts.has_value(), "--parts");
+  refuse_unless_sim(c, o.defect_rate.has_value(), "--defect-rate");
+  refuse_unless_sim(c, o.seed.has_value(), "--seed");
+  refuse_unless_sim(c, o.noise.has_value(), "--noise");
+  refuse_unless_sim(c, o.motion_blur, "--motion-blur");
+  if (o.product) c.sim.products = *o.product == "both" ? std::vector<std::string>{"can", "gear"} : std::vector<std::string>{*o.product};
+  if (o.parts) c.sim.parts = *o.parts;
+  if (o.speed) {
+    if (sim) c.sim.speed_mm_s = *o.speed;
+    else c.field_io.configured_speed_mm_s = *o.speed;
+  }
+  if (o.defect_rate) c.sim.defect_rate = *o.defect_rate;
+  if (o.seed) c.sim.seed = *o.seed;
+  if (o.fps) c.frame_rate_hz = *o.fps;
+  if (o.px_per_mm) c.px_per_mm = *o.px_per_mm;
+  if (o.width) c.width_px = *o.width;
+  if (o.height) c.height_px = *o.height;
+  if (o.noise) c.sim.noise_sigma = *o.noise;
+  if (o.motion_blur) c.sim.motion_blur = true;
+  if (o.exposure_us) c.sim.exposure_us = c.camera_config.aravis.exposure_time_us = *o.exposure_us;
+  if (o.arm_x) c.arm_x_mm = *o.arm_x;
+  if (o.arm_latency_ms) c.arm_latency_ms = c.sim.arm_latency_ms = *o.arm_latency_ms;
+  if (o.real_time) c.clock = ClockKind::wall;
+  if (o.cpu) c.cpu = *o.cpu;
+  if (o.modbus_port) c.plc = true, c.plc_server.port = static_cast<std::uint16_t>(*o.modbus_port);
+  if (o.modbus_bind) c.plc_server.bind_address = *o.modbus_bind;
+  if (o.linger_s) c.linger_s = *o.linger_s;
+  if (o.plc_watchdog_ms) c.plc_server.map.plc_watchdog_ns = plc_io::ns_from_ms(*o.plc_watchdog_ms);
+  if (o.recipes_dir) c.recipe_library = *o.recipes_dir;
+  if (o.recipe) c.active_recipe = *o.recipe;
+  if (o.can_recipe) c.sim.can_recipe = *o.can_recipe;
+  if (o.gear_recipe) c.sim.gear_recipe = *o.gear_recipe;
+  if (o.control) c.control_socket = *o.control;
+  if (o.db) c.records_db = *o.db;
+  if (o.io_file) {
+    auto io = load_field_io(*o.io_file);
+    if (!io) throw std::runtime_error(io.error().message());
+    c.field_io = io.value();
+  }
+  if (o.calibration_file) {
+    auto cal = calibration::load_calibration(*o.calibration_file);
+    if (!cal) throw std::runtime_error(cal.error().message());
+    c.calibration_file = *o.calibration_file;
+    c.calibration = cal.value();
+  }
+  if (c.plc && c.plc_writes == "loopback" && c.plc_server.bind_address != "127.0.0.1" && c.plc_server.bind_address != "::1")
+    throw std::runtime_error("--modbus-bind " + c.plc_server.bind_address +
+                             ": writes from loopback only; a line file with plc.writes: allow_list (or any) binds elsewhere");
+  if (!sim && c.active_recipe.empty()) throw std::runtime_error("--recipe: the recipe to judge the footage or camera by");
+  return c;
+}
+
+int run_and_report(const Overrides& o, const LineConfig& c) {
   std::ofstream events;
   if (!o.events_path.empty()) {
     events.open(o.events_path, std::ios::trunc);
     if (!events) throw CLI::ValidationError("--events", "cannot write " + o.events_path);
   }
-  const SimRunResult r = run_simulated_line(o, !o.json && isatty(STDERR_FILENO));
-  for (const auto& p : r.judged) events << event_json(p).dump() << '\n';
-  const RunTable total = sum_tables(r.tables);
+  RunHooks hooks;
+  hooks.show_progress = !o.json && isatty(STDERR_FILENO);
+  hooks.stop = &g_stop;
+  if (o.write_truth) hooks.write_truth = *o.write_truth;
+  if (o.truth_file) {
+    auto t = line::load_truth(*o.truth_file);
+    if (!t) throw std::runtime_error(t.error().message());
+    hooks.truth = t.value();
+  }
+  std::signal(SIGINT, on_stop_signal);
+  std::signal(SIGTERM, on_stop_signal);
+  const RunResult r = run_line(c, hooks);
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+  for (const auto& v : r.verdicts) events << line::event_json(v.event, v.part, r.scored).dump() << '\n';
+  const line::RunTable total = line::sum_tables(r.tables);
+  const bool virtual_time = !c.wall_clock();
   if (o.json) {
     nlohmann::json j;
-    j["seed"] = o.seed;
-    j["virtual_time"] = !o.real_time;
-    for (const auto& t : r.tables) j["products"][t.product] = to_json(t);
-    j["total"] = to_json(total);
+    j["seed"] = c.sim.seed;
+    j["virtual_time"] = virtual_time;
+    for (const auto& t : r.tables) j["products"][t.label] = line::to_json(t);
+    j["total"] = line::to_json(total);
+    j["stopped"] = r.stopped;
     j["elapsed_s"] = r.elapsed_s;
     std::cout << j.dump(2) << '\n';
   } else {
-    std::cout << format_tables(r.tables);
-    std::cout << fmt::format("elapsed {:.1f} s ({} time), seed {}\n", r.elapsed_s,
-                             o.real_time ? "real" : "virtual", o.seed);
+    std::cout << line::format_tables(r.tables);
+    std::cout << fmt::format("elapsed {:.1f} s ({} time){}{}\n", r.elapsed_s, virtual_time ? "virtual" : "real",
+                             c.camera == CameraKind::sim ? fmt::format(", seed {}", c.sim.seed) : "",
+                             r.stopped ? ", stopped by a signal" : "");
   }
   return total.all_right() ? 0 : 3;
 }
@@ -45,80 +169,70 @@ int run_and_report(const SimRunOptions& o) {
 }  // namespace
 
 void add_run_command(CLI::App& cli) {
-  auto opts = std::make_shared<SimRunOptions>();
-  auto* run = cli.add_subcommand("run", "run the cell on the simulated line (the default job)");
-  run->add_option("--product", opts->product, "product to run: can, gear or both (cans, then gears)")
-      ->check(CLI::IsMember({"can", "gear", "both"}))->capture_default_str();
-  run->add_option("--parts", opts->parts, "parts per product")->check(CLI::Range(1, 1000000))->capture_default_str();
-  run->add_option("--speed", opts->speed_mm_s, "belt speed, mm/s (the seed's line: 40)")->check(CLI::Range(1.0, 5000.0))->capture_default_str();
-  run->add_option("--defect-rate", opts->defect_rate, "fraction of defective parts")->check(CLI::Range(0.0, 1.0))->capture_default_str();
-  run->add_option("--seed", opts->seed, "random seed: the same seed gives the same table")->capture_default_str();
-  run->add_option("--fps", opts->frame_rate_hz,
-                  "camera frame rate, Hz; 0 = auto: at least 4 whole views of every part, never below 10 Hz "
-                  "(40 mm/s: 10 Hz; 2000 mm/s: 55 Hz for cans, 42 Hz for gears); refused below one whole view of every part "
-                  "where it is inspected (400 mm/s: 3.6 Hz for cans)")->capture_default_str();
-  run->add_option("--px-per-mm", opts->px_per_mm, "camera scale on the belt")->check(CLI::Range(1.0, 20.0))->capture_default_str();
-  run->add_option("--width", opts->width, "image width, px")->check(CLI::Range(64, 4096))->capture_default_str();
-  run->add_option("--height", opts->height, "image height, px")->check(CLI::Range(64, 4096))->capture_default_str();
-  run->add_option("--noise", opts->noise_sigma, "sensor noise sigma, gray levels")->check(CLI::Range(0.0, 30.0))->capture_default_str();
-  run->add_flag("--motion-blur", opts->motion_blur, "blur each frame by belt speed x exposure");
-  run->add_option("--exposure-us", opts->exposure_us, "exposure time, us (motion blur length)")->capture_default_str();
-  run->add_option("--arm-x", opts->arm_x_mm, "reject arm position downstream of the optical axis, mm")->capture_default_str();
-  run->add_option("--arm-latency-ms", opts->arm_latency_ms, "reject arm latency, ms")->capture_default_str();
-  run->add_flag("--real-time", opts->real_time, "run on the wall clock instead of virtual time");
-  run->add_option("--cpu", opts->frame_loop_cpu,
-                  "run the frame loop (detect, inspect, decide) pinned to this CPU; default: unpinned")
+  auto o = std::make_shared<Overrides>();
+  auto* run = cli.add_subcommand("run", "run the cell a line file describes (default: the simulated line, config/sim-line.yaml)");
+  run->add_option("--line", o->line_file, "the line file (docs/line.md); default config/sim-line.yaml");
+  run->add_option("--camera", o->camera, "the camera instead of the line file's: sim, file:PATH, aravis[:ID], v4l2:DEVICE");
+  run->add_option("--recipe", o->recipe, "the recipe to start with, by name or number (not sim: required)");
+  run->add_option("--truth", o->truth_file, "score the run against these known parts (docs/truth.md)");
+  run->add_option("--write-truth", o->write_truth, "sim, one product: write the truth of what the line drew (docs/truth.md)");
+  run->add_option("--product", o->product, "sim: product to run, can, gear or both (cans, then gears)")
+      ->check(CLI::IsMember({"can", "gear", "both"}));
+  run->add_option("--parts", o->parts, "sim: parts per product")->check(CLI::Range(1, 10000000));
+  run->add_option("--speed", o->speed, "belt speed, mm/s (sim: the simulated belt; else the configured speed)")
+      ->check(CLI::Range(1.0, 5000.0));
+  run->add_option("--defect-rate", o->defect_rate, "sim: fraction of defective parts")->check(CLI::Range(0.0, 1.0));
+  run->add_option("--seed", o->seed, "sim: random seed: the same seed gives the same table");
+  run->add_option("--fps", o->fps,
+                  "camera frame rate, Hz; sim 0 = auto: at least 4 whole views of every part, never below 10 Hz "
+                  "(40 mm/s: 10 Hz; 2000 mm/s: 55 Hz for cans, 42 Hz for gears); refused below one whole view of every "
+                  "part where it is inspected (400 mm/s: 3.6 Hz for cans)");
+  run->add_option("--px-per-mm", o->px_per_mm, "scale of the ideal belt frame (sim: the camera's)")->check(CLI::Range(1.0, 20.0));
+  run->add_option("--width", o->width, "image width, px")->check(CLI::Range(64, 4096));
+  run->add_option("--height", o->height, "image height, px")->check(CLI::Range(64, 4096));
+  run->add_option("--noise", o->noise, "sim: sensor noise sigma, gray levels")->check(CLI::Range(0.0, 30.0));
+  run->add_flag("--motion-blur", o->motion_blur, "sim: blur each frame by belt speed x exposure");
+  run->add_option("--exposure-us", o->exposure_us, "exposure time, us (sim: the motion blur's length)");
+  run->add_option("--arm-x", o->arm_x, "reject arm position downstream of the optical axis, mm");
+  run->add_option("--arm-latency-ms", o->arm_latency_ms, "reject arm latency, ms");
+  run->add_flag("--real-time", o->real_time, "run on the wall clock (live cameras always do)");
+  run->add_option("--cpu", o->cpu, "run the frame loop (detect, inspect, decide) pinned to this CPU; default: unpinned")
       ->check(CLI::Range(0, 4095));
-  run->add_flag("--json", opts->json, "print the table as one JSON object (keys in README)");
-  run->add_option("--events", opts->events_path, "write one JSON line per part to FILE");
-  run->add_option("--modbus", opts->modbus_port,
+  run->add_flag("--json", o->json, "print the table as one JSON object (keys in README)");
+  run->add_option("--events", o->events_path, "write one JSON line per part to FILE");
+  run->add_option("--modbus", o->modbus_port,
                   "serve the PLC register map (docs/modbus-register-map.md) on this TCP port; 0 = any free "
                   "port (printed on stderr); a real line uses 502")->check(CLI::Range(0, 65535));
-  run->add_option("--modbus-bind", opts->modbus_bind, "address the Modbus server binds")->capture_default_str();
-  run->add_option("--linger-s", opts->linger_s, "keep serving the final state (--modbus, --control) this many seconds after the run")
-      ->check(CLI::Range(0.0, 3600.0))->capture_default_str();
-  run->add_option("--plc-watchdog-ms", opts->plc_watchdog_ms,
+  run->add_option("--modbus-bind", o->modbus_bind, "address the Modbus server binds (loopback unless the line file allows writers)");
+  run->add_option("--linger-s", o->linger_s, "keep serving the final state (PLC, control) this many seconds after the run")
+      ->check(CLI::Range(0.0, 3600.0));
+  run->add_option("--plc-watchdog-ms", o->plc_watchdog_ms,
                   "with --modbus: when the PLC's heartbeat (holding 2) stops this long, every part is rejected "
-                  "(safe state, fault code 1) until it beats again; 0 = off")->check(CLI::Range(0.0, 600000.0))->capture_default_str();
-  run->add_option("--recipes", opts->recipes_dir, "recipe library folder")->capture_default_str();
-  run->add_option("--can-recipe", opts->can_recipe, "recipe for the cans")->capture_default_str();
-  run->add_option("--gear-recipe", opts->gear_recipe, "recipe for the gears")->capture_default_str();
-  run->add_option("--control", opts->control_path,
+                  "(safe state, fault code 1) until it beats again; 0 = off")->check(CLI::Range(0.0, 600000.0));
+  run->add_option("--recipes", o->recipes_dir, "recipe library folder");
+  run->add_option("--can-recipe", o->can_recipe, "sim: recipe for the cans");
+  run->add_option("--gear-recipe", o->gear_recipe, "sim: recipe for the gears");
+  run->add_option("--control", o->control,
                   "serve the operator's control channel on this Unix socket (mode 0660): `cell recipe switch "
                   "NAME|NUMBER --control PATH` and `cell recipe active --control PATH`");
-  run->add_option("--db", opts->db_path, "record every verdict and the counters in this SQLite file (durable)");
-  auto io_path = std::make_shared<std::string>();
-  run->add_option("--io", *io_path,
-                  "field I/O file (YAML): reject output, confirm input, encoder (README \"Field I/O\", "
-                  "config/field-io.example.yaml); default: the simulator's twins");
-  auto calibration_path = std::make_shared<std::string>();
-  run->add_option("--calibration", *calibration_path,
-                  "calibration file (YAML, written by `cell calibrate`, docs/calibration.md): the belt frame, "
-                  "lens and reject arm the cell works with; refused when its residuals exceed the stated "
-                  "limits; default: the simulated camera's ideal frame and the arm options");
-  run->footer("Exit status: 0 when every part was judged right against the simulator's truth and the arm struck\n"
-              "every rejected part within the strike tolerance and nothing else, 3 otherwise;\n"
-              "2 when a file (recipe, --io, --calibration), an --fps too low for the belt speed or a --cpu\n"
-              "this process may not run on is refused.");
-  run->callback([opts, io_path, calibration_path] {
-    if (!io_path->empty()) {
-      auto io = load_field_io(*io_path);
-      if (!io) throw std::runtime_error(io.error().message());
-      opts->field_io = io.value();
-    }
-    if (!calibration_path->empty()) {
-      auto cal = calibration::load_calibration(*calibration_path);
-      if (!cal) throw std::runtime_error(cal.error().message());
-      opts->calibration = cal.value();
-    }
+  run->add_option("--db", o->db, "record every verdict and the counters in this SQLite file (durable)");
+  run->add_option("--io", o->io_file, "the field I/O sections (reject_output, confirm_input, encoder) from this file instead");
+  run->add_option("--calibration", o->calibration_file,
+                  "calibration file (written by `cell calibrate`, docs/calibration.md): the belt frame, lens and reject "
+                  "arm the cell works with");
+  run->footer("Exit status: 0 when the run ended cleanly and, scored against a truth (the simulator's, or --truth),\n"
+              "every part was judged right and (sim) the arm struck every rejected part within the strike tolerance\n"
+              "and nothing else; 3 otherwise; 2 when a file, an option or a device is refused at start-up.\n"
+              "SIGINT or SIGTERM ends the run cleanly: the table is printed and every record flushed.");
+  run->callback([o] {
+    const LineConfig c = configuration(*o);
     // Frames too far apart for the belt's speed never show some parts whole: they would be rejected
     // uninspected, and a part seen only once not judged at all (a defective one passes). That is a
     // misconfigured camera, refused before the line starts.
-    if (const double needed = min_whole_view_frame_rate_hz(*opts); opts->frame_rate_hz > 0 && opts->frame_rate_hz < needed)
+    if (const double needed = min_whole_view_frame_rate_hz(c); c.frame_rate_hz > 0 && c.frame_rate_hz < needed)
       throw std::runtime_error(fmt::format("--fps {:g}: at {:g} mm/s the camera needs at least {:.2f} Hz to see every "
-                                           "part whole once where it is inspected", opts->frame_rate_hz,
-                                           opts->speed_mm_s, needed));
-    const int rc = run_and_report(*opts);
+                                           "part whole once where it is inspected", c.frame_rate_hz, c.sim.speed_mm_s, needed));
+    const int rc = run_and_report(*o, c);
     if (rc != 0) throw CLI::RuntimeError(rc);
   });
 }

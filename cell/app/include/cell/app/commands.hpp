@@ -7,6 +7,7 @@ class App;
 namespace cell::app {
 
 void add_run_command(CLI::App& cli);
+void add_line_command(CLI::App& cli);  // `line check`, `line schema`
 void add_inspect_command(CLI::App& cli);
 void add_history_command(CLI::App& cli);  // also `counters`
 void add_recipe_command(CLI::App& cli);

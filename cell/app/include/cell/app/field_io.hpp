@@ -1,9 +1,9 @@
 #pragma once
-// The cell's field I/O chosen by configuration (`cell run --io FILE`): the reject output, the
-// reject confirmation input and the belt encoder, each a real backend or the simulator's twin.
-// The file is validated once, at start-up, into FieldIoConfig (errors name the file, key and
-// line); the devices are then built behind their plc_io interfaces, so the loop never knows
-// which it drives. Keys, defaults and ranges: README "Field I/O", config/field-io.example.yaml.
+// The cell's field I/O chosen by configuration (the line file's reject_output, confirm_input and
+// encoder sections, or `cell run --io FILE` with those alone): the reject output, the reject
+// confirmation input and the belt encoder, each a real backend or the simulator's twin, built
+// behind their plc_io interfaces so the loop never knows which it drives. Keys, defaults and
+// ranges: docs/line.md.
 #include <filesystem>
 #include <memory>
 
@@ -13,15 +13,13 @@
 #include "plc_io/gpio.hpp"
 #include "plc_io/modbus_coil_reject_output.hpp"
 #include "plc_io/modbus_edge_input.hpp"
-#include "safe_input/expected.hpp"
-#include "safe_input/input_error.hpp"
 
 namespace cell::app {
 
 // The line, as the commands and the composition root speak of it.
 using namespace cell::line;
 
-enum class RejectOutputKind { sim, gpio, modbus_coil };
+enum class RejectOutputKind { sim, gpio, modbus_coil, none };  // none: footage, no arm (pulses counted)
 enum class ConfirmInputKind { sim, gpio, modbus_input, none };
 enum class EncoderKind { sim, quadrature, modbus_counter, configured_speed };
 
@@ -44,15 +42,11 @@ struct FieldIoConfig {
   double configured_speed_mm_s = 40.0;
 };
 
-safe_input::Expected<FieldIoConfig, safe_input::InputError> load_field_io(const std::filesystem::path& file);
-
-// The pulse length and confirmation window the configuration sets on the loop.
-void apply_field_io(const FieldIoConfig& io, LoopConfig& loop);
-
-// The devices, owned here; the loop borrows them. The simulator's twins act on `line`.
+// The devices, owned here; the loop borrows them. The simulator's twins act on `line`, which only
+// the simulated line has (the line file refuses kind sim for another camera).
 class FieldDevices {
  public:
-  FieldDevices(const FieldIoConfig& io, sim::Line& line, plc_io::Clock& clock, const sim::SimFaults& faults);
+  FieldDevices(const FieldIoConfig& io, sim::Line* line, plc_io::Clock& clock, const sim::SimFaults& faults);
   FieldDevices(const FieldDevices&) = delete;
   FieldDevices& operator=(const FieldDevices&) = delete;
   ~FieldDevices() { close(); }

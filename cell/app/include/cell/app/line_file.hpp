@@ -1,0 +1,100 @@
+#pragma once
+// The line file (`cell run --line FILE`, docs/line.md): one YAML file that describes a whole cell:
+// its camera, calibration, recipes, inspection zone, reject arm, field I/O, PLC server, control
+// socket and records, and, for the simulated line, what the belt carries. It is validated once, at
+// start-up, into LineConfig (every error names the file, the key and its line; unknown keys, and a
+// kind's keys under another kind, are refused); the composition root builds every device and
+// service from it. Every key is declared once (line_file.cpp) with its type, unit, default, range
+// and description: `cell line schema` prints that table and docs/line.md holds it.
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "calibration/calibration.hpp"
+#include "cell/app/field_io.hpp"
+#include "cell/camera/make_camera.hpp"
+#include "plc_io/modbus_server.hpp"
+#include "safe_input/expected.hpp"
+#include "safe_input/input_error.hpp"
+
+namespace cell::app {
+
+enum class CameraKind { sim, file, aravis, v4l2 };
+enum class ClockKind { automatic, virtual_time, wall };
+
+// What the simulated line carries (camera kind sim only): products in turn, each with its recipe.
+struct SimScenario {
+  std::vector<std::string> products{"can", "gear"};
+  std::string can_recipe = "can330";
+  std::string gear_recipe = "gear20";
+  int parts = 100;                 // per product
+  double speed_mm_s = 40.0;
+  double defect_rate = 0.25;
+  std::uint64_t seed = 1;          // product i runs with seed + i
+  double noise_sigma = 2.0;
+  bool motion_blur = false;
+  double exposure_us = 100.0;
+  double arm_latency_ms = 15.0;    // the simulated arm's true latency (the cell knows reject.latency_ms)
+};
+
+struct LineConfig {
+  std::filesystem::path file;      // where it was read from ("" when built in code)
+  std::string name = "cell";
+
+  CameraKind camera = CameraKind::sim;
+  camera::CameraConfig camera_config;  // the backend's own settings (aravis, video)
+  int width_px = 640;
+  int height_px = 480;
+  double frame_rate_hz = 0.0;      // 0: sim: auto; file: the footage's own times
+  double frame_timeout_ms = 500.0;
+
+  // The belt frame the cell works in: a calibration file, else the ideal frame at px_per_mm.
+  std::filesystem::path calibration_file;
+  std::optional<calibration::Calibration> calibration;  // loaded from calibration_file
+  double px_per_mm = 3.0;
+  std::optional<double> axis_x_px, axis_y_px;  // default: the image centre
+
+  std::filesystem::path recipe_library = "recipes/products";
+  std::string active_recipe;       // name or number; sim: each product's recipe
+
+  std::optional<double> trigger_x_mm;  // default: half way from where a part is first whole to the axis
+  std::optional<double> exit_x_mm;     // default: the view's downstream edge
+
+  double arm_x_mm = 300.0;
+  double arm_latency_ms = 15.0;
+  double strike_tolerance_mm = 1.0;
+  FieldIoConfig field_io;
+
+  bool plc = false;
+  plc_io::ModbusServerConfig plc_server;  // bind address, port, unit, word order, watchdog, writes
+  std::string plc_writes = "loopback";    // loopback | allow_list | any
+
+  std::filesystem::path control_socket;
+  std::filesystem::path records_db;
+
+  ClockKind clock = ClockKind::automatic;
+  int cpu = -1;
+  double max_frame_lag_ms = 0.0;   // 0: three frame periods
+  double linger_s = 0.0;
+
+  SimScenario sim;
+
+  bool wall_clock() const {
+    if (clock == ClockKind::automatic) return camera == CameraKind::aravis || camera == CameraKind::v4l2;
+    return clock == ClockKind::wall;
+  }
+};
+
+// Reads and validates a line file; relative paths in it are taken from the file's folder.
+safe_input::Expected<LineConfig, safe_input::InputError> load_line_file(const std::filesystem::path& file);
+// The field-I/O sections alone (`cell run --io FILE`, a shortcut for a line file's three sections).
+safe_input::Expected<FieldIoConfig, safe_input::InputError> load_field_io(const std::filesystem::path& file);
+
+// Every key with its value, defaults filled in, as a line file would hold it (`cell line check`).
+std::string to_yaml(const LineConfig& config);
+// The Markdown table of every key (`cell line schema`, docs/line.md).
+std::string line_schema_markdown();
+
+}  // namespace cell::app

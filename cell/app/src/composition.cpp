@@ -1,0 +1,478 @@
+#include "cell/app/composition.hpp"
+
+#include <pthread.h>
+#include <sched.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <stdexcept>
+#include <thread>
+
+#include <fmt/format.h>
+
+#include "cell/app/field_io.hpp"
+#include "cell/line/bounded_queue.hpp"
+#include "cell/services/control_channel.hpp"
+#include "cell/services/event_store.hpp"
+#include "cell/services/plc_link.hpp"
+#include "cell/services/recipe_control.hpp"
+#include "cell/sim/scoring.hpp"
+#include "plc_io/log.hpp"
+#include "recipes/library.hpp"
+
+namespace cell::app {
+namespace {
+
+using line::CellLoop;
+using line::Counters;
+using line::LoopConfig;
+using line::PartEvent;
+
+class Progress {
+ public:
+  Progress(bool enabled, std::string label, int total)
+      : enabled_(enabled), label_(std::move(label)), total_(total), start_(clock::now()) {}
+  void update(const Counters& c) {
+    if (!enabled_) return;
+    const auto now = clock::now();
+    if (now - last_ < std::chrono::milliseconds(250)) return;
+    last_ = now;
+    const double s = std::chrono::duration<double>(now - start_).count();
+    const std::string of = total_ > 0 ? fmt::format("/{}", total_) : "";
+    std::fprintf(stderr, "\r%s: %llu%s parts, %.0f frames/s, %llu rejected   ", label_.c_str(),
+                 static_cast<unsigned long long>(c.parts), of.c_str(), static_cast<double>(c.frames) / std::max(s, 1e-9),
+                 static_cast<unsigned long long>(c.rejected));
+  }
+  void done() {
+    if (enabled_) std::fprintf(stderr, "\r%*s\r", 72, "");
+  }
+
+ private:
+  using clock = std::chrono::steady_clock;
+  bool enabled_;
+  std::string label_;
+  int total_;
+  clock::time_point start_, last_{};
+};
+
+// Keeps the calling thread on one CPU while it lives, then gives it back its former CPUs. Threads
+// the calling thread starts meanwhile inherit the pin, so start them first.
+class PinnedThread {
+ public:
+  // cpu < 0: leaves the thread alone. run_line has refused a CPU the process may not use.
+  explicit PinnedThread(int cpu) {
+    if (cpu < 0) return;
+    cpu_set_t one;
+    CPU_ZERO(&one);
+    CPU_SET(cpu, &one);
+    if (pthread_getaffinity_np(pthread_self(), sizeof(before_), &before_) != 0 ||
+        pthread_setaffinity_np(pthread_self(), sizeof(one), &one) != 0)
+      throw std::runtime_error("loop.cpu " + std::to_string(cpu) + ": cannot pin the frame loop");
+    pinned_ = true;
+  }
+  ~PinnedThread() {
+    if (pinned_) pthread_setaffinity_np(pthread_self(), sizeof(before_), &before_);
+  }
+  PinnedThread(const PinnedThread&) = delete;
+  PinnedThread& operator=(const PinnedThread&) = delete;
+
+ private:
+  cpu_set_t before_{};
+  bool pinned_ = false;
+};
+
+bool stop_asked(const RunHooks& h) { return h.stop != nullptr && h.stop->load(); }
+
+// Real time: acquisition, processing and actuation each on their own thread, as on a real line.
+// Frames pass through a short bounded queue; rejects fire at their absolute times.
+void run_threaded(CellLoop& loop, Progress& progress, const std::function<void()>& each_cycle, int frame_loop_cpu,
+                  const RunHooks& hooks) {
+  struct Grab {
+    plc_io::IoStatus status;
+    camera::Frame frame;
+  };
+  line::BoundedQueue<Grab> frames(4);
+  loop.start_actuation();
+  std::thread acquisition([&] {
+    while (!stop_asked(hooks)) {
+      Grab g;
+      g.status = loop.acquire(g.frame);
+      if (g.status.code == plc_io::IoCode::end_of_stream) break;
+      frames.push(std::move(g));
+    }
+    frames.close();
+  });
+  const PinnedThread pin(frame_loop_cpu);  // the frame loop only: acquisition and actuation already run
+  std::size_t dropped_seen = 0;
+  while (auto g = frames.pop()) {
+    if (const std::size_t dropped = frames.dropped(); dropped != dropped_seen) {
+      loop.note_frames_dropped(dropped - dropped_seen);
+      dropped_seen = dropped;
+    }
+    loop.handle(g->status, g->frame);
+    each_cycle();
+    progress.update(loop.counters());
+  }
+  acquisition.join();
+}
+
+sim::Product product_named(const std::string& name) { return name == "can" ? sim::Product::can : sim::Product::gear; }
+
+// The simulated line of one product batch, as the line file describes it.
+sim::LineConfig sim_line_config(const LineConfig& c, sim::Product product, std::uint64_t seed, const RunHooks& hooks) {
+  sim::LineConfig s;
+  s.product = product;
+  s.parts = c.sim.parts;
+  s.defect_rate = c.sim.defect_rate;
+  s.belt_speed_mm_s = c.sim.speed_mm_s;
+  s.speed_changes = hooks.speed_changes;
+  s.width_px = c.width_px;
+  s.height_px = c.height_px;
+  s.px_per_mm = c.px_per_mm;
+  s.frame_rate_hz = c.frame_rate_hz;
+  s.noise_sigma = c.sim.noise_sigma;
+  s.motion_blur = c.sim.motion_blur;
+  s.exposure_us = c.sim.exposure_us;
+  s.arm_x_mm = c.arm_x_mm;
+  s.arm_latency_ms = c.sim.arm_latency_ms;
+  s.seed = seed;
+  return s;
+}
+
+// The belt frame the cell works in: the calibration's, else the ideal frame at px_per_mm with the
+// optical axis where the file puts it (the image centre by default).
+calibration::BeltFrame belt_frame_of(const LineConfig& c, cv::Size image) {
+  if (c.calibration && c.calibration->belt_frame.present) return c.calibration->belt_frame.frame;
+  calibration::BeltFrame f;
+  f.px_per_mm = c.px_per_mm;
+  f.axis_x_px = c.axis_x_px.value_or(image.width / 2.0);
+  f.axis_y_px = c.axis_y_px.value_or(image.height / 2.0);
+  return f;
+}
+
+// Where parts are inspected: the trigger, the view's exit, and the stretch past the trigger where
+// a part of `along_mm` is wholly in view. The view spans the image at the belt frame's scale.
+struct Zone {
+  double trigger_x_mm = 0, exit_x_mm = 0, whole_view_window_mm = 0;
+};
+
+Zone zone_of(const LineConfig& c, const calibration::BeltFrame& frame, cv::Size image, double along_mm) {
+  const double left_mm = (0 - frame.axis_x_px) / frame.px_per_mm, right_mm = (image.width - frame.axis_x_px) / frame.px_per_mm;
+  Zone z;
+  z.exit_x_mm = c.exit_x_mm.value_or(right_mm);
+  const double whole_from_x = left_mm + along_mm / 2.0, whole_to_x = std::min(right_mm, z.exit_x_mm) - along_mm / 2.0;
+  // Trigger half way between where a part is first wholly in view and the optical axis: at the
+  // highest speed the auto frame rate still gives a whole view past it.
+  z.trigger_x_mm = c.trigger_x_mm.value_or(whole_from_x / 2.0);
+  z.whole_view_window_mm = whole_to_x - z.trigger_x_mm;
+  return z;
+}
+
+recipes::Recipe load_recipe(const LineConfig& c, const std::string& which) {
+  recipes::RecipeLibrary library(c.recipe_library);
+  const bool number = !which.empty() && std::all_of(which.begin(), which.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
+  auto r = number ? library.load_by_number(std::stoi(which)) : library.load_by_name(which);
+  if (!r) throw std::runtime_error("recipe " + which + ": " + r.error().message());
+  return std::move(r).value();
+}
+
+LoopConfig loop_config(const LineConfig& c, const calibration::BeltFrame& frame, cv::Size image, double along_mm) {
+  LoopConfig l;
+  l.frame = frame;
+  const Zone z = zone_of(c, frame, image, along_mm);
+  l.tracker.view_exit_x_mm = z.exit_x_mm;
+  // Association gate: well under the spacing of two parts, well over a box-centre's wobble.
+  l.tracker.gate_mm = std::max(5.0, 0.35 * along_mm);
+  l.inspect_from_x_mm = z.trigger_x_mm;
+  l.whole_view_window_mm = z.whole_view_window_mm;
+  l.reject.arm_x_mm = c.arm_x_mm;
+  l.reject.latency_ms = c.arm_latency_ms;  // calibrated: the cell knows its arm's latency
+  l.strike_tolerance_mm = c.strike_tolerance_mm;
+  l.max_frame_lag_ns = plc_io::ns_from_ms(c.max_frame_lag_ms);
+  if (c.calibration) {
+    l.lens = c.calibration->intrinsics;
+    if (c.calibration->reject.present) {
+      l.reject.arm_x_mm = c.calibration->reject.arm_x_mm;
+      l.reject.latency_ms = c.calibration->reject.latency_ms;
+    }
+  }
+  l.reject.pulse_ms = c.field_io.pulse_ms;
+  l.confirm_window_ns = plc_io::ns_from_ms(c.field_io.confirm_window_ms);
+  return l;
+}
+
+// The services that outlive one batch: the records, the operator's channel, the PLC.
+struct Services {
+  std::unique_ptr<services::EventStore> store;
+  std::unique_ptr<services::RecipeSwitcher> switcher;
+  std::unique_ptr<services::ControlServer> control;
+  std::unique_ptr<services::PlcLink> plc;
+  plc_io::SteadyClock plc_clock;
+};
+
+void start_services(const LineConfig& c, const calibration::BeltFrame& frame, Services& s) {
+  if (!c.records_db.empty()) s.store = std::make_unique<services::EventStore>(c.records_db);
+  // One switching path for the PLC and the operator's control channel.
+  s.switcher = std::make_unique<services::RecipeSwitcher>(c.recipe_library, frame);
+  if (!c.control_socket.empty()) {
+    services::ControlConfig cc;
+    cc.socket_path = c.control_socket;
+    services::RecipeSwitcher& switcher = *s.switcher;
+    s.control = std::make_unique<services::ControlServer>(cc, [&switcher](const std::string& request) {
+      return services::decide_control_request(switcher, request);
+    });
+    if (const auto st = s.control->start(); !st.ok()) throw std::runtime_error("control channel: " + st.message);
+    plc_io::logger("control")->info("listening on {}", c.control_socket.string());
+  }
+  if (c.plc) {
+    plc_io::ModbusServerConfig mc = c.plc_server;
+    if (c.plc_writes != "allow_list") mc.write_allow_list.clear();
+    s.plc = std::make_unique<services::PlcLink>(mc, s.plc_clock);
+    services::RecipeSwitcher& switcher = *s.switcher;
+    // The PLC selects a recipe by number from the library; the loop takes it between frames.
+    s.plc->on_recipe_change([&switcher](CellLoop& loop, int number) -> std::optional<std::string> {
+      const services::SwitchOutcome o = switcher.switch_to(loop, std::to_string(number), "plc");
+      return o.switched ? std::nullopt : std::optional<std::string>(o.why);
+    });
+    if (const auto st = s.plc->start(); !st.ok()) throw std::runtime_error("modbus server: " + st.message);
+    // The port goes to stderr as before: the PLC tests read it from there when asked for any free one.
+    std::fprintf(stderr, "modbus: serving on %s:%u\n", mc.bind_address.c_str(), static_cast<unsigned>(s.plc->port()));
+  }
+}
+
+// One loop's run: a product batch of the simulated line, or the whole run of any other camera.
+struct Batch {
+  std::string label;
+  recipes::Recipe recipe;
+  double along_mm = 0;                   // the part's length along the belt, for the zone
+  std::unique_ptr<sim::Line> sim_line;   // camera kind sim
+  bool last = true;
+};
+
+struct BatchOutcome {
+  line::RunTable table;
+  std::vector<line::JoinedVerdict> verdicts;
+  bool scored = false;
+};
+
+std::unique_ptr<camera::Camera> make_camera_of(const LineConfig& c, Batch& b, plc_io::Clock& clock, const RunHooks& hooks,
+                                               bool wall) {
+  if (c.camera == CameraKind::sim)
+    return std::make_unique<sim::SimCamera>(*b.sim_line, clock, hooks.faults, sim::SimCameraTiming{.render_ahead = wall});
+  camera::CameraConfig cc = c.camera_config;
+  cc.video.frame_rate_hz = c.frame_rate_hz;
+  cc.video.frame_timeout = plc_io::ns_from_ms(c.frame_timeout_ms);
+  cc.aravis.frame_timeout = plc_io::ns_from_ms(c.frame_timeout_ms);
+  cc.aravis.width = c.width_px;
+  cc.aravis.height = c.height_px;
+  if (c.frame_rate_hz > 0) cc.aravis.frame_rate_hz = c.frame_rate_hz;
+  if (c.camera == CameraKind::v4l2) {
+    cc.video.width = c.width_px;
+    cc.video.height = c.height_px;
+  }
+  try {
+    return camera::make_camera(cc, clock);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(c.file.string() + ": " + e.what());
+  }
+}
+
+BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHooks& hooks) {
+  const bool wall = c.wall_clock();
+  std::unique_ptr<plc_io::Clock> clock;
+  plc_io::SteadyClock* wall_clock = nullptr;
+  if (wall) {
+    auto steady = std::make_unique<plc_io::SteadyClock>();
+    wall_clock = steady.get();
+    clock = std::move(steady);
+  } else {
+    clock = std::make_unique<plc_io::VirtualClock>();
+  }
+  std::unique_ptr<camera::Camera> cam = make_camera_of(c, b, *clock, hooks, wall);
+  if (hooks.wrap_camera) cam = hooks.wrap_camera(std::move(cam), b.sim_line.get());
+  FieldDevices field(c.field_io, b.sim_line.get(), *clock, hooks.faults);
+  if (const auto st = field.open(); !st.ok()) throw std::runtime_error(st.message);
+  if (const auto st = cam->open(); !st.ok()) throw std::runtime_error(cam->name() + ": " + st.message);
+  const camera::CameraInfo info = cam->info();
+  const cv::Size image(info.width > 0 ? info.width : c.width_px, info.height > 0 ? info.height : c.height_px);
+  const calibration::BeltFrame frame = belt_frame_of(c, image);
+  const LoopConfig config = loop_config(c, frame, image, b.along_mm);
+  std::vector<PartEvent> events;
+  s.switcher->started(b.recipe);
+  // The verdict is on disk before anything else hears of it, under the recipe that judged it.
+  auto sink = [&](const PartEvent& e) {
+    s.switcher->note_verdict(e.sequence);
+    if (s.store) s.store->record(e, s.switcher->active_name());
+    if (s.plc) s.plc->add_result(e);
+    events.push_back(e);
+  };
+  CellLoop loop({*cam, field.belt(), field.reject(), *clock, field.confirm()}, line::Inspector(b.recipe, config.frame),
+                config, sink);
+  // Without an encoder the PLC may tell the cell the belt's speed; the cell publishes the speed it
+  // works with either way.
+  if (s.plc) {
+    plc_io::ConfiguredSpeedBelt* configured = field.configured_speed();
+    s.plc->on_belt_speed(configured ? services::PlcLink::BeltSpeedSink([configured, &clock](double v) {
+      configured->set_speed(clock->now(), v);
+    }) : nullptr);
+  }
+  Progress progress(hooks.show_progress, b.label, b.sim_line ? c.sim.parts : 0);
+  auto each_cycle = [&] {
+    if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), true);
+    if (s.control) s.control->service(loop);
+    if (hooks.each_cycle) hooks.each_cycle(loop);
+  };
+  if (wall) {
+    // The belt starts now, not when the recipes began to load: the line's time 0 is the run's.
+    wall_clock->restart();
+    run_threaded(loop, progress, each_cycle, c.cpu, hooks);
+  } else {
+    // Virtual time moves only with the loop, so one thread steps acquisition, processing and
+    // actuation in order; every reject still fires at its own instant.
+    const PinnedThread pin(c.cpu);
+    while (!stop_asked(hooks) && loop.cycle()) {
+      each_cycle();
+      progress.update(loop.counters());
+    }
+  }
+  loop.finish();
+  progress.done();
+  const Counters at_end = loop.counters();  // the run's table, whatever the PLC does afterwards
+  if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), false);
+  // The final state stays readable, and the PLC's commands and the operator's requests answered,
+  // a while after the run.
+  if (s.plc || s.control) {
+    const double linger = b.last && !stop_asked(hooks) ? c.linger_s : 0.0;
+    for (auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(linger);
+         std::chrono::steady_clock::now() < until && !stop_asked(hooks);) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), false);
+      if (s.control) s.control->service(loop);
+    }
+  }
+  if (s.plc) {
+    s.plc->carry_over(loop);
+    s.plc->on_belt_speed(nullptr);  // the belt source goes with this batch
+  }
+  field.close();
+  cam->close();
+
+  BatchOutcome out;
+  out.table.label = b.label;
+  out.table.belt_speed_mm_s = b.sim_line ? b.sim_line->config().belt_speed_mm_s : loop.belt_speed_mm_s();
+  out.table.frame_rate_hz = b.sim_line ? b.sim_line->frame_rate_hz() : info.frame_rate_hz;
+  out.table.strike_tolerance_mm = c.strike_tolerance_mm;
+  out.table.counters = at_end;
+  out.table.timing = loop.timing();
+  if (b.sim_line) {
+    out.table.truth = line::score_against(sim::truth_of(*b.sim_line), events, sim::place_on(*b.sim_line), &out.verdicts);
+    out.table.arm = sim::arm_score(*b.sim_line, out.verdicts, c.strike_tolerance_mm);
+    out.scored = true;
+  } else if (hooks.truth) {
+    out.table.truth = line::score_against(*hooks.truth, events, {}, &out.verdicts);
+    out.scored = true;
+  } else {
+    for (const PartEvent& e : events) out.verdicts.push_back({e, std::nullopt});
+  }
+  return out;
+}
+
+std::vector<Batch> batches_of(const LineConfig& c, const RunHooks& hooks) {
+  std::vector<Batch> batches;
+  if (c.camera == CameraKind::sim) {
+    for (std::size_t i = 0; i < c.sim.products.size(); ++i) {
+      Batch b;
+      const sim::Product product = product_named(c.sim.products[i]);
+      b.label = sim::to_string(product);
+      b.recipe = load_recipe(c, product == sim::Product::can ? c.sim.can_recipe : c.sim.gear_recipe);
+      b.along_mm = sim::nominal_size(product).along_mm;
+      b.sim_line = std::make_unique<sim::Line>(sim_line_config(c, product, c.sim.seed + i, hooks));
+      b.last = i + 1 == c.sim.products.size();
+      batches.push_back(std::move(b));
+    }
+    return batches;
+  }
+  Batch b;
+  b.recipe = load_recipe(c, c.active_recipe);
+  b.label = b.recipe.name;
+  b.along_mm = b.recipe.size_x_mm;
+  batches.push_back(std::move(b));
+  return batches;
+}
+
+}  // namespace
+
+bool may_run_on_cpu(int cpu) {
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  return cpu >= 0 && cpu < CPU_SETSIZE && sched_getaffinity(0, sizeof(allowed), &allowed) == 0 && CPU_ISSET(cpu, &allowed);
+}
+
+double min_whole_view_frame_rate_hz(const LineConfig& c) {
+  if (c.camera != CameraKind::sim) return 0.0;
+  double needed = 0.0;
+  const cv::Size image(c.width_px, c.height_px);
+  const calibration::BeltFrame frame = belt_frame_of(c, image);
+  for (const std::string& p : c.sim.products) {
+    const double zone_mm = zone_of(c, frame, image, sim::nominal_size(product_named(p)).along_mm).whole_view_window_mm;
+    needed = std::max(needed, c.sim.speed_mm_s / std::max(zone_mm, 1.0));
+  }
+  return needed;
+}
+
+LineConfig resolved(const LineConfig& c) {
+  LineConfig r = c;
+  const cv::Size image(c.width_px, c.height_px);
+  const calibration::BeltFrame frame = belt_frame_of(c, image);
+  if (!r.axis_x_px) r.axis_x_px = frame.axis_x_px;
+  if (!r.axis_y_px) r.axis_y_px = frame.axis_y_px;
+  double along = 0.0;
+  if (c.camera == CameraKind::sim) {
+    for (const std::string& p : c.sim.products) along = std::max(along, sim::nominal_size(product_named(p)).along_mm);
+    if (r.frame_rate_hz <= 0) {
+      for (const std::string& p : c.sim.products) {
+        RunHooks none;
+        r.frame_rate_hz = std::max(r.frame_rate_hz, sim::Line(sim_line_config(c, product_named(p), c.sim.seed, none)).frame_rate_hz());
+      }
+    }
+  } else {
+    along = load_recipe(c, c.active_recipe).size_x_mm;
+  }
+  const Zone z = zone_of(c, frame, image, along);
+  if (!r.trigger_x_mm) r.trigger_x_mm = z.trigger_x_mm;
+  if (!r.exit_x_mm) r.exit_x_mm = z.exit_x_mm;
+  return r;
+}
+
+RunResult run_line(const LineConfig& c, const RunHooks& hooks) {
+  // Refused before the line, the PLC link or the control channel start.
+  if (c.cpu >= 0 && !may_run_on_cpu(c.cpu))
+    throw std::runtime_error("--cpu (loop.cpu) " + std::to_string(c.cpu) + ": not one of the CPUs this process may run on");
+  if (!hooks.write_truth.empty() && (c.camera != CameraKind::sim || c.sim.products.size() != 1))
+    throw std::runtime_error("--write-truth: one product of the simulated line at a time (each product's belt starts at 0)");
+  const auto started = std::chrono::steady_clock::now();
+  std::vector<Batch> batches = batches_of(c, hooks);
+  Services services;
+  start_services(c, belt_frame_of(c, cv::Size(c.width_px, c.height_px)), services);
+  RunResult result;
+  line::Truth written;
+  for (Batch& b : batches) {
+    if (stop_asked(hooks)) break;
+    BatchOutcome o = run_batch(c, b, services, hooks);
+    result.tables.push_back(std::move(o.table));
+    result.verdicts.insert(result.verdicts.end(), o.verdicts.begin(), o.verdicts.end());
+    result.scored = result.scored || o.scored;
+    if (b.sim_line && !hooks.write_truth.empty()) {
+      const line::Truth t = sim::truth_of(*b.sim_line);
+      written.parts.insert(written.parts.end(), t.parts.begin(), t.parts.end());
+    }
+  }
+  if (!hooks.write_truth.empty()) line::save_truth(written, hooks.write_truth);
+  result.stopped = stop_asked(hooks);
+  result.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  return result;
+}
+
+}  // namespace cell::app

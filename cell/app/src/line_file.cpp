@@ -1,0 +1,686 @@
+// The line file: every key declared once below (section, the kinds it belongs to, type, unit,
+// range, description, and where it lives in LineConfig), read through the guarded YAML reader.
+// A key's default is what LineConfig holds before the file is read, so the struct is the one
+// source of every default, the docs print it, and `cell line check` shows it.
+#include "cell/app/line_file.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "safe_input/yaml.hpp"
+
+namespace cell::app {
+namespace {
+
+using safe_input::Entry;
+using safe_input::InputError;
+using safe_input::Kind;
+
+enum class Type { number, integer, boolean, text, choice, path, list };
+
+struct Key {
+  std::string section;
+  std::string name;
+  std::vector<std::string> kinds;  // the section's `kind` values it belongs to; empty = all
+  Type type;
+  std::string unit;
+  double lo = 0, hi = 0;           // number/integer: range; text: longest
+  std::string choices;             // choice: "a|b|c"
+  std::string description;
+  std::function<void(LineConfig&, const Entry&)> set;
+  std::function<std::string(const LineConfig&)> show;  // "" = not set (default_note says what then)
+  std::string default_note;        // the docs' default when it is derived, not a value
+  std::string dotted() const { return section + "." + name; }
+};
+
+// Shortest text that reads back as the same double.
+std::string num_text(double v) {
+  if (v == std::floor(v) && std::fabs(v) < 1e15) return std::to_string(static_cast<long long>(v));
+  char buf[32];
+  for (int prec = 1; prec <= 17; ++prec) {
+    std::snprintf(buf, sizeof buf, "%.*g", prec, v);
+    if (std::strtod(buf, nullptr) == v) break;
+  }
+  return buf;
+}
+
+double num(const Entry& e) { return *safe_input::to_double(e); }
+std::int64_t integer(const Entry& e) { return *safe_input::to_int(e); }
+bool flag(const Entry& e) { return *safe_input::to_bool(e); }
+
+using Kinds = std::vector<std::string>;
+
+// Builders: `acc` is a generic lambda returning a reference to the field, for a config or a const one.
+template <class Acc>
+Key number(std::string section, std::string name, Kinds kinds, std::string unit, double lo, double hi,
+           std::string description, Acc acc) {
+  return {std::move(section), std::move(name), std::move(kinds), Type::number, std::move(unit), lo, hi, "",
+          std::move(description),
+          [acc](LineConfig& c, const Entry& e) { acc(c) = num(e); },
+          [acc](const LineConfig& c) { return num_text(acc(c)); }, ""};
+}
+
+// A time kept in ns, written in ms.
+template <class Acc>
+Key millis(std::string section, std::string name, Kinds kinds, double lo, double hi, std::string description, Acc acc) {
+  return {std::move(section), std::move(name), std::move(kinds), Type::number, "ms", lo, hi, "",
+          std::move(description),
+          [acc](LineConfig& c, const Entry& e) { acc(c) = plc_io::ns_from_ms(num(e)); },
+          [acc](const LineConfig& c) { return num_text(plc_io::ms_from_ns(acc(c))); }, ""};
+}
+
+template <class Acc>
+Key optional_number(std::string section, std::string name, Kinds kinds, std::string unit, double lo, double hi,
+                    std::string description, std::string default_note, Acc acc) {
+  return {std::move(section), std::move(name), std::move(kinds), Type::number, std::move(unit), lo, hi, "",
+          std::move(description),
+          [acc](LineConfig& c, const Entry& e) { acc(c) = num(e); },
+          [acc](const LineConfig& c) { return acc(c) ? num_text(*acc(c)) : std::string(); }, std::move(default_note)};
+}
+
+template <class Acc>
+Key integral(std::string section, std::string name, Kinds kinds, std::string unit, double lo, double hi,
+             std::string description, Acc acc) {
+  return {std::move(section), std::move(name), std::move(kinds), Type::integer, std::move(unit), lo, hi, "",
+          std::move(description),
+          [acc](LineConfig& c, const Entry& e) {
+            using T = std::remove_reference_t<decltype(acc(c))>;
+            acc(c) = static_cast<T>(integer(e));
+          },
+          [acc](const LineConfig& c) { return std::to_string(static_cast<long long>(acc(c))); }, ""};
+}
+
+template <class Acc>
+Key boolean(std::string section, std::string name, Kinds kinds, std::string description, Acc acc) {
+  return {std::move(section), std::move(name), std::move(kinds), Type::boolean, "", 0, 0, "", std::move(description),
+          [acc](LineConfig& c, const Entry& e) { acc(c) = flag(e); },
+          [acc](const LineConfig& c) { return std::string(acc(c) ? "true" : "false"); }, ""};
+}
+
+template <class Acc>
+Key text(std::string section, std::string name, Kinds kinds, double longest, std::string description, Acc acc,
+         std::string default_note = "") {
+  return {std::move(section), std::move(name), std::move(kinds), Type::text, "", 0, longest, "", std::move(description),
+          [acc](LineConfig& c, const Entry& e) { acc(c) = e.text; },
+          [acc](const LineConfig& c) { return std::string(acc(c)); }, std::move(default_note)};
+}
+
+template <class Acc>
+Key path(std::string section, std::string name, Kinds kinds, std::string description, Acc acc,
+         std::string default_note = "") {
+  return {std::move(section), std::move(name), std::move(kinds), Type::path, "", 0, 4096, "", std::move(description),
+          [acc](LineConfig& c, const Entry& e) { acc(c) = e.text; },
+          [acc](const LineConfig& c) { return std::filesystem::path(acc(c)).string(); }, std::move(default_note)};
+}
+
+// A choice between named values of an enum (or of a string), in the order of `names`.
+template <class Acc>
+Key choice(std::string section, std::string name, Kinds kinds, std::vector<std::string> names, std::string description,
+           Acc acc) {
+  std::string joined;
+  for (const auto& n : names) joined += (joined.empty() ? "" : "|") + n;
+  return {std::move(section), std::move(name), std::move(kinds), Type::choice, "", 0, 0, joined, std::move(description),
+          [acc, names](LineConfig& c, const Entry& e) {
+            using T = std::remove_reference_t<decltype(acc(c))>;
+            const auto i = std::find(names.begin(), names.end(), e.text) - names.begin();
+            if constexpr (std::is_same_v<T, std::string>) acc(c) = e.text;
+            else acc(c) = static_cast<T>(i);
+          },
+          [acc, names](const LineConfig& c) {
+            using T = std::remove_cvref_t<decltype(acc(c))>;
+            if constexpr (std::is_same_v<T, std::string>) return acc(c);
+            else return names.at(static_cast<std::size_t>(acc(c)));
+          },
+          ""};
+}
+
+template <class Acc>
+Key list(std::string section, std::string name, Kinds kinds, std::string choices, std::string description, Acc acc) {
+  return {std::move(section), std::move(name), std::move(kinds), Type::list, "", 0, 64, std::move(choices),
+          std::move(description),
+          [acc](LineConfig& c, const Entry& e) { acc(c) = e.items; },
+          [acc](const LineConfig& c) {
+            std::string s = "[";
+            for (const auto& v : acc(c)) s += (s.size() > 1 ? ", " : "") + v;
+            return s + "]";
+          },
+          ""};
+}
+
+// The link keys a Modbus device's section shares (host, port, unit, timeouts).
+template <class Link>
+void add_link_keys(std::vector<Key>& k, const std::string& section, const std::string& kind, Link link) {
+  k.push_back(text(section, "host", {kind}, 253, "The remote I/O device's address.",
+                   [link](auto& c) -> auto& { return link(c).host; }));
+  k.push_back(integral(section, "port", {kind}, "", 1, 65535, "Its Modbus TCP port.",
+                       [link](auto& c) -> auto& { return link(c).port; }));
+  k.push_back(integral(section, "unit", {kind}, "", 0, 255, "Its unit id.",
+                       [link](auto& c) -> auto& { return link(c).unit_id; }));
+  k.push_back(millis(section, "response_timeout_ms", {kind}, 1, 10000, "How long a request may take.",
+                     [link](auto& c) -> auto& { return link(c).response_timeout_ns; }));
+  k.push_back(millis(section, "reconnect_interval_ms", {kind}, 0, 60000, "A lost link is retried at most this often.",
+                     [link](auto& c) -> auto& { return link(c).reconnect_interval_ns; }));
+}
+
+struct Section {
+  std::string name;
+  std::vector<std::string> kinds;  // empty: the section has no `kind`
+  std::string description;
+};
+
+const std::vector<Section>& sections() {
+  static const std::vector<Section> s{
+      {"line", {}, "The cell."},
+      {"camera", {"sim", "file", "aravis", "v4l2"}, "Where frames come from."},
+      {"calibration", {}, "How image pixels map to belt millimetres."},
+      {"recipes", {}, "The product recipes."},
+      {"zone", {}, "Where on the belt parts are inspected."},
+      {"reject", {}, "The reject arm."},
+      {"reject_output", {"sim", "gpio", "modbus_coil", "none"}, "The reject arm's output."},
+      {"confirm_input", {"sim", "gpio", "modbus_input", "none"}, "The reject confirmation sensor."},
+      {"encoder", {"sim", "quadrature", "modbus_counter", "configured_speed"}, "Belt travel."},
+      {"plc", {}, "The PLC's Modbus TCP server (docs/modbus-register-map.md)."},
+      {"control", {}, "The operator's control socket."},
+      {"records", {}, "The event store."},
+      {"loop", {}, "The frame loop's timing."},
+      {"sim", {}, "What the simulated line carries (camera kind sim)."},
+  };
+  return s;
+}
+
+const Section* find_section(const std::string& name) {
+  for (const Section& s : sections())
+    if (s.name == name) return &s;
+  return nullptr;
+}
+
+std::vector<Key> declare_keys() {
+  std::vector<Key> k;
+  const Kinds all;
+  // line
+  k.push_back(text("line", "name", all, 64, "The cell's name, in logs and records.", [](auto& c) -> auto& { return c.name; }));
+  // camera
+  k.push_back(integral("camera", "width_px", {"sim", "aravis", "v4l2"}, "px", 64, 8192,
+                       "Image width (sim: rendered; aravis: region of interest; v4l2: requested).",
+                       [](auto& c) -> auto& { return c.width_px; }));
+  k.push_back(integral("camera", "height_px", {"sim", "aravis", "v4l2"}, "px", 64, 8192, "Image height.",
+                       [](auto& c) -> auto& { return c.height_px; }));
+  k.push_back(number("camera", "frame_rate_hz", all, "Hz", 0, 1000,
+                     "Frames per second. 0: sim, the lowest that gives every part four whole views (at least "
+                     "10 Hz); file, the footage's own times (sidecar), else as fast as it is read; aravis, 30.",
+                     [](auto& c) -> auto& { return c.frame_rate_hz; }));
+  k.push_back(number("camera", "timeout_ms", all, "ms", 1, 60000,
+                     "No frame for this long is a camera fault (the frame watchdog).",
+                     [](auto& c) -> auto& { return c.frame_timeout_ms; }));
+  k.push_back(path("camera", "path", {"file"},
+                   "Footage: a video file (FFV1 in AVI/MKV), an image pattern (frames/%06d.png) or a folder "
+                   "written by --record.",
+                   [](auto& c) -> auto& { return c.camera_config.video.source; }));
+  k.push_back(text("camera", "id", {"aravis"}, 128, "The camera's Aravis id (`cell cameras`); empty: the first found.",
+                   [](auto& c) -> auto& { return c.camera_config.aravis.device_id; }, "the first found"));
+  k.push_back(integral("camera", "offset_x_px", {"aravis"}, "px", 0, 8192, "Region of interest on the sensor, left.",
+                       [](auto& c) -> auto& { return c.camera_config.aravis.offset_x; }));
+  k.push_back(integral("camera", "offset_y_px", {"aravis"}, "px", 0, 8192, "Region of interest on the sensor, top.",
+                       [](auto& c) -> auto& { return c.camera_config.aravis.offset_y; }));
+  k.push_back(number("camera", "exposure_us", {"aravis"}, "us", 1, 1e7, "Exposure time.",
+                     [](auto& c) -> auto& { return c.camera_config.aravis.exposure_time_us; }));
+  k.push_back(number("camera", "gain_db", {"aravis"}, "dB", 0, 48, "Analog gain.",
+                     [](auto& c) -> auto& { return c.camera_config.aravis.gain_db; }));
+  k.push_back(integral("camera", "buffers", {"aravis"}, "", 2, 256, "Stream buffers: frames Aravis holds while the loop is late.",
+                       [](auto& c) -> auto& { return c.camera_config.aravis.buffer_count; }));
+  k.push_back(text("camera", "device", {"v4l2"}, 256, "The V4L2 device: /dev/videoN or its index N.",
+                   [](auto& c) -> auto& { return c.camera_config.video.source; }));
+  // calibration
+  k.push_back(path("calibration", "file", all,
+                   "A calibration file written by `cell calibrate` (docs/calibration.md): belt frame, lens, arm.",
+                   [](auto& c) -> auto& { return c.calibration_file; }, "none: the ideal frame below"));
+  k.push_back(number("calibration", "px_per_mm", all, "px/mm", 0.1, 100,
+                     "Scale of the ideal frame, without a file (sim: also the simulated camera's true scale).",
+                     [](auto& c) -> auto& { return c.px_per_mm; }));
+  k.push_back(optional_number("calibration", "axis_x_px", all, "px", -1e5, 1e5, "The optical axis in the image, x.",
+                              "the image centre", [](auto& c) -> auto& { return c.axis_x_px; }));
+  k.push_back(optional_number("calibration", "axis_y_px", all, "px", -1e5, 1e5, "The optical axis in the image, y.",
+                              "the image centre", [](auto& c) -> auto& { return c.axis_y_px; }));
+  // recipes
+  k.push_back(path("recipes", "library", all, "The recipe library: a folder of recipe folders.",
+                   [](auto& c) -> auto& { return c.recipe_library; }));
+  k.push_back(text("recipes", "active", all, 32, "The recipe the cell starts with, by name or number.",
+                   [](auto& c) -> auto& { return c.active_recipe; }, "sim: each product's recipe; else required"));
+  // zone
+  k.push_back(optional_number("zone", "trigger_x_mm", all, "mm", -1e4, 1e4,
+                              "A part is inspected on its first whole view with its centre downstream of this line.",
+                              "half way from where the largest part is first whole in view to the optical axis",
+                              [](auto& c) -> auto& { return c.trigger_x_mm; }));
+  k.push_back(optional_number("zone", "exit_x_mm", all, "mm", -1e4, 1e4,
+                              "A part whose centre passes this line has left the view.", "the view's downstream edge",
+                              [](auto& c) -> auto& { return c.exit_x_mm; }));
+  // reject
+  k.push_back(number("reject", "arm_x_mm", all, "mm", 1, 1e5, "The arm, downstream of the optical axis (a calibration's reject section replaces it).",
+                     [](auto& c) -> auto& { return c.arm_x_mm; }));
+  k.push_back(number("reject", "latency_ms", all, "ms", 0, 1000, "The arm's command-to-strike latency: pulses go out early by it.",
+                     [](auto& c) -> auto& { return c.arm_latency_ms; }));
+  k.push_back(number("reject", "strike_tolerance_mm", all, "mm", 0.01, 100,
+                     "A pulse so late that the belt moved further is a timing fault; the simulator counts a "
+                     "strike further from the edge as missed.",
+                     [](auto& c) -> auto& { return c.strike_tolerance_mm; }));
+  // reject_output
+  const std::string ro = "reject_output", ci = "confirm_input", en = "encoder";
+  k.push_back(number(ro, "pulse_ms", all, "ms", 1, 1000, "How long the output is held active for one reject.",
+                     [](auto& c) -> auto& { return c.field_io.pulse_ms; }));
+  k.push_back(text(ro, "chip", {"gpio"}, 64, "The GPIO chip: name, path, label or number.",
+                   [](auto& c) -> auto& { return c.field_io.reject_gpio.chip; }));
+  k.push_back(integral(ro, "line", {"gpio"}, "", 0, 4095, "The output line; its inactive level must be the safe one.",
+                       [](auto& c) -> auto& { return c.field_io.reject_gpio.line; }));
+  k.push_back(boolean(ro, "active_low", {"gpio"}, "The electrical level that fires the arm is low.",
+                      [](auto& c) -> auto& { return c.field_io.reject_gpio.active_low; }));
+  add_link_keys(k, ro, "modbus_coil", [](auto& c) -> auto& { return c.field_io.reject_coil.link; });
+  k.push_back(integral(ro, "address", {"modbus_coil"}, "", 0, 65535, "The coil, 0-based.",
+                       [](auto& c) -> auto& { return c.field_io.reject_coil.coil; }));
+  k.push_back(boolean(ro, "active_value", {"modbus_coil"}, "The coil value that fires the arm.",
+                      [](auto& c) -> auto& { return c.field_io.reject_coil.active_value; }));
+  // confirm_input
+  k.push_back(number(ci, "window_ms", {"sim", "gpio", "modbus_input"}, "ms", 1, 10000,
+                     "A pulse with no confirmation this long after it latches the confirm fault.",
+                     [](auto& c) -> auto& { return c.field_io.confirm_window_ms; }));
+  k.push_back(text(ci, "chip", {"gpio"}, 64, "The GPIO chip.", [](auto& c) -> auto& { return c.field_io.confirm_gpio.chip; }));
+  k.push_back(integral(ci, "line", {"gpio"}, "", 0, 4095, "The sensor's input line (edges).",
+                       [](auto& c) -> auto& { return c.field_io.confirm_gpio.line; }));
+  k.push_back(boolean(ci, "active_low", {"gpio"}, "The sensor's active level is low.",
+                      [](auto& c) -> auto& { return c.field_io.confirm_gpio.active_low; }));
+  add_link_keys(k, ci, "modbus_input", [](auto& c) -> auto& { return c.field_io.confirm_modbus.link; });
+  k.push_back(integral(ci, "address", {"modbus_input"}, "", 0, 65535, "The discrete input (function 02), 0-based.",
+                       [](auto& c) -> auto& { return c.field_io.confirm_modbus.address; }));
+  k.push_back(boolean(ci, "active_value", {"modbus_input"}, "The input value that means the arm struck.",
+                      [](auto& c) -> auto& { return c.field_io.confirm_modbus.active_value; }));
+  // encoder
+  k.push_back(text(en, "chip", {"quadrature"}, 64, "The GPIO chip.", [](auto& c) -> auto& { return c.field_io.quadrature.chip; }));
+  k.push_back(integral(en, "line_a", {"quadrature"}, "", 0, 4095, "Channel A.", [](auto& c) -> auto& { return c.field_io.quadrature.line_a; }));
+  k.push_back(integral(en, "line_b", {"quadrature"}, "", 0, 4095, "Channel B.", [](auto& c) -> auto& { return c.field_io.quadrature.line_b; }));
+  // One scale and one window for either encoder, shown from the kind in use.
+  k.push_back({en, "mm_per_count", {"quadrature", "modbus_counter"}, Type::number, "mm", 1e-6, 1000, "",
+               "Belt travel per count (quadrature: x4 decoding).",
+               [](LineConfig& c, const Entry& e) { c.field_io.quadrature.mm_per_count = c.field_io.counter.mm_per_count = num(e); },
+               [](const LineConfig& c) {
+                 return num_text(c.field_io.encoder == EncoderKind::modbus_counter ? c.field_io.counter.mm_per_count
+                                                                                   : c.field_io.quadrature.mm_per_count);
+               }, ""});
+  k.push_back({en, "speed_window_ms", {"quadrature", "modbus_counter"}, Type::number, "ms", 1, 10000, "",
+               "The speed estimate's window.",
+               [](LineConfig& c, const Entry& e) {
+                 c.field_io.quadrature.speed_window_ns = c.field_io.counter.speed_window_ns = plc_io::ns_from_ms(num(e));
+               },
+               [](const LineConfig& c) {
+                 return num_text(plc_io::ms_from_ns(c.field_io.encoder == EncoderKind::modbus_counter
+                                                        ? c.field_io.counter.speed_window_ns
+                                                        : c.field_io.quadrature.speed_window_ns));
+               }, ""});
+  add_link_keys(k, en, "modbus_counter", [](auto& c) -> auto& { return c.field_io.counter.link; });
+  k.push_back(integral(en, "address", {"modbus_counter"}, "", 0, 65535, "The counter register, 0-based.",
+                       [](auto& c) -> auto& { return c.field_io.counter.address; }));
+  k.push_back(boolean(en, "input_registers", {"modbus_counter"}, "An input register (function 04), not a holding one.",
+                      [](auto& c) -> auto& { return c.field_io.counter.input_registers; }));
+  k.push_back(integral(en, "bits", {"modbus_counter"}, "", 16, 32, "16: one register; 32: two.",
+                       [](auto& c) -> auto& { return c.field_io.counter.bits; }));
+  k.push_back(choice(en, "word_order", {"modbus_counter"}, {"high_first", "low_first"}, "A 32-bit counter's word order.",
+                     [](auto& c) -> auto& { return c.field_io.counter.word_order; }));
+  k.push_back(number(en, "speed_mm_s", {"configured_speed"}, "mm/s", 0, 10000,
+                     "The belt's speed without an encoder (travel = speed x time); the PLC may set it (holding 3-4).",
+                     [](auto& c) -> auto& { return c.field_io.configured_speed_mm_s; }));
+  // plc
+  k.push_back(boolean("plc", "enabled", all, "Serve the PLC's register map.", [](auto& c) -> auto& { return c.plc; }));
+  k.push_back(text("plc", "bind", all, 64, "The address the server binds (a real line: the PLC network's interface).",
+                   [](auto& c) -> auto& { return c.plc_server.bind_address; }));
+  k.push_back(integral("plc", "port", all, "", 0, 65535, "TCP port (a real line: 502; 0: any free, printed on stderr).",
+                       [](auto& c) -> auto& { return c.plc_server.port; }));
+  k.push_back(integral("plc", "unit_id", all, "", 0, 255, "The unit id the cell answers.",
+                       [](auto& c) -> auto& { return c.plc_server.map.unit_id; }));
+  k.push_back(choice("plc", "word_order", all, {"high_first", "low_first"}, "Order of a 32-bit value's two registers.",
+                     [](auto& c) -> auto& { return c.plc_server.map.word_order; }));
+  k.push_back(millis("plc", "watchdog_ms", all, 0, 600000,
+                     "Safe state when the PLC's heartbeat (holding 2) stops this long; 0: off.",
+                     [](auto& c) -> auto& { return c.plc_server.map.plc_watchdog_ns; }));
+  k.push_back(choice("plc", "writes", all, {"loopback", "allow_list", "any"},
+                     "Who may write: loopback (a bind to anything else is refused), the allow list, or any host.",
+                     [](auto& c) -> auto& { return c.plc_writes; }));
+  k.push_back(list("plc", "allow", all, "IPv4 addresses", "The addresses that may write (writes: allow_list).",
+                   [](auto& c) -> auto& { return c.plc_server.write_allow_list; }));
+  k.push_back(boolean("plc", "read_only", all, "Refuse every write (exception 01).",
+                      [](auto& c) -> auto& { return c.plc_server.read_only; }));
+  k.push_back(integral("plc", "max_connections", all, "", 1, 256, "Connections served at once.",
+                       [](auto& c) -> auto& { return c.plc_server.max_connections; }));
+  // control, records
+  k.push_back(path("control", "socket", all, "The operator's Unix control socket (`cell recipe switch --control`).",
+                   [](auto& c) -> auto& { return c.control_socket; }, "none"));
+  k.push_back(path("records", "db", all, "The SQLite event store: every verdict, durable before it is published.",
+                   [](auto& c) -> auto& { return c.records_db; }, "none"));
+  // loop
+  k.push_back(choice("loop", "clock", all, {"auto", "virtual", "wall"},
+                     "virtual: as fast as the CPU allows (sim, file); wall: real time; auto: wall for live cameras.",
+                     [](auto& c) -> auto& { return c.clock; }));
+  k.push_back(integral("loop", "cpu", all, "", -1, 4095, "Pin the frame loop to this CPU; -1: unpinned.",
+                       [](auto& c) -> auto& { return c.cpu; }));
+  k.push_back(number("loop", "max_frame_lag_ms", all, "ms", 0, 60000,
+                     "A frame processed later than this after its exposure is a timing fault; 0: three frame periods.",
+                     [](auto& c) -> auto& { return c.max_frame_lag_ms; }));
+  k.push_back(number("loop", "linger_s", all, "s", 0, 3600,
+                     "Keep serving the PLC and the control socket this long after a finite run.",
+                     [](auto& c) -> auto& { return c.linger_s; }));
+  // sim
+  k.push_back(list("sim", "products", all, "can, gear", "Products run in turn, each with its recipe.",
+                   [](auto& c) -> auto& { return c.sim.products; }));
+  k.push_back(text("sim", "can_recipe", all, 32, "The recipe the cans are judged by.", [](auto& c) -> auto& { return c.sim.can_recipe; }));
+  k.push_back(text("sim", "gear_recipe", all, 32, "The recipe the gears are judged by.", [](auto& c) -> auto& { return c.sim.gear_recipe; }));
+  k.push_back(integral("sim", "parts", all, "", 1, 10000000, "Parts per product.", [](auto& c) -> auto& { return c.sim.parts; }));
+  k.push_back(number("sim", "speed_mm_s", all, "mm/s", 1, 5000, "Belt speed (the seed's line: 40).",
+                     [](auto& c) -> auto& { return c.sim.speed_mm_s; }));
+  k.push_back(number("sim", "defect_rate", all, "", 0, 1, "Fraction of defective parts.",
+                     [](auto& c) -> auto& { return c.sim.defect_rate; }));
+  k.push_back(integral("sim", "seed", all, "", 0, 1e15, "Random seed: the same seed gives the same run; product i runs with seed + i.",
+                       [](auto& c) -> auto& { return c.sim.seed; }));
+  k.push_back(number("sim", "noise_sigma", all, "gray levels", 0, 30, "Sensor noise.",
+                     [](auto& c) -> auto& { return c.sim.noise_sigma; }));
+  k.push_back(boolean("sim", "motion_blur", all, "Blur each frame by belt speed x exposure.",
+                      [](auto& c) -> auto& { return c.sim.motion_blur; }));
+  k.push_back(number("sim", "exposure_us", all, "us", 1, 1e6, "Exposure time (the motion blur's length).",
+                     [](auto& c) -> auto& { return c.sim.exposure_us; }));
+  k.push_back(number("sim", "arm_latency_ms", all, "ms", 0, 1000, "The simulated arm's true latency.",
+                     [](auto& c) -> auto& { return c.sim.arm_latency_ms; }));
+  return k;
+}
+
+const std::vector<Key>& keys() {
+  static const std::vector<Key> k = declare_keys();
+  return k;
+}
+
+std::string joined(const std::vector<std::string>& v, const char* sep) {
+  std::string out;
+  for (const auto& x : v) out += (out.empty() ? "" : sep) + x;
+  return out;
+}
+
+std::string expectation(const Key& k) {
+  switch (k.type) {
+    case Type::number: return fmt::format("a number in [{}, {}]", num_text(k.lo), num_text(k.hi));
+    case Type::integer: return fmt::format("an integer in [{}, {}]", num_text(k.lo), num_text(k.hi));
+    case Type::boolean: return "true or false";
+    case Type::text: return fmt::format("a string of 1 to {} characters", num_text(k.hi));
+    case Type::choice: {
+      std::string c = k.choices;
+      std::replace(c.begin(), c.end(), '|', ' ');
+      std::istringstream in(c);
+      std::vector<std::string> names{std::istream_iterator<std::string>(in), {}};
+      return "one of " + joined(names, ", ");
+    }
+    case Type::path: return "a path";
+    case Type::list: return "a list of " + k.choices;
+  }
+  return "";
+}
+
+bool valid(const Key& k, const Entry& e) {
+  if (k.type == Type::list) return e.kind == Kind::sequence && e.items.size() <= 64;
+  if (e.kind != Kind::scalar) return false;
+  switch (k.type) {
+    case Type::number: {
+      const auto v = safe_input::to_double(e);
+      return v && *v >= k.lo && *v <= k.hi;
+    }
+    case Type::integer: {
+      const auto v = safe_input::to_int(e);
+      return v && static_cast<double>(*v) >= k.lo && static_cast<double>(*v) <= k.hi;
+    }
+    case Type::boolean: return safe_input::to_bool(e).has_value();
+    case Type::text: return !e.text.empty() && static_cast<double>(e.text.size()) <= k.hi;
+    case Type::choice: return ("|" + k.choices + "|").find("|" + e.text + "|") != std::string::npos && !e.text.empty();
+    case Type::path: return !e.text.empty() && e.text.size() <= 4096;
+    case Type::list: break;
+  }
+  return false;
+}
+
+// Reads the sections `only` (all when empty) of one file into `out`.
+class Loader {
+ public:
+  Loader(std::filesystem::path file, const safe_input::Document& doc, std::set<std::string> only)
+      : file_(std::move(file)), doc_(doc), only_(std::move(only)) {}
+
+  std::optional<InputError> run(LineConfig& out) {
+    for (const Entry& e : doc_.entries)
+      if (auto err = check_placement(e)) return err;
+    for (const Section& s : sections())
+      if (auto err = read_kind(s, out)) return err;
+    for (const Entry& e : doc_.entries)
+      if (auto err = apply(e, out)) return err;
+    return std::nullopt;
+  }
+
+ private:
+  InputError error(const std::string& key, int line, std::string expected, std::string got) const {
+    return InputError{file_, key, line, std::move(expected), std::move(got)};
+  }
+
+  bool wanted(const std::string& section) const { return only_.empty() || only_.contains(section); }
+
+  std::optional<InputError> check_placement(const Entry& e) const {
+    const auto dot = e.key.find('.');
+    const std::string top = e.key.substr(0, dot);
+    std::vector<std::string> names;
+    for (const Section& s : sections())
+      if (wanted(s.name)) names.push_back(s.name);
+    if (std::find(names.begin(), names.end(), top) == names.end())
+      return error(e.key, e.line, "one of the sections " + joined(names, ", "), "an unknown key");
+    if (dot == std::string::npos && e.kind != Kind::mapping)
+      return error(e.key, e.line, "a mapping of keys", safe_input::describe(e));
+    if (dot != std::string::npos && e.key.find('.', dot + 1) != std::string::npos)
+      return error(e.key, e.line, "a key of " + top + " (one level)", "a nested mapping");
+    return std::nullopt;
+  }
+
+  std::optional<InputError> read_kind(const Section& s, LineConfig& out) {
+    if (s.kinds.empty()) return std::nullopt;
+    kinds_[s.name] = s.kinds.front();
+    const Entry* section = doc_.find(s.name);
+    if (!section) return std::nullopt;  // absent: the default kind, the simulator's
+    const Entry* kind = doc_.find(s.name + ".kind");
+    const std::string expected = "one of " + joined(s.kinds, ", ");
+    // A section given says which kind it is: its keys mean nothing without it.
+    if (!kind) return error(s.name + ".kind", section->line, expected, "nothing");
+    const auto it = std::find(s.kinds.begin(), s.kinds.end(), kind->text);
+    if (kind->kind != Kind::scalar || it == s.kinds.end()) return error(kind->key, kind->line, expected, safe_input::describe(*kind));
+    kinds_[s.name] = kind->text;
+    const auto index = static_cast<int>(it - s.kinds.begin());
+    if (s.name == "camera") out.camera = static_cast<CameraKind>(index);
+    if (s.name == "reject_output") out.field_io.reject = static_cast<RejectOutputKind>(index);
+    if (s.name == "confirm_input") out.field_io.confirm = static_cast<ConfirmInputKind>(index);
+    if (s.name == "encoder") out.field_io.encoder = static_cast<EncoderKind>(index);
+    return std::nullopt;
+  }
+
+  std::optional<InputError> apply(const Entry& e, LineConfig& out) const {
+    const auto dot = e.key.find('.');
+    if (dot == std::string::npos) return std::nullopt;
+    const std::string section = e.key.substr(0, dot), name = e.key.substr(dot + 1);
+    const Section* s = find_section(section);
+    if (name == "kind" && !s->kinds.empty()) return std::nullopt;
+    const std::string kind = s->kinds.empty() ? "" : kinds_.at(section);
+    std::vector<std::string> allowed;
+    if (!s->kinds.empty()) allowed.emplace_back("kind");
+    for (const Key& k : keys()) {
+      if (k.section != section) continue;
+      if (!k.kinds.empty() && std::find(k.kinds.begin(), k.kinds.end(), kind) == k.kinds.end()) continue;
+      allowed.push_back(k.name);
+      if (k.name != name) continue;
+      if (!valid(k, e)) return error(e.key, e.line, expectation(k), safe_input::describe(e));
+      k.set(out, e);
+      return std::nullopt;
+    }
+    const std::string of = s->kinds.empty() ? section : section + " kind " + kind;
+    return error(e.key, e.line, "a key of " + of + ": " + joined(allowed, ", "), "an unknown key");
+  }
+
+  std::filesystem::path file_;
+  const safe_input::Document& doc_;
+  std::set<std::string> only_;
+  std::map<std::string, std::string> kinds_;
+};
+
+InputError at_key(const std::filesystem::path& file, const safe_input::Document* doc, const std::string& key,
+                  std::string expected, std::string got) {
+  const Entry* e = doc ? doc->find(key) : nullptr;
+  return InputError{file, key, e ? e->line : 0, std::move(expected), e ? safe_input::describe(*e) : std::move(got)};
+}
+
+// The devices' own checks (e.g. two encoder lines the same): "key: expected ..." -> the file's key.
+std::optional<InputError> check_devices(const std::filesystem::path& file, const safe_input::Document& doc,
+                                        const FieldIoConfig& c) {
+  std::vector<std::pair<const char*, std::string>> checks;
+  if (c.reject == RejectOutputKind::gpio) checks.emplace_back("reject_output", plc_io::validate(c.reject_gpio));
+  if (c.reject == RejectOutputKind::modbus_coil) checks.emplace_back("reject_output", plc_io::validate(c.reject_coil));
+  if (c.confirm == ConfirmInputKind::gpio) checks.emplace_back("confirm_input", plc_io::validate(c.confirm_gpio));
+  if (c.confirm == ConfirmInputKind::modbus_input) checks.emplace_back("confirm_input", plc_io::validate(c.confirm_modbus));
+  if (c.encoder == EncoderKind::quadrature) checks.emplace_back("encoder", plc_io::validate(c.quadrature));
+  if (c.encoder == EncoderKind::modbus_counter) checks.emplace_back("encoder", plc_io::validate(c.counter));
+  for (const auto& [section, why] : checks) {
+    if (why.empty()) continue;
+    const auto colon = why.find(':');
+    std::string expected = why.substr(colon + 1);
+    if (expected.rfind(" expected ", 0) == 0) expected = expected.substr(10);
+    return at_key(file, &doc, std::string(section) + "." + why.substr(0, colon), expected, "the default");
+  }
+  return std::nullopt;
+}
+
+// What no single key can say: keys that only make sense together.
+std::optional<InputError> check_whole(const std::filesystem::path& file, const safe_input::Document& doc, LineConfig& c) {
+  const bool sim_camera = c.camera == CameraKind::sim;
+  if (!sim_camera) {
+    for (const Entry& e : doc.entries)
+      if (e.key.rfind("sim.", 0) == 0 || e.key == "sim")
+        return at_key(file, &doc, e.key, "no sim section: the camera is not the simulator's", "");
+    using R = RejectOutputKind;
+    if (c.field_io.reject == R::sim) return at_key(file, &doc, "reject_output.kind", "gpio, modbus_coil or none (the simulated arm needs the simulated line)", "sim");
+    if (c.field_io.confirm == ConfirmInputKind::sim) return at_key(file, &doc, "confirm_input.kind", "gpio, modbus_input or none (the simulated sensor needs the simulated line)", "sim");
+    if (c.field_io.encoder == EncoderKind::sim) return at_key(file, &doc, "encoder.kind", "quadrature, modbus_counter or configured_speed (the simulated belt needs the simulated line)", "sim");
+    if (c.active_recipe.empty()) return at_key(file, &doc, "recipes.active", "the recipe to start with, by name or number", "nothing");
+  }
+  for (const std::string& p : c.sim.products)
+    if (p != "can" && p != "gear") return at_key(file, &doc, "sim.products", "a list of can, gear", p);
+  if (c.sim.products.empty()) return at_key(file, &doc, "sim.products", "at least one of can, gear", "an empty list");
+  if (c.camera == CameraKind::file && c.camera_config.video.source.empty())
+    return at_key(file, &doc, "camera.path", "the footage's path", "nothing");
+  if (c.camera == CameraKind::v4l2 && c.camera_config.video.source.empty())
+    return at_key(file, &doc, "camera.device", "a V4L2 device (/dev/videoN or N)", "nothing");
+  if (c.plc_writes == "allow_list" && c.plc_server.write_allow_list.empty())
+    return at_key(file, &doc, "plc.allow", "at least one address (writes: allow_list)", "nothing");
+  if (c.plc_writes != "allow_list" && !c.plc_server.write_allow_list.empty())
+    return at_key(file, &doc, "plc.writes", "allow_list, since plc.allow is given", c.plc_writes);
+  if (c.plc && c.plc_writes == "loopback" && c.plc_server.bind_address != "127.0.0.1" && c.plc_server.bind_address != "::1")
+    return at_key(file, &doc, "plc.bind", "a loopback address, or plc.writes: allow_list or any (anyone who can reach "
+                  "the port could switch the rejects off)", c.plc_server.bind_address);
+  if (c.trigger_x_mm && c.exit_x_mm && *c.trigger_x_mm >= *c.exit_x_mm)
+    return at_key(file, &doc, "zone.exit_x_mm", "a line downstream of zone.trigger_x_mm", num_text(*c.exit_x_mm));
+  if (c.exit_x_mm && *c.exit_x_mm >= c.arm_x_mm)
+    return at_key(file, &doc, "reject.arm_x_mm", "an arm downstream of the zone's exit", num_text(c.arm_x_mm));
+  if (auto e = check_devices(file, doc, c.field_io)) return e;
+  return std::nullopt;
+}
+
+// Relative paths written in a line file are taken from the file's folder, so a line file can be moved
+// with what it names; a default (the shipped recipe library) stays relative to where cell runs.
+void resolve_paths(const std::filesystem::path& file, const safe_input::Document& doc, LineConfig& c) {
+  auto fix = [&](const char* key, std::filesystem::path& p) {
+    if (doc.find(key) != nullptr && !p.empty() && p.is_relative()) p = (file.parent_path() / p).lexically_normal();
+  };
+  fix("calibration.file", c.calibration_file);
+  fix("recipes.library", c.recipe_library);
+  fix("control.socket", c.control_socket);
+  fix("records.db", c.records_db);
+  std::filesystem::path footage = c.camera_config.video.source;
+  fix("camera.path", footage);
+  c.camera_config.video.source = footage.string();
+}
+
+}  // namespace
+
+safe_input::Expected<LineConfig, InputError> load_line_file(const std::filesystem::path& file) {
+  auto parsed = safe_input::parse_file(file);
+  if (const auto* e = std::get_if<safe_input::Error>(&parsed)) return InputError{file, e->key, e->line, e->expected, e->got};
+  const auto& doc = std::get<safe_input::Document>(parsed);
+  LineConfig c;
+  if (auto err = Loader(file, doc, {}).run(c)) return *err;
+  resolve_paths(file, doc, c);
+  if (auto err = check_whole(file, doc, c)) return *err;
+  c.file = file;
+  if (!c.calibration_file.empty()) {
+    auto cal = calibration::load_calibration(c.calibration_file);
+    if (!cal) return cal.error();
+    c.calibration = cal.value();
+  }
+  c.camera_config.kind = c.camera == CameraKind::aravis ? "aravis" : c.camera == CameraKind::sim ? "sim" : "video";
+  return c;
+}
+
+safe_input::Expected<FieldIoConfig, InputError> load_field_io(const std::filesystem::path& file) {
+  auto parsed = safe_input::parse_file(file);
+  if (const auto* e = std::get_if<safe_input::Error>(&parsed)) return InputError{file, e->key, e->line, e->expected, e->got};
+  const auto& doc = std::get<safe_input::Document>(parsed);
+  LineConfig c;
+  if (auto err = Loader(file, doc, {"reject_output", "confirm_input", "encoder"}).run(c)) return *err;
+  if (auto err = check_devices(file, doc, c.field_io)) return *err;
+  return c.field_io;
+}
+
+std::string to_yaml(const LineConfig& c) {
+  std::map<std::string, std::string> kind_of{
+      {"camera", sections()[1].kinds[static_cast<std::size_t>(c.camera)]},
+      {"reject_output", sections()[6].kinds[static_cast<std::size_t>(c.field_io.reject)]},
+      {"confirm_input", sections()[7].kinds[static_cast<std::size_t>(c.field_io.confirm)]},
+      {"encoder", sections()[8].kinds[static_cast<std::size_t>(c.field_io.encoder)]},
+  };
+  std::string out;
+  for (const Section& s : sections()) {
+    if (s.name == "sim" && c.camera != CameraKind::sim) continue;
+    out += s.name + ":\n";
+    if (!s.kinds.empty()) out += "  kind: " + kind_of[s.name] + "\n";
+    for (const Key& k : keys()) {
+      if (k.section != s.name) continue;
+      if (!k.kinds.empty() && std::find(k.kinds.begin(), k.kinds.end(), kind_of[s.name]) == k.kinds.end()) continue;
+      const std::string v = k.show(c);
+      if (v.empty()) out += fmt::format("  # {}: {}\n", k.name, k.default_note.empty() ? "none" : k.default_note);
+      else out += fmt::format("  {}: {}\n", k.name, k.type == Type::text && v.find_first_of(":#") != std::string::npos ? "\"" + v + "\"" : v);
+    }
+  }
+  return out;
+}
+
+std::string line_schema_markdown() {
+  const LineConfig defaults;
+  std::string out = "| key | kinds | type | unit | default | range | meaning |\n|---|---|---|---|---|---|---|\n";
+  for (const Section& s : sections()) {
+    if (!s.kinds.empty())
+      out += fmt::format("| `{}.kind` | | choice | | `{}` | {} | {} |\n", s.name, s.kinds.front(), joined(s.kinds, ", "), s.description);
+    for (const Key& k : keys()) {
+      if (k.section != s.name) continue;
+      const std::string shown = k.show(defaults);
+      const std::string def = shown.empty() ? k.default_note : "`" + shown + "`";
+      std::string range;
+      if (k.type == Type::number || k.type == Type::integer) range = fmt::format("{} .. {}", num_text(k.lo), num_text(k.hi));
+      else if (k.type == Type::choice || k.type == Type::list) range = expectation(k);
+      const char* type = k.type == Type::number ? "number" : k.type == Type::integer ? "integer" : k.type == Type::boolean ? "boolean"
+                         : k.type == Type::choice ? "choice" : k.type == Type::path ? "path" : k.type == Type::list ? "list" : "text";
+      out += fmt::format("| `{}` | {} | {} | {} | {} | {} | {} |\n", k.dotted(), joined(k.kinds, ", "), type, k.unit, def,
+                         range, k.description);
+    }
+  }
+  return out;
+}
+
+}  // namespace cell::app
