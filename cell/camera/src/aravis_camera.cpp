@@ -1,10 +1,15 @@
 #include "cell/camera/aravis_camera.hpp"
 
+#include <dirent.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <time.h>
 
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdlib>
+#include <stdexcept>
 #include <utility>
 
 #include <arv.h>
@@ -12,6 +17,7 @@
 
 #include "cell/camera/frame_stamps.hpp"
 #include "cell/camera/frame_watchdog.hpp"
+#include "cell/camera/pixel_format.hpp"
 
 namespace cell::camera {
 
@@ -25,6 +31,8 @@ namespace {
 // times and frame rates to clock dividers) before we call it a refusal.
 constexpr double kReadBackRelativeTolerance = 0.02;
 constexpr double kReadBackAbsoluteTolerance = 0.01;
+// The stream socket's granted receive buffer is read from the kernel for the first frames only.
+constexpr std::uint64_t kSocketProbeFrames = 3;
 
 // Owns a GError for the length of one call.
 class Error {
@@ -98,9 +106,64 @@ void on_control_lost(ArvDevice* /*device*/, gpointer user_data) {
   flag->signals.fetch_add(1);
 }
 
+// The receive buffer the kernel gave the UDP socket bound to `port` in this process, as
+// getsockopt(SO_RCVBUF) reports it (Linux reports twice the bytes usable for data); -1 if none.
+// Aravis does not expose its socket, so it is found among the process's descriptors.
+std::int64_t udp_receive_buffer_bytes(std::uint16_t port) {
+  DIR* fds = ::opendir("/proc/self/fd");
+  if (fds == nullptr) return -1;
+  std::int64_t granted = -1;
+  while (const dirent* entry = ::readdir(fds)) {
+    char* end = nullptr;
+    const long fd = std::strtol(entry->d_name, &end, 10);
+    if (end == entry->d_name || *end != '\0') continue;
+    const int s = static_cast<int>(fd);
+    sockaddr_in address{};
+    socklen_t length = sizeof(address);
+    if (::getsockname(s, reinterpret_cast<sockaddr*>(&address), &length) != 0 ||
+        address.sin_family != AF_INET || ntohs(address.sin_port) != port)
+      continue;
+    int type = 0;
+    socklen_t type_length = sizeof(type);
+    if (::getsockopt(s, SOL_SOCKET, SO_TYPE, &type, &type_length) != 0 || type != SOCK_DGRAM)
+      continue;
+    int bytes = 0;
+    socklen_t bytes_length = sizeof(bytes);
+    if (::getsockopt(s, SOL_SOCKET, SO_RCVBUF, &bytes, &bytes_length) == 0) granted = bytes;
+    break;
+  }
+  ::closedir(fds);
+  return granted;
+}
+
+const char* buffer_status_name(ArvBufferStatus status) {
+  switch (status) {
+    case ARV_BUFFER_STATUS_TIMEOUT: return "timed out";
+    case ARV_BUFFER_STATUS_MISSING_PACKETS: return "missing packets";
+    case ARV_BUFFER_STATUS_WRONG_PACKET_ID: return "wrong packet id";
+    case ARV_BUFFER_STATUS_SIZE_MISMATCH: return "size mismatch";
+    case ARV_BUFFER_STATUS_ABORTED: return "aborted";
+    case ARV_BUFFER_STATUS_FILLING: return "still filling";
+    case ARV_BUFFER_STATUS_CLEARED: return "cleared";
+    default: return "unknown status";
+  }
+}
+
 }  // namespace
 
+const char* to_string(TriggerMode mode) {
+  switch (mode) {
+    case TriggerMode::free_running: return "free_running";
+    case TriggerMode::software: return "software";
+    case TriggerMode::hardware: return "hardware";
+  }
+  return "?";
+}
+
 std::string check_config(const AravisCameraConfig& c) {
+  if (find_pixel_format(c.pixel_format) == nullptr)
+    return fmt::format("pixel_format: expected one of {}, got '{}'", supported_pixel_format_names(),
+                       c.pixel_format);
   if (c.width <= 0) return fmt::format("width: expected > 0 pixels, got {}", c.width);
   if (c.height <= 0) return fmt::format("height: expected > 0 pixels, got {}", c.height);
   if (c.offset_x < 0) return fmt::format("offset_x: expected >= 0 pixels, got {}", c.offset_x);
@@ -110,26 +173,44 @@ std::string check_config(const AravisCameraConfig& c) {
   if (!(c.exposure_time_us > 0.0))
     return fmt::format("exposure_time_us: expected > 0, got {}", c.exposure_time_us);
   if (!std::isfinite(c.gain_db)) return "gain_db: expected a finite number";
+  if (c.trigger == TriggerMode::hardware && c.trigger_source.empty())
+    return "trigger_source: expected the camera's trigger input (e.g. Line0) for trigger hardware";
   if (c.buffer_count < 2) return fmt::format("buffer_count: expected >= 2, got {}", c.buffer_count);
   if (c.frame_timeout <= 0) return "frame_timeout: expected > 0 ms";
   if (c.receive_latency < 0) return "receive_latency: expected >= 0 ms";
+  if (c.socket_buffer_bytes < 0)
+    return fmt::format("socket_buffer_bytes: expected >= 0 (0 = automatic), got {}",
+                       c.socket_buffer_bytes);
+  if (c.packet_size_bytes != 0 && (c.packet_size_bytes < 576 || c.packet_size_bytes > 65000))
+    return fmt::format("packet_size_bytes: expected 0 (negotiated) or 576..65000, got {}",
+                       c.packet_size_bytes);
   return {};
 }
 
 struct AravisCamera::Impl {
   Impl(AravisCameraConfig c, plc_io::Clock& k)
-      : config(std::move(c)), clock(k), watchdog(config.frame_timeout) {}
+      : config(std::move(c)),
+        format(*find_pixel_format(config.pixel_format)),
+        clock(k),
+        watchdog(config.frame_timeout) {}
 
   AravisCameraConfig config;
+  const PixelFormat& format;
   plc_io::Clock& clock;
   ArvCamera* camera = nullptr;
   ArvStream* stream = nullptr;
   gulong lost_handler = 0;
   ControlLost control;
   FrameWatchdog watchdog;
+  bool trigger_pending = false;  // software trigger sent, its frame not yet here
   BlockIdUnwrapper block_ids;
+  bool have_sequence = false;
+  std::uint64_t last_sequence = 0;
   DeviceClockMapper device_clock;
-  AravisCounters counters;
+  CameraStats stats;          // counters kept here; the stream's are added by stream_stats()
+  CameraStats closed_stream;  // the stream counters of streams already closed
+  BufferFailures failures;
+  std::uint64_t frames_since_open = 0;
   CameraInfo info;
   std::string description;
 
@@ -144,13 +225,19 @@ struct AravisCamera::Impl {
   IoStatus set_pixel_format();
   IoStatus set_region();
   IoStatus set_float(const FloatSetting& s, double value);
-  IoStatus set_free_running();
+  IoStatus set_acquisition_mode();
   IoStatus start_stream();
+  void configure_gv_stream();
   IoStatus configure_and_start();
   void release();
 
+  void add_stream_stats(CameraStats& into) const;
+  void probe_socket_buffer();
+  void note_sequence(std::uint64_t sequence);
+  IoStatus drop(ArvBuffer* buffer, ArvBufferStatus status);
   IoStatus deliver(ArvBuffer* buffer, Frame& out);
-  void count_incomplete(ArvBufferStatus status);
+  IoStatus silence_or_timeout(TimeNs timeout);
+  TimeNs watch_deadline() const;
   TimeNs exposure_time(ArvBuffer* buffer);
 };
 
@@ -183,13 +270,15 @@ IoStatus AravisCamera::Impl::set_pixel_format() {
   gint64* formats = arv_camera_dup_available_pixel_formats(camera, &n, error.out());
   if (error.failed())
     return refuse(IoCode::hardware, "cannot list pixel formats: " + error.message());
-  const bool has_mono8 =
-      std::find(formats, formats + n, static_cast<gint64>(ARV_PIXEL_FORMAT_MONO_8)) != formats + n;
+  const bool offered =
+      std::find(formats, formats + n, static_cast<gint64>(format.pfnc)) != formats + n;
   g_free(formats);
-  if (!has_mono8) return refuse(IoCode::config, "does not offer pixel format Mono8");
-  arv_camera_set_pixel_format(camera, ARV_PIXEL_FORMAT_MONO_8, error.out());
+  if (!offered)
+    return refuse(IoCode::config, fmt::format("does not offer pixel format {}", format.name));
+  arv_camera_set_pixel_format(camera, format.pfnc, error.out());
   if (error.failed())
-    return refuse(IoCode::config, "refused pixel format Mono8: " + error.message());
+    return refuse(IoCode::config,
+                  fmt::format("refused pixel format {}: {}", format.name, error.message()));
   return IoStatus::success();
 }
 
@@ -247,28 +336,58 @@ IoStatus AravisCamera::Impl::set_float(const FloatSetting& s, double value) {
   return IoStatus::success();
 }
 
-// A camera left in trigger mode (or with auto exposure) by another program would stay silent or
-// drift; the cell wants it free-running with the configured exposure.
-IoStatus AravisCamera::Impl::set_free_running() {
+// Continuous acquisition, auto exposure and gain off (a camera left otherwise by another program
+// would drift), and the trigger asked for: none, Software, or a hardware line.
+IoStatus AravisCamera::Impl::set_acquisition_mode() {
   Error error;
   if (arv_camera_is_exposure_auto_available(camera, nullptr))
     arv_camera_set_exposure_time_auto(camera, ARV_AUTO_OFF, error.out());
   if (!error.failed() && arv_camera_is_gain_auto_available(camera, nullptr))
     arv_camera_set_gain_auto(camera, ARV_AUTO_OFF, error.out());
-  if (!error.failed() && arv_camera_is_feature_available(camera, "TriggerMode", nullptr))
-    arv_camera_clear_triggers(camera, error.out());
+  const bool has_trigger = arv_camera_is_feature_available(camera, "TriggerMode", nullptr);
+  if (!error.failed() && has_trigger) arv_camera_clear_triggers(camera, error.out());
   if (!error.failed())
     arv_camera_set_acquisition_mode(camera, ARV_ACQUISITION_MODE_CONTINUOUS, error.out());
   if (error.failed())
-    return refuse(IoCode::config, "refused free-running acquisition: " + error.message());
+    return refuse(IoCode::config, "refused continuous acquisition: " + error.message());
+  if (config.trigger == TriggerMode::free_running) return IoStatus::success();
+  if (!has_trigger) return refuse(IoCode::config, "has no trigger (TriggerMode)");
+  const char* source =
+      config.trigger == TriggerMode::software ? "Software" : config.trigger_source.c_str();
+  if (config.trigger == TriggerMode::software &&
+      !arv_camera_is_software_trigger_supported(camera, nullptr))
+    return refuse(IoCode::config, "has no software trigger");
+  arv_camera_set_trigger(camera, source, error.out());
+  if (error.failed())
+    return refuse(IoCode::config,
+                  fmt::format("refused trigger source '{}': {}", source, error.message()));
   return IoStatus::success();
+}
+
+void AravisCamera::Impl::configure_gv_stream() {
+  if (!ARV_IS_GV_STREAM(stream)) return;
+  if (config.socket_buffer_bytes > 0) {
+    g_object_set(stream, "socket-buffer", ARV_GV_STREAM_SOCKET_BUFFER_FIXED, "socket-buffer-size",
+                 config.socket_buffer_bytes, nullptr);
+  }
+  g_object_set(stream, "packet-resend",
+               config.packet_resend ? ARV_GV_STREAM_PACKET_RESEND_ALWAYS
+                                    : ARV_GV_STREAM_PACKET_RESEND_NEVER,
+               nullptr);
 }
 
 IoStatus AravisCamera::Impl::start_stream() {
   Error error;
+  if (config.packet_size_bytes > 0 && arv_camera_is_gv_device(camera)) {
+    arv_camera_gv_set_packet_size(camera, config.packet_size_bytes, error.out());
+    if (error.failed())
+      return refuse(IoCode::config, fmt::format("refused packet size {} bytes: {}",
+                                                config.packet_size_bytes, error.message()));
+  }
   stream = arv_camera_create_stream(camera, nullptr, nullptr, error.out());
   if (stream == nullptr)
     return refuse(IoCode::hardware, "cannot create stream: " + error.message());
+  configure_gv_stream();
   const guint payload = arv_camera_get_payload(camera, error.out());
   if (error.failed() || payload == 0)
     return refuse(IoCode::hardware, "cannot read payload size: " + error.message());
@@ -277,37 +396,56 @@ IoStatus AravisCamera::Impl::start_stream() {
   arv_camera_start_acquisition(camera, error.out());
   if (error.failed())
     return refuse(IoCode::hardware, "cannot start acquisition: " + error.message());
+  if (arv_camera_is_gv_device(camera))
+    stats.packet_size_bytes = arv_camera_gv_get_packet_size(camera, nullptr);
+  stats.socket_buffer_requested_bytes = config.socket_buffer_bytes;
   return IoStatus::success();
 }
 
 // Exposure before frame rate: on most cameras the frame rate range depends on exposure and region.
+// A triggered camera may refuse a frame rate (its rate is the trigger's): it is then left alone.
 IoStatus AravisCamera::Impl::configure_and_start() {
   IoStatus s = set_pixel_format();
   if (s.ok()) s = set_region();
-  if (s.ok()) s = set_free_running();
+  if (s.ok()) s = set_acquisition_mode();
   if (s.ok()) s = set_float(kExposure, config.exposure_time_us);
   if (s.ok()) s = set_float(kGain, config.gain_db);
-  if (s.ok()) s = set_float(kFrameRate, config.frame_rate_hz);
+  if (s.ok() && config.trigger == TriggerMode::free_running)
+    s = set_float(kFrameRate, config.frame_rate_hz);
   if (s.ok()) {
     info.width = config.width;
     info.height = config.height;
-    info.frame_rate_hz = arv_camera_get_frame_rate(camera, nullptr);
+    info.frame_rate_hz = config.trigger == TriggerMode::free_running
+                             ? arv_camera_get_frame_rate(camera, nullptr)
+                             : config.frame_rate_hz;
   }
   if (s.ok()) s = start_stream();
   return s;
 }
 
+void AravisCamera::Impl::add_stream_stats(CameraStats& into) const {
+  if (stream == nullptr) return;
+  guint64 completed = 0, failures_n = 0, underruns = 0;
+  arv_stream_get_statistics(stream, &completed, &failures_n, &underruns);
+  into.stream_completed += completed;
+  into.stream_failed += failures_n;
+  into.stream_underruns += underruns;
+  if (!ARV_IS_GV_STREAM(stream)) return;
+  into.packets_received += arv_stream_get_info_uint64_by_name(stream, "n_received_packets");
+  into.packets_missing += arv_stream_get_info_uint64_by_name(stream, "n_missing_packets");
+  into.packets_resent += arv_stream_get_info_uint64_by_name(stream, "n_resent_packets");
+  into.resend_requests += arv_stream_get_info_uint64_by_name(stream, "n_resend_requests");
+}
+
 void AravisCamera::Impl::release() {
   // Every command to a camera that is gone costs Aravis 5 retries x 500 ms; after control-lost
-  // the camera is not ours to command anyway, so do not ask it to stop.
-  if (camera != nullptr && stream != nullptr && !control.lost.load()) {
+  // or a watchdog trip the camera is presumed gone, so do not ask it to stop.
+  if (camera != nullptr && stream != nullptr && !control.lost.load() && !watchdog.tripped()) {
     Error ignored;
     arv_camera_stop_acquisition(camera, ignored.out());
   }
   if (stream != nullptr) {
-    guint64 completed = 0, failures = 0, underruns = 0;
-    arv_stream_get_statistics(stream, &completed, &failures, &underruns);
-    counters.stream_underruns += underruns;
+    add_stream_stats(closed_stream);
     g_object_unref(stream);  // joins the stream thread
     stream = nullptr;
   }
@@ -318,29 +456,37 @@ void AravisCamera::Impl::release() {
     camera = nullptr;
   }
   description.clear();
+  trigger_pending = false;
 }
 
-void AravisCamera::Impl::count_incomplete(ArvBufferStatus status) {
+// Aravis sizes the stream socket when the first frames arrive; after that it stays.
+void AravisCamera::Impl::probe_socket_buffer() {
+  if (stream != nullptr && ARV_IS_GV_STREAM(stream))
+    stats.socket_buffer_granted_bytes =
+        udp_receive_buffer_bytes(arv_gv_stream_get_port(ARV_GV_STREAM(stream)));
+}
+
+// Frames the camera numbered but that never reached us (no free buffer, lost leader) show as gaps.
+void AravisCamera::Impl::note_sequence(std::uint64_t sequence) {
+  if (have_sequence && sequence > last_sequence + 1) stats.frames_missed += sequence - last_sequence - 1;
+  have_sequence = true;
+  last_sequence = std::max(last_sequence, sequence);
+}
+
+IoStatus AravisCamera::Impl::drop(ArvBuffer* buffer, ArvBufferStatus status) {
   switch (status) {
-    case ARV_BUFFER_STATUS_TIMEOUT:
-      ++counters.buffer_timeout;
-      break;
-    case ARV_BUFFER_STATUS_MISSING_PACKETS:
-      ++counters.buffer_missing_packets;
-      break;
-    case ARV_BUFFER_STATUS_WRONG_PACKET_ID:
-      ++counters.buffer_wrong_packet_id;
-      break;
-    case ARV_BUFFER_STATUS_SIZE_MISMATCH:
-      ++counters.buffer_size_mismatch;
-      break;
-    case ARV_BUFFER_STATUS_ABORTED:
-      ++counters.buffer_aborted;
-      break;
-    default:
-      ++counters.buffer_other;
-      break;
+    case ARV_BUFFER_STATUS_TIMEOUT: ++failures.timeout; break;
+    case ARV_BUFFER_STATUS_MISSING_PACKETS: ++failures.missing_packets; break;
+    case ARV_BUFFER_STATUS_WRONG_PACKET_ID: ++failures.wrong_packet_id; break;
+    case ARV_BUFFER_STATUS_SIZE_MISMATCH: ++failures.size_mismatch; break;
+    case ARV_BUFFER_STATUS_ABORTED: ++failures.aborted; break;
+    default: ++failures.other; break;
   }
+  ++stats.frames_corrupt;
+  const guint64 frame_id = arv_buffer_get_frame_id(buffer);
+  if (frame_id != 0) note_sequence(block_ids.next(frame_id));
+  return refuse(kCorruptFrame, fmt::format("frame {} incomplete ({}): dropped", frame_id,
+                                           buffer_status_name(status)));
 }
 
 // Both sources end at a receive time on the cell's clock; the camera's clock only removes the
@@ -356,38 +502,59 @@ TimeNs AravisCamera::Impl::exposure_time(ArvBuffer* buffer) {
   return received - config.receive_latency - half_exposure;
 }
 
-// Copies a complete buffer out; the caller pushes it back to Aravis right after.
+// Converts a complete buffer into the Frame; the caller pushes it back to Aravis right after.
 IoStatus AravisCamera::Impl::deliver(ArvBuffer* buffer, Frame& out) {
   const ArvBufferPayloadType payload = arv_buffer_get_payload_type(buffer);
   const bool image = payload == ARV_BUFFER_PAYLOAD_TYPE_IMAGE ||
                      payload == ARV_BUFFER_PAYLOAD_TYPE_EXTENDED_CHUNK_DATA;
+  const std::uint64_t sequence = block_ids.next(arv_buffer_get_frame_id(buffer));
+  note_sequence(sequence);
   const int w = image ? arv_buffer_get_image_width(buffer) : 0;
   const int h = image ? arv_buffer_get_image_height(buffer) : 0;
   gint x_padding = 0, y_padding = 0;
   if (image) arv_buffer_get_image_padding(buffer, &x_padding, &y_padding);
   size_t size = 0;
-  const void* data = image ? arv_buffer_get_image_data(buffer, &size) : nullptr;
-  const auto stride = static_cast<size_t>(w + x_padding);
-  if (!image || arv_buffer_get_image_pixel_format(buffer) != ARV_PIXEL_FORMAT_MONO_8 ||
-      w != info.width || h != info.height || data == nullptr ||
-      size < stride * static_cast<size_t>(h - 1) + static_cast<size_t>(w)) {
-    ++counters.wrong_format;
-    return refuse(IoCode::protocol,
-                  fmt::format("sent a frame that is not the {}x{} Mono8 image asked for",
-                              info.width, info.height));
+  const auto* data =
+      image ? static_cast<const std::uint8_t*>(arv_buffer_get_image_data(buffer, &size)) : nullptr;
+  std::string why;
+  if (!image || arv_buffer_get_image_pixel_format(buffer) != format.pfnc || w != info.width ||
+      h != info.height ||
+      !convert_to_mono8(format, data, size, w, h,
+                        row_bytes(format, w) + static_cast<std::size_t>(std::max(0, x_padding)),
+                        out.image, why)) {
+    ++failures.wrong_format;
+    ++stats.frames_corrupt;
+    return refuse(kCorruptFrame,
+                  fmt::format("sent a frame that is not the {}x{} {} image asked for{}: dropped",
+                              info.width, info.height, format.name, why.empty() ? "" : " (" + why + ")"));
   }
-  // A fresh Mat every time: the previous frame may still be in use downstream, and create() would
-  // reuse its memory.
-  const cv::Mat view(h, w, CV_8UC1, const_cast<void*>(data), stride);
-  out.image = view.clone();
-  out.sequence = block_ids.next(arv_buffer_get_frame_id(buffer));
+  out.sequence = sequence;
   out.exposure = exposure_time(buffer);
-  ++counters.frames_ok;
+  ++stats.frames_delivered;
   return IoStatus::success();
 }
 
-AravisCamera::AravisCamera(AravisCameraConfig config, plc_io::Clock& clock)
-    : impl_(std::make_unique<Impl>(std::move(config), clock)) {
+// Silence is watched while frames are expected: always, except under a software trigger with no
+// trigger unanswered.
+TimeNs AravisCamera::Impl::watch_deadline() const {
+  const bool watching = config.trigger != TriggerMode::software || trigger_pending;
+  return watching && !watchdog.tripped() ? watchdog.deadline() : plc_io::TimeNs{INT64_MAX};
+}
+
+IoStatus AravisCamera::Impl::silence_or_timeout(TimeNs timeout) {
+  ++stats.grab_timeouts;
+  const TimeNs now = clock.now();
+  const bool watching = config.trigger != TriggerMode::software || trigger_pending;
+  if (watching && watchdog.check(now))
+    return IoStatus::fail(IoCode::timeout, silence_message(label(), watchdog.silent_for(now)));
+  return refuse(IoCode::timeout,
+                fmt::format("no frame within {:.0f} ms", plc_io::ms_from_ns(timeout)));
+}
+
+AravisCamera::AravisCamera(AravisCameraConfig config, plc_io::Clock& clock) {
+  if (const std::string problem = check_config(config); !problem.empty())
+    throw std::invalid_argument("camera.aravis." + problem);
+  impl_ = std::make_unique<Impl>(std::move(config), clock);
   impl_->info.width = impl_->config.width;
   impl_->info.height = impl_->config.height;
   impl_->info.frame_rate_hz = impl_->config.frame_rate_hz;
@@ -402,6 +569,7 @@ IoStatus AravisCamera::open() {
   m.release();
   m.control.lost.store(false);
   m.block_ids.reset();
+  m.have_sequence = false;
   m.device_clock.reset();
   IoStatus s = m.create_camera();
   if (s.ok()) s = m.configure_and_start();
@@ -410,7 +578,8 @@ IoStatus AravisCamera::open() {
     return s;
   }
   m.watchdog.restart(m.clock.now());
-  ++m.counters.opens;
+  m.frames_since_open = 0;
+  ++m.stats.opens;
   return s;
 }
 
@@ -420,28 +589,48 @@ CameraInfo AravisCamera::info() const { return impl_->info; }
 
 std::string AravisCamera::device_description() const { return impl_->description; }
 
-AravisCounters AravisCamera::counters() const {
-  AravisCounters c = impl_->counters;
-  c.watchdog_trips = impl_->watchdog.trips();
-  c.control_lost = impl_->control.signals.load();
-  if (impl_->stream != nullptr) {
-    guint64 completed = 0, failures = 0, underruns = 0;
-    arv_stream_get_statistics(impl_->stream, &completed, &failures, &underruns);
-    c.stream_underruns += underruns;
-  }
+AravisCamera::BufferFailures AravisCamera::buffer_failures() const { return impl_->failures; }
+
+std::uint64_t AravisCamera::control_lost_signals() const { return impl_->control.signals.load(); }
+
+CameraStats AravisCamera::stats() const {
+  const Impl& m = *impl_;
+  CameraStats c = m.stats;
+  c.watchdog_trips = m.watchdog.trips();
+  c.connected = m.stream != nullptr && !m.control.lost.load();
+  c.stream_completed += m.closed_stream.stream_completed;
+  c.stream_failed += m.closed_stream.stream_failed;
+  c.stream_underruns += m.closed_stream.stream_underruns;
+  c.packets_received += m.closed_stream.packets_received;
+  c.packets_missing += m.closed_stream.packets_missing;
+  c.packets_resent += m.closed_stream.packets_resent;
+  c.resend_requests += m.closed_stream.resend_requests;
+  m.add_stream_stats(c);
   return c;
+}
+
+IoStatus AravisCamera::software_trigger() {
+  Impl& m = *impl_;
+  if (m.camera == nullptr) return m.refuse(IoCode::not_open, "not open");
+  if (m.config.trigger != TriggerMode::software)
+    return m.refuse(IoCode::config, fmt::format("software trigger with trigger {} configured",
+                                                to_string(m.config.trigger)));
+  Error error;
+  arv_camera_software_trigger(m.camera, error.out());
+  if (error.failed()) return m.refuse(IoCode::hardware, "software trigger failed: " + error.message());
+  // Silence is counted from the first unanswered trigger.
+  if (!m.trigger_pending) m.watchdog.restart(m.clock.now());
+  m.trigger_pending = true;
+  return IoStatus::success();
 }
 
 IoStatus AravisCamera::grab(Frame& out, TimeNs timeout) {
   Impl& m = *impl_;
   if (m.stream == nullptr) return m.refuse(IoCode::not_open, "not open");
-  const auto lost = [&m] {
-    return m.refuse(IoCode::unavailable, "lost control of the camera (heartbeat failed)");
-  };
   const TimeNs deadline = m.clock.now() + std::max<TimeNs>(0, timeout);
   while (!m.control.lost.load()) {
     // Wake at the watchdog deadline too, so a silence is reported when it happens.
-    const TimeNs wake = m.watchdog.tripped() ? deadline : std::min(deadline, m.watchdog.deadline());
+    const TimeNs wake = std::min(deadline, m.watch_deadline());
     const TimeNs remaining = wake - m.clock.now();
     // With no time left, still take a frame that is already waiting.
     ArvBuffer* buffer =
@@ -453,23 +642,19 @@ IoStatus AravisCamera::grab(Frame& out, TimeNs timeout) {
       continue;
     }
     const ArvBufferStatus status = arv_buffer_get_status(buffer);
-    if (status != ARV_BUFFER_STATUS_SUCCESS) {
-      m.count_incomplete(status);
-      arv_stream_push_buffer(m.stream, buffer);
-      continue;
-    }
-    const IoStatus delivered = m.deliver(buffer, out);
+    const IoStatus result =
+        status == ARV_BUFFER_STATUS_SUCCESS ? m.deliver(buffer, out) : m.drop(buffer, status);
     arv_stream_push_buffer(m.stream, buffer);
-    if (delivered.ok()) m.watchdog.frame_arrived(m.clock.now());
-    return delivered;
+    if (result.ok()) {
+      m.watchdog.frame_arrived(m.clock.now());
+      m.trigger_pending = false;
+      if (++m.frames_since_open <= kSocketProbeFrames) m.probe_socket_buffer();
+    }
+    return result;
   }
-  if (m.control.lost.load()) return lost();
-  ++m.counters.grab_timeouts;
-  const TimeNs now = m.clock.now();
-  if (m.watchdog.check(now))
-    return IoStatus::fail(IoCode::timeout, silence_message(m.label(), m.watchdog.silent_for(now)));
-  return m.refuse(IoCode::timeout,
-                  fmt::format("no frame within {:.0f} ms", plc_io::ms_from_ns(timeout)));
+  if (m.control.lost.load())
+    return m.refuse(IoCode::unavailable, "lost control of the camera (heartbeat failed)");
+  return m.silence_or_timeout(timeout);
 }
 
 }  // namespace cell::camera

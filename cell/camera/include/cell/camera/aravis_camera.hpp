@@ -1,23 +1,30 @@
 #pragma once
-// A GigE Vision / USB3 Vision camera through Aravis 0.8, free-running in Mono8.
+// A GigE Vision / USB3 Vision camera through Aravis 0.8, delivering 8-bit gray.
 //
 // open() finds the camera (discovery broadcasts on every interface: tests run in a private network
-// namespace), sets pixel format, region, exposure, gain and frame rate, checking first that the
-// camera offers each one and that the value is in its range, then starts a stream of
-// `buffer_count` buffers. grab() returns only buffers Aravis reports as complete (status SUCCESS),
-// copied into the Frame before the buffer goes back to Aravis to be refilled. Incomplete buffers
-// are counted by status and discarded.
+// namespace), sets pixel format, region, trigger, exposure, gain and frame rate, checking first
+// that the camera offers each one and that the value is in its range, then starts a stream of
+// `buffer_count` buffers. Pixel formats: Mono8, Mono10/12/14/16 (unpacked, GigE Vision packed and
+// PFNC "p"), Bayer 8/10/12 (see pixel_format.hpp), all converted to 8-bit gray.
+//
+// Only buffers Aravis reports as complete (status SUCCESS) become a Frame, converted into a fresh
+// image before the buffer goes back to Aravis. An incomplete buffer (missing packets, timeout,
+// size mismatch...) or one that is not the image asked for makes grab() return kCorruptFrame at
+// once, naming the status; it is counted (stats().frames_corrupt) and never returned as a frame.
 //
 // Faults: a killed GigE camera simply stops sending and Aravis says nothing until its heartbeat
 // gives up ("control-lost", seconds later, from Aravis's own thread). So grab() keeps its own
 // watchdog: no frame for `frame_timeout` -> IoCode::timeout "camera 'X' silent for N ms"; after
-// control-lost grab() returns IoCode::unavailable at once. The cell recovers with close() + open()
-// on the same object. close() of a GigE camera that is gone blocks for about 5 s: Aravis retries
-// each of its last register writes 5 x 500 ms (it skips AcquisitionStop once control is lost), so
-// call it from the acquisition thread, not from the actuation path. The wait in grab() runs on
-// the injected clock, which must be a real clock (SteadyClock) for a real camera.
+// control-lost grab() returns IoCode::unavailable at once. Under a software trigger the watchdog
+// only runs while a trigger is unanswered; under a hardware trigger it runs always (set
+// frame_timeout above the longest gap between triggers). Recovery is close() + open() on the same
+// object; ReconnectingCamera does that off the caller's thread with backoff. close() of a GigE
+// camera that is gone blocks for seconds (Aravis retries its last register writes 5 x 500 ms), so
+// never call it from the actuation path. The wait in grab() runs on the injected clock, which must
+// be a real clock (SteadyClock) for a real camera.
 //
-// Threads: open/grab/close/counters from one thread; control-lost may arrive from any thread.
+// Threads: open/grab/close/stats/software_trigger from one thread; control-lost may arrive from
+// any thread.
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -36,42 +43,40 @@ enum class TimestampSource {
             // the frame would have had with the least delay seen lately, without the jitter
 };
 
+enum class TriggerMode {
+  free_running,  // the camera exposes at frame_rate_hz
+  software,      // one frame per software_trigger()
+  hardware,      // one frame per edge on trigger_source (e.g. a photo-eye on Line0)
+};
+
 struct AravisCameraConfig {
   std::string device_id;  // Aravis device id ("<vendor>-<model>-<serial>"); empty = first found
-  int offset_x = 0;       // region of interest on the sensor, pixels
+  std::string pixel_format = "Mono8";  // a name from supported_pixel_formats()
+  int offset_x = 0;                    // region of interest on the sensor, pixels
   int offset_y = 0;
   int width = 640;
   int height = 480;
-  double frame_rate_hz = 30.0;
+  double frame_rate_hz = 30.0;  // free-running rate; under a trigger, the expected rate
   double exposure_time_us = 1000.0;
   double gain_db = 0.0;
+  TriggerMode trigger = TriggerMode::free_running;
+  std::string trigger_source = "Line0";  // hardware trigger input (GenICam TriggerSource)
   int buffer_count = 8;  // stream buffers: frames Aravis can hold while grab() is late
   plc_io::TimeNs frame_timeout = plc_io::ns_from_ms(500);  // watchdog: silence before a fault
   TimestampSource timestamp_source = TimestampSource::receive;
   // Exposure end to the frame's first packet at the host (readout + transfer), measured once at
   // calibration; 0 leaves the stamps late by that much.
   plc_io::TimeNs receive_latency = 0;
+  // GigE Vision only. Stream socket receive buffer: 0 = Aravis's automatic size (one payload);
+  // the kernel caps any request at net.core.rmem_max (stats() shows what it granted).
+  int socket_buffer_bytes = 0;
+  int packet_size_bytes = 0;  // GVSP packet size: 0 = what Aravis negotiates; keep <= path MTU
+  bool packet_resend = true;  // ask the camera to resend missing packets
 };
 
 // Empty when valid, else one sentence naming the key (relative to the camera's config section).
 std::string check_config(const AravisCameraConfig& config);
-
-struct AravisCounters {
-  std::uint64_t frames_ok = 0;
-  // Buffers Aravis returned incomplete, by status; none of them reached a caller.
-  std::uint64_t buffer_timeout = 0;          // ARV_BUFFER_STATUS_TIMEOUT
-  std::uint64_t buffer_missing_packets = 0;  // ARV_BUFFER_STATUS_MISSING_PACKETS
-  std::uint64_t buffer_wrong_packet_id = 0;  // ARV_BUFFER_STATUS_WRONG_PACKET_ID
-  std::uint64_t buffer_size_mismatch = 0;    // ARV_BUFFER_STATUS_SIZE_MISMATCH
-  std::uint64_t buffer_aborted = 0;          // ARV_BUFFER_STATUS_ABORTED
-  std::uint64_t buffer_other = 0;            // cleared, filling, unknown
-  std::uint64_t wrong_format = 0;            // complete, but not the Mono8 image asked for
-  std::uint64_t grab_timeouts = 0;           // grab() calls that returned timeout
-  std::uint64_t watchdog_trips = 0;          // silences of frame_timeout or longer
-  std::uint64_t control_lost = 0;            // "control-lost" signals received
-  std::uint64_t opens = 0;                   // successful open() calls
-  std::uint64_t stream_underruns = 0;        // Aravis: a frame arrived with no free buffer
-};
+const char* to_string(TriggerMode mode);
 
 class AravisCamera final : public Camera {
  public:
@@ -83,8 +88,17 @@ class AravisCamera final : public Camera {
   void close() override;
   CameraInfo info() const override;
   plc_io::IoStatus grab(Frame& out, plc_io::TimeNs timeout) override;
+  CameraStats stats() const override;
+  plc_io::IoStatus software_trigger() override;
 
-  AravisCounters counters() const;
+  // Incomplete buffers by Aravis status, for diagnosis (their sum is stats().frames_corrupt less
+  // the frames of the wrong size or format).
+  struct BufferFailures {
+    std::uint64_t timeout = 0, missing_packets = 0, wrong_packet_id = 0, size_mismatch = 0,
+                  aborted = 0, other = 0, wrong_format = 0;
+  };
+  BufferFailures buffer_failures() const;
+  std::uint64_t control_lost_signals() const;
   // What Aravis reports for the open camera ("<vendor> <model> serial <n>"); empty when closed.
   std::string device_description() const;
 
