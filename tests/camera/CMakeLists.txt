@@ -1,11 +1,29 @@
-# Camera backends. The Aravis test runs against Aravis's own fake GigE Vision camera
-# (arv-fake-gv-camera-0.8, Debian aravis-tools) inside a private network namespace that the test
-# enters itself (unshare(CLONE_NEWNET), loopback only), because GigE discovery broadcasts on every
-# interface; it needs root (or CAP_SYS_ADMIN) and says plainly when it skips.
+# Camera layer tests.
+#
+# Unit (no network): conversions, factory, footage, recording and replay, reconnection logic,
+# the simulator camera's faults.
 cell_add_test(test_camera_units SOURCES test_camera_units.cpp LIBS cell_camera LABELS unit)
-cell_add_test(test_video_capture_camera SOURCES test_video_capture_camera.cpp
+cell_add_test(test_pixel_format SOURCES test_pixel_format.cpp LIBS cell_camera LABELS unit)
+cell_add_test(test_file_camera SOURCES test_file_camera.cpp
   LIBS cell_camera opencv_imgcodecs opencv_videoio LABELS unit)
-cell_add_test(test_aravis_camera SOURCES test_aravis_camera.cpp LIBS cell_camera LABELS integration)
-# Without the privilege for a private network namespace the test prints "SKIPPED: <why>": CTest
-# then reports it as skipped, not passed.
-set_tests_properties(test_aravis_camera PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED: " TIMEOUT 120)
+cell_add_test(test_reconnecting_camera SOURCES test_reconnecting_camera.cpp LIBS cell_camera LABELS unit)
+cell_add_test(test_sim_camera_faults SOURCES test_sim_camera_faults.cpp LIBS cell_sim LABELS unit)
+
+# Integration against the real Aravis stack, each test process in its own network namespace with
+# only loopback up (GigE discovery broadcasts on every interface): the process enters it itself
+# (unshare(CLONE_NEWNET)) before any thread starts and refuses to run Aravis outside one. That
+# needs root or CAP_SYS_ADMIN; without it the test prints "SKIPPED: " and CTest reports a skip.
+#   test_aravis_fake_camera: Aravis's ArvGvFakeCamera served in the test process, frames drawn by
+#     the test (pixel formats, triggers, corrupt frames, statistics, device listing).
+#   test_aravis_camera: arv-fake-gv-camera-0.8 (Debian aravis-tools) as a separate process, killed
+#     and restarted (watchdog, control-lost, reconnection).
+cell_add_test(test_aravis_fake_camera SOURCES test_aravis_fake_camera.cpp
+  LIBS cell_camera_fake PkgConfig::ARAVIS LABELS integration)
+cell_add_test(test_aravis_camera SOURCES test_aravis_camera.cpp LIBS cell_camera_fake LABELS integration)
+set_tests_properties(test_aravis_fake_camera test_aravis_camera PROPERTIES
+  SKIP_REGULAR_EXPRESSION "SKIPPED: " TIMEOUT 180)
+
+# Hardware: a V4L2 device. Runs where /dev/video* exists (CELL_V4L2_DEVICE picks one), exits 77
+# saying it skipped elsewhere.
+cell_add_test(test_v4l2_camera_hw SOURCES test_v4l2_camera_hw.cpp LIBS cell_camera LABELS hardware)
+set_tests_properties(test_v4l2_camera_hw PROPERTIES SKIP_RETURN_CODE 77)

@@ -2,6 +2,10 @@
 // the frame watchdog, mono8 conversion, configuration checks.
 #include <doctest/doctest.h>
 
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -10,7 +14,9 @@
 
 #include "cell/camera/frame_stamps.hpp"
 #include "cell/camera/frame_watchdog.hpp"
+#include "cell/camera/camera_list.hpp"
 #include "cell/camera/make_camera.hpp"
+#include "cell/camera/pixel_format.hpp"
 
 using namespace cell::camera;
 using plc_io::ns_from_ms;
@@ -116,34 +122,144 @@ std::string error_of(const CameraConfig& config, const SimCameraFactory& sim = {
   return "no error";
 }
 
+std::string shorthand_error(const std::string& text) {
+  try {
+    parse_camera_shorthand(text);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "no error";
+}
+
 }  // namespace
 
 TEST_CASE("make_camera_chooses_the_backend_by_kind") {
   plc_io::VirtualClock clock;
   CameraConfig config;
-  config.kind = "aravis";
+  config.kind = CameraKind::aravis;
   config.aravis.device_id = "Maker-Model-1";
   CHECK(make_camera(config, clock)->name() == "aravis:Maker-Model-1");
-  config.kind = "video";
-  config.video.source = "belt.avi";
-  CHECK(make_camera(config, clock)->name() == "video:belt.avi");
-  config.kind = "sim";
+  config = parse_camera_shorthand("v4l2:2", config);
+  CHECK(make_camera(config, clock)->name() == "v4l2:/dev/video2");
+  config.kind = CameraKind::sim;
   CHECK(make_camera(config, clock, [] { return std::make_unique<StillCamera>(); })->name() ==
         "still");
 }
 
+TEST_CASE("live_cameras_come_wrapped_for_reconnection_unless_told_not_to") {
+  plc_io::VirtualClock clock;
+  CameraConfig config = parse_camera_shorthand("aravis:Maker-Model-1");
+  CHECK(dynamic_cast<ReconnectingCamera*>(make_camera(config, clock).get()) != nullptr);
+  config.reconnect = false;
+  CHECK(dynamic_cast<AravisCamera*>(make_camera(config, clock).get()) != nullptr);
+}
+
+TEST_CASE("camera_shorthand_sets_the_kind_and_its_source_and_keeps_the_rest") {
+  CameraConfig base;
+  base.aravis.width = 1280;
+  CameraConfig c = parse_camera_shorthand("aravis:Basler-acA1300-4711", base);
+  CHECK(c.kind == CameraKind::aravis);
+  CHECK(c.aravis.device_id == "Basler-acA1300-4711");
+  CHECK(c.aravis.width == 1280);
+  CHECK(parse_camera_shorthand("aravis").aravis.device_id.empty());  // the first camera found
+  CHECK(parse_camera_shorthand("v4l2:/dev/video3").v4l2.device == "/dev/video3");
+  CHECK(v4l2_device_path(parse_camera_shorthand("v4l2:1").v4l2.device) == "/dev/video1");
+  CHECK(parse_camera_shorthand("file:run/frames.mkv").file.path == "run/frames.mkv");
+  CHECK(parse_camera_shorthand("sim").kind == CameraKind::sim);
+}
+
+TEST_CASE("camera_shorthand_errors_say_what_was_expected") {
+  CHECK(shorthand_error("gige:1") ==
+        "--camera: expected KIND[:ARG] with KIND one of sim, aravis, v4l2 or file, got 'gige:1'");
+  CHECK(shorthand_error("") ==
+        "--camera: expected KIND[:ARG] with KIND one of sim, aravis, v4l2 or file, got ''");
+  CHECK(shorthand_error("v4l2") ==
+        "--camera: v4l2 expects a device path or index (v4l2:/dev/video0, v4l2:0), got 'v4l2'");
+  CHECK(shorthand_error("v4l2:webcam") ==
+        "--camera: v4l2 expects a device path or index (v4l2:/dev/video0, v4l2:0), got "
+        "'v4l2:webcam'");
+  CHECK(shorthand_error("v4l2:/dev/") ==
+        "--camera: v4l2 expects a device path or index (v4l2:/dev/video0, v4l2:0), got "
+        "'v4l2:/dev/'");
+  CHECK(shorthand_error("file") == "--camera: file expects a path (file:PATH), got 'file'");
+  CHECK(shorthand_error("sim:2") == "--camera: sim takes no argument, got 'sim:2'");
+}
+
 TEST_CASE("make_camera_names_the_key_of_a_bad_setting") {
   CameraConfig config;
-  config.kind = "gige";
-  CHECK(error_of(config) == "camera.kind: expected aravis, video or sim, got 'gige'");
-  config.kind = "sim";
   CHECK(error_of(config).find("camera.kind: 'sim' needs the simulated line") == 0);
-  config.kind = "aravis";
+  config.kind = CameraKind::aravis;
   config.aravis.width = 0;
   CHECK(error_of(config) == "camera.aravis.width: expected > 0 pixels, got 0");
   config.aravis.width = 640;
   config.aravis.buffer_count = 1;
   CHECK(error_of(config) == "camera.aravis.buffer_count: expected >= 2, got 1");
-  config.kind = "video";
-  CHECK(error_of(config).find("camera.video.source: expected") == 0);
+  config.aravis.buffer_count = 8;
+  config.aravis.pixel_format = "YUV422";
+  CHECK(error_of(config).find("camera.aravis.pixel_format: expected one of Mono8, Mono10, ") == 0);
+  config.aravis.pixel_format = "Mono12Packed";
+  config.aravis.packet_size_bytes = 100;
+  CHECK(error_of(config) ==
+        "camera.aravis.packet_size_bytes: expected 0 (negotiated) or 576..65000, got 100");
+  config.aravis.packet_size_bytes = 0;
+  config.aravis.trigger = TriggerMode::hardware;
+  config.aravis.trigger_source.clear();
+  CHECK(error_of(config).find("camera.aravis.trigger_source: expected") == 0);
+  config.aravis.trigger_source = "Line0";
+  config.reconnect_policy.max_delay = 0;
+  CHECK(error_of(config) == "camera.reconnect.max_delay: expected >= first_delay");
+  config.kind = CameraKind::file;
+  CHECK(error_of(config).find("camera.file.path: expected") == 0);
+  config.file.path = "/nonexistent/belt.mkv";
+  CHECK(error_of(config) == "camera.file.path: '/nonexistent/belt.mkv' does not exist");
+}
+
+TEST_CASE("v4l2_settings_are_checked_before_any_device_is_touched") {
+  CameraConfig config;
+  config.kind = CameraKind::v4l2;
+  CHECK(error_of(config) ==
+        "camera.v4l2.device: expected a /dev/... path or an index (0 = /dev/video0), got ''");
+  config.v4l2.device = "video0";
+  CHECK(error_of(config) ==
+        "camera.v4l2.device: expected a /dev/... path or an index (0 = /dev/video0), got 'video0'");
+  config.v4l2.device = "/dev/video0";
+  config.v4l2.width = -1;
+  CHECK(error_of(config) == "camera.v4l2.width: expected >= 0 pixels (0 = as delivered), got -1");
+  config.v4l2.width = 0;
+  config.v4l2.frame_rate_hz = -5;
+  CHECK(error_of(config) == "camera.v4l2.frame_rate_hz: expected >= 0 (0 = the device's), got -5");
+  config.v4l2.frame_rate_hz = 30;
+  config.v4l2.frame_timeout = 0;
+  CHECK(error_of(config) == "camera.v4l2.frame_timeout: expected > 0 ms");
+  CHECK(v4l2_device_path("0") == "/dev/video0");
+  CHECK(v4l2_device_path("12") == "/dev/video12");
+  CHECK(v4l2_device_path("-1").empty());
+}
+
+TEST_CASE("a_v4l2_device_that_is_not_there_is_unavailable_not_a_crash") {
+  plc_io::SteadyClock clock;
+  V4l2CameraConfig config;
+  config.device = "/dev/video-cell-test-absent";
+  V4l2Camera camera(config, clock);
+  const plc_io::IoStatus s = camera.open();
+  CHECK(s.code == plc_io::IoCode::unavailable);
+  CHECK(s.message == "camera '/dev/video-cell-test-absent': OpenCV (V4L2) cannot open it");
+  Frame frame;
+  CHECK(camera.grab(frame, plc_io::ns_from_ms(1)).code == plc_io::IoCode::not_open);
+}
+
+TEST_CASE("the_v4l2_listing_reads_only_video_nodes_in_number_order") {
+  // A folder standing in for /dev: nodes that are not devices report why they could not be
+  // queried, other names are ignored.
+  const auto dir = std::filesystem::temp_directory_path() / ("cell-v4l2-list-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  for (const char* name : {"video10", "video2", "videox", "media0", "video"})
+    std::ofstream(dir / name) << "";
+  const auto devices = list_v4l2_devices(dir.string());
+  std::filesystem::remove_all(dir);
+  REQUIRE(devices.size() == 2);
+  CHECK(devices[0].path == (dir / "video2").string());
+  CHECK(devices[1].path == (dir / "video10").string());
+  CHECK(devices[0].error.find("VIDIOC_QUERYCAP") == 0);  // a plain file is no V4L2 device
+  CHECK_FALSE(devices[0].video_capture);
 }

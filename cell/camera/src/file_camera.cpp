@@ -164,7 +164,8 @@ IoStatus FileCamera::Impl::choose_rate() {
     return IoStatus::success();
   }
   double rate = config.frame_rate_hz;
-  if (rate <= 0 && capture.isOpened()) rate = capture.get(cv::CAP_PROP_FPS);
+  // An image sequence has no rate of its own (OpenCV makes one up).
+  if (rate <= 0 && footage.kind == Footage::Kind::video) rate = capture.get(cv::CAP_PROP_FPS);
   if (!records.empty() && rate <= 0) rate = 1.0;  // one recorded frame: its time is all we need
   if (!(rate > 0))
     return refuse(IoCode::config,

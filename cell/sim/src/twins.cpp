@@ -1,6 +1,7 @@
 #include "cell/sim/twins.hpp"
 
 #include <cmath>
+#include <string>
 
 namespace cell::sim {
 
@@ -19,24 +20,52 @@ camera::CameraInfo SimCamera::info() const {
   return {line_.config().width_px, line_.config().height_px, line_.frame_rate_hz()};
 }
 
+namespace {
+
+bool in_window(std::uint64_t seq, std::uint64_t from, std::uint64_t count) {
+  return from != 0 && seq >= from && seq < from + count;
+}
+
+}  // namespace
+
+plc_io::TimeNs SimCamera::exposure_of(std::uint64_t sequence) const {
+  return static_cast<plc_io::TimeNs>(
+      std::llround(static_cast<double>(sequence) * 1e9 / line_.frame_rate_hz()));
+}
+
+camera::CameraStats SimCamera::stats() const {
+  camera::CameraStats s = stats_;
+  s.connected = open_;
+  return s;
+}
+
 IoStatus SimCamera::grab(camera::Frame& out, plc_io::TimeNs timeout) {
   if (!open_) return IoStatus::fail(IoCode::not_open, "sim-camera: grab() before open()");
-  const std::uint64_t seq = next_sequence_;
-  const auto exposure =
-      static_cast<plc_io::TimeNs>(std::llround(static_cast<double>(seq) * 1e9 / line_.frame_rate_hz()));
-  if (exposure > line_.end_time()) return IoStatus::fail(IoCode::end_of_stream, "sim-camera: run complete");
-  const bool silent = faults_.camera_silent_from_frame != 0 && seq >= faults_.camera_silent_from_frame &&
-                      seq < faults_.camera_silent_from_frame + faults_.camera_silent_frames;
-  if (silent) {
+  // Dropped frames are skipped as if they had never been sent: only the gap shows.
+  while (in_window(next_sequence_, faults_.camera_drop_from_frame, faults_.camera_dropped_frames)) {
     ++next_sequence_;
+    ++stats_.frames_missed;
+  }
+  const std::uint64_t seq = next_sequence_;
+  const plc_io::TimeNs exposure = exposure_of(seq);
+  if (exposure > line_.end_time()) return IoStatus::fail(IoCode::end_of_stream, "sim-camera: run complete");
+  if (in_window(seq, faults_.camera_silent_from_frame, faults_.camera_silent_frames)) {
+    ++next_sequence_;
+    ++stats_.grab_timeouts;
     clock_.sleep_until(clock_.now() + timeout);
     return IoStatus::fail(IoCode::timeout, "sim-camera: no frame within the timeout (injected)");
   }
+  ++next_sequence_;
   clock_.sleep_until(exposure);
+  if (in_window(seq, faults_.camera_corrupt_from_frame, faults_.camera_corrupt_frames)) {
+    ++stats_.frames_corrupt;
+    return IoStatus::fail(camera::kCorruptFrame,
+                          "sim-camera: frame " + std::to_string(seq) + " incomplete (injected): dropped");
+  }
   line_.render(exposure, out.image);
   out.exposure = exposure;
   out.sequence = seq;
-  ++next_sequence_;
+  ++stats_.frames_delivered;
   return IoStatus::success();
 }
 

@@ -13,8 +13,15 @@ namespace cell::sim {
 
 // Fault injection, named in one place (STYLE 6): the twins misbehave on purpose when told.
 struct SimFaults {
-  std::uint64_t camera_silent_from_frame = 0;  // 0 = never; else grab() times out from this frame
+  // Camera faults, each over frames [from, from + count) by sequence number; from 0 = never.
+  std::uint64_t camera_silent_from_frame = 0;  // grab() times out (waiting its whole timeout)
   std::uint64_t camera_silent_frames = 0;      // how many frames the camera stays silent
+  // Dropped frames never arrive: the next grab() gives the frame after them (a sequence gap).
+  std::uint64_t camera_drop_from_frame = 0;
+  std::uint64_t camera_dropped_frames = 0;
+  // Corrupt frames arrive incomplete: grab() returns camera::kCorruptFrame at their exposure.
+  std::uint64_t camera_corrupt_from_frame = 0;
+  std::uint64_t camera_corrupt_frames = 0;
   // The arm jams: from its pulse number `arm_jammed_from_pulse` (1-based; 0 = never) for
   // `arm_jammed_pulses` pulses the output is driven but the arm does not move, so nothing is
   // struck and the confirmation sensor sees nothing.
@@ -32,13 +39,16 @@ class SimCamera final : public camera::Camera {
   void close() override { open_ = false; }
   camera::CameraInfo info() const override;
   plc_io::IoStatus grab(camera::Frame& out, plc_io::TimeNs timeout) override;
+  camera::CameraStats stats() const override;
 
  private:
+  plc_io::TimeNs exposure_of(std::uint64_t sequence) const;
   Line& line_;
   plc_io::Clock& clock_;
   SimFaults faults_;
   bool open_ = false;
   std::uint64_t next_sequence_ = 0;
+  camera::CameraStats stats_;
 };
 
 // The belt's travel and speed as an ideal encoder would report them (through speed changes).
