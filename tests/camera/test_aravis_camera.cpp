@@ -7,12 +7,8 @@
 // so.
 #include <doctest/doctest.h>
 
-#include <net/if.h>
-#include <sched.h>
 #include <signal.h>
-#include <sys/ioctl.h>
 #include <sys/prctl.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -29,6 +25,8 @@
 #include <opencv2/core.hpp>
 
 #include "cell/camera/aravis_camera.hpp"
+#include "cell/camera/private_network.hpp"
+#include "cell/camera/reconnecting_camera.hpp"
 
 using namespace cell::camera;
 using plc_io::IoCode;
@@ -42,46 +40,6 @@ namespace {
 constexpr const char* kFakeCameraProgram = "arv-fake-gv-camera-0.8";
 constexpr const char* kSerial = "CELLT1";
 constexpr const char* kDeviceId = "Aravis-Fake-CELLT1";  // "<vendor>-<model>-<serial>"
-
-// Brings `lo` up in the current network namespace.
-std::string loopback_up() {
-  const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
-  if (fd < 0) return std::string("socket: ") + std::strerror(errno);
-  ifreq request{};
-  std::strncpy(request.ifr_name, "lo", IFNAMSIZ - 1);
-  int rc = ::ioctl(fd, SIOCGIFFLAGS, &request);
-  if (rc == 0) {
-    request.ifr_flags = static_cast<short>(request.ifr_flags | IFF_UP | IFF_RUNNING);
-    rc = ::ioctl(fd, SIOCSIFFLAGS, &request);
-  }
-  const int err = errno;
-  ::close(fd);
-  return rc == 0 ? std::string() : std::string("bringing lo up: ") + std::strerror(err);
-}
-
-// Every interface the process can see; in the private namespace only "lo".
-std::vector<std::string> interfaces() {
-  std::vector<std::string> names;
-  if (struct if_nameindex* list = ::if_nameindex()) {
-    for (struct if_nameindex* i = list; i->if_index != 0; ++i) names.emplace_back(i->if_name);
-    ::if_freenameindex(list);
-  }
-  return names;
-}
-
-// Empty when the process now sees loopback only; else why not.
-std::string enter_private_network() {
-  static const std::string result = [] {
-    if (::unshare(CLONE_NEWNET) != 0)
-      return fmt::format("unshare(CLONE_NEWNET) failed: {} (needs root or CAP_SYS_ADMIN)",
-                         std::strerror(errno));
-    if (std::string why = loopback_up(); !why.empty()) return why;
-    for (const std::string& name : interfaces())
-      if (name != "lo") return fmt::format("interface '{}' is still visible", name);
-    return std::string();
-  }();
-  return result;
-}
 
 #define SKIP_WITHOUT_PRIVATE_NETWORK()                                                   \
   do {                                                                                   \
@@ -159,7 +117,7 @@ AravisCameraConfig fake_camera_config() {
 }
 
 // The camera starts in a moment; each failed discovery costs Aravis 1 s, so try a few times.
-IoStatus open_when_ready(AravisCamera& camera) {
+IoStatus open_when_ready(Camera& camera) {
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   IoStatus s;
   for (int attempt = 0; attempt < 5; ++attempt) {
@@ -182,7 +140,7 @@ bool is_fake_ramp(const cv::Mat& image) {
 std::uint64_t raw_block_id(std::uint64_t sequence) { return (sequence - 1) % 65535 + 1; }
 
 // Grabs `count` frames and checks size, format, pattern and sequence.
-void grab_good_frames(AravisCamera& camera, plc_io::Clock& clock, int count) {
+void grab_good_frames(Camera& camera, plc_io::Clock& clock, int count) {
   std::uint64_t previous = 0;
   TimeNs previous_exposure = 0;
   for (int i = 0; i < count; ++i) {
@@ -259,7 +217,7 @@ TEST_CASE("aravis_camera_grabs_frames_trips_its_watchdog_when_the_camera_dies_an
 
   // 150 frames at 100 Hz: the fake camera starts its block ids at 65400, so they wrap on the way.
   grab_good_frames(camera, clock, 150);
-  CHECK(camera.counters().frames_ok == 150);
+  CHECK(camera.stats().frames_delivered == 150);
 
   // Kill the camera: Aravis says nothing for seconds; the watchdog speaks after frame_timeout.
   fake.kill();
@@ -281,7 +239,7 @@ TEST_CASE("aravis_camera_grabs_frames_trips_its_watchdog_when_the_camera_dies_an
   CHECK(s.message.find("camera 'Aravis-Fake-CELLT1' silent for") == 0);
   // Within the watchdog time plus one grab, long before Aravis's own control-lost (seconds).
   CHECK(noticed < config.frame_timeout + ns_from_ms(700));
-  CHECK(camera.counters().watchdog_trips == 1);
+  CHECK(camera.stats().watchdog_trips == 1);
 
   // Later Aravis's heartbeat gives up too ("control-lost", from its own thread): unavailable.
   const TimeNs give_up = clock.now() + ns_from_ms(10000);
@@ -290,8 +248,8 @@ TEST_CASE("aravis_camera_grabs_frames_trips_its_watchdog_when_the_camera_dies_an
   MESSAGE("control-lost after " << ms_from_ns(clock.now() - killed_at) << " ms");
   CHECK(s.code == IoCode::unavailable);
   CHECK(s.message == "camera 'Aravis-Fake-CELLT1': lost control of the camera (heartbeat failed)");
-  CHECK(camera.counters().control_lost >= 1);
-  CHECK(camera.counters().watchdog_trips == 1);
+  CHECK(camera.control_lost_signals() >= 1);
+  CHECK(camera.stats().watchdog_trips == 1);
 
   const TimeNs close_started = clock.now();
   camera.close();
@@ -308,9 +266,9 @@ TEST_CASE("aravis_camera_grabs_frames_trips_its_watchdog_when_the_camera_dies_an
   s = open_when_ready(camera);
   REQUIRE_MESSAGE(s.ok(), s.message);
   grab_good_frames(camera, clock, 20);
-  const AravisCounters counters = camera.counters();
-  CHECK(counters.opens == 2);
-  CHECK(counters.frames_ok >= 170);
+  const CameraStats stats = camera.stats();
+  CHECK(stats.opens == 2);
+  CHECK(stats.frames_delivered >= 170);
   camera.close();
   CHECK(camera.grab(frame, ns_from_ms(10)).code == IoCode::not_open);
 }
@@ -326,21 +284,26 @@ TEST_CASE("aravis_camera_never_delivers_an_incomplete_buffer") {
   REQUIRE_MESSAGE(s.ok(), s.message);
   // Buffers are reused: a partly filled one would hold pieces of an older frame and break the ramp.
   int delivered = 0;
+  int corrupt = 0;
   const TimeNs stop_at = clock.now() + ns_from_ms(1500);
   while (clock.now() < stop_at) {
     Frame frame;
-    if (!camera.grab(frame, ns_from_ms(200)).ok()) continue;
+    const IoStatus g = camera.grab(frame, ns_from_ms(200));
+    corrupt += is_corrupt_frame(g);
+    if (!g.ok()) continue;
     ++delivered;
     CHECK(is_fake_ramp(frame.image));
   }
-  const AravisCounters counters = camera.counters();
-  MESSAGE(delivered << " complete frames delivered, " << counters.buffer_missing_packets
-                    << " with missing packets and " << counters.buffer_timeout
-                    << " timed out discarded");
+  const CameraStats stats = camera.stats();
+  const AravisCamera::BufferFailures failures = camera.buffer_failures();
+  MESSAGE(delivered << " complete frames delivered, " << failures.missing_packets
+                    << " with missing packets and " << failures.timeout
+                    << " timed out returned as corrupt; packets resent " << stats.packets_resent);
   CHECK(delivered > 0);
-  CHECK(counters.frames_ok == static_cast<std::uint64_t>(delivered));
-  CHECK(counters.buffer_missing_packets + counters.buffer_timeout > 0);
-  CHECK(counters.wrong_format == 0);  // incomplete buffers never even reach the format check
+  CHECK(stats.frames_delivered == static_cast<std::uint64_t>(delivered));
+  CHECK(stats.frames_corrupt == static_cast<std::uint64_t>(corrupt));
+  CHECK(failures.missing_packets + failures.timeout == stats.frames_corrupt);
+  CHECK(failures.wrong_format == 0);  // incomplete buffers never even reach the format check
 }
 
 TEST_CASE("aravis_camera_can_stamp_frames_from_the_cameras_own_clock") {
@@ -365,4 +328,52 @@ TEST_CASE("aravis_camera_can_stamp_frames_from_the_cameras_own_clock") {
                            static_cast<double>(frame.sequence - first.sequence);
   MESSAGE("frame period on the camera's clock: " << period_ms << " ms");
   CHECK(period_ms == doctest::Approx(10.0).epsilon(0.05));
+}
+
+TEST_CASE("a_killed_camera_is_reported_within_the_watchdog_and_reconnected_by_itself") {
+  SKIP_WITHOUT_PRIVATE_NETWORK();
+  FakeCamera fake;
+  plc_io::SteadyClock clock;
+  const AravisCameraConfig config = fake_camera_config();
+  ReconnectPolicy policy;
+  policy.reopen_after_silence = config.frame_timeout;
+  policy.first_delay = ns_from_ms(100);
+  policy.max_delay = ns_from_ms(1000);
+  ReconnectingCamera camera(std::make_unique<AravisCamera>(config, clock), policy);
+  REQUIRE_MESSAGE(open_when_ready(camera).ok(), "the fake camera did not appear");
+  grab_good_frames(camera, clock, 20);
+
+  fake.kill();
+  const TimeNs killed_at = clock.now();
+  Frame frame;
+  IoStatus s;
+  // Grabs shorter than the watchdog time out plainly first; the watchdog then names the silence.
+  bool silent = false;
+  for (int i = 0; i < 40 && !silent; ++i) {
+    s = camera.grab(frame, ns_from_ms(100));
+    silent = s.code == IoCode::timeout && s.message.find("silent") != std::string::npos;
+  }
+  const TimeNs noticed = clock.now() - killed_at;
+  MESSAGE("loss reported " << ms_from_ns(noticed) << " ms after the kill: " << s.message);
+  CHECK(s.code == IoCode::timeout);
+  CHECK(s.message.find("camera 'Aravis-Fake-CELLT1' silent for") == 0);
+  CHECK(noticed < config.frame_timeout + ns_from_ms(700));
+  // While it is gone, grab() keeps answering within its timeout, saying so.
+  const TimeNs before = clock.now();
+  s = camera.grab(frame, ns_from_ms(100));
+  CHECK(s.code == IoCode::unavailable);
+  CHECK(s.message.find("camera 'aravis:Aravis-Fake-CELLT1' is down") == 0);
+  CHECK(clock.now() - before < ns_from_ms(600));
+
+  fake.start();
+  const TimeNs restarted_at = clock.now();
+  int grabs = 0;
+  while (!camera.grab(frame, ns_from_ms(200)).ok() && grabs < 200) ++grabs;
+  MESSAGE("frames again " << ms_from_ns(clock.now() - restarted_at) << " ms after the restart, "
+                          << camera.stats().reconnect_attempts << " reopen attempt(s)");
+  REQUIRE(camera.streaming());
+  grab_good_frames(camera, clock, 20);
+  const CameraStats stats = camera.stats();
+  CHECK(stats.reconnects == 1);
+  CHECK(stats.opens == 2);
 }

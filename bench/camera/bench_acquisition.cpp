@@ -1,0 +1,243 @@
+// Acquisition over loopback GigE Vision: Aravis's fake camera served in this process sends frames
+// over real GVSP to AravisCamera; an acquisition thread grabs them and hands them through a
+// bounded queue to a consuming thread, as the cell's loop takes them. Prints one JSON object:
+// frames per second received, frames lost (sequence gaps, incomplete frames, queue drops), and
+// the latency from the camera's timestamp (the host's CLOCK_REALTIME when the fake camera made
+// the frame, carried in the image's first 8 bytes) to the consuming thread, p50 / p99 / max.
+//
+// Baseline, same run: Aravis's own stream popped directly (arv_stream_timeout_pop_buffer), no
+// conversion, no queue, no second thread: what the transport alone costs.
+//
+//   bench_camera_acquisition [--duration-s 60] [--baseline-s 10] [--socket-buffer BYTES]
+//
+// Runs in a private network namespace (needs root or CAP_SYS_ADMIN), like every Aravis test.
+#include <time.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <deque>
+#include <fstream>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <arv.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+
+#include "cell/camera/aravis_camera.hpp"
+#include "cell/camera/gv_fake_camera.hpp"
+#include "cell/camera/private_network.hpp"
+
+using namespace cell::camera;
+using nlohmann::json;
+
+namespace {
+
+struct Case {
+  int width;
+  int height;
+  double rate_hz;
+};
+
+std::uint64_t realtime_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_REALTIME, &ts);
+  return static_cast<std::uint64_t>(ts.tv_sec) * 1'000'000'000u + static_cast<std::uint64_t>(ts.tv_nsec);
+}
+
+// The fake camera's frames: a fixed noise image, stamped with the time it was made.
+FakeFill stamping_fill(int width, int height) {
+  auto noise = std::make_shared<cv::Mat>(height, width, CV_8UC1);
+  cv::randu(*noise, 0, 256);
+  return [noise](FakeFrame& frame) {
+    std::memcpy(frame.data, noise->data, std::min(frame.size, noise->total()));
+    const std::uint64_t now = realtime_ns();
+    std::memcpy(frame.data, &now, sizeof(now));
+    frame.timestamp_ns = now;
+  };
+}
+
+std::uint64_t stamp_of(const std::uint8_t* data) {
+  std::uint64_t t = 0;
+  std::memcpy(&t, data, sizeof(t));
+  return t;
+}
+
+json latency_json(std::vector<double> ms) {
+  if (ms.empty()) return nullptr;
+  std::sort(ms.begin(), ms.end());
+  const auto at = [&ms](double q) {
+    return ms[std::min(ms.size() - 1, static_cast<std::size_t>(q * static_cast<double>(ms.size())))];
+  };
+  return {{"p50", at(0.50)}, {"p99", at(0.99)}, {"max", ms.back()}, {"samples", ms.size()}};
+}
+
+// Acquisition thread -> bounded queue -> consuming thread, for `seconds`.
+json run_cell_path(const Case& c, double seconds, int socket_buffer) {
+  GvFakeCamera fake({"BENCH1", {}, 0.0}, stamping_fill(c.width, c.height));
+  plc_io::SteadyClock clock;
+  AravisCameraConfig config;
+  config.device_id = fake.device_id();
+  config.width = c.width;
+  config.height = c.height;
+  config.frame_rate_hz = c.rate_hz;
+  config.exposure_time_us = 1000.0;
+  config.buffer_count = 16;
+  config.socket_buffer_bytes = socket_buffer;
+  AravisCamera camera(config, clock);
+  const plc_io::IoStatus opened = camera.open();
+  if (!opened.ok()) return {{"error", opened.message}};
+
+  constexpr std::size_t kQueue = 4;
+  std::mutex mutex;
+  std::condition_variable ready;
+  std::deque<Frame> queue;
+  std::atomic<bool> done{false};
+  std::uint64_t queue_drops = 0, grab_faults = 0, first_seq = 0, last_seq = 0, delivered = 0;
+  std::vector<double> latency_ms;
+  latency_ms.reserve(static_cast<std::size_t>(seconds * c.rate_hz * 1.2) + 16);
+
+  std::thread consumer([&] {
+    std::unique_lock lock(mutex);
+    for (;;) {
+      ready.wait(lock, [&] { return done || !queue.empty(); });
+      if (queue.empty()) return;
+      Frame f = std::move(queue.front());
+      queue.pop_front();
+      lock.unlock();
+      const std::uint64_t now = realtime_ns();
+      latency_ms.push_back(static_cast<double>(now - stamp_of(f.image.data)) * 1e-6);
+      lock.lock();
+    }
+  });
+  const auto start = std::chrono::steady_clock::now();
+  const auto stop = start + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < stop) {
+    Frame f;
+    if (!camera.grab(f, plc_io::ns_from_ms(1000)).ok()) {
+      ++grab_faults;
+      continue;
+    }
+    if (delivered++ == 0) first_seq = f.sequence;
+    last_seq = f.sequence;
+    std::lock_guard lock(mutex);
+    if (queue.size() >= kQueue) {
+      ++queue_drops;
+      continue;
+    }
+    queue.push_back(std::move(f));
+    ready.notify_one();
+  }
+  const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  {
+    std::lock_guard lock(mutex);
+    done = true;
+  }
+  ready.notify_all();
+  consumer.join();
+  const CameraStats s = camera.stats();
+  const std::uint64_t made = delivered ? last_seq - first_seq + 1 : 0;
+  return {{"frames_received", delivered},
+          {"frames_made_in_window", made},
+          {"frames_lost", made - delivered + queue_drops},
+          {"frames_corrupt", s.frames_corrupt},
+          {"frames_missed", s.frames_missed},
+          {"queue_drops", queue_drops},
+          {"grab_faults", grab_faults},
+          {"fps", static_cast<double>(delivered) / elapsed},
+          {"duration_s", elapsed},
+          {"latency_ms", latency_json(latency_ms)},
+          {"socket_buffer_requested_bytes", s.socket_buffer_requested_bytes},
+          {"socket_buffer_granted_bytes", s.socket_buffer_granted_bytes},
+          {"packet_size_bytes", s.packet_size_bytes},
+          {"packets_received", s.packets_received},
+          {"packets_missing", s.packets_missing},
+          {"packets_resent", s.packets_resent},
+          {"stream_underruns", s.stream_underruns}};
+}
+
+// Baseline: Aravis's stream popped on this thread, nothing else.
+json run_raw_aravis(const Case& c, double seconds) {
+  GvFakeCamera fake({"BENCH2", {}, 0.0}, stamping_fill(c.width, c.height));
+  ArvCamera* camera = arv_camera_new(fake.device_id().c_str(), nullptr);
+  if (camera == nullptr) return {{"error", "no camera"}};
+  arv_camera_set_region(camera, 0, 0, c.width, c.height, nullptr);
+  arv_camera_set_frame_rate(camera, c.rate_hz, nullptr);
+  ArvStream* stream = arv_camera_create_stream(camera, nullptr, nullptr, nullptr);
+  const guint payload = arv_camera_get_payload(camera, nullptr);
+  for (int i = 0; i < 16; ++i) arv_stream_push_buffer(stream, arv_buffer_new_allocate(payload));
+  arv_camera_start_acquisition(camera, nullptr);
+  std::vector<double> latency_ms;
+  std::uint64_t ok = 0, failed = 0;
+  const auto start = std::chrono::steady_clock::now();
+  const auto stop = start + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < stop) {
+    ArvBuffer* b = arv_stream_timeout_pop_buffer(stream, 1'000'000);
+    if (b == nullptr) continue;
+    if (arv_buffer_get_status(b) == ARV_BUFFER_STATUS_SUCCESS) {
+      size_t size = 0;
+      const auto* data = static_cast<const std::uint8_t*>(arv_buffer_get_data(b, &size));
+      latency_ms.push_back(static_cast<double>(realtime_ns() - stamp_of(data)) * 1e-6);
+      ++ok;
+    } else {
+      ++failed;
+    }
+    arv_stream_push_buffer(stream, b);
+  }
+  const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  arv_camera_stop_acquisition(camera, nullptr);
+  g_object_unref(stream);
+  g_object_unref(camera);
+  return {{"frames_received", ok}, {"frames_failed", failed},
+          {"fps", static_cast<double>(ok) / elapsed}, {"duration_s", elapsed},
+          {"latency_ms", latency_json(latency_ms)}};
+}
+
+long read_number(const char* path) {
+  long v = -1;
+  std::ifstream(path) >> v;
+  return v;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  double duration_s = 60.0, baseline_s = 10.0;
+  int socket_buffer = 0;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string key = argv[i];
+    if (key == "--duration-s") duration_s = std::atof(argv[i + 1]);
+    else if (key == "--baseline-s") baseline_s = std::atof(argv[i + 1]);
+    else if (key == "--socket-buffer") socket_buffer = std::atoi(argv[i + 1]);
+    else {
+      std::fprintf(stderr, "usage: %s [--duration-s S] [--baseline-s S] [--socket-buffer BYTES]\n", argv[0]);
+      return 2;
+    }
+  }
+  if (const std::string why = enter_private_network(); !why.empty()) {
+    std::fprintf(stderr, "bench_camera_acquisition: %s\n", why.c_str());
+    return 2;
+  }
+  json out;
+  out["bench"] = "camera_acquisition_gige_loopback";
+  out["host"] = {{"net.core.rmem_max", read_number("/proc/sys/net/core/rmem_max")},
+                 {"net.core.rmem_default", read_number("/proc/sys/net/core/rmem_default")},
+                 {"cpus", std::thread::hardware_concurrency()}};
+  for (const Case& c : {Case{640, 480, 100.0}, Case{1280, 1024, 30.0}}) {
+    json run;
+    run["size"] = std::to_string(c.width) + "x" + std::to_string(c.height);
+    run["rate_hz"] = c.rate_hz;
+    run["cell"] = run_cell_path(c, duration_s, socket_buffer);
+    run["baseline_raw_aravis"] = run_raw_aravis(c, std::min(duration_s, baseline_s));
+    out["runs"].push_back(run);
+  }
+  std::printf("%s\n", out.dump(2).c_str());
+  return 0;
+}
