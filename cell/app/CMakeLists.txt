@@ -13,6 +13,7 @@ add_library(cell_app
   src/inspect_command.cpp
   src/recipe_command.cpp
   src/calibrate_command.cpp
+  src/cameras_command.cpp
   src/teach.cpp
   src/teach_command.cpp
   src/control_channel.cpp

@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   cell::app::add_recipe_command(cli);
   cell::app::add_calibrate_command(cli);
   cell::app::add_teach_command(cli);
+  cell::app::add_cameras_command(cli);
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

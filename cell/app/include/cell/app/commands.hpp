@@ -12,5 +12,6 @@ void add_history_command(CLI::App& cli);  // also `counters`
 void add_recipe_command(CLI::App& cli);
 void add_calibrate_command(CLI::App& cli);
 void add_teach_command(CLI::App& cli);
+void add_cameras_command(CLI::App& cli);
 
 }  // namespace cell::app
