@@ -9,6 +9,7 @@
 // conversion, no queue, no second thread: what the transport alone costs.
 //
 //   bench_camera_acquisition [--duration-s 60] [--baseline-s 10] [--socket-buffer BYTES]
+//                            [--packet-size BYTES (8192; 0 = what Aravis negotiates)]
 //
 // Runs in a private network namespace (needs root or CAP_SYS_ADMIN), like every Aravis test.
 #include <time.h>
@@ -80,7 +81,7 @@ json latency_json(std::vector<double> ms) {
 }
 
 // Acquisition thread -> bounded queue -> consuming thread, for `seconds`.
-json run_cell_path(const Case& c, double seconds, int socket_buffer) {
+json run_cell_path(const Case& c, double seconds, int socket_buffer, int packet_size) {
   GvFakeCamera fake({"BENCH1", {}, 0.0}, stamping_fill(c.width, c.height));
   plc_io::SteadyClock clock;
   AravisCameraConfig config;
@@ -91,6 +92,7 @@ json run_cell_path(const Case& c, double seconds, int socket_buffer) {
   config.exposure_time_us = 1000.0;
   config.buffer_count = 16;
   config.socket_buffer_bytes = socket_buffer;
+  config.packet_size_bytes = packet_size;
   AravisCamera camera(config, clock);
   const plc_io::IoStatus opened = camera.open();
   if (!opened.ok()) return {{"error", opened.message}};
@@ -164,13 +166,17 @@ json run_cell_path(const Case& c, double seconds, int socket_buffer) {
 }
 
 // Baseline: Aravis's stream popped on this thread, nothing else.
-json run_raw_aravis(const Case& c, double seconds) {
+json run_raw_aravis(const Case& c, double seconds, int socket_buffer, int packet_size) {
   GvFakeCamera fake({"BENCH2", {}, 0.0}, stamping_fill(c.width, c.height));
   ArvCamera* camera = arv_camera_new(fake.device_id().c_str(), nullptr);
   if (camera == nullptr) return {{"error", "no camera"}};
   arv_camera_set_region(camera, 0, 0, c.width, c.height, nullptr);
   arv_camera_set_frame_rate(camera, c.rate_hz, nullptr);
+  if (packet_size > 0) arv_camera_gv_set_packet_size(camera, packet_size, nullptr);
   ArvStream* stream = arv_camera_create_stream(camera, nullptr, nullptr, nullptr);
+  if (socket_buffer > 0)
+    g_object_set(stream, "socket-buffer", ARV_GV_STREAM_SOCKET_BUFFER_FIXED, "socket-buffer-size",
+                 socket_buffer, nullptr);
   const guint payload = arv_camera_get_payload(camera, nullptr);
   for (int i = 0; i < 16; ++i) arv_stream_push_buffer(stream, arv_buffer_new_allocate(payload));
   arv_camera_start_acquisition(camera, nullptr);
@@ -211,13 +217,15 @@ long read_number(const char* path) {
 int main(int argc, char** argv) {
   double duration_s = 60.0, baseline_s = 10.0;
   int socket_buffer = 0;
+  int packet_size = 8192;  // a jumbo-frame GigE link; loopback's MTU is 64 KiB
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string key = argv[i];
     if (key == "--duration-s") duration_s = std::atof(argv[i + 1]);
     else if (key == "--baseline-s") baseline_s = std::atof(argv[i + 1]);
     else if (key == "--socket-buffer") socket_buffer = std::atoi(argv[i + 1]);
+    else if (key == "--packet-size") packet_size = std::atoi(argv[i + 1]);
     else {
-      std::fprintf(stderr, "usage: %s [--duration-s S] [--baseline-s S] [--socket-buffer BYTES]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--duration-s S] [--baseline-s S] [--socket-buffer BYTES] [--packet-size BYTES]\n", argv[0]);
       return 2;
     }
   }
@@ -234,8 +242,9 @@ int main(int argc, char** argv) {
     json run;
     run["size"] = std::to_string(c.width) + "x" + std::to_string(c.height);
     run["rate_hz"] = c.rate_hz;
-    run["cell"] = run_cell_path(c, duration_s, socket_buffer);
-    run["baseline_raw_aravis"] = run_raw_aravis(c, std::min(duration_s, baseline_s));
+    run["packet_size_asked_bytes"] = packet_size;
+    run["cell"] = run_cell_path(c, duration_s, socket_buffer, packet_size);
+    run["baseline_raw_aravis"] = run_raw_aravis(c, std::min(duration_s, baseline_s), socket_buffer, packet_size);
     out["runs"].push_back(run);
   }
   std::printf("%s\n", out.dump(2).c_str());
