@@ -24,8 +24,8 @@
 #include <fmt/format.h>
 #include <opencv2/core.hpp>
 
+#include "aravis_test_network.hpp"
 #include "cell/camera/aravis_camera.hpp"
-#include "cell/camera/private_network.hpp"
 #include "cell/camera/reconnecting_camera.hpp"
 
 using namespace cell::camera;
@@ -41,14 +41,6 @@ constexpr const char* kFakeCameraProgram = "arv-fake-gv-camera-0.8";
 constexpr const char* kSerial = "CELLT1";
 constexpr const char* kDeviceId = "Aravis-Fake-CELLT1";  // "<vendor>-<model>-<serial>"
 
-#define SKIP_WITHOUT_PRIVATE_NETWORK()                                                   \
-  do {                                                                                   \
-    const std::string why_not = enter_private_network();                                 \
-    if (!why_not.empty()) {                                                              \
-      MESSAGE("SKIPPED: cannot run Aravis in a private network namespace: " << why_not); \
-      return;                                                                            \
-    }                                                                                    \
-  } while (false)
 
 std::string find_in_path(const std::string& program) {
   const char* path = std::getenv("PATH");

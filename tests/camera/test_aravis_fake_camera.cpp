@@ -14,11 +14,11 @@
 
 #include <opencv2/core.hpp>
 
+#include "aravis_test_network.hpp"
 #include "cell/camera/aravis_camera.hpp"
 #include "cell/camera/camera_list.hpp"
 #include "cell/camera/gv_fake_camera.hpp"
 #include "cell/camera/pixel_format.hpp"
-#include "cell/camera/private_network.hpp"
 #include "pixel_packing.hpp"
 
 using namespace cell::camera;
@@ -28,14 +28,6 @@ using plc_io::ns_from_ms;
 
 namespace {
 
-#define SKIP_WITHOUT_PRIVATE_NETWORK()                                                   \
-  do {                                                                                   \
-    const std::string why_not = enter_private_network();                                 \
-    if (!why_not.empty()) {                                                              \
-      MESSAGE("SKIPPED: cannot run Aravis in a private network namespace: " << why_not); \
-      return;                                                                            \
-    }                                                                                    \
-  } while (false)
 
 constexpr int kWidth = 320;
 constexpr int kHeight = 240;
