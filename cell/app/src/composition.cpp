@@ -259,19 +259,14 @@ struct BatchOutcome {
 
 std::unique_ptr<camera::Camera> make_camera_of(const LineConfig& c, Batch& b, plc_io::Clock& clock, const RunHooks& hooks,
                                                bool wall) {
-  if (c.camera == CameraKind::sim)
+  if (c.simulated())
     return std::make_unique<sim::SimCamera>(*b.sim_line, clock, hooks.faults, sim::SimCameraTiming{.render_ahead = wall});
   camera::CameraConfig cc = c.camera_config;
-  cc.video.frame_rate_hz = c.frame_rate_hz;
-  cc.video.frame_timeout = plc_io::ns_from_ms(c.frame_timeout_ms);
-  cc.aravis.frame_timeout = plc_io::ns_from_ms(c.frame_timeout_ms);
+  const plc_io::TimeNs timeout = plc_io::ns_from_ms(c.frame_timeout_ms);
+  cc.aravis.frame_timeout = cc.v4l2.frame_timeout = timeout;
   cc.aravis.width = c.width_px;
   cc.aravis.height = c.height_px;
-  if (c.frame_rate_hz > 0) cc.aravis.frame_rate_hz = c.frame_rate_hz;
-  if (c.camera == CameraKind::v4l2) {
-    cc.video.width = c.width_px;
-    cc.video.height = c.height_px;
-  }
+  if (c.frame_rate_hz > 0) cc.aravis.frame_rate_hz = cc.v4l2.frame_rate_hz = cc.file.frame_rate_hz = c.frame_rate_hz;
   try {
     return camera::make_camera(cc, clock);
   } catch (const std::invalid_argument& e) {
@@ -381,7 +376,7 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
 
 std::vector<Batch> batches_of(const LineConfig& c, const RunHooks& hooks) {
   std::vector<Batch> batches;
-  if (c.camera == CameraKind::sim) {
+  if (c.simulated()) {
     for (std::size_t i = 0; i < c.sim.products.size(); ++i) {
       Batch b;
       const sim::Product product = product_named(c.sim.products[i]);
@@ -411,7 +406,7 @@ bool may_run_on_cpu(int cpu) {
 }
 
 double min_whole_view_frame_rate_hz(const LineConfig& c) {
-  if (c.camera != CameraKind::sim) return 0.0;
+  if (!c.simulated()) return 0.0;
   double needed = 0.0;
   const cv::Size image(c.width_px, c.height_px);
   const calibration::BeltFrame frame = belt_frame_of(c, image);
@@ -429,7 +424,7 @@ LineConfig resolved(const LineConfig& c) {
   if (!r.axis_x_px) r.axis_x_px = frame.axis_x_px;
   if (!r.axis_y_px) r.axis_y_px = frame.axis_y_px;
   double along = 0.0;
-  if (c.camera == CameraKind::sim) {
+  if (c.simulated()) {
     for (const std::string& p : c.sim.products) along = std::max(along, sim::nominal_size(product_named(p)).along_mm);
     if (r.frame_rate_hz <= 0) {
       for (const std::string& p : c.sim.products) {
@@ -450,7 +445,7 @@ RunResult run_line(const LineConfig& c, const RunHooks& hooks) {
   // Refused before the line, the PLC link or the control channel start.
   if (c.cpu >= 0 && !may_run_on_cpu(c.cpu))
     throw std::runtime_error("--cpu (loop.cpu) " + std::to_string(c.cpu) + ": not one of the CPUs this process may run on");
-  if (!hooks.write_truth.empty() && (c.camera != CameraKind::sim || c.sim.products.size() != 1))
+  if (!hooks.write_truth.empty() && (!c.simulated() || c.sim.products.size() != 1))
     throw std::runtime_error("--write-truth: one product of the simulated line at a time (each product's belt starts at 0)");
   const auto started = std::chrono::steady_clock::now();
   std::vector<Batch> batches = batches_of(c, hooks);

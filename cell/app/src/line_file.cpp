@@ -178,7 +178,7 @@ struct Section {
 const std::vector<Section>& sections() {
   static const std::vector<Section> s{
       {"line", {}, "The cell."},
-      {"camera", {"sim", "file", "aravis", "v4l2"}, "Where frames come from."},
+      {"camera", {"sim", "file", "aravis", "v4l2"}, "Where frames come from (`cell cameras` lists the live ones)."},
       {"calibration", {}, "How image pixels map to belt millimetres."},
       {"recipes", {}, "The product recipes."},
       {"zone", {}, "Where on the belt parts are inspected."},
@@ -207,24 +207,31 @@ std::vector<Key> declare_keys() {
   // line
   k.push_back(text("line", "name", all, 64, "The cell's name, in logs and records.", [](auto& c) -> auto& { return c.name; }));
   // camera
-  k.push_back(integral("camera", "width_px", {"sim", "aravis", "v4l2"}, "px", 64, 8192,
-                       "Image width (sim: rendered; aravis: region of interest; v4l2: requested).",
+  k.push_back(integral("camera", "width_px", {"sim", "aravis"}, "px", 64, 8192,
+                       "Image width (sim: rendered; aravis: the region of interest).",
                        [](auto& c) -> auto& { return c.width_px; }));
-  k.push_back(integral("camera", "height_px", {"sim", "aravis", "v4l2"}, "px", 64, 8192, "Image height.",
+  k.push_back(integral("camera", "height_px", {"sim", "aravis"}, "px", 64, 8192, "Image height.",
                        [](auto& c) -> auto& { return c.height_px; }));
   k.push_back(number("camera", "frame_rate_hz", all, "Hz", 0, 1000,
                      "Frames per second. 0: sim, the lowest that gives every part four whole views (at least "
-                     "10 Hz); file, the footage's own times (sidecar), else as fast as it is read; aravis, 30.",
+                     "10 Hz); file, the sidecar's times, else the video's own rate; aravis, 30; v4l2, the device's.",
                      [](auto& c) -> auto& { return c.frame_rate_hz; }));
-  k.push_back(number("camera", "timeout_ms", all, "ms", 1, 60000,
+  k.push_back(number("camera", "timeout_ms", {"sim", "aravis", "v4l2"}, "ms", 1, 60000,
                      "No frame for this long is a camera fault (the frame watchdog).",
                      [](auto& c) -> auto& { return c.frame_timeout_ms; }));
   k.push_back(path("camera", "path", {"file"},
-                   "Footage: a video file (FFV1 in AVI/MKV), an image pattern (frames/%06d.png) or a folder "
-                   "written by --record.",
-                   [](auto& c) -> auto& { return c.camera_config.video.source; }));
-  k.push_back(text("camera", "id", {"aravis"}, 128, "The camera's Aravis id (`cell cameras`); empty: the first found.",
-                   [](auto& c) -> auto& { return c.camera_config.aravis.device_id; }, "the first found"));
+                   "Footage: a video file (FFV1 in MKV/AVI), an image pattern (frames/%06d.png), a folder of "
+                   "images, or a folder written by `cell run --record`.",
+                   [](auto& c) -> auto& { return c.camera_config.file.path; }));
+  k.push_back(path("camera", "sidecar", {"file"},
+                   "The footage's JSON-lines sidecar (frame index, exposure time, belt travel: docs/line.md).",
+                   [](auto& c) -> auto& { return c.camera_config.file.sidecar; },
+                   "a recording's frames.jsonl, or X.jsonl beside a video X.mkv, when it exists"));
+  k.push_back(text("camera", "id", {"aravis"}, 128, "The camera's Aravis id, as `cell cameras` lists it.",
+                   [](auto& c) -> auto& { return c.camera_config.aravis.device_id; }, "the first camera found"));
+  k.push_back(text("camera", "pixel_format", {"aravis"}, 32,
+                   "Mono8; Mono10/12/14/16, packed or not; Bayer RG/GR/GB/BG 8/10/12: converted to 8-bit gray.",
+                   [](auto& c) -> auto& { return c.camera_config.aravis.pixel_format; }));
   k.push_back(integral("camera", "offset_x_px", {"aravis"}, "px", 0, 8192, "Region of interest on the sensor, left.",
                        [](auto& c) -> auto& { return c.camera_config.aravis.offset_x; }));
   k.push_back(integral("camera", "offset_y_px", {"aravis"}, "px", 0, 8192, "Region of interest on the sensor, top.",
@@ -233,10 +240,32 @@ std::vector<Key> declare_keys() {
                      [](auto& c) -> auto& { return c.camera_config.aravis.exposure_time_us; }));
   k.push_back(number("camera", "gain_db", {"aravis"}, "dB", 0, 48, "Analog gain.",
                      [](auto& c) -> auto& { return c.camera_config.aravis.gain_db; }));
+  k.push_back(choice("camera", "trigger", {"aravis"}, {"free_running", "software", "hardware"},
+                     "free_running at frame_rate_hz, one frame per software trigger, or per edge on trigger_source.",
+                     [](auto& c) -> auto& { return c.camera_config.aravis.trigger; }));
+  k.push_back(text("camera", "trigger_source", {"aravis"}, 32, "The hardware trigger's input (GenICam TriggerSource).",
+                   [](auto& c) -> auto& { return c.camera_config.aravis.trigger_source; }));
   k.push_back(integral("camera", "buffers", {"aravis"}, "", 2, 256, "Stream buffers: frames Aravis holds while the loop is late.",
                        [](auto& c) -> auto& { return c.camera_config.aravis.buffer_count; }));
+  k.push_back(choice("camera", "timestamps", {"aravis"}, {"receive", "device"},
+                     "A frame's time: when its first packet arrived, or the camera's own clock mapped onto the host's.",
+                     [](auto& c) -> auto& { return c.camera_config.aravis.timestamp_source; }));
+  k.push_back(millis("camera", "receive_latency_ms", {"aravis"}, 0, 1000,
+                     "Exposure end to the frame's first packet (readout and transfer), measured once.",
+                     [](auto& c) -> auto& { return c.camera_config.aravis.receive_latency; }));
+  k.push_back(integral("camera", "socket_buffer_bytes", {"aravis"}, "bytes", 0, 1 << 30,
+                       "The GigE stream socket's receive buffer; 0: Aravis's own (capped by net.core.rmem_max).",
+                       [](auto& c) -> auto& { return c.camera_config.aravis.socket_buffer_bytes; }));
+  k.push_back(integral("camera", "packet_size_bytes", {"aravis"}, "bytes", 0, 65536,
+                       "GVSP packet size; 0: what Aravis negotiates (keep it within the path's MTU).",
+                       [](auto& c) -> auto& { return c.camera_config.aravis.packet_size_bytes; }));
+  k.push_back(boolean("camera", "packet_resend", {"aravis"}, "Ask the camera to resend missing packets.",
+                      [](auto& c) -> auto& { return c.camera_config.aravis.packet_resend; }));
   k.push_back(text("camera", "device", {"v4l2"}, 256, "The V4L2 device: /dev/videoN or its index N.",
-                   [](auto& c) -> auto& { return c.camera_config.video.source; }));
+                   [](auto& c) -> auto& { return c.camera_config.v4l2.device; }));
+  k.push_back(boolean("camera", "reconnect", {"aravis", "v4l2"},
+                      "Reopen a camera that stopped, with backoff, while the cell stays in its safe state.",
+                      [](auto& c) -> auto& { return c.camera_config.reconnect; }));
   // calibration
   k.push_back(path("calibration", "file", all,
                    "A calibration file written by `cell calibrate` (docs/calibration.md): belt frame, lens, arm.",
@@ -497,7 +526,7 @@ class Loader {
     if (kind->kind != Kind::scalar || it == s.kinds.end()) return error(kind->key, kind->line, expected, safe_input::describe(*kind));
     kinds_[s.name] = kind->text;
     const auto index = static_cast<int>(it - s.kinds.begin());
-    if (s.name == "camera") out.camera = static_cast<CameraKind>(index);
+    if (s.name == "camera") out.camera_config.kind = *camera::camera_kind_from(kind->text);
     if (s.name == "reject_output") out.field_io.reject = static_cast<RejectOutputKind>(index);
     if (s.name == "confirm_input") out.field_io.confirm = static_cast<ConfirmInputKind>(index);
     if (s.name == "encoder") out.field_io.encoder = static_cast<EncoderKind>(index);
@@ -560,7 +589,7 @@ std::optional<InputError> check_devices(const std::filesystem::path& file, const
 
 // What no single key can say: keys that only make sense together.
 std::optional<InputError> check_whole(const std::filesystem::path& file, const safe_input::Document& doc, LineConfig& c) {
-  const bool sim_camera = c.camera == CameraKind::sim;
+  const bool sim_camera = c.simulated();
   if (!sim_camera) {
     for (const Entry& e : doc.entries)
       if (e.key.rfind("sim.", 0) == 0 || e.key == "sim")
@@ -574,9 +603,9 @@ std::optional<InputError> check_whole(const std::filesystem::path& file, const s
   for (const std::string& p : c.sim.products)
     if (p != "can" && p != "gear") return at_key(file, &doc, "sim.products", "a list of can, gear", p);
   if (c.sim.products.empty()) return at_key(file, &doc, "sim.products", "at least one of can, gear", "an empty list");
-  if (c.camera == CameraKind::file && c.camera_config.video.source.empty())
+  if (c.camera_config.kind == camera::CameraKind::file && c.camera_config.file.path.empty())
     return at_key(file, &doc, "camera.path", "the footage's path", "nothing");
-  if (c.camera == CameraKind::v4l2 && c.camera_config.video.source.empty())
+  if (c.camera_config.kind == camera::CameraKind::v4l2 && c.camera_config.v4l2.device.empty())
     return at_key(file, &doc, "camera.device", "a V4L2 device (/dev/videoN or N)", "nothing");
   if (c.plc_writes == "allow_list" && c.plc_server.write_allow_list.empty())
     return at_key(file, &doc, "plc.allow", "at least one address (writes: allow_list)", "nothing");
@@ -603,9 +632,12 @@ void resolve_paths(const std::filesystem::path& file, const safe_input::Document
   fix("recipes.library", c.recipe_library);
   fix("control.socket", c.control_socket);
   fix("records.db", c.records_db);
-  std::filesystem::path footage = c.camera_config.video.source;
-  fix("camera.path", footage);
-  c.camera_config.video.source = footage.string();
+  for (const auto& [key, value] : {std::pair{"camera.path", &c.camera_config.file.path},
+                                   std::pair{"camera.sidecar", &c.camera_config.file.sidecar}}) {
+    std::filesystem::path p = *value;
+    fix(key, p);
+    *value = p.string();
+  }
 }
 
 }  // namespace
@@ -624,7 +656,6 @@ safe_input::Expected<LineConfig, InputError> load_line_file(const std::filesyste
     if (!cal) return cal.error();
     c.calibration = cal.value();
   }
-  c.camera_config.kind = c.camera == CameraKind::aravis ? "aravis" : c.camera == CameraKind::sim ? "sim" : "video";
   return c;
 }
 
@@ -640,14 +671,14 @@ safe_input::Expected<FieldIoConfig, InputError> load_field_io(const std::filesys
 
 std::string to_yaml(const LineConfig& c) {
   std::map<std::string, std::string> kind_of{
-      {"camera", sections()[1].kinds[static_cast<std::size_t>(c.camera)]},
+      {"camera", camera::to_string(c.camera_config.kind)},
       {"reject_output", sections()[6].kinds[static_cast<std::size_t>(c.field_io.reject)]},
       {"confirm_input", sections()[7].kinds[static_cast<std::size_t>(c.field_io.confirm)]},
       {"encoder", sections()[8].kinds[static_cast<std::size_t>(c.field_io.encoder)]},
   };
   std::string out;
   for (const Section& s : sections()) {
-    if (s.name == "sim" && c.camera != CameraKind::sim) continue;
+    if (s.name == "sim" && !c.simulated()) continue;
     out += s.name + ":\n";
     if (!s.kinds.empty()) out += "  kind: " + kind_of[s.name] + "\n";
     for (const Key& k : keys()) {

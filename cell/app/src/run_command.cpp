@@ -38,22 +38,18 @@ struct Overrides {
 };
 
 void refuse_unless_sim(const LineConfig& c, bool given, const char* option) {
-  if (given && c.camera != CameraKind::sim)
+  if (given && !c.simulated())
     throw std::runtime_error(fmt::format("{}: applies to the simulated line, and the camera is not the simulator's", option));
 }
 
-// `--camera KIND:ARG`: file:PATH, aravis[:ID], v4l2:DEVICE, sim.
+// `--camera KIND:ARG` (sim, file:PATH, aravis[:ID], v4l2:DEVICE) over the line file's camera.
 void apply_camera(LineConfig& c, const std::string& spec) {
-  const auto colon = spec.find(':');
-  const std::string kind = spec.substr(0, colon), arg = colon == std::string::npos ? "" : spec.substr(colon + 1);
-  if (kind == "sim") c.camera = CameraKind::sim;
-  else if (kind == "file") c.camera = CameraKind::file, c.camera_config.video.source = arg;
-  else if (kind == "aravis") c.camera = CameraKind::aravis, c.camera_config.aravis.device_id = arg;
-  else if (kind == "v4l2") c.camera = CameraKind::v4l2, c.camera_config.video.source = arg;
-  else throw std::runtime_error("--camera " + spec + ": expected sim, file:PATH, aravis[:ID] or v4l2:DEVICE");
-  if ((kind == "file" || kind == "v4l2") && arg.empty()) throw std::runtime_error("--camera " + spec + ": the " + kind + " needs its path");
-  c.camera_config.kind = kind == "aravis" ? "aravis" : kind == "sim" ? "sim" : "video";
-  if (c.camera == CameraKind::sim) return;
+  try {
+    c.camera_config = camera::parse_camera_shorthand(spec, c.camera_config);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(e.what());
+  }
+  if (c.simulated()) return;
   // Another camera has no simulated arm, sensor or belt: the twins give way to what footage has.
   using R = RejectOutputKind;
   if (c.field_io.reject == R::sim) c.field_io.reject = R::none;
@@ -71,7 +67,7 @@ LineConfig configuration(const Overrides& o) {
     c = loaded.value();
   }
   if (o.camera) apply_camera(c, *o.camera);
-  const bool sim = c.camera == CameraKind::sim;
+  const bool sim = c.simulated();
   refuse_unless_sim(c, o.product.has_value(), "--product");
   refuse_unless_sim(c, o.parts.has_value(), "--parts");
   refuse_unless_sim(c, o.defect_rate.has_value(), "--defect-rate");
@@ -160,7 +156,7 @@ int run_and_report(const Overrides& o, const LineConfig& c) {
   } else {
     std::cout << line::format_tables(r.tables);
     std::cout << fmt::format("elapsed {:.1f} s ({} time){}{}\n", r.elapsed_s, virtual_time ? "virtual" : "real",
-                             c.camera == CameraKind::sim ? fmt::format(", seed {}", c.sim.seed) : "",
+                             c.simulated() ? fmt::format(", seed {}", c.sim.seed) : "",
                              r.stopped ? ", stopped by a signal" : "");
   }
   return total.all_right() ? 0 : 3;

@@ -4,7 +4,7 @@ namespace cell::app {
 
 LineConfig to_line_config(const SimRunOptions& o) {
   LineConfig c;
-  c.camera = CameraKind::sim;
+  c.camera_config.kind = camera::CameraKind::sim;
   c.sim.products = o.product == "both" ? std::vector<std::string>{"can", "gear"} : std::vector<std::string>{o.product};
   c.sim.parts = o.parts;
   c.sim.speed_mm_s = o.speed_mm_s;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 
 #include "frame_pump.hpp"
 
@@ -9,6 +10,14 @@ namespace cell::sim {
 
 using plc_io::IoCode;
 using plc_io::IoStatus;
+
+namespace {
+
+bool in_window(std::uint64_t seq, std::uint64_t from, std::uint64_t count) {
+  return from != 0 && seq >= from && seq < from + count;
+}
+
+}  // namespace
 
 SimCamera::SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults, SimCameraTiming timing)
     : line_(line), clock_(clock), faults_(faults), timing_(timing) {}
@@ -31,52 +40,86 @@ void SimCamera::close() {
 
 std::uint64_t SimCamera::frames_dropped() const { return pump_ ? pump_->dropped() : 0; }
 
-bool SimCamera::silent(std::uint64_t seq) const {
-  return faults_.camera_silent_from_frame != 0 && seq >= faults_.camera_silent_from_frame &&
-         seq < faults_.camera_silent_from_frame + faults_.camera_silent_frames;
-}
-
-IoStatus SimCamera::grab_ahead(camera::Frame& out, plc_io::TimeNs timeout) {
-  pump_->start();
-  auto f = pump_->next(clock_.now() + timeout);
-  if (!f) {
-    if (pump_->at_end()) return IoStatus::fail(IoCode::end_of_stream, "sim-camera: run complete");
-    return IoStatus::fail(IoCode::timeout, "sim-camera: no frame within the timeout (renderer behind)");
-  }
-  const plc_io::TimeNs delivered = f->exposure + timing_.readout_ns;
-  if (silent(f->sequence)) {
-    clock_.sleep_until(std::min(clock_.now() + timeout, delivered));
-    return IoStatus::fail(IoCode::timeout, "sim-camera: no frame within the timeout (injected)");
-  }
-  clock_.sleep_until(delivered);
-  out.image = std::move(f->image);
-  out.exposure = f->exposure;
-  out.sequence = f->sequence;
-  next_sequence_ = f->sequence + 1;
-  return IoStatus::success();
-}
-
 camera::CameraInfo SimCamera::info() const {
   return {line_.config().width_px, line_.config().height_px, line_.frame_rate_hz()};
+}
+
+plc_io::TimeNs SimCamera::exposure_of(std::uint64_t sequence) const {
+  return static_cast<plc_io::TimeNs>(
+      std::llround(static_cast<double>(sequence) * 1e9 / line_.frame_rate_hz()));
+}
+
+camera::CameraStats SimCamera::stats() const {
+  camera::CameraStats s = stats_;
+  s.connected = open_;
+  return s;
+}
+
+// On the wall clock the frames come made from the pump; the injected faults act on them as they
+// would on frames rendered at their exposure.
+IoStatus SimCamera::grab_ahead(camera::Frame& out, plc_io::TimeNs timeout) {
+  pump_->start();
+  for (;;) {
+    auto f = pump_->next(clock_.now() + timeout);
+    if (!f) {
+      if (pump_->at_end()) return IoStatus::fail(IoCode::end_of_stream, "sim-camera: run complete");
+      ++stats_.grab_timeouts;
+      return IoStatus::fail(IoCode::timeout, "sim-camera: no frame within the timeout (renderer behind)");
+    }
+    stats_.frames_missed += f->sequence - next_sequence_;  // the renderer could not make them in time
+    next_sequence_ = f->sequence + 1;
+    if (in_window(f->sequence, faults_.camera_drop_from_frame, faults_.camera_dropped_frames)) {
+      ++stats_.frames_missed;
+      continue;
+    }
+    const plc_io::TimeNs delivered = f->exposure + timing_.readout_ns;
+    if (in_window(f->sequence, faults_.camera_silent_from_frame, faults_.camera_silent_frames)) {
+      ++stats_.grab_timeouts;
+      clock_.sleep_until(std::min(clock_.now() + timeout, delivered));
+      return IoStatus::fail(IoCode::timeout, "sim-camera: no frame within the timeout (injected)");
+    }
+    clock_.sleep_until(delivered);
+    if (in_window(f->sequence, faults_.camera_corrupt_from_frame, faults_.camera_corrupt_frames)) {
+      ++stats_.frames_corrupt;
+      return IoStatus::fail(camera::kCorruptFrame,
+                            "sim-camera: frame " + std::to_string(f->sequence) + " incomplete (injected): dropped");
+    }
+    out.image = std::move(f->image);
+    out.exposure = f->exposure;
+    out.sequence = f->sequence;
+    ++stats_.frames_delivered;
+    return IoStatus::success();
+  }
 }
 
 IoStatus SimCamera::grab(camera::Frame& out, plc_io::TimeNs timeout) {
   if (!open_) return IoStatus::fail(IoCode::not_open, "sim-camera: grab() before open()");
   if (pump_) return grab_ahead(out, timeout);
-  const std::uint64_t seq = next_sequence_;
-  const auto exposure =
-      static_cast<plc_io::TimeNs>(std::llround(static_cast<double>(seq) * 1e9 / line_.frame_rate_hz()));
-  if (exposure > line_.end_time()) return IoStatus::fail(IoCode::end_of_stream, "sim-camera: run complete");
-  if (silent(seq)) {
+  // Dropped frames are skipped as if they had never been sent: only the gap shows.
+  while (in_window(next_sequence_, faults_.camera_drop_from_frame, faults_.camera_dropped_frames)) {
     ++next_sequence_;
+    ++stats_.frames_missed;
+  }
+  const std::uint64_t seq = next_sequence_;
+  const plc_io::TimeNs exposure = exposure_of(seq);
+  if (exposure > line_.end_time()) return IoStatus::fail(IoCode::end_of_stream, "sim-camera: run complete");
+  if (in_window(seq, faults_.camera_silent_from_frame, faults_.camera_silent_frames)) {
+    ++next_sequence_;
+    ++stats_.grab_timeouts;
     clock_.sleep_until(clock_.now() + timeout);
     return IoStatus::fail(IoCode::timeout, "sim-camera: no frame within the timeout (injected)");
   }
+  ++next_sequence_;
   clock_.sleep_until(exposure);
+  if (in_window(seq, faults_.camera_corrupt_from_frame, faults_.camera_corrupt_frames)) {
+    ++stats_.frames_corrupt;
+    return IoStatus::fail(camera::kCorruptFrame,
+                          "sim-camera: frame " + std::to_string(seq) + " incomplete (injected): dropped");
+  }
   line_.render(exposure, out.image);
   out.exposure = exposure;
   out.sequence = seq;
-  ++next_sequence_;
+  ++stats_.frames_delivered;
   return IoStatus::success();
 }
 

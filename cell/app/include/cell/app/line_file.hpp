@@ -21,7 +21,6 @@
 
 namespace cell::app {
 
-enum class CameraKind { sim, file, aravis, v4l2 };
 enum class ClockKind { automatic, virtual_time, wall };
 
 // What the simulated line carries (camera kind sim only): products in turn, each with its recipe.
@@ -43,11 +42,10 @@ struct LineConfig {
   std::filesystem::path file;      // where it was read from ("" when built in code)
   std::string name = "cell";
 
-  CameraKind camera = CameraKind::sim;
-  camera::CameraConfig camera_config;  // the backend's own settings (aravis, video)
-  int width_px = 640;
+  camera::CameraConfig camera_config;  // its kind, and each kind's own settings
+  int width_px = 640;              // sim: rendered; aravis: the region of interest
   int height_px = 480;
-  double frame_rate_hz = 0.0;      // 0: sim: auto; file: the footage's own times
+  double frame_rate_hz = 0.0;      // 0: sim: auto; file: the footage's own; aravis: 30; v4l2: the device's
   double frame_timeout_ms = 500.0;
 
   // The belt frame the cell works in: a calibration file, else the ideal frame at px_per_mm.
@@ -81,10 +79,11 @@ struct LineConfig {
 
   SimScenario sim;
 
-  bool wall_clock() const {
-    if (clock == ClockKind::automatic) return camera == CameraKind::aravis || camera == CameraKind::v4l2;
-    return clock == ClockKind::wall;
+  bool simulated() const { return camera_config.kind == camera::CameraKind::sim; }
+  bool live_camera() const {
+    return camera_config.kind == camera::CameraKind::aravis || camera_config.kind == camera::CameraKind::v4l2;
   }
+  bool wall_clock() const { return clock == ClockKind::automatic ? live_camera() : clock == ClockKind::wall; }
 };
 
 // Reads and validates a line file; relative paths in it are taken from the file's folder.
