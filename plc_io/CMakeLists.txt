@@ -6,7 +6,9 @@ add_library(plc_io
   src/register_words.cpp
   src/modbus_frame.cpp
   src/plc_map.cpp
+  src/modbus_session.cpp
   src/modbus_server.cpp
+  src/log.cpp
   src/modbus_link.cpp
   src/modbus_coil_reject_output.cpp
   src/actuator.cpp

@@ -7,7 +7,7 @@ packages=(
   libopencv-dev libaravis-dev libusb-1.0-0-dev aravis-tools libmodbus-dev libgpiod-dev gpiod
   libyaml-cpp-dev libyaml-dev libspdlog-dev libfmt-dev doctest-dev libcli11-dev nlohmann-json3-dev
   libsqlite3-dev sqlite3
-  python3-pymodbus python3-opencv mbpoll
+  python3-pymodbus python3-serial-asyncio python3-opencv mbpoll
   clang libclang-rt-14-dev iproute2 util-linux
 )
 
@@ -24,4 +24,11 @@ if ((${#missing[@]})); then
   echo "setup: installing ${missing[*]}" >&2
   apt-get update -qq
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}" >&2
+fi
+
+# The tests' independent Modbus peer: pymodbus.client imports serial_asyncio, which
+# python3-pymodbus only recommends (and --no-install-recommends leaves out).
+if ! /usr/bin/python3 -c 'import pymodbus.client' 2>/dev/null; then
+  echo "setup: /usr/bin/python3 cannot import pymodbus.client; the Modbus tests need it" >&2
+  exit 1
 fi

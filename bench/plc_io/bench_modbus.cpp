@@ -251,6 +251,7 @@ int main(int argc, char** argv) {
   SteadyClock clock;
   ModbusServerConfig cfg;
   cfg.port = 0;
+  cfg.max_connections_per_address = 16;  // the 16 pollers all come from 127.0.0.1
   if (const char* p = std::getenv("BENCH_SERVER_PRIORITY")) cfg.thread_priority = std::atoi(p);
   ModbusServer server(cfg, clock);
   if (const auto st = server.start(); !st.ok()) {

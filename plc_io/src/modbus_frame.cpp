@@ -82,7 +82,7 @@ FrameResult check_frame(std::span<const std::uint8_t> buffer, const RequestPolic
   FrameResult res;
   if (buffer.size() < 6) return res;
   const std::uint16_t length = be16(buffer, 4);
-  if (length < min_mbap_length || length > max_mbap_length) {
+  if (length < min_mbap_length || length > max_framed_mbap_length) {
     res.status = FrameStatus::close;
     res.why = "MBAP length out of range";
     return res;
@@ -102,6 +102,8 @@ FrameResult check_frame(std::span<const std::uint8_t> buffer, const RequestPolic
   if (unit != policy.unit_id && unit != unit_id_any && unit != unit_id_zero)
     return fail(res, function, Exception::gateway_target_failed, "unit id is not ours");
   if (!is_served(function)) return fail(res, function, Exception::illegal_function, "function not served");
+  if (length > max_mbap_length)  // complete, but over the spec's ADU limit (APP 4.1)
+    return fail(res, function, Exception::illegal_data_value, "request longer than the spec allows");
   res.request.function = static_cast<Function>(function);
   if (is_write(res.request.function) && !policy.writes_allowed)
     return fail(res, function, Exception::illegal_function, "writes not allowed for this client");

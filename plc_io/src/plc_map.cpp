@@ -1,5 +1,6 @@
 #include "plc_io/plc_map.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace plc_io {
@@ -19,7 +20,44 @@ std::uint32_t belt_0p1mm(double mm) {
   return static_cast<std::uint32_t>(wrapped < 0 ? wrapped + 4294967296.0 : wrapped);
 }
 
+std::size_t index_of(FaultCode code) { return static_cast<std::size_t>(code) - 1; }
+
+bool valid_code(FaultCode code) {
+  return code != FaultCode::none && static_cast<std::size_t>(code) <= fault_code_count;
+}
+
 }  // namespace
+
+void FaultTable::set(FaultCode code, bool is_active, std::uint32_t occurrences) {
+  if (!valid_code(code)) return;
+  active[index_of(code)] = is_active;
+  count[index_of(code)] = occurrences;
+}
+
+void FaultTable::set_active(FaultCode code, bool is_active) {
+  if (valid_code(code)) active[index_of(code)] = is_active;
+}
+
+bool FaultTable::is_active(FaultCode code) const { return valid_code(code) && active[index_of(code)]; }
+
+std::uint32_t FaultTable::occurrences(FaultCode code) const {
+  return valid_code(code) ? count[index_of(code)] : 0;
+}
+
+bool FaultTable::any() const { return std::find(active.begin(), active.end(), true) != active.end(); }
+
+FaultCode FaultTable::first_active() const {
+  for (FaultCode c : fault_priority)
+    if (is_active(c)) return c;
+  return FaultCode::none;
+}
+
+std::uint16_t FaultTable::bits() const {
+  std::uint16_t b = 0;
+  for (std::size_t i = 0; i < fault_code_count; ++i)
+    if (active[i]) b = static_cast<std::uint16_t>(b | (1u << i));
+  return b;
+}
 
 PlcMap::PlcMap(PlcMapConfig config, TimeNs now) : config_(config), heartbeat_changed_at_(now) {
   refresh(now);
@@ -95,6 +133,7 @@ void PlcMap::on_control(std::uint16_t old_bits, std::uint16_t new_bits) {
   const auto falling = static_cast<std::uint16_t>(old_bits & ~new_bits);
   ack_ = static_cast<std::uint16_t>(ack_ & ~(falling & ~level_bits));
   ack_at_publish_ = static_cast<std::uint16_t>(ack_at_publish_ & ~falling);
+  if ((rising | falling) & bit(ControlBit::reject_inhibit)) ++inhibit_changes_;
   if (rising & bit(ControlBit::result_ack)) {
     if (fifo_size_ > 0) {
       fifo_head_ = (fifo_head_ + 1) % result_fifo_depth;
@@ -110,16 +149,49 @@ void PlcMap::on_control(std::uint16_t old_bits, std::uint16_t new_bits) {
   }
 }
 
-void PlcMap::write_holding(std::uint16_t address, std::uint16_t value, TimeNs now) {
-  const std::uint16_t old = holding_[address];
-  holding_[address] = value;
-  if (address == reg::control) on_control(old, value);
-  if (address == reg::plc_heartbeat && value != old) heartbeat_changed_at_ = now;
-  if (address == reg::plc_belt_speed_mm_s || address == reg::plc_belt_speed_mm_s + 1)
-    belt_speed_written_ = true;
+bool PlcMap::reject_inhibit_requested() const {
+  return (holding_[reg::control] & bit(ControlBit::reject_inhibit)) != 0;
+}
+
+// The belt speed is one f32 in two registers: only a function 16 that writes both at once can
+// set it (two function 06 writes would leave a torn value in between), and only a finite speed
+// in (0, max] (a NaN or negative speed would poison the travel for good).
+std::optional<modbus::Exception> PlcMap::refuse_write(const modbus::Request& request) const {
+  constexpr std::uint16_t first = reg::plc_belt_speed_mm_s, second = reg::plc_belt_speed_mm_s + 1;
+  const std::uint32_t a = request.address, end = a + request.quantity;  // [a, end)
+  const bool touches = a <= second && end > first;
+  if (!touches) return std::nullopt;
+  const bool both = a <= first && end > second;
+  if (request.function != modbus::Function::write_multiple_registers || !both)
+    return modbus::Exception::illegal_data_address;
+  const std::array<std::uint16_t, 2> w{request.values[first - a], request.values[second - a]};
+  const float v = get_f32(w, config_.word_order);
+  if (!std::isfinite(v) || !(v > 0.0f) || v > config_.max_belt_speed_mm_s)
+    return modbus::Exception::illegal_data_value;
+  return std::nullopt;
+}
+
+void PlcMap::apply_write(const modbus::Request& request, TimeNs now) {
+  const auto before = holding_;
+  for (std::uint16_t i = 0; i < request.quantity; ++i)
+    holding_[static_cast<std::size_t>(request.address + i)] = request.values[i];
+  const auto written = [&](std::uint16_t address) {
+    return address >= request.address && address < request.address + request.quantity;
+  };
+  if (written(reg::plc_heartbeat) && holding_[reg::plc_heartbeat] != before[reg::plc_heartbeat])
+    heartbeat_changed_at_ = now;
+  if (written(reg::plc_belt_speed_mm_s)) belt_speed_written_ = true;  // both, by refuse_write()
+  if (written(reg::control)) on_control(before[reg::control], holding_[reg::control]);
+}
+
+void PlcMap::track_watchdog(TimeNs now) {
+  const bool expired = watchdog_expired(now);
+  if (expired && !watchdog_was_expired_) ++watchdog_expiries_;
+  watchdog_was_expired_ = expired;
 }
 
 void PlcMap::refresh(TimeNs now) {
+  track_watchdog(now);
   const auto order = config_.word_order;
   auto& m = image_;
   m.fill(0);
@@ -128,6 +200,9 @@ void PlcMap::refresh(TimeNs now) {
   put_u32(pair_at(m, reg::test_u32), reg::test_u32_value, order);
   put_f32(pair_at(m, reg::test_f32), reg::test_f32_value, order);
   const auto& s = snapshot_;
+  FaultTable faults = s.faults;
+  faults.set(FaultCode::plc_watchdog, watchdog_was_expired_ || s.faults.is_active(FaultCode::plc_watchdog),
+             watchdog_expiries_ + s.faults.occurrences(FaultCode::plc_watchdog));
   const InspectionResult& shown = fifo_size_ > 0 ? fifo_[fifo_head_] : last_result_;
   std::uint16_t st = 0;
   auto set = [&st](StatusBit b, bool on) { if (on) st = static_cast<std::uint16_t>(st | bit(b)); };
@@ -136,16 +211,18 @@ void PlcMap::refresh(TimeNs now) {
   set(StatusBit::busy, s.busy || recipe_in_progress_ || recipe_pending_.has_value());
   set(StatusBit::result_valid, fifo_size_ > 0);
   set(StatusBit::last_part_passed, fifo_size_ > 0 && shown.verdict == Verdict::accept);
-  set(StatusBit::fault, s.fault);
+  set(StatusBit::fault, faults.any());
   set(StatusBit::recipe_change_done, recipe_done_);
   set(StatusBit::recipe_change_failed, recipe_failed_);
   set(StatusBit::reject_armed, s.reject_armed);
-  set(StatusBit::reject_confirm_fault, s.reject_confirm_fault);
+  set(StatusBit::reject_confirm_fault, faults.is_active(FaultCode::reject_confirm));
   set(StatusBit::results_overrun, overrun_);
-  set(StatusBit::plc_watchdog_expired, watchdog_expired(now));
+  set(StatusBit::plc_watchdog_expired, watchdog_was_expired_);
+  set(StatusBit::reject_inhibited, (levels_taken_ & bit(ControlBit::reject_inhibit)) != 0);
+  set(StatusBit::safe_state, s.safe_state);
   m[reg::status] = st;
   m[reg::ack] = ack_;
-  m[reg::fault_code] = s.fault_code;
+  m[reg::fault_code] = static_cast<std::uint16_t>(faults.first_active());
   m[reg::active_recipe] = s.active_recipe;
   m[reg::heartbeat] = heartbeat_;
   m[reg::results_pending] = static_cast<std::uint16_t>(fifo_size_);
@@ -170,6 +247,12 @@ void PlcMap::refresh(TimeNs now) {
       {reg::count_results_overrun, overrun_count_}};
   for (const auto& [address, value] : counts) put_u32(pair_at(m, address), value, order);
   put_f32(pair_at(m, reg::belt_speed_mm_s), s.belt_speed_mm_s, order);
+  m[reg::fault_bits] = faults.bits();
+  m[reg::fault_code_count_reg] = static_cast<std::uint16_t>(fault_code_count);
+  for (std::size_t i = 0; i < fault_code_count; ++i)
+    put_u32(pair_at(m, static_cast<std::uint16_t>(reg::count_faults + 2 * i)), faults.count[i], order);
+  put_u32(pair_at(m, reg::count_reject_inhibit_changes), inhibit_changes_, order);
+  put_u32(pair_at(m, reg::count_writes_refused), writes_refused_, order);
 }
 
 std::size_t PlcMap::execute(const modbus::Request& request, TimeNs now,
@@ -187,8 +270,15 @@ std::size_t PlcMap::execute(const modbus::Request& request, TimeNs now,
       return modbus::read_reply(request, std::span(holding_).subspan(a, n), reply);
     case Function::write_single_register:
     case Function::write_multiple_registers:
-      for (std::uint16_t i = 0; i < n; ++i)
-        write_holding(static_cast<std::uint16_t>(a + i), request.values[i], now);
+      if (const auto refused = refuse_write(request)) {
+        ++writes_refused_;
+        refresh(now);
+        const auto e = modbus::exception_reply(request.transaction_id, request.unit_id,
+                                               static_cast<std::uint8_t>(request.function), *refused);
+        std::copy(e.begin(), e.end(), reply.begin());
+        return e.size();
+      }
+      apply_write(request, now);
       refresh(now);
       return modbus::write_reply(request, reply);
   }

@@ -11,4 +11,3 @@ cell_add_test(test_plc_io_stress SOURCES test_modbus_stress.cpp LIBS plc_io LABE
 cell_add_test(test_plc_io_field SOURCES test_field_io.cpp LIBS plc_io LABELS unit)
 cell_add_test(test_plc_io_gpio_hw SOURCES test_gpio_hardware.cpp LIBS plc_io LABELS hardware)
 set_tests_properties(test_plc_io_gpio_hw PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:")
-set_tests_properties(test_plc_io_clients PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:")

@@ -1,6 +1,6 @@
 #pragma once
 // Malformed and unexpected requests with the exact answer each must get from the cell's server
-// (map: input 0..55, holding 0..4 writable, holding 100..155 read-only; unit id 1).
+// (map: input 0..81, holding 0..4 writable, holding 100..181 read-only; unit id 1).
 // Shared by the checker's unit test and the loopback conformance test.
 #include <string>
 #include <vector>
@@ -31,7 +31,7 @@ inline std::vector<Case> conformance_cases() {
   c.push_back({"protocol id 0x0100 with a long body: dropped silently", adu(3, 0x0100, 12, u, {16, 0, 0, 0, 2, 4, 0, 1, 0, 2, 0}), Answer::silent, {}});
   c.push_back({"MBAP length 0: framing lost, closed", adu(4, 0, 0, u, {}), Answer::close, {}});
   c.push_back({"MBAP length 1: framing lost, closed", adu(5, 0, 1, u, {}), Answer::close, {}});
-  c.push_back({"MBAP length 255: framing lost, closed", adu(6, 0, 255, u, {3}), Answer::close, {}});
+  c.push_back({"MBAP length 263 (longer than any request can be): framing lost, closed", adu(6, 0, 263, u, {3}), Answer::close, {}});
   c.push_back({"MBAP length 0xFFFF: framing lost, closed", adu(7, 0, 0xFFFF, u, {3}), Answer::close, {}});
   // PDU shorter or longer than its function needs (byte count mismatch in the MBAP length)
   ex("function 03 with no data", 10, req(10, u, {3}), 3, 3);
@@ -50,6 +50,18 @@ inline std::vector<Case> conformance_cases() {
   ex("quantity is checked before address (spec order)", 25, req(25, u, {4, 0xFF, 0xFF, 0, 0}), 4, 3);
   ex("function 16 quantity 0", 26, req(26, u, {16, 0, 0, 0, 0, 0}), 16, 3);
   ex("function 16 quantity 124", 27, req(27, u, {16, 0, 0, 0, 124, 248}), 16, 3);
+  {
+    // 124 registers with all their 248 bytes: MBAP length 255, over the spec's 254 but complete.
+    std::vector<std::uint8_t> f = adu(32, 0, 255, u, {16, 0, 0, 0, 124, 248});
+    f.resize(f.size() + 248, 0);
+    ex("function 16 quantity 124 with all its data (MBAP length 255)", 32, f, 16, 3);
+    std::vector<std::uint8_t> g = adu(33, 0, 262, u, {16, 0, 0, 0, 127, 255});
+    g.resize(g.size() + 255, 0);
+    ex("function 16 byte count 255 with all its data (MBAP length 262, the longest framed)", 33, g, 16, 3);
+    std::vector<std::uint8_t> h = adu(34, 0, 200, u, {3, 0, 0, 0, 1});
+    h.resize(6 + 200, 0);
+    ex("function 03 padded to MBAP length 200", 34, h, 3, 3);
+  }
   ex("function 16 byte count smaller than quantity x 2", 28, req(28, u, {16, 0, 0, 0, 2, 2, 0, 1}), 16, 3);
   ex("function 16 byte count larger than the data sent", 29, req(29, u, {16, 0, 0, 0, 2, 4, 0, 1}), 16, 3);
   ex("function 16 more data than the byte count", 30, req(30, u, {16, 0, 0, 0, 1, 2, 0, 1, 0, 2}), 16, 3);
@@ -65,14 +77,14 @@ inline std::vector<Case> conformance_cases() {
   ex("function 0x83 (an exception code as a request)", 201, req(201, u, {0x83, 0, 0, 0, 1}), 0x83, 1);
   ex("function 0xFF", 202, req(202, u, {0xFF}), 0xFF, 1);
   // addresses
-  ex("input register 56 is past the end", 300, req(300, u, {4, 0, 56, 0, 1}), 4, 2);
-  ex("input read 50..59 crosses the end", 301, req(301, u, {4, 0, 50, 0, 10}), 4, 2);
+  ex("input register 82 is past the end", 300, req(300, u, {4, 0, 82, 0, 1}), 4, 2);
+  ex("input read 76..85 crosses the end", 301, req(301, u, {4, 0, 76, 0, 10}), 4, 2);
   ex("input register 0xFFFF", 302, req(302, u, {4, 0xFF, 0xFF, 0, 1}), 4, 2);
   ex("input read 0xFF90 + 125 wraps past 0xFFFF", 303, req(303, u, {4, 0xFF, 0x90, 0, 125}), 4, 2);
   ex("holding register 5 is in the gap", 304, req(304, u, {3, 0, 5, 0, 1}), 3, 2);
   ex("holding read 0..5 crosses the writable block's end", 305, req(305, u, {3, 0, 0, 0, 6}), 3, 2);
   ex("holding read 99..100 starts in the gap", 306, req(306, u, {3, 0, 99, 0, 2}), 3, 2);
-  ex("holding read 150..159 crosses the mirror's end", 307, req(307, u, {3, 0, 150, 0, 10}), 3, 2);
+  ex("holding read 176..185 crosses the mirror's end", 307, req(307, u, {3, 0, 176, 0, 10}), 3, 2);
   ex("holding read 0..125 spans both blocks", 308, req(308, u, {3, 0, 0, 0, 125}), 3, 2);
   // writes to read-only areas
   ex("write single to the mirror (read-only)", 400, req(400, u, {6, 0, 100, 0, 1}), 6, 2);

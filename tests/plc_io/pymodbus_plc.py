@@ -11,7 +11,7 @@ import time
 from pymodbus.client import ModbusTcpClient
 
 UNIT = 1
-IN_COUNT = 56
+IN_COUNT = 82
 ONLINE, RESULT_ACK, RESET, CLEAR_FAULT, RECIPE, INHIBIT = (1 << i for i in range(6))
 S_READY, S_ONLINE, S_BUSY, S_VALID, S_PASSED, S_FAULT, S_DONE, S_FAILED = (1 << i for i in range(8))
 COUNTERS = ["total", "accepts", "rejects", "no_match", "low_score", "defect", "size",
@@ -72,7 +72,7 @@ class Plc:
 def main():
     plc = Plc(int(sys.argv[1]))
     regs = plc.inputs()
-    if regs[0] != 1 or regs[1] != 0x1234 or u32(regs, 2) != 0x12345678 or f32(regs, 4) != 1234.5:
+    if regs[0] != 2 or regs[1] != 0x1234 or u32(regs, 2) != 0x12345678 or f32(regs, 4) != 1234.5:
         fail("test values wrong: %s" % regs[:6])
 
     plc.set_control(ONLINE)

@@ -73,7 +73,7 @@ class SimulatedCell {
           snap_.counters = {};
           ++resets_;
         }
-        if (cmd.clear_fault) snap_.fault = false;
+        if (cmd.clear_fault) snap_.faults = {};
         if (cmd.recipe_change) {
           recipe_target = *cmd.recipe_change;
           recipe_requests_.push_back(recipe_target);

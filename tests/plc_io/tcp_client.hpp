@@ -17,13 +17,25 @@ namespace test_modbus {
 
 class TcpClient {
  public:
-  explicit TcpClient(std::uint16_t port) {
+  // `source`: the loopback address to connect from (127.0.0.0/8 are all this machine's).
+  // `connect`: false makes the socket only; connect_now() connects it later.
+  explicit TcpClient(std::uint16_t port, const char* source = nullptr, bool connect = true) : port_(port) {
     fd_ = socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    if (fd_ < 0) throw std::runtime_error("socket");
+    if (source != nullptr) {
+      sockaddr_in from{};
+      from.sin_family = AF_INET;
+      inet_pton(AF_INET, source, &from.sin_addr);
+      if (bind(fd_, reinterpret_cast<sockaddr*>(&from), sizeof from) != 0) throw std::runtime_error("bind");
+    }
+    if (connect) connect_now();
+  }
+  void connect_now() {
     sockaddr_in sa{};
     sa.sin_family = AF_INET;
-    sa.sin_port = htons(port);
+    sa.sin_port = htons(port_);
     sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    if (connect(fd_, reinterpret_cast<sockaddr*>(&sa), sizeof sa) != 0) throw std::runtime_error("connect");
+    if (::connect(fd_, reinterpret_cast<sockaddr*>(&sa), sizeof sa) != 0) throw std::runtime_error("connect");
     const int on = 1;
     setsockopt(fd_, IPPROTO_TCP, TCP_NODELAY, &on, sizeof on);
   }
@@ -80,6 +92,7 @@ class TcpClient {
   int fd() const { return fd_; }
 
  private:
+  std::uint16_t port_ = 0;
   int fd_ = -1;
   bool closed_ = false;
 };

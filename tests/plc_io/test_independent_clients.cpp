@@ -104,15 +104,22 @@ struct Mbpoll {
   }
 };
 
-bool have(const std::string& probe) { return run(probe).status == 0; }
+// scripts/setup.sh installs both peers: a missing one is a failure, never a skip.
+void require_pymodbus() {
+  const auto r = run(std::string(python) + " -c 'import pymodbus.client'");
+  REQUIRE_MESSAGE(r.status == 0, "pymodbus.client is not importable by /usr/bin/python3 (scripts/setup.sh "
+                                 "installs python3-pymodbus and python3-serial-asyncio): " << r.out);
+}
+
+void require_mbpoll() {
+  REQUIRE_MESSAGE(run("command -v mbpoll >/dev/null").status == 0,
+                  "mbpoll is not installed (scripts/setup.sh installs it)");
+}
 
 }  // namespace
 
 TEST_CASE("pymodbus polls, changes recipe and resets counters by handshake, and matches the cell's table") {
-  if (!have(std::string(python) + " -c 'import pymodbus.client'")) {
-    MESSAGE("SKIPPED: pymodbus is not importable by /usr/bin/python3");
-    return;
-  }
+  require_pymodbus();
   Line line;
   const std::string script = std::string(CELL_SOURCE_DIR) + "/tests/plc_io/pymodbus_plc.py";
   const auto r = run("timeout 60 " + std::string(python) + " " + script + " " + std::to_string(line.server->port()));
@@ -133,14 +140,11 @@ TEST_CASE("pymodbus polls, changes recipe and resets counters by handshake, and 
 }
 
 TEST_CASE("mbpoll reads the test values, runs the handshakes, and its counters match the cell's table") {
-  if (!have("command -v mbpoll >/dev/null")) {
-    MESSAGE("SKIPPED: mbpoll is not installed");
-    return;
-  }
+  require_mbpoll();
   Line line;
   const Mbpoll mb{line.server->port()};
   const auto t = mb.read("3", 0, 2);
-  CHECK(t == std::vector<long long>{1, 0x1234});
+  CHECK(t == std::vector<long long>{reg::map_version_value, 0x1234});
   CHECK(mb.read("3:int -B", 2, 1)[0] == 0x12345678);  // -B: high word first, our default
   CHECK(mb.read("3:int", 2, 1)[0] == 0x56781234);     // mbpoll's own default is low word first
   CHECK(mb.read("4", 101, 1)[0] == 0x1234);           // the holding mirror
@@ -180,10 +184,7 @@ TEST_CASE("mbpoll reads the test values, runs the handshakes, and its counters m
 }
 
 TEST_CASE("with the word order swapped in config, mbpoll's default (low word first) reads the test values") {
-  if (!have("command -v mbpoll >/dev/null")) {
-    MESSAGE("SKIPPED: mbpoll is not installed");
-    return;
-  }
+  require_mbpoll();
   SteadyClock clock;
   ModbusServerConfig c;
   c.port = 0;
@@ -194,4 +195,41 @@ TEST_CASE("with the word order swapped in config, mbpoll's default (low word fir
   CHECK(mb.read("3:int", 2, 1)[0] == 0x12345678);
   const auto r = run(mb.base() + "-t 3:float -r 4 -c 1 127.0.0.1");
   CHECK(r.out.find("1234.5") != std::string::npos);
+}
+
+TEST_CASE("pymodbus: torn and non-finite belt speeds are refused, one write of control and recipe is one change") {
+  require_pymodbus();
+  SteadyClock clock;
+  ModbusServerConfig c;
+  c.port = 0;
+  ModbusServer server(c, clock);
+  REQUIRE(server.start().ok());
+  const std::string script = std::string(CELL_SOURCE_DIR) + "/tests/plc_io/pymodbus_writes.py";
+  const auto r = run("timeout 30 " + std::string(python) + " " + script + " " + std::to_string(server.port()));
+  REQUIRE_MESSAGE(r.status == 0, r.out);
+  const auto j = nlohmann::json::parse(r.out.substr(r.out.rfind('{')));
+  CHECK(j.at("refused").get<int>() == j.at("tried_bad").get<int>());
+  const auto cmd = server.take_commands();
+  REQUIRE(cmd.recipe_change.has_value());
+  CHECK(*cmd.recipe_change == 9);
+  CHECK(cmd.belt_speed_mm_s.value() == 512.5f);
+}
+
+TEST_CASE("mbpoll: a float written as one function 16 is taken; NaN and a single register are refused") {
+  require_mbpoll();
+  SteadyClock clock;
+  ModbusServerConfig c;
+  c.port = 0;
+  ModbusServer server(c, clock);
+  REQUIRE(server.start().ok());
+  const Mbpoll mb{server.port()};
+  const auto nan = run(mb.base() + "-t 4:float -B -r 3 127.0.0.1 nan");
+  CHECK_MESSAGE(nan.status != 0, nan.out);
+  const auto half = run(mb.base() + "-t 4 -r 3 127.0.0.1 17402");  // one register: function 06
+  CHECK_MESSAGE(half.status != 0, half.out);
+  CHECK_FALSE(server.take_commands().belt_speed_mm_s.has_value());
+  const auto ok = run(mb.base() + "-t 4:float -B -r 3 127.0.0.1 321.5");
+  REQUIRE_MESSAGE(ok.status == 0, ok.out);
+  CHECK(server.take_commands().belt_speed_mm_s.value() == 321.5f);
+  CHECK(mb.read("3:int -B", reg::count_writes_refused, 1)[0] == 2);
 }

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <limits>
 #include <memory>
 #include <thread>
 
@@ -11,6 +12,9 @@
 #include <sys/resource.h>
 
 #include "conformance_cases.hpp"
+#include <spdlog/sinks/ringbuffer_sink.h>
+
+#include "plc_io/log.hpp"
 #include "plc_io/modbus_server.hpp"
 #include "tcp_client.hpp"
 
@@ -166,7 +170,7 @@ TEST_CASE("when the connection cap is reached the connection idle longest is clo
 
 TEST_CASE("read-only mode refuses writes with exception 01 and still serves reads") {
   ModbusServerConfig c;
-  c.read_only = true;
+  c.writes = WritePolicy::none;
   Fixture f(c);
   TcpClient cl(f.port());
   cl.send_bytes(req(1, 1, {6, 0, 0, 0, 1}));
@@ -250,8 +254,9 @@ TEST_CASE("sixteen clients polling at once are all answered") {
   std::vector<std::thread> ts;
   std::atomic<int> answered{0};
   for (int t = 0; t < 16; ++t) {
-    ts.emplace_back([&] {
-      TcpClient c(f.port());
+    ts.emplace_back([&, t] {
+      const std::string source = "127.0.0." + std::to_string(t + 1);  // one each: no address at its cap
+      TcpClient c(f.port(), source.c_str());
       for (std::uint16_t i = 0; i < 50; ++i) {
         c.send_bytes(read_input_frame(i, 1, 1));
         if (c.recv_adu(reply_wait_ms) == adu(i, 0, 5, 1, {4, 2, 0x12, 0x34})) ++answered;
@@ -321,11 +326,13 @@ TEST_CASE("answers queued before a framing error are sent before the connection 
 }
 
 TEST_CASE("connections on descriptors above 1024 are served (epoll, not select)") {
-  rlimit lim{};
-  getrlimit(RLIMIT_NOFILE, &lim);
-  if (lim.rlim_cur < 1200) {
-    MESSAGE("SKIPPED: RLIMIT_NOFILE " << lim.rlim_cur << " is too low to reach descriptor 1024");
-    return;
+  rlimit saved{};
+  REQUIRE(getrlimit(RLIMIT_NOFILE, &saved) == 0);
+  if (saved.rlim_cur < 1200) {  // a process may raise its soft limit up to the hard one
+    rlimit raised = saved;
+    raised.rlim_cur = std::min<rlim_t>(saved.rlim_max, 2048);
+    REQUIRE_MESSAGE(setrlimit(RLIMIT_NOFILE, &raised) == 0, "cannot raise RLIMIT_NOFILE to reach descriptor 1024");
+    REQUIRE_MESSAGE(raised.rlim_cur >= 1200, "RLIMIT_NOFILE's hard limit " << saved.rlim_max << " is under 1200");
   }
   std::vector<int> filler;
   while (filler.empty() || filler.back() < 1030) filler.push_back(::open("/dev/null", O_RDONLY | O_CLOEXEC));
@@ -339,6 +346,7 @@ TEST_CASE("connections on descriptors above 1024 are served (epoll, not select)"
     }
   }
   for (int fd : filler) ::close(fd);
+  setrlimit(RLIMIT_NOFILE, &saved);
 }
 
 TEST_CASE("a client that sends requests but never reads its replies is closed; the others are served") {
@@ -358,4 +366,272 @@ TEST_CASE("a client that sends requests but never reads its replies is closed; t
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
   CHECK(hog_closed);
+}
+
+
+// ---- failsafe: who may write, what may be written, one request = one change ----
+
+namespace {
+
+std::vector<std::uint8_t> write_multiple(std::uint16_t tid, std::uint16_t address, std::vector<std::uint16_t> values) {
+  std::vector<std::uint8_t> pdu = {16, hi(address), lo(address), hi(static_cast<unsigned>(values.size())),
+                                   lo(static_cast<unsigned>(values.size())), static_cast<std::uint8_t>(2 * values.size())};
+  for (auto v : values) {
+    pdu.push_back(hi(v));
+    pdu.push_back(lo(v));
+  }
+  std::vector<std::uint8_t> f = adu(tid, 0, static_cast<std::uint16_t>(pdu.size() + 1), 1, {});
+  f.insert(f.end(), pdu.begin(), pdu.end());
+  return f;
+}
+
+std::array<std::uint16_t, 2> speed_words(float v) {
+  std::array<std::uint16_t, 2> w{};
+  put_f32(w, v, WordOrder::high_first);
+  return w;
+}
+
+// Captures what the named loggers write (every logger made by plc_io::logger()).
+struct LogCapture {
+  std::shared_ptr<spdlog::sinks::ringbuffer_sink_mt> sink = std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(256);
+  LogCapture() { log_sinks()->add_sink(sink); }
+  ~LogCapture() { log_sinks()->remove_sink(sink); }
+  std::string text() const {
+    std::string all;
+    for (const auto& line : sink->last_formatted()) all += line;
+    return all;
+  }
+};
+
+}  // namespace
+
+TEST_CASE("every complete request in one segment is answered in order, whatever the one before it was") {
+  Fixture f;
+  std::vector<std::uint8_t> all;
+  std::vector<std::uint8_t> expected;
+  int cases = 0;
+  for (const auto& k : conformance_cases()) {
+    if (k.answer == Answer::close) continue;
+    all = concat(all, k.frame);
+    if (k.answer == Answer::reply) expected = concat(expected, k.reply);
+    ++cases;
+  }
+  all = concat(all, read_input_frame(0x7777, 1, 1));
+  expected = concat(expected, adu(0x7777, 0, 5, 1, {4, 2, 0x12, 0x34}));
+  TcpClient c(f.port());
+  c.send_bytes(all);  // several kB: the server reads it in pieces that cut frames anywhere
+  CHECK(c.recv_bytes(expected.size(), reply_wait_ms) == expected);
+  MESSAGE(cases << " malformed requests back to back, then a good one: all answered in order");
+}
+
+TEST_CASE("a request behind an illegal quantity in the same segment is answered") {
+  Fixture f;
+  std::vector<std::uint8_t> full124 = adu(1, 0, 255, 1, {16, 0, 0, 0, 124, 248});
+  full124.resize(full124.size() + 248, 0);
+  const std::vector<std::pair<std::vector<std::uint8_t>, std::vector<std::uint8_t>>> bad = {
+      {req(1, 1, {4, 0, 0, 0, 200}), exc(1, 1, 4, 3)},
+      {req(1, 1, {3, 0, 0, 0, 0}), exc(1, 1, 3, 3)},
+      {req(1, 1, {16, 0, 0, 0, 0, 0}), exc(1, 1, 16, 3)},
+      {full124, exc(1, 1, 16, 3)},
+  };
+  for (const auto& [frame, answer] : bad) {
+    TcpClient c(f.port());
+    c.send_bytes(concat(frame, read_input_frame(2, 1, 1)));
+    CHECK(c.recv_adu(reply_wait_ms) == answer);
+    expect_good_reply(c, 2);
+  }
+}
+
+TEST_CASE("writes: none refuses every write; the reads go on") {
+  ModbusServerConfig c;
+  c.writes = WritePolicy::none;
+  Fixture f(c);
+  TcpClient cl(f.port());
+  cl.send_bytes(write_multiple(1, 0, {1, 2}));
+  CHECK(cl.recv_adu(reply_wait_ms) == exc(1, 1, 16, 1));
+  cl.send_bytes(read_input_frame(3, 1, 1));
+  expect_good_reply(cl, 3);
+}
+
+TEST_CASE("a bind beyond loopback without an allow-list refuses to start unless writes: any is said") {
+  for (const char* bind : {"0.0.0.0", "192.0.2.10"}) {
+    ModbusServerConfig c;
+    c.bind_address = bind;
+    const auto why = validate(c);
+    CAPTURE(bind);
+    CHECK(why.rfind("writes: a server bound to " + std::string(bind) + " (not loopback)", 0) == 0);
+    CHECK(why.find("write_allow_list") != std::string::npos);
+    SteadyClock clock;
+    c.port = 0;
+    ModbusServer s(c, clock);
+    const auto st = s.start();  // refused before it binds
+    CHECK(st.code == IoCode::config);
+    CHECK(st.message == why);
+    c.writes = WritePolicy::any;
+    CHECK(validate(c).empty());
+    c.writes = WritePolicy::none;
+    CHECK(validate(c).empty());
+    c.writes = WritePolicy::allow_list;
+    c.write_allow_list = {"192.0.2.1"};
+    CHECK(validate(c).empty());
+  }
+  ModbusServerConfig loop;
+  loop.bind_address = "127.0.0.5";
+  CHECK(validate(loop).empty());
+  loop.write_allow_list = {"127.0.0.1"};
+  loop.reserved_for_allow_list = loop.max_connections;
+  CHECK(validate(loop).rfind("reserved_for_allow_list:", 0) == 0);
+}
+
+TEST_CASE("the belt speed over the wire: torn and non-finite writes refused, one function 16 taken") {
+  Fixture f;
+  TcpClient plc(f.port());
+  const auto w = speed_words(420.0f);
+  plc.send_bytes(req(1, 1, {6, 0, 3, hi(w[0]), lo(w[0])}));  // half a float
+  CHECK(plc.recv_adu(reply_wait_ms) == exc(1, 1, 6, 2));
+  plc.send_bytes(req(2, 1, {6, 0, 4, hi(w[1]), lo(w[1])}));  // the other half: still no speed
+  CHECK(plc.recv_adu(reply_wait_ms) == exc(2, 1, 6, 2));
+  CHECK_FALSE(f.server->take_commands().belt_speed_mm_s.has_value());
+  for (float bad : {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::infinity(), -40.0f, 0.0f, 2e4f}) {
+    const auto b = speed_words(bad);
+    plc.send_bytes(write_multiple(3, 3, {b[0], b[1]}));
+    CHECK(plc.recv_adu(reply_wait_ms) == exc(3, 1, 16, 3));
+  }
+  CHECK_FALSE(f.server->take_commands().belt_speed_mm_s.has_value());
+  plc.send_bytes(write_multiple(4, 3, {w[0], w[1]}));
+  CHECK(plc.recv_adu(reply_wait_ms) == req(4, 1, {16, 0, 3, 0, 2}));
+  CHECK(f.server->take_commands().belt_speed_mm_s.value() == 420.0f);
+}
+
+TEST_CASE("control and the requested recipe in one function 16 switch the recipe") {
+  Fixture f;
+  TcpClient plc(f.port());
+  plc.send_bytes(write_multiple(1, 0, {bit(ControlBit::execute_recipe_change), 7}));
+  CHECK(plc.recv_adu(reply_wait_ms) == req(1, 1, {16, 0, 0, 0, 2}));
+  const auto cmd = f.server->take_commands();
+  REQUIRE(cmd.recipe_change.has_value());
+  CHECK(*cmd.recipe_change == 7);
+}
+
+TEST_CASE("every change of reject inhibit is logged with the writer's address, counted, and shown") {
+  LogCapture log;
+  Fixture f;
+  TcpClient writer(f.port(), "127.0.0.9");
+  writer.send_bytes(req(1, 1, {6, 0, 0, 0, bit(ControlBit::reject_inhibit)}));
+  CHECK(writer.recv_adu(reply_wait_ms).size() == 12);
+  CHECK(f.server->take_commands().reject_inhibit);
+  f.server->publish(CellSnapshot{});
+  writer.send_bytes(req(2, 1, {6, 0, 0, 0, bit(ControlBit::reject_inhibit) | bit(ControlBit::online_request)}));
+  CHECK(writer.recv_adu(reply_wait_ms).size() == 12);  // no change of the inhibit: not logged
+  writer.send_bytes(read_input_frame(3, reg::status, 1));
+  const auto st = writer.recv_adu(reply_wait_ms);
+  REQUIRE(st.size() == 11);
+  CHECK(((st[9] << 8 | st[10]) & bit(StatusBit::reject_inhibited)) != 0);
+  TcpClient other(f.port(), "127.0.0.10");
+  other.send_bytes(req(4, 1, {6, 0, 0, 0, 0}));
+  CHECK(other.recv_adu(reply_wait_ms).size() == 12);
+  other.send_bytes(read_input_frame(5, reg::count_reject_inhibit_changes, 2));
+  CHECK(other.recv_adu(reply_wait_ms) == adu(5, 0, 7, 1, {4, 4, 0, 0, 0, 2}));
+  const std::string text = log.text();
+  CHECK(text.find("reject inhibit set by 127.0.0.9:") != std::string::npos);
+  CHECK(text.find("reject inhibit cleared by 127.0.0.10:") != std::string::npos);
+  CHECK(text.find("[modbus]") != std::string::npos);
+}
+
+TEST_CASE("fast pollers from other addresses never push out the allow-listed PLC") {
+  ModbusServerConfig c;
+  c.write_allow_list = {"127.0.0.1"};
+  c.max_connections = 16;
+  c.max_connections_per_address = 6;
+  c.reserved_for_allow_list = 2;
+  Fixture f(c);
+  TcpClient plc(f.port(), "127.0.0.1");
+  std::atomic<bool> stop{false};
+  std::atomic<int> poller_replies{0};
+  std::vector<std::thread> pollers;
+  for (int t = 0; t < 20; ++t) {  // 20 pollers over 4 addresses, reconnecting when closed
+    pollers.emplace_back([&, t] {
+      const std::string source = "127.0.0." + std::to_string(2 + t % 4);
+      for (std::uint16_t i = 0; !stop && i < 2000;) {
+        TcpClient p(f.port(), source.c_str());
+        for (; !stop && i < 2000; ++i) {
+          p.send_bytes(read_input_frame(i, 1, 1));
+          if (p.recv_adu(200).size() != 11) break;  // closed to make room: connect again
+          ++poller_replies;
+        }
+      }
+    });
+  }
+  int answered = 0;
+  for (std::uint16_t i = 0; i < 30; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));  // the PLC is the idlest by far
+    plc.send_bytes(read_input_frame(i, 1, 1));
+    if (plc.recv_adu(reply_wait_ms) == adu(i, 0, 5, 1, {4, 2, 0x12, 0x34})) ++answered;
+  }
+  stop = true;
+  for (auto& t : pollers) t.join();
+  CHECK(answered == 30);
+  const auto st = f.server->stats();
+  MESSAGE("pollers: " << poller_replies.load() << " replies; closed to make room " << st.closed_full
+                      << ", newcomers refused " << st.refused_full);
+  CHECK(st.closed_full + st.refused_full > 0);  // the cap was reached and enforced
+  CHECK(st.open <= 16);
+}
+
+TEST_CASE("an address at its cap replaces its own idlest connection, not another address's") {
+  ModbusServerConfig c;
+  c.max_connections_per_address = 3;
+  Fixture f(c);
+  TcpClient other(f.port(), "127.0.0.20");  // idle the longest of all
+  other.send_bytes(read_input_frame(1, 1, 1));
+  expect_good_reply(other, 1);
+  std::vector<std::unique_ptr<TcpClient>> same;
+  for (std::uint16_t i = 0; i < 3; ++i) {
+    same.push_back(std::make_unique<TcpClient>(f.port(), "127.0.0.21"));
+    same.back()->send_bytes(read_input_frame(i, 1, 1));
+    expect_good_reply(*same.back(), i);
+  }
+  TcpClient fourth(f.port(), "127.0.0.21");
+  fourth.send_bytes(read_input_frame(9, 1, 1));
+  expect_good_reply(fourth, 9);
+  CHECK(same[0]->closed_within(reply_wait_ms));
+  other.send_bytes(read_input_frame(2, 1, 1));
+  expect_good_reply(other, 2);
+  CHECK(f.server->stats().closed_full == 1);
+}
+
+TEST_CASE("out of descriptors, the server pauses accepting instead of spinning, and recovers") {
+  ModbusServerConfig c;
+  c.accept_backoff_ns = ns_from_ms(50);
+  Fixture f(c);
+  TcpClient served(f.port());
+  served.send_bytes(read_input_frame(100, 1, 1));
+  expect_good_reply(served, 100);  // accepted before the limit drops
+  // A socket made before the limit drops, so that only the server's accept() lacks a descriptor.
+  auto waiting = std::make_unique<TcpClient>(f.port(), nullptr, /*connect=*/false);
+  rlimit saved{};
+  REQUIRE(getrlimit(RLIMIT_NOFILE, &saved) == 0);
+  const int next_fd = ::open("/dev/null", O_RDONLY | O_CLOEXEC);
+  REQUIRE(next_fd >= 0);
+  ::close(next_fd);
+  rlimit low = saved;
+  low.rlim_cur = static_cast<rlim_t>(next_fd);  // no descriptor can be made now
+  REQUIRE(setrlimit(RLIMIT_NOFILE, &low) == 0);
+  const auto t0 = std::chrono::steady_clock::now();
+  waiting->connect_now();
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  const double paused_ms = ms_since(t0);
+  for (std::uint16_t i = 0; i < 5; ++i) {  // the connections it has are served meanwhile
+    served.send_bytes(read_input_frame(i, 1, 1));
+    expect_good_reply(served, i);
+  }
+  const auto during = f.server->stats();
+  REQUIRE(setrlimit(RLIMIT_NOFILE, &saved) == 0);
+  MESSAGE("accept failures in " << paused_ms << " ms out of descriptors: " << during.accept_failures);
+  CHECK(during.accept_failures >= 1);
+  // One attempt per backoff period (50 ms), with slack; a spinning loop makes thousands.
+  CHECK(during.accept_failures <= static_cast<std::uint64_t>(paused_ms / 50.0) + 3);
+  waiting->send_bytes(read_input_frame(7, 1, 1));
+  expect_good_reply(*waiting, 7);
+  CHECK(f.server->stats().accepted == 2);
 }

@@ -113,7 +113,8 @@ TEST_CASE("random and truncated frames from several clients: the server stays up
   CHECK(t.valid_sent > 2000);
   CHECK(t.valid_answered == t.valid_sent);
   MESSAGE("valid " << t.valid_answered.load() << "/" << t.valid_sent.load() << ", junk connections " << t.junk.load()
-                   << ", RSS " << rss_before << " -> " << rss_after << " kB");
+                   << ", RSS " << rss_before << " -> " << rss_after << " kB, closed to make room "
+                   << server.stats().closed_full << ", refused " << server.stats().refused_full);
   TcpClient after(server.port());
   after.send_bytes(req(77, 1, {4, 0, 1, 0, 1}));
   CHECK(after.recv_adu(2000) == adu(77, 0, 5, 1, {4, 2, 0x12, 0x34}));

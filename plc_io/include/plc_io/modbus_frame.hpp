@@ -19,6 +19,12 @@ constexpr std::size_t max_pdu_bytes = 253;       // APP 4.1: 256-byte serial ADU
 constexpr std::size_t max_adu_bytes = mbap_bytes + max_pdu_bytes - 1;  // 260 (unit id is in both)
 constexpr std::uint16_t min_mbap_length = 2;     // unit id + function code
 constexpr std::uint16_t max_mbap_length = 1 + max_pdu_bytes;  // 254
+// The longest frame a request can still delimit itself: function 16 with the largest byte count a
+// byte holds (unit + function + address + quantity + count + 255 data bytes). Such a frame is over
+// the spec's ADU limit but complete, so it is answered (exception 03) and the next request read;
+// only a longer MBAP length means framing is lost.
+constexpr std::uint16_t max_framed_mbap_length = 1 + 1 + 4 + 1 + 255;  // 262
+constexpr std::size_t max_framed_bytes = 6 + std::size_t{max_framed_mbap_length};
 constexpr std::uint16_t max_read_registers = 125;   // APP 6.3 / 6.4: 1..0x7D
 constexpr std::uint16_t max_write_registers = 123;  // APP 6.12: 1..0x7B
 constexpr std::uint8_t unit_id_any = 0xFF;          // TCP 4.4.1.3: "not used" on a direct link
@@ -70,7 +76,7 @@ enum class FrameStatus {
   request,     // `request` is valid; `consumed` bytes form it
   exception,   // send `reply` (9 bytes); `consumed` bytes are dropped
   discard,     // not Modbus (protocol id != 0): drop `consumed` bytes silently (TCP 3.1.3)
-  close,       // framing is lost (MBAP length out of range): close the connection
+  close,       // framing is lost (MBAP length under 2 or over 262): close the connection
 };
 
 struct FrameResult {

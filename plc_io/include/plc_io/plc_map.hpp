@@ -49,17 +49,22 @@ constexpr std::uint16_t count_rejects_confirmed = 48;
 constexpr std::uint16_t count_confirm_faults = 50;
 constexpr std::uint16_t count_results_overrun = 52;
 constexpr std::uint16_t belt_speed_mm_s = 54;      // f32, the speed the cell uses
-constexpr std::uint16_t input_count = 56;          // one read of 0..55 is one snapshot
+constexpr std::uint16_t fault_bits = 56;           // bit n-1 set while fault code n is active
+constexpr std::uint16_t fault_code_count_reg = 57; // how many fault codes (and counters) there are
+constexpr std::uint16_t count_faults = 58;         // u32 per fault code n at 58 + 2 (n - 1)
+constexpr std::uint16_t count_reject_inhibit_changes = 78;  // u32, since start (not reset)
+constexpr std::uint16_t count_writes_refused = 80;  // u32: PLC writes refused by the map, since start
+constexpr std::uint16_t input_count = 82;          // one read of 0..81 is one snapshot
 
 // Holding registers (functions 03/06/16), PLC -> cell.
 constexpr std::uint16_t control = 0;               // ControlBit
 constexpr std::uint16_t requested_recipe = 1;
 constexpr std::uint16_t plc_heartbeat = 2;         // the PLC changes it; watchdog
-constexpr std::uint16_t plc_belt_speed_mm_s = 3;   // f32, used when no encoder: write both in one 16
+constexpr std::uint16_t plc_belt_speed_mm_s = 3;   // f32, used when no encoder: both in one function 16
 constexpr std::uint16_t holding_count = 5;
-constexpr std::uint16_t mirror_base = 100;         // holding 100..155 = input 0..55, read-only
+constexpr std::uint16_t mirror_base = 100;         // holding 100..181 = input 0..81, read-only
 
-constexpr std::uint16_t map_version_value = 1;
+constexpr std::uint16_t map_version_value = 2;
 constexpr std::uint16_t test_u16_value = 0x1234;
 constexpr std::uint32_t test_u32_value = 0x12345678;
 constexpr float test_f32_value = 1234.5f;
@@ -68,7 +73,7 @@ constexpr float test_f32_value = 1234.5f;
 enum class StatusBit : std::uint16_t {
   ready = 0, online = 1, busy = 2, result_valid = 3, last_part_passed = 4, fault = 5,
   recipe_change_done = 6, recipe_change_failed = 7, reject_armed = 8, reject_confirm_fault = 9,
-  results_overrun = 10, plc_watchdog_expired = 11,
+  results_overrun = 10, plc_watchdog_expired = 11, reject_inhibited = 12, safe_state = 13,
 };
 
 enum class ControlBit : std::uint16_t {
@@ -82,6 +87,46 @@ constexpr std::uint16_t bit(ControlBit b) { return static_cast<std::uint16_t>(1u
 enum class Verdict : std::uint16_t { none = 0, accept = 1, reject = 2 };
 enum class RejectReason : std::uint16_t {
   none = 0, no_match = 1, low_score = 2, defect = 3, size = 4, not_inspected = 5,
+};
+
+// Register 8 and the fault block (docs/modbus-register-map.md, "Fault codes").
+enum class FaultCode : std::uint16_t {
+  none = 0,
+  plc_watchdog = 1,     // the PLC's heartbeat stopped (the map sees this itself)
+  reject_confirm = 2,   // a reject pulse was not confirmed in its window
+  reject_output = 3,    // the reject output refused a pulse
+  camera = 4,           // no frames, or frames that cannot be inspected
+  frames_dropped = 5,   // frames dropped between acquisition and processing
+  belt = 6,             // the belt position could not be read, or its travel is not finite
+  reject_too_late = 7,  // a reject whose strike point had passed
+  record = 8,           // a verdict or counter could not be recorded
+  head = 9,             // the pan/tilt head did not reach or report its pose
+  part_lost = 10,       // a track long enough to be a part was dropped without a verdict
+};
+constexpr std::size_t fault_code_count = 10;
+
+// Every fault the cell publishes: whether it is active now and how often it has occurred (the
+// cell's own count: frames for frames_dropped, pulses for reject_confirm, episodes elsewhere).
+// register 8 shows the first active one in priority order (fault_priority).
+struct FaultTable {
+  std::array<bool, fault_code_count> active{};
+  std::array<std::uint32_t, fault_code_count> count{};
+
+  void set(FaultCode code, bool is_active, std::uint32_t occurrences);
+  void set_active(FaultCode code, bool is_active);
+  bool is_active(FaultCode code) const;
+  std::uint32_t occurrences(FaultCode code) const;
+  bool any() const;
+  FaultCode first_active() const;  // FaultCode::none when none is
+  std::uint16_t bits() const;      // bit n-1 for code n
+};
+
+// The order register 8 reports active faults in: what stops inspection first, then what loses
+// rejects, then the rest.
+inline constexpr std::array<FaultCode, fault_code_count> fault_priority = {
+    FaultCode::plc_watchdog, FaultCode::camera, FaultCode::belt, FaultCode::frames_dropped,
+    FaultCode::record, FaultCode::reject_confirm, FaultCode::reject_output,
+    FaultCode::reject_too_late, FaultCode::part_lost, FaultCode::head,
 };
 
 struct InspectionResult {
@@ -103,10 +148,12 @@ struct CellCounters {
 };
 
 // What the cell publishes, as one plain value (copied under a lock, never half-updated).
+// Fault bit, fault code and fault block follow from `faults` (the map adds the PLC watchdog).
 struct CellSnapshot {
-  bool ready = false, online = false, busy = false, fault = false;
-  bool reject_armed = false, reject_confirm_fault = false;
-  std::uint16_t fault_code = 0;
+  bool ready = false, online = false, busy = false;
+  bool reject_armed = false;
+  bool safe_state = false;  // every part is being rejected as not inspected
+  FaultTable faults;
   std::uint16_t active_recipe = 0;
   std::uint32_t sequence = 0;  // of the latest result
   CellCounters counters;
@@ -123,13 +170,14 @@ struct PlcCommands {
   std::uint16_t requested_recipe = 0;
   std::uint16_t plc_heartbeat = 0;
   bool watchdog_expired = false;  // the PLC's heartbeat stopped for the configured time
-  std::optional<float> belt_speed_mm_s;  // set once the PLC has written it
+  std::optional<float> belt_speed_mm_s;  // set once the PLC has written a valid one
 };
 
 struct PlcMapConfig {
   WordOrder word_order = WordOrder::high_first;
   TimeNs plc_watchdog_ns = 0;  // 0: watchdog off
   std::uint8_t unit_id = 1;
+  float max_belt_speed_mm_s = 10000.0f;  // a PLC belt speed must be finite, in (0, this]
 };
 
 constexpr std::size_t result_fifo_depth = 8;
@@ -144,17 +192,22 @@ class PlcMap {
   PlcCommands take_commands(TimeNs now);
   void report_recipe_change(bool ok);  // visible, with its ack bit, at the next publish
 
-  // The PLC's side: a request already checked by modbus::check_frame against policy().
+  // The PLC's side: a request already checked by modbus::check_frame against policy(). A write
+  // is checked whole, then every value applied, then the control logic runs once: one request is
+  // one change. A write the map refuses changes nothing and is answered with an exception.
   std::size_t execute(const modbus::Request& request, TimeNs now,
                       std::span<std::uint8_t, modbus::max_adu_bytes> reply);
   modbus::RequestPolicy policy(bool writes_allowed) const;
+  bool reject_inhibit_requested() const;  // control bit 5 as last written
 
   std::span<const std::uint16_t, reg::input_count> input_image() const { return image_; }
   std::span<const std::uint16_t, reg::holding_count> holding() const { return holding_; }
 
  private:
-  void write_holding(std::uint16_t address, std::uint16_t value, TimeNs now);
+  std::optional<modbus::Exception> refuse_write(const modbus::Request& request) const;
+  void apply_write(const modbus::Request& request, TimeNs now);
   void on_control(std::uint16_t old_bits, std::uint16_t new_bits);
+  void track_watchdog(TimeNs now);
   void refresh(TimeNs now);
   bool watchdog_expired(TimeNs now) const;
 
@@ -177,6 +230,9 @@ class PlcMap {
   bool recipe_done_ = false, recipe_failed_ = false;
   bool belt_speed_written_ = false;
   TimeNs heartbeat_changed_at_ = 0;
+  bool watchdog_was_expired_ = false;
+  std::uint32_t watchdog_expiries_ = 0;
+  std::uint32_t inhibit_changes_ = 0, writes_refused_ = 0;
 };
 
 }  // namespace plc_io
