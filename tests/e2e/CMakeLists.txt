@@ -5,7 +5,7 @@ add_test(NAME test_plc_sim_line COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_
          $<TARGET_FILE:cell> WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 # Real-time timing on 2 shared cores: not run under the sanitizers (the server itself is, by the
 # plc_io tests).
-set_tests_properties(test_plc_sim_line PROPERTIES LABELS "integration;e2e;no_sanitize" SKIP_RETURN_CODE 77 TIMEOUT 180)
+set_tests_properties(test_plc_sim_line PROPERTIES LABELS "integration;e2e;no_sanitize" TIMEOUT 180)
 cell_add_test(test_inspect_all SOURCES test_inspect_all.cpp LIBS cell_app LABELS e2e)
 
 # The operator switches the running cell's recipe over its control socket (two 120-can runs in

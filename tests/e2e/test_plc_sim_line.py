@@ -14,7 +14,6 @@ import time
 
 from e2e_checks import check, summary
 
-SKIP = 77
 COUNTERS = 30  # input registers 30..53: u32 counters, high word first (docs/modbus-register-map.md)
 NAMES = ["total", "accepts", "rejects", "no_match", "low_score", "defect", "size", "not_inspected",
          "rejects_fired"]
@@ -35,9 +34,9 @@ def read_counters(client):
 def main():
     try:
         from pymodbus.client import ModbusTcpClient
-    except ImportError:
-        print("SKIPPED: python3-pymodbus is not installed")
-        return SKIP
+    except ImportError as e:  # scripts/setup.sh installs it: missing is a failure, never a skip
+        print("FAIL: pymodbus.client cannot be imported (python3-pymodbus, python3-serial-asyncio): %s" % e)
+        return 1
     cell = sys.argv[1]
     proc = subprocess.Popen(
         [cell, "run", "--product", "gear", "--parts", "12", "--speed", "400", "--real-time",
@@ -69,14 +68,12 @@ def main():
         check(len(set(history)) > 2, "counters seen changing while the line runs")
 
         final = read_counters(client)
-        if shutil.which("mbpoll"):
-            out = subprocess.run(["mbpoll", "-m", "tcp", "-p", str(port), "-t", "3:int", "-B", "-0",
-                                  "-r", str(COUNTERS), "-c", str(len(NAMES)), "-1", "127.0.0.1"],
-                                 capture_output=True, text=True, timeout=10).stdout
-            values = [int(l.split()[-1]) for l in out.splitlines() if l.startswith("[")]
-            check(values == [final[n] for n in NAMES], "mbpoll reads the same counters as pymodbus")
-        else:
-            print("SKIPPED part: mbpoll is not installed")
+        check(shutil.which("mbpoll") is not None, "mbpoll is installed (scripts/setup.sh installs it)")
+        out = subprocess.run(["mbpoll", "-m", "tcp", "-p", str(port), "-t", "3:int", "-B", "-0",
+                              "-r", str(COUNTERS), "-c", str(len(NAMES)), "-1", "127.0.0.1"],
+                             capture_output=True, text=True, timeout=10).stdout
+        values = [int(l.split()[-1]) for l in out.splitlines() if l.startswith("[")]
+        check(values == [final[n] for n in NAMES], "mbpoll reads the same counters as pymodbus")
 
         # Reset by handshake: set the bit, wait for its ack with zeroed counters, clear it.
         client.write_register(0, RESET_BIT, slave=1)
