@@ -36,14 +36,6 @@ plc_io::CellCounters to_plc(const Counters& c) {
   return p;
 }
 
-// The first active fault in this order: the PLC's watchdog, the reject confirmation, the output.
-std::uint16_t fault_code(bool watchdog_expired, const LoopFaults& f) {
-  if (watchdog_expired) return kFaultPlcWatchdog;
-  if (f.reject_confirm) return kFaultRejectConfirm;
-  if (f.reject_output) return kFaultRejectOutput;
-  return 0;
-}
-
 }  // namespace
 
 void PlcLink::carry_over(const CellLoop& loop) { carried_ += loop.counters(); }
@@ -107,18 +99,19 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   const int active_recipe = loop.active_recipe_number();
   plc_io::CellSnapshot s;
   s.ready = true;
-  const LoopFaults faults = loop.faults();
-  s.fault = cmd.watchdog_expired || faults.any();
-  s.fault_code = fault_code(cmd.watchdog_expired, faults);
-  s.reject_confirm_fault = faults.reject_confirm;
   s.online = online_;
   s.busy = running;
   s.reject_armed = !cmd.reject_inhibit;
+  s.safe_state = cmd.watchdog_expired;  // the loop was told so above
   s.active_recipe = static_cast<std::uint16_t>(active_recipe);
   s.sequence = last_sequence_;
   Counters total = carried_;
   total += loop.counters();
   s.counters = to_plc(total);
+  // The PLC watchdog's fault the map sets itself; register 8 shows the first active fault.
+  const LoopFaults faults = loop.faults();
+  s.faults.set(plc_io::FaultCode::reject_confirm, faults.reject_confirm, u32(total.rejects_unconfirmed));
+  s.faults.set(plc_io::FaultCode::reject_output, faults.reject_output, u32(total.reject_output_faults));
   s.belt_speed_mm_s = static_cast<float>(belt_speed_mm_s);
   server_->publish(s, pending_);
   pending_.clear();
