@@ -12,6 +12,7 @@ add_library(plc_io
   src/modbus_link.cpp
   src/modbus_coil_reject_output.cpp
   src/actuator.cpp
+  src/belt_history.cpp
   src/belt_sources.cpp
   src/quadrature.cpp
   src/reject_confirm.cpp

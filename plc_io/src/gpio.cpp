@@ -3,6 +3,7 @@
 #include <gpiod.h>
 #include <poll.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <utility>
@@ -25,6 +26,7 @@ std::string validate(const GpioQuadratureConfig& c) {
   if (c.line_a == c.line_b) return "line_b: expected a line other than line_a";
   if (!(c.mm_per_count > 0)) return "mm_per_count: expected a positive number";
   if (c.speed_window_ns <= 0) return "speed_window_ms: expected a positive number";
+  if (c.sample_period_ns <= 0) return "sample_period_ms: expected a positive number";
   return "";
 }
 
@@ -120,6 +122,8 @@ IoStatus GpioQuadratureEncoder::open() {
     std::lock_guard lock(mutex_);
     decoder_.reset(gpiod_line_get_value(a_.get()) == 1, gpiod_line_get_value(b_.get()) == 1);
   }
+  history_.clear();
+  publish_sample();  // travel 0 at open, so a read right after open() is answered
   running_ = true;
   thread_ = std::thread([this] { run(); });
   return IoStatus::success();
@@ -134,25 +138,37 @@ void GpioQuadratureEncoder::close() {
 
 void GpioQuadratureEncoder::run() {
   pollfd fds[2] = {{gpiod_line_event_get_fd(a_.get()), POLLIN, 0}, {gpiod_line_event_get_fd(b_.get()), POLLIN, 0}};
+  const int wait_ms = std::max(1, static_cast<int>(config_.sample_period_ns / 1'000'000));
   while (running_) {
-    if (poll(fds, 2, event_poll_ms) <= 0) continue;
-    for (int i = 0; i < 2; ++i) {
-      if (!(fds[i].revents & POLLIN)) continue;
-      gpiod_line_event ev{};
-      if (gpiod_line_event_read(i == 0 ? a_.get() : b_.get(), &ev) != 0) continue;
-      std::lock_guard lock(mutex_);
-      decoder_.on_line(i == 0, ev.event_type == GPIOD_LINE_EVENT_RISING_EDGE);
+    if (poll(fds, 2, wait_ms) > 0) {
+      for (int i = 0; i < 2; ++i) {
+        if (!(fds[i].revents & POLLIN)) continue;
+        gpiod_line_event ev{};
+        if (gpiod_line_event_read(i == 0 ? a_.get() : b_.get(), &ev) != 0) continue;
+        std::lock_guard lock(mutex_);
+        decoder_.on_line(i == 0, ev.event_type == GPIOD_LINE_EVENT_RISING_EDGE);
+      }
     }
+    publish_sample();  // after each batch of edges, and every wait when the belt stands still
   }
 }
 
-IoStatus GpioQuadratureEncoder::read(TimeNs now, BeltSample& out) {
-  if (!a_.is_open()) return IoStatus::fail(IoCode::not_open, name() + ": not open");
-  std::lock_guard lock(mutex_);
-  out.travel_mm = static_cast<double>(decoder_.count()) * config_.mm_per_count;
-  out.speed_mm_s = speed_.update(now, out.travel_mm);
-  out.time = now;
-  return IoStatus::success();
+void GpioQuadratureEncoder::publish_sample() {
+  BeltSample s;
+  {
+    std::lock_guard lock(mutex_);
+    s.travel_mm = static_cast<double>(decoder_.count()) * config_.mm_per_count;
+  }
+  s.time = clock_.now();
+  s.speed_mm_s = speed_.update(s.time, s.travel_mm);
+  history_.add(s);
+}
+
+IoStatus GpioQuadratureEncoder::read_at(TimeNs t, BeltSample& out) {
+  if (!running_) return IoStatus::fail(IoCode::not_open, name() + ": not open");
+  auto st = history_.at(t, out);
+  if (!st.ok()) st.message = name() + ": " + st.message;
+  return st;
 }
 
 std::uint64_t GpioQuadratureEncoder::decode_errors() const {

@@ -12,6 +12,7 @@ const char* to_string(IoCode code) {
     case IoCode::config: return "config";
     case IoCode::hardware: return "hardware";
     case IoCode::end_of_stream: return "end_of_stream";
+    case IoCode::bad_value: return "bad_value";
   }
   return "unknown";
 }

@@ -1,5 +1,6 @@
 // Field I/O over Modbus against a libmodbus peer: reject coil pulses fired by the Actuator under
-// virtual time, reconnect, inhibit, travel-based firing through belt stops, the counter encoder.
+// virtual time, reconnect, inhibit, travel-based firing through belt stops (the counter encoder:
+// test_belt_encoder.cpp).
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -168,32 +169,6 @@ TEST_CASE("the real-time actuation thread fires every pulse in order, never earl
     CHECK(f[i].status.ok());
   }
   CHECK(ons(peer.writes()).size() == 8);
-}
-
-TEST_CASE("the Modbus counter encoder turns a wrapping 32-bit counter into belt travel and speed") {
-  VirtualClock clock;
-  ModbusPeer peer(clock);
-  ModbusCounterConfig c;
-  c.link.port = peer.port();
-  c.link.response_timeout_ns = ns_from_ms(200);
-  c.address = 4;
-  c.mm_per_count = 0.05;
-  c.speed_window_ns = ns_from_ms(10);
-  REQUIRE(validate(c).empty());
-  ModbusCounterEncoder enc(c, clock);
-  auto set = [&](std::uint32_t v) {
-    peer.set_holding(4, static_cast<std::uint16_t>(v >> 16));
-    peer.set_holding(5, static_cast<std::uint16_t>(v & 0xFFFF));
-  };
-  set(0xFFFFF000u);  // just below the wrap
-  REQUIRE(enc.open().ok());
-  BeltSample s;
-  REQUIRE(enc.read(0, s).ok());
-  CHECK(s.travel_mm == 0.0);
-  set(0x00001000u);  // 0x2000 counts later, across the wrap
-  REQUIRE(enc.read(ns_from_ms(100), s).ok());
-  CHECK(s.travel_mm == doctest::Approx(0x2000 * 0.05));
-  CHECK(s.speed_mm_s == doctest::Approx(0x2000 * 0.05 / 0.1));
 }
 
 TEST_CASE("configuration errors name the key") {

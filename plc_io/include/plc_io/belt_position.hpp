@@ -1,6 +1,9 @@
 #pragma once
 // Belt travel in millimetres since start: from an encoder (GPIO quadrature, a Modbus counter
 // register) or from a configured speed times time. Monotonic while the belt runs forward.
+//
+// Every source keeps a short timestamped history, so that the loop can place a frame at the
+// travel of its exposure instant rather than of the instant it is processed (read_at).
 #include "plc_io/clock.hpp"
 #include "plc_io/device.hpp"
 
@@ -14,7 +17,15 @@ struct BeltSample {
 
 class BeltPosition : public Device {
  public:
+  // The belt now (`now`: the clock's present): the latest sample, extrapolated by at most the
+  // source's short horizon. Fails when the source has no fresh sample (link down, not open).
   virtual IoStatus read(TimeNs now, BeltSample& out) = 0;
+  // The belt at a past instant `t` (e.g. a frame's exposure), interpolated between the samples
+  // around it. IoCode::unavailable when `t` is outside the history the source keeps (older than
+  // its oldest sample, or newer than its newest by more than it may extrapolate).
+  virtual IoStatus read_at(TimeNs t, BeltSample& out) = 0;
 };
+// Every answer's travel is finite: a source whose travel is not finite answers
+// IoCode::bad_value instead (a fault, never a number).
 
 }  // namespace plc_io

@@ -32,6 +32,8 @@ struct GpioQuadratureConfig {
   unsigned line_a = 0, line_b = 1;
   double mm_per_count = 0.05;      // per quadrature count (4 per encoder line period)
   TimeNs speed_window_ns = ns_from_ms(50);
+  TimeNs sample_period_ns = ns_from_ms(2);  // a sample at least this often, edges or not
+  BeltHistoryConfig history;
 };
 
 std::string validate(const GpioLineConfig& c);
@@ -70,25 +72,31 @@ class GpioRejectOutput final : public RejectOutput {
   GpioLine line_;
 };
 
-// Both lines' edges are read on a thread of its own; read() is then a lock and a multiply.
+// Both lines' edges are read on a thread of its own, which also publishes a timestamped sample
+// (stamped with the cell's clock) after each batch of edges and at least every sample period, so
+// read_at() answers for a frame's exposure from the history.
 class GpioQuadratureEncoder final : public BeltPosition {
  public:
-  explicit GpioQuadratureEncoder(GpioQuadratureConfig config)
-      : config_(std::move(config)), speed_(config_.speed_window_ns) {}
+  GpioQuadratureEncoder(GpioQuadratureConfig config, const Clock& clock)
+      : config_(std::move(config)), clock_(clock), speed_(config_.speed_window_ns), history_(config_.history) {}
   ~GpioQuadratureEncoder() override { close(); }
   std::string name() const override;
   IoStatus open() override;
   void close() override;
-  IoStatus read(TimeNs now, BeltSample& out) override;
+  IoStatus read(TimeNs now, BeltSample& out) override { return read_at(now, out); }
+  IoStatus read_at(TimeNs t, BeltSample& out) override;
   std::uint64_t decode_errors() const;
 
  private:
   void run();
+  void publish_sample();  // the edge thread's
   GpioQuadratureConfig config_;
+  const Clock& clock_;
   GpioLine a_, b_;
   mutable std::mutex mutex_;
   QuadratureDecoder decoder_;
   SpeedEstimator speed_;
+  BeltHistory history_;
   std::atomic<bool> running_{false};
   std::thread thread_;
 };

@@ -6,7 +6,7 @@
 
 namespace plc_io {
 
-enum class IoCode { ok, not_open, unavailable, timeout, protocol, config, hardware, end_of_stream };
+enum class IoCode { ok, not_open, unavailable, timeout, protocol, config, hardware, end_of_stream, bad_value };
 
 struct IoStatus {
   IoCode code = IoCode::ok;
