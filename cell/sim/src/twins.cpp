@@ -40,10 +40,13 @@ IoStatus SimCamera::grab(camera::Frame& out, plc_io::TimeNs timeout) {
   return IoStatus::success();
 }
 
-IoStatus SimBelt::read(plc_io::TimeNs now, plc_io::BeltSample& out) {
-  out.time = now;
-  out.travel_mm = line_.travel_mm(now);
-  out.speed_mm_s = line_.speed_mm_s(now);
+IoStatus SimBelt::read_at(plc_io::TimeNs t, plc_io::BeltSample& out) {
+  if (t < 0) return IoStatus::fail(IoCode::unavailable, "sim-belt: no belt before the start");
+  out.time = t;
+  out.travel_mm = line_.travel_mm(t);
+  out.speed_mm_s = line_.speed_mm_s(t);
+  if (!std::isfinite(out.travel_mm) || !std::isfinite(out.speed_mm_s))
+    return IoStatus::fail(IoCode::bad_value, "sim-belt: travel is not finite");
   return IoStatus::success();
 }
 

@@ -42,13 +42,15 @@ class SimCamera final : public camera::Camera {
 };
 
 // The belt's travel and speed as an ideal encoder would report them (through speed changes).
+// Its history is the line's whole motion: it answers for any instant since the start.
 class SimBelt final : public plc_io::BeltPosition {
  public:
   explicit SimBelt(const Line& line) : line_(line) {}
   std::string name() const override { return "sim-belt"; }
   plc_io::IoStatus open() override { return plc_io::IoStatus::success(); }
   void close() override {}
-  plc_io::IoStatus read(plc_io::TimeNs now, plc_io::BeltSample& out) override;
+  plc_io::IoStatus read(plc_io::TimeNs now, plc_io::BeltSample& out) override { return read_at(now, out); }
+  plc_io::IoStatus read_at(plc_io::TimeNs t, plc_io::BeltSample& out) override;
 
  private:
   const Line& line_;
