@@ -29,7 +29,7 @@ std::unique_ptr<plc_io::ConfirmInput> make_confirm(const FieldIoConfig& io, cons
 std::unique_ptr<plc_io::BeltPosition> make_belt(const FieldIoConfig& io, const sim::Line& line,
                                                 const plc_io::Clock& clock) {
   switch (io.encoder) {
-    case EncoderKind::quadrature: return std::make_unique<plc_io::GpioQuadratureEncoder>(io.quadrature);
+    case EncoderKind::quadrature: return std::make_unique<plc_io::GpioQuadratureEncoder>(io.quadrature, clock);
     case EncoderKind::modbus_counter: return std::make_unique<plc_io::ModbusCounterEncoder>(io.counter, clock);
     case EncoderKind::configured_speed: return std::make_unique<plc_io::ConfiguredSpeedBelt>(io.configured_speed_mm_s);
     case EncoderKind::sim: break;
