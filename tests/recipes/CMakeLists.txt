@@ -23,3 +23,14 @@ cell_add_test(test_recipe_cli
 target_compile_definitions(test_recipe_cli PRIVATE CELL_EXE="$<TARGET_FILE:cell>")
 add_dependencies(test_recipe_cli cell)
 target_compile_options(test_recipe_cli PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+
+# OpenCV's own pixel limit, put in force for the process by re-executing with the variable set.
+# The control case runs the same probe without it: OpenCV then decodes the 25 Mpx image.
+add_executable(opencv_pixel_limit_probe opencv_pixel_limit_probe.cpp)
+target_link_libraries(opencv_pixel_limit_probe PRIVATE safe_input opencv_imgcodecs)
+cell_target_defaults(opencv_pixel_limit_probe)
+add_test(NAME test_opencv_pixel_limit COMMAND env -u OPENCV_IO_MAX_IMAGE_PIXELS $<TARGET_FILE:opencv_pixel_limit_probe>)
+add_test(NAME test_opencv_pixel_limit_control
+  COMMAND env -u OPENCV_IO_MAX_IMAGE_PIXELS $<TARGET_FILE:opencv_pixel_limit_probe> --without-limit)
+set_tests_properties(test_opencv_pixel_limit PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "refused: over OpenCV's pixel limit")
+set_tests_properties(test_opencv_pixel_limit_control PROPERTIES LABELS unit WILL_FAIL TRUE)

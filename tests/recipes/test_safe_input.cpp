@@ -1,7 +1,14 @@
 #include <doctest/doctest.h>
 
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
 #include <variant>
 
+#include <opencv2/imgcodecs.hpp>
+
+#include "safe_input/image.hpp"
 #include "safe_input/yaml.hpp"
 
 using safe_input::Document;
@@ -91,4 +98,136 @@ TEST_CASE("event_count_limit_bounds_work_on_wide_files") {
   for (int i = 0; i < 100; ++i) text += "k" + std::to_string(i) + ": 1\n";
   const Error e = parse_err(text.c_str(), lim);
   CHECK(e.expected == "at most 50 YAML nodes");
+}
+
+// ---- images: the header walk agrees with the decoders (libjpeg, libpng, OpenCV's PxM) ----
+
+namespace {
+
+using Buffer = std::vector<unsigned char>;
+
+// (push_back: insert() of an initializer list trips GCC 12's -Warray-bounds false positive)
+void append(Buffer& b, std::initializer_list<unsigned char> bytes) {
+  for (unsigned char x : bytes) b.push_back(x);
+}
+void append(Buffer& b, const Buffer& more) {
+  for (unsigned char x : more) b.push_back(x);
+}
+Buffer bytes_of(std::initializer_list<unsigned char> bytes) {
+  Buffer b;
+  append(b, bytes);
+  return b;
+}
+
+cv::Mat pattern(int w, int h) {
+  cv::Mat m(h, w, CV_8UC1);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) m.at<unsigned char>(y, x) = static_cast<unsigned char>((x * 7 + y * 13) & 0xFF);
+  return m;
+}
+
+Buffer encode(const char* ext, const cv::Mat& m) {
+  Buffer b;
+  REQUIRE(cv::imencode(ext, m, b));
+  return b;
+}
+
+// The size the header walk finds and the size the library's decoder finds, for the same bytes.
+std::pair<cv::Size, cv::Size> both_sizes(const Buffer& b) {
+  const auto hd = safe_input::parse_image_header(b);
+  const cv::Size ours = hd ? cv::Size(hd->width, hd->height) : cv::Size(-1, -1);
+  cv::Mat dec = cv::imdecode(b, cv::IMREAD_UNCHANGED);
+  return {ours, dec.empty() ? cv::Size(-1, -1) : dec.size()};
+}
+
+struct TempFile {
+  std::filesystem::path path;
+  explicit TempFile(const std::string& name, const Buffer& bytes)
+      : path(std::filesystem::temp_directory_path() / ("cell_safe_input_" + std::to_string(::getpid()) + "_" + name)) {
+    std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  }
+  ~TempFile() { std::filesystem::remove(path); }
+};
+
+}  // namespace
+
+TEST_CASE("jpeg_parameterless_markers_before_the_frame_header_are_walked_as_libjpeg_walks_them") {
+  const Buffer plain = encode(".jpg", pattern(37, 23));
+  REQUIRE(plain[0] == 0xFF);
+  REQUIRE(plain[1] == 0xD8);
+  const std::vector<Buffer> inserts = {
+      bytes_of({0xFF, 0x01}),                    // TEM
+      bytes_of({0xFF, 0xD3}),                    // RST3
+      bytes_of({0xFF, 0x01, 0xFF, 0xD0, 0xFF, 0xD7}),
+      bytes_of({0xFF, 0xFF, 0xFF, 0x01}),        // fill bytes before a marker
+      bytes_of({0xFF, 0xFE, 0x00, 0x05, 'a', 'b', 'c'}),  // a comment segment (with a length)
+      bytes_of({0xFF, 0x00, 0x12, 0x34}),        // a stuffed FF 00 and stray bytes: libjpeg skips them
+  };
+  for (const auto& ins : inserts) {
+    Buffer b(plain.begin(), plain.begin() + 2);
+    append(b, ins);
+    b.insert(b.end(), plain.begin() + 2, plain.end());
+    const auto [ours, libjpeg] = both_sizes(b);
+    CAPTURE(ins.size());
+    CHECK(libjpeg == cv::Size(37, 23));  // libjpeg takes them
+    CHECK(ours == libjpeg);              // and so does our walk
+  }
+}
+
+TEST_CASE("jpeg_headers_libjpeg_refuses_are_refused_too") {
+  const Buffer plain = encode(".jpg", pattern(16, 16));
+  const Buffer eoi = bytes_of({0xFF, 0xD8, 0xFF, 0xD9});             // end of image before a frame
+  const Buffer cut(plain.begin(), plain.begin() + 6);                // a segment length past the end
+  const Buffer sos = bytes_of({0xFF, 0xD8, 0xFF, 0xDA, 0x00, 0x02});  // a scan before a frame
+  Buffer stray = bytes_of({0xFF, 0xD8, 0x12, 0x34});                  // no FF D8 FF signature
+  append(stray, Buffer(plain.begin() + 2, plain.end()));
+  for (const auto& b : {eoi, cut, sos, stray}) {
+    CHECK_FALSE(safe_input::parse_image_header(b).has_value());
+    CHECK(cv::imdecode(b, cv::IMREAD_UNCHANGED).empty());
+  }
+}
+
+TEST_CASE("pgm_comments_end_at_carriage_return_as_well_as_line_feed") {
+  const cv::Mat m = pattern(12, 7);
+  for (const char* eol : {"\n", "\r", "\r\n"}) {
+    std::string head = std::string("P5\n# made by a test") + eol + "12 7\n# maxval next" + eol + "255\n";
+    Buffer b(head.begin(), head.end());
+    b.insert(b.end(), m.datastart, m.dataend);
+    const auto [ours, opencv] = both_sizes(b);
+    CHECK(opencv == cv::Size(12, 7));
+    CHECK(ours == opencv);
+  }
+}
+
+TEST_CASE("the header, limits and decoder all see one read of the file") {
+  const cv::Mat m = pattern(40, 30);
+  TempFile png("a.png", encode(".png", m));
+  auto img = safe_input::read_gray_image(png.path);
+  REQUIRE(img.has_value());
+  CHECK(cv::norm(img.value(), m, cv::NORM_INF) == 0.0);
+  TempFile pgm("a.pgm", encode(".pgm", m));
+  REQUIRE(safe_input::read_gray_image(pgm.path).has_value());
+  safe_input::ImageLimits small;
+  small.max_file_bytes = 100;
+  const auto big = safe_input::read_gray_image(png.path, small);
+  REQUIRE_FALSE(big.has_value());
+  CHECK(big.error().rfind("an image file of at most 100 bytes", 0) == 0);
+}
+
+TEST_CASE("a jpeg is refused from its header when only lossless images will do, before any decoding") {
+  // The entropy-coded data is garbage: a decoder would fail; the format is refused first.
+  Buffer b = encode(".jpg", pattern(20, 20));
+  for (std::size_t i = b.size() - 40; i < b.size() - 2; ++i) b[i] = 0x5A;
+  TempFile jpg("a.jpg", b);
+  safe_input::ImageLimits lossless;
+  lossless.lossless_only = true;
+  const auto r = safe_input::read_gray_image(jpg.path, lossless);
+  REQUIRE_FALSE(r.has_value());
+  CHECK(r.error() == "a PNG or PGM (lossless) image, got a JPEG");
+  // A JPEG declaring a huge frame is refused as a JPEG too, not decoded.
+  Buffer huge;
+  append(huge, {0xFF, 0xD8, 0xFF, 0xC0, 0x00, 0x0B, 0x08, 0xEA, 0x60, 0xEA, 0x60, 0x01, 0x01, 0x11, 0x00, 0xFF, 0xD9});
+  TempFile h("huge.jpg", huge);
+  CHECK(safe_input::read_gray_image(h.path, lossless).error() == "a PNG or PGM (lossless) image, got a JPEG");
+  CHECK(safe_input::read_gray_image(h.path).error().find("got 60000x60000") != std::string::npos);
 }
