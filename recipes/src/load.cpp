@@ -203,6 +203,7 @@ class Loader {
     lim.max_file_bytes = kMaxTemplateFileBytes;
     lim.max_side_px = kMaxTemplateSidePx;
     lim.max_pixels = kMaxTemplatePixels;
+    lim.lossless_only = true;  // refused from the header, before any decoding
     if (auto err = load_one(doc, "template.image", r.template_image_file, lim, r.template_image))
       return err;
     if (r.template_image.cols < kMinTemplateSidePx || r.template_image.rows < kMinTemplateSidePx)
@@ -238,8 +239,6 @@ class Loader {
       const std::string got = pos == std::string::npos ? "a bad image" : why.substr(pos + 6);
       return at(doc, key, why.substr(0, pos), got + " (" + full.string() + ")");
     }
-    if (auto hd = safe_input::read_image_header(full); hd && hd->format == "jpeg")
-      return at(doc, key, "a PNG or PGM (lossless) image", "a JPEG (" + full.string() + ")");
     file = full;
     out = img.value();
     return std::nullopt;
