@@ -253,7 +253,7 @@ IoStatus ModbusServer::start() {
       return IoStatus::fail(IoCode::unavailable, errno_text("epoll_ctl"));
   l.running = true;
   thread_ = std::thread([this] { run(); });
-  l.log->info("serving {}:{}, writes: {}", config_.bind_address, bound_port_,
+  l.log->debug("serving {}:{}, writes: {}", config_.bind_address, bound_port_,
               config_.writes == WritePolicy::none ? "none (read-only)"
               : config_.writes == WritePolicy::any ? "any client"
               : l.allow_list.empty()               ? "loopback clients"
