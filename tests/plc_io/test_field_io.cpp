@@ -135,10 +135,11 @@ TEST_CASE("a GPIO chip that does not exist fails open() with a status naming it,
   CHECK(out.pulse(0, ns_from_ms(10)).code == IoCode::not_open);
   GpioQuadratureConfig q;
   q.chip = "/dev/no-such-gpiochip";
-  GpioQuadratureEncoder enc(q);
+  GpioQuadratureEncoder enc(q, clock);
   CHECK(enc.open().code == IoCode::unavailable);
   BeltSample s;
   CHECK(enc.read(0, s).code == IoCode::not_open);
+  CHECK(enc.read_at(0, s).code == IoCode::not_open);
   GpioEdgeInput in(l, clock);
   CHECK_FALSE(in.open().ok());
 }
