@@ -1,6 +1,5 @@
 # safe_input: guarded reading of configuration YAML and images (limits checked before parsing
 # or decoding). Shared by recipes, calibration and any other start-up configuration reader.
-pkg_check_modules(LIBYAML REQUIRED IMPORTED_TARGET yaml-0.1)
 add_library(safe_input
   safe_input/src/yaml.cpp
   safe_input/src/image.cpp
@@ -8,7 +7,7 @@ add_library(safe_input
 )
 target_include_directories(safe_input PUBLIC safe_input/include)
 target_link_libraries(safe_input PUBLIC opencv_core PRIVATE opencv_imgcodecs opencv_imgproc
-  PkgConfig::LIBYAML)
+  yaml-cpp)
 cell_target_defaults(safe_input)
 
 # recipes: the recipe model, YAML loader and validator; shipped products live in products/ as data.

@@ -5,7 +5,7 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config git
   libopencv-dev libaravis-dev libusb-1.0-0-dev aravis-tools libmodbus-dev libgpiod-dev gpiod
-  libyaml-cpp-dev libyaml-dev libspdlog-dev libfmt-dev doctest-dev libcli11-dev nlohmann-json3-dev
+  libyaml-cpp-dev libspdlog-dev libfmt-dev doctest-dev libcli11-dev nlohmann-json3-dev
   libsqlite3-dev sqlite3
   python3-pymodbus python3-serial-asyncio python3-opencv mbpoll
   clang libclang-rt-14-dev iproute2 util-linux

@@ -231,3 +231,85 @@ TEST_CASE("a jpeg is refused from its header when only lossless images will do, 
   CHECK(safe_input::read_gray_image(h.path, lossless).error() == "a PNG or PGM (lossless) image, got a JPEG");
   CHECK(safe_input::read_gray_image(h.path).error().find("got 60000x60000") != std::string::npos);
 }
+
+// ---- YAML on yaml-cpp's event API: what the walk sees that a tree loader hides ----
+
+TEST_CASE("explicit_tags_are_refused_on_scalars_and_collections_even_the_non_specific_one") {
+  for (const char* text : {"a: ! 5\n", "a: !!str 5\n", "a: !local x\n", "a: !!map {b: 1}\n", "a: !!seq [1]\n",
+                           "a:\n  - !!int 3\n"}) {
+    CAPTURE(text);
+    const Error e = parse_err(text);
+    CHECK(e.expected == "no YAML tags");
+    CHECK(e.line >= 1);
+  }
+}
+
+TEST_CASE("quoted_and_block_scalars_are_not_plain_and_plain_ones_are") {
+  const Document d = parse_ok("a: \"5\"\nb: '5'\nc: |\n  5\nd: 5\n");
+  CHECK_FALSE(d.find("a")->plain);
+  CHECK_FALSE(d.find("b")->plain);
+  CHECK_FALSE(d.find("c")->plain);
+  CHECK(d.find("d")->plain);
+  CHECK(d.find("d")->line == 5);
+  CHECK_FALSE(safe_input::to_double(*d.find("a")).has_value());
+  CHECK(safe_input::to_double(*d.find("d")) == doctest::Approx(5.0));
+}
+
+TEST_CASE("null_values_keep_their_text_and_an_empty_one_its_key_line") {
+  const Document d = parse_ok("a: ~\nb: null\nc:\nd: 1\ne: [x, ~]\n");
+  CHECK(d.find("a")->text == "~");
+  CHECK(d.find("b")->text == "null");
+  CHECK(d.find("c")->text.empty());
+  CHECK(d.find("c")->line == 3);
+  CHECK(safe_input::describe(*d.find("c")) == "nothing");
+  CHECK(safe_input::describe(*d.find("b")) == "'null'");
+  CHECK(d.find("d")->text == "1");
+  CHECK(d.find("e")->items == std::vector<std::string>{"x", "~"});
+}
+
+TEST_CASE("nan_and_infinity_are_never_numbers") {
+  const Document d = parse_ok("a: .nan\nb: .NaN\nc: -.inf\nd: .Inf\n");
+  for (const char* k : {"a", "b", "c", "d"}) {
+    CAPTURE(k);
+    CHECK_FALSE(safe_input::to_double(*d.find(k)).has_value());
+  }
+}
+
+TEST_CASE("an_alias_to_an_undefined_anchor_is_refused_as_an_alias") {
+  const Error e = parse_err("a: 1\nb: *nowhere\n");
+  CHECK(e.key == "b");
+  CHECK(e.line == 2);
+  CHECK(e.got == "an alias");
+}
+
+TEST_CASE("keys_must_be_plain_text_not_null_or_quoted") {
+  CHECK(parse_err("~: 1\n").expected == "a plain key of letters, digits and _");
+  CHECK(parse_err("\"a\": 1\n").expected == "a plain key of letters, digits and _");
+  CHECK(parse_err("? [a]\n: 1\n").expected == "a plain key");
+}
+
+TEST_CASE("utf8_is_checked_before_parsing_and_a_byte_order_mark_is_accepted") {
+  CHECK(parse_ok("\xEF\xBB\xBF" "a: 1\n").find("a")->text == "1");
+  CHECK(parse_ok("a: caf\xC3\xA9\n").find("a")->text == "caf\xC3\xA9");
+  for (const char* bad : {"a: \xC0\xAF\n", "a: \xED\xA0\x80\n", "a: \xF4\x90\x80\x80\n", "a: 1\nb: \xC3\n"}) {
+    const Error e = parse_err(bad);
+    CHECK(e.expected == "well-formed YAML (UTF-8 text)");
+    CHECK(e.got.rfind("a byte that is not UTF-8", 0) == 0);
+  }
+  CHECK(parse_err("a: 1\nb: \xC3\n").line == 2);
+}
+
+TEST_CASE("syntax_errors_name_the_line_yaml_cpp_found_them_at") {
+  const Error e = parse_err("a: 1\nb: {c: 1\n");
+  CHECK(e.expected == "well-formed YAML (UTF-8 text)");
+  CHECK(e.line >= 2);
+  CHECK_FALSE(e.got.empty());
+  // Left open at the end of the file: yaml-cpp alone would take them.
+  for (const char* open : {"a: 1\nb: 'not closed\n", "b: \"not closed\n", "b: \"esc\\\"\n", "b: 'it''s\n"}) {
+    CAPTURE(open);
+    const Error q = parse_err(open);
+    CHECK(q.got == "a quoted string that is never closed");
+    CHECK(q.key == "b");
+  }
+  CHECK(parse_ok("b: 'it''s'\nc: \"q\\\"x\"\n").find("b")->text == "it's");
+}

@@ -1,46 +1,24 @@
 #include "safe_input/yaml.hpp"
 
-#include <yaml.h>
+#include <yaml-cpp/eventhandler.h>
+#include <yaml-cpp/exceptions.h>
+#include <yaml-cpp/mark.h>
+#include <yaml-cpp/parser.h>
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <sstream>
 #include <system_error>
+
+// The one YAML library of the product is yaml-cpp. Its event API (YAML::Parser with an
+// EventHandler) reports anchors, aliases, tags and every node as it reads them, before anything
+// is built, so the file is checked as a stream and nothing is ever expanded.
 
 namespace safe_input {
 namespace {
-
-// Owns a libyaml parser and the current event; libyaml is a C API with explicit cleanup.
-class EventStream {
- public:
-  explicit EventStream(std::string_view text) {
-    yaml_parser_initialize(&parser_);
-    yaml_parser_set_input_string(&parser_, reinterpret_cast<const unsigned char*>(text.data()),
-                                 text.size());
-  }
-  ~EventStream() {
-    if (has_event_) yaml_event_delete(&event_);
-    yaml_parser_delete(&parser_);
-  }
-  EventStream(const EventStream&) = delete;
-  EventStream& operator=(const EventStream&) = delete;
-
-  bool next() {
-    if (has_event_) yaml_event_delete(&event_);
-    has_event_ = yaml_parser_parse(&parser_, &event_) != 0;
-    return has_event_;
-  }
-  const yaml_event_t& event() const { return event_; }
-  const yaml_parser_t& parser() const { return parser_; }
-
- private:
-  yaml_parser_t parser_{};
-  yaml_event_t event_{};
-  bool has_event_ = false;
-};
-
-int line_of(const yaml_event_t& ev) { return static_cast<int>(ev.start_mark.line) + 1; }
 
 struct Frame {
   Kind kind = Kind::mapping;
@@ -48,14 +26,14 @@ struct Frame {
   std::size_t entry_index = 0;      // its Entry in the document (sequences collect items there)
   bool want_key = true;             // mapping: next scalar is a key
   std::string pending_key;          // mapping: the key whose value comes next
+  int pending_line = 0;             // mapping: that key's line
   std::map<std::string, int> seen;  // mapping: key -> line, for duplicate detection
 };
 
 bool valid_key(std::string_view k) {
   if (k.empty()) return false;
   for (char c : k) {
-    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
-                    c == '_';
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_';
     if (!ok) return false;
   }
   return true;
@@ -65,128 +43,204 @@ std::string join(const std::string& prefix, const std::string& key) {
   return prefix.empty() ? key : prefix + "." + key;
 }
 
-// Walks the event stream once, building the flat document and refusing what a config file
-// never needs. Nothing is expanded: an alias is refused where it appears.
-class Builder {
- public:
-  explicit Builder(const Limits& limits) : limits_(limits) {}
+int line_of(const YAML::Mark& m) { return m.line + 1; }
 
-  ParseResult run(std::string_view text) {
-    EventStream events(text);
-    std::size_t count = 0;
-    while (true) {
-      if (!events.next()) return parser_error(events.parser());
-      const yaml_event_t& ev = events.event();
-      if (++count > limits_.max_events)
-        return fail("", line_of(ev), "at most " + std::to_string(limits_.max_events) + " YAML nodes",
-                    "more");
-      if (auto err = handle(ev)) return *err;
-      if (ev.type == YAML_STREAM_END_EVENT) break;
+// The first byte that is not valid UTF-8 (overlong forms, surrogates and code points past
+// U+10FFFF included), or npos. yaml-cpp replaces such bytes silently; we refuse them.
+std::size_t invalid_utf8_at(std::string_view t) {
+  std::size_t i = 0;
+  while (i < t.size()) {
+    const auto c = static_cast<unsigned char>(t[i]);
+    std::size_t n = 0;
+    std::uint32_t cp = 0, min = 0;
+    if (c < 0x80) { ++i; continue; }
+    if ((c & 0xE0) == 0xC0) { n = 1; cp = c & 0x1Fu; min = 0x80; }
+    else if ((c & 0xF0) == 0xE0) { n = 2; cp = c & 0x0Fu; min = 0x800; }
+    else if ((c & 0xF8) == 0xF0) { n = 3; cp = c & 0x07u; min = 0x10000; }
+    else return i;
+    for (std::size_t k = 1; k <= n; ++k) {
+      if (i + k >= t.size()) return i;
+      const auto d = static_cast<unsigned char>(t[i + k]);
+      if ((d & 0xC0) != 0x80) return i;
+      cp = (cp << 6) | (d & 0x3Fu);
     }
-    if (documents_ == 0) return fail("", 0, "a YAML mapping of keys", "an empty file");
+    if (cp < min || cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF)) return i;
+    i += n + 1;
+  }
+  return std::string_view::npos;
+}
+
+// Thrown from the handler to stop the parser at the first refusal.
+struct Refused {
+  Error error;
+};
+
+// Builds the flat document from yaml-cpp's events, refusing what a config file never needs.
+// `text` is the source the marks point into: it tells a quoted scalar from a plain one, and an
+// explicit tag from the non-specific one yaml-cpp reports for both.
+class Builder final : public YAML::EventHandler {
+ public:
+  Builder(std::string_view text, const Limits& limits) : text_(text), limits_(limits) {}
+
+  ParseResult run() {
+    std::istringstream in{std::string(text_)};
+    YAML::Parser parser(in);
+    try {
+      if (!parser.HandleNextDocument(*this)) return Error{"", 0, "a YAML mapping of keys", "an empty file"};
+      if (parser.HandleNextDocument(*this))  // OnDocumentStart refuses a second one: not reached
+        return Error{"", 0, "a single YAML document", "a second one"};
+    } catch (const Refused& r) {
+      return r.error;
+    } catch (const YAML::Exception& e) {
+      return parser_error(e);
+    }
     return std::move(doc_);
   }
 
+  void OnDocumentStart(const YAML::Mark& mark) override {
+    count();
+    if (++documents_ > 1) refuse("", line_of(mark), "a single YAML document", "a second one");
+  }
+  void OnDocumentEnd() override { count(); }
+
+  void OnAnchor(const YAML::Mark& mark, const std::string& name) override {
+    refuse(current_key(), line_of(mark), "no anchors or aliases (&name / *name)", "anchor &" + name);
+  }
+  void OnAlias(const YAML::Mark& mark, YAML::anchor_t) override {
+    refuse(current_key(), line_of(mark), "no anchors or aliases (&name / *name)", "an alias");
+  }
+
+  void OnNull(const YAML::Mark& mark, YAML::anchor_t) override {
+    count();
+    on_value(mark, null_text(mark), true);
+  }
+  void OnScalar(const YAML::Mark& mark, const std::string& tag, YAML::anchor_t, const std::string& value) override {
+    count();
+    check_tag(mark, tag, tag == "?" || tag == "!");
+    check_closed(mark);
+    on_value(mark, value, tag == "?");
+  }
+
+  void OnSequenceStart(const YAML::Mark& mark, const std::string& tag, YAML::anchor_t, YAML::EmitterStyle::value) override {
+    count();
+    check_tag(mark, tag, tag == "?");
+    open(mark, Kind::sequence);
+  }
+  void OnMapStart(const YAML::Mark& mark, const std::string& tag, YAML::anchor_t, YAML::EmitterStyle::value) override {
+    count();
+    check_tag(mark, tag, tag == "?");
+    open(mark, Kind::mapping);
+  }
+  void OnSequenceEnd() override { close(); }
+  void OnMapEnd() override { close(); }
+
  private:
-  std::optional<Error> handle(const yaml_event_t& ev) {
-    switch (ev.type) {
-      case YAML_DOCUMENT_START_EVENT:
-        if (++documents_ > 1) return err("", line_of(ev), "a single YAML document", "a second one");
-        return std::nullopt;
-      case YAML_ALIAS_EVENT:
-        return err(current_key(), line_of(ev), "no anchors or aliases (&name / *name)",
-                   "an alias");
-      case YAML_SCALAR_EVENT: return on_scalar(ev);
-      case YAML_SEQUENCE_START_EVENT:
-      case YAML_MAPPING_START_EVENT: return on_open(ev);
-      case YAML_SEQUENCE_END_EVENT:
-      case YAML_MAPPING_END_EVENT: stack_.pop_back(); return std::nullopt;
-      default: return std::nullopt;
+  void count() {
+    if (++events_ > limits_.max_events)
+      refuse("", 0, "at most " + std::to_string(limits_.max_events) + " YAML nodes", "more");
+  }
+
+  char source_at(const YAML::Mark& m) const {
+    return m.pos >= 0 && static_cast<std::size_t>(m.pos) < text_.size() ? text_[static_cast<std::size_t>(m.pos)] : '\0';
+  }
+
+  // Tags (!!binary, !!python/..., !local) change what a value means: refused on every node. yaml-cpp
+  // reports "?" for a plain node and "!" for a quoted scalar, and "!" too for an explicit "!" tag:
+  // the source at the node's mark tells them apart.
+  void check_tag(const YAML::Mark& mark, const std::string& tag, bool non_specific) {
+    if (non_specific && source_at(mark) != '!') return;
+    refuse(current_key(), line_of(mark), "no YAML tags", "tag " + (tag == "!" ? std::string("!") : tag));
+  }
+
+  // yaml-cpp 0.7 takes a quoted scalar left open at the end of the file as if it were closed
+  // there; libyaml (and the YAML spec) do not, and neither do we.
+  void check_closed(const YAML::Mark& mark) const {
+    const char q = source_at(mark);
+    if (q != '"' && q != '\'') return;
+    for (std::size_t i = static_cast<std::size_t>(mark.pos) + 1; i < text_.size(); ++i) {
+      if (q == '"' && text_[i] == '\\') {
+        ++i;  // an escape: the next character is taken as it is
+        continue;
+      }
+      if (text_[i] != q) continue;
+      if (q == '\'' && i + 1 < text_.size() && text_[i + 1] == '\'') {
+        ++i;  // '' is a quote inside single quotes
+        continue;
+      }
+      return;
     }
+    refuse(current_key(), line_of(mark), "well-formed YAML (UTF-8 text)", "a quoted string that is never closed");
   }
 
-  // Anchors and non-default tags are refused on every node: aliases need anchors, and tags
-  // (!!binary, !!python/...) change what a value means.
-  std::optional<Error> check_node_props(const yaml_char_t* anchor, const yaml_char_t* tag,
-                                        bool implicit_tag, int line) {
-    if (anchor != nullptr)
-      return err(current_key(), line, "no anchors or aliases (&name / *name)",
-                 "anchor &" + std::string(reinterpret_cast<const char*>(anchor)));
-    if (tag != nullptr && !implicit_tag)
-      return err(current_key(), line, "no YAML tags",
-                 "tag " + std::string(reinterpret_cast<const char*>(tag)));
-    return std::nullopt;
+  // A plain null ("~", "null", or nothing): its own text when it is at the mark, else "".
+  std::string null_text(const YAML::Mark& mark) const {
+    if (mark.pos < 0) return "";
+    const std::string_view rest = text_.substr(static_cast<std::size_t>(mark.pos));
+    if (!stack_.empty() && stack_.back().kind == Kind::mapping && !stack_.back().want_key &&
+        line_of(mark) != stack_.back().pending_line)
+      return "";  // an empty value: the mark is the next token's
+    for (std::string_view word : {"~", "null", "Null", "NULL"})
+      if (rest.substr(0, word.size()) == word &&
+          (rest.size() == word.size() || !valid_key(rest.substr(word.size(), 1))))
+        return std::string(word);
+    return "";
   }
 
-  std::optional<Error> on_scalar(const yaml_event_t& ev) {
-    const auto& s = ev.data.scalar;
-    const int line = line_of(ev);
-    if (auto e = check_node_props(s.anchor, s.tag, s.plain_implicit || s.quoted_implicit, line))
-      return e;
-    if (s.length > limits_.max_scalar_bytes)
-      return err(current_key(), line,
-                 "a value of at most " + std::to_string(limits_.max_scalar_bytes) + " bytes",
-                 std::to_string(s.length) + " bytes");
-    std::string text(reinterpret_cast<const char*>(s.value), s.length);
-    const bool plain = s.style == YAML_PLAIN_SCALAR_STYLE;
-    if (stack_.empty())
-      return err("", line, "a YAML mapping of keys at the top level", "a single value");
+  void on_value(const YAML::Mark& mark, std::string text, bool plain) {
+    int line = line_of(mark);
+    if (text.size() > limits_.max_scalar_bytes)
+      refuse(current_key(), line, "a value of at most " + std::to_string(limits_.max_scalar_bytes) + " bytes",
+             std::to_string(text.size()) + " bytes");
+    if (stack_.empty()) refuse("", line, "a YAML mapping of keys at the top level", "a single value");
     Frame& top = stack_.back();
     if (top.kind == Kind::sequence) {
       Entry& seq = doc_.entries[top.entry_index];
       if (seq.items.size() >= limits_.max_sequence_items)
-        return err(top.key, line,
-                   "at most " + std::to_string(limits_.max_sequence_items) + " items", "more");
+        refuse(top.key, line, "at most " + std::to_string(limits_.max_sequence_items) + " items", "more");
       seq.items.push_back(std::move(text));
-      return std::nullopt;
+      return;
     }
-    if (top.want_key) return on_key(top, std::move(text), plain, line);
+    if (top.want_key) return on_key(top, std::move(text), plain && source_at(mark) != '~', line);
     top.want_key = true;
-    doc_.entries.push_back(Entry{join(top.key, top.pending_key), Kind::scalar, std::move(text),
-                                 plain, line, {}});
-    return std::nullopt;
+    if (text.empty() && plain) line = top.pending_line;  // nothing given: where its key is
+    doc_.entries.push_back(Entry{join(top.key, top.pending_key), Kind::scalar, std::move(text), plain, line, {}});
   }
 
-  std::optional<Error> on_key(Frame& top, std::string text, bool plain, int line) {
+  void on_key(Frame& top, std::string text, bool plain, int line) {
     if (!plain || !valid_key(text))
-      return err(join(top.key, text), line, "a plain key of letters, digits and _",
-                 "'" + text + "'");
+      refuse(join(top.key, text), line, "a plain key of letters, digits and _", "'" + text + "'");
     if (auto it = top.seen.find(text); it != top.seen.end())
-      return err(join(top.key, text), line,
-                 "each key once (first given at line " + std::to_string(it->second) + ")",
-                 "a duplicate");
+      refuse(join(top.key, text), line, "each key once (first given at line " + std::to_string(it->second) + ")",
+             "a duplicate");
     top.seen.emplace(text, line);
     top.pending_key = std::move(text);
+    top.pending_line = line;
     top.want_key = false;
-    return std::nullopt;
   }
 
-  std::optional<Error> on_open(const yaml_event_t& ev) {
-    const int line = line_of(ev);
-    const bool is_seq = ev.type == YAML_SEQUENCE_START_EVENT;
-    const auto* anchor = is_seq ? ev.data.sequence_start.anchor : ev.data.mapping_start.anchor;
-    const auto* tag = is_seq ? ev.data.sequence_start.tag : ev.data.mapping_start.tag;
-    const bool implicit = is_seq ? ev.data.sequence_start.implicit : ev.data.mapping_start.implicit;
-    if (auto e = check_node_props(anchor, tag, implicit, line)) return e;
+  void open(const YAML::Mark& mark, Kind kind) {
+    const int line = line_of(mark);
     if (static_cast<int>(stack_.size()) >= limits_.max_depth)
-      return err(current_key(), line,
-                 "at most " + std::to_string(limits_.max_depth) + " levels of nesting", "deeper");
+      refuse(current_key(), line, "at most " + std::to_string(limits_.max_depth) + " levels of nesting", "deeper");
     Frame f;
-    f.kind = is_seq ? Kind::sequence : Kind::mapping;
+    f.kind = kind;
     if (stack_.empty()) {
-      if (is_seq) return err("", line, "a YAML mapping of keys at the top level", "a sequence");
+      if (kind == Kind::sequence) refuse("", line, "a YAML mapping of keys at the top level", "a sequence");
     } else {
       Frame& top = stack_.back();
-      if (top.kind == Kind::sequence)
-        return err(top.key, line, "a sequence of plain values", "a nested sequence or mapping");
-      if (top.want_key) return err(top.key, line, "a plain key", "a mapping or sequence as a key");
+      if (top.kind == Kind::sequence) refuse(top.key, line, "a sequence of plain values", "a nested sequence or mapping");
+      if (top.want_key) refuse(top.key, line, "a plain key", "a mapping or sequence as a key");
       top.want_key = true;
       f.key = join(top.key, top.pending_key);
       f.entry_index = doc_.entries.size();
-      doc_.entries.push_back(Entry{f.key, f.kind, "", true, line, {}});
+      doc_.entries.push_back(Entry{f.key, kind, "", true, line, {}});
     }
     stack_.push_back(std::move(f));
-    return std::nullopt;
+  }
+
+  void close() {
+    count();
+    if (!stack_.empty()) stack_.pop_back();
   }
 
   std::string current_key() const {
@@ -196,24 +250,23 @@ class Builder {
     return top.key;
   }
 
-  ParseResult parser_error(const yaml_parser_t& p) {
-    const int line = static_cast<int>(p.problem_mark.line) + 1;
-    std::string problem = p.problem != nullptr ? p.problem : "unreadable text";
-    if (p.context != nullptr) problem = std::string(p.context) + ": " + problem;
-    return fail(current_key(), line, "well-formed YAML (UTF-8 text)", problem);
+  ParseResult parser_error(const YAML::Exception& e) {
+    const int line = e.mark.is_null() ? 0 : line_of(e.mark);
+    // An alias to an anchor never defined: yaml-cpp stops before it reports the alias.
+    if (source_at(e.mark) == '*') return Error{current_key(), line, "no anchors or aliases (&name / *name)", "an alias"};
+    return Error{current_key(), line, "well-formed YAML (UTF-8 text)", e.msg.empty() ? "unreadable text" : e.msg};
   }
 
-  static std::optional<Error> err(std::string key, int line, std::string expected, std::string got) {
-    return Error{std::move(key), line, std::move(expected), std::move(got)};
-  }
-  static ParseResult fail(std::string key, int line, std::string expected, std::string got) {
-    return Error{std::move(key), line, std::move(expected), std::move(got)};
+  [[noreturn]] static void refuse(std::string key, int line, std::string expected, std::string got) {
+    throw Refused{Error{std::move(key), line, std::move(expected), std::move(got)}};
   }
 
+  std::string_view text_;
   const Limits& limits_;
   Document doc_;
   std::vector<Frame> stack_;
   int documents_ = 0;
+  std::size_t events_ = 0;
 };
 
 }  // namespace
@@ -230,7 +283,12 @@ ParseResult parse_text(std::string_view text, const Limits& limits) {
                  std::to_string(text.size()) + " bytes"};
   if (text.find('\0') != std::string_view::npos)
     return Error{"", 0, "text (UTF-8)", "binary data (a NUL byte)"};
-  return Builder(limits).run(text);
+  if (text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);  // a UTF-8 byte order mark
+  if (const auto bad = invalid_utf8_at(text); bad != std::string_view::npos) {
+    const int line = 1 + static_cast<int>(std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(bad), '\n'));
+    return Error{"", line, "well-formed YAML (UTF-8 text)", "a byte that is not UTF-8 at offset " + std::to_string(bad)};
+  }
+  return Builder(text, limits).run();
 }
 
 ParseResult parse_file(const std::filesystem::path& file, const Limits& limits) {

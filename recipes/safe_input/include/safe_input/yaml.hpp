@@ -1,5 +1,6 @@
 #pragma once
-// A guarded YAML reader for configuration files (recipes, calibration, cell config).
+// A guarded YAML reader for configuration files (recipes, calibration, cell config), on
+// yaml-cpp's event API (YAML::Parser + EventHandler): the one YAML library of the product.
 // The text is checked as a stream of parser events BEFORE anything is built, so the traps of a
 // plain tree loader cannot bite: anchors and aliases ("billion laughs"), tags, duplicate keys,
 // several documents, deep nesting, huge files and huge scalars are refused with the line.
