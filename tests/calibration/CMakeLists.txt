@@ -14,3 +14,7 @@ cell_add_test(test_calibrate_cli
 target_compile_definitions(test_calibrate_cli PRIVATE CELL_EXE="$<TARGET_FILE:cell>")
 add_dependencies(test_calibrate_cli cell)
 target_compile_options(test_calibrate_cli PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+
+# The calibration against the camera it is used with (the composition root's check).
+cell_add_test(test_calibration_camera SOURCES test_camera_check.cpp LIBS calibration opencv_calib3d LABELS unit)
+target_compile_options(test_calibration_camera PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)

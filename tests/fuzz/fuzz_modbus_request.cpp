@@ -47,9 +47,18 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     if (res.status == plc_io::modbus::FrameStatus::request) {
       const std::size_t n = map.execute(res.request, now, reply);
       require(n >= 9 && n <= plc_io::modbus::max_adu_bytes);
-      require(reply[7] == static_cast<std::uint8_t>(res.request.function));
       const auto f = res.request.function;
-      if (f == plc_io::modbus::Function::read_input_registers || f == plc_io::modbus::Function::read_holding_registers)
+      const bool write = f == plc_io::modbus::Function::write_single_register ||
+                         f == plc_io::modbus::Function::write_multiple_registers;
+      if (reply[7] & 0x80) {  // the map refuses only writes that touch the belt speed (holding 3-4)
+        const unsigned end = unsigned{res.request.address} + res.request.quantity;
+        require(write && n == 9 && (reply[8] == 2 || reply[8] == 3));
+        require(res.request.address <= plc_io::reg::plc_belt_speed_mm_s + 1 && end > plc_io::reg::plc_belt_speed_mm_s);
+        require(reply[7] == (static_cast<std::uint8_t>(f) | 0x80));
+      } else {
+        require(reply[7] == static_cast<std::uint8_t>(f));
+      }
+      if (!write)
         require(n == 9u + 2u * res.request.quantity && reply[8] == 2 * res.request.quantity);
     }
     if (res.status == plc_io::modbus::FrameStatus::incomplete || res.status == plc_io::modbus::FrameStatus::close) break;
