@@ -59,6 +59,17 @@ struct Line {
   }
 };
 
+// The server alone (no cell behind it), on a free loopback port.
+struct Served {
+  SteadyClock clock;
+  std::unique_ptr<ModbusServer> server;
+  explicit Served(ModbusServerConfig c = {}) {
+    c.port = 0;
+    server = std::make_unique<ModbusServer>(c, clock);
+    REQUIRE(server->start().ok());
+  }
+};
+
 // mbpoll prints "[ref]: \tvalue" per value. (Parsed by hand: std::regex trips GCC 12 warnings
 // under ASan.)
 std::vector<long long> mbpoll_values(const std::string& out) {
@@ -185,13 +196,10 @@ TEST_CASE("mbpoll reads the test values, runs the handshakes, and its counters m
 
 TEST_CASE("with the word order swapped in config, mbpoll's default (low word first) reads the test values") {
   require_mbpoll();
-  SteadyClock clock;
   ModbusServerConfig c;
-  c.port = 0;
   c.map.word_order = WordOrder::low_first;
-  ModbusServer server(c, clock);
-  REQUIRE(server.start().ok());
-  const Mbpoll mb{server.port()};
+  Served s(c);
+  const Mbpoll mb{s.server->port()};
   CHECK(mb.read("3:int", 2, 1)[0] == 0x12345678);
   const auto r = run(mb.base() + "-t 3:float -r 4 -c 1 127.0.0.1");
   CHECK(r.out.find("1234.5") != std::string::npos);
@@ -199,11 +207,8 @@ TEST_CASE("with the word order swapped in config, mbpoll's default (low word fir
 
 TEST_CASE("pymodbus: torn and non-finite belt speeds are refused, one write of control and recipe is one change") {
   require_pymodbus();
-  SteadyClock clock;
-  ModbusServerConfig c;
-  c.port = 0;
-  ModbusServer server(c, clock);
-  REQUIRE(server.start().ok());
+  Served s;
+  ModbusServer& server = *s.server;
   const std::string script = std::string(CELL_SOURCE_DIR) + "/tests/plc_io/pymodbus_writes.py";
   const auto r = run("timeout 30 " + std::string(python) + " " + script + " " + std::to_string(server.port()));
   REQUIRE_MESSAGE(r.status == 0, r.out);
@@ -217,11 +222,8 @@ TEST_CASE("pymodbus: torn and non-finite belt speeds are refused, one write of c
 
 TEST_CASE("mbpoll: a float written as one function 16 is taken; NaN and a single register are refused") {
   require_mbpoll();
-  SteadyClock clock;
-  ModbusServerConfig c;
-  c.port = 0;
-  ModbusServer server(c, clock);
-  REQUIRE(server.start().ok());
+  Served s;
+  ModbusServer& server = *s.server;
   const Mbpoll mb{server.port()};
   const auto nan = run(mb.base() + "-t 4:float -B -r 3 127.0.0.1 nan");
   CHECK_MESSAGE(nan.status != 0, nan.out);
