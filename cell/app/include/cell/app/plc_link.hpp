@@ -13,10 +13,10 @@
 
 namespace cell::app {
 
-// Fault codes the cell publishes (input register 8).
-constexpr std::uint16_t kFaultPlcWatchdog = 1;  // the PLC's heartbeat stopped
-constexpr std::uint16_t kFaultRejectConfirm = 2;  // a reject pulse was not confirmed in its window
-constexpr std::uint16_t kFaultRejectOutput = 3;   // the reject output refused a pulse
+// Fault codes the cell publishes (input register 8): plc_io::FaultCode is their one list.
+constexpr auto kFaultPlcWatchdog = static_cast<std::uint16_t>(plc_io::FaultCode::plc_watchdog);
+constexpr auto kFaultRejectConfirm = static_cast<std::uint16_t>(plc_io::FaultCode::reject_confirm);
+constexpr auto kFaultRejectOutput = static_cast<std::uint16_t>(plc_io::FaultCode::reject_output);
 
 class PlcLink {
  public:
