@@ -60,7 +60,7 @@ TEST_CASE("a wrapping 32-bit counter becomes belt travel since start, published 
   set_counter(peer, 0xFFFFF000u);  // just below the wrap
   REQUIRE(enc.open().ok());
   BeltSample s;
-  REQUIRE(enc.read(clock.now(), s).ok());
+  REQUIRE(read_at_rest(enc, clock, s));
   CHECK(s.travel_mm == 0.0);
   set_counter(peer, 0x00001000u);  // 0x2000 counts later, across the wrap
   REQUIRE(wait_counts(enc, 0xFFFFF000ll + 0x2000));

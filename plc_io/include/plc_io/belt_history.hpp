@@ -15,7 +15,9 @@ namespace plc_io {
 
 struct BeltHistoryConfig {
   std::size_t capacity = 512;                    // samples kept (about 1 s at a 2 ms poll)
-  TimeNs max_extrapolation_ns = ns_from_ms(10);  // how far past the newest sample it answers
+  // How far past the newest sample it answers, at that sample's speed: a few missed polls (a
+  // loaded machine), not a dead link.
+  TimeNs max_extrapolation_ns = ns_from_ms(25);
 };
 
 class BeltHistory {
