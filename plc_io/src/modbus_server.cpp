@@ -26,6 +26,7 @@ namespace {
 
 constexpr std::size_t tx_limit_bytes = 64 * 1024;  // a client that sends but never reads is closed
 constexpr int max_wait_ms = 50;
+constexpr int max_accepts_per_wakeup = 8;
 
 TimeNs mono_ns() {
   timespec ts{};
@@ -91,17 +92,23 @@ bool data_waiting(int fd) {
   return recv(fd, &b, 1, MSG_PEEK | MSG_DONTWAIT) > 0;
 }
 
-// The connection that makes room among those `eligible`: one that never sent a request first
-// (a flood of silent connects must not push out a PLC that polls slowly), then the idlest; one
-// whose request is waiting to be read is not idle and goes last.
+// Which connection makes room among those `eligible`. One that never sent a request may always
+// go (a flood of silent connects must not push out a PLC that polls slowly); one in use only once
+// it has been idle for `min_idle` (busy clients are kept: the newcomer is refused instead), unless
+// `force` (an allow-listed newcomer): then any, the busiest last. One whose request is waiting to
+// be read is busy.
 template <class Pred>
-std::optional<int> pick_victim(const Connections& conns, Pred eligible) {
+std::optional<int> pick_victim(const Connections& conns, TimeNs now, TimeNs min_idle, bool force, Pred eligible) {
   std::optional<int> best;
   int best_rank = 0;
   TimeNs best_activity = 0;
   for (const auto& [fd, c] : conns) {
     if (!eligible(c)) continue;
-    const int rank = data_waiting(fd) ? 2 : c.session->answered() == 0 ? 0 : 1;
+    const bool waiting = data_waiting(fd);
+    const bool silent = !waiting && c.session->answered() == 0;
+    const bool idle = !waiting && now - c.last_activity >= min_idle;
+    const int rank = silent ? 0 : idle ? 1 : waiting ? 3 : 2;
+    if (rank >= 2 && !force) continue;
     if (!best || rank < best_rank || (rank == best_rank && c.last_activity < best_activity)) {
       best = fd;
       best_rank = rank;
@@ -117,28 +124,29 @@ struct Room {
 };
 
 // A newcomer only ever replaces a connection of its own kind: the same address's when that
-// address is at its cap, else one not on the allow-list; an allow-listed newcomer may also
-// replace an allow-listed one when nothing else is left.
+// address is at its cap, else one not on the allow-list; an allow-listed newcomer replaces one
+// not on the list whatever it does, and an idle allow-listed one when nothing else is left.
 Room make_room(const Connections& conns, in_addr_t addr, bool listed, bool have_list,
-               const ModbusServerConfig& cfg) {
+               const ModbusServerConfig& cfg, TimeNs now) {
   const auto same = [&](const Connection& c) { return c.addr == addr; };
   const auto unlisted = [](const Connection& c) { return !c.listed; };
-  if (static_cast<std::size_t>(std::count_if(conns.begin(), conns.end(), [&](const auto& kv) {
-        return same(kv.second);
-      })) >= cfg.max_connections_per_address)
-    return {true, pick_victim(conns, same)};
+  const auto any = [](const Connection&) { return true; };
+  const TimeNs idle = cfg.min_idle_to_replace_ns;
+  auto room = [](std::optional<int> victim) { return Room{victim.has_value(), victim}; };
+  const auto n_same = static_cast<std::size_t>(
+      std::count_if(conns.begin(), conns.end(), [&](const auto& kv) { return same(kv.second); }));
+  if (n_same >= cfg.max_connections_per_address) return room(pick_victim(conns, now, idle, false, same));
   const std::size_t total = conns.size();
   if (listed) {
     if (total < cfg.max_connections) return {};
-    if (auto v = pick_victim(conns, unlisted)) return {true, v};
-    return {true, pick_victim(conns, [](const Connection&) { return true; })};
+    if (auto v = pick_victim(conns, now, idle, true, unlisted)) return {true, v};
+    return room(pick_victim(conns, now, idle, false, any));
   }
   const std::size_t reserved = have_list ? cfg.reserved_for_allow_list : 0;
   const auto n_unlisted = static_cast<std::size_t>(
       std::count_if(conns.begin(), conns.end(), [&](const auto& kv) { return unlisted(kv.second); }));
   if (total < cfg.max_connections && n_unlisted < cfg.max_connections - reserved) return {};
-  if (auto v = pick_victim(conns, unlisted)) return {true, v};
-  return {false, std::nullopt};
+  return room(pick_victim(conns, now, idle, false, unlisted));
 }
 
 }  // namespace
@@ -164,6 +172,7 @@ std::string validate(const ModbusServerConfig& c) {
     return "reserved_for_allow_list: expected fewer than max_connections (" +
            std::to_string(c.max_connections) + ")";
   if (c.request_timeout_ns <= 0) return "request_timeout_ms: expected a positive time";
+  if (c.min_idle_to_replace_ns < 0) return "min_idle_to_replace_ms: expected 0 or more";
   if (c.accept_backoff_ns <= 0) return "accept_backoff_ms: expected a positive time";
   return "";
 }
@@ -336,7 +345,7 @@ void ModbusServer::admit(int fd, const sockaddr_in& peer) {
   }
   const bool have_list = !l.allow_list.empty();
   const bool listed = have_list && std::find(l.allow_list.begin(), l.allow_list.end(), addr) != l.allow_list.end();
-  const Room room = make_room(l.conns, addr, listed, have_list, config_);
+  const Room room = make_room(l.conns, addr, listed, have_list, config_, mono_ns());
   if (!room.admit) {
     ::close(fd);
     std::lock_guard lock(map_mutex_);
@@ -371,7 +380,9 @@ void ModbusServer::admit(int fd, const sockaddr_in& peer) {
 
 void ModbusServer::accept_all() {
   auto& l = *loop_;
-  for (;;) {
+  // A few per wakeup: the listening socket stays readable (level-triggered), and the requests of
+  // the connections already open are served between batches, however fast clients reconnect.
+  for (int batch = 0; batch < max_accepts_per_wakeup; ++batch) {
     sockaddr_in peer{};
     socklen_t len = sizeof peer;
     const int fd = accept4(l.listen_fd, reinterpret_cast<sockaddr*>(&peer), &len, SOCK_NONBLOCK | SOCK_CLOEXEC);

@@ -149,6 +149,7 @@ TEST_CASE("a slow client and silent connections do not hold up a well-behaved cl
 TEST_CASE("when the connection cap is reached the connection idle longest is closed") {
   ModbusServerConfig c;
   c.max_connections = 4;
+  c.min_idle_to_replace_ns = 0;  // any connection not waiting on a request counts as idle
   Fixture f(c);
   std::vector<std::unique_ptr<TcpClient>> cs;
   for (std::uint16_t i = 0; i < 4; ++i) {
@@ -581,6 +582,7 @@ TEST_CASE("fast pollers from other addresses never push out the allow-listed PLC
 TEST_CASE("an address at its cap replaces its own idlest connection, not another address's") {
   ModbusServerConfig c;
   c.max_connections_per_address = 3;
+  c.min_idle_to_replace_ns = 0;
   Fixture f(c);
   TcpClient other(f.port(), "127.0.0.20");  // idle the longest of all
   other.send_bytes(read_input_frame(1, 1, 1));
@@ -634,4 +636,24 @@ TEST_CASE("out of descriptors, the server pauses accepting instead of spinning, 
   waiting->send_bytes(read_input_frame(7, 1, 1));
   expect_good_reply(*waiting, 7);
   CHECK(f.server->stats().accepted == 2);
+}
+
+TEST_CASE("at the cap, clients in use are kept and the newcomer is refused") {
+  ModbusServerConfig c;
+  c.max_connections = 4;  // min_idle_to_replace_ns: 1 s by default
+  Fixture f(c);
+  std::vector<std::unique_ptr<TcpClient>> cs;
+  for (std::uint16_t i = 0; i < 4; ++i) {
+    cs.push_back(std::make_unique<TcpClient>(f.port()));
+    cs.back()->send_bytes(read_input_frame(i, 1, 1));
+    expect_good_reply(*cs.back(), i);
+  }
+  TcpClient newcomer(f.port());
+  CHECK(newcomer.closed_within(reply_wait_ms));
+  for (std::uint16_t i = 0; i < 4; ++i) {
+    cs[i]->send_bytes(read_input_frame(static_cast<std::uint16_t>(10 + i), 1, 1));
+    expect_good_reply(*cs[i], static_cast<std::uint16_t>(10 + i));
+  }
+  CHECK(f.server->stats().refused_full == 1);
+  CHECK(f.server->stats().closed_full == 0);
 }

@@ -33,12 +33,15 @@ struct ModbusServerConfig {
   std::uint16_t port = 1502;               // a real line: 502 (needs CAP_NET_BIND_SERVICE); 0: any free
   WritePolicy writes = WritePolicy::allow_list;
   std::vector<std::string> write_allow_list;  // IPv4 addresses that may write (writes: allow_list)
-  // Connections. When a limit is reached a connection of the newcomer's own kind makes room (one
-  // that never sent a request first, else the one idle longest): the same address's at its cap,
-  // else one not on the allow-list. Allow-listed addresses are never pushed out by others.
+  // Connections. When a limit is reached a connection of the newcomer's own kind makes room: the
+  // same address's at its cap, else one not on the allow-list; one that never sent a request
+  // first, else the one idle longest, and a connection in use only once idle for
+  // min_idle_to_replace_ns (else the newcomer is refused). Allow-listed addresses are never
+  // pushed out by others, and an allow-listed newcomer always gets in while others hold slots.
   std::size_t max_connections = 16;
   std::size_t max_connections_per_address = 8;
   std::size_t reserved_for_allow_list = 4;  // slots only allow-listed addresses may take
+  TimeNs min_idle_to_replace_ns = ns_from_s(1);
   TimeNs request_timeout_ns = ns_from_ms(200);  // a started request must be complete by then
   TimeNs idle_timeout_ns = 0;              // 0: idle connections stay open (keepalive finds dead ones)
   TimeNs accept_backoff_ns = ns_from_ms(100);  // accept paused this long when out of descriptors
