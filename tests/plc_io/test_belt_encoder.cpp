@@ -4,6 +4,7 @@
 #include <doctest/doctest.h>
 
 #include <atomic>
+#include <cmath>
 #include <chrono>
 #include <thread>
 
@@ -136,7 +137,9 @@ TEST_CASE("readers on several threads never touch the link, while the device die
         if (st.ok()) ++ok;
         else if (st.code == IoCode::unavailable) ++refused;
         else ++wrong;
-        if (st.ok() && !(s.travel_mm >= 0.0 && s.travel_mm <= 1000.0)) ++wrong;
+        // (A restarted peer serves 0 until the test sets its counter: the travel may dip, even
+        // below 0 when extrapolated at the speed of that dip, but it is always a number.)
+        if (st.ok() && !std::isfinite(s.travel_mm)) ++wrong;
         std::this_thread::yield();
       }
     });
