@@ -7,10 +7,13 @@ add_library(plc_io
   src/register_words.cpp
   src/modbus_frame.cpp
   src/plc_map.cpp
+  src/modbus_session.cpp
   src/modbus_server.cpp
+  src/log.cpp
   src/modbus_link.cpp
   src/modbus_coil_reject_output.cpp
   src/actuator.cpp
+  src/belt_history.cpp
   src/belt_sources.cpp
   src/quadrature.cpp
   src/reject_confirm.cpp

@@ -1,21 +1,28 @@
 #include "plc_io/log.hpp"
 
-#include <cstdlib>
 #include <mutex>
 
-#include <spdlog/cfg/env.h>
-#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/sinks/stdout_sinks.h>
+#include <spdlog/spdlog.h>
 
 namespace plc_io {
 
+std::shared_ptr<spdlog::sinks::dist_sink_mt> log_sinks() {
+  static const auto sinks = [] {
+    auto d = std::make_shared<spdlog::sinks::dist_sink_mt>();
+    d->add_sink(std::make_shared<spdlog::sinks::stderr_sink_mt>());
+    return d;
+  }();
+  return sinks;
+}
+
 std::shared_ptr<spdlog::logger> logger(const std::string& subsystem) {
-  static std::mutex made;
-  std::lock_guard lock(made);
+  static std::mutex mutex;
+  std::lock_guard lock(mutex);
   if (auto existing = spdlog::get(subsystem)) return existing;
-  auto l = spdlog::stderr_color_mt(subsystem);
-  // A logger made after the environment was read takes its level from it too.
-  if (std::getenv("SPDLOG_LEVEL") != nullptr) spdlog::cfg::load_env_levels();
-  return l;
+  auto made = std::make_shared<spdlog::logger>(subsystem, log_sinks());
+  spdlog::initialize_logger(made);  // registered, with the level set from the environment
+  return made;
 }
 
 }  // namespace plc_io

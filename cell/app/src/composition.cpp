@@ -227,8 +227,7 @@ void start_services(const LineConfig& c, const calibration::BeltFrame& frame, Se
     plc_io::logger("control")->info("listening on {}", c.control_socket.string());
   }
   if (c.plc) {
-    plc_io::ModbusServerConfig mc = c.plc_server;
-    if (c.plc_writes != "allow_list") mc.write_allow_list.clear();
+    const plc_io::ModbusServerConfig& mc = c.plc_server;
     s.plc = std::make_unique<services::PlcLink>(mc, s.plc_clock);
     services::RecipeSwitcher& switcher = *s.switcher;
     // The PLC selects a recipe by number from the library; the loop takes it between frames.

@@ -375,13 +375,21 @@ std::vector<Key> declare_keys() {
   k.push_back(millis("plc", "watchdog_ms", all, 0, 600000,
                      "Safe state when the PLC's heartbeat (holding 2) stops this long; 0: off.",
                      [](auto& c) -> auto& { return c.plc_server.map.plc_watchdog_ns; }));
-  k.push_back(choice("plc", "writes", all, {"loopback", "allow_list", "any"},
-                     "Who may write: loopback (a bind to anything else is refused), the allow list, or any host.",
-                     [](auto& c) -> auto& { return c.plc_writes; }));
+  k.push_back(choice("plc", "writes", all, {"allow_list", "any", "none"},
+                     "Who may write: the allow list (empty: every client of a loopback bind; a bind to any other "
+                     "address needs the list), any host that reaches the port (say it explicitly), or none (read-only).",
+                     [](auto& c) -> auto& { return c.plc_server.writes; }));
   k.push_back(list("plc", "allow", all, "IPv4 addresses", "The addresses that may write (writes: allow_list).",
                    [](auto& c) -> auto& { return c.plc_server.write_allow_list; }));
-  k.push_back(boolean("plc", "read_only", all, "Refuse every write (exception 01).",
-                      [](auto& c) -> auto& { return c.plc_server.read_only; }));
+  k.push_back(integral("plc", "max_connections_per_address", all, "", 1, 256,
+                       "Connections one address may hold: fast pollers cannot push the PLC out.",
+                       [](auto& c) -> auto& { return c.plc_server.max_connections_per_address; }));
+  k.push_back(integral("plc", "reserved_for_allow_list", all, "", 0, 256, "Connection slots only allow-listed addresses may take.",
+                       [](auto& c) -> auto& { return c.plc_server.reserved_for_allow_list; }));
+  k.push_back({"plc", "max_belt_speed_mm_s", {}, Type::number, "mm/s", 0.001, 1e5, "",
+               "The fastest belt speed the PLC may set (holding 3-4); anything else is refused with exception 03.",
+               [](LineConfig& c, const Entry& e) { c.plc_server.map.max_belt_speed_mm_s = static_cast<float>(num(e)); },
+               [](const LineConfig& c) { return num_text(c.plc_server.map.max_belt_speed_mm_s); }, ""});
   k.push_back(integral("plc", "max_connections", all, "", 1, 256, "Connections served at once.",
                        [](auto& c) -> auto& { return c.plc_server.max_connections; }));
   // control, records
@@ -607,13 +615,23 @@ std::optional<InputError> check_whole(const std::filesystem::path& file, const s
     return at_key(file, &doc, "camera.path", "the footage's path", "nothing");
   if (c.camera_config.kind == camera::CameraKind::v4l2 && c.camera_config.v4l2.device.empty())
     return at_key(file, &doc, "camera.device", "a V4L2 device (/dev/videoN or N)", "nothing");
-  if (c.plc_writes == "allow_list" && c.plc_server.write_allow_list.empty())
-    return at_key(file, &doc, "plc.allow", "at least one address (writes: allow_list)", "nothing");
-  if (c.plc_writes != "allow_list" && !c.plc_server.write_allow_list.empty())
-    return at_key(file, &doc, "plc.writes", "allow_list, since plc.allow is given", c.plc_writes);
-  if (c.plc && c.plc_writes == "loopback" && c.plc_server.bind_address != "127.0.0.1" && c.plc_server.bind_address != "::1")
-    return at_key(file, &doc, "plc.bind", "a loopback address, or plc.writes: allow_list or any (anyone who can reach "
-                  "the port could switch the rejects off)", c.plc_server.bind_address);
+  if (c.plc_server.writes != plc_io::WritePolicy::allow_list && !c.plc_server.write_allow_list.empty())
+    return at_key(file, &doc, "plc.writes", "allow_list, since plc.allow is given", "");
+  if (c.plc) {
+    // The server's own start-up check: e.g. a bind beyond loopback without an allow-list.
+    if (const std::string why = plc_io::validate(c.plc_server); !why.empty()) {
+      const auto colon = why.find(':');
+      const std::string key = why.substr(0, colon);
+      if (key == "writes")
+        return at_key(file, &doc, "plc.bind", "loopback, or the PLC's address in plc.allow, or plc.writes: any (or none) "
+                      "said explicitly", "'" + c.plc_server.bind_address + "' with no allow list: anyone who reaches the "
+                      "port could switch the rejects off");
+      const std::string dotted = key == "bind_address" ? "plc.bind" : key == "write_allow_list" ? "plc.allow" : "plc." + key;
+      std::string expected = why.substr(colon + 2);
+      if (expected.rfind("expected ", 0) == 0) expected = expected.substr(9);
+      return at_key(file, &doc, dotted, expected, "");
+    }
+  }
   if (c.trigger_x_mm && c.exit_x_mm && *c.trigger_x_mm >= *c.exit_x_mm)
     return at_key(file, &doc, "zone.exit_x_mm", "a line downstream of zone.trigger_x_mm", num_text(*c.exit_x_mm));
   if (c.exit_x_mm && *c.exit_x_mm >= c.arm_x_mm)

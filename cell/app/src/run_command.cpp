@@ -114,9 +114,10 @@ LineConfig configuration(const Overrides& o) {
     c.calibration_file = *o.calibration_file;
     c.calibration = cal.value();
   }
-  if (c.plc && c.plc_writes == "loopback" && c.plc_server.bind_address != "127.0.0.1" && c.plc_server.bind_address != "::1")
-    throw std::runtime_error("--modbus-bind " + c.plc_server.bind_address +
-                             ": writes from loopback only; a line file with plc.writes: allow_list (or any) binds elsewhere");
+  if (c.plc) {
+    if (const std::string why = plc_io::validate(c.plc_server); !why.empty())
+      throw std::runtime_error("the PLC server (--modbus, --modbus-bind, the line file's plc section): " + why);
+  }
   if (!sim && c.active_recipe.empty()) throw std::runtime_error("--recipe: the recipe to judge the footage or camera by");
   return c;
 }

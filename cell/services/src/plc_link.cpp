@@ -1,6 +1,6 @@
 #include "cell/services/plc_link.hpp"
 
-#include <cstdio>
+#include "plc_io/log.hpp"
 
 namespace cell::services {
 
@@ -36,18 +36,6 @@ plc_io::CellCounters to_plc(const Counters& c) {
   p.rejects_confirmed = u32(c.rejects_confirmed);
   p.confirm_faults = u32(c.rejects_unconfirmed);
   return p;
-}
-
-// The first active fault in this order: the PLC's watchdog, the reject confirmation, the output,
-// then the timing faults.
-std::uint16_t fault_code(bool watchdog_expired, const LoopFaults& f) {
-  if (watchdog_expired) return kFaultPlcWatchdog;
-  if (f.reject_confirm) return kFaultRejectConfirm;
-  if (f.reject_output) return kFaultRejectOutput;
-  if (f.loop_behind) return kFaultLoopBehind;
-  if (f.frames_lost) return kFaultFramesLost;
-  if (f.reject_late) return kFaultRejectLate;
-  return 0;
 }
 
 }  // namespace
@@ -101,7 +89,7 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
     // A failed switch leaves the running recipe in place. The switch logs its own outcome, naming
     // who asked (RecipeSwitcher): only a request nobody could act on is logged here.
     if (!switch_recipe_) {
-      std::fprintf(stderr, "plc: recipe change to %u refused: no recipe switching configured\n", *cmd.recipe_change);
+      plc_io::logger("plc")->warn("recipe change to {} refused: no recipe switching configured", *cmd.recipe_change);
       server_->report_recipe_change(false);
     } else {
       // Parts already judged keep their verdicts; every part not yet judged, in view or coming,
@@ -113,18 +101,24 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   const int active_recipe = loop.active_recipe_number();
   plc_io::CellSnapshot s;
   s.ready = true;
-  const LoopFaults faults = loop.faults();
-  s.fault = cmd.watchdog_expired || faults.any();
-  s.fault_code = fault_code(cmd.watchdog_expired, faults);
-  s.reject_confirm_fault = faults.reject_confirm;
   s.online = online_;
   s.busy = running;
   s.reject_armed = !cmd.reject_inhibit;
+  s.safe_state = loop.in_safe_state();  // the PLC's watchdog (told above) or a timing fault
   s.active_recipe = static_cast<std::uint16_t>(active_recipe);
   s.sequence = last_sequence_;
   Counters total = carried_;
   total += loop.counters();
   s.counters = to_plc(total);
+  // The PLC watchdog's fault the map sets itself; register 8 shows the first active fault.
+  const LoopFaults faults = loop.faults();
+  s.faults.set(plc_io::FaultCode::reject_confirm, faults.reject_confirm, u32(total.rejects_unconfirmed));
+  s.faults.set(plc_io::FaultCode::reject_output, faults.reject_output, u32(total.reject_output_faults));
+  // The timing faults: frames the loop did not see in time (lost, or processed late), and rejects
+  // after their strike point (a late verdict, or a pulse late by more than the strike tolerance).
+  s.faults.set(plc_io::FaultCode::frames_dropped, faults.frames_lost || faults.loop_behind,
+               u32(total.frames_dropped + total.frames_late));
+  s.faults.set(plc_io::FaultCode::reject_too_late, faults.reject_late, u32(total.rejects_too_late + total.pulses_late));
   s.belt_speed_mm_s = static_cast<float>(belt_speed_mm_s);
   server_->publish(s, pending_);
   pending_.clear();

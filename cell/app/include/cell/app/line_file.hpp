@@ -66,8 +66,7 @@ struct LineConfig {
   FieldIoConfig field_io;
 
   bool plc = false;
-  plc_io::ModbusServerConfig plc_server;  // bind address, port, unit, word order, watchdog, writes
-  std::string plc_writes = "loopback";    // loopback | allow_list | any
+  plc_io::ModbusServerConfig plc_server;  // bind address, port, unit, word order, watchdog, who may write
 
   std::filesystem::path control_socket;
   std::filesystem::path records_db;

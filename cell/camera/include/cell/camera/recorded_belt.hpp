@@ -24,6 +24,8 @@ class RecordedBelt final : public plc_io::BeltPosition {
   // first or after the last: the nearest segment's speed carries on (one frame: standing still).
   // speed_mm_s is the slope of the segment used. Thread-safe (read-only).
   plc_io::IoStatus read(plc_io::TimeNs now, plc_io::BeltSample& out) override;
+  // The record is the whole history: a past instant is answered as any other.
+  plc_io::IoStatus read_at(plc_io::TimeNs t, plc_io::BeltSample& out) override { return read(t, out); }
 
  private:
   std::vector<plc_io::TimeNs> times_;
