@@ -7,6 +7,8 @@ add_library(calibration
   src/belt_motion.cpp
   src/reject_timing.cpp
   src/pixel_mapper.cpp
+  src/head_geometry.cpp
+  src/head_calibration.cpp
 )
 target_include_directories(calibration PUBLIC include)
 target_link_libraries(calibration PUBLIC opencv_core opencv_imgproc opencv_calib3d safe_input)

@@ -38,6 +38,13 @@ int i(const Entry& e) { return static_cast<int>(*safe_input::to_int(e)); }
   Field{#sec "." #name, T::number, lo, hi, req, [](Calibration& c, const Entry& e) { c.sec.name = d(e); }}
 #define INTF(sec, name, lo, hi, req) \
   Field{#sec "." #name, T::integer, lo, hi, req, [](Calibration& c, const Entry& e) { c.sec.name = i(e); }}
+// Three required numbers <prefix>x|y|z<suffix> filling a cv::Vec3d member.
+#define VECF1(sec, prefix, member, suffix, k, axis, lo, hi)         \
+  Field{#sec "." prefix #axis suffix, T::number, lo, hi, true,      \
+        [](Calibration& c, const Entry& e) { c.sec.member[k] = d(e); }}
+#define VECF(sec, prefix, member, suffix, lo, hi)                                         \
+  VECF1(sec, prefix, member, suffix, 0, x, lo, hi), VECF1(sec, prefix, member, suffix, 1, y, lo, hi), \
+      VECF1(sec, prefix, member, suffix, 2, z, lo, hi)
 #define TXTF(sec, name) \
   Field{#sec "." #name, T::text, 0, 64, false, [](Calibration& c, const Entry& e) { c.sec.name = e.text; }}
 
@@ -77,6 +84,14 @@ const std::vector<Field>& fields() {
       NUMF(reject, latency_ms, 0, 10000, true), NUMF(reject, jitter_ms, 0, kMaxRejectJitterMs, true),
       NUMF(reject, arm_x_mm, -1e5, 1e5, true), INTF(reject, fires, 0, 1e9, false),
       INTF(reject, missed, 0, 1e9, false),
+      TXTF(head, method), TXTF(head, date),
+      NUMF(head, fx_px, 1, 1e6, true), NUMF(head, fy_px, 1, 1e6, true),
+      NUMF(head, cx_px, 0, 20000, true), NUMF(head, cy_px, 0, 20000, true),
+      VECF(head, "pivot_", base.t_mm, "_mm", -1e5, 1e5),
+      VECF(head, "base_r", base.rotation_deg, "_deg", -360, 360),
+      VECF(head, "mount_r", mount.rotation_deg, "_deg", -360, 360),
+      VECF(head, "mount_", mount.t_mm, "_mm", -1e4, 1e4),
+      NUMF(head, residual_px, 0, kMaxHeadResidualPx, true), INTF(head, views, 0, 1e9, false),
   };
   return f;
 }
@@ -84,6 +99,8 @@ const std::vector<Field>& fields() {
 #undef NUMF
 #undef INTF
 #undef TXTF
+#undef VECF
+#undef VECF1
 
 std::string num(double v) {
   char buf[40];
@@ -139,7 +156,7 @@ std::string section_of(const std::string& key) {
 // Residuals that exceed a limit are reported as such (not as a bare range).
 std::string limit_note(const std::string& key) {
   if (key == "intrinsics.rms_px" || key == "belt_frame.residual_px" || key == "belt.residual_mm" ||
-      key == "reject.jitter_ms")
+      key == "reject.jitter_ms" || key == "head.residual_px")
     return " (the stated residual limit; recalibrate)";
   return "";
 }
@@ -175,6 +192,7 @@ class Loader {
       if (s == "belt_frame") c.belt_frame.present = true;
       if (s == "belt") c.belt.present = true;
       if (s == "reject") c.reject.present = true;
+      if (s == "head") c.head.present = true;
     }
     if (c.belt_frame.present && c.belt_frame.frame.travel_sign_x == 0)
       return at(doc, "belt_frame.travel_sign_x", "1 or -1", "0");
@@ -251,6 +269,22 @@ std::string quoted(const std::string& s) {
   return q + "\"";
 }
 
+void write_vec(std::ostringstream& o, const char* name, const char* unit, const cv::Vec3d& v) {
+  const char* axes[3] = {"x", "y", "z"};
+  for (int k = 0; k < 3; ++k) o << "  " << name << axes[k] << unit << ": " << num(v[k]) << "\n";
+}
+
+void write_head(std::ostringstream& o, const HeadGeometry& h) {
+  o << "head:\n  method: " << quoted(h.method) << "\n  date: " << quoted(h.date) << "\n";
+  o << "  fx_px: " << num(h.fx_px) << "\n  fy_px: " << num(h.fy_px) << "\n  cx_px: " << num(h.cx_px)
+    << "\n  cy_px: " << num(h.cy_px) << "\n";
+  write_vec(o, "pivot_", "_mm", h.base.t_mm);
+  write_vec(o, "base_r", "_deg", h.base.rotation_deg);
+  write_vec(o, "mount_r", "_deg", h.mount.rotation_deg);
+  write_vec(o, "mount_", "_mm", h.mount.t_mm);
+  o << "  residual_px: " << num(h.residual_px) << "\n  views: " << h.views << "\n";
+}
+
 }  // namespace
 
 
@@ -306,6 +340,7 @@ std::string to_yaml(const Calibration& c) {
       << "\n  arm_x_mm: " << num(r.arm_x_mm) << "\n  fires: " << r.fires << "\n  missed: "
       << r.missed << "\n";
   }
+  if (c.head.present) write_head(o, c.head);
   return o.str();
 }
 

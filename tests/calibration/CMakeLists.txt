@@ -14,3 +14,10 @@ cell_add_test(test_calibrate_cli
 target_compile_definitions(test_calibrate_cli PRIVATE CELL_EXE="$<TARGET_FILE:cell>")
 add_dependencies(test_calibrate_cli cell)
 target_compile_options(test_calibrate_cli PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+
+# The pan/tilt head's geometry and its calibration from board views rendered at known poses.
+cell_add_test(test_head_calibration
+  SOURCES board_renderer.cpp test_head_geometry.cpp
+  LIBS calibration opencv_imgproc opencv_calib3d
+  LABELS unit)
+target_compile_options(test_head_calibration PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "calibration/belt_frame.hpp"
+#include "calibration/head_geometry.hpp"
 #include "safe_input/expected.hpp"
 #include "safe_input/input_error.hpp"
 
@@ -19,6 +20,7 @@ inline constexpr double kMaxReprojectionRmsPx = 0.5;   // intrinsics, over all i
 inline constexpr double kMaxScaleResidualPx = 0.5;     // belt frame fit, rms
 inline constexpr double kMaxBeltSpeedResidualMm = 1.0; // belt speed / encoder fit, rms
 inline constexpr double kMaxRejectJitterMs = 5.0;      // std of the measured latency
+inline constexpr double kMaxHeadResidualPx = 1.0;      // pan/tilt head fit over all views, rms
 inline constexpr std::uintmax_t kMaxCalibrationFileBytes = 256 * 1024;
 
 struct ImageResidual {
@@ -77,6 +79,7 @@ struct Calibration {
   BeltFrameCal belt_frame;
   BeltMotion belt;
   RejectArm reject;
+  HeadGeometry head;  // the pan/tilt head (head_geometry.hpp); absent for a fixed camera
 };
 
 using CalibrationError = safe_input::InputError;
