@@ -16,6 +16,11 @@ add_library(plc_io
   src/reject_confirm.cpp
   src/gpio.cpp
   src/modbus_edge_input.cpp
+  src/serial_port.cpp
+  src/pan_tilt_pelco_d.cpp
+  src/pan_tilt_servo.cpp
+  src/pan_tilt_maestro.cpp
+  src/pan_tilt_pwm.cpp
 )
 target_include_directories(plc_io PUBLIC include)
 target_link_libraries(plc_io PUBLIC Threads::Threads spdlog::spdlog fmt::fmt PkgConfig::MODBUS PkgConfig::GPIOD)

@@ -12,3 +12,12 @@ cell_add_test(test_plc_io_field SOURCES test_field_io.cpp LIBS plc_io LABELS uni
 cell_add_test(test_plc_io_gpio_hw SOURCES test_gpio_hardware.cpp LIBS plc_io LABELS hardware)
 set_tests_properties(test_plc_io_gpio_hw PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:")
 set_tests_properties(test_plc_io_clients PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:")
+# Pan/tilt head drivers against peers: Pelco-D and Maestro over a pseudo-terminal pair, PWM
+# against a sysfs tree made by the test.
+cell_add_test(test_plc_io_pan_tilt SOURCES test_pan_tilt_drivers.cpp LIBS plc_io LABELS integration)
+# Pan/tilt hardware acceptance: runs where a head is named by env var, else exits 77 (skipped).
+add_executable(test_plc_io_pan_tilt_hw test_pan_tilt_hardware.cpp)
+target_link_libraries(test_plc_io_pan_tilt_hw PRIVATE plc_io doctest::doctest)
+cell_target_defaults(test_plc_io_pan_tilt_hw)
+add_test(NAME test_plc_io_pan_tilt_hw COMMAND test_plc_io_pan_tilt_hw)
+set_tests_properties(test_plc_io_pan_tilt_hw PROPERTIES LABELS hardware SKIP_RETURN_CODE 77)
