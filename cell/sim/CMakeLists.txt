@@ -9,7 +9,9 @@ add_library(cell_sim
   src/render_can.cpp
   src/render_belt.cpp
   src/render_compose.cpp
+  src/render_view.cpp
+  src/sim_head.cpp
 )
 target_include_directories(cell_sim PUBLIC include)
-target_link_libraries(cell_sim PUBLIC cell_camera plc_io opencv_core opencv_imgproc)
+target_link_libraries(cell_sim PUBLIC cell_camera plc_io calibration opencv_core opencv_imgproc)
 cell_target_defaults(cell_sim)

@@ -10,8 +10,9 @@ namespace cell::sim {
 using plc_io::IoCode;
 using plc_io::IoStatus;
 
-SimCamera::SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults, SimCameraTiming timing)
-    : line_(line), clock_(clock), faults_(faults), timing_(timing) {}
+SimCamera::SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults, SimCameraTiming timing,
+                     SimPanTiltHead* head)
+    : line_(line), clock_(clock), faults_(faults), timing_(timing), head_(head) {}
 
 SimCamera::~SimCamera() = default;
 
@@ -73,7 +74,11 @@ IoStatus SimCamera::grab(camera::Frame& out, plc_io::TimeNs timeout) {
     return IoStatus::fail(IoCode::timeout, "sim-camera: no frame within the timeout (injected)");
   }
   clock_.sleep_until(exposure);
-  line_.render(exposure, out.image);
+  if (head_ != nullptr) {
+    line_.render_view(exposure, head_->image_from_belt(exposure), out.image);
+  } else {
+    line_.render(exposure, out.image);
+  }
   out.exposure = exposure;
   out.sequence = seq;
   ++next_sequence_;

@@ -88,6 +88,12 @@ class Line {
   // frame costs only its composition). Thread-safe against render() and strike(). Returns how many
   // it made.
   std::size_t prepare_sprites(plc_io::TimeNs from, plc_io::TimeNs until);
+  // The same for a camera that is not the fixed one (the camera on the pan/tilt head), given by
+  // its homography belt mm (x, y) -> image px: belt and parts are composed on a belt-plane canvas
+  // at px_per_mm, warped into the frame, then the sensor noise is added (render_view.cpp). Its
+  // belt texture is wider than render()'s (the head sees past the fixed view's edges), so the
+  // grain differs from render()'s.
+  void render_view(plc_io::TimeNs t, const cv::Matx33d& image_from_belt_mm, cv::Mat& frame);
 
   // The arm struck (its command at `command_time`). Thread-safe against render() and strike_at():
   // in real time the actuation thread strikes while the processing thread renders.
@@ -122,6 +128,7 @@ class Line {
   mutable std::mutex strikes_mutex_;  // strikes_: the arm appends, the confirmation sensor reads
   std::vector<ArmStrike> strikes_;
   std::uint64_t frames_rendered_ = 0;  // the camera's thread only
+  std::unique_ptr<BeltTexture> wide_belt_;  // render_view()'s, made on first use (camera's thread)
 };
 
 }  // namespace cell::sim

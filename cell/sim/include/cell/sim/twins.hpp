@@ -6,6 +6,7 @@
 
 #include "cell/camera/camera.hpp"
 #include "cell/sim/line.hpp"
+#include "cell/sim/sim_head.hpp"
 #include "plc_io/belt_position.hpp"
 #include "plc_io/confirm_input.hpp"
 #include "plc_io/reject_output.hpp"
@@ -39,10 +40,12 @@ struct SimCameraTiming {
 };
 
 // A camera at a fixed frame rate. grab() sleeps on the clock until the next exposure (a jump
-// under virtual time, a real wait under wall time) and renders the line at that instant.
+// under virtual time, a real wait under wall time) and renders the line at that instant: the
+// fixed view, or with `head` the view from the pose that head is at then.
 class SimCamera final : public camera::Camera {
  public:
-  SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults = {}, SimCameraTiming timing = {});
+  SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults = {}, SimCameraTiming timing = {},
+            SimPanTiltHead* head = nullptr);
   ~SimCamera() override;
   std::string name() const override { return "sim-camera"; }
   plc_io::IoStatus open() override;
@@ -61,6 +64,7 @@ class SimCamera final : public camera::Camera {
   SimFaults faults_;
   SimCameraTiming timing_;
   std::unique_ptr<detail::FramePump> pump_;  // render_ahead, while open
+  SimPanTiltHead* head_;  // renders from its pose (virtual time only: the pump renders the fixed view)
   bool open_ = false;
   std::uint64_t next_sequence_ = 0;
 };
