@@ -251,17 +251,18 @@ TEST_CASE("region division holds in the tolerance area and moves one cell at a t
   CHECK_FALSE(out.command);  // holds
 
   in.t_s += 0.1;
-  in.sighting = AimSighting{4, 600.0, 240.0};  // in the right-hand active cell
+  in.sighting = AimSighting{4, 600.0, 240.0};  // in an active area, right
   out = ctl.update(in);
   REQUIRE(out.command);
   CHECK_FALSE(out.inside_tolerance);
-  // The move brings the centre of that cell (x = 640 - 240 / 2 = 520 px) to the image centre.
-  const auto cell_centre = m.to_belt(m.pose(0, 0), {520.0, 240.0});
+  // 280 px right: the rectangle two widths (2 x 160 px) right of the tolerance area, centred at
+  // x = 640 px; the move brings it to the image centre.
+  const auto cell_centre = m.to_belt(m.pose(0, 0), {640.0, 240.0});
   const PanTiltPose to = out.command->target;
   const auto centred = m.to_pixel(m.pose(to.pan_deg, to.tilt_deg), *cell_centre);
   CHECK(centred->x == doctest::Approx(320.0).epsilon(1e-4));
   CHECK(centred->y == doctest::Approx(240.0).epsilon(1e-4));
-  CHECK(axis_x_mm(to.pan_deg) == doctest::Approx(200.0 / 3.0).epsilon(1e-4));
+  CHECK(axis_x_mm(to.pan_deg) == doctest::Approx(320.0 / 3.0).epsilon(1e-4));
 
   in.t_s += 0.1;
   in.pose = {2.0, 0.0};  // still on its way: no new decision

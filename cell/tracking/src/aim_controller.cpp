@@ -183,7 +183,9 @@ void AimController::predictive(const AimInput& in, AimOutput& out) {
        out);
 }
 
-// Seed 000: hold inside the tolerance area; from an active cell, one move that centres the cell.
+// Seed 000: the frame is tiled by rectangles the size of the tolerance area, one of them centred
+// on the image centre. Inside it the head holds; in another, one discrete move (a whole number of
+// rectangles along each axis) brings that rectangle into the tolerance area's place.
 void AimController::region_division(const AimInput& in, AimOutput& out) {
   if (!aim(follow_->u_mm + in.travel_mm, follow_->y_mm, in.pose)) {
     end_follow(FollowEnd::end_of_reach, out);
@@ -191,19 +193,12 @@ void AimController::region_division(const AimInput& in, AimOutput& out) {
   }
   if (!out.error_x_px) return;
   if (last_command_ && distance_deg(in.pose, last_command_->target) > config_.settle_deg) return;
-  const double w = config_.image_width_px, h = config_.image_height_px;
-  const double half_w = config_.tolerance_fraction * w / 2.0, half_h = config_.tolerance_fraction * h / 2.0;
-  const double ex = *out.error_x_px, ey = *out.error_y_px;
-  const int col = ex < -half_w ? 0 : (ex > half_w ? 2 : 1);
-  const int row = ey < -half_h ? 0 : (ey > half_h ? 2 : 1);
-  if (col == 1 && row == 1) return;
-  // Centre of the active cell the target is in, as a pixel.
-  const double side_w = w / 2.0 - half_w, side_h = h / 2.0 - half_h;
-  const double cx = col == 0 ? side_w / 2.0 : (col == 2 ? w - side_w / 2.0 : w / 2.0);
-  const double cy = row == 0 ? side_h / 2.0 : (row == 2 ? h - side_h / 2.0 : h / 2.0);
-  const double dx = cx - w / 2.0, dy = cy - h / 2.0;
+  const double cell_w = config_.tolerance_fraction * config_.image_width_px;
+  const double cell_h = config_.tolerance_fraction * config_.image_height_px;
+  const double nx = std::round(*out.error_x_px / cell_w), ny = std::round(*out.error_y_px / cell_h);
+  if (nx == 0 && ny == 0) return;
   const auto& g = head_.geometry();
-  const auto a = head_.aim_at_pixel(to_aim(in.pose), {g.cx_px + dx, g.cy_px + dy});
+  const auto a = head_.aim_at_pixel(to_aim(in.pose), {g.cx_px + nx * cell_w, g.cy_px + ny * cell_h});
   if (!a) return;
   emit({config_.limits.clamp(to_pose(*a)), 0.0, 0.0}, out);
 }
@@ -252,7 +247,10 @@ AimOutput AimController::update(const AimInput& in) {
       end_follow(FollowEnd::inspection, out);
     }
   }
-  if (!follow_ && out.ended == FollowEnd::none) {
+  // A new follow starts from home only: a head still swinging back would carry its speed into
+  // the new follow and lose the part it just chose.
+  const bool at_home = distance_deg(in.pose, config_.home) <= config_.settle_deg;
+  if (!follow_ && out.ended == FollowEnd::none && at_home) {
     follow_ = choose(in, time_left);
     if (follow_) ++stats_.follows;
   }

@@ -9,10 +9,12 @@
 // home): it gives the longest follows and so the most verdicts watched to the end of reach.
 //
 // Laws:
-// - region_division (seed 000): the frame is a 3x3 grid whose centre cell, a quarter of the
-//   frame's width and of its height (1/16 of its area), is the tolerance area. While the target's
-//   centre is in it the head holds; in an active cell the head makes one discrete move that brings
-//   that cell's centre to the image centre, and decides again once it has arrived.
+// - region_division (seed 000): the tolerance area, a quarter of the frame's width and of its
+//   height around the centre (1/16 of the frame), and the active areas around it, rectangles of
+//   the same size tiling the rest of the frame (the seed's A, B, C by ring). While the target's
+//   centre is in the tolerance area the head holds; in an active rectangle the head makes one
+//   discrete move that brings that rectangle into the tolerance area's place, and decides again
+//   once it has arrived.
 // - predictive: the part's belt coordinate (corrected by what each frame sees of it) and the belt
 //   speed give where it will be at the next exposure; the head is sent there at the speed that
 //   arrives in time, within its angle, speed and acceleration limits.
@@ -20,7 +22,8 @@
 // Inspection first: with the inspection camera on the head (the seed's arrangement) the head
 // returns to its inspection pose in time for the next part entering the zone (the caller says
 // when that is, from what the camera or an upstream sensor saw) or at once when a part in the
-// zone still waits for its verdict. With a fixed inspection camera and a second camera on the head
+// zone still waits for its verdict. A follow starts only with the head at home. With a
+// fixed inspection camera and a second camera on the head
 // (follow_camera), the same controller follows accepted parts downstream and waits at its home
 // pose, with no deadline.
 //
