@@ -85,24 +85,19 @@ int PelcoDHead::to_head(double deg, double zero, int sign) const {
 IoStatus PelcoDHead::command(TimeNs, const PanTiltCommand& c) {
   if (!config_.limits.contains(c.target))
     return IoStatus::fail(IoCode::config, name() + ": target outside the head's limits");
-  const auto addr = static_cast<std::uint8_t>(config_.address);
   const int pan = to_head(c.target.pan_deg, config_.pan_zero_deg, config_.pan_sign);
   const int tilt = to_head(c.target.tilt_deg, config_.tilt_zero_deg, config_.tilt_sign);
   // Only what changed: the line runs at 9600 baud, 7 ms per frame.
-  if (pan != sent_pan_) {
-    if (auto st = send(make(addr, 0x00, kSetPan, static_cast<std::uint8_t>(pan >> 8),
-                            static_cast<std::uint8_t>(pan & 0xFF)));
-        !st.ok())
-      return st;
-    sent_pan_ = pan;
-  }
-  if (tilt != sent_tilt_) {
-    if (auto st = send(make(addr, 0x00, kSetTilt, static_cast<std::uint8_t>(tilt >> 8),
-                            static_cast<std::uint8_t>(tilt & 0xFF)));
-        !st.ok())
-      return st;
-    sent_tilt_ = tilt;
-  }
+  if (auto st = send_position(kSetPan, pan, sent_pan_); !st.ok()) return st;
+  return send_position(kSetTilt, tilt, sent_tilt_);
+}
+
+IoStatus PelcoDHead::send_position(std::uint8_t cmd2, int hundredths, int& sent) {
+  if (hundredths == sent) return IoStatus::success();
+  const auto f = make(static_cast<std::uint8_t>(config_.address), 0x00, cmd2,
+                      static_cast<std::uint8_t>(hundredths >> 8), static_cast<std::uint8_t>(hundredths & 0xFF));
+  if (auto st = send(f); !st.ok()) return st;
+  sent = hundredths;
   return IoStatus::success();
 }
 

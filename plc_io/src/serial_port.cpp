@@ -3,7 +3,6 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <termios.h>
-#include <time.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -12,10 +11,10 @@
 namespace plc_io {
 namespace {
 
+// Deadlines on the wall clock: a serial line is real I/O, whatever clock the cell runs on.
 TimeNs monotonic_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_MONOTONIC, &ts);
-  return static_cast<TimeNs>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+  static const SteadyClock clock;
+  return clock.now();
 }
 
 // Waits for `events` on fd until the deadline: >0 ready, 0 timed out, <0 error.

@@ -59,6 +59,10 @@ Intrinsics pinhole(const HeadGeometry& g) {
 
 TEST_CASE("at the inspection pose a down-looking head maps pixels exactly as the belt frame does") {
   const HeadGeometry g = sim_head();
+  // The example in docs/calibration.md: the base turned -90 degrees about x, the camera back.
+  CHECK(cv::norm(g.base.rotation_deg - cv::Vec3d(-90, 0, 0)) < 1e-9);
+  CHECK(cv::norm(g.mount.rotation_deg - cv::Vec3d(90, 0, 0)) < 1e-9);
+  CHECK(cv::norm(g.mount.t_mm - cv::Vec3d(0, -40, 0)) < 1e-9);
   BeltFrame f;
   f.px_per_mm = 1200.0 / 400.0;
   f.axis_x_px = 320;

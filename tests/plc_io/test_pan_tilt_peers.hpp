@@ -275,7 +275,7 @@ class MaestroPeer {
       return;
     }
     Channel& ch = ch_[c[1]];
-    const int value = c[2] | (c[3] << 7);
+    const int value = c[0] == 0x90 ? 0 : c[2] | (c[3] << 7);  // 0x90 is two bytes long
     if (c[0] == 0x84) {
       targets_.push_back({c[1], value});
       if (value < ch.min_q || value > ch.max_q) {

@@ -73,6 +73,7 @@ class PelcoDHead final : public PanTiltHead {
 
  private:
   IoStatus send(const pelco_d::Frame& f);
+  IoStatus send_position(std::uint8_t cmd2, int hundredths, int& sent);
   IoStatus query(std::uint8_t what, std::uint8_t reply, double zero, int sign, double& deg);
   int to_head(double deg, double zero, int sign) const;
 
