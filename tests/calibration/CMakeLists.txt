@@ -18,3 +18,9 @@ target_compile_options(test_calibrate_cli PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-
 # The calibration against the camera it is used with (the composition root's check).
 cell_add_test(test_calibration_camera SOURCES test_camera_check.cpp LIBS calibration opencv_calib3d LABELS unit)
 target_compile_options(test_calibration_camera PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+# The pan/tilt head's geometry and its calibration from board views rendered at known poses.
+cell_add_test(test_head_calibration
+  SOURCES board_renderer.cpp test_head_geometry.cpp
+  LIBS calibration opencv_imgproc opencv_calib3d
+  LABELS unit)
+target_compile_options(test_head_calibration PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)

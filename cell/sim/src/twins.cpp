@@ -19,8 +19,9 @@ bool in_window(std::uint64_t seq, std::uint64_t from, std::uint64_t count) {
 
 }  // namespace
 
-SimCamera::SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults, SimCameraTiming timing)
-    : line_(line), clock_(clock), faults_(faults), timing_(timing) {}
+SimCamera::SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults, SimCameraTiming timing,
+                     SimPanTiltHead* head)
+    : line_(line), clock_(clock), faults_(faults), timing_(timing), head_(head) {}
 
 SimCamera::~SimCamera() = default;
 
@@ -116,7 +117,11 @@ IoStatus SimCamera::grab(camera::Frame& out, plc_io::TimeNs timeout) {
     return IoStatus::fail(camera::kCorruptFrame,
                           "sim-camera: frame " + std::to_string(seq) + " incomplete (injected): dropped");
   }
-  line_.render(exposure, out.image);
+  if (head_ != nullptr) {
+    line_.render_view(exposure, head_->image_from_belt(exposure), out.image);
+  } else {
+    line_.render(exposure, out.image);
+  }
   out.exposure = exposure;
   out.sequence = seq;
   ++stats_.frames_delivered;
