@@ -32,3 +32,7 @@ cell_add_test(test_app_departure_in_time SOURCES test_departure_in_time.cpp LIBS
 cell_add_test(test_app_frame_rate_floor SOURCES test_frame_rate_floor.cpp LIBS cell_app LABELS e2e)
 # `cell run --cpu N`: the frame loop pinned to one CPU, unpinned again after the run.
 cell_add_test(test_app_frame_loop_cpu SOURCES test_frame_loop_cpu.cpp LIBS cell_app LABELS integration)
+# The line file: its docs table, a file of every kind, 30+ malformed files each with its own error,
+# and `cell line check`'s output reading back to the same configuration.
+cell_add_test(test_app_line_file SOURCES test_line_file.cpp LIBS cell_app LABELS unit)
+target_compile_options(test_app_line_file PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)

@@ -19,3 +19,14 @@ set_tests_properties(test_recipe_switch PROPERTIES LABELS "e2e;no_sanitize" TIME
 # load of their own. CELL_RT_MATRIX=long for the issue's 200-part, 5-seed matrix.
 cell_add_test(test_e2e_realtime SOURCES test_realtime.cpp LIBS cell_app LABELS e2e)
 set_tests_properties(test_e2e_realtime PROPERTIES RUN_SERIAL TRUE TIMEOUT 600)
+
+# Footage as a camera through `cell`: a recorded simulated run replayed with the same verdicts, and
+# footage drawn by the test (not the simulator), taught with `cell teach`, judged as its truth says.
+cell_add_test(test_e2e_footage SOURCES test_footage.cpp LIBS cell_camera cell_line opencv_imgcodecs opencv_imgproc
+  nlohmann_json::nlohmann_json LABELS e2e)
+target_compile_definitions(test_e2e_footage PRIVATE CELL_EXE="$<TARGET_FILE:cell>")
+add_dependencies(test_e2e_footage cell)
+# From the repository, as a user runs it: `cell run` finds config/sim-line.yaml and the shipped recipes.
+set_tests_properties(test_e2e_footage PROPERTIES TIMEOUT 600 WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+# GCC 12 reports false -Wrestrict on std::string concatenation at -O2 (GCC bug 105651).
+target_compile_options(test_e2e_footage PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)

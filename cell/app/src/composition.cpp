@@ -13,6 +13,7 @@
 #include <fmt/format.h>
 
 #include "cell/app/field_io.hpp"
+#include "recording_camera.hpp"
 #include "cell/line/bounded_queue.hpp"
 #include "cell/services/control_channel.hpp"
 #include "cell/services/event_store.hpp"
@@ -84,6 +85,23 @@ class PinnedThread {
 };
 
 bool stop_asked(const RunHooks& h) { return h.stop != nullptr && h.stop->load(); }
+
+// Under virtual time the camera's wait for its next exposure moves the clock, and the clock never
+// goes back: the rejects due before that exposure must fire first, each at its own instant (a gap
+// in the frames, a camera fault, would otherwise carry the clock past them and fire them late).
+class ActuationFirstClock final : public plc_io::Clock {
+ public:
+  explicit ActuationFirstClock(plc_io::Clock& inner) : inner_(inner) {}
+  plc_io::TimeNs now() const override { return inner_.now(); }
+  void sleep_until(plc_io::TimeNs deadline) override {
+    if (before_sleep) before_sleep(deadline);
+    inner_.sleep_until(deadline);
+  }
+  std::function<void(plc_io::TimeNs)> before_sleep;
+
+ private:
+  plc_io::Clock& inner_;
+};
 
 // Real time: acquisition, processing and actuation each on their own thread, as on a real line.
 // Frames pass through a short bounded queue; rejects fire at their absolute times.
@@ -247,6 +265,7 @@ struct Batch {
   recipes::Recipe recipe;
   double along_mm = 0;                   // the part's length along the belt, for the zone
   std::unique_ptr<sim::Line> sim_line;   // camera kind sim
+  std::size_t index = 0;
   bool last = true;
 };
 
@@ -284,9 +303,19 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   } else {
     clock = std::make_unique<plc_io::VirtualClock>();
   }
-  std::unique_ptr<camera::Camera> cam = make_camera_of(c, b, *clock, hooks, wall);
+  ActuationFirstClock camera_clock(*clock);
+  std::unique_ptr<camera::Camera> cam = make_camera_of(c, b, wall ? *clock : camera_clock, hooks, wall);
   if (hooks.wrap_camera) cam = hooks.wrap_camera(std::move(cam), b.sim_line.get());
-  FieldDevices field(c.field_io, b.sim_line.get(), *clock, hooks.faults);
+  FieldDevices field(c.field_io, b.sim_line.get(), *clock, hooks.faults,
+                     c.field_io.encoder == EncoderKind::recorded ? camera::make_recorded_belt(c.camera_config) : nullptr);
+  if (!hooks.record_dir.empty()) {
+    camera::FrameRecorderConfig rc;
+    // One folder a batch: each product of the simulated line has a belt of its own.
+    rc.folder = (b.last && b.index == 0 ? hooks.record_dir : hooks.record_dir / b.label).string();
+    rc.nominal_rate_hz = cam->info().frame_rate_hz > 0 ? cam->info().frame_rate_hz : 30.0;
+    rc.wait_when_full = !wall;
+    cam = std::make_unique<RecordingCamera>(std::move(cam), field.belt(), rc);
+  }
   if (const auto st = field.open(); !st.ok()) throw std::runtime_error(st.message);
   if (const auto st = cam->open(); !st.ok()) throw std::runtime_error(cam->name() + ": " + st.message);
   const camera::CameraInfo info = cam->info();
@@ -304,6 +333,7 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   };
   CellLoop loop({*cam, field.belt(), field.reject(), *clock, field.confirm()}, line::Inspector(b.recipe, config.frame),
                 config, sink);
+  if (!wall) camera_clock.before_sleep = [&loop](plc_io::TimeNs until) { loop.service_actuation(until); };
   // Without an encoder the PLC may tell the cell the belt's speed; the cell publishes the speed it
   // works with either way.
   if (s.plc) {
@@ -383,6 +413,7 @@ std::vector<Batch> batches_of(const LineConfig& c, const RunHooks& hooks) {
       b.recipe = load_recipe(c, product == sim::Product::can ? c.sim.can_recipe : c.sim.gear_recipe);
       b.along_mm = sim::nominal_size(product).along_mm;
       b.sim_line = std::make_unique<sim::Line>(sim_line_config(c, product, c.sim.seed + i, hooks));
+      b.index = i;
       b.last = i + 1 == c.sim.products.size();
       batches.push_back(std::move(b));
     }

@@ -49,8 +49,11 @@ std::unique_ptr<plc_io::ConfirmInput> make_confirm(const FieldIoConfig& io, sim:
 }
 
 std::unique_ptr<plc_io::BeltPosition> make_belt(const FieldIoConfig& io, sim::Line* line,
-                                                const plc_io::Clock& clock) {
+                                                plc_io::Clock& clock, std::unique_ptr<plc_io::BeltPosition> recorded) {
   switch (io.encoder) {
+    case EncoderKind::recorded:
+      if (!recorded) throw std::runtime_error("encoder.kind recorded: the footage's sidecar records no belt travel");
+      return recorded;
     case EncoderKind::quadrature: return std::make_unique<plc_io::GpioQuadratureEncoder>(io.quadrature, clock);
     case EncoderKind::modbus_counter: return std::make_unique<plc_io::ModbusCounterEncoder>(io.counter, clock);
     case EncoderKind::configured_speed: return std::make_unique<plc_io::ConfiguredSpeedBelt>(io.configured_speed_mm_s);
@@ -62,10 +65,10 @@ std::unique_ptr<plc_io::BeltPosition> make_belt(const FieldIoConfig& io, sim::Li
 }  // namespace
 
 FieldDevices::FieldDevices(const FieldIoConfig& io, sim::Line* line, plc_io::Clock& clock,
-                           const sim::SimFaults& faults)
+                           const sim::SimFaults& faults, std::unique_ptr<plc_io::BeltPosition> recorded)
     : reject_(make_reject(io, line, clock, faults)),
       confirm_(make_confirm(io, line, clock)),
-      belt_(make_belt(io, line, clock)) {}
+      belt_(make_belt(io, line, clock, std::move(recorded))) {}
 
 plc_io::IoStatus FieldDevices::open() {
   std::vector<plc_io::Device*> devices{reject_.get(), belt_.get()};

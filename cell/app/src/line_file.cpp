@@ -185,7 +185,8 @@ const std::vector<Section>& sections() {
       {"reject", {}, "The reject arm."},
       {"reject_output", {"sim", "gpio", "modbus_coil", "none"}, "The reject arm's output."},
       {"confirm_input", {"sim", "gpio", "modbus_input", "none"}, "The reject confirmation sensor."},
-      {"encoder", {"sim", "quadrature", "modbus_counter", "configured_speed"}, "Belt travel."},
+      {"encoder", {"sim", "quadrature", "modbus_counter", "configured_speed", "recorded"},
+       "Belt travel (recorded: the footage's sidecar, camera kind file)."},
       {"plc", {}, "The PLC's Modbus TCP server (docs/modbus-register-map.md)."},
       {"control", {}, "The operator's control socket."},
       {"records", {}, "The event store."},
@@ -572,7 +573,9 @@ class Loader {
 InputError at_key(const std::filesystem::path& file, const safe_input::Document* doc, const std::string& key,
                   std::string expected, std::string got) {
   const Entry* e = doc ? doc->find(key) : nullptr;
-  return InputError{file, key, e ? e->line : 0, std::move(expected), e ? safe_input::describe(*e) : std::move(got)};
+  // A scalar is quoted as written; for a list or a mapping the caller says what was wrong in it.
+  const bool quote = e != nullptr && e->kind == Kind::scalar;
+  return InputError{file, key, e ? e->line : 0, std::move(expected), quote ? safe_input::describe(*e) : std::move(got)};
 }
 
 // The devices' own checks (e.g. two encoder lines the same): "key: expected ..." -> the file's key.
@@ -605,11 +608,13 @@ std::optional<InputError> check_whole(const std::filesystem::path& file, const s
     using R = RejectOutputKind;
     if (c.field_io.reject == R::sim) return at_key(file, &doc, "reject_output.kind", "gpio, modbus_coil or none (the simulated arm needs the simulated line)", "sim");
     if (c.field_io.confirm == ConfirmInputKind::sim) return at_key(file, &doc, "confirm_input.kind", "gpio, modbus_input or none (the simulated sensor needs the simulated line)", "sim");
-    if (c.field_io.encoder == EncoderKind::sim) return at_key(file, &doc, "encoder.kind", "quadrature, modbus_counter or configured_speed (the simulated belt needs the simulated line)", "sim");
+    if (c.field_io.encoder == EncoderKind::sim) return at_key(file, &doc, "encoder.kind", "quadrature, modbus_counter, configured_speed or recorded (the simulated belt needs the simulated line)", "sim");
     if (c.active_recipe.empty()) return at_key(file, &doc, "recipes.active", "the recipe to start with, by name or number", "nothing");
   }
+  if (c.field_io.encoder == EncoderKind::recorded && c.camera_config.kind != camera::CameraKind::file)
+    return at_key(file, &doc, "encoder.kind", "an encoder of the line (recorded is the footage's belt: camera kind file)", "recorded");
   for (const std::string& p : c.sim.products)
-    if (p != "can" && p != "gear") return at_key(file, &doc, "sim.products", "a list of can, gear", p);
+    if (p != "can" && p != "gear") return at_key(file, &doc, "sim.products", "a list of can, gear", "'" + p + "'");
   if (c.sim.products.empty()) return at_key(file, &doc, "sim.products", "at least one of can, gear", "an empty list");
   if (c.camera_config.kind == camera::CameraKind::file && c.camera_config.file.path.empty())
     return at_key(file, &doc, "camera.path", "the footage's path", "nothing");
@@ -671,7 +676,10 @@ safe_input::Expected<LineConfig, InputError> load_line_file(const std::filesyste
   c.file = file;
   if (!c.calibration_file.empty()) {
     auto cal = calibration::load_calibration(c.calibration_file);
-    if (!cal) return cal.error();
+    if (!cal) {
+      const Entry* at = doc.find("calibration.file");
+      return InputError{file, "calibration.file", at ? at->line : 0, "a calibration file that loads", cal.error().message()};
+    }
     c.calibration = cal.value();
   }
   return c;
@@ -697,15 +705,22 @@ std::string to_yaml(const LineConfig& c) {
   std::string out;
   for (const Section& s : sections()) {
     if (s.name == "sim" && !c.simulated()) continue;
-    out += s.name + ":\n";
-    if (!s.kinds.empty()) out += "  kind: " + kind_of[s.name] + "\n";
+    std::string body;
+    bool any_value = !s.kinds.empty();
+    if (!s.kinds.empty()) body += "  kind: " + kind_of[s.name] + "\n";
     for (const Key& k : keys()) {
       if (k.section != s.name) continue;
       if (!k.kinds.empty() && std::find(k.kinds.begin(), k.kinds.end(), kind_of[s.name]) == k.kinds.end()) continue;
       const std::string v = k.show(c);
-      if (v.empty()) out += fmt::format("  # {}: {}\n", k.name, k.default_note.empty() ? "none" : k.default_note);
-      else out += fmt::format("  {}: {}\n", k.name, k.type == Type::text && v.find_first_of(":#") != std::string::npos ? "\"" + v + "\"" : v);
+      if (v.empty()) {
+        body += fmt::format("  # {}: {}\n", k.name, k.default_note.empty() ? "none" : k.default_note);
+        continue;
+      }
+      any_value = true;
+      body += fmt::format("  {}: {}\n", k.name, k.type == Type::text && v.find_first_of(":#") != std::string::npos ? "\"" + v + "\"" : v);
     }
+    // A section of nothing but defaults left unset is an empty mapping, so the text reads back.
+    out += s.name + (any_value ? ":\n" : ": {}\n") + body;
   }
   return out;
 }

@@ -28,7 +28,7 @@ extern "C" void on_stop_signal(int) { g_stop.store(true); }
 struct Overrides {
   std::string line_file;
   std::optional<std::string> product, camera, recipe, recipes_dir, can_recipe, gear_recipe, modbus_bind, control, db,
-      io_file, calibration_file, truth_file, write_truth;
+      io_file, calibration_file, truth_file, write_truth, record_dir;
   std::optional<int> parts, width, height, cpu, modbus_port;
   std::optional<double> speed, defect_rate, fps, px_per_mm, noise, exposure_us, arm_x, arm_latency_ms, linger_s,
       plc_watchdog_ms;
@@ -54,7 +54,8 @@ void apply_camera(LineConfig& c, const std::string& spec) {
   using R = RejectOutputKind;
   if (c.field_io.reject == R::sim) c.field_io.reject = R::none;
   if (c.field_io.confirm == ConfirmInputKind::sim) c.field_io.confirm = ConfirmInputKind::none;
-  if (c.field_io.encoder == EncoderKind::sim) c.field_io.encoder = EncoderKind::configured_speed;
+  if (c.field_io.encoder == EncoderKind::sim)
+    c.field_io.encoder = c.camera_config.kind == camera::CameraKind::file ? EncoderKind::recorded : EncoderKind::configured_speed;
 }
 
 LineConfig configuration(const Overrides& o) {
@@ -132,6 +133,7 @@ int run_and_report(const Overrides& o, const LineConfig& c) {
   hooks.show_progress = !o.json && isatty(STDERR_FILENO);
   hooks.stop = &g_stop;
   if (o.write_truth) hooks.write_truth = *o.write_truth;
+  if (o.record_dir) hooks.record_dir = *o.record_dir;
   if (o.truth_file) {
     auto t = line::load_truth(*o.truth_file);
     if (!t) throw std::runtime_error(t.error().message());
@@ -173,6 +175,9 @@ void add_run_command(CLI::App& cli) {
   run->add_option("--recipe", o->recipe, "the recipe to start with, by name or number (not sim: required)");
   run->add_option("--truth", o->truth_file, "score the run against these known parts (docs/truth.md)");
   run->add_option("--write-truth", o->write_truth, "sim, one product: write the truth of what the line drew (docs/truth.md)");
+  run->add_option("--record", o->record_dir,
+                  "record every frame the camera delivers, losslessly, with its exposure time and belt travel, into "
+                  "this new folder (replay: --camera file:DIR, encoder kind recorded; sim, both products: a folder each)");
   run->add_option("--product", o->product, "sim: product to run, can, gear or both (cans, then gears)")
       ->check(CLI::IsMember({"can", "gear", "both"}));
   run->add_option("--parts", o->parts, "sim: parts per product")->check(CLI::Range(1, 10000000));

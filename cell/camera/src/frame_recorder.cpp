@@ -105,6 +105,7 @@ void FrameRecorder::Impl::run() {
     if (queue.empty()) break;  // closing, and everything accepted is written
     Queued q = std::move(queue.front());
     queue.pop_front();
+    wake.notify_all();  // a submit() waiting for room (wait_when_full)
     lock.unlock();
     const bool ok = write(q);
     lock.lock();
@@ -138,6 +139,8 @@ bool FrameRecorder::submit(const Frame& frame, std::optional<double> belt_travel
   Impl& m = *impl_;
   std::unique_lock lock(m.mutex);
   ++m.counts.frames_submitted;
+  if (m.config.wait_when_full)
+    m.wake.wait(lock, [&m] { return m.closing || m.queue.size() + m.copying < m.config.queue_frames; });
   if (m.closing || m.queue.size() + m.copying >= m.config.queue_frames) {
     ++m.counts.frames_dropped;
     return false;
@@ -149,7 +152,7 @@ bool FrameRecorder::submit(const Frame& frame, std::optional<double> belt_travel
   lock.lock();
   --m.copying;
   m.queue.push_back(std::move(q));
-  m.wake.notify_one();
+  m.wake.notify_all();  // the writer (and no submitter: they wait for room, not for items)
   return true;
 }
 

@@ -548,6 +548,8 @@ void CellLoop::poll_confirmation(plc_io::TimeNs now) {
 }
 
 void CellLoop::service_actuation(plc_io::TimeNs until) {
+  if (until <= serviced_until_) return;  // already done up to there (the camera's wait asks again)
+  serviced_until_ = until;
   actuator_.fire_due(until);
   collect_fired();
   poll_confirmation(until);

@@ -29,6 +29,7 @@ struct RunHooks {
   std::function<std::unique_ptr<camera::Camera>(std::unique_ptr<camera::Camera>, const sim::Line* line)> wrap_camera;
   std::optional<line::Truth> truth;             // challenge parts to score the run against (--truth)
   std::filesystem::path write_truth;            // sim: write the truth of what it drew (docs/truth.md)
+  std::filesystem::path record_dir;             // record every frame delivered, with its belt travel
   bool show_progress = false;
   const std::atomic<bool>* stop = nullptr;      // set (SIGINT/SIGTERM): the run ends cleanly
 };

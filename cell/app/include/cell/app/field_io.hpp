@@ -21,7 +21,7 @@ using namespace cell::line;
 
 enum class RejectOutputKind { sim, gpio, modbus_coil, none };  // none: footage, no arm (pulses counted)
 enum class ConfirmInputKind { sim, gpio, modbus_input, none };
-enum class EncoderKind { sim, quadrature, modbus_counter, configured_speed };
+enum class EncoderKind { sim, quadrature, modbus_counter, configured_speed, recorded };  // recorded: the footage's sidecar
 
 // Plain values; the default is the simulator's twins for everything (what `cell run` uses
 // without --io). Only the block of the chosen kind is used.
@@ -46,7 +46,10 @@ struct FieldIoConfig {
 // the simulated line has (the line file refuses kind sim for another camera).
 class FieldDevices {
  public:
-  FieldDevices(const FieldIoConfig& io, sim::Line* line, plc_io::Clock& clock, const sim::SimFaults& faults);
+  // `recorded`: the footage's own belt (encoder kind recorded), built by the caller from the camera's
+  // sidecar; required for that kind, ignored otherwise.
+  FieldDevices(const FieldIoConfig& io, sim::Line* line, plc_io::Clock& clock, const sim::SimFaults& faults,
+               std::unique_ptr<plc_io::BeltPosition> recorded = nullptr);
   FieldDevices(const FieldDevices&) = delete;
   FieldDevices& operator=(const FieldDevices&) = delete;
   ~FieldDevices() { close(); }

@@ -27,6 +27,9 @@ struct FrameRecorderConfig {
   RecordingFormat format = RecordingFormat::ffv1;  // falls back to png when FFV1 cannot be written
   std::size_t queue_frames = 64;               // frames waiting for the writer before drops
   double nominal_rate_hz = 30.0;               // the video's rate tag; the sidecar has the times
+  // Under virtual time nothing is real-time: submit() waits for room instead of dropping, so the
+  // recording holds every frame. Never on a live line (the caller would wait for the disk).
+  bool wait_when_full = false;
 };
 
 struct RecorderCounts {

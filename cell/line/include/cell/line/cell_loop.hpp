@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -296,6 +297,7 @@ class CellLoop {
   double worst_lag_ms_ = 0.0;                          // processing thread only: while behind
   int active_recipe_number_ = 0;             // guarded by mutex_
   plc_io::TimeNs frame_period_ = 0;
+  plc_io::TimeNs serviced_until_ = std::numeric_limits<plc_io::TimeNs>::min();  // virtual time: actuation done up to
 };
 
 }  // namespace cell::line
