@@ -149,6 +149,28 @@ TEST_CASE("a_png_recording_replays_every_pixel_timestamp_sequence_and_belt_trave
   check_replay(folder, run);
 }
 
+TEST_CASE("a_raw_recording_replays_every_pixel_timestamp_sequence_and_belt_travel") {
+  TempDir dir("raw");
+  const std::string folder = (dir.path / "run").string();
+  const std::vector<Recorded> run = drawn_run(9);
+  record(folder, RecordingFormat::raw, run);
+  // Header (8-byte magic, width, height) then every frame uncompressed.
+  CHECK(fs::file_size(fs::path(folder) / kRecordingRaw) == 16u + 9u * 96u * 64u);
+  check_replay(folder, run);
+}
+
+TEST_CASE("a_raw_file_without_its_header_is_refused_by_name") {
+  TempDir dir("rawbad");
+  const fs::path folder = dir.path / "run";
+  record(folder.string(), RecordingFormat::raw, drawn_run(1));
+  { std::ofstream(folder / kRecordingRaw, std::ios::trunc) << "not a recording"; }
+  plc_io::VirtualClock clock;
+  std::unique_ptr<Camera> camera = make_camera(parse_camera_shorthand("file:" + folder.string()), clock);
+  const IoStatus s = camera->open();
+  CHECK(s.code == IoCode::config);
+  CHECK(s.message.find("frames.raw' is not a raw recording") != std::string::npos);
+}
+
 TEST_CASE("the_sidecar_is_one_json_object_per_frame") {
   TempDir dir("sidecar");
   const std::string folder = (dir.path / "run").string();

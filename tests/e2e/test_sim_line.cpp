@@ -54,12 +54,20 @@ TEST_CASE("a short run at 2000 mm/s judges every part right and strikes every re
   for (const auto& t : r.tables) check_perfect(t, 16);
 }
 
+// The table without the figures that measure this machine's CPU (processing time is wall-clock
+// even on virtual time); everything else must repeat exactly.
+auto repeatable_json(const RunTable& t) {
+  RunTable copy = t;
+  copy.timing.processing = {};
+  return cell::app::to_json(copy);
+}
+
 TEST_CASE("the same seed gives the same table and the same verdicts") {
   SimRunOptions o = short_run(400.0, 8, 5);
   o.product = "gear";
   const auto a = cell::app::run_simulated_line(o, false);
   const auto b = cell::app::run_simulated_line(o, false);
-  CHECK(cell::app::to_json(sum_tables(a.tables)) == cell::app::to_json(sum_tables(b.tables)));
+  CHECK(repeatable_json(sum_tables(a.tables)) == repeatable_json(sum_tables(b.tables)));
   REQUIRE(a.verdicts.size() == b.verdicts.size());
   for (std::size_t i = 0; i < a.verdicts.size(); ++i) {
     CHECK(a.verdicts[i].event.belt_u_mm == b.verdicts[i].event.belt_u_mm);
@@ -67,5 +75,5 @@ TEST_CASE("the same seed gives the same table and the same verdicts") {
   }
   o.seed = 6;
   const auto c = cell::app::run_simulated_line(o, false);
-  CHECK(cell::app::to_json(sum_tables(a.tables)) != cell::app::to_json(sum_tables(c.tables)));
+  CHECK(repeatable_json(sum_tables(a.tables)) != repeatable_json(sum_tables(c.tables)));
 }

@@ -314,6 +314,7 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
     rc.folder = (b.last && b.index == 0 ? hooks.record_dir : hooks.record_dir / b.label).string();
     rc.nominal_rate_hz = cam->info().frame_rate_hz > 0 ? cam->info().frame_rate_hz : 30.0;
     rc.wait_when_full = !wall;
+    rc.format = hooks.record_format;
     cam = std::make_unique<RecordingCamera>(std::move(cam), field.belt(), rc);
   }
   if (const auto st = field.open(); !st.ok()) throw std::runtime_error(st.message);

@@ -29,6 +29,7 @@ struct Overrides {
   std::string line_file;
   std::optional<std::string> product, camera, recipe, recipes_dir, can_recipe, gear_recipe, modbus_bind, control, db,
       io_file, calibration_file, truth_file, write_truth, record_dir;
+  std::string record_format = "ffv1";
   std::optional<int> parts, width, height, cpu, modbus_port;
   std::optional<double> speed, defect_rate, fps, px_per_mm, noise, exposure_us, arm_x, arm_latency_ms, linger_s,
       plc_watchdog_ms;
@@ -134,6 +135,9 @@ int run_and_report(const Overrides& o, const LineConfig& c) {
   hooks.stop = &g_stop;
   if (o.write_truth) hooks.write_truth = *o.write_truth;
   if (o.record_dir) hooks.record_dir = *o.record_dir;
+  hooks.record_format = o.record_format == "png"   ? camera::RecordingFormat::png
+                        : o.record_format == "raw" ? camera::RecordingFormat::raw
+                                                   : camera::RecordingFormat::ffv1;
   if (o.truth_file) {
     auto t = line::load_truth(*o.truth_file);
     if (!t) throw std::runtime_error(t.error().message());
@@ -178,6 +182,9 @@ void add_run_command(CLI::App& cli) {
   run->add_option("--record", o->record_dir,
                   "record every frame the camera delivers, losslessly, with its exposure time and belt travel, into "
                   "this new folder (replay: --camera file:DIR, encoder kind recorded; sim, both products: a folder each)");
+  run->add_option("--record-format", o->record_format,
+                  "ffv1 (lossless video, small), png (one image a frame) or raw (uncompressed, fastest to replay)")
+      ->check(CLI::IsMember({"ffv1", "png", "raw"}));
   run->add_option("--product", o->product, "sim: product to run, can, gear or both (cans, then gears)")
       ->check(CLI::IsMember({"can", "gear", "both"}));
   run->add_option("--parts", o->parts, "sim: parts per product")->check(CLI::Range(1, 10000000));

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <stdexcept>
 #include <utility>
 
@@ -45,6 +46,11 @@ Footage folder_footage(const FileCameraConfig& c) {
   const fs::path dir(c.path);
   const bool recording = fs::exists(dir / kRecordingSidecar);
   if (recording) f.sidecar = (dir / kRecordingSidecar).string();
+  if (recording && fs::exists(dir / kRecordingRaw)) {
+    f.kind = Footage::Kind::raw;
+    f.source = (dir / kRecordingRaw).string();
+    return f;
+  }
   if (recording && fs::exists(dir / kRecordingVideo)) {
     f.kind = Footage::Kind::video;
     f.source = (dir / kRecordingVideo).string();
@@ -104,6 +110,7 @@ struct FileCamera::Impl {
   plc_io::Clock& clock;
   std::vector<SidecarRecord> records;
   cv::VideoCapture capture;
+  std::ifstream raw_in;  // kind raw
   bool is_open = false;
   bool ended = false;
   std::uint64_t next_index = 0;
@@ -122,6 +129,11 @@ struct FileCamera::Impl {
 };
 
 bool FileCamera::Impl::decode(cv::Mat& image) {
+  if (footage.kind == Footage::Kind::raw) {
+    image.create(info.height, info.width, CV_8UC1);
+    raw_in.read(reinterpret_cast<char*>(image.data), static_cast<std::streamsize>(image.total()));
+    return raw_in.gcount() == static_cast<std::streamsize>(image.total());
+  }
   if (footage.kind == Footage::Kind::image_folder) {
     if (next_index >= footage.images.size()) return false;
     image = cv::imread(footage.images[next_index], cv::IMREAD_UNCHANGED);
@@ -140,6 +152,20 @@ IoStatus FileCamera::Impl::end_of_stream() {
 
 // Opens the source and learns the frame size before the first grab.
 IoStatus FileCamera::Impl::open_source() {
+  if (footage.kind == Footage::Kind::raw) {
+    raw_in.open(footage.source, std::ios::binary);
+    char magic[sizeof kRawMagic] = {};
+    std::uint8_t size[8] = {};
+    raw_in.read(magic, sizeof magic);
+    raw_in.read(reinterpret_cast<char*>(size), sizeof size);
+    auto u32 = [&](int at) { return size[at] | size[at + 1] << 8 | size[at + 2] << 16 | size[at + 3] << 24; };
+    if (!raw_in || !std::equal(magic, magic + sizeof magic, kRawMagic) || u32(0) <= 0 || u32(4) <= 0 ||
+        u32(0) > 65535 || u32(4) > 65535)
+      return refuse(IoCode::config, fmt::format("'{}' is not a raw recording (no CELLRAW1 header)", footage.source));
+    info.width = u32(0);
+    info.height = u32(4);
+    return IoStatus::success();
+  }
   if (footage.kind == Footage::Kind::image_folder) {
     const cv::Mat first = cv::imread(footage.images.front(), cv::IMREAD_UNCHANGED);
     if (first.empty())
@@ -205,6 +231,7 @@ IoStatus FileCamera::open() {
 
 void FileCamera::close() {
   impl_->capture.release();
+  if (impl_->raw_in.is_open()) impl_->raw_in.close();
   impl_->is_open = false;
 }
 

@@ -38,6 +38,7 @@ struct FrameRecorder::Impl {
   FrameRecorderConfig config;
   RecordingFormat format;
   cv::VideoWriter video;
+  std::ofstream raw;  // format raw
   std::ofstream sidecar;
   std::thread writer;
 
@@ -76,6 +77,16 @@ bool FrameRecorder::Impl::write(const Queued& q) {
     if (format == RecordingFormat::png) fs::create_directories(fs::path(config.folder) / kRecordingImages);
     if (format == RecordingFormat::ffv1 && !open_video(size))
       fs::create_directories(fs::path(config.folder) / kRecordingImages);
+    if (format == RecordingFormat::raw) {
+      raw.open(fs::path(config.folder) / kRecordingRaw, std::ios::binary | std::ios::trunc);
+      const auto w = static_cast<std::uint32_t>(size.width), h = static_cast<std::uint32_t>(size.height);
+      const unsigned char header_size[8] = {static_cast<unsigned char>(w), static_cast<unsigned char>(w >> 8),
+                                            static_cast<unsigned char>(w >> 16), static_cast<unsigned char>(w >> 24),
+                                            static_cast<unsigned char>(h), static_cast<unsigned char>(h >> 8),
+                                            static_cast<unsigned char>(h >> 16), static_cast<unsigned char>(h >> 24)};
+      raw.write(kRawMagic, sizeof kRawMagic);
+      raw.write(reinterpret_cast<const char*>(header_size), sizeof header_size);
+    }
   }
   if (q.image.size() != size || q.image.type() != CV_8UC1) {
     camera_log().error("recorder '{}': frame {} is {}x{}, the recording {}x{}: not written",
@@ -85,6 +96,12 @@ bool FrameRecorder::Impl::write(const Queued& q) {
   }
   if (format == RecordingFormat::ffv1) {
     video.write(q.image);
+  } else if (format == RecordingFormat::raw) {
+    raw.write(reinterpret_cast<const char*>(q.image.data), static_cast<std::streamsize>(q.image.total()));
+    if (!raw) {
+      camera_log().error("recorder '{}': cannot write {}", config.folder, kRecordingRaw);
+      return false;
+    }
   } else {
     const fs::path file =
         fs::path(config.folder) / kRecordingImages / fmt::format("{:06d}.png", next_index);
@@ -165,6 +182,7 @@ void FrameRecorder::close() {
   m.wake.notify_all();
   if (m.writer.joinable()) m.writer.join();
   if (m.video.isOpened()) m.video.release();
+  if (m.raw.is_open()) m.raw.close();
   if (m.sidecar.is_open()) m.sidecar.close();
 }
 

@@ -332,6 +332,8 @@ void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& fram
   }
   check_timing(frame, belt);
   process(frame, belt, started);
+  std::lock_guard lock(mutex_);
+  timing_.processing.add(wall_ms() - started);
 }
 
 double CellLoop::belt_speed_mm_s() const {

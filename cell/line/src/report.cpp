@@ -92,6 +92,7 @@ nlohmann::json to_json(const RunTable& t) {
       {"frame_lag_ms", distribution_json(t.timing.frame_lag)},
       {"verdict_lag_ms", distribution_json(t.timing.verdict_lag)},
       {"fire_lateness_ms", distribution_json(t.timing.fire_lateness)},
+      {"processing_ms", distribution_json(t.timing.processing)},
       {"strike_tolerance_mm", t.strike_tolerance_mm},
       {"all_right", t.all_right()},
   };
@@ -200,6 +201,8 @@ std::string format_tables(const std::vector<RunTable>& tables) {
   row("  exposure to verdict p50 (ms)", [&](const RunTable& t) { return ms(t.timing.verdict_lag.percentile(50)); });
   row("  exposure to verdict p99 (ms)", [&](const RunTable& t) { return ms(t.timing.verdict_lag.percentile(99)); });
   row("  exposure to verdict max (ms)", [&](const RunTable& t) { return ms(t.timing.verdict_lag.max()); });
+  row("  frame processing p50 (ms)", [&](const RunTable& t) { return ms(t.timing.processing.percentile(50)); });
+  row("  frame processing p99 (ms)", [&](const RunTable& t) { return ms(t.timing.processing.percentile(99)); });
   row("  pulse lateness p99 (ms)", [&](const RunTable& t) { return ms(t.timing.fire_lateness.percentile(99)); });
   row("  pulse lateness max (ms)", [&](const RunTable& t) { return ms(t.timing.fire_lateness.max()); });
   row("  frames dropped", [&](const RunTable& t) { return num(t.counters.frames_dropped); });

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "cell/app/line_file.hpp"
+#include "cell/camera/frame_recorder.hpp"
 #include "cell/line/cell_loop.hpp"
 #include "cell/line/report.hpp"
 #include "cell/line/truth.hpp"
@@ -30,6 +31,7 @@ struct RunHooks {
   std::optional<line::Truth> truth;             // challenge parts to score the run against (--truth)
   std::filesystem::path write_truth;            // sim: write the truth of what it drew (docs/truth.md)
   std::filesystem::path record_dir;             // record every frame delivered, with its belt travel
+  camera::RecordingFormat record_format = camera::RecordingFormat::ffv1;
   bool show_progress = false;
   const std::atomic<bool>* stop = nullptr;      // set (SIGINT/SIGTERM): the run ends cleanly
 };

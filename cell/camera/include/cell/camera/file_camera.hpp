@@ -29,6 +29,11 @@ namespace cell::camera {
 inline constexpr const char* kRecordingSidecar = "frames.jsonl";
 inline constexpr const char* kRecordingVideo = "frames.mkv";
 inline constexpr const char* kRecordingImages = "png";
+// Uncompressed 8-bit frames back to back after a 16-byte header: "CELLRAW1", then width and height
+// as little-endian u32. Lossless like FFV1 and PNG, and read at memory speed: footage for replay
+// benchmarks and long regression runs, at the cost of disk (a 640x480 frame is 300 KiB).
+inline constexpr const char* kRecordingRaw = "frames.raw";
+inline constexpr char kRawMagic[8] = {'C', 'E', 'L', 'L', 'R', 'A', 'W', '1'};
 
 struct FileCameraConfig {
   std::string path;
@@ -45,7 +50,7 @@ std::string check_config(const FileCameraConfig& config);
 
 // What a path names, resolved once: the frames' source and the sidecar that goes with it.
 struct Footage {
-  enum class Kind { video, image_pattern, image_folder } kind = Kind::video;
+  enum class Kind { video, image_pattern, image_folder, raw } kind = Kind::video;
   std::string source;                 // the video, the pattern or the folder of images
   std::vector<std::string> images;    // image_folder: the files, in order
   std::string sidecar;                // empty when there is none

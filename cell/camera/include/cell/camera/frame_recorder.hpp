@@ -4,12 +4,14 @@
 //
 //   DIR/frames.mkv    FFV1 (lossless) in Matroska, 8-bit gray, through OpenCV's FFmpeg backend;
 //   DIR/png/NNNNNN.png  instead, where this OpenCV build cannot write FFV1 (or format png asked);
+//   DIR/frames.raw    format raw: uncompressed frames after a small header (file_camera.hpp), read
+//                     back at memory speed, for replay benchmarks;
 //   DIR/frames.jsonl  one line per recorded frame: index, sequence, exposure_ns, belt_travel_mm.
 //
 // Off the frame thread: submit() copies the image into a bounded queue and returns at once; a
 // writer thread encodes and writes. When the queue is full the frame is dropped and counted, the
 // caller is never held up; a dropped frame is simply absent from the recording (its sequence
-// number shows the gap). Both formats read back bit for bit (the test checks every pixel).
+// number shows the gap). Every format reads back bit for bit (the test checks every pixel).
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -20,7 +22,7 @@
 
 namespace cell::camera {
 
-enum class RecordingFormat { ffv1, png };
+enum class RecordingFormat { ffv1, png, raw };  // raw: file_camera.hpp kRecordingRaw
 
 struct FrameRecorderConfig {
   std::string folder;                          // created if missing; must not hold a recording

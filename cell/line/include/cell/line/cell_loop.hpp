@@ -86,15 +86,18 @@ struct Distribution {
 };
 
 // How far behind the belt the loop worked: exposure to the start of processing (every frame),
-// exposure to the verdict (every part), a pulse's call after its due instant (every pulse).
+// exposure to the verdict (every part), a pulse's call after its due instant (every pulse); and
+// how long each frame's processing took on the wall clock (detect, track, inspect, decide).
 struct LoopTiming {
   Distribution frame_lag;
   Distribution verdict_lag;
   Distribution fire_lateness;
+  Distribution processing;
   LoopTiming& operator+=(const LoopTiming& o) {
     frame_lag += o.frame_lag;
     verdict_lag += o.verdict_lag;
     fire_lateness += o.fire_lateness;
+    processing += o.processing;
     return *this;
   }
 };

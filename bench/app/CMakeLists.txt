@@ -1,0 +1,4 @@
+# Replay throughput through the whole cell (prints JSON; never passes or fails on time).
+add_executable(bench_replay bench_replay.cpp)
+target_link_libraries(bench_replay PRIVATE cell_app nlohmann_json::nlohmann_json)
+cell_target_defaults(bench_replay)
