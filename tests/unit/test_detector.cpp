@@ -120,3 +120,142 @@ TEST_CASE("previous-frame reference (seed 000) sees only what moved") {
   cv::rectangle(g, cv::Rect(110, 100, 40, 40), cv::Scalar(200), cv::FILLED);
   CHECK_FALSE(det.detect(g).empty());
 }
+
+// ---- The fused passes against the OpenCV composition they replace ----
+
+namespace {
+
+cv::Mat random_mask01(cv::Size size, double density, std::uint64_t seed) {
+  cv::Mat u(size, CV_32F);
+  cv::RNG rng(seed);
+  rng.fill(u, cv::RNG::UNIFORM, 0.0, 1.0);
+  cv::Mat m = u < density;
+  return m / 255;
+}
+
+// The shake filter as OpenCV composes it: the 3x3 ring's sum, compared, and-ed with the mask.
+cv::Mat opencv_shake(const cv::Mat& mask01) {
+  cv::Mat neighbours;
+  const cv::Mat ring = (cv::Mat_<float>(3, 3) << 1, 1, 1, 1, 0, 1, 1, 1, 1);
+  cv::filter2D(mask01, neighbours, CV_8U, ring, cv::Point(-1, -1), 0, cv::BORDER_CONSTANT);
+  return mask01 & (neighbours >= 2) / 255;
+}
+
+// The detector as OpenCV calls compose it, one image per step (its first implementation).
+struct OpenCvDetector {
+  DetectorParams p;
+  cv::Mat reference, occupied;
+
+  std::vector<cv::Rect> detect(const cv::Mat& frame, cv::Mat& mask) {
+    cv::Mat small, small_f;
+    cv::resize(frame, small, cv::Size(frame.cols / 2, frame.rows / 2), 0, 0, cv::INTER_AREA);
+    small.convertTo(small_f, CV_32F);
+    if (reference.empty()) {
+      reference = small_f.clone();
+      mask = cv::Mat::zeros(small.size(), CV_8UC1);
+      return {};
+    }
+    double max_gray = 0;
+    cv::minMaxLoc(small, nullptr, &max_gray);
+    const int th = cell::vision::adaptive_threshold(p, static_cast<int>(max_gray));
+    cv::Mat diff;
+    cv::absdiff(small_f, reference, diff);
+    cv::Mat raw = diff > th;
+    raw /= 255;
+    const int k = 2 * p.close_px + 1;
+    cv::morphologyEx(opencv_shake(raw), mask, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, {k, k}));
+    cv::Mat labels, stats, centroids;
+    const int n = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+    for (int i = 1; i < n; ++i)
+      if (stats.at<int>(i, cv::CC_STAT_AREA) < p.min_component_px) mask.setTo(0, labels == i);
+    const auto boxes = cell::vision::projection_boxes(mask, p.max_projection_depth, p.merge_gap_px);
+    occupied = cv::Mat::zeros(mask.size(), CV_8UC1);
+    for (const cv::Rect& b : boxes)
+      occupied(cv::Rect(b.x - 2, b.y - 2, b.width + 4, b.height + 4) & cv::Rect({}, mask.size())).setTo(1);
+    const cv::Mat free_belt = occupied == 0;
+    if (cv::countNonZero(free_belt) >= static_cast<int>(free_belt.total() / 50)) {
+      const double now = cv::mean(small_f, free_belt)[0], before = cv::mean(reference, free_belt)[0];
+      if (before > 1.0) reference *= std::clamp(now / before, 1.0 - p.max_lighting_step, 1.0 + p.max_lighting_step);
+    }
+    cv::Mat blended;
+    cv::addWeighted(reference, 1.0 - p.background_rate, small_f, p.background_rate, 0.0, blended);
+    blended.copyTo(reference, free_belt);
+    const double slow = p.background_rate * 0.02;
+    cv::addWeighted(reference, 1.0 - slow, small_f, slow, 0.0, blended);
+    blended.copyTo(reference, occupied);
+    std::vector<cv::Rect> kept;
+    for (const cv::Rect& b : boxes)
+      if (b.area() >= p.min_area_px) kept.push_back(b);
+    return kept;
+  }
+};
+
+// A belt drawn here (not by the simulator): grain, light drifting by a third, bright discs and dark
+// squares travelling at different speeds, dust specks.
+cv::Mat drawn_frame(int i) {
+  cv::Mat f = textured_belt(320, 240, 100 + static_cast<std::uint64_t>(i));
+  f.convertTo(f, CV_8U, 1.0 + 0.33 * std::sin(i * 0.05));
+  cv::circle(f, {(i * 7) % 360 - 20, 80}, 25, cv::Scalar(210), cv::FILLED);
+  cv::rectangle(f, cv::Rect((i * 11) % 380 - 30, 150, 36, 30), cv::Scalar(8), cv::FILLED);
+  cv::RNG rng(static_cast<std::uint64_t>(i));
+  for (int d = 0; d < 6; ++d) f.at<uchar>(rng.uniform(0, 240), rng.uniform(0, 320)) = 255;
+  return f;
+}
+
+}  // namespace
+
+TEST_CASE("the shake filter is the 3x3 ring's count, on masks of every density and odd sizes") {
+  for (const cv::Size size : {cv::Size(1, 1), cv::Size(1, 9), cv::Size(9, 1), cv::Size(2, 2), cv::Size(37, 23), cv::Size(320, 240)})
+    for (const double density : {0.0, 0.05, 0.2, 0.5, 0.9, 1.0}) {
+      CAPTURE(size);
+      CAPTURE(density);
+      const cv::Mat m = random_mask01(size, density, static_cast<std::uint64_t>(size.area() * 100 + density * 10));
+      cv::Mat out;
+      cell::vision::shake_filter(m, out);
+      CHECK(cv::norm(out, opencv_shake(m), cv::NORM_INF) == 0);
+    }
+}
+
+TEST_CASE("the difference mask is absdiff then compare, at every threshold") {
+  cv::Mat small(240, 320, CV_8UC1), reference(240, 320, CV_32F);
+  cv::RNG rng(7);
+  rng.fill(small, cv::RNG::UNIFORM, 0, 256);
+  rng.fill(reference, cv::RNG::UNIFORM, -5.0, 260.0);
+  reference.at<float>(3, 3) = static_cast<float>(small.at<uchar>(3, 3)) + 12.0f;  // exactly at threshold 12
+  for (const int th : {0, 5, 12, 20, 255}) {
+    CAPTURE(th);
+    cv::Mat small_f, diff, ours;
+    small.convertTo(small_f, CV_32F);
+    cv::absdiff(small_f, reference, diff);
+    const cv::Mat theirs = (diff > th) / 255;
+    cell::vision::detail::difference_mask(small, reference, th, ours);
+    CHECK(cv::norm(ours, theirs, cv::NORM_INF) == 0);
+  }
+}
+
+TEST_CASE("the detector finds the same boxes as the OpenCV composition over a drawn belt with drifting light") {
+  Detector ours;
+  OpenCvDetector theirs;
+  std::size_t boxes_seen = 0, mask_px = 0, mask_px_differing = 0;
+  for (int i = 0; i < 120; ++i) {
+    CAPTURE(i);
+    const cv::Mat frame = drawn_frame(i);
+    const auto blobs = ours.detect(frame);
+    cv::Mat their_mask;
+    const auto their_boxes = theirs.detect(frame, their_mask);
+    REQUIRE(blobs.size() == their_boxes.size());
+    for (std::size_t b = 0; b < blobs.size(); ++b) {
+      const cv::Rect& r = their_boxes[b];
+      CHECK(blobs[b].box_px == cv::Rect(r.x * 2, r.y * 2, r.width * 2, r.height * 2));
+    }
+    boxes_seen += blobs.size();
+    cv::Mat differing;
+    cv::compare(ours.last_mask(), their_mask, differing, cv::CMP_NE);
+    mask_px += their_mask.total();
+    mask_px_differing += static_cast<std::size_t>(cv::countNonZero(differing));
+  }
+  CHECK(boxes_seen > 150);  // both parts, most frames
+  // The background blends in float with its own rounding; a pixel at the threshold may differ.
+  CHECK(mask_px_differing * 10000 <= mask_px);
+  MESSAGE("boxes ", boxes_seen, ", mask pixels differing ", mask_px_differing, " of ", mask_px);
+}

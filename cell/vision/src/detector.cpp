@@ -1,6 +1,8 @@
 #include "cell/vision/detector.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <cstdint>
 
 #include <opencv2/imgproc.hpp>
 
@@ -60,8 +62,8 @@ void split_by_projection(const cv::Mat& mask01, cv::Rect r, int depth, int max_d
 
 // Clears 8-connected groups smaller than `min_px`: dust and belt specks that survive the shake
 // filter would otherwise bridge neighbouring parts into one projection box.
-void drop_small_components(cv::Mat& mask01, int min_px) {
-  cv::Mat labels, stats, centroids;
+// labels, stats, centroids: scratch kept by the caller.
+void drop_small_components(cv::Mat& mask01, int min_px, cv::Mat& labels, cv::Mat& stats, cv::Mat& centroids) {
   const int n = cv::connectedComponentsWithStats(mask01, labels, stats, centroids, 8, CV_32S);
   std::vector<std::uint8_t> keep(static_cast<std::size_t>(n), 1);
   bool any = false;
@@ -89,12 +91,46 @@ int adaptive_threshold(const DetectorParams& p, int max_gray) {
 }
 
 void shake_filter(const cv::Mat& mask01, cv::Mat& out01) {
-  CV_Assert(mask01.type() == CV_8UC1);
-  cv::Mat neighbours;
-  const cv::Mat ring = (cv::Mat_<float>(3, 3) << 1, 1, 1, 1, 0, 1, 1, 1, 1);
-  cv::filter2D(mask01, neighbours, CV_8U, ring, cv::Point(-1, -1), 0, cv::BORDER_CONSTANT);
-  out01 = mask01 & (neighbours >= 2) / 255;
+  cv::Mat padded;
+  detail::shake_filter(mask01, padded, out01);
 }
+
+namespace detail {
+
+// One pass over a zero-bordered copy: a set pixel stays set with at least 2 of its 8 neighbours
+// set (the same as filtering with the 3x3 ring and comparing, without two temporary images).
+void shake_filter(const cv::Mat& mask01, cv::Mat& padded, cv::Mat& out01) {
+  CV_Assert(mask01.type() == CV_8UC1);
+  cv::copyMakeBorder(mask01, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+  out01.create(mask01.size(), CV_8UC1);
+  for (int y = 0; y < mask01.rows; ++y) {
+    const std::uint8_t* above = padded.ptr<std::uint8_t>(y);
+    const std::uint8_t* row = padded.ptr<std::uint8_t>(y + 1);
+    const std::uint8_t* below = padded.ptr<std::uint8_t>(y + 2);
+    std::uint8_t* out = out01.ptr<std::uint8_t>(y);
+    for (int x = 0; x < mask01.cols; ++x) {
+      const int neighbours = above[x] + above[x + 1] + above[x + 2] + row[x] + row[x + 2] + below[x] +
+                             below[x + 1] + below[x + 2];
+      out[x] = row[x + 1] != 0 && neighbours >= 2 ? 1 : 0;
+    }
+  }
+}
+
+// |small - reference| > threshold as 0/1, in one pass (no float copy of the frame, no difference
+// image).
+void difference_mask(const cv::Mat& small, const cv::Mat& reference, int threshold, cv::Mat& out01) {
+  CV_Assert(small.type() == CV_8UC1 && reference.type() == CV_32FC1 && small.size() == reference.size());
+  out01.create(small.size(), CV_8UC1);
+  const auto th = static_cast<float>(threshold);
+  for (int y = 0; y < small.rows; ++y) {
+    const std::uint8_t* s = small.ptr<std::uint8_t>(y);
+    const float* r = reference.ptr<float>(y);
+    std::uint8_t* out = out01.ptr<std::uint8_t>(y);
+    for (int x = 0; x < small.cols; ++x) out[x] = std::fabs(static_cast<float>(s[x]) - r[x]) > th ? 1 : 0;
+  }
+}
+
+}  // namespace detail
 
 std::vector<cv::Rect> projection_boxes(const cv::Mat& mask01, int max_depth, int merge_gap) {
   std::vector<cv::Rect> boxes;
@@ -124,27 +160,23 @@ std::vector<Blob> Detector::detect(const cv::Mat& frame) {
   cv::minMaxLoc(small_, nullptr, &max_gray);
   last_threshold_ = adaptive_threshold(params_, static_cast<int>(max_gray));
 
-  cv::Mat small_f;
-  small_.convertTo(small_f, CV_32F);
-  cv::absdiff(small_f, reference_, diff_);
-  cv::Mat raw = diff_ > last_threshold_;
-  raw /= 255;
+  detail::difference_mask(small_, reference_, last_threshold_, raw_);
   if (params_.shake_filter) {
-    shake_filter(raw, filtered_);
+    detail::shake_filter(raw_, padded_, filtered_);
   } else {
-    filtered_ = raw;
+    raw_.copyTo(filtered_);
   }
   if (params_.close_px > 0) {
     const int k = 2 * params_.close_px + 1;
     cv::morphologyEx(filtered_, mask_, cv::MORPH_CLOSE,
                      cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)));
   } else {
-    mask_ = filtered_.clone();
+    filtered_.copyTo(mask_);
   }
-  if (params_.min_component_px > 0) drop_small_components(mask_, params_.min_component_px);
+  if (params_.min_component_px > 0) drop_small_components(mask_, params_.min_component_px, labels_, stats_, centroids_);
   const std::vector<cv::Rect> boxes = projection_boxes(mask_, params_.max_projection_depth, params_.merge_gap_px);
   mark_occupied(boxes);
-  update_reference(small_f);
+  update_reference(small_);
 
   std::vector<Blob> blobs;
   for (const cv::Rect& box : boxes) {
@@ -162,7 +194,8 @@ std::vector<Blob> Detector::detect(const cv::Mat& frame) {
 void Detector::mark_occupied(const std::vector<cv::Rect>& boxes) {
   // Whole boxes, grown by two pixels, count as occupied: a part's interior can match the belt in
   // places (a can's dark print) and must not be learnt as belt, nor taken for the belt's light.
-  occupied_ = cv::Mat::zeros(mask_.size(), CV_8UC1);
+  occupied_.create(mask_.size(), CV_8UC1);
+  occupied_.setTo(0);
   const cv::Rect frame(0, 0, mask_.cols, mask_.rows);
   for (const cv::Rect& b : boxes) {
     const cv::Rect grown = cv::Rect(b.x - 2, b.y - 2, b.width + 4, b.height + 4) & frame;
@@ -170,36 +203,49 @@ void Detector::mark_occupied(const std::vector<cv::Rect>& boxes) {
   }
 }
 
-void Detector::follow_lighting(const cv::Mat& small_f) {
+float Detector::lighting_scale(const cv::Mat& small) const {
   // A lighting change scales the whole belt at once: rescale the background by the ratio of the
   // belt's brightness now to the background's, measured outside this frame's part boxes (a stale
   // occupancy would count a fast part's new position as belt). Light drifts slowly, so one frame
   // may change it by a bounded step only.
-  const cv::Mat free_belt = occupied_ == 0;
-  if (cv::countNonZero(free_belt) < static_cast<int>(free_belt.total() / 50)) return;
-  const double now = cv::mean(small_f, free_belt)[0];
-  const double before = cv::mean(reference_, free_belt)[0];
-  if (before <= 1.0) return;
+  std::size_t free_px = 0;
+  double now = 0.0, before = 0.0;
+  for (int y = 0; y < small.rows; ++y) {
+    const std::uint8_t* s = small.ptr<std::uint8_t>(y);
+    const float* r = reference_.ptr<float>(y);
+    const std::uint8_t* occupied = occupied_.ptr<std::uint8_t>(y);
+    for (int x = 0; x < small.cols; ++x) {
+      if (occupied[x] != 0) continue;
+      ++free_px;
+      now += s[x];
+      before += r[x];
+    }
+  }
+  if (free_px < small.total() / 50 || before <= static_cast<double>(free_px)) return 1.0f;
   const double step = params_.max_lighting_step;
-  reference_ *= std::clamp(now / before, 1.0 - step, 1.0 + step);
+  return static_cast<float>(std::clamp(now / before, 1.0 - step, 1.0 + step));
 }
 
-void Detector::update_reference(const cv::Mat& small_f) {
+void Detector::update_reference(const cv::Mat& small) {
   if (params_.reference == DifferenceReference::previous_frame) {
-    small_f.copyTo(reference_);
+    small.convertTo(reference_, CV_32F);
     return;
   }
-  follow_lighting(small_f);
-  const cv::Mat free_belt = occupied_ == 0;
-  cv::Mat blended;
-  cv::addWeighted(reference_, 1.0 - params_.background_rate, small_f, params_.background_rate, 0.0,
-                  blended);
-  blended.copyTo(reference_, free_belt);
-  // Under parts too, but far slower: a region wrongly flagged (a ghost) must heal, while a part
-  // passing by leaves no trace.
-  const double slow = params_.background_rate * 0.02;
-  cv::addWeighted(reference_, 1.0 - slow, small_f, slow, 0.0, blended);
-  blended.copyTo(reference_, occupied_);
+  // Where no part is, the background learns the belt at background_rate; under parts too, but
+  // fifty times slower: a region wrongly flagged (a ghost) must heal, while a part passing by
+  // leaves no trace. One pass: lighting, both rates.
+  const float light = lighting_scale(small);
+  const auto fast = static_cast<float>(params_.background_rate);
+  const auto slow = static_cast<float>(params_.background_rate * 0.02);
+  for (int y = 0; y < small.rows; ++y) {
+    const std::uint8_t* s = small.ptr<std::uint8_t>(y);
+    float* r = reference_.ptr<float>(y);
+    const std::uint8_t* occupied = occupied_.ptr<std::uint8_t>(y);
+    for (int x = 0; x < small.cols; ++x) {
+      const float rate = occupied[x] != 0 ? slow : fast;
+      r[x] = r[x] * light * (1.0f - rate) + static_cast<float>(s[x]) * rate;
+    }
+  }
 }
 
 }  // namespace cell::vision

@@ -48,6 +48,12 @@ void shake_filter(const cv::Mat& mask01, cv::Mat& out01);
 // Gaps narrower than `merge_gap` empty columns or rows do not separate objects.
 std::vector<cv::Rect> projection_boxes(const cv::Mat& mask01, int max_depth = 16, int merge_gap = 1);
 
+namespace detail {
+// The detector's fused passes, public for their reference tests (tests/unit/test_detector.cpp).
+void shake_filter(const cv::Mat& mask01, cv::Mat& padded, cv::Mat& out01);  // padded: scratch
+void difference_mask(const cv::Mat& small, const cv::Mat& reference, int threshold, cv::Mat& out01);
+}  // namespace detail
+
 class Detector {
  public:
   explicit Detector(DetectorParams params = {});
@@ -62,12 +68,14 @@ class Detector {
 
  private:
   void mark_occupied(const std::vector<cv::Rect>& boxes);
-  void follow_lighting(const cv::Mat& small_f);
-  void update_reference(const cv::Mat& small_f);
+  float lighting_scale(const cv::Mat& small) const;
+  void update_reference(const cv::Mat& small);
 
   DetectorParams params_;
   cv::Mat reference_;  // CV_32F, down-sampled
-  cv::Mat small_, diff_, mask_, filtered_;
+  // Per-frame images, kept so that a frame allocates nothing once the size is known.
+  cv::Mat small_, raw_, padded_, filtered_, mask_;
+  cv::Mat labels_, stats_, centroids_;
   cv::Mat occupied_;  // 0/1: inside a part's box last frame
   int last_threshold_ = 0;
 };
