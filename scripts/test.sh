@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # The whole test suite: installs what is missing, builds the optimized tree and runs every test,
-# then (unless CELL_SANITIZE=0) builds again under AddressSanitizer + UBSan and runs the tests there.
+# then (unless CELL_SANITIZE=0) builds again under AddressSanitizer + UBSan and runs the tests there,
+# then (unless CELL_TSAN=0) under ThreadSanitizer. Tests labelled no_sanitize are too slow or
+# meaningless under any sanitizer; no_tsan ones only under TSan (each says why in its CMakeLists).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 "$root/scripts/setup.sh"
@@ -14,4 +16,12 @@ if [ "${CELL_SANITIZE:-1}" != 0 ]; then
   "$root/scripts/build.sh" "$root/build-asan" -DCELL_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo
   (cd "$root/build-asan" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
      ctest --output-on-failure --timeout 900 -j2 -LE no_sanitize)
+fi
+
+if [ "${CELL_TSAN:-1}" != 0 ]; then
+  echo "== ThreadSanitizer build"
+  "$root/scripts/build.sh" "$root/build-tsan" -DCELL_TSAN=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo
+  # halt_on_error: a data race fails its test, never only a line in the log.
+  (cd "$root/build-tsan" && TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
+     ctest --output-on-failure --timeout 900 -j2 -LE "no_sanitize|no_tsan")
 fi

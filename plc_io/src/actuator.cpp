@@ -12,10 +12,6 @@ namespace plc_io {
 namespace {
 constexpr TimeNs never = std::numeric_limits<TimeNs>::max();
 
-// Where the belt will be `lead_ns` after the sample at its current speed: a pulse sent now acts
-// there (the arm's latency).
-double reach_mm(const BeltSample& s, TimeNs lead_ns) { return s.travel_mm + s.speed_mm_s * s_from_ns(lead_ns); }
-
 // When the reach crosses `target_mm` between samples a and b (linear in between).
 TimeNs crossing_time(const BeltSample& a, const BeltSample& b, double target_mm, TimeNs lead_ns) {
   const double from = reach_mm(a, lead_ns);

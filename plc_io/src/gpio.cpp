@@ -87,21 +87,21 @@ std::string GpioRejectOutput::name() const { return "gpio " + config_.chip + ":"
 
 IoStatus GpioRejectOutput::open() {
   if (auto e = validate(config_); !e.empty()) return IoStatus::fail(IoCode::config, e);
-  return line_.request_output(config_, consumer_name, 0);
+  return line_.request_output(config_, consumer_name, levels_.resting ? 1 : 0);
 }
 
 void GpioRejectOutput::close() {
-  if (line_.is_open()) gpiod_line_set_value(line_.get(), 0);
+  if (line_.is_open()) gpiod_line_set_value(line_.get(), 0);  // de-energised: the safe level
   line_.release();
 }
 
 IoStatus GpioRejectOutput::pulse(TimeNs now, TimeNs length_ns) {
   if (!line_.is_open()) return IoStatus::fail(IoCode::not_open, name() + ": not open");
-  if (gpiod_line_set_value(line_.get(), 1) != 0)
-    return IoStatus::fail(IoCode::hardware, name() + ": set active: " + sys_error());
+  if (gpiod_line_set_value(line_.get(), levels_.reject ? 1 : 0) != 0)
+    return IoStatus::fail(IoCode::hardware, name() + ": set to reject: " + sys_error());
   clock_.sleep_until(now + length_ns);
-  if (gpiod_line_set_value(line_.get(), 0) != 0)
-    return IoStatus::fail(IoCode::hardware, name() + ": set inactive: " + sys_error());
+  if (gpiod_line_set_value(line_.get(), levels_.resting ? 1 : 0) != 0)
+    return IoStatus::fail(IoCode::hardware, name() + ": set back to rest: " + sys_error());
   return IoStatus::success();
 }
 

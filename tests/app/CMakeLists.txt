@@ -32,3 +32,8 @@ cell_add_test(test_app_departure_in_time SOURCES test_departure_in_time.cpp LIBS
 cell_add_test(test_app_frame_rate_floor SOURCES test_frame_rate_floor.cpp LIBS cell_app LABELS e2e)
 # `cell run --cpu N`: the frame loop pinned to one CPU, unpinned again after the run.
 cell_add_test(test_app_frame_loop_cpu SOURCES test_frame_loop_cpu.cpp LIBS cell_app LABELS integration)
+# SIGTERM / SIGINT end `cell run` cleanly (the real binary, a coil wired to energise to pass on a
+# libmodbus peer, the event store): rejects owed fired, the output de-energised, every verdict recorded.
+cell_add_test(test_app_stop_signal SOURCES test_stop_signal.cpp LIBS cell_app LABELS integration)
+add_dependencies(test_app_stop_signal cell)
+set_tests_properties(test_app_stop_signal PROPERTIES TIMEOUT 300)

@@ -2,49 +2,17 @@
 // (status bits 5 and 9, fault code 2, count_confirm_faults), and the PLC's clear-fault bit, by
 // its handshake, clears them. The PLC here is libmodbus's client on loopback.
 #include <doctest/doctest.h>
-#include <modbus/modbus.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
-#include <unistd.h>
-
-#include <array>
 
 #include "cell/services/plc_link.hpp"
+#include "plc_client.hpp"
 #include "short_run.hpp"
-#include "plc_io/plc_map.hpp"
 
 namespace reg = plc_io::reg;
 using plc_io::bit;
 using plc_io::ControlBit;
 using plc_io::StatusBit;
-
-namespace {
-
-struct Plc {
-  modbus_t* ctx = nullptr;
-  explicit Plc(int port) {
-    ctx = modbus_new_tcp("127.0.0.1", port);
-    modbus_set_slave(ctx, 1);
-    modbus_set_response_timeout(ctx, 1, 0);
-  }
-  ~Plc() {
-    modbus_close(ctx);
-    modbus_free(ctx);
-  }
-  bool connect() { return modbus_connect(ctx) == 0; }
-  std::array<std::uint16_t, reg::input_count> read() {
-    std::array<std::uint16_t, reg::input_count> r{};
-    REQUIRE(modbus_read_input_registers(ctx, 0, reg::input_count, r.data()) == reg::input_count);
-    return r;
-  }
-  void control(std::uint16_t bits) { REQUIRE(modbus_write_register(ctx, reg::control, bits) == 1); }
-};
-
-std::uint32_t u32_at(const std::array<std::uint16_t, reg::input_count>& r, std::uint16_t at) {
-  return static_cast<std::uint32_t>(r[at]) << 16 | r[at + 1u];  // high word first (the default)
-}
-
-}  // namespace
+using test_plc::Plc;
+using test_plc::u32_at;
 
 TEST_CASE("the PLC sees the confirm fault and its count, and clears it with the clear-fault handshake") {
   constexpr std::uint64_t jammed = 2;

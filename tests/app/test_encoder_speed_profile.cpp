@@ -32,8 +32,9 @@ void check_strikes_on_parts(const cell::app::RunTable& t) {
   CHECK(t.arm->strikes == t.counters.rejected);
   CHECK(t.arm->strikes_on_wrong_part == 0);
   CHECK(t.arm->rejected_not_struck == 0);
-  CHECK(t.arm->error_mean_mm < (t.label == "gear" ? 0.8 : 2.0));  // the bounds of test_sim_line
-  CHECK(t.arm->error_max_mm < (t.label == "gear" ? 2.0 : 5.0));
+  // The bounds of test_sim_line's constant-speed runs: a stop and a speed change cost nothing.
+  CHECK(t.arm->error_mean_mm < 0.5);
+  CHECK(t.arm->error_max_mm < 1.0);
 }
 
 }  // namespace

@@ -49,13 +49,6 @@ cell::app::SimRunOptions short_gear_run(const FieldIoConfig& io) {
   return o;
 }
 
-bool gpiochip_present() {
-  std::error_code ec;
-  for (const auto& e : fs::directory_iterator("/dev", ec))
-    if (e.path().filename().string().rfind("gpiochip", 0) == 0) return true;
-  return false;
-}
-
 }  // namespace
 
 TEST_CASE("the shipped example loads into the backends it names") {
@@ -107,19 +100,17 @@ TEST_CASE("GPIO configuration errors are refused at load, naming the key") {
   CHECK(refusal("confirm_input:\n  kind: gpio\n  chip: ''\n").find("confirm_input.chip: expected a string of 1 to 64 characters") != std::string::npos);
 }
 
-TEST_CASE("a GPIO reject output on a machine without that gpiochip stops the run naming it (hardware: skips with a chip)") {
-  if (gpiochip_present()) {
-    MESSAGE("SKIPPED: a gpiochip exists here; the GPIO backend is exercised by test_plc_io_gpio_hw instead");
-    return;
-  }
-  MESSAGE("no gpiochip on this machine: the GPIO line is not driven; only the refusal to start is checked");
-  const auto r = load_field_io(write_config("gpio.yaml", "reject_output:\n  kind: gpio\n  chip: gpiochip7\n  line: 17\n"));
+TEST_CASE("a GPIO reject output whose chip cannot be opened stops the run naming it") {
+  // A path that exists on no machine: the refusal is checked everywhere, gpiochip or not (the GPIO
+  // backend itself is exercised by test_plc_io_gpio_hw where a chip exists).
+  const std::string chip = (write_config("gpio.yaml", "").parent_path() / "no-such-gpiochip").string();
+  const auto r = load_field_io(write_config("gpio.yaml", "reject_output:\n  kind: gpio\n  chip: " + chip + "\n  line: 17\n"));
   REQUIRE_MESSAGE(r.has_value(), why_refused(r));
   try {
     (void)cell::app::run_simulated_line(short_gear_run(r.value()), false);
     FAIL("the run started without its reject output");
   } catch (const std::runtime_error& e) {
-    CHECK(std::string(e.what()).find("gpiochip7") != std::string::npos);
+    CHECK(std::string(e.what()).find(chip) != std::string::npos);
   }
 }
 
@@ -148,4 +139,40 @@ TEST_CASE("a modbus_coil reject output on a loopback peer gets one pulse per rej
   CHECK(on == c.rejected);
   CHECK(off == on + 2);  // each pulse ends inactive; plus the safe level at open and at close
   CHECK(run.tables[0].arm->strikes == 0);  // the simulated arm was not the output
+}
+
+TEST_CASE("a modbus_coil wired to energise to pass is held energised while the cell runs, dropped for each reject, and left de-energised") {
+  plc_io::SteadyClock peer_clock;
+  test_modbus::ModbusPeer peer(peer_clock);
+  const auto r = load_field_io(write_config(
+      "coil-pass.yaml", "reject_output:\n  kind: modbus_coil\n  energise_to: pass\n  host: 127.0.0.1\n  port: " +
+                            std::to_string(peer.port()) +
+                            "\n  unit: 1\n  address: 5\n  pulse_ms: 12\n  response_timeout_ms: 500\n"
+                            "confirm_input:\n  kind: none\n"));
+  REQUIRE_MESSAGE(r.has_value(), why_refused(r));
+  CHECK(r.value().energise == plc_io::Energise::to_pass);
+  const auto run = cell::app::run_simulated_line(short_gear_run(r.value()), false);
+  REQUIRE(run.tables.size() == 1);
+  const auto& c = run.tables[0].counters;
+  REQUIRE(c.rejected > 0);
+  CHECK(c.rejects_fired == c.rejected);
+  const auto writes = peer.writes();
+  REQUIRE(writes.size() == 2 * c.rejected + 2);
+  CHECK(writes.front().on);   // open: energised, the gate held open for good parts
+  CHECK_FALSE(writes.back().on);  // close: de-energised, the safe level (every part rejected)
+  for (std::size_t i = 1; i + 1 < writes.size(); i += 2) {
+    CHECK_FALSE(writes[i].on);  // a reject drops the gate
+    CHECK(writes[i + 1].on);    // and it is held open again after the pulse
+  }
+}
+
+TEST_CASE("energise_to is a choice of reject or pass, for the gpio and modbus_coil outputs only") {
+  CHECK(refusal("reject_output:\n  kind: gpio\n  energise_to: maybe\n").find("reject_output.energise_to") != std::string::npos);
+  CHECK(refusal("reject_output:\n  kind: sim\n  energise_to: pass\n").find("reject_output.energise_to") != std::string::npos);
+  const auto r = load_field_io(write_config("gpio-pass.yaml", "reject_output:\n  kind: gpio\n  energise_to: pass\n"));
+  REQUIRE_MESSAGE(r.has_value(), why_refused(r));
+  CHECK(r.value().energise == plc_io::Energise::to_pass);
+  const auto d = load_field_io(write_config("gpio-default.yaml", "reject_output:\n  kind: gpio\n"));
+  REQUIRE_MESSAGE(d.has_value(), why_refused(d));
+  CHECK(d.value().energise == plc_io::Energise::to_reject);
 }

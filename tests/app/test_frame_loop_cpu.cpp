@@ -6,6 +6,7 @@
 #include <sched.h>
 
 #include <set>
+#include <vector>
 
 #include "short_run.hpp"
 
@@ -45,13 +46,49 @@ TEST_CASE("the frame loop runs on the CPU --cpu names, then the thread is unpinn
   CHECK(CPU_EQUAL(&before, &after));
 }
 
-TEST_CASE("--cpu accepts only the CPUs this process may run on") {
+// Restricts the calling thread to `cpus` while it lives (what the process "may run on" is the
+// calling thread's affinity mask), then restores it.
+class RestrictedTo {
+ public:
+  explicit RestrictedTo(const cpu_set_t& cpus) : before_(thread_cpus()) {
+    REQUIRE(pthread_setaffinity_np(pthread_self(), sizeof(cpus), &cpus) == 0);
+  }
+  ~RestrictedTo() { pthread_setaffinity_np(pthread_self(), sizeof(before_), &before_); }
+  RestrictedTo(const RestrictedTo&) = delete;
+  RestrictedTo& operator=(const RestrictedTo&) = delete;
+
+ private:
+  cpu_set_t before_;
+};
+
+TEST_CASE("--cpu refuses a CPU outside the process's affinity before the line starts, and runs on one inside it") {
   const cpu_set_t mine = thread_cpus();
-  for (int c = 0; c < 8; ++c) CHECK(cell::app::may_run_on_cpu(c) == static_cast<bool>(CPU_ISSET(c, &mine)));
-  CHECK_FALSE(cell::app::may_run_on_cpu(-1));
-  CHECK_FALSE(cell::app::may_run_on_cpu(CPU_SETSIZE));
-  cell::app::SimRunOptions o = short_run("gear", 2, 3);
-  o.frame_loop_cpu = CPU_SETSIZE - 1;
-  if (!CPU_ISSET(CPU_SETSIZE - 1, &mine))
+  std::vector<int> cpus;
+  for (int c = 0; c < CPU_SETSIZE; ++c)
+    if (CPU_ISSET(c, &mine)) cpus.push_back(c);
+  REQUIRE(!cpus.empty());
+  // Only the first CPU allowed: every other one, and one past the mask's end, is refused.
+  cpu_set_t only_first;
+  CPU_ZERO(&only_first);
+  CPU_SET(cpus.front(), &only_first);
+  const RestrictedTo restricted(only_first);
+  std::vector<int> refused{CPU_SETSIZE - 1, CPU_SETSIZE};
+  if (cpus.size() > 1) refused.push_back(cpus[1]);
+  for (const int c : refused) {
+    INFO("cpu ", c);
+    cell::app::SimRunOptions o = short_run("gear", 2, 3);
+    o.frame_loop_cpu = c;
+    int cycles = 0;
+    o.each_cycle = [&](cell::line::CellLoop&) { ++cycles; };
     CHECK_THROWS_WITH_AS(cell::app::run_simulated_line(o, false), doctest::Contains("--cpu"), std::runtime_error);
+    CHECK(cycles == 0);  // refused before the line ran a single frame
+  }
+  cell::app::SimRunOptions o = short_run("gear", 2, 3);
+  o.frame_loop_cpu = cpus.front();
+  std::set<int> seen;
+  o.each_cycle = [&](cell::line::CellLoop&) { seen.insert(sched_getcpu()); };
+  const auto r = cell::app::run_simulated_line(o, false);
+  REQUIRE(r.tables.size() == 1);
+  CHECK(r.tables[0].counters.parts == 2);
+  CHECK(seen == std::set<int>{cpus.front()});
 }

@@ -19,3 +19,8 @@ set_tests_properties(test_recipe_switch PROPERTIES LABELS "e2e;no_sanitize" TIME
 # load of their own. CELL_RT_MATRIX=long for the issue's 200-part, 5-seed matrix.
 cell_add_test(test_e2e_realtime SOURCES test_realtime.cpp LIBS cell_app LABELS e2e)
 set_tests_properties(test_e2e_realtime PROPERTIES RUN_SERIAL TRUE TIMEOUT 600)
+
+# The fault-injection matrix: one fault at a time through the composition root, a libmodbus PLC on
+# loopback reading the map after every frame (docs/modbus-register-map.md has its table).
+cell_add_test(test_fault_matrix SOURCES test_fault_matrix.cpp LIBS cell_app PkgConfig::MODBUS LABELS e2e integration)
+set_tests_properties(test_fault_matrix PROPERTIES TIMEOUT 600)

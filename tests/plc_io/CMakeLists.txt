@@ -11,8 +11,12 @@ cell_add_test(test_plc_io_remote_io SOURCES test_remote_io.cpp LIBS plc_io LABEL
 cell_add_test(test_plc_io_belt_encoder SOURCES test_belt_encoder.cpp LIBS plc_io LABELS integration)
 cell_add_test(test_plc_io_stress SOURCES test_modbus_stress.cpp LIBS plc_io LABELS integration)
 cell_add_test(test_plc_io_field SOURCES test_field_io.cpp LIBS plc_io LABELS unit)
-cell_add_test(test_plc_io_gpio_hw SOURCES test_gpio_hardware.cpp LIBS plc_io LABELS hardware)
-set_tests_properties(test_plc_io_gpio_hw PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:")
+# GPIO hardware acceptance: runs where a gpiochip exists, else exits 77 (skipped); its own main.
+add_executable(test_plc_io_gpio_hw test_gpio_hardware.cpp)
+target_link_libraries(test_plc_io_gpio_hw PRIVATE plc_io doctest::doctest)
+cell_target_defaults(test_plc_io_gpio_hw)
+add_test(NAME test_plc_io_gpio_hw COMMAND test_plc_io_gpio_hw)
+set_tests_properties(test_plc_io_gpio_hw PROPERTIES LABELS hardware SKIP_RETURN_CODE 77)
 # Pan/tilt head drivers against peers: Pelco-D and Maestro over a pseudo-terminal pair, PWM
 # against a sysfs tree made by the test.
 cell_add_test(test_plc_io_pan_tilt SOURCES test_pan_tilt_drivers.cpp LIBS plc_io LABELS integration)

@@ -2,6 +2,7 @@
 
 #include "cell/tracking/reject_scheduler.hpp"
 #include "cell/tracking/tracker.hpp"
+#include "plc_io/belt_position.hpp"
 
 using namespace cell::tracking;
 
@@ -59,37 +60,23 @@ TEST_CASE("reject fires early by latency times speed") {
   RejectSchedulerParams p;
   p.arm_x_mm = 300.0;
   p.latency_ms = 20.0;
-  RejectScheduler s(p);
+  const RejectScheduler s(p);
   // Leading edge at u = 10 mm: strikes when travel = 290 mm.
-  REQUIRE(s.schedule(7, 10.0, 0.0));
-  const auto next = s.next();
-  REQUIRE(next);
-  CHECK(next->strike_travel_mm == doctest::Approx(290.0));
-  // At 2000 mm/s, 20 ms of latency is 40 mm: the command goes at travel 250.
-  CHECK(s.command_travel_mm(*next, 2000.0) == doctest::Approx(250.0));
-  CHECK(s.take_due(249.9, 2000.0).empty());
-  const auto due = s.take_due(250.0, 2000.0);
-  REQUIRE(due.size() == 1);
-  CHECK(due[0].part_id == 7);
-  CHECK(s.pending() == 0);
+  const auto strike = s.strike_travel_mm(10.0, 0.0);
+  REQUIRE(strike);
+  CHECK(*strike == doctest::Approx(290.0));
+  // At 2000 mm/s, 20 ms of latency is 40 mm: a command sent at travel 250 acts at the strike point,
+  // one sent at 249.9 short of it.
+  const auto lead = plc_io::ns_from_ms(p.latency_ms);
+  CHECK(plc_io::reach_mm({250.0, 2000.0, 0}, lead) == doctest::Approx(*strike));
+  CHECK(plc_io::reach_mm({249.9, 2000.0, 0}, lead) < *strike);
+  // A stopped belt reaches no further than it is: the strike point is held.
+  CHECK(plc_io::reach_mm({200.0, 0.0, 0}, lead) == doctest::Approx(200.0));
 }
 
-TEST_CASE("reject scheduler keeps pulses in belt order and refuses a passed strike point") {
-  RejectScheduler s;
-  REQUIRE(s.schedule(1, 50.0, 0.0));
-  REQUIRE(s.schedule(2, 80.0, 0.0));  // further downstream: strikes first
-  CHECK(s.next()->part_id == 2);
-  CHECK_FALSE(s.schedule(3, 290.0, 20.0));  // strike at 10 < travel 20: already gone
-  const auto due = s.take_due(1000.0, 40.0);
-  REQUIRE(due.size() == 2);
-  CHECK(due[0].part_id == 2);
-  CHECK(due[1].part_id == 1);
-}
-
-TEST_CASE("a stopped belt holds the reject point") {
-  RejectScheduler s;
-  REQUIRE(s.schedule(1, 0.0, 0.0));  // strike at travel 300
-  CHECK(s.take_due(200.0, 0.0).empty());  // belt stopped at 200: nothing fires, however long
-  CHECK(s.take_due(200.0, 0.0).empty());
-  CHECK(s.take_due(300.0, 0.0).size() == 1);
+TEST_CASE("a strike point short of the earliest reach is refused") {
+  const RejectScheduler s;
+  CHECK(s.strike_travel_mm(290.0, 10.0).has_value());            // strike at 10: just in time
+  CHECK_FALSE(s.strike_travel_mm(290.0, 10.001).has_value());    // a hair late: already gone
+  CHECK(*s.strike_travel_mm(0.0, 0.0) == doctest::Approx(s.params().arm_x_mm));
 }

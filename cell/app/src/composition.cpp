@@ -208,6 +208,7 @@ struct Services {
   std::unique_ptr<services::EventStore> store;
   std::unique_ptr<services::RecipeSwitcher> switcher;
   std::unique_ptr<services::ControlServer> control;
+  std::unique_ptr<services::RecipeChangeWorker> recipe_changes;  // the PLC's, off the frame thread
   std::unique_ptr<services::PlcLink> plc;
   plc_io::SteadyClock plc_clock;
 };
@@ -230,14 +231,20 @@ void start_services(const LineConfig& c, const calibration::BeltFrame& frame, Se
     const plc_io::ModbusServerConfig& mc = c.plc_server;
     s.plc = std::make_unique<services::PlcLink>(mc, s.plc_clock);
     services::RecipeSwitcher& switcher = *s.switcher;
-    // The PLC selects a recipe by number from the library; the loop takes it between frames.
-    s.plc->on_recipe_change([&switcher](CellLoop& loop, int number) -> std::optional<std::string> {
-      const services::SwitchOutcome o = switcher.switch_to(loop, std::to_string(number), "plc");
-      return o.switched ? std::nullopt : std::optional<std::string>(o.why);
-    });
+    // The PLC selects a recipe by number from the library: prepared on the worker's thread,
+    // rate-limited, and taken by the loop between frames.
+    s.recipe_changes = std::make_unique<services::RecipeChangeWorker>(
+        switcher, plc_io::ns_from_ms(c.recipe_change_interval_ms));
+    services::RecipeChangeWorker& changes = *s.recipe_changes;
+    s.plc->on_recipe_change([&changes](int number) { changes.request(number); },
+                            [&changes, &switcher](CellLoop& loop) -> std::optional<bool> {
+                              std::optional<services::PreparedRecipe> p = changes.take_prepared();
+                              if (!p) return std::nullopt;
+                              return switcher.apply(loop, std::move(*p), "plc").switched;
+                            });
     if (const auto st = s.plc->start(); !st.ok()) throw std::runtime_error("modbus server: " + st.message);
-    // The port goes to stderr as before: the PLC tests read it from there when asked for any free one.
-    std::fprintf(stderr, "modbus: serving on %s:%u\n", mc.bind_address.c_str(), static_cast<unsigned>(s.plc->port()));
+    // The line ends with the port: the PLC tests read it from there when asked for any free one.
+    plc_io::logger("modbus")->info("serving on {}:{}", mc.bind_address, s.plc->port());
   }
 }
 
@@ -295,21 +302,35 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   const LoopConfig config = loop_config(c, frame, image, b.along_mm);
   std::vector<PartEvent> events;
   s.switcher->started(b.recipe);
-  // The verdict is on disk before anything else hears of it, under the recipe that judged it.
+  // The verdict is on disk before anything else hears of it, under the recipe that judged it. A
+  // record that cannot be written (disk full, database busy, fsync failure) must not end the loop
+  // with rejects owed: the loop latches the record fault (safe state) and the PLC still hears the
+  // verdict.
+  CellLoop* running = nullptr;
   auto sink = [&](const PartEvent& e) {
     s.switcher->note_verdict(e.sequence);
-    if (s.store) s.store->record(e, s.switcher->active_name());
+    if (s.store) {
+      try {
+        s.store->record(e, s.switcher->active_name());
+      } catch (const std::exception& ex) {
+        running->latch_record_fault(fmt::format("part sequence {} not recorded: {}", e.sequence, ex.what()));
+      }
+    }
     if (s.plc) s.plc->add_result(e);
     events.push_back(e);
   };
   CellLoop loop({*cam, field.belt(), field.reject(), *clock, field.confirm()}, line::Inspector(b.recipe, config.frame),
                 config, sink);
+  running = &loop;
   // Without an encoder the PLC may tell the cell the belt's speed; the cell publishes the speed it
   // works with either way.
   if (s.plc) {
     plc_io::ConfiguredSpeedBelt* configured = field.configured_speed();
     s.plc->on_belt_speed(configured ? services::PlcLink::BeltSpeedSink([configured, &clock](double v) {
-      configured->set_speed(clock->now(), v);
+      if (const plc_io::IoStatus st = configured->set_speed(clock->now(), v); !st.ok())
+        plc_io::logger("plc")->warn("belt speed {} mm/s from the PLC refused: {}; the belt keeps its speed", v, st.message);
+      else
+        plc_io::logger("plc")->info("belt speed set by the PLC: {} mm/s", v);
     }) : nullptr);
   }
   Progress progress(hooks.show_progress, b.label, b.sim_line ? c.sim.parts : 0);

@@ -29,8 +29,12 @@ sim::Line& the_line(sim::Line* line, const char* device) {
 std::unique_ptr<plc_io::RejectOutput> make_reject(const FieldIoConfig& io, sim::Line* line, plc_io::Clock& clock,
                                                   const sim::SimFaults& faults) {
   switch (io.reject) {
-    case RejectOutputKind::gpio: return std::make_unique<plc_io::GpioRejectOutput>(io.reject_gpio, clock);
-    case RejectOutputKind::modbus_coil: return std::make_unique<plc_io::ModbusCoilRejectOutput>(io.reject_coil, clock);
+    case RejectOutputKind::gpio: return std::make_unique<plc_io::GpioRejectOutput>(io.reject_gpio, clock, io.energise);
+    case RejectOutputKind::modbus_coil: {
+      plc_io::ModbusCoilConfig coil = io.reject_coil;
+      coil.energise = io.energise;
+      return std::make_unique<plc_io::ModbusCoilRejectOutput>(coil, clock);
+    }
     case RejectOutputKind::none: return std::make_unique<NoRejectOutput>();
     case RejectOutputKind::sim: break;
   }
@@ -38,25 +42,25 @@ std::unique_ptr<plc_io::RejectOutput> make_reject(const FieldIoConfig& io, sim::
 }
 
 std::unique_ptr<plc_io::ConfirmInput> make_confirm(const FieldIoConfig& io, sim::Line* line,
-                                                   const plc_io::Clock& clock) {
+                                                   const plc_io::Clock& clock, const sim::SimFaults& faults) {
   switch (io.confirm) {
     case ConfirmInputKind::gpio: return std::make_unique<plc_io::GpioEdgeInput>(io.confirm_gpio, clock);
     case ConfirmInputKind::modbus_input: return std::make_unique<plc_io::ModbusEdgeInput>(io.confirm_modbus, clock);
     case ConfirmInputKind::none: return nullptr;
     case ConfirmInputKind::sim: break;
   }
-  return std::make_unique<sim::SimRejectConfirm>(the_line(line, "confirm_input"));
+  return std::make_unique<sim::SimRejectConfirm>(the_line(line, "confirm_input"), faults);
 }
 
 std::unique_ptr<plc_io::BeltPosition> make_belt(const FieldIoConfig& io, sim::Line* line,
-                                                const plc_io::Clock& clock) {
+                                                const plc_io::Clock& clock, const sim::SimFaults& faults) {
   switch (io.encoder) {
     case EncoderKind::quadrature: return std::make_unique<plc_io::GpioQuadratureEncoder>(io.quadrature, clock);
     case EncoderKind::modbus_counter: return std::make_unique<plc_io::ModbusCounterEncoder>(io.counter, clock);
     case EncoderKind::configured_speed: return std::make_unique<plc_io::ConfiguredSpeedBelt>(io.configured_speed_mm_s);
     case EncoderKind::sim: break;
   }
-  return std::make_unique<sim::SimBelt>(the_line(line, "encoder"));
+  return std::make_unique<sim::SimBelt>(the_line(line, "encoder"), faults);
 }
 
 }  // namespace
@@ -64,8 +68,8 @@ std::unique_ptr<plc_io::BeltPosition> make_belt(const FieldIoConfig& io, sim::Li
 FieldDevices::FieldDevices(const FieldIoConfig& io, sim::Line* line, plc_io::Clock& clock,
                            const sim::SimFaults& faults)
     : reject_(make_reject(io, line, clock, faults)),
-      confirm_(make_confirm(io, line, clock)),
-      belt_(make_belt(io, line, clock)) {}
+      confirm_(make_confirm(io, line, clock, faults)),
+      belt_(make_belt(io, line, clock, faults)) {}
 
 plc_io::IoStatus FieldDevices::open() {
   std::vector<plc_io::Device*> devices{reject_.get(), belt_.get()};

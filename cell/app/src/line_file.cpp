@@ -303,16 +303,21 @@ std::vector<Key> declare_keys() {
   const std::string ro = "reject_output", ci = "confirm_input", en = "encoder";
   k.push_back(number(ro, "pulse_ms", all, "ms", 1, 1000, "How long the output is held active for one reject.",
                      [](auto& c) -> auto& { return c.field_io.pulse_ms; }));
+  k.push_back(choice(ro, "energise_to", {"gpio", "modbus_coil"}, {"reject", "pass"},
+                     "reject: energised only for a pulse (a dead cell passes every part); pass: a gate held energised "
+                     "while the cell runs and dropped for a pulse (a dead cell or a cut cable rejects every part).",
+                     [](auto& c) -> auto& { return c.field_io.energise; }));
   k.push_back(text(ro, "chip", {"gpio"}, 64, "The GPIO chip: name, path, label or number.",
                    [](auto& c) -> auto& { return c.field_io.reject_gpio.chip; }));
-  k.push_back(integral(ro, "line", {"gpio"}, "", 0, 4095, "The output line; its inactive level must be the safe one.",
+  k.push_back(integral(ro, "line", {"gpio"}, "", 0, 4095,
+                       "The output line; wire it so that its default level (the process gone) de-energises the output.",
                        [](auto& c) -> auto& { return c.field_io.reject_gpio.line; }));
-  k.push_back(boolean(ro, "active_low", {"gpio"}, "The electrical level that fires the arm is low.",
+  k.push_back(boolean(ro, "active_low", {"gpio"}, "The electrical level that energises the output is low.",
                       [](auto& c) -> auto& { return c.field_io.reject_gpio.active_low; }));
   add_link_keys(k, ro, "modbus_coil", [](auto& c) -> auto& { return c.field_io.reject_coil.link; });
   k.push_back(integral(ro, "address", {"modbus_coil"}, "", 0, 65535, "The coil, 0-based.",
                        [](auto& c) -> auto& { return c.field_io.reject_coil.coil; }));
-  k.push_back(boolean(ro, "active_value", {"modbus_coil"}, "The coil value that fires the arm.",
+  k.push_back(boolean(ro, "active_value", {"modbus_coil"}, "The coil value that energises the output.",
                       [](auto& c) -> auto& { return c.field_io.reject_coil.active_value; }));
   // confirm_input
   k.push_back(number(ci, "window_ms", {"sim", "gpio", "modbus_input"}, "ms", 1, 10000,
@@ -392,6 +397,10 @@ std::vector<Key> declare_keys() {
                [](const LineConfig& c) { return num_text(c.plc_server.map.max_belt_speed_mm_s); }, ""});
   k.push_back(integral("plc", "max_connections", all, "", 1, 256, "Connections served at once.",
                        [](auto& c) -> auto& { return c.plc_server.max_connections; }));
+  k.push_back(number("plc", "recipe_change_interval_ms", all, "ms", 0, 60000,
+                     "The PLC's recipe changes are prepared off the frame loop, at most one this often; a newer "
+                     "request replaces one still waiting.",
+                     [](auto& c) -> auto& { return c.recipe_change_interval_ms; }));
   // control, records
   k.push_back(path("control", "socket", all, "The operator's Unix control socket (`cell recipe switch --control`).",
                    [](auto& c) -> auto& { return c.control_socket; }, "none"));

@@ -29,6 +29,7 @@ LineConfig to_line_config(const SimRunOptions& o) {
   if (c.plc) c.plc_server.port = static_cast<std::uint16_t>(o.modbus_port);
   c.plc_server.bind_address = o.modbus_bind;
   c.plc_server.map.plc_watchdog_ns = plc_io::ns_from_ms(o.plc_watchdog_ms);
+  c.recipe_change_interval_ms = o.recipe_change_interval_ms;
   c.linger_s = o.linger_s;
   c.control_socket = o.control_path;
   c.recipe_library = o.recipes_dir;

@@ -201,7 +201,7 @@ void CellLoop::set_safe_state(bool safe) {
   safe_state_ = safe;
 }
 
-bool CellLoop::safe_now() const { return safe_state_ || faults_.timing(); }
+bool CellLoop::safe_now() const { return safe_state_ || faults_.safe(); }
 
 bool CellLoop::in_safe_state() const {
   std::lock_guard lock(mutex_);
@@ -225,7 +225,7 @@ void CellLoop::enter_timing_fault(bool LoopFaults::*which, double travel_mm, con
   bool started = false;
   {
     std::lock_guard lock(mutex_);
-    if (!faults_.timing()) ++counters_.timing_faults;
+    if (which != &LoopFaults::part_lost && !faults_.timing()) ++counters_.timing_faults;
     started = !(faults_.*which);
     faults_.*which = true;
     timing_safe_until_mm_ = std::max(timing_safe_until_mm_, travel_mm + hold);
@@ -236,8 +236,8 @@ void CellLoop::enter_timing_fault(bool LoopFaults::*which, double travel_mm, con
 void CellLoop::update_timing_faults(double travel_mm) {
   {
     std::lock_guard lock(mutex_);
-    if (!faults_.timing() || travel_mm < timing_safe_until_mm_) return;
-    faults_.loop_behind = faults_.frames_lost = faults_.reject_late = false;
+    if (!faults_.held() || travel_mm < timing_safe_until_mm_) return;
+    faults_.loop_behind = faults_.frames_lost = faults_.reject_late = faults_.part_lost = false;
   }
   plc_io::logger("line")->info("timing faults cleared: the loop kept up for the hold (worst frame lag meanwhile {:.1f} ms)",
                                worst_lag_ms_);
@@ -285,10 +285,24 @@ LoopFaults CellLoop::faults() const {
   return faults_;
 }
 
+// The latched faults only: the held ones end with their safe hold, whoever asks.
 void CellLoop::clear_faults() {
   std::lock_guard lock(mutex_);
-  faults_ = LoopFaults{};
+  faults_.reject_confirm = faults_.reject_output = faults_.record = false;
   if (confirm_) confirm_->clear_fault();
+}
+
+void CellLoop::latch_record_fault(const std::string& why) {
+  bool started = false;
+  {
+    std::lock_guard lock(mutex_);
+    ++counters_.record_faults;
+    started = !faults_.record;
+    faults_.record = true;
+  }
+  if (started)
+    plc_io::logger("line")->error("record fault: {}; safe state (every part rejected, rejects owed still fire) "
+                                  "until the fault is cleared", why);
 }
 
 double CellLoop::expected_part_area_px() const {
@@ -431,9 +445,21 @@ void CellLoop::judge_departed(double travel_mm) {
     if (it != parts_.end()) parts_.erase(it);
     if (judged) continue;
     if (t.views < config_.min_views) {
-      std::lock_guard lock(mutex_);
-      ++counters_.spurious_tracks;
-      continue;
+      if (!long_enough_for_a_part(t)) {
+        std::lock_guard lock(mutex_);
+        ++counters_.spurious_tracks;
+        continue;
+      }
+      // Seen too few times to judge, yet as long as a part: it is one that crossed nearly unseen.
+      // It is rejected like any part that leaves unjudged, and the cell holds its safe state.
+      {
+        std::lock_guard lock(mutex_);
+        ++counters_.parts_lost;
+      }
+      enter_timing_fault(&LoopFaults::part_lost, seen.last_seen_travel_mm,
+                         fmt::format("part lost: track {} ({:.1f} mm long) left seen {} time(s), fewer than the {} "
+                                     "needed to judge it; rejected as not inspected",
+                                     t.id, t.length_mm, t.views, config_.min_views));
     }
     // Nothing leaves the cell unjudged.
     PartEvent e;
@@ -450,13 +476,22 @@ void CellLoop::judge_departed(double travel_mm) {
   }
 }
 
+// A track seen too few times is noise unless it is as long along the belt as the shortest part the
+// recipe allows (its template's width when the recipe gives no size).
+bool CellLoop::long_enough_for_a_part(const tracking::Track& t) const {
+  const auto& r = inspector_.recipe();
+  const double shortest_mm = r.size_x_mm > 0 ? r.size_x_mm - r.size_tolerance_mm
+                                             : r.template_image.cols / config_.frame.px_per_mm;
+  return shortest_mm > 0 && t.length_mm >= shortest_mm;
+}
+
 // Where the belt is now, and the earliest travel a pulse sent now can strike at (the arm's latency
 // at the belt's speed later): a reject whose strike point is short of it is too late. Without a
 // reading, the frame's own travel stands in.
 double CellLoop::earliest_strike_travel_mm(double fallback_travel_mm) const {
   plc_io::BeltSample now{};
   if (!dev_.belt.read(dev_.clock.now(), now).ok()) return fallback_travel_mm;
-  return now.travel_mm + std::max(0.0, now.speed_mm_s) * config_.reject.latency_ms * 1e-3;
+  return plc_io::reach_mm(now, plc_io::ns_from_ms(config_.reject.latency_ms));
 }
 
 void CellLoop::give_verdict(PartEvent e) {

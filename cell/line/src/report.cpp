@@ -84,6 +84,8 @@ nlohmann::json to_json(const RunTable& t) {
       {"reject_fire_lateness_max_ms", c.max_fire_lateness_ms},
       {"rejects_too_late", c.rejects_too_late},
       {"spurious_tracks", c.spurious_tracks},
+      {"parts_lost", c.parts_lost},
+      {"record_faults", c.record_faults},
       {"frames_dropped", c.frames_dropped},
       {"frames_late", c.frames_late},
       {"pulses_late", c.pulses_late},

@@ -86,17 +86,19 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
     belt_speed_sink_(*cmd.belt_speed_mm_s);
   }
   if (cmd.recipe_change) {
-    // A failed switch leaves the running recipe in place. The switch logs its own outcome, naming
-    // who asked (RecipeSwitcher): only a request nobody could act on is logged here.
-    if (!switch_recipe_) {
+    // The switch logs its own outcome, naming who asked (RecipeSwitcher): only a request nobody
+    // could act on is logged here. The map shows busy until the outcome is reported.
+    if (!request_recipe_) {
       plc_io::logger("plc")->warn("recipe change to {} refused: no recipe switching configured", *cmd.recipe_change);
       server_->report_recipe_change(false);
     } else {
-      // Parts already judged keep their verdicts; every part not yet judged, in view or coming,
-      // is judged by the new recipe from the next frame on.
-      const std::optional<std::string> why = switch_recipe_(loop, *cmd.recipe_change);
-      server_->report_recipe_change(!why.has_value());
+      request_recipe_(*cmd.recipe_change);
     }
+  }
+  // A failed switch leaves the running recipe in place. Parts already judged keep their verdicts;
+  // every part not yet judged, in view or coming, is judged by the new recipe from the next frame.
+  if (apply_recipe_) {
+    if (const std::optional<bool> switched = apply_recipe_(loop)) server_->report_recipe_change(*switched);
   }
   const int active_recipe = loop.active_recipe_number();
   plc_io::CellSnapshot s;
@@ -119,6 +121,10 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   s.faults.set(plc_io::FaultCode::frames_dropped, faults.frames_lost || faults.loop_behind,
                u32(total.frames_dropped + total.frames_late));
   s.faults.set(plc_io::FaultCode::reject_too_late, faults.reject_late, u32(total.rejects_too_late + total.pulses_late));
+  // A part that crossed seen too few times to judge (rejected as not inspected), and a verdict the
+  // records could not take: both hold the safe state.
+  s.faults.set(plc_io::FaultCode::part_lost, faults.part_lost, u32(total.parts_lost));
+  s.faults.set(plc_io::FaultCode::record, faults.record, u32(total.record_faults));
   s.belt_speed_mm_s = static_cast<float>(belt_speed_mm_s);
   server_->publish(s, pending_);
   pending_.clear();

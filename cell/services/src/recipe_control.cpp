@@ -2,11 +2,15 @@
 
 #include <algorithm>
 #include <cctype>
-#include <cstdio>
 #include <exception>
+#include <chrono>
 #include <memory>
+#include <utility>
+
+#include <pthread.h>
 
 #include "cell/line/cell_loop.hpp"
+#include "plc_io/log.hpp"
 #include "recipes/library.hpp"
 
 namespace cell::services {
@@ -33,12 +37,48 @@ std::string trimmed(const std::string& s) {
 RecipeSwitcher::RecipeSwitcher(std::filesystem::path library, calibration::BeltFrame frame)
     : library_(std::move(library)), frame_(frame) {}
 
+void RecipeSwitcher::index(const recipes::RecipeLibrary& library) const {
+  std::map<int, Indexed> made;
+  for (recipes::LibraryEntry& e : library.list()) {
+    if (e.recipe) {
+      made[e.recipe->number] = {e.name, std::nullopt};
+    } else if (e.error && e.error->key == "number") {
+      // Two recipes with one number are both refused; the library says which in the error.
+      const auto comma = e.error->got.find(',');
+      const auto n = as_product_number(e.error->got.substr(0, comma));
+      if (n) made[*n] = {e.name, *e.error};
+    }
+  }
+  index_ = std::move(made);
+}
+
+recipes::RecipeResult RecipeSwitcher::load_number(const recipes::RecipeLibrary& library, int number) const {
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    Indexed found;
+    {
+      std::lock_guard lock(index_mutex_);
+      if (!index_ || attempt > 0) index(library);
+      const auto it = index_->find(number);
+      if (it == index_->end()) {
+        if (attempt == 0) continue;                // added since the index was made?
+        return library.load_by_number(number);     // the library's own refusal
+      }
+      found = it->second;
+    }
+    if (found.error) return *found.error;
+    auto r = library.load_by_name(found.name);
+    if (r && r.value().number == number) return r;
+    // The folder changed since it was indexed: index again, once.
+  }
+  return library.load_by_number(number);
+}
+
 PreparedRecipe RecipeSwitcher::prepare(const std::string& which) const {
   PreparedRecipe p;
   p.asked = which;
   const recipes::RecipeLibrary library(library_);
   const auto number = as_product_number(which);
-  auto r = number ? library.load_by_number(*number) : library.load_by_name(which);
+  auto r = number ? load_number(library, *number) : library.load_by_name(which);
   if (!r) {
     p.why = r.error().message();
     return p;
@@ -67,12 +107,77 @@ SwitchOutcome RecipeSwitcher::apply(CellLoop& loop, PreparedRecipe prepared, con
                 "yet judged, in view or coming, is judged by " + active_name_ + "); switches " +
                 std::to_string(loop.counters().recipe_switches);
   }
-  std::fprintf(stderr, "recipe (%s, asked for '%s'): %s\n", who.c_str(), prepared.asked.c_str(), out.reply.c_str());
+  const auto log = plc_io::logger("recipe");
+  log->log(out.switched ? spdlog::level::info : spdlog::level::warn, "recipe ({}, asked for '{}'): {}", who,
+           prepared.asked, out.reply);
   return out;
 }
 
-SwitchOutcome RecipeSwitcher::switch_to(CellLoop& loop, const std::string& which, const std::string& who) {
-  return apply(loop, prepare(which), who);
+RecipeChangeWorker::RecipeChangeWorker(const RecipeSwitcher& switcher, plc_io::TimeNs min_interval_ns)
+    : switcher_(switcher), min_interval_ns_(min_interval_ns), thread_([this] { run(); }) {}
+
+RecipeChangeWorker::~RecipeChangeWorker() {
+  {
+    std::lock_guard lock(mutex_);
+    running_ = false;
+  }
+  wake_.notify_all();
+  thread_.join();
+}
+
+void RecipeChangeWorker::request(int number) {
+  {
+    std::lock_guard lock(mutex_);
+    ++requests_;
+    if (asked_) ++superseded_;
+    asked_ = number;
+  }
+  wake_.notify_all();
+}
+
+std::optional<PreparedRecipe> RecipeChangeWorker::take_prepared() {
+  std::lock_guard lock(mutex_);
+  return std::exchange(ready_, std::nullopt);
+}
+
+std::uint64_t RecipeChangeWorker::requests() const {
+  std::lock_guard lock(mutex_);
+  return requests_;
+}
+
+std::uint64_t RecipeChangeWorker::prepared() const {
+  std::lock_guard lock(mutex_);
+  return prepared_;
+}
+
+std::uint64_t RecipeChangeWorker::superseded() const {
+  std::lock_guard lock(mutex_);
+  return superseded_;
+}
+
+void RecipeChangeWorker::run() {
+  pthread_setname_np(pthread_self(), "recipe-change");
+  using clock = std::chrono::steady_clock;
+  auto next_start = clock::now();
+  std::unique_lock lock(mutex_);
+  for (;;) {
+    wake_.wait(lock, [&] { return !running_ || asked_; });
+    if (!running_) return;
+    // The rate limit: requests that come meanwhile replace the one waiting.
+    if (wake_.wait_until(lock, next_start, [&] { return !running_; })) return;
+    const int number = *std::exchange(asked_, std::nullopt);
+    next_start = clock::now() + std::chrono::nanoseconds(min_interval_ns_);
+    lock.unlock();
+    PreparedRecipe p = switcher_.prepare(std::to_string(number));  // the slow part, off the frame thread
+    lock.lock();
+    ++prepared_;
+    if (ready_) ++superseded_;  // never applied: this newer one stands for it
+    if (asked_) {
+      ++superseded_;            // a newer request came while this was prepared
+      continue;
+    }
+    ready_ = std::move(p);
+  }
 }
 
 void RecipeSwitcher::started(const recipes::Recipe& recipe) {

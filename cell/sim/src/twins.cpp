@@ -130,6 +130,9 @@ IoStatus SimCamera::grab(camera::Frame& out, plc_io::TimeNs timeout) {
 
 IoStatus SimBelt::read_at(plc_io::TimeNs t, plc_io::BeltSample& out) {
   if (t < 0) return IoStatus::fail(IoCode::unavailable, "sim-belt: no belt before the start");
+  const double t_s = plc_io::s_from_ns(t);
+  if (faults_.belt_fail_from_s >= 0 && t_s >= faults_.belt_fail_from_s && t_s < faults_.belt_fail_from_s + faults_.belt_fail_for_s)
+    return IoStatus::fail(IoCode::unavailable, "sim-belt: encoder link down (injected)");
   out.time = t;
   out.travel_mm = line_.travel_mm(t);
   out.speed_mm_s = line_.speed_mm_s(t);
@@ -144,14 +147,15 @@ IoStatus SimRejectArm::open() {
 }
 
 bool SimRejectArm::jammed(std::uint64_t pulse_number) const {
-  const std::uint64_t from = faults_.arm_jammed_from_pulse;
-  return from != 0 && pulse_number >= from && pulse_number < from + faults_.arm_jammed_pulses;
+  return in_fault_window(pulse_number, faults_.arm_jammed_from_pulse, faults_.arm_jammed_pulses);
 }
 
 IoStatus SimRejectArm::pulse(plc_io::TimeNs now, plc_io::TimeNs /*length_ns*/) {
   if (!open_) return IoStatus::fail(IoCode::not_open, "sim-reject-arm: pulse() before open()");
+  if (in_fault_window(++pulses_, faults_.output_down_from_pulse, faults_.output_down_pulses))
+    return IoStatus::fail(IoCode::unavailable, "sim-reject-arm: output link down (injected)");
   // A jammed arm: the output was driven (the pulse succeeds), the arm did not move.
-  if (!jammed(++pulses_)) line_.strike(now);
+  if (!jammed(pulses_)) line_.strike(now);
   return IoStatus::success();
 }
 
@@ -166,8 +170,9 @@ IoStatus SimRejectConfirm::poll(plc_io::TimeNs now, std::vector<plc_io::TimeNs>&
   // Strikes come in time order (one arm, one latency), so the first not yet due ends the scan.
   while (const auto s = line_.strike_at(seen_)) {
     if (s->strike_time + delay_ns_ > now) break;
-    edges.push_back(s->strike_time + delay_ns_);
-    ++seen_;
+    ++seen_;  // strike number seen_, 1-based
+    if (!in_fault_window(seen_, faults_.confirm_lost_from_strike, faults_.confirm_lost_strikes))
+      edges.push_back(s->strike_time + delay_ns_);
   }
   return IoStatus::success();
 }

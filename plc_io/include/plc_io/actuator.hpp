@@ -14,12 +14,13 @@
 
 #include "plc_io/belt_position.hpp"
 #include "plc_io/clock.hpp"
+#include "plc_io/reject_defaults.hpp"
 #include "plc_io/reject_output.hpp"
 
 namespace plc_io {
 
 struct ActuatorConfig {
-  TimeNs pulse_ns = ns_from_ms(30);
+  TimeNs pulse_ns = ns_from_ms(reject_defaults::pulse_ms);
   TimeNs fine_sleep_ns = ns_from_ms(2);   // the last stretch is one absolute sleep
   TimeNs belt_poll_ns = ns_from_ms(1);    // travel entries: how often the belt is re-read
   bool try_realtime_priority = true;      // SCHED_FIFO if allowed; the thread works without it

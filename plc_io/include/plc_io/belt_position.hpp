@@ -15,6 +15,11 @@ struct BeltSample {
   TimeNs time = 0;
 };
 
+// Where a command sent at the sample acts: the belt `lead_ns` (the arm's latency) further on at its
+// current speed. The one formula by which a reject fires early by latency times speed (the
+// actuator fires when this reaches the strike point; the loop refuses a strike point short of it).
+inline double reach_mm(const BeltSample& s, TimeNs lead_ns) { return s.travel_mm + s.speed_mm_s * s_from_ns(lead_ns); }
+
 class BeltPosition : public Device {
  public:
   // The belt now (`now`: the clock's present): the latest sample, extrapolated by at most the

@@ -2,7 +2,7 @@
 // GPIO field I/O through libgpiod 1.6 (the character device, /dev/gpiochipN): the reject output
 // line, the quadrature encoder on two lines with edge events, and an edge input (the reject
 // confirmation sensor). When the process dies the kernel returns lines to their default: wire
-// and configure the output so that its inactive level is the safe one.
+// and configure the output so that the default de-energises it (reject_output.hpp: Energise).
 #include <atomic>
 #include <cstdint>
 #include <mutex>
@@ -58,17 +58,22 @@ class GpioLine {
   gpiod_line* line_ = nullptr;
 };
 
+// The reject output on one line. `active_low`: the electrical level that energises the output is
+// low. Energise::to_pass holds the line energised between pulses; released (close(), or the
+// process gone) it is de-energised, so wire the line's default level to de-energise.
 class GpioRejectOutput final : public RejectOutput {
  public:
-  GpioRejectOutput(GpioLineConfig config, Clock& clock) : config_(std::move(config)), clock_(clock) {}
+  GpioRejectOutput(GpioLineConfig config, Clock& clock, Energise energise = Energise::to_reject)
+      : config_(std::move(config)), clock_(clock), levels_(levels_of(energise)) {}
   std::string name() const override;
-  IoStatus open() override;  // line requested at its inactive level
-  void close() override;     // back to inactive, released
+  IoStatus open() override;  // line requested at its resting level
+  void close() override;     // de-energised, released
   IoStatus pulse(TimeNs now, TimeNs length_ns) override;
 
  private:
   GpioLineConfig config_;
   Clock& clock_;
+  OutputLevels levels_;
   GpioLine line_;
 };
 

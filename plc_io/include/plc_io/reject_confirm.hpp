@@ -7,11 +7,12 @@
 #include <vector>
 
 #include "plc_io/clock.hpp"
+#include "plc_io/reject_defaults.hpp"
 
 namespace plc_io {
 
 struct ConfirmConfig {
-  TimeNs window_ns = ns_from_ms(150);  // from the pulse to the latest acceptable confirmation
+  TimeNs window_ns = ns_from_ms(reject_defaults::confirm_window_ms);
 };
 
 struct ConfirmOutcome {

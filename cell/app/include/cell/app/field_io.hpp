@@ -13,6 +13,7 @@
 #include "plc_io/gpio.hpp"
 #include "plc_io/modbus_coil_reject_output.hpp"
 #include "plc_io/modbus_edge_input.hpp"
+#include "plc_io/reject_defaults.hpp"
 
 namespace cell::app {
 
@@ -27,12 +28,13 @@ enum class EncoderKind { sim, quadrature, modbus_counter, configured_speed };
 // without --io). Only the block of the chosen kind is used.
 struct FieldIoConfig {
   RejectOutputKind reject = RejectOutputKind::sim;
-  double pulse_ms = 20.0;  // reject pulse length
+  double pulse_ms = plc_io::reject_defaults::pulse_ms;
+  plc_io::Energise energise = plc_io::Energise::to_reject;  // gpio, modbus_coil: how the actuator is wired
   plc_io::GpioLineConfig reject_gpio;
   plc_io::ModbusCoilConfig reject_coil;
 
   ConfirmInputKind confirm = ConfirmInputKind::sim;
-  double confirm_window_ms = 150.0;  // from the pulse to the latest acceptable confirmation
+  double confirm_window_ms = plc_io::reject_defaults::confirm_window_ms;
   plc_io::GpioLineConfig confirm_gpio;
   plc_io::ModbusEdgeInputConfig confirm_modbus;
 

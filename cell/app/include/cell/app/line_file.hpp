@@ -35,7 +35,7 @@ struct SimScenario {
   double noise_sigma = 2.0;
   bool motion_blur = false;
   double exposure_us = 100.0;
-  double arm_latency_ms = 15.0;    // the simulated arm's true latency (the cell knows reject.latency_ms)
+  double arm_latency_ms = plc_io::reject_defaults::latency_ms;  // the simulated arm's true latency (the cell knows reject.latency_ms)
 };
 
 struct LineConfig {
@@ -60,13 +60,14 @@ struct LineConfig {
   std::optional<double> trigger_x_mm;  // default: half way from where a part is first whole to the axis
   std::optional<double> exit_x_mm;     // default: the view's downstream edge
 
-  double arm_x_mm = 300.0;
-  double arm_latency_ms = 15.0;
+  double arm_x_mm = plc_io::reject_defaults::arm_x_mm;
+  double arm_latency_ms = plc_io::reject_defaults::latency_ms;
   double strike_tolerance_mm = 1.0;
   FieldIoConfig field_io;
 
   bool plc = false;
   plc_io::ModbusServerConfig plc_server;  // bind address, port, unit, word order, watchdog, who may write
+  double recipe_change_interval_ms = 1000.0;  // the PLC's recipe changes: at most one prepared this often
 
   std::filesystem::path control_socket;
   std::filesystem::path records_db;

@@ -28,8 +28,8 @@ struct SimRunOptions {
   double noise_sigma = 2.0;
   bool motion_blur = false;
   double exposure_us = 100.0;
-  double arm_x_mm = 300.0;
-  double arm_latency_ms = 15.0;
+  double arm_x_mm = plc_io::reject_defaults::arm_x_mm;
+  double arm_latency_ms = plc_io::reject_defaults::latency_ms;
   bool real_time = false;
   int frame_loop_cpu = -1;
   std::string db_path;
@@ -37,6 +37,7 @@ struct SimRunOptions {
   std::string modbus_bind = "127.0.0.1";
   double linger_s = 0.0;
   double plc_watchdog_ms = 0.0;
+  double recipe_change_interval_ms = 1000.0;  // the PLC's recipe changes: at most one prepared this often
   std::string control_path;
   std::string recipes_dir = "recipes/products";
   std::string can_recipe = "can330";

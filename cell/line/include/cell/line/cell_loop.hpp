@@ -53,7 +53,7 @@ struct LoopConfig {
   // this x (mm from the optical axis), nearer the axis where the view is least distorted.
   double inspect_from_x_mm = -1e9;
   // Every pulse expects one confirmation within this window (when a confirm input is present).
-  plc_io::TimeNs confirm_window_ns = plc_io::ns_from_ms(150);
+  plc_io::TimeNs confirm_window_ns = plc_io::ns_from_ms(plc_io::reject_defaults::confirm_window_ms);
   // Real time: how often the field-I/O thread collects fired pulses and polls the confirm input.
   plc_io::TimeNs field_poll_ns = plc_io::ns_from_ms(1);
   bool actuation_realtime_priority = true;  // SCHED_FIFO for the actuation thread, if allowed
@@ -134,7 +134,9 @@ struct Counters {
   std::uint64_t rejects_inhibited = 0; // due while the PLC inhibited rejects
   std::uint64_t safe_state_rejects = 0; // parts rejected because the cell was in its safe state
   std::uint64_t recipe_switches = 0;
-  std::uint64_t spurious_tracks = 0;   // seen too few times to be a part
+  std::uint64_t spurious_tracks = 0;   // seen too few times to be a part, and too short for one
+  std::uint64_t parts_lost = 0;        // seen too few times to judge, but long enough to be a part
+  std::uint64_t record_faults = 0;     // verdicts the records could not take (disk full, busy, fsync)
   std::uint64_t frames_dropped = 0;    // never processed: gaps in the camera's sequence, queue overflows
   std::uint64_t frames_late = 0;       // processed later than max_frame_lag after their exposure
   std::uint64_t pulses_late = 0;       // fired so late that the belt moved past strike_tolerance_mm
@@ -160,6 +162,8 @@ struct Counters {
     safe_state_rejects += o.safe_state_rejects;
     recipe_switches += o.recipe_switches;
     spurious_tracks += o.spurious_tracks;
+    parts_lost += o.parts_lost;
+    record_faults += o.record_faults;
     frames_dropped += o.frames_dropped;
     frames_late += o.frames_late;
     pulses_late += o.pulses_late;
@@ -177,17 +181,22 @@ struct Devices {
   plc_io::ConfirmInput* confirm = nullptr;  // none: pulses are not confirmed
 };
 
-// The loop's faults. The field-I/O ones latch until they are cleared (the PLC's clear-fault bit,
-// clear_faults()); the timing ones last while the cell is in their safe state, and clear by
-// themselves once it has kept up for the hold.
+// The loop's faults. The field-I/O ones and the record fault latch until they are cleared (the
+// PLC's clear-fault bit, clear_faults()); the timing ones and a lost part last while the cell is in
+// their safe state, and clear by themselves once it has kept up for the hold. The timing faults, a
+// lost part and the record fault put the cell in its safe state (every part rejected).
 struct LoopFaults {
   bool reject_confirm = false;  // a pulse was not confirmed within the window
   bool reject_output = false;   // the reject output refused a pulse
   bool loop_behind = false;     // frames processed later than the bound after their exposure
   bool frames_lost = false;     // frames missing where a part could have crossed the zone unseen
   bool reject_late = false;     // a verdict after its strike point, or a pulse fired too late
+  bool part_lost = false;       // a track long enough to be a part left seen too few times to judge
+  bool record = false;          // a verdict could not be recorded (latched)
   bool timing() const { return loop_behind || frames_lost || reject_late; }
-  bool any() const { return reject_confirm || reject_output || timing(); }
+  bool held() const { return timing() || part_lost; }  // clear by themselves after the safe hold
+  bool safe() const { return held() || record; }       // the cell is in its safe state
+  bool any() const { return reject_confirm || reject_output || safe(); }
 };
 
 class CellLoop {
@@ -239,6 +248,10 @@ class CellLoop {
   // keeps judging, counting and firing meanwhile: the fault tells the PLC, which stops the line.
   LoopFaults faults() const;
   void clear_faults();
+  // A verdict could not be recorded (the event sink's store threw): latched until clear_faults(),
+  // counted, and the cell is in its safe state meanwhile. Rejects owed still fire. Logged once per
+  // latch. Call it from the event sink (the processing thread).
+  void latch_record_fault(const std::string& why);
 
  private:
   struct Pending {
@@ -261,6 +274,7 @@ class CellLoop {
   void give_verdict(PartEvent event);
   void check_timing(const camera::Frame& frame, const plc_io::BeltSample& belt);
   void enter_timing_fault(bool LoopFaults::*which, double travel_mm, const std::string& why);
+  bool long_enough_for_a_part(const tracking::Track& t) const;
   void update_timing_faults(double travel_mm);
   bool safe_now() const;  // caller holds mutex_
   double earliest_strike_travel_mm(double fallback_travel_mm) const;
@@ -274,7 +288,7 @@ class CellLoop {
   calibration::PixelMapper mapper_;  // image px -> belt mm (undistorted), from lens and frame
   vision::Detector detector_;
   tracking::Tracker tracker_;
-  tracking::RejectScheduler scheduler_;     // where each strike is; the queue is the actuator's
+  tracking::RejectScheduler scheduler_;     // where each strike is; the actuator holds and fires them
   plc_io::Actuator actuator_;
   std::optional<plc_io::RejectConfirmWatcher> confirm_;  // guarded by mutex_
   LoopFaults faults_;                                    // guarded by mutex_

@@ -22,15 +22,23 @@ using line::PartEvent;
 constexpr auto kFaultPlcWatchdog = static_cast<std::uint16_t>(plc_io::FaultCode::plc_watchdog);
 constexpr auto kFaultRejectConfirm = static_cast<std::uint16_t>(plc_io::FaultCode::reject_confirm);
 constexpr auto kFaultRejectOutput = static_cast<std::uint16_t>(plc_io::FaultCode::reject_output);
+constexpr auto kFaultRecord = static_cast<std::uint16_t>(plc_io::FaultCode::record);
+constexpr auto kFaultPartLost = static_cast<std::uint16_t>(plc_io::FaultCode::part_lost);
 
 class PlcLink {
  public:
-  // Loads recipe `number` and hands it to the loop; returns why not when it cannot. It logs the
-  // outcome itself (the PLC link does not log it again).
-  using RecipeSwitch = std::function<std::optional<std::string>(CellLoop& loop, int number)>;
+  // The PLC's recipe change, in two halves so the frame thread never waits for a recipe to load:
+  // `request` takes the PLC's number (it must not block: the recipe is prepared elsewhere), and
+  // `apply`, called every cycle on the frame thread, swaps in a recipe once it is prepared and
+  // returns whether it switched (nothing while none is ready). Both log their own outcome.
+  using RecipeRequest = std::function<void(int number)>;
+  using RecipeApply = std::function<std::optional<bool>(CellLoop& loop)>;
 
   PlcLink(plc_io::ModbusServerConfig config, const plc_io::Clock& clock);
-  void on_recipe_change(RecipeSwitch f) { switch_recipe_ = std::move(f); }
+  void on_recipe_change(RecipeRequest request, RecipeApply apply) {
+    request_recipe_ = std::move(request);
+    apply_recipe_ = std::move(apply);
+  }
   // The PLC's belt speed (holding 3-4), for a cell without an encoder: called when it changes.
   using BeltSpeedSink = std::function<void(double speed_mm_s)>;
   void on_belt_speed(BeltSpeedSink f) {
@@ -57,7 +65,8 @@ class PlcLink {
   bool online_ = false;
   std::uint32_t last_sequence_ = 0;
   Counters carried_;
-  RecipeSwitch switch_recipe_;
+  RecipeRequest request_recipe_;
+  RecipeApply apply_recipe_;
   BeltSpeedSink belt_speed_sink_;
   std::optional<float> plc_belt_speed_;  // the last value handed to the sink
 };

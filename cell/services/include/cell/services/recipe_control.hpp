@@ -5,14 +5,20 @@
 // handed to the loop, between frames, so a failed switch leaves the old recipe running. Parts
 // already judged keep their verdicts; every part not yet judged, in view or still coming, is
 // judged by the new recipe alone.
+#include <condition_variable>
 #include <cstdint>
 #include <filesystem>
+#include <map>
+#include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 
 #include "calibration/belt_frame.hpp"
 #include "cell/services/control_channel.hpp"
 #include "cell/line/inspector.hpp"
+#include "plc_io/clock.hpp"
+#include "recipes/library.hpp"
 
 namespace cell::services {
 
@@ -40,13 +46,13 @@ class RecipeSwitcher {
   RecipeSwitcher(std::filesystem::path library, calibration::BeltFrame frame);
 
   // Loads `which` (a recipe name, or a product number in decimal) and builds its inspector. Reads
-  // only the library: safe on any thread, leaves the running cell alone.
+  // only the library: safe on any thread, leaves the running cell alone. A number is found through
+  // an index of the library made once (and made again when a folder no longer holds the number it
+  // was indexed under, or a number is not in it), so one change reads one recipe, not all of them.
   PreparedRecipe prepare(const std::string& which) const;
   // On the processing thread, between frames: hands a prepared recipe to the loop (or refuses),
   // logs the outcome on stderr naming `who` asked, and counts it (Counters::recipe_switches).
   SwitchOutcome apply(CellLoop& loop, PreparedRecipe prepared, const std::string& who);
-  // prepare() then apply(), both on the processing thread (the PLC's recipe change).
-  SwitchOutcome switch_to(CellLoop& loop, const std::string& which, const std::string& who);
 
   // A new loop started with `recipe` (each product batch of the simulated line).
   void started(const recipes::Recipe& recipe);
@@ -58,12 +64,53 @@ class RecipeSwitcher {
 
  private:
   std::string active_label() const;
+  recipes::RecipeResult load_number(const recipes::RecipeLibrary& library, int number) const;
+  void index(const recipes::RecipeLibrary& library) const;  // caller holds index_mutex_
 
+  // Product number -> its folder's name, or why that number cannot be loaded (two recipes share it).
+  struct Indexed {
+    std::string name;
+    std::optional<recipes::RecipeError> error;
+  };
+  mutable std::mutex index_mutex_;
+  mutable std::optional<std::map<int, Indexed>> index_;
   std::filesystem::path library_;
   calibration::BeltFrame frame_;
   std::string active_name_;
   int active_number_ = 0;
   std::uint64_t last_sequence_ = 0;
+};
+
+// The PLC's recipe changes, prepared on a thread of their own so the frame thread only swaps a
+// prepared recipe in (RecipeSwitcher::apply). The newest request wins: one asked for while another
+// is being prepared replaces it, and the older one is dropped unapplied. At most one preparation
+// starts per `min_interval_ns`, so a PLC toggling the change bit cannot keep a core busy building
+// recipes beside the loop.
+class RecipeChangeWorker {
+ public:
+  RecipeChangeWorker(const RecipeSwitcher& switcher, plc_io::TimeNs min_interval_ns);
+  ~RecipeChangeWorker();
+  RecipeChangeWorker(const RecipeChangeWorker&) = delete;
+  RecipeChangeWorker& operator=(const RecipeChangeWorker&) = delete;
+
+  void request(int number);                       // any thread; never blocks on a preparation
+  std::optional<PreparedRecipe> take_prepared();  // the newest request's recipe, once it is ready
+  std::uint64_t requests() const;                 // asked for since the start
+  std::uint64_t prepared() const;                 // preparations run (a storm: far fewer than asked)
+  std::uint64_t superseded() const;               // dropped for a newer request
+
+ private:
+  void run();
+
+  const RecipeSwitcher& switcher_;
+  const plc_io::TimeNs min_interval_ns_;
+  mutable std::mutex mutex_;
+  std::condition_variable wake_;
+  std::optional<int> asked_;               // the newest request not yet taken up
+  std::optional<PreparedRecipe> ready_;    // prepared, not yet applied
+  std::uint64_t requests_ = 0, prepared_ = 0, superseded_ = 0;
+  bool running_ = true;
+  std::thread thread_;
 };
 
 // The control channel's requests: `switch NAME|NUMBER` and `status`. The recipe is prepared on

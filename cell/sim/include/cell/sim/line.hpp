@@ -13,6 +13,7 @@
 
 #include "cell/sim/render.hpp"
 #include "plc_io/clock.hpp"
+#include "plc_io/reject_defaults.hpp"
 
 namespace cell::sim {
 
@@ -41,8 +42,8 @@ struct LineConfig {
   bool motion_blur = false;
   double gap_min_mm = 15.0;        // free belt between consecutive parts
   double gap_max_mm = 60.0;
-  double arm_x_mm = 300.0;         // reject arm position from the optical axis
-  double arm_latency_ms = 15.0;    // the simulated arm's true command-to-strike latency
+  double arm_x_mm = plc_io::reject_defaults::arm_x_mm;        // reject arm position from the optical axis
+  double arm_latency_ms = plc_io::reject_defaults::latency_ms;  // the simulated arm's true command-to-strike latency
   std::uint64_t seed = 1;
 };
 

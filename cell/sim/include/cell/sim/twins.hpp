@@ -29,7 +29,24 @@ struct SimFaults {
   // struck and the confirmation sensor sees nothing.
   std::uint64_t arm_jammed_from_pulse = 0;
   std::uint64_t arm_jammed_pulses = 0;
+  // The reject output's link is down: pulses [from, from + count) (1-based; 0 = never) are refused
+  // (IoCode::unavailable, as a remote coil that cannot be reached) and the arm does not move.
+  std::uint64_t output_down_from_pulse = 0;
+  std::uint64_t output_down_pulses = 0;
+  // The confirmation sensor is blind: strikes [from, from + count) (1-based; 0 = never) happen but
+  // are never reported.
+  std::uint64_t confirm_lost_from_strike = 0;
+  std::uint64_t confirm_lost_strikes = 0;
+  // Belt reads for instants in [from, from + for) seconds of the line's time fail (IoCode::unavailable,
+  // as an encoder whose link is down); from < 0 = never.
+  double belt_fail_from_s = -1.0;
+  double belt_fail_for_s = 0.0;
 };
+
+// Whether 1-based event `n` falls in the window [from, from + count) (from 0: never).
+constexpr bool in_fault_window(std::uint64_t n, std::uint64_t from, std::uint64_t count) {
+  return from != 0 && n >= from && n < from + count;
+}
 
 namespace detail {
 class FramePump;
@@ -82,7 +99,7 @@ class SimCamera final : public camera::Camera {
 // Its history is the line's whole motion: it answers for any instant since the start.
 class SimBelt final : public plc_io::BeltPosition {
  public:
-  explicit SimBelt(const Line& line) : line_(line) {}
+  explicit SimBelt(const Line& line, SimFaults faults = {}) : line_(line), faults_(faults) {}
   std::string name() const override { return "sim-belt"; }
   plc_io::IoStatus open() override { return plc_io::IoStatus::success(); }
   void close() override {}
@@ -91,6 +108,7 @@ class SimBelt final : public plc_io::BeltPosition {
 
  private:
   const Line& line_;
+  SimFaults faults_;
 };
 
 // The reject arm: records where each part was when the arm struck (after its true latency).
@@ -114,8 +132,8 @@ class SimRejectArm final : public plc_io::RejectOutput {
 // really made (a jammed arm makes none).
 class SimRejectConfirm final : public plc_io::ConfirmInput {
  public:
-  explicit SimRejectConfirm(const Line& line, plc_io::TimeNs delay_ns = plc_io::ns_from_ms(5))
-      : line_(line), delay_ns_(delay_ns) {}
+  explicit SimRejectConfirm(const Line& line, SimFaults faults = {}, plc_io::TimeNs delay_ns = plc_io::ns_from_ms(5))
+      : line_(line), faults_(faults), delay_ns_(delay_ns) {}
   std::string name() const override { return "sim-reject-confirm"; }
   plc_io::IoStatus open() override;
   void close() override { open_ = false; }
@@ -123,6 +141,7 @@ class SimRejectConfirm final : public plc_io::ConfirmInput {
 
  private:
   const Line& line_;
+  SimFaults faults_;
   plc_io::TimeNs delay_ns_;
   bool open_ = false;
   std::size_t seen_ = 0;  // strikes already reported

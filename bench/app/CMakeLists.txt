@@ -1,0 +1,6 @@
+# The PLC's recipe-change storm beside the real-time simulated line: the frame loop's lag with and
+# without it (JSON on stdout).
+add_executable(bench_recipe_storm bench_recipe_storm.cpp)
+target_link_libraries(bench_recipe_storm PRIVATE cell_app)
+target_compile_definitions(bench_recipe_storm PRIVATE CELL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+cell_target_defaults(bench_recipe_storm)
