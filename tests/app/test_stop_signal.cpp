@@ -4,6 +4,7 @@
 // energise to pass on a libmodbus peer (loopback), so the coil's last write is what a dead cell
 // leaves on the line.
 #include <doctest/doctest.h>
+#include <fcntl.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
