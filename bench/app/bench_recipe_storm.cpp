@@ -5,9 +5,6 @@
 // per 100 ms and unlimited (0: every request prepared, one at a time, off the frame thread).
 // Prints JSON; never passes or fails on time.
 #include <modbus/modbus.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
-#include <unistd.h>
 
 #include <atomic>
 #include <chrono>
@@ -16,22 +13,10 @@
 
 #include <nlohmann/json.hpp>
 
-#include "cell/app/sim_run.hpp"
+#include "../../tests/app/short_run.hpp"  // short_run, free_port: the app tests' short simulated run
 #include "plc_io/plc_map.hpp"
 
 namespace {
-
-int free_port() {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in sa{};
-  sa.sin_family = AF_INET;
-  sa.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  bind(fd, reinterpret_cast<sockaddr*>(&sa), sizeof sa);
-  socklen_t len = sizeof sa;
-  getsockname(fd, reinterpret_cast<sockaddr*>(&sa), &len);
-  close(fd);
-  return ntohs(sa.sin_port);
-}
 
 // The storm: set the bit with a recipe number, clear it, every `period`, until told to stop.
 void storm(int port, const std::atomic<bool>& stop, std::atomic<int>& asked) {
@@ -52,13 +37,8 @@ void storm(int port, const std::atomic<bool>& stop, std::atomic<int>& asked) {
 }
 
 nlohmann::json run(bool with_storm, double interval_ms) {
-  cell::app::SimRunOptions o;
-  o.product = "gear";
-  o.parts = 60;
-  o.speed_mm_s = 400.0;
-  o.seed = 7;
+  cell::app::SimRunOptions o = short_run("gear", 60, 7, 0.25);
   o.real_time = true;
-  o.recipes_dir = CELL_SOURCE_DIR "/recipes/products";
   o.modbus_port = free_port();
   o.recipe_change_interval_ms = interval_ms;
   std::atomic<bool> stop{false};

@@ -37,3 +37,10 @@ cell_add_test(test_app_frame_loop_cpu SOURCES test_frame_loop_cpu.cpp LIBS cell_
 cell_add_test(test_app_stop_signal SOURCES test_stop_signal.cpp LIBS cell_app LABELS integration)
 add_dependencies(test_app_stop_signal cell)
 set_tests_properties(test_app_stop_signal PROPERTIES TIMEOUT 300)
+# The PLC's recipe changes: the library's index by number, the worker (newest wins, rate limit).
+cell_add_test(test_recipe_changes
+  SOURCES test_recipe_changes.cpp ../recipes/recipe_fixture.cpp
+  LIBS cell_app recipes opencv_imgcodecs opencv_imgproc
+  LABELS unit)
+target_include_directories(test_recipe_changes PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../recipes)
+target_compile_options(test_recipe_changes PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)

@@ -2,6 +2,7 @@
 // CELL_GPIO_CHIP (default: the first /dev/gpiochip*) and CELL_GPIO_OUT_LINE (default 0) name a
 // free line that may be pulsed. Without a chip it prints that it skipped and exits 77 (ctest
 // SKIP_RETURN_CODE): it checked nothing, and a failure is never taken for a skip.
+#define DOCTEST_CONFIG_IMPLEMENT
 #include <doctest/doctest.h>
 
 #include <cstdio>

@@ -301,7 +301,7 @@ std::vector<Key> declare_keys() {
                      [](auto& c) -> auto& { return c.strike_tolerance_mm; }));
   // reject_output
   const std::string ro = "reject_output", ci = "confirm_input", en = "encoder";
-  k.push_back(number(ro, "pulse_ms", all, "ms", 1, 1000, "How long the output is held active for one reject.",
+  k.push_back(number(ro, "pulse_ms", all, "ms", 1, 1000, "How long the output is held at its reject level for one reject.",
                      [](auto& c) -> auto& { return c.field_io.pulse_ms; }));
   k.push_back(choice(ro, "energise_to", {"gpio", "modbus_coil"}, {"reject", "pass"},
                      "reject: energised only for a pulse (a dead cell passes every part); pass: a gate held energised "
