@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -85,15 +86,18 @@ struct Distribution {
 };
 
 // How far behind the belt the loop worked: exposure to the start of processing (every frame),
-// exposure to the verdict (every part), a pulse's call after its due instant (every pulse).
+// exposure to the verdict (every part), a pulse's call after its due instant (every pulse); and
+// how long each frame's processing took on the wall clock (detect, track, inspect, decide).
 struct LoopTiming {
   Distribution frame_lag;
   Distribution verdict_lag;
   Distribution fire_lateness;
+  Distribution processing;
   LoopTiming& operator+=(const LoopTiming& o) {
     frame_lag += o.frame_lag;
     verdict_lag += o.verdict_lag;
     fire_lateness += o.fire_lateness;
+    processing += o.processing;
     return *this;
   }
 };
@@ -310,6 +314,7 @@ class CellLoop {
   double worst_lag_ms_ = 0.0;                          // processing thread only: while behind
   int active_recipe_number_ = 0;             // guarded by mutex_
   plc_io::TimeNs frame_period_ = 0;
+  plc_io::TimeNs serviced_until_ = std::numeric_limits<plc_io::TimeNs>::min();  // virtual time: actuation done up to
 };
 
 }  // namespace cell::line
