@@ -3,6 +3,10 @@
 #include <algorithm>
 #include <cctype>
 #include <exception>
+#include <fstream>
+#include <functional>
+#include <iterator>
+#include <vector>
 #include <chrono>
 #include <memory>
 #include <utility>
@@ -52,12 +56,36 @@ void RecipeSwitcher::index(const recipes::RecipeLibrary& library) const {
   index_ = std::move(made);
 }
 
+std::size_t RecipeSwitcher::library_text_hash() const {
+  // The recipe files' text only (no template is read or decoded): a change of any number, a folder
+  // added, removed or renamed changes the hash, and the index is made again.
+  std::vector<std::filesystem::path> files;
+  std::error_code ec;
+  for (const auto& d : std::filesystem::directory_iterator(library_, ec)) {
+    if (std::filesystem::exists(d.path() / "recipe.yaml", ec)) files.push_back(d.path() / "recipe.yaml");
+  }
+  std::sort(files.begin(), files.end());
+  std::string all;
+  for (const auto& f : files) {
+    std::ifstream in(f, std::ios::binary);
+    all += f.string();
+    all += '\0';
+    all.append(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    all += '\0';
+  }
+  return std::hash<std::string>{}(all);
+}
+
 recipes::RecipeResult RecipeSwitcher::load_number(const recipes::RecipeLibrary& library, int number) const {
+  const std::size_t text_hash = library_text_hash();
   for (int attempt = 0; attempt < 2; ++attempt) {
     Indexed found;
     {
       std::lock_guard lock(index_mutex_);
-      if (!index_ || attempt > 0) index(library);
+      if (!index_ || attempt > 0 || text_hash != index_text_hash_) {
+        index(library);
+        index_text_hash_ = text_hash;
+      }
       const auto it = index_->find(number);
       if (it == index_->end()) {
         if (attempt == 0) continue;                // added since the index was made?

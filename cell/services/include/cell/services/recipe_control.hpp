@@ -47,8 +47,9 @@ class RecipeSwitcher {
 
   // Loads `which` (a recipe name, or a product number in decimal) and builds its inspector. Reads
   // only the library: safe on any thread, leaves the running cell alone. A number is found through
-  // an index of the library made once (and made again when a folder no longer holds the number it
-  // was indexed under, or a number is not in it), so one change reads one recipe, not all of them.
+  // an index of the library made once (and made again when the text of any recipe file changed, a
+  // folder no longer holds the number it was indexed under, or a number is not in it), so one change
+  // decodes one recipe, not all of them.
   PreparedRecipe prepare(const std::string& which) const;
   // On the processing thread, between frames: hands a prepared recipe to the loop (or refuses),
   // logs the outcome on stderr naming `who` asked, and counts it (Counters::recipe_switches).
@@ -66,6 +67,7 @@ class RecipeSwitcher {
   std::string active_label() const;
   recipes::RecipeResult load_number(const recipes::RecipeLibrary& library, int number) const;
   void index(const recipes::RecipeLibrary& library) const;  // caller holds index_mutex_
+  std::size_t library_text_hash() const;
 
   // Product number -> its folder's name, or why that number cannot be loaded (two recipes share it).
   struct Indexed {
@@ -74,6 +76,7 @@ class RecipeSwitcher {
   };
   mutable std::mutex index_mutex_;
   mutable std::optional<std::map<int, Indexed>> index_;
+  mutable std::size_t index_text_hash_ = 0;
   std::filesystem::path library_;
   calibration::BeltFrame frame_;
   std::string active_name_;
