@@ -10,3 +10,7 @@ cell_add_test(test_vision_caliper SOURCES test_caliper.cpp LIBS cell_vision LABE
 # The least-squares refinement, scalar against AVX2 (internal header).
 cell_add_test(test_vision_refine SOURCES test_refine.cpp LIBS cell_vision LABELS unit)
 target_include_directories(test_vision_refine PRIVATE ${PROJECT_SOURCE_DIR}/cell/vision/src)
+# Parts drawn by the test's own code, taught through the teach code path, judged by the Inspector.
+cell_add_test(test_vision_drawn_teach SOURCES test_drawn_teach.cpp LIBS cell_app LABELS unit)
+# Templates cut from photographs Debian ships (opencv-doc), found blind in the turned photograph.
+cell_add_test(test_vision_photo_search SOURCES test_photo_search.cpp LIBS cell_vision opencv_imgcodecs LABELS unit)

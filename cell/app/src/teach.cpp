@@ -600,6 +600,7 @@ class Teacher {
       << r.size_tolerance_mm << " (wobble " << fmt2(res_.size_wobble_mm) << ")" << (dropped_px_ > 0 && !mask_dropped_ ? ", " + std::to_string(dropped_px_) + " unstable px made don't-care" : "")
       << (mask_dropped_ ? ", no care mask (the matcher did not locate the part with it)" : "")
       << "\n";
+    o << "search: " << model_.description() << "\n";
     o << "score: worst good " << fmt2(res_.worst_good_score);
     if (res_.best_bad_score) o << ", best bad not caught by a defect " << fmt2(*res_.best_bad_score)
                                << " (margin " << fmt2(res_.worst_good_score - *res_.best_bad_score) << ")";

@@ -49,6 +49,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -91,6 +92,10 @@ class MatchModel {
   cv::Size template_size() const;
   int pyramid_levels() const;  // levels above full resolution actually used
   const ModelParams& params() const;
+  // The levels and the search's safety choices in words (fewer levels than asked where the top
+  // would rank chance above the part, the screen normalised over the care pixels where the box
+  // misrepresents them): for teach's summary and `cell recipe show`.
+  const std::string& description() const;
   const cv::Mat& templ() const;  // the training template (CV_8UC1)
   const cv::Mat& mask() const;   // the care mask (CV_8UC1, 0/255; all 255 if none was given)
 
