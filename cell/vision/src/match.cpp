@@ -61,6 +61,8 @@ struct Level {
 struct ModelData {
   ModelParams params;
   std::string description;  // the levels and the search's safety choices, in words
+  // What the search scores with: the method, or NCC for light-normalised L1/L2 (see match.hpp).
+  ScoreMethod search_method = ScoreMethod::ncc;
   cv::Mat templ, mask;
   std::vector<Level> levels;  // [0] = full resolution
   RefineModel refine;         // the final least-squares step's points (see refine.hpp)
@@ -294,12 +296,12 @@ struct Scorer {
     s.stats.work += t.n;
     Sums sums;
     std::int64_t sad = 0;
-    if (md.params.method == ScoreMethod::l1) {
+    if (md.search_method == ScoreMethod::l1) {
       sad = s.k->sad(t, ptr, stride);
     } else {
       s.k->sums(t, ptr, stride, sums);
     }
-    return detail::similarity(md.params.method, t, sums, sad);
+    return detail::similarity(md.search_method, t, sums, sad);
   }
 };
 
@@ -699,7 +701,7 @@ void scan_top(const Scorer& sc, int L, int density, const cv::Rect2d& centre_roi
   }
   // Local maxima of the best-pose map above the relaxed threshold.
   // L1 and L2 are screened by correlation too; their own score decides from the next level on.
-  const double screen_min = sc.md.params.method == ScoreMethod::ncc ? s.params.min_score : std::min(s.params.min_score, 0.5);
+  const double screen_min = sc.md.search_method == ScoreMethod::ncc ? s.params.min_score : std::min(s.params.min_score, 0.5);
   const float thr = static_cast<float>(threshold_at(screen_min, L));
   s.top.clear();
   for (int y = 0; y < img.rows; ++y) {
@@ -1051,6 +1053,7 @@ MatchModel MatchModel::train(const cv::Mat& templ8u, const cv::Mat& mask8u, cons
   validate(templ8u, mask8u, params);
   auto md = std::make_shared<ModelData>();
   md->params = params;
+  md->search_method = params.light_normalized ? ScoreMethod::ncc : params.method;
   md->templ = templ8u.clone();
   md->mask = binary_mask(mask8u, templ8u.size());
   if (cv::countNonZero(md->mask) == 0) throw std::invalid_argument("MatchModel::train: the mask has no care pixel");
@@ -1107,8 +1110,56 @@ void refine_match(const ModelData& md, const cv::Mat& image8u, const detail::Ker
   const double max_turn = std::max(0.5, md.levels[0].angle_step);
   if (!detail::refine_pose(md.refine, image8u, p, 1.0, max_turn, k)) return;
   m.center_px = {p.x, p.y};
-  m.angle_deg = normalize_angle(p.angle_deg);
-  m.scale = p.scale;
+  // A model searched at one angle (or scale) reports that one: for a part that looks alike at
+  // every angle (a washer) the fit's angle is noise.
+  if (md.params.angle_max_deg > md.params.angle_min_deg) m.angle_deg = normalize_angle(p.angle_deg);
+  if (md.params.scale_max > md.params.scale_min) m.scale = p.scale;
+}
+
+// Light-normalised L1 of one full-resolution pose, best over the 3x3 integer positions about the
+// match: the window's grey levels are brought to the template's mean and spread
+// (I' = mean T + (I - mean I) sd T / sd I) before |I' - T| is summed; similarity as for L1.
+double normalized_l1_pose(const SpanTemplate& t, const cv::Mat& image8u, const Match& m) {
+  const double n = static_cast<double>(t.n), mt = static_cast<double>(t.st) / n;
+  const double sdt = std::sqrt(std::max(0.0, static_cast<double>(t.stt) / n - mt * mt));
+  const double at = std::max(t.abs_dev, n);
+  const int bx0 = static_cast<int>(std::lround(m.center_px.x - t.cx)), by0 = static_cast<int>(std::lround(m.center_px.y - t.cy));
+  double best = 0;
+  for (int dy = -1; dy <= 1; ++dy)
+    for (int dx = -1; dx <= 1; ++dx) {
+      const int bx = bx0 + dx, by = by0 + dy;
+      if (bx < 0 || by < 0 || bx + t.box_w > image8u.cols || by + t.box_h > image8u.rows) continue;
+      double si = 0, sii = 0;
+      for (const detail::Span& sp : t.spans)
+        for (int j = 0; j < sp.len; ++j)
+          if (t.m[static_cast<std::size_t>(sp.off + j)]) {
+            const double v = image8u.at<std::uint8_t>(by + sp.dy, bx + sp.dx + j);
+            si += v, sii += v * v;
+          }
+      const double mi = si / n, sdi = std::sqrt(std::max(0.0, sii / n - mi * mi));
+      const double g = sdi > 0 ? sdt / sdi : 0.0;
+      double l1 = 0;
+      for (const detail::Span& sp : t.spans)
+        for (int j = 0; j < sp.len; ++j)
+          if (t.m[static_cast<std::size_t>(sp.off + j)]) {
+            const double v = image8u.at<std::uint8_t>(by + sp.dy, bx + sp.dx + j);
+            l1 += std::abs(mt + (v - mi) * g - t.t[static_cast<std::size_t>(sp.off + j)]);
+          }
+      best = std::max(best, std::clamp(1.0 - std::pow(l1 / at, 2) / 2.0, 0.0, 1.0));
+    }
+  return best;
+}
+
+// ... over the nearest full-resolution angle and its two neighbours.
+double normalized_l1_at(const ModelData& md, const cv::Mat& image8u, const Match& m) {
+  const Level& lv = md.levels[0];
+  const int a0 = angle_index(lv, m.angle_deg), s0 = scale_index(lv, m.scale);
+  double best = 0;
+  for (int d = -1; d <= 1; ++d) {
+    const int a = angle_step_index(lv, a0, d);
+    if (a >= 0) best = std::max(best, normalized_l1_pose(lv.poses[static_cast<std::size_t>(pose_of(lv, a, s0))], image8u, m));
+  }
+  return best;
 }
 
 }  // namespace
@@ -1205,6 +1256,8 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
   suppress(s.found, params, ts, static_cast<std::size_t>(std::max(1, params.max_matches)), out);
   if (params.subpixel == SearchParams::Subpixel::least_squares)
     for (Match& m : out) refine_match(md, image8u, *s.k, m);
+  if (md.params.light_normalized && md.params.method == ScoreMethod::l1)
+    for (Match& m : out) m.score = normalized_l1_at(md, image8u, m);
 }
 
 // ---- score maps ---------------------------------------------------------------------------------

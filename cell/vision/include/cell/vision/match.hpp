@@ -74,6 +74,11 @@ struct ModelParams {
   double scale_min = 1;  // scale range; 1..1 = no scale search
   double scale_max = 1;
   int pyramid_levels = 0;  // number of levels above full resolution; 0 = auto (top ~16 px, textured)
+  // L1/L2 with gain and offset normalised: each window's grey levels are first brought to the
+  // template's mean and spread, I' = mean T + (I - mean I) sd T / sd I, then summed as above.
+  // For L2 that is exactly 2 VT (1 - r), so its similarity is the NCC r and it is searched as NCC;
+  // L1 is searched by NCC too and its match scored by the normalised L1 at the best grid pose.
+  bool light_normalized = false;
 };
 
 namespace detail {
