@@ -141,11 +141,12 @@ constexpr int kTopTexturedSide = 16;
 constexpr double kMaxScanNoise = 0.45;
 constexpr int kScreenDensities = 3;
 // The top level's screen divides by the grey-level spread of an axis-aligned window (integral
-// images) unless that window misrepresents the care pixels: when the care pixels' spread on the
-// template is under kMinWindowFidelity of the box's, or they fill less than kMinBoxCareShare of
-// it, the spread is summed over the care pixels themselves (row prefix sums, slower).
-constexpr double kMinWindowFidelity = 0.8;
-constexpr double kMinBoxCareShare = 0.7;
+// images) unless the care pixels fill less than kMinBoxCareShare of the box (a ring, a part whose
+// outline teach made don't-care): then the scene inside and around the part, not the part,
+// decides the window's spread, and it is summed over the care pixels themselves (row prefix
+// sums, several times slower). A disc in its square box (0.79) keeps the fast window: where the
+// window misjudges a pose, the exact rescoring of the top maxima (scan_top) still ranks them.
+constexpr double kMinBoxCareShare = 0.5;
 // A top level is trusted when chance, over a whole frame of this size, correlates with its worst
 // pose's independent pixels (see unsafe_top) no higher than kMaxTopChance; else a level less.
 const cv::Size kReferenceFrame(640, 480);
@@ -880,9 +881,10 @@ std::vector<CareRun> care_runs_of(const SpanTemplate& t) {
 }
 
 // How faithfully the box window stands in for the care pixels on this level's own template: the
-// care pixels' grey-level spread over the whole box's. A screened score is the exact correlation
-// times this ratio where the scene shows what the template's don't-care pixels show (a washer's
-// belt through its bore, at the top, spreads the box's grey levels five times the ring's).
+// care pixels' grey-level spread over the whole box's (for the model's description). A screened
+// score is the exact correlation times this ratio where the scene shows what the template's
+// don't-care pixels show (a washer's belt through its bore, at the top, spreads the box's grey
+// levels five times the ring's).
 double window_fidelity(const cv::Mat& t, const cv::Mat& m) {
   const double care = care_stddev(t, m), box = care_stddev(t, cv::Mat());
   return box > 0 ? std::min(1.0, care / box) : 1.0;
@@ -894,7 +896,7 @@ void prepare_scan_level(Level& lv, const ModelParams& params, std::size_t& bytes
   lv.window_fidelity = window_fidelity(lv.templ, lv.mask);
   // The box window also holds whatever the scene shows around and inside the part: once a large
   // part of the box is don't-care, the scene decides the screen's denominator, not the part.
-  lv.exact_windows = lv.window_fidelity < kMinWindowFidelity || care_share < kMinBoxCareShare;
+  lv.exact_windows = care_share < kMinBoxCareShare;
   if (lv.exact_windows) {
     lv.care_runs.resize(lv.poses.size());
     for (std::size_t p = 0; p < lv.poses.size(); ++p) {
