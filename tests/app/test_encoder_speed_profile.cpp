@@ -21,19 +21,19 @@ cell::app::SimRunOptions profiled_run(const std::string& product, std::uint64_t 
 }
 
 void check_strikes_on_parts(const cell::app::RunTable& t) {
-  INFO("product ", t.product);
-  CHECK(t.counters.parts == t.parts_on_belt);
-  CHECK(t.escapes == 0);
-  CHECK(t.false_rejects == 0);
-  CHECK(t.never_judged == 0);
+  INFO("product ", t.label);
+  CHECK(t.counters.parts == t.truth->parts_on_belt);
+  CHECK(t.truth->escapes == 0);
+  CHECK(t.truth->false_rejects == 0);
+  CHECK(t.truth->never_judged == 0);
   REQUIRE(t.counters.rejected > 0);
   CHECK(t.counters.rejects_fired == t.counters.rejected);
   CHECK(t.counters.rejects_confirmed == t.counters.rejects_fired);
-  CHECK(t.strikes == t.counters.rejected);
-  CHECK(t.strikes_on_wrong_part == 0);
-  CHECK(t.rejected_not_struck == 0);
-  CHECK(t.reject_error_mean_mm < (t.product == "gear" ? 0.8 : 2.0));  // the bounds of test_sim_line
-  CHECK(t.reject_error_max_mm < (t.product == "gear" ? 2.0 : 5.0));
+  CHECK(t.arm->strikes == t.counters.rejected);
+  CHECK(t.arm->strikes_on_wrong_part == 0);
+  CHECK(t.arm->rejected_not_struck == 0);
+  CHECK(t.arm->error_mean_mm < (t.label == "gear" ? 0.8 : 2.0));  // the bounds of test_sim_line
+  CHECK(t.arm->error_max_mm < (t.label == "gear" ? 2.0 : 5.0));
 }
 
 }  // namespace
@@ -43,7 +43,7 @@ TEST_CASE("a belt stop and a speed change between inspection and the arm do not 
     auto o = profiled_run(product, 41);
     // Rejects are waiting between the camera and the arm while the belt stands still.
     std::size_t pending_while_stopped = 0;
-    o.each_cycle = [&](cell::app::CellLoop& loop) {
+    o.each_cycle = [&](cell::line::CellLoop& loop) {
       const double t_s = static_cast<double>(loop.counters().frames) / kFrameRateHz;
       if (t_s > kStopAtS + 0.1 && t_s < kRestartAtS - 0.1)
         pending_while_stopped = std::max(pending_while_stopped, loop.pending_rejects());

@@ -30,14 +30,14 @@ TEST_CASE("the frame loop runs on the CPU --cpu names, then the thread is unpinn
   o.frame_loop_cpu = last;
   std::set<int> seen;
   bool pinned_throughout = true;
-  o.each_cycle = [&](cell::app::CellLoop&) {
+  o.each_cycle = [&](cell::line::CellLoop&) {
     seen.insert(sched_getcpu());
     const cpu_set_t now = thread_cpus();
     pinned_throughout = pinned_throughout && CPU_COUNT(&now) == 1 && CPU_ISSET(last, &now);
   };
   const auto r = cell::app::run_simulated_line(o, false);
   REQUIRE(r.tables.size() == 1);
-  CHECK(r.tables[0].parts_on_belt == 4);
+  CHECK(r.tables[0].truth->parts_on_belt == 4);
   CHECK(r.tables[0].counters.parts == 4);
   CHECK(pinned_throughout);
   CHECK(seen == std::set<int>{last});

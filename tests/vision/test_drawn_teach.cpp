@@ -6,7 +6,7 @@
 #include <cstdlib>
 #include <random>
 
-#include "cell/app/inspector.hpp"
+#include "cell/line/inspector.hpp"
 #include "cell/app/teach.hpp"
 #include "drawn_parts.hpp"
 
@@ -64,7 +64,7 @@ TEST_CASE("a washer taught from 152 px crops is found in whole 640x480 and 400x3
   CHECK(taught.recipe->angle_max_deg == 0.0);
   calibration::BeltFrame frame;
   frame.px_per_mm = kPxPerMm;
-  app::Inspector inspector(*taught.recipe, frame);
+  line::Inspector inspector(*taught.recipe, frame);
   std::uniform_real_distribution<double> ux(70, 570), uy(70, 410), ux2(70, 330), uy2(70, 230);
   int found = 0, trials = 0;
   for (int k = 0; k < 30; ++k) {
@@ -130,7 +130,7 @@ TEST_CASE("hex nuts taught with l1, l2 and ncc reject no good nut under gain 0.8
     CHECK(taught.summary.find("6-fold symmetric") != std::string::npos);
     calibration::BeltFrame frame;
     frame.px_per_mm = kPxPerMm;
-    app::Inspector inspector(*taught.recipe, frame);
+    line::Inspector inspector(*taught.recipe, frame);
     std::uniform_real_distribution<double> ux(70, 570), uy(70, 410), ugain(0.85, 1.15);
     int false_rejects = 0, escapes = 0, goods = 0, bads = 0;
     for (int k = 0; k < 54; ++k) {
@@ -143,7 +143,7 @@ TEST_CASE("hex nuts taught with l1, l2 and ncc reject no good nut under gain 0.8
       const bool accepted = !all.empty() && all.front().verdict.accept &&
                             std::hypot(all.front().center_px.x - truth.x, all.front().center_px.y - truth.y) < 1.0;
       CAPTURE(k); CAPTURE(is_good);
-      if (!all.empty()) { CAPTURE(all.front().score); const std::string reason = app::to_string(all.front().verdict.reason); CAPTURE(reason); CAPTURE(all.front().defects.size()); CAPTURE(all.front().size_along_mm); CHECK(accepted == is_good); }
+      if (!all.empty()) { CAPTURE(all.front().score); const std::string reason = line::to_string(all.front().verdict.reason); CAPTURE(reason); CAPTURE(all.front().defects.size()); CAPTURE(all.front().size_along_mm); CHECK(accepted == is_good); }
       else CHECK_FALSE(is_good);
       (is_good ? goods : bads)++;
       false_rejects += is_good && !accepted;

@@ -1,49 +1,140 @@
 #include "cell/sim/twins.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <string>
+
+#include "frame_pump.hpp"
 
 namespace cell::sim {
 
 using plc_io::IoCode;
 using plc_io::IoStatus;
 
-SimCamera::SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults)
-    : line_(line), clock_(clock), faults_(faults) {}
+namespace {
+
+bool in_window(std::uint64_t seq, std::uint64_t from, std::uint64_t count) {
+  return from != 0 && seq >= from && seq < from + count;
+}
+
+}  // namespace
+
+SimCamera::SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults, SimCameraTiming timing,
+                     SimPanTiltHead* head)
+    : line_(line), clock_(clock), faults_(faults), timing_(timing), head_(head) {}
+
+SimCamera::~SimCamera() = default;
 
 IoStatus SimCamera::open() {
+  if (timing_.render_ahead && !pump_) {
+    const auto period = plc_io::ns_from_s(1.0 / line_.frame_rate_hz());
+    pump_ = std::make_unique<detail::FramePump>(line_, clock_, timing_.frames_ahead, period);
+  }
   open_ = true;
   return IoStatus::success();
 }
+
+void SimCamera::close() {
+  pump_.reset();
+  open_ = false;
+}
+
+std::uint64_t SimCamera::frames_dropped() const { return pump_ ? pump_->dropped() : 0; }
 
 camera::CameraInfo SimCamera::info() const {
   return {line_.config().width_px, line_.config().height_px, line_.frame_rate_hz()};
 }
 
+plc_io::TimeNs SimCamera::exposure_of(std::uint64_t sequence) const {
+  return static_cast<plc_io::TimeNs>(
+      std::llround(static_cast<double>(sequence) * 1e9 / line_.frame_rate_hz()));
+}
+
+camera::CameraStats SimCamera::stats() const {
+  camera::CameraStats s = stats_;
+  s.connected = open_;
+  return s;
+}
+
+// On the wall clock the frames come made from the pump; the injected faults act on them as they
+// would on frames rendered at their exposure.
+IoStatus SimCamera::grab_ahead(camera::Frame& out, plc_io::TimeNs timeout) {
+  pump_->start();
+  for (;;) {
+    auto f = pump_->next(clock_.now() + timeout);
+    if (!f) {
+      if (pump_->at_end()) return IoStatus::fail(IoCode::end_of_stream, "sim-camera: run complete");
+      ++stats_.grab_timeouts;
+      return IoStatus::fail(IoCode::timeout, "sim-camera: no frame within the timeout (renderer behind)");
+    }
+    stats_.frames_missed += f->sequence - next_sequence_;  // the renderer could not make them in time
+    next_sequence_ = f->sequence + 1;
+    if (in_window(f->sequence, faults_.camera_drop_from_frame, faults_.camera_dropped_frames)) {
+      ++stats_.frames_missed;
+      continue;
+    }
+    const plc_io::TimeNs delivered = f->exposure + timing_.readout_ns;
+    if (in_window(f->sequence, faults_.camera_silent_from_frame, faults_.camera_silent_frames)) {
+      ++stats_.grab_timeouts;
+      clock_.sleep_until(std::min(clock_.now() + timeout, delivered));
+      return IoStatus::fail(IoCode::timeout, "sim-camera: no frame within the timeout (injected)");
+    }
+    clock_.sleep_until(delivered);
+    if (in_window(f->sequence, faults_.camera_corrupt_from_frame, faults_.camera_corrupt_frames)) {
+      ++stats_.frames_corrupt;
+      return IoStatus::fail(camera::kCorruptFrame,
+                            "sim-camera: frame " + std::to_string(f->sequence) + " incomplete (injected): dropped");
+    }
+    out.image = std::move(f->image);
+    out.exposure = f->exposure;
+    out.sequence = f->sequence;
+    ++stats_.frames_delivered;
+    return IoStatus::success();
+  }
+}
+
 IoStatus SimCamera::grab(camera::Frame& out, plc_io::TimeNs timeout) {
   if (!open_) return IoStatus::fail(IoCode::not_open, "sim-camera: grab() before open()");
-  const std::uint64_t seq = next_sequence_;
-  const auto exposure =
-      static_cast<plc_io::TimeNs>(std::llround(static_cast<double>(seq) * 1e9 / line_.frame_rate_hz()));
-  if (exposure > line_.end_time()) return IoStatus::fail(IoCode::end_of_stream, "sim-camera: run complete");
-  const bool silent = faults_.camera_silent_from_frame != 0 && seq >= faults_.camera_silent_from_frame &&
-                      seq < faults_.camera_silent_from_frame + faults_.camera_silent_frames;
-  if (silent) {
+  if (pump_) return grab_ahead(out, timeout);
+  // Dropped frames are skipped as if they had never been sent: only the gap shows.
+  while (in_window(next_sequence_, faults_.camera_drop_from_frame, faults_.camera_dropped_frames)) {
     ++next_sequence_;
+    ++stats_.frames_missed;
+  }
+  const std::uint64_t seq = next_sequence_;
+  const plc_io::TimeNs exposure = exposure_of(seq);
+  if (exposure > line_.end_time()) return IoStatus::fail(IoCode::end_of_stream, "sim-camera: run complete");
+  if (in_window(seq, faults_.camera_silent_from_frame, faults_.camera_silent_frames)) {
+    ++next_sequence_;
+    ++stats_.grab_timeouts;
     clock_.sleep_until(clock_.now() + timeout);
     return IoStatus::fail(IoCode::timeout, "sim-camera: no frame within the timeout (injected)");
   }
+  ++next_sequence_;
   clock_.sleep_until(exposure);
-  line_.render(exposure, out.image);
+  if (in_window(seq, faults_.camera_corrupt_from_frame, faults_.camera_corrupt_frames)) {
+    ++stats_.frames_corrupt;
+    return IoStatus::fail(camera::kCorruptFrame,
+                          "sim-camera: frame " + std::to_string(seq) + " incomplete (injected): dropped");
+  }
+  if (head_ != nullptr) {
+    line_.render_view(exposure, head_->image_from_belt(exposure), out.image);
+  } else {
+    line_.render(exposure, out.image);
+  }
   out.exposure = exposure;
   out.sequence = seq;
-  ++next_sequence_;
+  ++stats_.frames_delivered;
   return IoStatus::success();
 }
 
-IoStatus SimBelt::read(plc_io::TimeNs now, plc_io::BeltSample& out) {
-  out.time = now;
-  out.travel_mm = line_.travel_mm(now);
-  out.speed_mm_s = line_.speed_mm_s(now);
+IoStatus SimBelt::read_at(plc_io::TimeNs t, plc_io::BeltSample& out) {
+  if (t < 0) return IoStatus::fail(IoCode::unavailable, "sim-belt: no belt before the start");
+  out.time = t;
+  out.travel_mm = line_.travel_mm(t);
+  out.speed_mm_s = line_.speed_mm_s(t);
+  if (!std::isfinite(out.travel_mm) || !std::isfinite(out.speed_mm_s))
+    return IoStatus::fail(IoCode::bad_value, "sim-belt: travel is not finite");
   return IoStatus::success();
 }
 

@@ -1,10 +1,12 @@
 #pragma once
 // The simulated line's devices: the same interfaces a real line's camera, encoder and reject
 // output implement, looking at (or acting on) the simulated world.
+#include <memory>
 #include <string>
 
 #include "cell/camera/camera.hpp"
 #include "cell/sim/line.hpp"
+#include "cell/sim/sim_head.hpp"
 #include "plc_io/belt_position.hpp"
 #include "plc_io/confirm_input.hpp"
 #include "plc_io/reject_output.hpp"
@@ -13,8 +15,15 @@ namespace cell::sim {
 
 // Fault injection, named in one place (STYLE 6): the twins misbehave on purpose when told.
 struct SimFaults {
-  std::uint64_t camera_silent_from_frame = 0;  // 0 = never; else grab() times out from this frame
+  // Camera faults, each over frames [from, from + count) by sequence number; from 0 = never.
+  std::uint64_t camera_silent_from_frame = 0;  // grab() times out (waiting its whole timeout)
   std::uint64_t camera_silent_frames = 0;      // how many frames the camera stays silent
+  // Dropped frames never arrive: the next grab() gives the frame after them (a sequence gap).
+  std::uint64_t camera_drop_from_frame = 0;
+  std::uint64_t camera_dropped_frames = 0;
+  // Corrupt frames arrive incomplete: grab() returns camera::kCorruptFrame at their exposure.
+  std::uint64_t camera_corrupt_from_frame = 0;
+  std::uint64_t camera_corrupt_frames = 0;
   // The arm jams: from its pulse number `arm_jammed_from_pulse` (1-based; 0 = never) for
   // `arm_jammed_pulses` pulses the output is driven but the arm does not move, so nothing is
   // struck and the confirmation sensor sees nothing.
@@ -22,33 +31,63 @@ struct SimFaults {
   std::uint64_t arm_jammed_pulses = 0;
 };
 
+namespace detail {
+class FramePump;
+}
+
+// How the simulated camera keeps time. Under virtual time it renders each frame when it is grabbed
+// (the clock waits for it). On the wall clock (render_ahead) it behaves as a real camera: frame k is
+// exposed at k / rate whatever the host does, made ahead by the simulator's own threads, and handed
+// over `readout_ns` after its exposure; a frame the renderer could not make in time is dropped (a
+// gap in the sequence numbers), never delivered late with the wrong time.
+struct SimCameraTiming {
+  bool render_ahead = false;
+  plc_io::TimeNs readout_ns = plc_io::ns_from_ms(1);
+  int frames_ahead = 3;  // frames made before they are taken, at most
+};
+
 // A camera at a fixed frame rate. grab() sleeps on the clock until the next exposure (a jump
-// under virtual time, a real wait under wall time) and renders the line at that instant.
+// under virtual time, a real wait under wall time) and renders the line at that instant: the
+// fixed view, or with `head` the view from the pose that head is at then.
 class SimCamera final : public camera::Camera {
  public:
-  SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults = {});
+  SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults = {}, SimCameraTiming timing = {},
+            SimPanTiltHead* head = nullptr);
+  ~SimCamera() override;
   std::string name() const override { return "sim-camera"; }
   plc_io::IoStatus open() override;
-  void close() override { open_ = false; }
+  void close() override;
   camera::CameraInfo info() const override;
   plc_io::IoStatus grab(camera::Frame& out, plc_io::TimeNs timeout) override;
+  camera::CameraStats stats() const override;
+  // Frames lost because the renderer fell behind the wall clock (render_ahead only).
+  std::uint64_t frames_dropped() const;
 
  private:
+  plc_io::TimeNs exposure_of(std::uint64_t sequence) const;
+  plc_io::IoStatus grab_ahead(camera::Frame& out, plc_io::TimeNs timeout);
+
   Line& line_;
   plc_io::Clock& clock_;
   SimFaults faults_;
+  SimCameraTiming timing_;
+  std::unique_ptr<detail::FramePump> pump_;  // render_ahead, while open
+  SimPanTiltHead* head_;  // renders from its pose (virtual time only: the pump renders the fixed view)
   bool open_ = false;
   std::uint64_t next_sequence_ = 0;
+  camera::CameraStats stats_;
 };
 
 // The belt's travel and speed as an ideal encoder would report them (through speed changes).
+// Its history is the line's whole motion: it answers for any instant since the start.
 class SimBelt final : public plc_io::BeltPosition {
  public:
   explicit SimBelt(const Line& line) : line_(line) {}
   std::string name() const override { return "sim-belt"; }
   plc_io::IoStatus open() override { return plc_io::IoStatus::success(); }
   void close() override {}
-  plc_io::IoStatus read(plc_io::TimeNs now, plc_io::BeltSample& out) override;
+  plc_io::IoStatus read(plc_io::TimeNs now, plc_io::BeltSample& out) override { return read_at(now, out); }
+  plc_io::IoStatus read_at(plc_io::TimeNs t, plc_io::BeltSample& out) override;
 
  private:
   const Line& line_;

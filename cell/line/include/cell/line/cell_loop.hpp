@@ -1,0 +1,301 @@
+#pragma once
+// The cell's cycle: grab -> detect -> track -> inspect -> decide -> schedule the reject, and the
+// actuation that fires scheduled rejects at their belt position (plc_io::Actuator, the one
+// implementation, stepped under virtual time or on its own thread in real time) and checks each
+// against the reject confirmation sensor. The loop talks to devices only through their
+// interfaces; the simulated line and a real line run this same code.
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "calibration/belt_frame.hpp"
+#include "calibration/pixel_mapper.hpp"
+#include "cell/line/inspector.hpp"
+#include "cell/camera/camera.hpp"
+#include "cell/tracking/reject_scheduler.hpp"
+#include "cell/tracking/tracker.hpp"
+#include "cell/vision/detector.hpp"
+#include "plc_io/actuator.hpp"
+#include "plc_io/belt_position.hpp"
+#include "plc_io/clock.hpp"
+#include "plc_io/confirm_input.hpp"
+#include "plc_io/reject_confirm.hpp"
+#include "plc_io/reject_output.hpp"
+
+namespace cell::line {
+
+struct LoopConfig {
+  vision::DetectorParams detector;
+  tracking::TrackerParams tracker;
+  tracking::RejectSchedulerParams reject;
+  calibration::BeltFrame frame;
+  // The camera's lens (the calibration's intrinsics): image points are undistorted before they
+  // are placed on the belt. Not present: the image is taken as distortion-free.
+  calibration::Intrinsics lens;
+  plc_io::TimeNs frame_timeout = plc_io::ns_from_ms(500);
+  // A blob smaller than this fraction of the recipe's part area is debris, not a part.
+  double min_part_area_fraction = 0.25;
+  // Blobs of at least this fraction that together make no more than one part (a part cut in two by
+  // a band of print that matches the belt) are joined into one before that test; smaller ones
+  // (specks, a rim's sliver) are left alone.
+  double min_fragment_area_fraction = 0.1;
+  // A track seen fewer times than this before it leaves is noise, not a part.
+  int min_views = 2;
+  // The trigger line: a part is inspected on its first whole view with its centre downstream of
+  // this x (mm from the optical axis), nearer the axis where the view is least distorted.
+  double inspect_from_x_mm = -1e9;
+  // Every pulse expects one confirmation within this window (when a confirm input is present).
+  plc_io::TimeNs confirm_window_ns = plc_io::ns_from_ms(150);
+  // Real time: how often the field-I/O thread collects fired pulses and polls the confirm input.
+  plc_io::TimeNs field_poll_ns = plc_io::ns_from_ms(1);
+  bool actuation_realtime_priority = true;  // SCHED_FIFO for the actuation thread, if allowed
+  // Keeping up. A frame whose processing starts later than this after its exposure means the loop
+  // is behind (0: three frame periods). A pulse fired so late that the belt moved more than
+  // strike_tolerance_mm meanwhile missed its point. The belt may travel at most whole_view_window_mm
+  // between two frames processed (the stretch past the trigger where every part is wholly in view;
+  // 0: not checked): more, and a part may have crossed the zone unseen. Each of these is a timing
+  // fault: the cell is in its safe state from it until the belt has moved safe_hold_mm more (0: the
+  // view's length), so every part that was in view meanwhile is rejected.
+  plc_io::TimeNs max_frame_lag_ns = 0;
+  double strike_tolerance_mm = 1.0;
+  double whole_view_window_mm = 0.0;
+  double safe_hold_mm = 0.0;
+};
+
+// Samples of one timing figure (ms), summarised by percentiles. Kept apart from the counters,
+// which are copied every cycle.
+struct Distribution {
+  std::vector<float> samples_ms;
+  void add(double ms) { samples_ms.push_back(static_cast<float>(ms)); }
+  Distribution& operator+=(const Distribution& o) {
+    samples_ms.insert(samples_ms.end(), o.samples_ms.begin(), o.samples_ms.end());
+    return *this;
+  }
+  std::size_t count() const { return samples_ms.size(); }
+  double percentile(double p) const;  // 0 when empty; p in [0, 100]
+  double max() const { return percentile(100.0); }
+};
+
+// How far behind the belt the loop worked: exposure to the start of processing (every frame),
+// exposure to the verdict (every part), a pulse's call after its due instant (every pulse).
+struct LoopTiming {
+  Distribution frame_lag;
+  Distribution verdict_lag;
+  Distribution fire_lateness;
+  LoopTiming& operator+=(const LoopTiming& o) {
+    frame_lag += o.frame_lag;
+    verdict_lag += o.verdict_lag;
+    fire_lateness += o.fire_lateness;
+    return *this;
+  }
+};
+
+struct PartEvent {
+  std::uint64_t sequence = 0;       // 1, 2, ... in the order verdicts are given
+  std::uint64_t part_id = 0;        // the tracker's id
+  plc_io::TimeNs capture_time = 0;  // exposure of the frame the verdict came from
+  double travel_at_capture_mm = 0.0;
+  double x_mm = 0.0;                // centre at capture, from the optical axis
+  double y_mm = 0.0;
+  double belt_u_mm = 0.0;           // belt-fixed coordinate of the centre
+  double lead_u_mm = 0.0;           // belt-fixed coordinate of the leading (downstream) edge
+  Verdict verdict;
+  double score = 0.0;
+  double angle_deg = 0.0;
+  double size_along_mm = 0.0;
+  double size_across_mm = 0.0;
+  int defect_count = 0;
+  double defect_area_mm2 = 0.0;
+  double processing_ms = 0.0;       // detect-to-verdict for this part's frame (wall time)
+  bool reject_scheduled = false;
+};
+
+struct Counters {
+  std::uint64_t frames = 0;
+  std::uint64_t camera_faults = 0;
+  std::uint64_t parts = 0;  // verdicts given
+  std::uint64_t accepted = 0;
+  std::uint64_t rejected = 0;
+  std::array<std::uint64_t, kReasonCount> rejected_by_reason{};
+  std::uint64_t rejects_fired = 0;
+  std::uint64_t rejects_confirmed = 0;    // the confirmation sensor saw it within the window
+  std::uint64_t rejects_unconfirmed = 0;  // no confirmation within the window (confirm fault)
+  std::uint64_t reject_output_faults = 0; // pulses the output refused (e.g. remote I/O link down)
+  std::uint64_t confirm_input_faults = 0; // confirm input reads that failed
+  std::uint64_t rejects_too_late = 0;  // the strike point had passed when the verdict came
+  std::uint64_t rejects_inhibited = 0; // due while the PLC inhibited rejects
+  std::uint64_t safe_state_rejects = 0; // parts rejected because the cell was in its safe state
+  std::uint64_t recipe_switches = 0;
+  std::uint64_t spurious_tracks = 0;   // seen too few times to be a part
+  std::uint64_t frames_dropped = 0;    // never processed: gaps in the camera's sequence, queue overflows
+  std::uint64_t frames_late = 0;       // processed later than max_frame_lag after their exposure
+  std::uint64_t pulses_late = 0;       // fired so late that the belt moved past strike_tolerance_mm
+  std::uint64_t timing_faults = 0;     // times the cell entered its safe state for a timing fault
+  double max_fire_lateness_ms = 0.0;
+
+  // Two runs' counters as one (a run of several products is one cell): counts add, the worst
+  // lateness is the worse of the two.
+  Counters& operator+=(const Counters& o) {
+    frames += o.frames;
+    camera_faults += o.camera_faults;
+    parts += o.parts;
+    accepted += o.accepted;
+    rejected += o.rejected;
+    for (std::size_t i = 0; i < kReasonCount; ++i) rejected_by_reason[i] += o.rejected_by_reason[i];
+    rejects_fired += o.rejects_fired;
+    rejects_confirmed += o.rejects_confirmed;
+    rejects_unconfirmed += o.rejects_unconfirmed;
+    reject_output_faults += o.reject_output_faults;
+    confirm_input_faults += o.confirm_input_faults;
+    rejects_too_late += o.rejects_too_late;
+    rejects_inhibited += o.rejects_inhibited;
+    safe_state_rejects += o.safe_state_rejects;
+    recipe_switches += o.recipe_switches;
+    spurious_tracks += o.spurious_tracks;
+    frames_dropped += o.frames_dropped;
+    frames_late += o.frames_late;
+    pulses_late += o.pulses_late;
+    timing_faults += o.timing_faults;
+    max_fire_lateness_ms = std::max(max_fire_lateness_ms, o.max_fire_lateness_ms);
+    return *this;
+  }
+};
+
+struct Devices {
+  camera::Camera& camera;
+  plc_io::BeltPosition& belt;
+  plc_io::RejectOutput& reject;
+  plc_io::Clock& clock;
+  plc_io::ConfirmInput* confirm = nullptr;  // none: pulses are not confirmed
+};
+
+// The loop's faults. The field-I/O ones latch until they are cleared (the PLC's clear-fault bit,
+// clear_faults()); the timing ones last while the cell is in their safe state, and clear by
+// themselves once it has kept up for the hold.
+struct LoopFaults {
+  bool reject_confirm = false;  // a pulse was not confirmed within the window
+  bool reject_output = false;   // the reject output refused a pulse
+  bool loop_behind = false;     // frames processed later than the bound after their exposure
+  bool frames_lost = false;     // frames missing where a part could have crossed the zone unseen
+  bool reject_late = false;     // a verdict after its strike point, or a pulse fired too late
+  bool timing() const { return loop_behind || frames_lost || reject_late; }
+  bool any() const { return reject_confirm || reject_output || timing(); }
+};
+
+class CellLoop {
+ public:
+  using EventSink = std::function<void(const PartEvent&)>;
+
+  CellLoop(Devices devices, Inspector inspector, LoopConfig config, EventSink sink);
+  ~CellLoop();
+
+  // One cycle on one thread: acquire, handle, then fire the rejects due before the next frame.
+  // Returns false when the camera reports the end of its stream. (Virtual time.)
+  bool cycle();
+  // The same steps for separate threads (real time): start_actuation() starts the actuation
+  // thread (fires at absolute times) and the field-I/O thread (confirmations); acquisition calls
+  // acquire() and hands the result to the processing thread, which calls handle().
+  void start_actuation();
+  plc_io::IoStatus acquire(camera::Frame& frame);
+  void handle(const plc_io::IoStatus& grabbed, const camera::Frame& frame);
+  // Virtual time: fires every scheduled reject due by `until`, each at its instant, then
+  // collects the fired pulses and the confirmations up to `until`.
+  void service_actuation(plc_io::TimeNs until);
+  // Judges what is still tracked (end of a run), fires what remains scheduled once the belt gets
+  // there, waits out the last confirmation window, and stops the threads.
+  void finish();
+
+  Counters counters() const;
+  LoopTiming timing() const;  // a copy of every sample so far: for the end of a run
+  // Frames lost between acquisition and processing (the runner's queue overflowed): counted, and a
+  // timing fault when a part could have crossed the zone unseen meanwhile.
+  void note_frames_dropped(std::uint64_t count);
+  // The belt speed the cell works with: its belt source's estimate at the last frame.
+  double belt_speed_mm_s() const;
+  std::size_t pending_rejects() const { return actuator_.pending(); }  // scheduled, not yet fired
+  // Switches the recipe. Call it on the processing thread, between frames (as the PLC link does):
+  // the next frame, and every part not yet judged, is judged by `next`; verdicts already given
+  // stand.
+  void switch_recipe(Inspector next);
+  int active_recipe_number() const;
+  // Zeroes the counters (the PLC's or maintenance's reset); verdicts already given stand.
+  void reset_counters();
+  // While inhibited, due rejects are dropped and counted, not fired (the PLC's reject inhibit).
+  void set_reject_inhibit(bool inhibit);
+  // The safe state (e.g. the PLC's watchdog expired: nobody hears the verdicts): every part is
+  // rejected as not_inspected, so nothing passes that the line could not account for. Cleared
+  // when the fault clears.
+  void set_safe_state(bool safe);
+  bool in_safe_state() const;
+  // Latched field-I/O faults. They stay until cleared; the next failure latches again. The cell
+  // keeps judging, counting and firing meanwhile: the fault tells the PLC, which stops the line.
+  LoopFaults faults() const;
+  void clear_faults();
+
+ private:
+  struct Pending {
+    bool judged = false;
+    plc_io::TimeNs last_seen = 0;   // exposure of the last frame it was seen in
+    double last_seen_travel_mm = 0.0;
+    // Belt-fixed coordinate of its leading edge by the caliper, the mean of the views measured
+    // while it was not judged (for a part that leaves unjudged); none when no view showed its end.
+    std::optional<double> lead_u_mm;
+    int lead_views = 0;
+  };
+  void process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms);
+  void collect_fired();
+  void poll_confirmation(plc_io::TimeNs now);
+  void run_field_io();
+  void stop_threads();
+  void note_leading_edge(Pending& p, const cv::Mat& image, const cv::Rect& box, const EdgeReach& reach,
+                         double travel_mm) const;
+  void judge_departed(double travel_mm);
+  void give_verdict(PartEvent event);
+  void check_timing(const camera::Frame& frame, const plc_io::BeltSample& belt);
+  void enter_timing_fault(bool LoopFaults::*which, double travel_mm, const std::string& why);
+  void update_timing_faults(double travel_mm);
+  bool safe_now() const;  // caller holds mutex_
+  double earliest_strike_travel_mm(double fallback_travel_mm) const;
+  double expected_part_area_px() const;
+  bool inspectable(const cv::Rect& blob, cv::Size image) const;
+
+  Devices dev_;
+  Inspector inspector_;
+  LoopConfig config_;
+  EventSink sink_;
+  calibration::PixelMapper mapper_;  // image px -> belt mm (undistorted), from lens and frame
+  vision::Detector detector_;
+  tracking::Tracker tracker_;
+  tracking::RejectScheduler scheduler_;     // where each strike is; the queue is the actuator's
+  plc_io::Actuator actuator_;
+  std::optional<plc_io::RejectConfirmWatcher> confirm_;  // guarded by mutex_
+  LoopFaults faults_;                                    // guarded by mutex_
+  std::uint64_t inhibited_seen_ = 0;                     // guarded by mutex_
+  std::vector<plc_io::TimeNs> edges_;                    // field-I/O side only
+  std::thread field_thread_;
+  std::atomic<bool> field_running_{false};
+  std::map<std::uint64_t, Pending> parts_;  // by track id, until the track departs
+  Counters counters_;                      // guarded by mutex_
+  double belt_speed_mm_s_ = 0.0;           // guarded by mutex_
+  mutable std::mutex mutex_;
+  std::uint64_t next_sequence_ = 1;
+  bool safe_state_ = false;      // guarded by mutex_ (set from outside: the PLC's watchdog)
+  double timing_safe_until_mm_ = -1e300;  // guarded by mutex_: the timing faults' hold
+  double last_travel_mm_ = 0.0;           // guarded by mutex_: at the last frame processed
+  LoopTiming timing_;                     // guarded by mutex_
+  std::optional<std::uint64_t> last_frame_sequence_;  // processing thread only
+  std::optional<double> last_frame_travel_mm_;        // processing thread only
+  double worst_lag_ms_ = 0.0;                          // processing thread only: while behind
+  int active_recipe_number_ = 0;             // guarded by mutex_
+  plc_io::TimeNs frame_period_ = 0;
+};
+
+}  // namespace cell::line

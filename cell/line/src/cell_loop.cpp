@@ -1,0 +1,601 @@
+#include "cell/line/cell_loop.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include <fmt/format.h>
+
+#include "plc_io/log.hpp"
+
+namespace cell::line {
+namespace {
+
+double wall_ms() {
+  using namespace std::chrono;
+  return duration<double, std::milli>(steady_clock::now().time_since_epoch()).count();
+}
+
+// A blob cut by the image border shows only part of its part: its centre is placed from the edge
+// that is in view, using the recipe's size, so the first partial views already agree with the
+// whole ones on where the part sits on the belt.
+double centre_along(int lo, int hi, int limit, double expected_px) {
+  const double centre = (lo + hi - 1) / 2.0;
+  if (expected_px <= 0) return centre;
+  if (lo <= 0 && hi < limit) return hi - 1 - (expected_px - 1) / 2.0;
+  if (hi >= limit && lo > 0) return lo + (expected_px - 1) / 2.0;
+  return centre;
+}
+
+tracking::Observation observe(const vision::Blob& b, const calibration::PixelMapper& m, cv::Size image,
+                              double part_x_px, double part_y_px) {
+  const cv::Rect& r = b.box_px;
+  const double cx = centre_along(r.x, r.x + r.width, image.width, part_x_px);
+  const double cy = centre_along(r.y, r.y + r.height, image.height, part_y_px);
+  const auto mm = m.to_belt_mm({cx, cy});
+  const double ppm = m.frame().px_per_mm;
+  return {mm.x_mm, mm.y_mm, r.width / ppm, r.height / ppm, !b.touches_edge};
+}
+
+// The most a single part can cover in the image: its box at the recipe's worst angle, plus the
+// size tolerance, and the area of its box at the nominal size.
+struct PartFootprint {
+  double width_px = 0.0;   // along the belt (image x)
+  double height_px = 0.0;  // across it (image y)
+  double area_px = 0.0;
+};
+
+// The largest of along*|cos a| + across*|sin a| for a in [lo, hi] degrees: the extent along x of
+// an along-by-across box turned by a. Within each quadrant it is a shifted cosine, so its maximum
+// is at an end of the range or where tan a = across / along.
+double widest_extent(double along, double across, double lo, double hi) {
+  auto extent = [&](double a_deg) {
+    const double a = a_deg * CV_PI / 180.0;
+    return along * std::abs(std::cos(a)) + across * std::abs(std::sin(a));
+  };
+  const double peak = std::atan2(across, along) * 180.0 / CV_PI;
+  double best = std::max(extent(lo), extent(hi));
+  for (const double a : {peak, -peak, 180.0 - peak, peak - 180.0}) {
+    if (a > lo && a < hi) best = std::max(best, extent(a));
+  }
+  return best;
+}
+
+PartFootprint footprint_of(const recipes::Recipe& r, double px_per_mm) {
+  PartFootprint f;
+  if (r.size_x_mm <= 0 || r.size_y_mm <= 0) return f;  // no size: nothing is joined
+  const double lo = std::max(r.angle_min_deg, -180.0), hi = std::min(r.angle_max_deg, 180.0);
+  f.width_px = (widest_extent(r.size_x_mm, r.size_y_mm, lo, hi) + r.size_tolerance_mm) * px_per_mm;
+  f.height_px = (widest_extent(r.size_y_mm, r.size_x_mm, lo, hi) + r.size_tolerance_mm) * px_per_mm;
+  f.area_px = r.size_x_mm * r.size_y_mm * px_per_mm * px_per_mm;
+  return f;
+}
+
+// The detector knows nothing of parts: a part whose print matches the belt in a band across it (a
+// wrong label) can come out as two boxes. A piece big enough to pass for a part starts a track of
+// its own that is never inspectable and leaves as a phantom not_inspected part; a smaller piece is
+// dropped, and what is left of the part is a fragment that is never inspectable either. Pieces
+// that together are no more than one part are one part: their joint box fits the footprint, and
+// their pixels add up to no more than the part's box holds. Two whole parts, each filling well
+// over half its box, fail the second test.
+void join_fragments(std::vector<vision::Blob>& pieces, const PartFootprint& f) {
+  if (f.area_px <= 0) return;
+  for (bool again = true; again;) {
+    again = false;
+    for (std::size_t i = 0; i < pieces.size() && !again; ++i) {
+      for (std::size_t j = i + 1; j < pieces.size() && !again; ++j) {
+        const cv::Rect box = pieces[i].box_px | pieces[j].box_px;
+        if (box.width > f.width_px || box.height > f.height_px || pieces[i].area_px + pieces[j].area_px > f.area_px)
+          continue;
+        pieces[i].box_px = box;
+        pieces[i].area_px += pieces[j].area_px;
+        pieces[i].touches_edge = pieces[i].touches_edge || pieces[j].touches_edge;
+        pieces.erase(pieces.begin() + static_cast<std::ptrdiff_t>(j));
+        again = true;
+      }
+    }
+  }
+}
+
+// Where the caliper may look for the end of the part in `pieces[i]`. A blob shorter than the
+// recipe's shortest part is not the whole part (its bare end fades into the belt, or the image cuts
+// it): the part may end as far as the longest part reaches from the blob's upstream end, since the
+// blob lies within the part. The next blob downstream, beside it on the belt, bounds the search.
+EdgeReach reach_of(const std::vector<vision::Blob>& pieces, std::size_t i, const PartFootprint& f,
+                   double shortest_px) {
+  EdgeReach reach;
+  const cv::Rect& box = pieces[i].box_px;
+  if (f.width_px > 0 && box.width < shortest_px)
+    reach.part_may_end_x_px = box.x + static_cast<int>(std::ceil(f.width_px)) - 1;
+  for (std::size_t j = 0; j < pieces.size(); ++j) {
+    const cv::Rect& other = pieces[j].box_px;
+    const bool beside = other.y < box.y + box.height && box.y < other.y + other.height;
+    if (j == i || !beside || other.x < box.x + box.width) continue;
+    reach.next_part_x_px = std::min(reach.next_part_x_px.value_or(other.x), other.x);
+  }
+  return reach;
+}
+
+calibration::Calibration as_calibration(const calibration::BeltFrame& frame, const calibration::Intrinsics& lens) {
+  calibration::Calibration c;
+  c.belt_frame.present = true;
+  c.belt_frame.frame = frame;
+  c.intrinsics = lens;
+  return c;
+}
+
+plc_io::ActuatorConfig actuator_config(const LoopConfig& c) {
+  plc_io::ActuatorConfig a;
+  a.pulse_ns = plc_io::ns_from_ms(c.reject.pulse_ms);
+  a.try_realtime_priority = c.actuation_realtime_priority;
+  return a;
+}
+
+std::optional<plc_io::RejectConfirmWatcher> confirm_watcher(const Devices& d, const LoopConfig& c) {
+  if (d.confirm == nullptr) return std::nullopt;
+  return plc_io::RejectConfirmWatcher(plc_io::ConfirmConfig{c.confirm_window_ns});
+}
+
+}  // namespace
+
+double Distribution::percentile(double p) const {
+  if (samples_ms.empty()) return 0.0;
+  std::vector<float> v = samples_ms;
+  const auto k = static_cast<std::size_t>(std::llround(std::clamp(p, 0.0, 100.0) / 100.0 * static_cast<double>(v.size() - 1)));
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
+  return v[k];
+}
+
+CellLoop::CellLoop(Devices devices, Inspector inspector, LoopConfig config, EventSink sink)
+    : dev_(devices),
+      inspector_(std::move(inspector)),
+      config_(config),
+      sink_(std::move(sink)),
+      mapper_(as_calibration(config.frame, config.lens)),
+      detector_(config.detector),
+      tracker_(config.tracker),
+      scheduler_(config.reject),
+      actuator_(dev_.reject, dev_.clock, actuator_config(config), &dev_.belt),
+      confirm_(confirm_watcher(dev_, config)) {
+  active_recipe_number_ = inspector_.recipe().number;
+  const double fps = dev_.camera.info().frame_rate_hz;
+  frame_period_ = fps > 0 ? plc_io::ns_from_s(1.0 / fps) : plc_io::ns_from_ms(10);
+}
+
+CellLoop::~CellLoop() { stop_threads(); }
+
+Counters CellLoop::counters() const {
+  std::lock_guard lock(mutex_);
+  return counters_;
+}
+
+bool CellLoop::inspectable(const cv::Rect& blob, cv::Size image) const {
+  // The whole template, with its ring of belt, must lie inside the frame: a part at the very edge
+  // of the view is judged a frame later rather than on a clipped picture.
+  const cv::Size t = inspector_.recipe().template_image.size();
+  const int margin_x = std::max(4, (t.width - blob.width) / 2 + 4);
+  const int margin_y = std::max(4, (t.height - blob.height) / 2 + 4);
+  return blob.x >= margin_x && blob.y >= margin_y && blob.x + blob.width <= image.width - margin_x &&
+         blob.y + blob.height <= image.height - margin_y;
+}
+
+void CellLoop::reset_counters() {
+  std::lock_guard lock(mutex_);
+  counters_ = Counters{};
+}
+
+void CellLoop::switch_recipe(Inspector next) {
+  inspector_ = std::move(next);
+  std::lock_guard lock(mutex_);
+  active_recipe_number_ = inspector_.recipe().number;
+  ++counters_.recipe_switches;
+}
+
+int CellLoop::active_recipe_number() const {
+  std::lock_guard lock(mutex_);
+  return active_recipe_number_;
+}
+
+void CellLoop::set_safe_state(bool safe) {
+  std::lock_guard lock(mutex_);
+  safe_state_ = safe;
+}
+
+bool CellLoop::safe_now() const { return safe_state_ || faults_.timing(); }
+
+bool CellLoop::in_safe_state() const {
+  std::lock_guard lock(mutex_);
+  return safe_now();
+}
+
+LoopTiming CellLoop::timing() const {
+  std::lock_guard lock(mutex_);
+  return timing_;
+}
+
+void CellLoop::note_frames_dropped(std::uint64_t count) {
+  std::lock_guard lock(mutex_);
+  counters_.frames_dropped += count;
+}
+
+// A timing fault: the safe state from now until the belt has moved the hold further, whatever
+// else happens meanwhile. Logged when it starts, not at every frame that prolongs it.
+void CellLoop::enter_timing_fault(bool LoopFaults::*which, double travel_mm, const std::string& why) {
+  const double hold = config_.safe_hold_mm > 0 ? config_.safe_hold_mm : 2.0 * config_.tracker.view_exit_x_mm;
+  bool started = false;
+  {
+    std::lock_guard lock(mutex_);
+    if (!faults_.timing()) ++counters_.timing_faults;
+    started = !(faults_.*which);
+    faults_.*which = true;
+    timing_safe_until_mm_ = std::max(timing_safe_until_mm_, travel_mm + hold);
+  }
+  if (started) plc_io::logger("line")->warn("{}: safe state (every part rejected) for the next {:.0f} mm of belt", why, hold);
+}
+
+void CellLoop::update_timing_faults(double travel_mm) {
+  {
+    std::lock_guard lock(mutex_);
+    if (!faults_.timing() || travel_mm < timing_safe_until_mm_) return;
+    faults_.loop_behind = faults_.frames_lost = faults_.reject_late = false;
+  }
+  plc_io::logger("line")->info("timing faults cleared: the loop kept up for the hold (worst frame lag meanwhile {:.1f} ms)",
+                               worst_lag_ms_);
+  worst_lag_ms_ = 0.0;
+}
+
+// Is the loop keeping up with the belt? Called for every frame before it is processed.
+void CellLoop::check_timing(const camera::Frame& frame, const plc_io::BeltSample& belt) {
+  const plc_io::TimeNs lag = dev_.clock.now() - frame.exposure;
+  std::uint64_t gap = 0;
+  if (last_frame_sequence_ && frame.sequence > *last_frame_sequence_ + 1) gap = frame.sequence - *last_frame_sequence_ - 1;
+  const double moved_mm = last_frame_travel_mm_ ? belt.travel_mm - *last_frame_travel_mm_ : 0.0;
+  last_frame_sequence_ = frame.sequence;
+  last_frame_travel_mm_ = belt.travel_mm;
+  {
+    std::lock_guard lock(mutex_);
+    timing_.frame_lag.add(plc_io::ms_from_ns(lag));
+    counters_.frames_dropped += gap;
+    last_travel_mm_ = belt.travel_mm;
+  }
+  const plc_io::TimeNs bound = config_.max_frame_lag_ns > 0 ? config_.max_frame_lag_ns : 3 * frame_period_;
+  if (lag > bound) {
+    {
+      std::lock_guard lock(mutex_);
+      ++counters_.frames_late;
+    }
+    worst_lag_ms_ = std::max(worst_lag_ms_, plc_io::ms_from_ns(lag));
+    enter_timing_fault(&LoopFaults::loop_behind, belt.travel_mm,
+                       fmt::format("loop behind: frame {} processed {:.1f} ms after its exposure (bound {:.1f} ms)",
+                                   frame.sequence, plc_io::ms_from_ns(lag), plc_io::ms_from_ns(bound)));
+  }
+  // (A hundredth of a mm over: frames exactly one window apart, the lowest rate accepted, are not a fault.)
+  if (config_.whole_view_window_mm > 0 && moved_mm > config_.whole_view_window_mm + 0.01)
+    enter_timing_fault(&LoopFaults::frames_lost, belt.travel_mm,
+                       fmt::format("frames lost: {} missing before frame {}, the belt moved {:.1f} mm between two frames "
+                                   "processed and a part may have crossed the zone unseen (at most {:.1f} mm)",
+                                   gap, frame.sequence, moved_mm, config_.whole_view_window_mm));
+  update_timing_faults(belt.travel_mm);
+}
+
+void CellLoop::set_reject_inhibit(bool inhibit) { actuator_.set_inhibit(inhibit); }
+
+LoopFaults CellLoop::faults() const {
+  std::lock_guard lock(mutex_);
+  return faults_;
+}
+
+void CellLoop::clear_faults() {
+  std::lock_guard lock(mutex_);
+  faults_ = LoopFaults{};
+  if (confirm_) confirm_->clear_fault();
+}
+
+double CellLoop::expected_part_area_px() const {
+  const auto& r = inspector_.recipe();
+  const double ppm = config_.frame.px_per_mm;
+  if (r.size_x_mm > 0 && r.size_y_mm > 0) return r.size_x_mm * r.size_y_mm * ppm * ppm;
+  return static_cast<double>(r.template_image.total());
+}
+
+bool CellLoop::cycle() {
+  camera::Frame frame;
+  const plc_io::IoStatus st = acquire(frame);
+  if (st.code == plc_io::IoCode::end_of_stream) return false;
+  handle(st, frame);
+  if (st.ok()) service_actuation(frame.exposure + frame_period_);
+  return true;
+}
+
+plc_io::IoStatus CellLoop::acquire(camera::Frame& frame) {
+  return dev_.camera.grab(frame, config_.frame_timeout);
+}
+
+void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& frame) {
+  plc_io::BeltSample belt;
+  if (!grabbed.ok()) {
+    // Safe state while the camera is silent: nothing new is judged, and every part that leaves
+    // the view unjudged is rejected as not_inspected.
+    {
+      std::lock_guard lock(mutex_);
+      ++counters_.camera_faults;
+    }
+    dev_.belt.read(dev_.clock.now(), belt);
+    judge_departed(belt.travel_mm);
+    return;
+  }
+  const double started = wall_ms();
+  dev_.belt.read(frame.exposure, belt);
+  {
+    std::lock_guard lock(mutex_);
+    belt_speed_mm_s_ = belt.speed_mm_s;
+  }
+  check_timing(frame, belt);
+  process(frame, belt, started);
+}
+
+double CellLoop::belt_speed_mm_s() const {
+  std::lock_guard lock(mutex_);
+  return belt_speed_mm_s_;
+}
+
+void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms) {
+  {
+    std::lock_guard lock(mutex_);
+    ++counters_.frames;
+  }
+  const auto blobs = detector_.detect(frame.image);
+  const double min_area = config_.min_part_area_fraction * expected_part_area_px();
+  const double min_fragment_area = config_.min_fragment_area_fraction * expected_part_area_px();
+  std::vector<vision::Blob> kept;
+  for (const auto& b : blobs) {
+    if (b.area_px >= min_fragment_area) kept.push_back(b);
+  }
+  join_fragments(kept, footprint_of(inspector_.recipe(), config_.frame.px_per_mm));
+  std::erase_if(kept, [&](const vision::Blob& b) { return b.area_px < min_area; });
+  std::vector<tracking::Observation> obs;
+  for (const vision::Blob& b : kept) {
+    const auto& r = inspector_.recipe();
+    obs.push_back(observe(b, mapper_, frame.image.size(), r.size_x_mm * config_.frame.px_per_mm,
+                          r.size_y_mm * config_.frame.px_per_mm));
+  }
+  const auto ids = tracker_.update(obs, belt.travel_mm);
+  const auto& recipe = inspector_.recipe();
+  const PartFootprint footprint = footprint_of(recipe, config_.frame.px_per_mm);
+  const double shortest_px = (recipe.size_x_mm - recipe.size_tolerance_mm) * config_.frame.px_per_mm;
+  for (std::size_t i = 0; i < ids.size(); ++i) {
+    Pending& p = parts_[ids[i]];
+    p.last_seen = frame.exposure;
+    p.last_seen_travel_mm = belt.travel_mm;
+    if (p.judged) continue;
+    const EdgeReach reach = reach_of(kept, i, footprint, shortest_px);
+    if (obs[i].x_mm < config_.inspect_from_x_mm || !inspectable(kept[i].box_px, frame.image.size())) {
+      note_leading_edge(p, frame.image, kept[i].box_px, reach, belt.travel_mm);
+      continue;
+    }
+    const Inspection in = inspector_.inspect(frame.image, kept[i].box_px, reach);
+    if (!inspector_.wholly_in_view(in, frame.image.size())) {
+      note_leading_edge(p, frame.image, kept[i].box_px, reach, belt.travel_mm);
+      continue;
+    }
+    PartEvent e;
+    e.part_id = ids[i];
+    e.capture_time = frame.exposure;
+    e.travel_at_capture_mm = belt.travel_mm;
+    const auto centre = in.located
+                            ? mapper_.to_belt_mm(in.center_px)
+                            : calibration::BeltPointMm{obs[i].x_mm, obs[i].y_mm};
+    e.x_mm = centre.x_mm;
+    e.y_mm = centre.y_mm;
+    e.belt_u_mm = centre.x_mm - belt.travel_mm;
+    // The leading edge: the inspection's aim (the centre of the part's last pixel downstream), or,
+    // when it has none, the end of the part's silhouette box.
+    const cv::Rect& box = kept[i].box_px;
+    const double lead_px = in.lead_x_px.value_or(box.x + box.width - 1.0);
+    const double centre_y_px = in.located ? in.center_px.y : box.y + (box.height - 1) / 2.0;
+    e.lead_u_mm = mapper_.to_belt_mm({lead_px, centre_y_px}).x_mm - belt.travel_mm;
+    e.verdict = in.verdict;
+    e.score = in.score;
+    e.angle_deg = in.angle_deg;
+    e.size_along_mm = in.size_along_mm;
+    e.size_across_mm = in.size_across_mm;
+    e.defect_count = static_cast<int>(in.defects.size());
+    for (const auto& d : in.defects) e.defect_area_mm2 += d.area_mm2;
+    e.processing_ms = wall_ms() - started_ms;
+    p.judged = true;
+    give_verdict(e);
+  }
+  // A part that will have left the view by the next frame is seen no more: it is judged now, not a
+  // frame later, when frames far apart for the belt's speed may have carried it past the arm.
+  judge_departed(belt.travel_mm + std::max(0.0, belt.speed_mm_s) * plc_io::s_from_ns(frame_period_));
+}
+
+// A part not judged yet may leave unjudged: where it ends is measured on every view until it is
+// judged, so its reject is aimed at its edge rather than at its centre plus half the recipe's
+// length (a turned or oversized part is longer than that; a centre from cut-short views is coarse).
+void CellLoop::note_leading_edge(Pending& p, const cv::Mat& image, const cv::Rect& box, const EdgeReach& reach,
+                                 double travel_mm) const {
+  const auto lead_px = inspector_.leading_edge_px(image, box, reach);
+  if (!lead_px) return;
+  const double lead_u = mapper_.to_belt_mm({*lead_px, box.y + (box.height - 1) / 2.0}).x_mm - travel_mm;
+  // The mean of every view: like the track's centre, each view refines where the edge sits on the belt.
+  const double n = static_cast<double>(p.lead_views++);
+  p.lead_u_mm = (p.lead_u_mm.value_or(0.0) * n + lead_u) / (n + 1.0);
+}
+
+void CellLoop::judge_departed(double travel_mm) {
+  for (const tracking::Track& t : tracker_.take_departed(travel_mm)) {
+    auto it = parts_.find(t.id);
+    const bool judged = it != parts_.end() && it->second.judged;
+    const Pending seen = it != parts_.end() ? it->second : Pending{};
+    if (it != parts_.end()) parts_.erase(it);
+    if (judged) continue;
+    if (t.views < config_.min_views) {
+      std::lock_guard lock(mutex_);
+      ++counters_.spurious_tracks;
+      continue;
+    }
+    // Nothing leaves the cell unjudged.
+    PartEvent e;
+    e.part_id = t.id;
+    // Where and when it was last seen: the verdict's "capture".
+    e.capture_time = seen.last_seen;
+    e.travel_at_capture_mm = seen.last_seen_travel_mm;
+    e.belt_u_mm = t.u_mm;
+    e.x_mm = t.x_at(seen.last_seen_travel_mm);
+    e.y_mm = t.y_mm;
+    e.lead_u_mm = seen.lead_u_mm.value_or(t.u_mm + inspector_.recipe().size_x_mm / 2.0);
+    e.verdict = {false, Reason::not_inspected};
+    give_verdict(e);
+  }
+}
+
+// Where the belt is now, and the earliest travel a pulse sent now can strike at (the arm's latency
+// at the belt's speed later): a reject whose strike point is short of it is too late. Without a
+// reading, the frame's own travel stands in.
+double CellLoop::earliest_strike_travel_mm(double fallback_travel_mm) const {
+  plc_io::BeltSample now{};
+  if (!dev_.belt.read(dev_.clock.now(), now).ok()) return fallback_travel_mm;
+  return now.travel_mm + std::max(0.0, now.speed_mm_s) * config_.reject.latency_ms * 1e-3;
+}
+
+void CellLoop::give_verdict(PartEvent e) {
+  {
+    std::lock_guard lock(mutex_);
+    if (safe_now() && e.verdict.accept) {
+      e.verdict = {false, Reason::not_inspected};
+      ++counters_.safe_state_rejects;
+    }
+  }
+  const std::optional<double> strike_travel =
+      e.verdict.accept ? std::nullopt
+                       : scheduler_.strike_travel_mm(e.lead_u_mm, earliest_strike_travel_mm(e.travel_at_capture_mm));
+  e.reject_scheduled = strike_travel.has_value();
+  {
+    std::lock_guard lock(mutex_);
+    e.sequence = next_sequence_++;
+    timing_.verdict_lag.add(plc_io::ms_from_ns(dev_.clock.now() - e.capture_time));
+    ++counters_.parts;
+    if (e.verdict.accept) {
+      ++counters_.accepted;
+    } else {
+      ++counters_.rejected;
+      ++counters_.rejected_by_reason[static_cast<std::size_t>(e.verdict.reason)];
+      if (!e.reject_scheduled) ++counters_.rejects_too_late;
+    }
+  }
+  if (!e.verdict.accept && !e.reject_scheduled)
+    enter_timing_fault(&LoopFaults::reject_late, e.travel_at_capture_mm,
+                       fmt::format("reject too late: part {} judged after its strike point had passed the arm", e.part_id));
+  // Held in belt travel, fired early by the arm's latency at the belt's speed when it gets there.
+  if (strike_travel)
+    actuator_.schedule_at_travel(*strike_travel, static_cast<std::uint32_t>(e.part_id),
+                                 plc_io::ns_from_ms(config_.reject.latency_ms));
+  if (sink_) sink_(e);
+}
+
+// What the actuation fired since the last call: counted, and each expects its confirmation.
+void CellLoop::collect_fired() {
+  const auto fired = actuator_.take_fired();
+  const std::uint64_t inhibited = actuator_.inhibited();
+  std::optional<std::string> late;
+  double travel_mm = 0.0;
+  {
+    std::lock_guard lock(mutex_);
+    counters_.rejects_inhibited += inhibited - inhibited_seen_;
+    inhibited_seen_ = inhibited;
+    travel_mm = last_travel_mm_;
+    for (const plc_io::FiredPulse& f : fired) {
+      if (!f.status.ok()) {
+        ++counters_.reject_output_faults;
+        faults_.reject_output = true;
+        continue;
+      }
+      ++counters_.rejects_fired;
+      const double lateness_ms = plc_io::ms_from_ns(f.lateness());
+      counters_.max_fire_lateness_ms = std::max(counters_.max_fire_lateness_ms, lateness_ms);
+      timing_.fire_lateness.add(lateness_ms);
+      // The belt moved on while the pulse was late: past the tolerance, it struck off its point.
+      const double off_mm = std::max(0.0, belt_speed_mm_s_) * lateness_ms * 1e-3;
+      if (off_mm > config_.strike_tolerance_mm) {
+        ++counters_.pulses_late;
+        late = fmt::format("reject late: the pulse for part {} went out {:.2f} ms after its instant, {:.2f} mm of belt "
+                           "(tolerance {:.2f} mm)", f.part_id, lateness_ms, off_mm, config_.strike_tolerance_mm);
+      }
+      if (confirm_) confirm_->expect(f.part_id, f.fired);
+    }
+  }
+  if (late) enter_timing_fault(&LoopFaults::reject_late, travel_mm, *late);
+}
+
+// Matches the sensor's edges up to `now` to the pulses fired, and decides the windows that have
+// closed: a missing confirmation latches the confirm fault.
+void CellLoop::poll_confirmation(plc_io::TimeNs now) {
+  if (dev_.confirm == nullptr) return;
+  edges_.clear();
+  const plc_io::IoStatus st = dev_.confirm->poll(now, edges_);  // may be I/O: not under the lock
+  std::lock_guard lock(mutex_);
+  if (!st.ok()) ++counters_.confirm_input_faults;
+  for (const plc_io::TimeNs edge : edges_) confirm_->on_confirm(edge);
+  for (const plc_io::ConfirmOutcome& o : confirm_->poll(now)) {
+    if (o.confirmed) {
+      ++counters_.rejects_confirmed;
+    } else {
+      ++counters_.rejects_unconfirmed;
+      faults_.reject_confirm = true;
+    }
+  }
+}
+
+void CellLoop::service_actuation(plc_io::TimeNs until) {
+  actuator_.fire_due(until);
+  collect_fired();
+  poll_confirmation(until);
+}
+
+void CellLoop::start_actuation() {
+  if (field_running_) return;
+  actuator_.start();
+  field_running_ = true;
+  field_thread_ = std::thread([this] { run_field_io(); });
+}
+
+void CellLoop::run_field_io() {
+  for (plc_io::TimeNs next = dev_.clock.now(); field_running_; next += config_.field_poll_ns) {
+    dev_.clock.sleep_until(next);
+    collect_fired();
+    poll_confirmation(dev_.clock.now());
+  }
+}
+
+void CellLoop::stop_threads() {
+  actuator_.stop();
+  field_running_ = false;
+  if (field_thread_.joinable()) field_thread_.join();
+}
+
+void CellLoop::finish() {
+  judge_departed(std::numeric_limits<double>::infinity());
+  // What is still scheduled fires when the belt gets there; a belt that never does (stopped for
+  // good) leaves it pending after this bound, and it is not counted as fired.
+  constexpr plc_io::TimeNs kDrainBound = plc_io::ns_from_s(60);
+  const plc_io::TimeNs started = dev_.clock.now();
+  const bool threaded = field_running_;
+  for (plc_io::TimeNs t = started; actuator_.pending() > 0 && t - started < kDrainBound;) {
+    t += threaded ? config_.field_poll_ns : std::max<plc_io::TimeNs>(frame_period_, 1);
+    if (threaded) dev_.clock.sleep_until(t);
+    else service_actuation(t);
+  }
+  // The last pulse's confirmation window closes before the run's counters are final.
+  const plc_io::TimeNs settle = std::max(started, dev_.clock.now()) + config_.confirm_window_ns + plc_io::ns_from_ms(1);
+  if (threaded) {
+    dev_.clock.sleep_until(settle);
+    stop_threads();
+    collect_fired();
+    poll_confirmation(dev_.clock.now());
+  } else {
+    service_actuation(settle);
+  }
+}
+
+}  // namespace cell::line

@@ -1,0 +1,65 @@
+#pragma once
+// The cell's side of the PLC link: publishes the cell's state and results to the Modbus TCP
+// server (one consistent snapshot per cycle, never blocking on a client) and acts on the PLC's
+// commands (online, reset counters, reject inhibit, recipe change).
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cell/line/cell_loop.hpp"
+#include "plc_io/modbus_server.hpp"
+
+namespace cell::services {
+
+// The line's own types, as the services speak of them.
+using line::CellLoop;
+using line::Counters;
+using line::PartEvent;
+
+// Fault codes the cell publishes (input register 8): plc_io::FaultCode is their one list.
+constexpr auto kFaultPlcWatchdog = static_cast<std::uint16_t>(plc_io::FaultCode::plc_watchdog);
+constexpr auto kFaultRejectConfirm = static_cast<std::uint16_t>(plc_io::FaultCode::reject_confirm);
+constexpr auto kFaultRejectOutput = static_cast<std::uint16_t>(plc_io::FaultCode::reject_output);
+
+class PlcLink {
+ public:
+  // Loads recipe `number` and hands it to the loop; returns why not when it cannot. It logs the
+  // outcome itself (the PLC link does not log it again).
+  using RecipeSwitch = std::function<std::optional<std::string>(CellLoop& loop, int number)>;
+
+  PlcLink(plc_io::ModbusServerConfig config, const plc_io::Clock& clock);
+  void on_recipe_change(RecipeSwitch f) { switch_recipe_ = std::move(f); }
+  // The PLC's belt speed (holding 3-4), for a cell without an encoder: called when it changes.
+  using BeltSpeedSink = std::function<void(double speed_mm_s)>;
+  void on_belt_speed(BeltSpeedSink f) {
+    belt_speed_sink_ = std::move(f);
+    plc_belt_speed_.reset();  // a new belt source hears the PLC's speed afresh
+  }
+  ~PlcLink();
+
+  plc_io::IoStatus start();
+  void stop();
+  std::uint16_t port() const;
+
+  // Queues a verdict for the PLC's result FIFO (called from the loop's event sink).
+  void add_result(const PartEvent& e);
+  // Acts on what the PLC asked since the last cycle, then publishes the state. Called once per
+  // cycle by the processing thread.
+  void cycle(CellLoop& loop, double belt_speed_mm_s, bool running);
+  // A run of several products is one cell to the PLC: a finished loop's counters carry over.
+  void carry_over(const CellLoop& loop);
+
+ private:
+  std::unique_ptr<plc_io::ModbusServer> server_;
+  std::vector<plc_io::InspectionResult> pending_;
+  bool online_ = false;
+  std::uint32_t last_sequence_ = 0;
+  Counters carried_;
+  RecipeSwitch switch_recipe_;
+  BeltSpeedSink belt_speed_sink_;
+  std::optional<float> plc_belt_speed_;  // the last value handed to the sink
+};
+
+}  // namespace cell::services
