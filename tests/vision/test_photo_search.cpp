@@ -33,7 +33,7 @@ cv::Mat photo(const std::string& name) {
 
 TEST_CASE("templates 48..160 px cut from photographs are found blind in the turned, shifted photograph") {
   std::mt19937 rng(7);
-  int trials = 0, misses = 0;
+  int trials = 0, misses = 0, look_alikes = 0;
   double worst_px = 0, worst_deg = 0;
   for (const char* name : {"fruits.jpg", "baboon.jpg", "building.jpg", "lena.jpg", "home.jpg", "pic3.png"}) {
     if (!std::filesystem::exists(std::string(kDataDir) + name)) continue;
@@ -66,22 +66,40 @@ TEST_CASE("templates 48..160 px cut from photographs are found blind in the turn
       Searcher searcher;
       SearchParams sp;
       sp.min_score = 0.7;
+      sp.max_matches = 4;
       const auto found = searcher.find(model, scene, sp);
-      CAPTURE(name); CAPTURE(size); CAPTURE(truth); CAPTURE(angle); CAPTURE(model.description());
+      const std::string photo_name = name; CAPTURE(photo_name); CAPTURE(size); CAPTURE(truth); CAPTURE(angle); CAPTURE(model.description());
       ++trials;
       CAPTURE(ref_score);
       if (ref_score < sp.min_score) continue;  // not a match the reference finds either
-      const bool hit = !found.empty() && std::hypot(found[0].center_px.x - ref.x, found[0].center_px.y - ref.y) < 0.1 &&
-                       reference::angle_diff(found[0].angle_deg, ref.angle_deg) < 0.1;
-      if (!found.empty()) { CAPTURE(found[0].center_px); CAPTURE(found[0].angle_deg); CAPTURE(found[0].score); }
+      int at = -1;
+      for (std::size_t i = 0; i < found.size() && at < 0; ++i)
+        if (std::hypot(found[i].center_px.x - ref.x, found[i].center_px.y - ref.y) < 0.1 &&
+            reference::angle_diff(found[i].angle_deg, ref.angle_deg) < 0.1)
+          at = static_cast<int>(i);
+      const bool hit = at >= 0;
+      const Match best = found.empty() ? Match{} : found[0];
+      CAPTURE(at); CAPTURE(found.size());
+      CAPTURE(best.center_px); CAPTURE(best.angle_deg); CAPTURE(best.score); CAPTURE(ref.x); CAPTURE(ref.y); CAPTURE(ref.angle_deg);
       CHECK(hit);
       misses += !hit;
       if (hit) {
-        worst_px = std::max(worst_px, std::hypot(found[0].center_px.x - ref.x, found[0].center_px.y - ref.y));
-        worst_deg = std::max(worst_deg, reference::angle_diff(found[0].angle_deg, ref.angle_deg));
+        const Match& m = found[static_cast<std::size_t>(at)];
+        worst_px = std::max(worst_px, std::hypot(m.center_px.x - ref.x, m.center_px.y - ref.y));
+        worst_deg = std::max(worst_deg, reference::angle_diff(m.angle_deg, ref.angle_deg));
+        // A match ranked above the cut one is a true look-alike (pic3.png repeats its shapes): the
+        // reference scores it, at the pose the search gives, about as well as the cut place.
+        for (int i = 0; i < at; ++i) {
+          const Match& o = found[static_cast<std::size_t>(i)];
+          const double other = reference::ncc(scene, pts, {o.center_px.x, o.center_px.y, o.angle_deg, 1});
+          CAPTURE(o.center_px); CAPTURE(o.angle_deg); CAPTURE(other);
+          CHECK(other > ref_score - 0.05);
+          look_alikes += 1;
+        }
       }
     }
   }
-  MESSAGE("photo templates: " << trials << " trials, " << misses << " misses, worst " << worst_px << " px, " << worst_deg << " deg");
+  MESSAGE("photo templates: " << trials << " trials, " << misses << " misses, " << look_alikes
+          << " true look-alikes ranked above the cut place, worst " << worst_px << " px, " << worst_deg << " deg");
   CHECK(trials >= 20);
 }
