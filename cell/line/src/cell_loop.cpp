@@ -344,6 +344,7 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     std::lock_guard lock(mutex_);
     ++counters_.frames;
   }
+  if (observer_) observer_->on_frame(frame);
   const auto blobs = detector_.detect(frame.image);
   const double min_area = config_.min_part_area_fraction * expected_part_area_px();
   const double min_fragment_area = config_.min_fragment_area_fraction * expected_part_area_px();
@@ -403,7 +404,7 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     for (const auto& d : in.defects) e.defect_area_mm2 += d.area_mm2;
     e.processing_ms = wall_ms() - started_ms;
     p.judged = true;
-    give_verdict(e);
+    give_verdict(e, &frame, &in);
   }
   // A part that will have left the view by the next frame is seen no more: it is judged now, not a
   // frame later, when frames far apart for the belt's speed may have carried it past the arm.
@@ -459,7 +460,7 @@ double CellLoop::earliest_strike_travel_mm(double fallback_travel_mm) const {
   return now.travel_mm + std::max(0.0, now.speed_mm_s) * config_.reject.latency_ms * 1e-3;
 }
 
-void CellLoop::give_verdict(PartEvent e) {
+void CellLoop::give_verdict(PartEvent e, const camera::Frame* frame, const Inspection* inspection) {
   {
     std::lock_guard lock(mutex_);
     if (safe_now() && e.verdict.accept) {
@@ -491,6 +492,7 @@ void CellLoop::give_verdict(PartEvent e) {
   if (strike_travel)
     actuator_.schedule_at_travel(*strike_travel, static_cast<std::uint32_t>(e.part_id),
                                  plc_io::ns_from_ms(config_.reject.latency_ms));
+  if (observer_) observer_->on_verdict(e, frame, inspection);
   if (sink_) sink_(e);
 }
 
@@ -526,6 +528,8 @@ void CellLoop::collect_fired() {
     }
   }
   if (late) enter_timing_fault(&LoopFaults::reject_late, travel_mm, *late);
+  if (observer_)
+    for (const plc_io::FiredPulse& f : fired) observer_->on_fired(f.part_id, f.fired, f.status.ok());
 }
 
 // Matches the sensor's edges up to `now` to the pulses fired, and decides the windows that have
@@ -534,17 +538,24 @@ void CellLoop::poll_confirmation(plc_io::TimeNs now) {
   if (dev_.confirm == nullptr) return;
   edges_.clear();
   const plc_io::IoStatus st = dev_.confirm->poll(now, edges_);  // may be I/O: not under the lock
-  std::lock_guard lock(mutex_);
-  if (!st.ok()) ++counters_.confirm_input_faults;
-  for (const plc_io::TimeNs edge : edges_) confirm_->on_confirm(edge);
-  for (const plc_io::ConfirmOutcome& o : confirm_->poll(now)) {
-    if (o.confirmed) {
-      ++counters_.rejects_confirmed;
-    } else {
-      ++counters_.rejects_unconfirmed;
-      faults_.reject_confirm = true;
+  std::vector<plc_io::ConfirmOutcome> decided;
+  {
+    std::lock_guard lock(mutex_);
+    if (!st.ok()) ++counters_.confirm_input_faults;
+    for (const plc_io::TimeNs edge : edges_) confirm_->on_confirm(edge);
+    decided = confirm_->poll(now);
+    for (const plc_io::ConfirmOutcome& o : decided) {
+      if (o.confirmed) {
+        ++counters_.rejects_confirmed;
+      } else {
+        ++counters_.rejects_unconfirmed;
+        faults_.reject_confirm = true;
+      }
     }
   }
+  if (observer_)
+    for (const plc_io::ConfirmOutcome& o : decided)
+      observer_->on_confirmation(o.part_id, o.confirmed, o.confirmed ? o.confirmed_at : o.fired);
 }
 
 void CellLoop::service_actuation(plc_io::TimeNs until) {

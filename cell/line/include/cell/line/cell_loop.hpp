@@ -190,12 +190,29 @@ struct LoopFaults {
   bool any() const { return reject_confirm || reject_output || timing(); }
 };
 
+// What the records need beside the verdict (the event sink has it): the frames, the inspection
+// of each part judged, and when each reject fired and whether it was confirmed. Called on the
+// thread that does it (the frame thread; fired and confirmed from the field-I/O thread in real
+// time), never under the loop's lock; it must hand over and return, never wait.
+class LoopObserver {
+ public:
+  virtual ~LoopObserver() = default;
+  virtual void on_frame(const camera::Frame& frame) = 0;  // every frame processed, before its parts
+  // Just before the sink hears of the same verdict, on the same thread. `frame` and `inspection`
+  // are null for a part judged without one (it left the view unjudged).
+  virtual void on_verdict(const PartEvent& e, const camera::Frame* frame, const Inspection* inspection) = 0;
+  virtual void on_fired(std::uint64_t part_id, plc_io::TimeNs fired, bool output_took_it) = 0;
+  virtual void on_confirmation(std::uint64_t part_id, bool confirmed, plc_io::TimeNs at) = 0;
+};
+
 class CellLoop {
  public:
   using EventSink = std::function<void(const PartEvent&)>;
 
   CellLoop(Devices devices, Inspector inspector, LoopConfig config, EventSink sink);
   ~CellLoop();
+  // Set before the loop runs; null: none. It must outlive the loop.
+  void set_observer(LoopObserver* observer) { observer_ = observer; }
 
   // One cycle on one thread: acquire, handle, then fire the rejects due before the next frame.
   // Returns false when the camera reports the end of its stream. (Virtual time.)
@@ -258,7 +275,7 @@ class CellLoop {
   void note_leading_edge(Pending& p, const cv::Mat& image, const cv::Rect& box, const EdgeReach& reach,
                          double travel_mm) const;
   void judge_departed(double travel_mm);
-  void give_verdict(PartEvent event);
+  void give_verdict(PartEvent event, const camera::Frame* frame = nullptr, const Inspection* inspection = nullptr);
   void check_timing(const camera::Frame& frame, const plc_io::BeltSample& belt);
   void enter_timing_fault(bool LoopFaults::*which, double travel_mm, const std::string& why);
   void update_timing_faults(double travel_mm);
@@ -271,6 +288,7 @@ class CellLoop {
   Inspector inspector_;
   LoopConfig config_;
   EventSink sink_;
+  LoopObserver* observer_ = nullptr;
   calibration::PixelMapper mapper_;  // image px -> belt mm (undistorted), from lens and frame
   vision::Detector detector_;
   tracking::Tracker tracker_;
