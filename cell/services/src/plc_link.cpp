@@ -62,8 +62,15 @@ void PlcLink::add_result(const PartEvent& e) {
   r.angle_deg = static_cast<float>(e.angle_deg);
   r.processing_time_us = static_cast<std::uint32_t>(e.processing_ms * 1000.0);
   r.belt_at_capture_mm = e.travel_at_capture_mm;
+  std::lock_guard lock(results_mutex_);
   pending_.push_back(r);
   last_sequence_ = r.sequence;
+}
+
+void PlcLink::set_record_fault(bool active, std::uint32_t occurrences) {
+  std::lock_guard lock(results_mutex_);
+  record_fault_ = active;
+  record_faults_ = occurrences;
 }
 
 void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
@@ -75,11 +82,16 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   loop.set_reject_inhibit(cmd.reject_inhibit);
   // Clear fault: the latched field-I/O faults (a jam that persists latches again at its next
   // missing confirmation).
-  if (cmd.clear_fault) loop.clear_faults();
-  // The counters are zeroed before the snapshot that acknowledges the reset is published.
+  if (cmd.clear_fault) {
+    loop.clear_faults();
+    if (clear_fault_) clear_fault_();
+  }
+  // The counters are zeroed before the snapshot that acknowledges the reset is published; the
+  // records' reset is queued in order with the verdicts around it.
   if (cmd.reset_counters) {
     loop.reset_counters();
     carried_ = Counters{};
+    if (reset_counters_) reset_counters_();
   }
   if (cmd.belt_speed_mm_s && cmd.belt_speed_mm_s != plc_belt_speed_ && belt_speed_sink_) {
     plc_belt_speed_ = cmd.belt_speed_mm_s;
@@ -106,7 +118,13 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   s.reject_armed = !cmd.reject_inhibit;
   s.safe_state = loop.in_safe_state();  // the PLC's watchdog (told above) or a timing fault
   s.active_recipe = static_cast<std::uint16_t>(active_recipe);
-  s.sequence = last_sequence_;
+  std::vector<plc_io::InspectionResult> results;
+  {
+    std::lock_guard lock(results_mutex_);
+    results.swap(pending_);
+    s.sequence = last_sequence_;
+    s.faults.set(plc_io::FaultCode::record, record_fault_, record_faults_);
+  }
   Counters total = carried_;
   total += loop.counters();
   s.counters = to_plc(total);
@@ -120,8 +138,7 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
                u32(total.frames_dropped + total.frames_late));
   s.faults.set(plc_io::FaultCode::reject_too_late, faults.reject_late, u32(total.rejects_too_late + total.pulses_late));
   s.belt_speed_mm_s = static_cast<float>(belt_speed_mm_s);
-  server_->publish(s, pending_);
-  pending_.clear();
+  server_->publish(s, results);
 }
 
 }  // namespace cell::services

@@ -4,6 +4,7 @@
 // commands (online, reset counters, reject inhibit, recipe change).
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -37,13 +38,20 @@ class PlcLink {
     belt_speed_sink_ = std::move(f);
     plc_belt_speed_.reset();  // a new belt source hears the PLC's speed afresh
   }
+  // The PLC's reset bit zeroes the loop's counters and then calls this (the records' counters);
+  // its clear-fault bit clears the loop's latched faults and then calls this.
+  void on_reset_counters(std::function<void()> f) { reset_counters_ = std::move(f); }
+  void on_clear_fault(std::function<void()> f) { clear_fault_ = std::move(f); }
+  // The record fault (fault code 8), as the records report it; published at the next cycle.
+  void set_record_fault(bool active, std::uint32_t occurrences);
   ~PlcLink();
 
   plc_io::IoStatus start();
   void stop();
   std::uint16_t port() const;
 
-  // Queues a verdict for the PLC's result FIFO (called from the loop's event sink).
+  // Queues a verdict for the PLC's result FIFO, published at the next cycle. From any thread (the
+  // records' writer, once the verdict is durable).
   void add_result(const PartEvent& e);
   // Acts on what the PLC asked since the last cycle, then publishes the state. Called once per
   // cycle by the processing thread.
@@ -53,12 +61,16 @@ class PlcLink {
 
  private:
   std::unique_ptr<plc_io::ModbusServer> server_;
-  std::vector<plc_io::InspectionResult> pending_;
+  std::mutex results_mutex_;
+  std::vector<plc_io::InspectionResult> pending_;  // guarded by results_mutex_
+  std::uint32_t last_sequence_ = 0;                // guarded by results_mutex_
+  bool record_fault_ = false;                      // guarded by results_mutex_
+  std::uint32_t record_faults_ = 0;                // guarded by results_mutex_
   bool online_ = false;
-  std::uint32_t last_sequence_ = 0;
   Counters carried_;
   RecipeSwitch switch_recipe_;
   BeltSpeedSink belt_speed_sink_;
+  std::function<void()> reset_counters_, clear_fault_;
   std::optional<float> plc_belt_speed_;  // the last value handed to the sink
 };
 
