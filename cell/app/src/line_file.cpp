@@ -188,7 +188,7 @@ const std::vector<Section>& sections() {
       {"encoder", {"sim", "quadrature", "modbus_counter", "configured_speed"}, "Belt travel."},
       {"plc", {}, "The PLC's Modbus TCP server (docs/modbus-register-map.md)."},
       {"control", {}, "The operator's control socket."},
-      {"records", {}, "The event store."},
+      {"records", {}, "The records: every verdict and the counters, durable before they are published; pictures and clips of rejects (docs/records.md)."},
       {"loop", {}, "The frame loop's timing."},
       {"sim", {}, "What the simulated line carries (camera kind sim)."},
   };
@@ -395,8 +395,33 @@ std::vector<Key> declare_keys() {
   // control, records
   k.push_back(path("control", "socket", all, "The operator's Unix control socket (`cell recipe switch --control`).",
                    [](auto& c) -> auto& { return c.control_socket; }, "none"));
-  k.push_back(path("records", "db", all, "The SQLite event store: every verdict, durable before it is published.",
-                   [](auto& c) -> auto& { return c.records_db; }, "none"));
+  const std::string rec = "records";
+  k.push_back(path(rec, "db", all, "The SQLite event store: every verdict, durable before it is published.",
+                   [](auto& c) -> auto& { return c.records.db; }, "none"));
+  k.push_back(list(rec, "shifts", all, "local times HH:MM, ascending",
+                   "When each shift starts (the counters are kept per shift); the last runs past midnight.",
+                   [](auto& c) -> auto& { return c.records.shifts; }));
+  k.push_back(boolean(rec, "pictures", all, "A JPEG of every reject (and sampled accepts) and clips around rejects and faults.",
+                      [](auto& c) -> auto& { return c.records.pictures; }));
+  k.push_back(path(rec, "pictures_folder", all, "Where the pictures and clips go.",
+                   [](auto& c) -> auto& { return c.records.pictures_folder; }, "the db's path without its extension, plus -pictures"));
+  k.push_back(integral(rec, "accepted_picture_every", all, "", 0, 1000000, "Every Nth accepted part gets a picture too; 0: none.",
+                       [](auto& c) -> auto& { return c.records.accepted_picture_every; }));
+  k.push_back(number(rec, "clip_before_s", all, "s", 0, 30, "A clip starts this long before a reject or fault (0 and clip_after_s 0: no clips).",
+                     [](auto& c) -> auto& { return c.records.clip_before_s; }));
+  k.push_back(number(rec, "clip_after_s", all, "s", 0, 30, "... and ends this long after the last event it covers.",
+                     [](auto& c) -> auto& { return c.records.clip_after_s; }));
+  k.push_back(number(rec, "clip_max_s", all, "s", 1, 600, "A clip that events keep extending is cut at this length.",
+                     [](auto& c) -> auto& { return c.records.clip_max_s; }));
+  k.push_back(number(rec, "picture_budget_mb", all, "MiB", 1, 1e7, "Pictures and clips together; past it the oldest are removed.",
+                     [](auto& c) -> auto& { return c.records.picture_budget_mb; }));
+  k.push_back(integral(rec, "keep_last_rejects", all, "", 0, 1000000, "The pictures and clips of this many latest rejects are never removed.",
+                       [](auto& c) -> auto& { return c.records.keep_last_rejects; }));
+  k.push_back(number(rec, "min_free_disk_mb", all, "MiB", 0, 1e7,
+                     "Below this free space pictures are dropped (counted), so the records keep room.",
+                     [](auto& c) -> auto& { return c.records.min_free_disk_mb; }));
+  k.push_back(integral(rec, "jpeg_quality", all, "", 10, 100, "JPEG quality of pictures and clip frames.",
+                       [](auto& c) -> auto& { return c.records.jpeg_quality; }));
   // loop
   k.push_back(choice("loop", "clock", all, {"auto", "virtual", "wall"},
                      "virtual: as fast as the CPU allows (sim, file); wall: real time; auto: wall for live cameras.",
@@ -632,6 +657,15 @@ std::optional<InputError> check_whole(const std::filesystem::path& file, const s
       return at_key(file, &doc, dotted, expected, "");
     }
   }
+  // The records' own check: "key: expected X, got Y".
+  if (const std::string why = services::validate(c.records); !why.empty()) {
+    const auto colon = why.find(':'), got_at = why.find(", got ");
+    const std::string key = "records." + why.substr(0, colon);
+    std::string expected = why.substr(colon + 2, got_at == std::string::npos ? std::string::npos : got_at - colon - 2);
+    if (expected.rfind("expected ", 0) == 0) expected = expected.substr(9);
+    const Entry* e = doc.find(key);
+    return InputError{file, key, e ? e->line : 0, expected, got_at == std::string::npos ? "" : why.substr(got_at + 6)};
+  }
   if (c.trigger_x_mm && c.exit_x_mm && *c.trigger_x_mm >= *c.exit_x_mm)
     return at_key(file, &doc, "zone.exit_x_mm", "a line downstream of zone.trigger_x_mm", num_text(*c.exit_x_mm));
   if (c.exit_x_mm && *c.exit_x_mm >= c.arm_x_mm)
@@ -649,7 +683,8 @@ void resolve_paths(const std::filesystem::path& file, const safe_input::Document
   fix("calibration.file", c.calibration_file);
   fix("recipes.library", c.recipe_library);
   fix("control.socket", c.control_socket);
-  fix("records.db", c.records_db);
+  fix("records.db", c.records.db);
+  fix("records.pictures_folder", c.records.pictures_folder);
   for (const auto& [key, value] : {std::pair{"camera.path", &c.camera_config.file.path},
                                    std::pair{"camera.sidecar", &c.camera_config.file.sidecar}}) {
     std::filesystem::path p = *value;

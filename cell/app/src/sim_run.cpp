@@ -24,7 +24,7 @@ LineConfig to_line_config(const SimRunOptions& o) {
   c.arm_latency_ms = o.arm_latency_ms;
   c.clock = o.real_time ? ClockKind::wall : ClockKind::virtual_time;
   c.cpu = o.frame_loop_cpu;
-  c.records_db = o.db_path;
+  c.records.db = o.db_path;
   c.plc = o.modbus_port >= 0;
   if (c.plc) c.plc_server.port = static_cast<std::uint16_t>(o.modbus_port);
   c.plc_server.bind_address = o.modbus_bind;

@@ -15,6 +15,7 @@
 #include "calibration/calibration.hpp"
 #include "cell/app/field_io.hpp"
 #include "cell/camera/make_camera.hpp"
+#include "cell/services/records_config.hpp"
 #include "plc_io/modbus_server.hpp"
 #include "safe_input/expected.hpp"
 #include "safe_input/input_error.hpp"
@@ -69,7 +70,7 @@ struct LineConfig {
   plc_io::ModbusServerConfig plc_server;  // bind address, port, unit, word order, watchdog, who may write
 
   std::filesystem::path control_socket;
-  std::filesystem::path records_db;
+  services::RecordsConfig records;  // the database, the shifts, the pictures and their budget
 
   ClockKind clock = ClockKind::automatic;
   int cpu = -1;
