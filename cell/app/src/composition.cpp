@@ -15,7 +15,7 @@
 #include "cell/app/field_io.hpp"
 #include "cell/line/bounded_queue.hpp"
 #include "cell/services/control_channel.hpp"
-#include "cell/services/event_store.hpp"
+#include "cell/services/line_records.hpp"
 #include "cell/services/plc_link.hpp"
 #include "cell/services/recipe_control.hpp"
 #include "cell/sim/scoring.hpp"
@@ -203,17 +203,45 @@ LoopConfig loop_config(const LineConfig& c, const calibration::BeltFrame& frame,
   return l;
 }
 
-// The services that outlive one batch: the records, the operator's channel, the PLC.
+// The services that outlive one batch: the records, the operator's channel, the PLC. The records
+// go first (declared last): their writer publishes to the PLC.
 struct Services {
-  std::unique_ptr<services::EventStore> store;
   std::unique_ptr<services::RecipeSwitcher> switcher;
   std::unique_ptr<services::ControlServer> control;
   std::unique_ptr<services::PlcLink> plc;
   plc_io::SteadyClock plc_clock;
+  std::unique_ptr<services::LineRecords> records;
 };
 
-void start_services(const LineConfig& c, const calibration::BeltFrame& frame, Services& s) {
-  if (!c.records_db.empty()) s.store = std::make_unique<services::EventStore>(c.records_db);
+// What a record says of the recipe that judged it.
+services::RecipeInfo recipe_info(const recipes::Recipe& r) {
+  return {r.name, r.number, services::recipe_version_of(r.folder), recipes::to_string(r.method)};
+}
+
+// A verdict is published once its record has committed (the records' writer calls this), or at
+// once when the cell keeps no records.
+void publish(Services& s, const RunHooks& hooks, const services::PartRecord& r) {
+  if (s.plc) s.plc->add_result(r.event);
+  if (hooks.on_published) hooks.on_published(r);
+}
+
+void start_records(const LineConfig& c, Services& s, const RunHooks& hooks) {
+  if (c.records.db.empty()) return;
+  const std::string what = c.simulated() ? fmt::format("the simulated line, seed {}", c.sim.seed)
+                                         : std::string("camera ") + camera::to_string(c.camera_config.kind);
+  s.records = std::make_unique<services::LineRecords>(
+      c.records, services::StartInfo{c.name, c.file, c.calibration_file, what},
+      [&s, &hooks](std::span<const services::PartRecord> parts) {
+        for (const services::PartRecord& r : parts) publish(s, hooks, r);
+      });
+  if (s.plc) {
+    services::Records& records = s.records->records();
+    s.plc->on_reset_counters([&records] { records.reset_counters("plc", "the PLC's reset bit (control bit 2)"); });
+    s.plc->on_clear_fault([&records] { records.clear_fault(); });
+  }
+}
+
+void start_services(const LineConfig& c, const calibration::BeltFrame& frame, Services& s, const RunHooks& hooks) {
   // One switching path for the PLC and the operator's control channel.
   s.switcher = std::make_unique<services::RecipeSwitcher>(c.recipe_library, frame);
   if (!c.control_socket.empty()) {
@@ -239,10 +267,12 @@ void start_services(const LineConfig& c, const calibration::BeltFrame& frame, Se
     // The port goes to stderr as before: the PLC tests read it from there when asked for any free one.
     std::fprintf(stderr, "modbus: serving on %s:%u\n", mc.bind_address.c_str(), static_cast<unsigned>(s.plc->port()));
   }
+  start_records(c, s, hooks);
 }
 
 // One loop's run: a product batch of the simulated line, or the whole run of any other camera.
 struct Batch {
+  std::uint32_t index = 0;
   std::string label;
   recipes::Recipe recipe;
   double along_mm = 0;                   // the part's length along the belt, for the zone
@@ -295,15 +325,22 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   const LoopConfig config = loop_config(c, frame, image, b.along_mm);
   std::vector<PartEvent> events;
   s.switcher->started(b.recipe);
-  // The verdict is on disk before anything else hears of it, under the recipe that judged it.
+  if (s.records) s.records->begin_batch(b.index, *clock, recipe_info(b.recipe));
+  // The verdict is handed to the records, under the recipe that judged it, and published once it
+  // is on disk; its reject is already scheduled. Without records it is published at once.
   auto sink = [&](const PartEvent& e) {
     s.switcher->note_verdict(e.sequence);
-    if (s.store) s.store->record(e, s.switcher->active_name());
-    if (s.plc) s.plc->add_result(e);
+    if (s.records) s.records->record(e);
+    else {
+      services::PartRecord unrecorded;
+      unrecorded.event = e;
+      publish(s, hooks, unrecorded);
+    }
     events.push_back(e);
   };
   CellLoop loop({*cam, field.belt(), field.reject(), *clock, field.confirm()}, line::Inspector(b.recipe, config.frame),
                 config, sink);
+  if (s.records) loop.set_observer(s.records.get());
   // Without an encoder the PLC may tell the cell the belt's speed; the cell publishes the speed it
   // works with either way.
   if (s.plc) {
@@ -313,9 +350,25 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
     }) : nullptr);
   }
   Progress progress(hooks.show_progress, b.label, b.sim_line ? c.sim.parts : 0);
+  // A recipe change is a cell event naming who asked.
+  auto switched_by = [&](const std::string& before, const char* who) {
+    if (!s.records || s.switcher->active_name() == before) return;
+    recipes::RecipeLibrary library(c.recipe_library);
+    auto r = library.load_by_name(s.switcher->active_name());
+    s.records->recipe_changed(r ? recipe_info(r.value()) : services::RecipeInfo{s.switcher->active_name(), loop.active_recipe_number(), "", ""}, who);
+  };
   auto each_cycle = [&] {
+    if (s.records) {
+      s.records->watch(loop);
+      const services::RecordsHealth h = s.records->records().health();
+      if (s.plc) s.plc->set_record_fault(h.fault, static_cast<std::uint32_t>(h.failed_batches));
+    }
+    std::string before = s.switcher->active_name();
     if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), true);
+    switched_by(before, "plc");
+    before = s.switcher->active_name();
     if (s.control) s.control->service(loop);
+    switched_by(before, "control channel");
     if (hooks.each_cycle) hooks.each_cycle(loop);
   };
   if (wall) {
@@ -332,6 +385,8 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
     }
   }
   loop.finish();
+  // Every verdict of the batch durable and queued for the PLC before its last snapshot.
+  if (s.records) s.records->end_batch();
   progress.done();
   const Counters at_end = loop.counters();  // the run's table, whatever the PLC does afterwards
   if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), false);
@@ -384,6 +439,7 @@ std::vector<Batch> batches_of(const LineConfig& c, const RunHooks& hooks) {
       b.along_mm = sim::nominal_size(product).along_mm;
       b.sim_line = std::make_unique<sim::Line>(sim_line_config(c, product, c.sim.seed + i, hooks));
       b.last = i + 1 == c.sim.products.size();
+      b.index = static_cast<std::uint32_t>(i);
       batches.push_back(std::move(b));
     }
     return batches;
@@ -449,7 +505,7 @@ RunResult run_line(const LineConfig& c, const RunHooks& hooks) {
   const auto started = std::chrono::steady_clock::now();
   std::vector<Batch> batches = batches_of(c, hooks);
   Services services;
-  start_services(c, belt_frame_of(c, cv::Size(c.width_px, c.height_px)), services);
+  start_services(c, belt_frame_of(c, cv::Size(c.width_px, c.height_px)), services, hooks);
   RunResult result;
   line::Truth written;
   for (Batch& b : batches) {
@@ -465,6 +521,7 @@ RunResult run_line(const LineConfig& c, const RunHooks& hooks) {
   }
   if (!hooks.write_truth.empty()) line::save_truth(written, hooks.write_truth);
   result.stopped = stop_asked(hooks);
+  if (services.records) services.records->records().stop(result.stopped ? "stopped by a signal" : "the run ended");
   result.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   return result;
 }

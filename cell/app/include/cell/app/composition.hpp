@@ -14,6 +14,7 @@
 #include "cell/line/cell_loop.hpp"
 #include "cell/line/report.hpp"
 #include "cell/line/truth.hpp"
+#include "cell/services/event_store.hpp"
 #include "cell/sim/line.hpp"
 #include "cell/sim/twins.hpp"
 
@@ -29,6 +30,9 @@ struct RunHooks {
   std::function<std::unique_ptr<camera::Camera>(std::unique_ptr<camera::Camera>, const sim::Line* line)> wrap_camera;
   std::optional<line::Truth> truth;             // challenge parts to score the run against (--truth)
   std::filesystem::path write_truth;            // sim: write the truth of what it drew (docs/truth.md)
+  // Each verdict as it is published (to the PLC map and here), after its record has committed
+  // (at once when there are no records: then `record.seq` is 0). On the records' writer thread.
+  std::function<void(const services::PartRecord& record)> on_published;
   bool show_progress = false;
   const std::atomic<bool>* stop = nullptr;      // set (SIGINT/SIGTERM): the run ends cleanly
 };
