@@ -34,7 +34,7 @@ struct Overrides {
       plc_watchdog_ms;
   std::optional<std::uint64_t> seed;
   bool motion_blur = false, real_time = false, json = false;
-  std::string events_path;
+  std::string events_path, event_stream_path;
 };
 
 void refuse_unless_sim(const LineConfig& c, bool given, const char* option) {
@@ -102,7 +102,7 @@ LineConfig configuration(const Overrides& o) {
   if (o.can_recipe) c.sim.can_recipe = *o.can_recipe;
   if (o.gear_recipe) c.sim.gear_recipe = *o.gear_recipe;
   if (o.control) c.control_socket = *o.control;
-  if (o.db) c.records_db = *o.db;
+  if (o.db) c.records.db = *o.db;
   if (o.io_file) {
     auto io = load_field_io(*o.io_file);
     if (!io) throw std::runtime_error(io.error().message());
@@ -129,6 +129,20 @@ int run_and_report(const Overrides& o, const LineConfig& c) {
     if (!events) throw CLI::ValidationError("--events", "cannot write " + o.events_path);
   }
   RunHooks hooks;
+  // Each verdict as it is published, one line flushed at once: what a crash leaves in the file was
+  // published, and so is in the records.
+  std::ofstream stream;
+  if (!o.event_stream_path.empty()) {
+    stream.open(o.event_stream_path, std::ios::app);
+    if (!stream) throw CLI::ValidationError("--event-stream", "cannot write " + o.event_stream_path);
+    hooks.on_published = [&stream](const services::PartRecord& r) {
+      nlohmann::json j = line::event_json(r.event, std::nullopt, false);
+      j["record"] = r.seq;
+      j["run"] = r.run;
+      j["batch"] = r.batch;
+      stream << j.dump() << std::endl;
+    };
+  }
   hooks.show_progress = !o.json && isatty(STDERR_FILENO);
   hooks.stop = &g_stop;
   if (o.write_truth) hooks.write_truth = *o.write_truth;
@@ -197,6 +211,9 @@ void add_run_command(CLI::App& cli) {
       ->check(CLI::Range(0, 4095));
   run->add_flag("--json", o->json, "print the table as one JSON object (keys in README)");
   run->add_option("--events", o->events_path, "write one JSON line per part to FILE");
+  run->add_option("--event-stream", o->event_stream_path,
+                  "append each verdict to FILE as one JSON line the moment it is published (with --db: once its "
+                  "record has committed; `record` and `run` name it in the database), flushed line by line");
   run->add_option("--modbus", o->modbus_port,
                   "serve the PLC register map (docs/modbus-register-map.md) on this TCP port; 0 = any free "
                   "port (printed on stderr); a real line uses 502")->check(CLI::Range(0, 65535));
