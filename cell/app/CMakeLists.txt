@@ -7,6 +7,9 @@ add_library(cell_app
   src/run_command.cpp
   src/sim_run.cpp
   src/history_command.cpp
+  src/events_command.cpp
+  src/show_command.cpp
+  src/records_cli.cpp
   src/inspect_command.cpp
   src/recipe_command.cpp
   src/calibrate_command.cpp

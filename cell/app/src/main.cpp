@@ -22,6 +22,8 @@ int main(int argc, char** argv) {
   cell::app::add_line_command(cli);
   cell::app::add_inspect_command(cli);
   cell::app::add_history_command(cli);
+  cell::app::add_events_command(cli);
+  cell::app::add_show_command(cli);
   cell::app::add_recipe_command(cli);
   cell::app::add_calibrate_command(cli);
   cell::app::add_teach_command(cli);

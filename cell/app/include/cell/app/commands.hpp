@@ -10,6 +10,8 @@ void add_run_command(CLI::App& cli);
 void add_line_command(CLI::App& cli);  // `line check`, `line schema`
 void add_inspect_command(CLI::App& cli);
 void add_history_command(CLI::App& cli);  // also `counters`
+void add_events_command(CLI::App& cli);
+void add_show_command(CLI::App& cli);
 void add_recipe_command(CLI::App& cli);
 void add_calibrate_command(CLI::App& cli);
 void add_teach_command(CLI::App& cli);
