@@ -19,3 +19,11 @@ set_tests_properties(test_recipe_switch PROPERTIES LABELS "e2e;no_sanitize" TIME
 # load of their own. CELL_RT_MATRIX=long for the issue's 200-part, 5-seed matrix.
 cell_add_test(test_e2e_realtime SOURCES test_realtime.cpp LIBS cell_app LABELS e2e)
 set_tests_properties(test_e2e_realtime PROPERTIES RUN_SERIAL TRUE TIMEOUT 600)
+
+# The records survive SIGKILL: the simulated line killed at random moments and restarted on the same
+# database; every published verdict recorded exactly once, counters equal to the records, integrity
+# ok. 12 kills here (about a minute); CELL_RECORDS_CRASH=long for the issue's 120. The unit tests
+# cover the records under the sanitizers.
+add_test(NAME test_records_crash COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_records_crash.py
+         $<TARGET_FILE:cell> WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(test_records_crash PROPERTIES LABELS "e2e;no_sanitize" TIMEOUT 1200)
