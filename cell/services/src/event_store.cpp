@@ -293,10 +293,16 @@ void EventStore::exec(const char* sql) const {
 void EventStore::open_schema() {
   exec("BEGIN IMMEDIATE;");
   try {
-    Statement v(db_, file_, "PRAGMA user_version");
-    const int version = v.step("schema version") ? v.i32(0) : 0;
-    Statement t(db_, file_, "SELECT COUNT(*) FROM sqlite_master WHERE type = 'table' AND name = 'parts'");
-    const bool has_parts = t.step("tables") && t.i32(0) > 0;
+    // Read and finalized first: a statement still open keeps its tables locked against the
+    // migration's DROP TABLE.
+    int version = 0;
+    bool has_parts = false;
+    {
+      Statement v(db_, file_, "PRAGMA user_version");
+      version = v.step("schema version") ? v.i32(0) : 0;
+      Statement t(db_, file_, "SELECT COUNT(*) FROM sqlite_master WHERE type = 'table' AND name = 'parts'");
+      has_parts = t.step("tables") && t.i32(0) > 0;
+    }
     if (version > kSchemaVersion)
       throw EventStoreError(fmt::format("{}: schema {} was written by a newer cell (this one knows {})", file_.string(),
                                         version, kSchemaVersion));
@@ -386,6 +392,10 @@ std::optional<std::string> EventStore::meta(const std::string& key) const {
 void EventStore::set_meta(const std::string& key, const std::string& value) {
   Statement st(db_, file_, "INSERT INTO meta(key, value) VALUES (?, ?) ON CONFLICT(key) DO UPDATE SET value = excluded.value");
   st.bind(key).bind(value).run("meta");
+}
+
+void EventStore::set_max_pages(std::uint64_t pages) {
+  exec(fmt::format("PRAGMA max_page_count = {};", pages).c_str());
 }
 
 std::string EventStore::integrity_check() const {

@@ -106,12 +106,13 @@ std::vector<PartRecord> EventStore::parts(const PartQuery& q) const {
   Where w;
   w.add(" AND time_ns >= ?", q.since_ns);
   w.add(" AND time_ns < ?", q.until_ns);
-  // An accept is reason `none`: the (reason, time) index serves a verdict too.
+  // An accept is reason `none`: the (reason, time) index serves a verdict too. The verdict is
+  // still asked for: a reason with the other verdict finds nothing.
   std::optional<std::string> reason = q.reason;
   if (!reason && q.accepted && *q.accepted) reason = "none";
   w.add(" AND reason = ?", reason);
   w.add(" AND recipe = ?", q.recipe);
-  if (q.accepted && !*q.accepted) w.sql += " AND verdict = 'reject'";
+  if (q.accepted) w.sql += *q.accepted ? " AND verdict = 'accept'" : " AND verdict = 'reject'";
   const std::string order = q.oldest_first ? "ASC" : "DESC";
   const std::string sql = fmt::format("SELECT {} FROM parts{} ORDER BY time_ns {}, seq {} LIMIT ?", kPartColumns, w.sql,
                                       order, order);

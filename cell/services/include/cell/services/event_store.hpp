@@ -156,6 +156,9 @@ class EventStore {
   std::vector<StoredReset> resets() const;
   std::optional<std::string> meta(const std::string& key) const;
   void set_meta(const std::string& key, const std::string& value);  // its own transaction
+  // Caps the database at this many pages (PRAGMA max_page_count, this connection): writes past it
+  // fail as on a full disk. For a cell that must keep its database small, and for tests.
+  void set_max_pages(std::uint64_t pages);
   // "ok", or SQLite's list of what is wrong.
   std::string integrity_check() const;
   const std::filesystem::path& file() const { return file_; }
