@@ -332,6 +332,8 @@ void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& fram
   }
   check_timing(frame, belt);
   process(frame, belt, started);
+  std::lock_guard lock(mutex_);
+  timing_.processing.add(wall_ms() - started);
 }
 
 double CellLoop::belt_speed_mm_s() const {
@@ -559,6 +561,8 @@ void CellLoop::poll_confirmation(plc_io::TimeNs now) {
 }
 
 void CellLoop::service_actuation(plc_io::TimeNs until) {
+  if (until <= serviced_until_) return;  // already done up to there (the camera's wait asks again)
+  serviced_until_ = until;
   actuator_.fire_due(until);
   collect_fired();
   poll_confirmation(until);

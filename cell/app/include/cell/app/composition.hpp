@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "cell/app/line_file.hpp"
+#include "cell/camera/frame_recorder.hpp"
 #include "cell/line/cell_loop.hpp"
 #include "cell/line/report.hpp"
 #include "cell/line/truth.hpp"
@@ -33,6 +34,8 @@ struct RunHooks {
   // Each verdict as it is published (to the PLC map and here), after its record has committed
   // (at once when there are no records: then `record.seq` is 0). On the records' writer thread.
   std::function<void(const services::PartRecord& record)> on_published;
+  std::filesystem::path record_dir;             // record every frame delivered, with its belt travel
+  camera::RecordingFormat record_format = camera::RecordingFormat::ffv1;
   bool show_progress = false;
   const std::atomic<bool>* stop = nullptr;      // set (SIGINT/SIGTERM): the run ends cleanly
 };
