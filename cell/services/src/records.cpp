@@ -193,18 +193,19 @@ void Records::clear_fault() {
 void Records::write_loop() {
   std::vector<StoreEntry> batch;
   for (;;) {
+    std::size_t handed = 0;
     {
       std::unique_lock lock(mutex_);
       wake_.wait(lock, [&] { return !pending_.empty() || stopping_; });
       if (pending_.empty()) return;
       batch.swap(pending_);
+      handed = batch.size();  // what flush() waits for: the note below was never handed over
       // A failure is told in the next batch that commits, as a fault of its own.
       if (!fault_note_.empty()) {
         batch.insert(batch.begin(), CellEvent{0, now_ns(), run_, "fault", "", fault_note_, "", ""});
         fault_note_.clear();
       }
     }
-    const std::size_t handed = batch.size();
     write_batch(batch);
     {
       std::lock_guard lock(mutex_);
