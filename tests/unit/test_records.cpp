@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <chrono>
 #include <filesystem>
 #include <mutex>
 #include <vector>
@@ -155,4 +156,32 @@ TEST_CASE("a counter reset is written in order with the verdicts around it") {
   REQUIRE(resets.size() == 1);
   CHECK(resets[0].after_seq == 30);
   CHECK(resets[0].who == "plc");
+}
+
+TEST_CASE("a start tells of the last run that ended without a stop, not of maintenance's reset after it") {
+  const auto db = temp_db("start.db");
+  auto start_detail = [&db] {
+    Records r(std::make_unique<EventStore>(db, EventStore::Access::cell), config_for(db), [](std::span<const PartRecord>) {});
+    r.start({"test", {}, {}, ""});
+    r.stop("done");
+    EventQuery q;
+    q.kind = "start";
+    q.limit = 1;
+    return EventStore(db, EventStore::Access::read_only).events(q).at(0).detail;
+  };
+  CHECK(start_detail().find("without a stop") == std::string::npos);
+  {
+    EventStore m(db, EventStore::Access::maintenance);
+    m.write(std::vector<StoreEntry>{CounterReset{5, 0, "alice", "new shift"}});
+  }
+  CHECK(start_detail().find("without a stop") == std::string::npos);  // run 1 stopped; the reset is no run
+  {
+    // A run killed after its start: its start is the last run event.
+    const std::int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                 std::chrono::system_clock::now().time_since_epoch()).count();
+    EventStore m(db, EventStore::Access::maintenance);
+    m.write(std::vector<StoreEntry>{CellEvent{0, now, 7, "start", "", "run 7", "", ""},
+                                    CounterReset{now + 1, 0, "alice", "after the kill"}});
+  }
+  CHECK(start_detail().find("run 7 ended without a stop") != std::string::npos);
 }

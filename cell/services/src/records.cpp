@@ -1,6 +1,7 @@
 #include "cell/services/records.hpp"
 
 #include <chrono>
+#include <optional>
 #include <stdexcept>
 
 #include <fmt/format.h>
@@ -54,11 +55,18 @@ void Records::start(const StartInfo& info) {
   };
   std::string detail = fmt::format("{}: run {}, line file {}{}", info.cell, run_, file_note(info.line_file),
                                    info.detail.empty() ? "" : "; " + info.detail);
-  EventQuery newest;
-  newest.limit = 1;
-  const auto last = store_->events(newest);
-  if (!last.empty() && last.front().kind != "stop")
-    detail += fmt::format("; run {} ended without a stop (killed or power lost)", last.front().run);
+  // The last run's last event (maintenance's, of run 0, are not a run's): a stop, unless it was
+  // killed. Its starts and stops bound it, so these two kinds are enough to look at.
+  std::optional<CellEvent> last;
+  for (const char* kind : {"start", "stop"}) {
+    EventQuery q;
+    q.kind = kind;
+    q.limit = 1;
+    for (CellEvent& e : store_->events(q))
+      if (!last || e.id > last->id) last = std::move(e);
+  }
+  if (last && last->kind != "stop")
+    detail += fmt::format("; run {} ended without a stop (killed or power lost)", last->run);
   add("start", detail);
   // The files the cell runs from, against what the last start ran from.
   for (const auto& [key, kind, file] : {std::tuple{"line_file", "line_file_change", info.line_file},
