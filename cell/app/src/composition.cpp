@@ -367,12 +367,12 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   // the writer cannot commit (disk full, database busy, fsync failure) must not end the loop with
   // rejects owed: the loop latches the record fault (safe state) at the next verdict after it.
   CellLoop* running = nullptr;
-  std::uint64_t failed_batches_seen = s.records ? s.records->health().failed_batches : 0;
+  std::uint64_t failed_batches_seen = s.records ? s.records->records().health().failed_batches : 0;
   auto sink = [&](const PartEvent& e) {
     s.switcher->note_verdict(e.sequence);
     if (s.records) {
       s.records->record(e);
-      const services::RecordsHealth h = s.records->health();
+      const services::RecordsHealth h = s.records->records().health();
       if (h.failed_batches > failed_batches_seen) {
         failed_batches_seen = h.failed_batches;
         running->latch_record_fault(fmt::format("{} verdicts not recorded: {}", h.unrecorded_parts, h.last_error));
