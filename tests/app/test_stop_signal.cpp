@@ -96,7 +96,9 @@ void stop_and_check(int signal_number) {
   CHECK_FALSE(writes.back().on);  // left de-energised: the gate closed
   CHECK(writes.size() == 2 * static_cast<std::size_t>(total["rejects_fired"]) + 2);
   const cell::services::EventStore store(db);
-  CHECK(store.counters().at("total") == parts);  // every verdict recorded
+  const auto lifetime = store.counters("lifetime");
+  REQUIRE(lifetime.size() == 1);
+  CHECK(lifetime[0].values.at("total") == parts);  // every verdict recorded
   fs::remove_all(dir);
 }
 
