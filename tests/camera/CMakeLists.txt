@@ -27,3 +27,9 @@ set_tests_properties(test_aravis_fake_camera test_aravis_camera PROPERTIES
 # saying it skipped elsewhere.
 cell_add_test(test_v4l2_camera_hw SOURCES test_v4l2_camera_hw.cpp LIBS cell_camera LABELS hardware)
 set_tests_properties(test_v4l2_camera_hw PROPERTIES SKIP_RETURN_CODE 77)
+
+# The camera's faults in the loop (no network but loopback Modbus): the simulator's camera falls
+# silent, drops frames or sends incomplete ones during a simulated run; the PLC's map (libmodbus on
+# loopback) shows the safe state, the fault codes and their counts.
+cell_add_test(test_camera_faults_loop SOURCES test_camera_faults_loop.cpp LIBS cell_app LABELS e2e)
+set_tests_properties(test_camera_faults_loop PROPERTIES TIMEOUT 300)

@@ -65,7 +65,7 @@ TEST_CASE("sim_camera_dropped_frames_leave_a_gap_in_the_sequence") {
   sim::SimCamera camera(line, clock, faults);
   REQUIRE(camera.open().ok());
   camera::Frame f;
-  for (int i = 0; i < 4; ++i) REQUIRE(camera.grab(f, 0).ok());
+  for (int i = 0; i < 4; ++i) REQUIRE(camera.grab(f, plc_io::ns_from_s(1)).ok());
   CHECK(camera.stats().frames_missed == 2);
   CHECK(camera.stats().frames_delivered == 4);
 }
@@ -111,4 +111,22 @@ TEST_CASE("sim_camera_without_faults_delivers_every_frame_in_order") {
     REQUIRE(grabs[i].status.ok());
     CHECK(grabs[i].frame.sequence == i);
   }
+}
+
+TEST_CASE("sim_camera_waits_no_longer_than_the_grab_timeout_for_a_frame_due_later") {
+  sim::Line line(small_line());  // 20 frames/s: frame 1 is due at 50 ms
+  plc_io::VirtualClock clock;
+  sim::SimCamera camera(line, clock);
+  REQUIRE(camera.open().ok());
+  camera::Frame f;
+  REQUIRE(camera.grab(f, 0).ok());
+  CHECK(f.sequence == 0);
+  const IoStatus s = camera.grab(f, plc_io::ns_from_ms(20));
+  CHECK(s.code == IoCode::timeout);
+  CHECK(clock.now() == plc_io::ns_from_ms(20));
+  REQUIRE(camera.grab(f, plc_io::ns_from_ms(40)).ok());  // the frame still comes, at its time
+  CHECK(f.sequence == 1);
+  CHECK(f.exposure == plc_io::ns_from_ms(50));
+  CHECK(camera.stats().grab_timeouts == 1);
+  CHECK(camera.stats().frames_missed == 0);
 }

@@ -191,6 +191,7 @@ LoopConfig loop_config(const LineConfig& c, const calibration::BeltFrame& frame,
   l.reject.latency_ms = c.arm_latency_ms;  // calibrated: the cell knows its arm's latency
   l.strike_tolerance_mm = c.strike_tolerance_mm;
   l.max_frame_lag_ns = plc_io::ns_from_ms(c.max_frame_lag_ms);
+  l.frame_timeout = plc_io::ns_from_ms(c.frame_timeout_ms);  // 0: three frame periods
   if (c.calibration) {
     l.lens = c.calibration->intrinsics;
     if (c.calibration->reject.present) {
@@ -261,11 +262,13 @@ std::unique_ptr<camera::Camera> make_camera_of(const LineConfig& c, Batch& b, pl
   if (c.simulated())
     return std::make_unique<sim::SimCamera>(*b.sim_line, clock, hooks.faults, sim::SimCameraTiming{.render_ahead = wall});
   camera::CameraConfig cc = c.camera_config;
-  const plc_io::TimeNs timeout = plc_io::ns_from_ms(c.frame_timeout_ms);
-  cc.aravis.frame_timeout = cc.v4l2.frame_timeout = timeout;
   cc.aravis.width = c.width_px;
   cc.aravis.height = c.height_px;
   if (c.frame_rate_hz > 0) cc.aravis.frame_rate_hz = cc.v4l2.frame_rate_hz = cc.file.frame_rate_hz = c.frame_rate_hz;
+  // The camera's own watchdog is the loop's (camera.timeout_ms; 0: three frame periods).
+  const double rate_hz = c.frame_rate_hz > 0 ? c.frame_rate_hz : cc.aravis.frame_rate_hz;
+  const plc_io::TimeNs timeout = c.frame_timeout_ms > 0 ? plc_io::ns_from_ms(c.frame_timeout_ms) : plc_io::ns_from_s(3.0 / rate_hz);
+  cc.aravis.frame_timeout = cc.v4l2.frame_timeout = timeout;
   try {
     return camera::make_camera(cc, clock);
   } catch (const std::invalid_argument& e) {

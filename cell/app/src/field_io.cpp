@@ -49,14 +49,14 @@ std::unique_ptr<plc_io::ConfirmInput> make_confirm(const FieldIoConfig& io, sim:
 }
 
 std::unique_ptr<plc_io::BeltPosition> make_belt(const FieldIoConfig& io, sim::Line* line,
-                                                const plc_io::Clock& clock) {
+                                                const plc_io::Clock& clock, const sim::SimFaults& faults) {
   switch (io.encoder) {
     case EncoderKind::quadrature: return std::make_unique<plc_io::GpioQuadratureEncoder>(io.quadrature, clock);
     case EncoderKind::modbus_counter: return std::make_unique<plc_io::ModbusCounterEncoder>(io.counter, clock);
     case EncoderKind::configured_speed: return std::make_unique<plc_io::ConfiguredSpeedBelt>(io.configured_speed_mm_s);
     case EncoderKind::sim: break;
   }
-  return std::make_unique<sim::SimBelt>(the_line(line, "encoder"));
+  return std::make_unique<sim::SimBelt>(the_line(line, "encoder"), faults);
 }
 
 }  // namespace
@@ -65,7 +65,7 @@ FieldDevices::FieldDevices(const FieldIoConfig& io, sim::Line* line, plc_io::Clo
                            const sim::SimFaults& faults)
     : reject_(make_reject(io, line, clock, faults)),
       confirm_(make_confirm(io, line, clock)),
-      belt_(make_belt(io, line, clock)) {}
+      belt_(make_belt(io, line, clock, faults)) {}
 
 plc_io::IoStatus FieldDevices::open() {
   std::vector<plc_io::Device*> devices{reject_.get(), belt_.get()};

@@ -216,8 +216,9 @@ std::vector<Key> declare_keys() {
                      "Frames per second. 0: sim, the lowest that gives every part four whole views (at least "
                      "10 Hz); file, the sidecar's times, else the video's own rate; aravis, 30; v4l2, the device's.",
                      [](auto& c) -> auto& { return c.frame_rate_hz; }));
-  k.push_back(number("camera", "timeout_ms", {"sim", "aravis", "v4l2"}, "ms", 1, 60000,
-                     "No frame for this long is a camera fault (the frame watchdog).",
+  k.push_back(number("camera", "timeout_ms", {"sim", "aravis", "v4l2"}, "ms", 0, 60000,
+                     "No complete frame for this long is a camera fault: the safe state (the frame watchdog); "
+                     "0: three frame periods. Under a hardware trigger, set it above the longest gap between triggers.",
                      [](auto& c) -> auto& { return c.frame_timeout_ms; }));
   k.push_back(path("camera", "path", {"file"},
                    "Footage: a video file (FFV1 in MKV/AVI), an image pattern (frames/%06d.png), a folder of "

@@ -27,7 +27,9 @@ std::string check_config(const ReconnectPolicy& p) {
 }
 
 struct ReconnectingCamera::Impl {
-  Impl(std::unique_ptr<Camera> c, ReconnectPolicy p) : camera(std::move(c)), policy(p) {}
+  // Until the camera has been opened, its info is what it was configured with (a camera absent at
+  // start-up still has a frame rate the loop's watchdog can count in).
+  Impl(std::unique_ptr<Camera> c, ReconnectPolicy p) : camera(std::move(c)), policy(p), info(camera->info()) {}
 
   enum class State { closed, streaming, reconnecting };
 

@@ -1,8 +1,10 @@
 #include "cell/line/cell_loop.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include <fmt/format.h>
 
@@ -159,7 +161,9 @@ CellLoop::CellLoop(Devices devices, Inspector inspector, LoopConfig config, Even
       confirm_(confirm_watcher(dev_, config)) {
   active_recipe_number_ = inspector_.recipe().number;
   const double fps = dev_.camera.info().frame_rate_hz;
-  frame_period_ = fps > 0 ? plc_io::ns_from_s(1.0 / fps) : plc_io::ns_from_ms(10);
+  // Rounded up: frame k + 1 is never due later than frame k's exposure plus one period.
+  frame_period_ = fps > 0 ? static_cast<plc_io::TimeNs>(std::ceil(1e9 / fps)) : plc_io::ns_from_ms(10);
+  camera_name_ = dev_.camera.name();
 }
 
 CellLoop::~CellLoop() { stop_threads(); }
@@ -201,7 +205,7 @@ void CellLoop::set_safe_state(bool safe) {
   safe_state_ = safe;
 }
 
-bool CellLoop::safe_now() const { return safe_state_ || faults_.timing(); }
+bool CellLoop::safe_now() const { return safe_state_ || faults_.timing() || faults_.inputs(); }
 
 bool CellLoop::in_safe_state() const {
   std::lock_guard lock(mutex_);
@@ -221,7 +225,7 @@ void CellLoop::note_frames_dropped(std::uint64_t count) {
 // A timing fault: the safe state from now until the belt has moved the hold further, whatever
 // else happens meanwhile. Logged when it starts, not at every frame that prolongs it.
 void CellLoop::enter_timing_fault(bool LoopFaults::*which, double travel_mm, const std::string& why) {
-  const double hold = config_.safe_hold_mm > 0 ? config_.safe_hold_mm : 2.0 * config_.tracker.view_exit_x_mm;
+  const double hold = hold_mm();
   bool started = false;
   {
     std::lock_guard lock(mutex_);
@@ -249,6 +253,8 @@ void CellLoop::check_timing(const camera::Frame& frame, const plc_io::BeltSample
   const plc_io::TimeNs lag = dev_.clock.now() - frame.exposure;
   std::uint64_t gap = 0;
   if (last_frame_sequence_ && frame.sequence > *last_frame_sequence_ + 1) gap = frame.sequence - *last_frame_sequence_ - 1;
+  // Incomplete frames took their sequence numbers too: they are counted as corrupt, not as dropped.
+  gap -= std::min(gap, std::exchange(corrupt_since_frame_, 0));
   const double moved_mm = last_frame_travel_mm_ ? belt.travel_mm - *last_frame_travel_mm_ : 0.0;
   last_frame_sequence_ = frame.sequence;
   last_frame_travel_mm_ = belt.travel_mm;
@@ -272,9 +278,10 @@ void CellLoop::check_timing(const camera::Frame& frame, const plc_io::BeltSample
   // (A hundredth of a mm over: frames exactly one window apart, the lowest rate accepted, are not a fault.)
   if (config_.whole_view_window_mm > 0 && moved_mm > config_.whole_view_window_mm + 0.01)
     enter_timing_fault(&LoopFaults::frames_lost, belt.travel_mm,
-                       fmt::format("frames lost: {} missing before frame {}, the belt moved {:.1f} mm between two frames "
-                                   "processed and a part may have crossed the zone unseen (at most {:.1f} mm)",
-                                   gap, frame.sequence, moved_mm, config_.whole_view_window_mm));
+                       fmt::format("frames lost: camera '{}': {} missing before frame {}, the belt moved {:.1f} mm "
+                                   "between two frames processed and a part may have crossed the zone unseen (at most "
+                                   "{:.1f} mm)", camera_name_, gap, frame.sequence, moved_mm,
+                                   config_.whole_view_window_mm));
   update_timing_faults(belt.travel_mm);
 }
 
@@ -287,7 +294,11 @@ LoopFaults CellLoop::faults() const {
 
 void CellLoop::clear_faults() {
   std::lock_guard lock(mutex_);
+  // The camera and belt faults are not latched: they clear when their device answers again.
+  const LoopFaults inputs = faults_;
   faults_ = LoopFaults{};
+  faults_.camera = inputs.camera;
+  faults_.belt = inputs.belt;
   if (confirm_) confirm_->clear_fault();
 }
 
@@ -300,38 +311,155 @@ double CellLoop::expected_part_area_px() const {
 
 bool CellLoop::cycle() {
   camera::Frame frame;
-  const plc_io::IoStatus st = acquire(frame);
+  // One thread steps the camera and the actuation: a grab waits at most until the instant the
+  // actuation has been serviced to, so no pulse falls due while the camera is waited for (a camera
+  // that stays silent would otherwise carry the clock past a pulse's instant).
+  const plc_io::TimeNs wait = std::clamp<plc_io::TimeNs>(serviced_until_ - dev_.clock.now(), 0, grab_wait());
+  const plc_io::IoStatus st = dev_.camera.grab(frame, wait);
   if (st.code == plc_io::IoCode::end_of_stream) return false;
   handle(st, frame);
-  if (st.ok()) service_actuation(frame.exposure + frame_period_);
+  serviced_until_ = (st.ok() ? frame.exposure : dev_.clock.now()) + frame_period_;
+  service_actuation(serviced_until_);
   return true;
 }
 
-plc_io::IoStatus CellLoop::acquire(camera::Frame& frame) {
-  return dev_.camera.grab(frame, config_.frame_timeout);
+plc_io::TimeNs CellLoop::silence_bound() const {
+  return config_.frame_timeout > 0 ? config_.frame_timeout : 3 * frame_period_;
 }
+
+// Exposure times are rounded to the nanosecond: frames exactly the watchdog's time apart are no
+// silence.
+bool CellLoop::silent_too_long(plc_io::TimeNs silent) const {
+  constexpr plc_io::TimeNs kSlack = 1000;
+  return silent > silence_bound() + kSlack;
+}
+
+double CellLoop::hold_mm() const {
+  return config_.safe_hold_mm > 0 ? config_.safe_hold_mm : 2.0 * config_.tracker.view_exit_x_mm;
+}
+
+// Each wait is at most a frame period, whatever the watchdog: a camera that stops is then seen by
+// handle() within the watchdog's time, not after the camera's own, longer, wait.
+plc_io::TimeNs CellLoop::grab_wait() const { return std::min(silence_bound(), std::max<plc_io::TimeNs>(frame_period_, 1)); }
+
+plc_io::IoStatus CellLoop::acquire(camera::Frame& frame) { return dev_.camera.grab(frame, grab_wait()); }
 
 void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& frame) {
   plc_io::BeltSample belt;
   if (!grabbed.ok()) {
-    // Safe state while the camera is silent: nothing new is judged, and every part that leaves
-    // the view unjudged is rejected as not_inspected.
-    {
-      std::lock_guard lock(mutex_);
-      ++counters_.camera_faults;
-    }
-    dev_.belt.read(dev_.clock.now(), belt);
-    judge_departed(belt.travel_mm);
+    // No frame: nothing new is judged, every part that leaves the view unjudged is rejected as
+    // not_inspected, and past the watchdog the cell is in its safe state.
+    note_camera_failure(grabbed);
+    const plc_io::TimeNs now = dev_.clock.now();
+    if (belt_answered(dev_.belt.read(now, belt), now)) judge_departed(belt.travel_mm);
     return;
   }
   const double started = wall_ms();
-  dev_.belt.read(frame.exposure, belt);
+  // The frame is placed at the belt's travel at its exposure, not at the instant it is processed.
+  if (!belt_answered(dev_.belt.read_at(frame.exposure, belt), frame.exposure)) {
+    last_frame_at_ = frame.exposure;  // the camera is fine; the frame cannot be placed, so it is dropped
+    return;
+  }
+  note_frame_flowing(frame, belt.travel_mm);
   {
     std::lock_guard lock(mutex_);
     belt_speed_mm_s_ = belt.speed_mm_s;
   }
   check_timing(frame, belt);
   process(frame, belt, started);
+}
+
+// A grab that gave no frame. An incomplete frame is counted and dropped; the camera is in fault
+// once it is lost, or once no complete frame has come for the watchdog's time, whatever the grabs
+// said meanwhile (silence, incomplete frames, a reconnection under way).
+void CellLoop::note_camera_failure(const plc_io::IoStatus& grabbed) {
+  const plc_io::TimeNs now = dev_.clock.now();
+  if (!last_frame_at_) last_frame_at_ = now;  // no frame yet: the silence counts from the first grab
+  if (camera::is_corrupt_frame(grabbed)) {
+    {
+      std::lock_guard lock(mutex_);
+      ++counters_.frames_corrupt;
+    }
+    if (corrupt_since_frame_++ == 0) plc_io::logger("camera")->warn("camera '{}': {} (not inspected)", camera_name_, grabbed.message);
+  }
+  const plc_io::TimeNs silent = now - *last_frame_at_;
+  if (grabbed.code == plc_io::IoCode::unavailable) {
+    enter_camera_fault(grabbed.message);
+  } else if (silent_too_long(silent)) {
+    enter_camera_fault(fmt::format("no complete frame for {:.0f} ms (watchdog {:.0f} ms; last grab: {})",
+                                   plc_io::ms_from_ns(silent), plc_io::ms_from_ns(silence_bound()), grabbed.message));
+  }
+}
+
+void CellLoop::enter_camera_fault(const std::string& why) {
+  bool started = false, again = false;
+  {
+    std::lock_guard lock(mutex_);
+    started = !faults_.camera;
+    if (started) ++counters_.camera_faults;
+    faults_.camera = true;
+    again = camera_safe_until_mm_.has_value();  // it stopped again during the hold: the hold restarts
+    camera_safe_until_mm_.reset();
+  }
+  if (started)
+    plc_io::logger("camera")->error("camera '{}': {}: safe state (every part rejected as not inspected) until "
+                                    "frames flow again", camera_name_, why);
+  else if (again)
+    plc_io::logger("camera")->error("camera '{}': {}: stopped again during its hold", camera_name_, why);
+}
+
+// A complete frame, placed on the belt. After a camera fault the cell stays in its safe state
+// until the belt has moved the hold, so every part that was in view while no frame came is
+// rejected.
+void CellLoop::note_frame_flowing(const camera::Frame& frame, double travel_mm) {
+  const std::optional<plc_io::TimeNs> previous = std::exchange(last_frame_at_, frame.exposure);
+  const plc_io::TimeNs silent = previous ? frame.exposure - *previous : 0;
+  // Frames that never came with no failed grab to say so (the grab waited through them) are a
+  // silence all the same.
+  if (silent_too_long(silent))
+    enter_camera_fault(fmt::format("no frame for {:.0f} ms before frame {} (watchdog {:.0f} ms)",
+                                   plc_io::ms_from_ns(silent), frame.sequence, plc_io::ms_from_ns(silence_bound())));
+  enum class Step { none, flowing, cleared } step = Step::none;
+  {
+    std::lock_guard lock(mutex_);
+    if (!faults_.camera) return;
+    if (!camera_safe_until_mm_) {
+      camera_safe_until_mm_ = travel_mm + hold_mm();
+      step = Step::flowing;
+    } else if (travel_mm >= *camera_safe_until_mm_) {
+      faults_.camera = false;
+      camera_safe_until_mm_.reset();
+      step = Step::cleared;
+    }
+  }
+  if (step == Step::flowing)
+    plc_io::logger("camera")->warn("camera '{}': frames flow again (frame {}, {:.0f} ms after the last complete one); "
+                                   "safe state for the next {:.0f} mm of belt", camera_name_, frame.sequence,
+                                   plc_io::ms_from_ns(silent), hold_mm());
+  if (step == Step::cleared)
+    plc_io::logger("camera")->info("camera '{}': fault cleared: frames flowed for the hold", camera_name_);
+}
+
+// The belt's answer for instant `t`. A failure is the belt fault: the safe state while it lasts
+// (the cycle, or the frame, has no travel to work with), counted per failed read, logged when it
+// starts and when the belt answers again.
+bool CellLoop::belt_answered(const plc_io::IoStatus& st, plc_io::TimeNs t) {
+  bool started = false, cleared = false;
+  {
+    std::lock_guard lock(mutex_);
+    if (!st.ok()) {
+      ++counters_.belt_faults;
+      started = !faults_.belt;
+    } else {
+      cleared = faults_.belt;
+    }
+    faults_.belt = !st.ok();
+  }
+  if (started)
+    plc_io::logger("belt")->error("belt '{}': no position for t = {:.3f} s ({}): safe state (every part rejected as "
+                                  "not inspected) while it lasts", dev_.belt.name(), plc_io::s_from_ns(t), st.message);
+  if (cleared) plc_io::logger("belt")->info("belt '{}': answers again", dev_.belt.name());
+  return st.ok();
 }
 
 double CellLoop::belt_speed_mm_s() const {

@@ -73,6 +73,8 @@ nlohmann::json to_json(const RunTable& t) {
       {"frame_rate_hz", t.frame_rate_hz},
       {"frames", c.frames},
       {"camera_faults", c.camera_faults},
+      {"frames_corrupt", c.frames_corrupt},
+      {"belt_faults", c.belt_faults},
       {"parts_seen", c.parts},
       {"accepted", c.accepted},
       {"rejected", c.rejected},
@@ -193,7 +195,9 @@ std::string format_tables(const std::vector<RunTable>& tables) {
     row("  position error max (mm)", [](const RunTable& t) { return t.arm ? fmt::format("{:.3f}", t.arm->error_max_mm) : "-"; });
     row("  outside tolerance", of_arm(&ArmScore::strikes_outside_tolerance));
   }
-  row("camera faults", [&](const RunTable& t) { return num(t.counters.camera_faults); });
+  row("camera faults (safe state)", [&](const RunTable& t) { return num(t.counters.camera_faults); });
+  row("  frames incomplete (dropped)", [&](const RunTable& t) { return num(t.counters.frames_corrupt); });
+  row("belt faults (failed reads)", [&](const RunTable& t) { return num(t.counters.belt_faults); });
   row("loop: frame lag p50 (ms)", [&](const RunTable& t) { return ms(t.timing.frame_lag.percentile(50)); });
   row("  frame lag p99 (ms)", [&](const RunTable& t) { return ms(t.timing.frame_lag.percentile(99)); });
   row("  frame lag max (ms)", [&](const RunTable& t) { return ms(t.timing.frame_lag.max()); });

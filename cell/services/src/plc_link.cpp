@@ -104,7 +104,7 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   s.online = online_;
   s.busy = running;
   s.reject_armed = !cmd.reject_inhibit;
-  s.safe_state = loop.in_safe_state();  // the PLC's watchdog (told above) or a timing fault
+  s.safe_state = loop.in_safe_state();  // the PLC's watchdog (told above), a timing, camera or belt fault
   s.active_recipe = static_cast<std::uint16_t>(active_recipe);
   s.sequence = last_sequence_;
   Counters total = carried_;
@@ -112,6 +112,10 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   s.counters = to_plc(total);
   // The PLC watchdog's fault the map sets itself; register 8 shows the first active fault.
   const LoopFaults faults = loop.faults();
+  // The inputs: no frames (or only incomplete ones), no belt position. Code 4 counts fault episodes
+  // and incomplete frames dropped; code 6 counts failed belt reads.
+  s.faults.set(plc_io::FaultCode::camera, faults.camera, u32(total.camera_faults + total.frames_corrupt));
+  s.faults.set(plc_io::FaultCode::belt, faults.belt, u32(total.belt_faults));
   s.faults.set(plc_io::FaultCode::reject_confirm, faults.reject_confirm, u32(total.rejects_unconfirmed));
   s.faults.set(plc_io::FaultCode::reject_output, faults.reject_output, u32(total.reject_output_faults));
   // The timing faults: frames the loop did not see in time (lost, or processed late), and rejects

@@ -104,6 +104,12 @@ IoStatus SimCamera::grab(camera::Frame& out, plc_io::TimeNs timeout) {
   const std::uint64_t seq = next_sequence_;
   const plc_io::TimeNs exposure = exposure_of(seq);
   if (exposure > line_.end_time()) return IoStatus::fail(IoCode::end_of_stream, "sim-camera: run complete");
+  // A frame due after the grab's deadline is not waited for: it is still to come.
+  if (exposure > clock_.now() + timeout) {
+    clock_.sleep_until(clock_.now() + timeout);
+    ++stats_.grab_timeouts;
+    return IoStatus::fail(IoCode::timeout, "sim-camera: no frame within the timeout");
+  }
   if (in_window(seq, faults_.camera_silent_from_frame, faults_.camera_silent_frames)) {
     ++next_sequence_;
     ++stats_.grab_timeouts;
@@ -130,6 +136,9 @@ IoStatus SimCamera::grab(camera::Frame& out, plc_io::TimeNs timeout) {
 
 IoStatus SimBelt::read_at(plc_io::TimeNs t, plc_io::BeltSample& out) {
   if (t < 0) return IoStatus::fail(IoCode::unavailable, "sim-belt: no belt before the start");
+  const double s = plc_io::s_from_ns(t);
+  if (faults_.belt_failed_s > 0 && s >= faults_.belt_failed_from_s && s < faults_.belt_failed_from_s + faults_.belt_failed_s)
+    return IoStatus::fail(IoCode::unavailable, "sim-belt: no answer (injected)");
   out.time = t;
   out.travel_mm = line_.travel_mm(t);
   out.speed_mm_s = line_.speed_mm_s(t);

@@ -46,7 +46,7 @@ struct LineConfig {
   int width_px = 640;              // sim: rendered; aravis: the region of interest
   int height_px = 480;
   double frame_rate_hz = 0.0;      // 0: sim: auto; file: the footage's own; aravis: 30; v4l2: the device's
-  double frame_timeout_ms = 500.0;
+  double frame_timeout_ms = 0.0;   // the frame watchdog; 0: three frame periods
 
   // The belt frame the cell works in: a calibration file, else the ideal frame at px_per_mm.
   std::filesystem::path calibration_file;

@@ -40,7 +40,12 @@ struct LoopConfig {
   // The camera's lens (the calibration's intrinsics): image points are undistorted before they
   // are placed on the belt. Not present: the image is taken as distortion-free.
   calibration::Intrinsics lens;
-  plc_io::TimeNs frame_timeout = plc_io::ns_from_ms(500);
+  // The frame watchdog (the line file's camera.timeout_ms): no complete frame for this long (the
+  // camera silent, being reopened, or sending only incomplete frames) is a camera fault, and the
+  // cell is in its safe state until frames flow again and the belt has moved safe_hold_mm more.
+  // A lost camera (IoCode::unavailable) is a fault at once. 0: three frame periods. Each grab
+  // waits at most this, and at most one frame period, so a silence is noticed in time.
+  plc_io::TimeNs frame_timeout = 0;
   // A blob smaller than this fraction of the recipe's part area is debris, not a part.
   double min_part_area_fraction = 0.25;
   // Blobs of at least this fraction that together make no more than one part (a part cut in two by
@@ -63,7 +68,8 @@ struct LoopConfig {
   // between two frames processed (the stretch past the trigger where every part is wholly in view;
   // 0: not checked): more, and a part may have crossed the zone unseen. Each of these is a timing
   // fault: the cell is in its safe state from it until the belt has moved safe_hold_mm more (0: the
-  // view's length), so every part that was in view meanwhile is rejected.
+  // view's length), so every part that was in view meanwhile is rejected. The camera fault holds
+  // the same stretch once frames flow again.
   plc_io::TimeNs max_frame_lag_ns = 0;
   double strike_tolerance_mm = 1.0;
   double whole_view_window_mm = 0.0;
@@ -120,7 +126,9 @@ struct PartEvent {
 
 struct Counters {
   std::uint64_t frames = 0;
-  std::uint64_t camera_faults = 0;
+  std::uint64_t camera_faults = 0;   // times the cell entered its safe state for want of frames
+  std::uint64_t frames_corrupt = 0;  // incomplete or corrupt frames dropped, never inspected
+  std::uint64_t belt_faults = 0;     // belt reads that failed (the frame or the cycle had no travel)
   std::uint64_t parts = 0;  // verdicts given
   std::uint64_t accepted = 0;
   std::uint64_t rejected = 0;
@@ -146,6 +154,8 @@ struct Counters {
   Counters& operator+=(const Counters& o) {
     frames += o.frames;
     camera_faults += o.camera_faults;
+    frames_corrupt += o.frames_corrupt;
+    belt_faults += o.belt_faults;
     parts += o.parts;
     accepted += o.accepted;
     rejected += o.rejected;
@@ -179,15 +189,20 @@ struct Devices {
 
 // The loop's faults. The field-I/O ones latch until they are cleared (the PLC's clear-fault bit,
 // clear_faults()); the timing ones last while the cell is in their safe state, and clear by
-// themselves once it has kept up for the hold.
+// themselves once it has kept up for the hold. The input ones (camera, belt) put the cell in its
+// safe state while they last and clear by themselves: the belt's at its next good read, the
+// camera's once frames flow again and the belt has moved the hold.
 struct LoopFaults {
+  bool camera = false;          // no complete frame for frame_timeout, or the camera lost
+  bool belt = false;            // the belt position could not be read
   bool reject_confirm = false;  // a pulse was not confirmed within the window
   bool reject_output = false;   // the reject output refused a pulse
   bool loop_behind = false;     // frames processed later than the bound after their exposure
   bool frames_lost = false;     // frames missing where a part could have crossed the zone unseen
   bool reject_late = false;     // a verdict after its strike point, or a pulse fired too late
   bool timing() const { return loop_behind || frames_lost || reject_late; }
-  bool any() const { return reject_confirm || reject_output || timing(); }
+  bool inputs() const { return camera || belt; }
+  bool any() const { return reject_confirm || reject_output || timing() || inputs(); }
 };
 
 class CellLoop {
@@ -260,6 +275,16 @@ class CellLoop {
   void judge_departed(double travel_mm);
   void give_verdict(PartEvent event);
   void check_timing(const camera::Frame& frame, const plc_io::BeltSample& belt);
+  // The camera and belt paths: a grab that gave no frame, a frame that came, the belt read for an
+  // instant (false: the belt fault, logged and counted).
+  void note_camera_failure(const plc_io::IoStatus& grabbed);
+  void enter_camera_fault(const std::string& why);
+  void note_frame_flowing(const camera::Frame& frame, double travel_mm);
+  bool belt_answered(const plc_io::IoStatus& st, plc_io::TimeNs t);
+  plc_io::TimeNs silence_bound() const;
+  plc_io::TimeNs grab_wait() const;
+  bool silent_too_long(plc_io::TimeNs silent) const;
+  double hold_mm() const;
   void enter_timing_fault(bool LoopFaults::*which, double travel_mm, const std::string& why);
   void update_timing_faults(double travel_mm);
   bool safe_now() const;  // caller holds mutex_
@@ -296,6 +321,14 @@ class CellLoop {
   double worst_lag_ms_ = 0.0;                          // processing thread only: while behind
   int active_recipe_number_ = 0;             // guarded by mutex_
   plc_io::TimeNs frame_period_ = 0;
+  // The camera path (processing thread only, but for the fault and its hold, under mutex_): when
+  // the last complete frame was exposed (or the first grab failed), the corrupt frames since, and
+  // the travel at which the camera fault's hold ends once frames flow again.
+  std::optional<plc_io::TimeNs> last_frame_at_;
+  std::uint64_t corrupt_since_frame_ = 0;
+  std::optional<double> camera_safe_until_mm_;  // guarded by mutex_
+  plc_io::TimeNs serviced_until_ = 0;           // cycle(): the actuation has fired what was due by then
+  std::string camera_name_;
 };
 
 }  // namespace cell::line

@@ -24,6 +24,10 @@ struct SimFaults {
   // Corrupt frames arrive incomplete: grab() returns camera::kCorruptFrame at their exposure.
   std::uint64_t camera_corrupt_from_frame = 0;
   std::uint64_t camera_corrupt_frames = 0;
+  // The belt's encoder cannot answer for instants in [belt_failed_from_s, + belt_failed_s): read()
+  // and read_at() fail (IoCode::unavailable), as a link that is down; 0 s long = never.
+  double belt_failed_from_s = 0.0;
+  double belt_failed_s = 0.0;
   // The arm jams: from its pulse number `arm_jammed_from_pulse` (1-based; 0 = never) for
   // `arm_jammed_pulses` pulses the output is driven but the arm does not move, so nothing is
   // struck and the confirmation sensor sees nothing.
@@ -48,7 +52,8 @@ struct SimCameraTiming {
 
 // A camera at a fixed frame rate. grab() sleeps on the clock until the next exposure (a jump
 // under virtual time, a real wait under wall time) and renders the line at that instant: the
-// fixed view, or with `head` the view from the pose that head is at then.
+// fixed view, or with `head` the view from the pose that head is at then. Like any camera's, its
+// wait ends at the grab's timeout: a frame due later is not waited for (IoCode::timeout).
 class SimCamera final : public camera::Camera {
  public:
   SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults = {}, SimCameraTiming timing = {},
@@ -82,7 +87,7 @@ class SimCamera final : public camera::Camera {
 // Its history is the line's whole motion: it answers for any instant since the start.
 class SimBelt final : public plc_io::BeltPosition {
  public:
-  explicit SimBelt(const Line& line) : line_(line) {}
+  explicit SimBelt(const Line& line, SimFaults faults = {}) : line_(line), faults_(faults) {}
   std::string name() const override { return "sim-belt"; }
   plc_io::IoStatus open() override { return plc_io::IoStatus::success(); }
   void close() override {}
@@ -91,6 +96,7 @@ class SimBelt final : public plc_io::BeltPosition {
 
  private:
   const Line& line_;
+  SimFaults faults_;
 };
 
 // The reject arm: records where each part was when the arm struck (after its true latency).
