@@ -33,3 +33,16 @@ set_tests_properties(test_v4l2_camera_hw PROPERTIES SKIP_RETURN_CODE 77)
 # loopback) shows the safe state, the fault codes and their counts.
 cell_add_test(test_camera_faults_loop SOURCES test_camera_faults_loop.cpp LIBS cell_app LABELS e2e)
 set_tests_properties(test_camera_faults_loop PROPERTIES TIMEOUT 300)
+
+# The simulated line over GigE Vision: the in-process fake camera draws the simulator's frames, the
+# composition root opens it as camera kind aravis; its verdicts equal those of the simulator's own
+# camera on the wall clock. In a private network namespace, like every Aravis test.
+cell_add_test(test_gige_sim_line SOURCES test_gige_sim_line.cpp LIBS cell_app cell_camera_fake LABELS integration)
+set_tests_properties(test_gige_sim_line PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED: " TIMEOUT 300)
+
+# `cell run` with an Aravis camera (arv-fake-gv-camera-0.8 as a separate process) absent at the start,
+# then killed and restarted twice; the PLC (libmodbus) sees the safe state and fault code 4, and the
+# cell comes back by itself. Prints the loss-to-safe-state and return times. About a minute.
+cell_add_test(test_cell_run_camera_loss SOURCES test_cell_run_camera_loss.cpp LIBS cell_app cell_camera_fake LABELS integration)
+add_dependencies(test_cell_run_camera_loss cell)
+set_tests_properties(test_cell_run_camera_loss PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED: " TIMEOUT 300)

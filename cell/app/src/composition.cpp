@@ -291,7 +291,13 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   if (hooks.wrap_camera) cam = hooks.wrap_camera(std::move(cam), b.sim_line.get());
   FieldDevices field(c.field_io, b.sim_line.get(), *clock, hooks.faults);
   if (const auto st = field.open(); !st.ok()) throw std::runtime_error(st.message);
-  if (const auto st = cam->open(); !st.ok()) throw std::runtime_error(cam->name() + ": " + st.message);
+  if (const auto st = cam->open(); !st.ok()) {
+    // A live camera that is not there yet is looked for in the background (ReconnectingCamera):
+    // the cell starts in its safe state and leaves it when frames flow.
+    if (!(st.code == plc_io::IoCode::unavailable && c.live_camera() && c.camera_config.reconnect))
+      throw std::runtime_error(cam->name() + ": " + st.message);
+    plc_io::logger("camera")->error("camera '{}': {}: starting without it", cam->name(), st.message);
+  }
   const camera::CameraInfo info = cam->info();
   const cv::Size image(info.width > 0 ? info.width : c.width_px, info.height > 0 ? info.height : c.height_px);
   const calibration::BeltFrame frame = belt_frame_of(c, image);
@@ -324,11 +330,13 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   if (wall) {
     // The belt starts now, not when the recipes began to load: the line's time 0 is the run's.
     wall_clock->restart();
+    if (hooks.clock_started) hooks.clock_started(*clock);
     run_threaded(loop, progress, each_cycle, c.cpu, hooks);
   } else {
     // Virtual time moves only with the loop, so one thread steps acquisition, processing and
     // actuation in order; every reject still fires at its own instant.
     const PinnedThread pin(c.cpu);
+    if (hooks.clock_started) hooks.clock_started(*clock);
     while (!stop_asked(hooks) && loop.cycle()) {
       each_cycle();
       progress.update(loop.counters());
@@ -378,7 +386,7 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
 
 std::vector<Batch> batches_of(const LineConfig& c, const RunHooks& hooks) {
   std::vector<Batch> batches;
-  if (c.simulated()) {
+  if (c.simulated() || hooks.simulated_world) {
     for (std::size_t i = 0; i < c.sim.products.size(); ++i) {
       Batch b;
       const sim::Product product = product_named(c.sim.products[i]);

@@ -26,7 +26,14 @@ struct RunHooks {
   std::function<void(line::CellLoop&)> each_cycle;  // called after every cycle (tests observe the loop)
   // Wraps the camera the line file names (tests change what it sees, e.g. a band across every frame);
   // `line` is the simulated line of the batch, or null.
-  std::function<std::unique_ptr<camera::Camera>(std::unique_ptr<camera::Camera>, const sim::Line* line)> wrap_camera;
+  std::function<std::unique_ptr<camera::Camera>(std::unique_ptr<camera::Camera>, sim::Line* line)> wrap_camera;
+  // The simulated line's world (its belt, arm, confirmation sensor and truth) behind the line file's
+  // camera of another kind: a test that serves the simulator's frames over GigE Vision through a
+  // fake camera (the line file refuses a sim device beside another camera). `line` in wrap_camera is
+  // then that batch's line, and the camera must end the run (end_of_stream) when the line does.
+  bool simulated_world = false;
+  // Called when a batch's clock starts (the line's time 0), before the loop takes its first frame.
+  std::function<void(const plc_io::Clock&)> clock_started;
   std::optional<line::Truth> truth;             // challenge parts to score the run against (--truth)
   std::filesystem::path write_truth;            // sim: write the truth of what it drew (docs/truth.md)
   bool show_progress = false;
