@@ -46,3 +46,6 @@ set_tests_properties(test_gige_sim_line PROPERTIES SKIP_REGULAR_EXPRESSION "SKIP
 cell_add_test(test_cell_run_camera_loss SOURCES test_cell_run_camera_loss.cpp LIBS cell_app cell_camera_fake LABELS integration)
 add_dependencies(test_cell_run_camera_loss cell)
 set_tests_properties(test_cell_run_camera_loss PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED: " TIMEOUT 300)
+
+# The shipped line file of a real line with an Aravis camera loads (README, "On a real line").
+cell_add_test(test_aravis_line_example SOURCES test_aravis_line_example.cpp LIBS cell_app LABELS unit)
