@@ -92,13 +92,14 @@ void run_threaded(CellLoop& loop, Progress& progress, const std::function<void()
   struct Grab {
     plc_io::IoStatus status;
     camera::Frame frame;
+    plc_io::TimeNs returned_at = 0;
   };
   line::BoundedQueue<Grab> frames(4);
   loop.start_actuation();
   std::thread acquisition([&] {
     while (!stop_asked(hooks)) {
       Grab g;
-      g.status = loop.acquire(g.frame);
+      g.status = loop.acquire(g.frame, g.returned_at);
       if (g.status.code == plc_io::IoCode::end_of_stream) break;
       frames.push(std::move(g));
     }
@@ -111,7 +112,7 @@ void run_threaded(CellLoop& loop, Progress& progress, const std::function<void()
       loop.note_frames_dropped(dropped - dropped_seen);
       dropped_seen = dropped;
     }
-    loop.handle(g->status, g->frame);
+    loop.handle(g->status, g->frame, g->returned_at);
     each_cycle();
     progress.update(loop.counters());
   }

@@ -317,7 +317,7 @@ bool CellLoop::cycle() {
   const plc_io::TimeNs wait = std::clamp<plc_io::TimeNs>(serviced_until_ - dev_.clock.now(), 0, grab_wait());
   const plc_io::IoStatus st = dev_.camera.grab(frame, wait);
   if (st.code == plc_io::IoCode::end_of_stream) return false;
-  handle(st, frame);
+  handle(st, frame, dev_.clock.now());
   serviced_until_ = (st.ok() ? frame.exposure : dev_.clock.now()) + frame_period_;
   service_actuation(serviced_until_);
   return true;
@@ -342,14 +342,18 @@ double CellLoop::hold_mm() const {
 // handle() within the watchdog's time, not after the camera's own, longer, wait.
 plc_io::TimeNs CellLoop::grab_wait() const { return std::min(silence_bound(), std::max<plc_io::TimeNs>(frame_period_, 1)); }
 
-plc_io::IoStatus CellLoop::acquire(camera::Frame& frame) { return dev_.camera.grab(frame, grab_wait()); }
+plc_io::IoStatus CellLoop::acquire(camera::Frame& frame, plc_io::TimeNs& returned_at) {
+  const plc_io::IoStatus st = dev_.camera.grab(frame, grab_wait());
+  returned_at = dev_.clock.now();
+  return st;
+}
 
-void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& frame) {
+void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& frame, plc_io::TimeNs returned_at) {
   plc_io::BeltSample belt;
   if (!grabbed.ok()) {
     // No frame: nothing new is judged, every part that leaves the view unjudged is rejected as
     // not_inspected, and past the watchdog the cell is in its safe state.
-    note_camera_failure(grabbed);
+    note_camera_failure(grabbed, returned_at);
     const plc_io::TimeNs now = dev_.clock.now();
     if (belt_answered(dev_.belt.read(now, belt), now)) judge_departed(belt.travel_mm);
     return;
@@ -372,9 +376,8 @@ void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& fram
 // A grab that gave no frame. An incomplete frame is counted and dropped; the camera is in fault
 // once it is lost, or once no complete frame has come for the watchdog's time, whatever the grabs
 // said meanwhile (silence, incomplete frames, a reconnection under way).
-void CellLoop::note_camera_failure(const plc_io::IoStatus& grabbed) {
-  const plc_io::TimeNs now = dev_.clock.now();
-  if (!last_frame_at_) last_frame_at_ = now;  // no frame yet: the silence counts from the first grab
+void CellLoop::note_camera_failure(const plc_io::IoStatus& grabbed, plc_io::TimeNs returned_at) {
+  if (!last_frame_at_) last_frame_at_ = returned_at;  // no frame yet: the silence counts from the first grab
   if (camera::is_corrupt_frame(grabbed)) {
     {
       std::lock_guard lock(mutex_);
@@ -382,7 +385,7 @@ void CellLoop::note_camera_failure(const plc_io::IoStatus& grabbed) {
     }
     if (corrupt_since_frame_++ == 0) plc_io::logger("camera")->warn("camera '{}': {} (not inspected)", camera_name_, grabbed.message);
   }
-  const plc_io::TimeNs silent = now - *last_frame_at_;
+  const plc_io::TimeNs silent = returned_at - *last_frame_at_;
   if (grabbed.code == plc_io::IoCode::unavailable) {
     enter_camera_fault(grabbed.message);
   } else if (silent_too_long(silent)) {
@@ -415,8 +418,10 @@ void CellLoop::note_frame_flowing(const camera::Frame& frame, double travel_mm) 
   const std::optional<plc_io::TimeNs> previous = std::exchange(last_frame_at_, frame.exposure);
   const plc_io::TimeNs silent = previous ? frame.exposure - *previous : 0;
   // Frames that never came with no failed grab to say so (the grab waited through them) are a
-  // silence all the same.
-  if (silent_too_long(silent))
+  // silence all the same. Not when frames are missing between the two (dropped by the queue, or
+  // gaps in the camera's sequence): the camera sent them, and check_timing() judges the loss.
+  const bool consecutive = !last_frame_sequence_ || frame.sequence <= *last_frame_sequence_ + 1 + corrupt_since_frame_;
+  if (consecutive && silent_too_long(silent))
     enter_camera_fault(fmt::format("no frame for {:.0f} ms before frame {} (watchdog {:.0f} ms)",
                                    plc_io::ms_from_ns(silent), frame.sequence, plc_io::ms_from_ns(silence_bound())));
   enum class Step { none, flowing, cleared } step = Step::none;

@@ -217,10 +217,12 @@ class CellLoop {
   bool cycle();
   // The same steps for separate threads (real time): start_actuation() starts the actuation
   // thread (fires at absolute times) and the field-I/O thread (confirmations); acquisition calls
-  // acquire() and hands the result to the processing thread, which calls handle().
+  // acquire() and hands the result, with the instant the grab returned, to the processing thread,
+  // which calls handle(). A failed grab is judged at that instant, not when it is processed: a
+  // processing thread running behind is no camera silence.
   void start_actuation();
-  plc_io::IoStatus acquire(camera::Frame& frame);
-  void handle(const plc_io::IoStatus& grabbed, const camera::Frame& frame);
+  plc_io::IoStatus acquire(camera::Frame& frame, plc_io::TimeNs& returned_at);
+  void handle(const plc_io::IoStatus& grabbed, const camera::Frame& frame, plc_io::TimeNs returned_at);
   // Virtual time: fires every scheduled reject due by `until`, each at its instant, then
   // collects the fired pulses and the confirmations up to `until`.
   void service_actuation(plc_io::TimeNs until);
@@ -277,7 +279,7 @@ class CellLoop {
   void check_timing(const camera::Frame& frame, const plc_io::BeltSample& belt);
   // The camera and belt paths: a grab that gave no frame, a frame that came, the belt read for an
   // instant (false: the belt fault, logged and counted).
-  void note_camera_failure(const plc_io::IoStatus& grabbed);
+  void note_camera_failure(const plc_io::IoStatus& grabbed, plc_io::TimeNs returned_at);
   void enter_camera_fault(const std::string& why);
   void note_frame_flowing(const camera::Frame& frame, double travel_mm);
   bool belt_answered(const plc_io::IoStatus& st, plc_io::TimeNs t);
