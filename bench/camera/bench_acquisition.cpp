@@ -8,8 +8,18 @@
 // Baseline, same run: Aravis's own stream popped directly (arv_stream_timeout_pop_buffer), no
 // conversion, no queue, no second thread: what the transport alone costs.
 //
+// `cell_loop`, same run: the cell's own frame loop (CellLoop: acquire on one thread, detect, track,
+// inspect and decide on another, actuation on a third) on the simulator's frames of gears, drawn
+// ahead into a ring and copied into each GVSP payload by the fake camera, through the camera stack
+// `cell run` builds for kind aravis (make_camera: ReconnectingCamera over AravisCamera). Each frame
+// carries four times, split into stages: the camera's stamp (the fill, on the fake camera's
+// thread) -> Aravis's receive stamp of its first packet (the sender and the kernel) -> grab()
+// returned on the acquisition thread (Aravis's stream thread and our conversion) -> the processing
+// thread took it (the hand-off) -> the loop was done with it.
+//
 //   bench_camera_acquisition [--duration-s 60] [--baseline-s 10] [--socket-buffer BYTES]
 //                            [--packet-size BYTES (8192; 0 = what Aravis negotiates)]
+//                            [--only cell_loop]
 //
 // Runs in a private network namespace (needs root or CAP_SYS_ADMIN), like every Aravis test.
 #include <time.h>
@@ -34,7 +44,14 @@
 
 #include "cell/camera/aravis_camera.hpp"
 #include "cell/camera/gv_fake_camera.hpp"
+#include "cell/camera/make_camera.hpp"
 #include "cell/camera/private_network.hpp"
+#include "cell/line/bounded_queue.hpp"
+#include "cell/line/cell_loop.hpp"
+#include "cell/sim/line.hpp"
+#include "cell/sim/twins.hpp"
+#include "plc_io/belt_sources.hpp"
+#include "recipes/library.hpp"
 
 using namespace cell::camera;
 using nlohmann::json;
@@ -206,6 +223,184 @@ json run_raw_aravis(const Case& c, double seconds, int socket_buffer, int packet
           {"latency_ms", latency_json(latency_ms)}};
 }
 
+// ---- The cell's loop on the frames ----
+
+constexpr double kPxPerMm = 3.0;
+constexpr double kBeltMmS = 400.0;
+constexpr double kExposureUs = 1000.0;
+constexpr std::size_t kRingFrames = 100;
+
+// The simulator's gears at 400 mm/s, drawn ahead (rendering is the simulator's cost, not the
+// camera's): a ring of frames the fake camera copies from, its own stamp in the first 8 bytes.
+std::shared_ptr<std::vector<cv::Mat>> gear_ring(const Case& c) {
+  cell::sim::LineConfig lc;
+  lc.product = cell::sim::Product::gear;
+  lc.parts = 1000;
+  lc.belt_speed_mm_s = kBeltMmS;
+  lc.width_px = c.width;
+  lc.height_px = c.height;
+  lc.px_per_mm = kPxPerMm;
+  lc.frame_rate_hz = c.rate_hz;
+  cell::sim::Line line(lc);
+  auto ring = std::make_shared<std::vector<cv::Mat>>(kRingFrames);
+  // From the moment the first gear is in view.
+  const double first_s = (line.truth().front().u_mm * -1.0 - c.width / 2.0 / kPxPerMm) / kBeltMmS;
+  for (std::size_t k = 0; k < kRingFrames; ++k)
+    line.render(plc_io::ns_from_s(std::max(0.0, first_s) + static_cast<double>(k) / c.rate_hz), (*ring)[k]);
+  return ring;
+}
+
+FakeFill ring_fill(std::shared_ptr<std::vector<cv::Mat>> ring) {
+  return [ring](FakeFrame& frame) {
+    const cv::Mat& image = (*ring)[frame.index % ring->size()];
+    std::memcpy(frame.data, image.data, std::min(frame.size, image.total()));
+    const std::uint64_t now = realtime_ns();
+    std::memcpy(frame.data, &now, sizeof(now));
+    frame.timestamp_ns = now;
+  };
+}
+
+// The loop's setup as the composition root makes it for a 20 mm part in this view (bench-sized).
+cell::line::LoopConfig loop_config_for(const Case& c) {
+  cell::line::LoopConfig l;
+  l.frame.px_per_mm = kPxPerMm;
+  l.frame.axis_x_px = c.width / 2.0;
+  l.frame.axis_y_px = c.height / 2.0;
+  const double half_view_mm = c.width / 2.0 / kPxPerMm, along_mm = 20.0;
+  l.tracker.view_exit_x_mm = half_view_mm;
+  l.tracker.gate_mm = 7.0;
+  l.inspect_from_x_mm = (-half_view_mm + along_mm / 2.0) / 2.0;
+  l.whole_view_window_mm = half_view_mm - along_mm / 2.0 - l.inspect_from_x_mm;
+  l.reject.arm_x_mm = 300.0;
+  l.reject.latency_ms = 15.0;
+  return l;
+}
+
+// Per frame: when it was stamped by the camera, received, grabbed, taken and done (ns on the cell's
+// clock). The camera's stamp is CLOCK_REALTIME, put onto the cell's clock by their offset.
+struct Stages {
+  std::vector<double> camera_to_processing, sender, receive_to_grab, hand_off, loop;
+  void add(std::int64_t stamp, std::int64_t received, std::int64_t grabbed, std::int64_t taken, std::int64_t done) {
+    const auto ms = [](std::int64_t a, std::int64_t b) { return static_cast<double>(b - a) * 1e-6; };
+    camera_to_processing.push_back(ms(stamp, taken));
+    sender.push_back(ms(stamp, received));
+    receive_to_grab.push_back(ms(received, grabbed));
+    hand_off.push_back(ms(grabbed, taken));
+    loop.push_back(ms(taken, done));
+  }
+};
+
+json run_cell_loop(const Case& c, double seconds, int socket_buffer, int packet_size) {
+  GvFakeCamera fake({"BENCH3", {}, 0.0}, ring_fill(gear_ring(c)));
+  plc_io::SteadyClock clock;
+  CameraConfig cc;
+  cc.kind = CameraKind::aravis;
+  cc.aravis.device_id = fake.device_id();
+  cc.aravis.width = c.width;
+  cc.aravis.height = c.height;
+  cc.aravis.frame_rate_hz = c.rate_hz;
+  cc.aravis.exposure_time_us = kExposureUs;
+  cc.aravis.buffer_count = 16;
+  cc.aravis.socket_buffer_bytes = socket_buffer;
+  cc.aravis.packet_size_bytes = packet_size;
+  cc.aravis.frame_timeout = plc_io::ns_from_s(3.0 / c.rate_hz);
+  const std::unique_ptr<Camera> camera = make_camera(cc, clock);
+  auto recipe = recipes::RecipeLibrary(CELL_SOURCE_DIR "/recipes/products").load_by_name("gear20");
+  if (!recipe) return {{"error", recipe.error().message()}};
+  cell::sim::Line arm_line(cell::sim::LineConfig{});  // the simulated arm strikes nothing that matters
+  cell::sim::SimRejectArm arm(arm_line);
+  arm.open();
+  plc_io::ConfiguredSpeedBelt belt(kBeltMmS);
+  belt.open();
+  const cell::line::LoopConfig config = loop_config_for(c);
+  clock.restart();
+  cell::line::CellLoop loop({*camera, belt, arm, clock, nullptr}, cell::line::Inspector(recipe.value(), config.frame),
+                            config, nullptr);
+  // The camera streams only once the loop is ready: frames sent while the recipe loads would wait
+  // in Aravis's buffers (or be lost when they run out) and count as the loop's lag.
+  if (const plc_io::IoStatus s = camera->open(); !s.ok()) return {{"error", s.message}};
+  const std::int64_t realtime_minus_cell = static_cast<std::int64_t>(realtime_ns()) - clock.now();
+
+  struct Grab {
+    plc_io::IoStatus status;
+    Frame frame;
+    std::int64_t grabbed = 0;
+  };
+  cell::line::BoundedQueue<Grab> queue(4);
+  std::atomic<bool> done{false};
+  std::uint64_t delivered = 0, first_seq = 0, last_seq = 0, grab_faults = 0;
+  Stages stages;
+  stages.camera_to_processing.reserve(static_cast<std::size_t>(seconds * c.rate_hz * 1.2) + 16);
+  loop.start_actuation();
+  std::thread acquisition([&] {
+    while (!done) {
+      Grab g;
+      g.status = loop.acquire(g.frame, g.grabbed);
+      if (g.status.ok()) {
+        if (delivered++ == 0) first_seq = g.frame.sequence;
+        last_seq = g.frame.sequence;
+      } else {
+        ++grab_faults;
+      }
+      queue.push(std::move(g));
+    }
+    queue.close();
+  });
+  const auto start = std::chrono::steady_clock::now();
+  std::thread stopper([&] {
+    std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
+    done = true;
+  });
+  std::size_t dropped_seen = 0;
+  while (auto g = queue.pop()) {
+    if (const std::size_t dropped = queue.dropped(); dropped != dropped_seen) {
+      loop.note_frames_dropped(dropped - dropped_seen);
+      dropped_seen = dropped;
+    }
+    const std::int64_t taken = clock.now();
+    loop.handle(g->status, g->frame, g->grabbed);
+    if (!g->status.ok()) continue;
+    const auto stamp = static_cast<std::int64_t>(stamp_of(g->frame.image.data)) - realtime_minus_cell;
+    const std::int64_t received = g->frame.exposure + static_cast<std::int64_t>(kExposureUs * 500.0);
+    stages.add(stamp, received, g->grabbed, taken, clock.now());
+  }
+  acquisition.join();
+  stopper.join();
+  const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  loop.finish();
+  const CameraStats s = camera->stats();
+  const cell::line::Counters counters = loop.counters();
+  camera->close();
+  const std::uint64_t made = delivered ? last_seq - first_seq + 1 : 0;
+  return {{"frames_received", delivered},
+          {"frames_made_in_window", made},
+          {"frames_lost", made - delivered + queue.dropped()},
+          {"frames_corrupt", s.frames_corrupt},
+          {"queue_drops", queue.dropped()},
+          {"grab_faults", grab_faults},
+          {"fps", static_cast<double>(delivered) / elapsed},
+          {"duration_s", elapsed},
+          {"latency_ms", latency_json(stages.camera_to_processing)},
+          {"stages_ms",
+           {{"camera_stamp_to_aravis_receive", latency_json(stages.sender)},
+            {"aravis_receive_to_grab_returned", latency_json(stages.receive_to_grab)},
+            {"grab_returned_to_processing_thread", latency_json(stages.hand_off)},
+            {"loop_handle", latency_json(stages.loop)}}},
+          {"loop",
+           {{"frames", counters.frames},
+            {"parts", counters.parts},
+            {"frames_dropped", counters.frames_dropped},
+            {"frames_late", counters.frames_late},
+            {"timing_faults", counters.timing_faults},
+            {"camera_faults", counters.camera_faults},
+            {"frame_lag_ms", {{"p50", loop.timing().frame_lag.percentile(50)}, {"p99", loop.timing().frame_lag.percentile(99)}}}}},
+          {"socket_buffer_granted_bytes", s.socket_buffer_granted_bytes},
+          {"packet_size_bytes", s.packet_size_bytes},
+          {"packets_missing", s.packets_missing},
+          {"packets_resent", s.packets_resent},
+          {"stream_underruns", s.stream_underruns}};
+}
+
 long read_number(const char* path) {
   long v = -1;
   std::ifstream(path) >> v;
@@ -218,14 +413,17 @@ int main(int argc, char** argv) {
   double duration_s = 60.0, baseline_s = 10.0;
   int socket_buffer = 0;
   int packet_size = 8192;  // a jumbo-frame GigE link; loopback's MTU is 64 KiB
+  std::string only;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string key = argv[i];
     if (key == "--duration-s") duration_s = std::atof(argv[i + 1]);
+    else if (key == "--only") only = argv[i + 1];
     else if (key == "--baseline-s") baseline_s = std::atof(argv[i + 1]);
     else if (key == "--socket-buffer") socket_buffer = std::atoi(argv[i + 1]);
     else if (key == "--packet-size") packet_size = std::atoi(argv[i + 1]);
     else {
-      std::fprintf(stderr, "usage: %s [--duration-s S] [--baseline-s S] [--socket-buffer BYTES] [--packet-size BYTES]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--duration-s S] [--baseline-s S] [--socket-buffer BYTES] [--packet-size BYTES] "
+                   "[--only cell_loop]\n", argv[0]);
       return 2;
     }
   }
@@ -243,8 +441,11 @@ int main(int argc, char** argv) {
     run["size"] = std::to_string(c.width) + "x" + std::to_string(c.height);
     run["rate_hz"] = c.rate_hz;
     run["packet_size_asked_bytes"] = packet_size;
-    run["cell"] = run_cell_path(c, duration_s, socket_buffer, packet_size);
-    run["baseline_raw_aravis"] = run_raw_aravis(c, std::min(duration_s, baseline_s), socket_buffer, packet_size);
+    run["cell_loop"] = run_cell_loop(c, duration_s, socket_buffer, packet_size);
+    if (only.empty()) {
+      run["cell"] = run_cell_path(c, duration_s, socket_buffer, packet_size);
+      run["baseline_raw_aravis"] = run_raw_aravis(c, std::min(duration_s, baseline_s), socket_buffer, packet_size);
+    }
     out["runs"].push_back(run);
   }
   std::printf("%s\n", out.dump(2).c_str());
