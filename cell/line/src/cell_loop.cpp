@@ -314,12 +314,12 @@ bool CellLoop::cycle() {
   // One thread steps the camera and the actuation: a grab waits at most until the instant the
   // actuation has been serviced to, so no pulse falls due while the camera is waited for (a camera
   // that stays silent would otherwise carry the clock past a pulse's instant).
-  const plc_io::TimeNs wait = std::clamp<plc_io::TimeNs>(serviced_until_ - dev_.clock.now(), 0, grab_wait());
+  const plc_io::TimeNs now = dev_.clock.now();
+  const plc_io::TimeNs wait = serviced_until_ > now ? std::min(serviced_until_ - now, grab_wait()) : 0;
   const plc_io::IoStatus st = dev_.camera.grab(frame, wait);
   if (st.code == plc_io::IoCode::end_of_stream) return false;
   handle(st, frame, dev_.clock.now());
-  serviced_until_ = (st.ok() ? frame.exposure : dev_.clock.now()) + frame_period_;
-  service_actuation(serviced_until_);
+  service_actuation((st.ok() ? frame.exposure : dev_.clock.now()) + frame_period_);
   return true;
 }
 
@@ -371,6 +371,8 @@ void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& fram
   }
   check_timing(frame, belt);
   process(frame, belt, started);
+  std::lock_guard lock(mutex_);
+  timing_.processing.add(wall_ms() - started);
 }
 
 // A grab that gave no frame. An incomplete frame is counted and dropped; the camera is in fault
@@ -681,6 +683,8 @@ void CellLoop::poll_confirmation(plc_io::TimeNs now) {
 }
 
 void CellLoop::service_actuation(plc_io::TimeNs until) {
+  if (until <= serviced_until_) return;  // already done up to there (the camera's wait asks again)
+  serviced_until_ = until;
   actuator_.fire_due(until);
   collect_fired();
   poll_confirmation(until);

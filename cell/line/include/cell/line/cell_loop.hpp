@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <optional>
@@ -91,15 +92,18 @@ struct Distribution {
 };
 
 // How far behind the belt the loop worked: exposure to the start of processing (every frame),
-// exposure to the verdict (every part), a pulse's call after its due instant (every pulse).
+// exposure to the verdict (every part), a pulse's call after its due instant (every pulse); and
+// how long each frame's processing took on the wall clock (detect, track, inspect, decide).
 struct LoopTiming {
   Distribution frame_lag;
   Distribution verdict_lag;
   Distribution fire_lateness;
+  Distribution processing;
   LoopTiming& operator+=(const LoopTiming& o) {
     frame_lag += o.frame_lag;
     verdict_lag += o.verdict_lag;
     fire_lateness += o.fire_lateness;
+    processing += o.processing;
     return *this;
   }
 };
@@ -329,7 +333,8 @@ class CellLoop {
   std::optional<plc_io::TimeNs> last_frame_at_;
   std::uint64_t corrupt_since_frame_ = 0;
   std::optional<double> camera_safe_until_mm_;  // guarded by mutex_
-  plc_io::TimeNs serviced_until_ = 0;           // cycle(): the actuation has fired what was due by then
+  // Virtual time: the actuation has fired what was due up to here (cycle()'s grab waits no longer).
+  plc_io::TimeNs serviced_until_ = std::numeric_limits<plc_io::TimeNs>::min();
   std::string camera_name_;
 };
 
