@@ -192,8 +192,8 @@ TEST_CASE("camera_sequence_gaps_count_as_dropped_frames_and_raise_code_5_where_a
 
 TEST_CASE("a_belt_that_cannot_answer_is_the_belt_fault_code_6_and_the_safe_state_while_it_lasts") {
   sim::SimFaults f;
-  f.belt_failed_from_s = 3.95;  // frames 40, 41 and 42 (4.0 .. 4.2 s) cannot be placed on the belt
-  f.belt_failed_s = 0.3;
+  f.belt_fail_from_s = 3.95;  // frames 40, 41 and 42 (4.0 .. 4.2 s) cannot be placed on the belt
+  f.belt_fail_for_s = 0.3;
   const Outcome o = run_observed(faulty_run(f));
   const auto& c = o.run.tables[0].counters;
   CHECK(c.belt_faults == 3);

@@ -205,7 +205,7 @@ void CellLoop::set_safe_state(bool safe) {
   safe_state_ = safe;
 }
 
-bool CellLoop::safe_now() const { return safe_state_ || faults_.timing() || faults_.inputs(); }
+bool CellLoop::safe_now() const { return safe_state_ || faults_.safe(); }
 
 bool CellLoop::in_safe_state() const {
   std::lock_guard lock(mutex_);
@@ -229,7 +229,7 @@ void CellLoop::enter_timing_fault(bool LoopFaults::*which, double travel_mm, con
   bool started = false;
   {
     std::lock_guard lock(mutex_);
-    if (!faults_.timing()) ++counters_.timing_faults;
+    if (which != &LoopFaults::part_lost && !faults_.timing()) ++counters_.timing_faults;
     started = !(faults_.*which);
     faults_.*which = true;
     timing_safe_until_mm_ = std::max(timing_safe_until_mm_, travel_mm + hold);
@@ -240,8 +240,8 @@ void CellLoop::enter_timing_fault(bool LoopFaults::*which, double travel_mm, con
 void CellLoop::update_timing_faults(double travel_mm) {
   {
     std::lock_guard lock(mutex_);
-    if (!faults_.timing() || travel_mm < timing_safe_until_mm_) return;
-    faults_.loop_behind = faults_.frames_lost = faults_.reject_late = false;
+    if (!faults_.held() || travel_mm < timing_safe_until_mm_) return;
+    faults_.loop_behind = faults_.frames_lost = faults_.reject_late = faults_.part_lost = false;
   }
   plc_io::logger("line")->info("timing faults cleared: the loop kept up for the hold (worst frame lag meanwhile {:.1f} ms)",
                                worst_lag_ms_);
@@ -292,14 +292,24 @@ LoopFaults CellLoop::faults() const {
   return faults_;
 }
 
+// The latched faults only: the held ones end with their safe hold, whoever asks.
 void CellLoop::clear_faults() {
   std::lock_guard lock(mutex_);
-  // The camera and belt faults are not latched: they clear when their device answers again.
-  const LoopFaults inputs = faults_;
-  faults_ = LoopFaults{};
-  faults_.camera = inputs.camera;
-  faults_.belt = inputs.belt;
+  faults_.reject_confirm = faults_.reject_output = faults_.record = false;
   if (confirm_) confirm_->clear_fault();
+}
+
+void CellLoop::latch_record_fault(const std::string& why) {
+  bool started = false;
+  {
+    std::lock_guard lock(mutex_);
+    ++counters_.record_faults;
+    started = !faults_.record;
+    faults_.record = true;
+  }
+  if (started)
+    plc_io::logger("line")->error("record fault: {}; safe state (every part rejected, rejects owed still fire) "
+                                  "until the fault is cleared", why);
 }
 
 double CellLoop::expected_part_area_px() const {
@@ -380,6 +390,7 @@ void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& fram
 // said meanwhile (silence, incomplete frames, a reconnection under way).
 void CellLoop::note_camera_failure(const plc_io::IoStatus& grabbed, plc_io::TimeNs returned_at) {
   if (!last_frame_at_) last_frame_at_ = returned_at;  // no frame yet: the silence counts from the first grab
+  ++failed_since_frame_;
   if (camera::is_corrupt_frame(grabbed)) {
     {
       std::lock_guard lock(mutex_);
@@ -422,7 +433,9 @@ void CellLoop::note_frame_flowing(const camera::Frame& frame, double travel_mm) 
   // Frames that never came with no failed grab to say so (the grab waited through them) are a
   // silence all the same. Not when frames are missing between the two (dropped by the queue, or
   // gaps in the camera's sequence): the camera sent them, and check_timing() judges the loss.
-  const bool consecutive = !last_frame_sequence_ || frame.sequence <= *last_frame_sequence_ + 1 + corrupt_since_frame_;
+  // (A failed grab may have taken a sequence number: a camera that skips its silent frames.)
+  const bool consecutive = !last_frame_sequence_ || frame.sequence <= *last_frame_sequence_ + 1 + failed_since_frame_;
+  failed_since_frame_ = 0;
   if (consecutive && silent_too_long(silent))
     enter_camera_fault(fmt::format("no frame for {:.0f} ms before frame {} (watchdog {:.0f} ms)",
                                    plc_io::ms_from_ns(silent), frame.sequence, plc_io::ms_from_ns(silence_bound())));
@@ -566,9 +579,21 @@ void CellLoop::judge_departed(double travel_mm) {
     if (it != parts_.end()) parts_.erase(it);
     if (judged) continue;
     if (t.views < config_.min_views) {
-      std::lock_guard lock(mutex_);
-      ++counters_.spurious_tracks;
-      continue;
+      if (!long_enough_for_a_part(t)) {
+        std::lock_guard lock(mutex_);
+        ++counters_.spurious_tracks;
+        continue;
+      }
+      // Seen too few times to judge, yet as long as a part: it is one that crossed nearly unseen.
+      // It is rejected like any part that leaves unjudged, and the cell holds its safe state.
+      {
+        std::lock_guard lock(mutex_);
+        ++counters_.parts_lost;
+      }
+      enter_timing_fault(&LoopFaults::part_lost, seen.last_seen_travel_mm,
+                         fmt::format("part lost: track {} ({:.1f} mm long) left seen {} time(s), fewer than the {} "
+                                     "needed to judge it; rejected as not inspected",
+                                     t.id, t.length_mm, t.views, config_.min_views));
     }
     // Nothing leaves the cell unjudged.
     PartEvent e;
@@ -585,13 +610,22 @@ void CellLoop::judge_departed(double travel_mm) {
   }
 }
 
+// A track seen too few times is noise unless it is as long along the belt as the shortest part the
+// recipe allows (its template's width when the recipe gives no size).
+bool CellLoop::long_enough_for_a_part(const tracking::Track& t) const {
+  const auto& r = inspector_.recipe();
+  const double shortest_mm = r.size_x_mm > 0 ? r.size_x_mm - r.size_tolerance_mm
+                                             : r.template_image.cols / config_.frame.px_per_mm;
+  return shortest_mm > 0 && t.length_mm >= shortest_mm;
+}
+
 // Where the belt is now, and the earliest travel a pulse sent now can strike at (the arm's latency
 // at the belt's speed later): a reject whose strike point is short of it is too late. Without a
 // reading, the frame's own travel stands in.
 double CellLoop::earliest_strike_travel_mm(double fallback_travel_mm) const {
   plc_io::BeltSample now{};
   if (!dev_.belt.read(dev_.clock.now(), now).ok()) return fallback_travel_mm;
-  return now.travel_mm + std::max(0.0, now.speed_mm_s) * config_.reject.latency_ms * 1e-3;
+  return plc_io::reach_mm(now, plc_io::ns_from_ms(config_.reject.latency_ms));
 }
 
 void CellLoop::give_verdict(PartEvent e) {
