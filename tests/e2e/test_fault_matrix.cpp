@@ -6,8 +6,7 @@
 //   - its counter (count_fault_N) is raised;
 //   - once the fault clears (by itself, or by the PLC's clear-fault handshake for a latched one)
 //     the code goes off and normal work resumes: good parts are accepted again.
-// Each row prints its measured figures (MESSAGE), the note's table. Rows whose loop side is built
-// elsewhere are marked: they run once that side lands.
+// Each row prints its measured figures (MESSAGE), the note's table.
 #include <doctest/doctest.h>
 #include <sys/resource.h>
 
@@ -353,9 +352,8 @@ TEST_CASE("fault matrix: a recipe-change storm") {
   CHECK(s.accepted_at_end > 0);
 }
 
-// The camera and belt faults' loop side (codes 4 and 6) is built beside this matrix; their rows run
-// once it lands (drop the skip decorator then).
-TEST_CASE("fault matrix: the camera is silent" * doctest::skip(true)) {
+// The camera and belt faults (codes 4 and 6).
+TEST_CASE("fault matrix: the camera is silent") {
   SimRunOptions o = row_run(68);
   o.faults.camera_silent_from_frame = 20;
   o.faults.camera_silent_frames = 3;
@@ -367,7 +365,7 @@ TEST_CASE("fault matrix: the camera is silent" * doctest::skip(true)) {
   check_row(run, s);
 }
 
-TEST_CASE("fault matrix: belt reads fail" * doctest::skip(true)) {
+TEST_CASE("fault matrix: belt reads fail") {
   SimRunOptions o = row_run(69);
   o.faults.belt_fail_from_s = 20 / kFps;
   o.faults.belt_fail_for_s = 3 / kFps;

@@ -110,13 +110,14 @@ void run_threaded(CellLoop& loop, Progress& progress, const std::function<void()
   struct Grab {
     plc_io::IoStatus status;
     camera::Frame frame;
+    plc_io::TimeNs returned_at = 0;
   };
   line::BoundedQueue<Grab> frames(4);
   loop.start_actuation();
   std::thread acquisition([&] {
     while (!stop_asked(hooks)) {
       Grab g;
-      g.status = loop.acquire(g.frame);
+      g.status = loop.acquire(g.frame, g.returned_at);
       if (g.status.code == plc_io::IoCode::end_of_stream) break;
       frames.push(std::move(g));
     }
@@ -129,7 +130,7 @@ void run_threaded(CellLoop& loop, Progress& progress, const std::function<void()
       loop.note_frames_dropped(dropped - dropped_seen);
       dropped_seen = dropped;
     }
-    loop.handle(g->status, g->frame);
+    loop.handle(g->status, g->frame, g->returned_at);
     each_cycle();
     progress.update(loop.counters());
   }
@@ -209,6 +210,7 @@ LoopConfig loop_config(const LineConfig& c, const calibration::BeltFrame& frame,
   l.reject.latency_ms = c.arm_latency_ms;  // calibrated: the cell knows its arm's latency
   l.strike_tolerance_mm = c.strike_tolerance_mm;
   l.max_frame_lag_ns = plc_io::ns_from_ms(c.max_frame_lag_ms);
+  l.frame_timeout = plc_io::ns_from_ms(c.frame_timeout_ms);  // 0: three frame periods
   if (c.calibration) {
     l.lens = c.calibration->intrinsics;
     if (c.calibration->reject.present) {
@@ -316,11 +318,13 @@ std::unique_ptr<camera::Camera> make_camera_of(const LineConfig& c, Batch& b, pl
   if (c.simulated())
     return std::make_unique<sim::SimCamera>(*b.sim_line, clock, hooks.faults, sim::SimCameraTiming{.render_ahead = wall});
   camera::CameraConfig cc = c.camera_config;
-  const plc_io::TimeNs timeout = plc_io::ns_from_ms(c.frame_timeout_ms);
-  cc.aravis.frame_timeout = cc.v4l2.frame_timeout = timeout;
   cc.aravis.width = c.width_px;
   cc.aravis.height = c.height_px;
   if (c.frame_rate_hz > 0) cc.aravis.frame_rate_hz = cc.v4l2.frame_rate_hz = cc.file.frame_rate_hz = c.frame_rate_hz;
+  // The camera's own watchdog is the loop's (camera.timeout_ms; 0: three frame periods).
+  const double rate_hz = c.frame_rate_hz > 0 ? c.frame_rate_hz : cc.aravis.frame_rate_hz;
+  const plc_io::TimeNs timeout = c.frame_timeout_ms > 0 ? plc_io::ns_from_ms(c.frame_timeout_ms) : plc_io::ns_from_s(3.0 / rate_hz);
+  cc.aravis.frame_timeout = cc.v4l2.frame_timeout = timeout;
   try {
     return camera::make_camera(cc, clock);
   } catch (const std::invalid_argument& e) {
@@ -354,7 +358,13 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
     cam = std::make_unique<RecordingCamera>(std::move(cam), field.belt(), rc);
   }
   if (const auto st = field.open(); !st.ok()) throw std::runtime_error(st.message);
-  if (const auto st = cam->open(); !st.ok()) throw std::runtime_error(cam->name() + ": " + st.message);
+  if (const auto st = cam->open(); !st.ok()) {
+    // A live camera that is not there yet is looked for in the background (ReconnectingCamera):
+    // the cell starts in its safe state and leaves it when frames flow.
+    if (!(st.code == plc_io::IoCode::unavailable && c.live_camera() && c.camera_config.reconnect))
+      throw std::runtime_error(cam->name() + ": " + st.message);
+    plc_io::logger("camera")->error("camera '{}': {}: starting without it", cam->name(), st.message);
+  }
   const camera::CameraInfo info = cam->info();
   const cv::Size image(info.width > 0 ? info.width : c.width_px, info.height > 0 ? info.height : c.height_px);
   const calibration::BeltFrame frame = belt_frame_of(c, image);
@@ -425,11 +435,13 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   if (wall) {
     // The belt starts now, not when the recipes began to load: the line's time 0 is the run's.
     wall_clock->restart();
+    if (hooks.clock_started) hooks.clock_started(*clock);
     run_threaded(loop, progress, each_cycle, c.cpu, hooks);
   } else {
     // Virtual time moves only with the loop, so one thread steps acquisition, processing and
     // actuation in order; every reject still fires at its own instant.
     const PinnedThread pin(c.cpu);
+    if (hooks.clock_started) hooks.clock_started(*clock);
     while (!stop_asked(hooks) && loop.cycle()) {
       each_cycle();
       progress.update(loop.counters());
@@ -481,7 +493,7 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
 
 std::vector<Batch> batches_of(const LineConfig& c, const RunHooks& hooks) {
   std::vector<Batch> batches;
-  if (c.simulated()) {
+  if (c.simulated() || hooks.simulated_world) {
     for (std::size_t i = 0; i < c.sim.products.size(); ++i) {
       Batch b;
       const sim::Product product = product_named(c.sim.products[i]);

@@ -104,6 +104,12 @@ IoStatus SimCamera::grab(camera::Frame& out, plc_io::TimeNs timeout) {
   const std::uint64_t seq = next_sequence_;
   const plc_io::TimeNs exposure = exposure_of(seq);
   if (exposure > line_.end_time()) return IoStatus::fail(IoCode::end_of_stream, "sim-camera: run complete");
+  // A frame due after the grab's deadline is not waited for: it is still to come.
+  if (exposure > clock_.now() + timeout) {
+    clock_.sleep_until(clock_.now() + timeout);
+    ++stats_.grab_timeouts;
+    return IoStatus::fail(IoCode::timeout, "sim-camera: no frame within the timeout");
+  }
   if (in_window(seq, faults_.camera_silent_from_frame, faults_.camera_silent_frames)) {
     ++next_sequence_;
     ++stats_.grab_timeouts;
