@@ -90,7 +90,8 @@ double belt_gray(double belt_x_px, double y_px) {
 struct DrawnPart {
   double u_mm = 0, y_mm = 0, angle_deg = 0;
   bool nut = true;
-  int defect = 0;  // 0 good; 1 chipped rim; 2 radial crack; 3 bright scratch
+  int defect = 0;  // 0 good; 1 chipped rim; 2 radial crack; 3 bright scratch (each plain enough to be
+                   // caught under teach's light range: gain 0.85..1.15, offset +-8)
 };
 
 // The part drawn at kSuper x resolution around its centre: gray and coverage, to be blended.
@@ -109,14 +110,14 @@ void draw_part(const DrawnPart& p, double cx_px, double cy_px, cv::Mat& frame) {
   } else {
     for (int i = 0; i < 180; ++i) outline.push_back(pt(i * 2.0 * std::numbers::pi / 180.0, r_out));
   }
-  cv::fillConvexPoly(gray, outline, cv::Scalar(70), cv::LINE_AA);
+  cv::fillConvexPoly(gray, outline, cv::Scalar(85), cv::LINE_AA);
   cv::fillConvexPoly(cover, outline, cv::Scalar(255), cv::LINE_AA);
-  cv::circle(gray, c, static_cast<int>(r_out * 0.75), cv::Scalar(95), 3 * kSuper, cv::LINE_AA);  // a chamfer ring
+  cv::circle(gray, c, static_cast<int>(r_out * 0.75), cv::Scalar(110), 3 * kSuper, cv::LINE_AA);  // a chamfer ring
   cv::circle(cover, c, static_cast<int>(r_in), cv::Scalar(0), cv::FILLED, cv::LINE_AA);          // the bore
   // A chip bitten out of the rim, in the middle of a flat (a corner is the least stable place to look).
   if (p.defect == 1)
-    cv::circle(cover, pt(a0 + std::numbers::pi / 6.0, r_out * 0.87), 6 * kSuper, cv::Scalar(0), cv::FILLED, cv::LINE_AA);
-  if (p.defect == 2) cv::line(gray, pt(a0, r_in + 3 * kSuper), pt(a0, r_out - 4 * kSuper), cv::Scalar(20), 2 * kSuper, cv::LINE_AA);
+    cv::circle(cover, pt(a0 + std::numbers::pi / 6.0, r_out * 0.87), 8 * kSuper, cv::Scalar(0), cv::FILLED, cv::LINE_AA);
+  if (p.defect == 2) cv::line(gray, pt(a0, r_in + 3 * kSuper), pt(a0, r_out - 4 * kSuper), cv::Scalar(0), 3 * kSuper, cv::LINE_AA);
   if (p.defect == 3)
     cv::line(gray, pt(a0 + 2.2, r_out * 0.55), pt(a0 + 2.9, r_out * 0.6), cv::Scalar(200), 2 * kSuper, cv::LINE_AA);
   // Premultiplied by coverage and area-averaged down, then blended over the belt.
