@@ -2,8 +2,9 @@
 
 #include <time.h>
 
+#include <cctype>
 #include <cstdlib>
-#include <regex>
+#include <optional>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -15,29 +16,71 @@ constexpr std::int64_t kNsPerS = 1'000'000'000;
 
 }  // namespace
 
+namespace {
+
+// The number written by text[pos, pos + n), all digits, or nullopt.
+std::optional<int> digits_at(const std::string& text, std::size_t pos, std::size_t n) {
+  if (n == 0 || pos + n > text.size()) return std::nullopt;
+  int v = 0;
+  for (std::size_t i = pos; i < pos + n; ++i) {
+    if (!std::isdigit(static_cast<unsigned char>(text[i]))) return std::nullopt;
+    v = v * 10 + (text[i] - '0');
+  }
+  return v;
+}
+
+// -N{s,m,h,d}: seconds back from now, or nullopt.
+std::optional<std::int64_t> relative_s(const std::string& text) {
+  if (text.size() < 3 || text.size() > 12 || text[0] != '-') return std::nullopt;
+  const char unit = text.back();
+  const std::int64_t per = unit == 's' ? 1 : unit == 'm' ? 60 : unit == 'h' ? 3600 : unit == 'd' ? 86400 : 0;
+  const auto n = digits_at(text, 1, text.size() - 2);
+  if (per == 0 || !n) return std::nullopt;
+  return *n * per;
+}
+
+// YYYY-MM-DD[( |T)HH:MM[:SS]][Z], or nullopt. Hand-parsed: a few fixed fields need no regex.
+std::optional<std::tm> absolute_tm(const std::string& text, bool& utc) {
+  std::string t = text;
+  utc = !t.empty() && t.back() == 'Z';
+  if (utc) t.pop_back();
+  if (t.size() != 10 && t.size() != 16 && t.size() != 19) return std::nullopt;
+  if (t[4] != '-' || t[7] != '-') return std::nullopt;
+  const auto year = digits_at(t, 0, 4), month = digits_at(t, 5, 2), day = digits_at(t, 8, 2);
+  if (!year || !month || !day) return std::nullopt;
+  std::tm tm{};
+  tm.tm_year = *year - 1900;
+  tm.tm_mon = *month - 1;
+  tm.tm_mday = *day;
+  if (t.size() >= 16) {
+    if ((t[10] != ' ' && t[10] != 'T') || t[13] != ':') return std::nullopt;
+    const auto hour = digits_at(t, 11, 2), minute = digits_at(t, 14, 2);
+    if (!hour || !minute) return std::nullopt;
+    tm.tm_hour = *hour;
+    tm.tm_min = *minute;
+  }
+  if (t.size() == 19) {
+    const auto second = digits_at(t, 17, 2);
+    if (t[16] != ':' || !second) return std::nullopt;
+    tm.tm_sec = *second;
+  }
+  tm.tm_isdst = -1;
+  return tm;
+}
+
+}  // namespace
+
 std::int64_t parse_time_ns(const std::string& text, const std::string& option, std::int64_t now_ns) {
   if (text == "now") return now_ns;
-  static const std::regex relative(R"(^-(\d+)([smhd])$)");
-  static const std::regex absolute(R"(^(\d{4})-(\d{2})-(\d{2})(?:[ T](\d{2}):(\d{2})(?::(\d{2}))?)?(Z?)$)");
-  std::smatch m;
-  if (std::regex_match(text, m, relative)) {
-    const std::int64_t n = std::stoll(m[1]);
-    const std::int64_t unit = m[2] == "s" ? 1 : m[2] == "m" ? 60 : m[2] == "h" ? 3600 : 86400;
-    return now_ns - n * unit * kNsPerS;
-  }
-  if (!std::regex_match(text, m, absolute))
+  if (const auto back = relative_s(text)) return now_ns - *back * kNsPerS;
+  bool utc = false;
+  std::optional<std::tm> t = absolute_tm(text, utc);
+  if (!t)
     throw CLI::ValidationError(option, "'" + text + "': expected YYYY-MM-DD[ HH:MM[:SS]] (local; Z for UTC), now, or -N{s,m,h,d}");
-  std::tm t{};
-  t.tm_year = std::stoi(m[1]) - 1900;
-  t.tm_mon = std::stoi(m[2]) - 1;
-  t.tm_mday = std::stoi(m[3]);
-  t.tm_hour = m[4].matched ? std::stoi(m[4]) : 0;
-  t.tm_min = m[5].matched ? std::stoi(m[5]) : 0;
-  t.tm_sec = m[6].matched ? std::stoi(m[6]) : 0;
-  t.tm_isdst = -1;
-  if (t.tm_mon > 11 || t.tm_mday < 1 || t.tm_mday > 31 || t.tm_hour > 23 || t.tm_min > 59 || t.tm_sec > 60)
+  if (t->tm_mon < 0 || t->tm_mon > 11 || t->tm_mday < 1 || t->tm_mday > 31 || t->tm_hour > 23 || t->tm_min > 59 ||
+      t->tm_sec > 60)
     throw CLI::ValidationError(option, "'" + text + "': not a date and time");
-  const time_t s = m[7].length() > 0 ? timegm(&t) : mktime(&t);
+  const time_t s = utc ? timegm(&*t) : mktime(&*t);
   return static_cast<std::int64_t>(s) * kNsPerS;
 }
 
