@@ -323,7 +323,7 @@ TEST_CASE("fault matrix: a recipe-change storm") {
     if (cycle == 8) storm_start = std::chrono::steady_clock::now();
     if (cycle >= 8 && cycle < 40) {
       if (cycle % 2 == 0) {
-        plc.write(reg::requested_recipe, cycle == 38 ? 2 : static_cast<std::uint16_t>(1 + (cycle / 2) % 2));
+        plc.write(reg::requested_recipe, static_cast<std::uint16_t>(cycle == 38 ? 2 : 1 + (cycle / 2) % 2));
         plc.control(bit(ControlBit::execute_recipe_change));
         ++asked;
       } else {
