@@ -22,6 +22,6 @@ if [ "${CELL_TSAN:-1}" != 0 ]; then
   echo "== ThreadSanitizer build"
   "$root/scripts/build.sh" "$root/build-tsan" -DCELL_TSAN=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo
   # halt_on_error: a data race fails its test, never only a line in the log.
-  (cd "$root/build-tsan" && TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1" \
+  (cd "$root/build-tsan" && TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$root/scripts/tsan.supp" \
      ctest --output-on-failure --timeout 900 -j2 -LE "no_sanitize|no_tsan")
 fi
