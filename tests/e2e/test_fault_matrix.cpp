@@ -336,6 +336,10 @@ TEST_CASE("fault matrix: a recipe-change storm") {
     }
     if (cycle > 40 && (r[reg::status] & bit(plc_io::StatusBit::recipe_change_done)) && r[reg::active_recipe] == 2)
       done_on_gear = true;
+    // The recipe is prepared on a worker thread, in wall time, while this run is in virtual time:
+    // on a slow build (sanitizers) the last preparation may outlast the run's frames. Give it
+    // wall time (at most 100 ms a frame for the rest of the run) instead of ending first.
+    if (cycle > 40 && !done_on_gear) std::this_thread::sleep_for(std::chrono::milliseconds(100));
   });
   const double storm_s = std::chrono::duration<double>(storm_end - storm_start).count();
   const auto& t = run.tables[0];
