@@ -49,6 +49,10 @@ namespace {
 constexpr const char* kSerial = "CELLK1";
 constexpr double kFrameRateHz = 20.0;
 constexpr double kBeltMmS = 100.0;
+// The watchdog: not the default three frame periods (150 ms), which a 2-core test machine running
+// other tests beside this one can starve the fake camera's process past, and the test is about
+// the camera dying, not about how short a silence the cell notices.
+constexpr double kWatchdogMs = 1000.0;
 
 std::string find_in_path(const std::string& program) {
   const char* path = std::getenv("PATH");
@@ -115,6 +119,7 @@ camera:
   width_px: 640
   height_px: 480
   frame_rate_hz: {}
+  timeout_ms: {}
 recipes:
   library: {}/recipes/products
   active: gear20
@@ -128,7 +133,7 @@ encoder:
 plc:
   enabled: true
   port: {}
-)", kSerial, kFrameRateHz, CELL_SOURCE_DIR, kBeltMmS, port);
+)", kSerial, kFrameRateHz, kWatchdogMs, CELL_SOURCE_DIR, kBeltMmS, port);
 }
 
 double ms_since(system_clock::time_point from, system_clock::time_point to) {
@@ -194,7 +199,10 @@ TEST_CASE("cell_run_goes_to_its_safe_state_when_its_gige_camera_dies_and_comes_b
   for (int round = 1; round <= 2; ++round) {
     CAPTURE(round);
     std::this_thread::sleep_for(milliseconds(1500));
-    REQUIRE(normal(*plc.read()));
+    const Snapshot before = *plc.read();
+    REQUIRE_MESSAGE(normal(before), "not normal before the kill: fault code " << before[reg::fault_code]
+                                        << ", safe state " << has_status(before, StatusBit::safe_state)
+                                        << "; log: " << log);
     fake.kill(SIGKILL);
     const auto killed = system_clock::now();
     const auto safe = poll_until(plc, camera_fault_and_safe, milliseconds(5000));
