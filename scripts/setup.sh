@@ -8,6 +8,7 @@ packages=(
   libyaml-cpp-dev libspdlog-dev libfmt-dev doctest-dev libcli11-dev nlohmann-json3-dev
   libsqlite3-dev sqlite3
   python3-pymodbus python3-serial-asyncio python3-opencv mbpoll
+  opencv-doc
   clang libclang-rt-14-dev iproute2 util-linux
 )
 

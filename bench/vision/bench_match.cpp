@@ -513,6 +513,104 @@ json memory() {
           {"peak_rss_bytes", static_cast<long>(ru.ru_maxrss) * 1024}};
 }
 
+// A case the safety rules change (issue 13): a whole-frame search for one template over a full
+// turn, timed on `runs` scenes, with the model's description. Baseline: one cv::matchTemplate of
+// the template at the true angle over the same frame (what a single angle costs by OpenCV).
+json safety_case(const std::string& what, const cv::Mat& templ, const cv::Mat& mask, const ModelParams& mp,
+                 const std::vector<cv::Mat>& scenes, const std::vector<Truth>& truths) {
+  const MatchModel model = MatchModel::train(templ, mask, mp);
+  Searcher searcher;
+  std::vector<Match> out;
+  SearchParams sp;
+  sp.min_score = kCellMinScore;
+  searcher.find(model, scenes[0], sp, out);  // warm
+  std::vector<double> times;
+  int misses = 0;
+  double worst_px = 0;
+  for (std::size_t i = 0; i < scenes.size(); ++i) {
+    const auto t0 = Clock::now();
+    searcher.find(model, scenes[i], sp, out);
+    times.push_back(ms_since(t0));
+    const Truth& t = truths[i];
+    const double d = out.empty() ? 1e9 : std::hypot(out[0].center_px.x - t.x, out[0].center_px.y - t.y);
+    if (d > 1.0) ++misses;
+    else worst_px = std::max(worst_px, d);
+  }
+  cv::Mat r;
+  std::vector<double> base;
+  for (int k = 0; k < 3; ++k) {
+    const auto t0 = Clock::now();
+    if (mask.empty()) cv::matchTemplate(scenes[0], templ, r, cv::TM_CCOEFF_NORMED);
+    else cv::matchTemplate(scenes[0], templ, r, cv::TM_CCOEFF_NORMED, mask);
+    base.push_back(ms_since(t0));
+  }
+  return {{"case", what},
+          {"frame", std::to_string(scenes[0].cols) + "x" + std::to_string(scenes[0].rows)},
+          {"template_px", templ.cols},
+          {"runs", static_cast<int>(scenes.size())},
+          {"median_ms", median(times)},
+          {"max_ms", *std::max_element(times.begin(), times.end())},
+          {"misses", misses},
+          {"worst_position_error_px", worst_px},
+          {"model", model.description()},
+          {"baseline", "one cv::matchTemplate TM_CCOEFF_NORMED (masked where the model is) at one angle"},
+          {"baseline_ms_one_angle", median(base)}};
+}
+
+// A flat washer as in issue 13: a 96 px ring (bore 52 px) shaded smoothly from bore to rim, the
+// belt through its bore don't-care; the mask is the ring alone, as teach leaves it.
+json washer_ring(int runs) {
+  const int side = 102;
+  cv::Mat templ(side, side, CV_8UC1), mask(side, side, CV_8UC1, cv::Scalar(0));
+  const double c = (side - 1) / 2.0;
+  const cv::Mat belt = texture(side, side, 3, 1.2);
+  for (int y = 0; y < side; ++y)
+    for (int x = 0; x < side; ++x) {
+      const double r = std::hypot(x - c, y - c);
+      const bool ring = r >= 26 && r <= 48;
+      templ.at<std::uint8_t>(y, x) = ring ? cv::saturate_cast<std::uint8_t>(200 - 50 * (r - 26) / 22) : belt.at<std::uint8_t>(y, x);
+      if (ring) mask.at<std::uint8_t>(y, x) = 255;
+    }
+  std::mt19937 rng(96);
+  std::uniform_real_distribution<double> ux(70, 570), uy(70, 410), ua(-180, 180);
+  std::vector<cv::Mat> scenes;
+  std::vector<Truth> truths;
+  for (int i = 0; i < runs; ++i) {
+    truths.push_back({ux(rng), uy(rng), ua(rng)});
+    cv::Mat scene = texture(640, 480, 300 + i, 1.0);
+    cv::Mat a = cv::getRotationMatrix2D(cv::Point2d(c, c), truths.back().angle, 1.0);
+    a.at<double>(0, 2) += truths.back().x - c;
+    a.at<double>(1, 2) += truths.back().y - c;
+    cv::Mat w, m;
+    cv::warpAffine(templ, w, a, scene.size(), cv::INTER_LINEAR);
+    cv::warpAffine(mask, m, a, scene.size(), cv::INTER_NEAREST);
+    w.copyTo(scene, m);
+    scenes.push_back(scene);
+  }
+  json out = json::object();
+  ModelParams turn;
+  out["full_turn"] = safety_case("washer-like ring searched over a full turn", templ, mask, turn, scenes, truths);
+  ModelParams none;
+  none.angle_min_deg = none.angle_max_deg = 0;
+  out["symmetric_no_turn"] = safety_case("washer-like ring, taught as symmetric under every turn (no angle search)", templ,
+                                         mask, none, scenes, truths);
+  return out;
+}
+
+// A small (48 px) textured template over a full turn in a 640x480 textured scene.
+json small_textured(int runs) {
+  const cv::Mat templ = texture(48, 48, 5, 1.5);
+  std::mt19937 rng(48);
+  std::uniform_real_distribution<double> ux(50, 590), uy(50, 430), ua(-180, 180);
+  std::vector<cv::Mat> scenes;
+  std::vector<Truth> truths;
+  for (int i = 0; i < runs; ++i) {
+    truths.push_back({ux(rng), uy(rng), ua(rng)});
+    scenes.push_back(scene_with(templ, cv::Size(640, 480), truths.back(), 500 + i));
+  }
+  return safety_case("48 px textured template over a full turn", templ, cv::Mat(), ModelParams{}, scenes, truths);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -539,6 +637,8 @@ int main(int argc, char** argv) {
   if (wanted("accuracy_640x480")) j["accuracy_640x480"] = accuracy(quick ? 40 : 200);
   if (wanted("translation_only_640x480")) j["translation_only_640x480"] = translation_only();
   if (wanted("inspection_100px")) j["inspection_100px"] = inspection();
+  if (wanted("washer_ring_640x480")) j["washer_ring_640x480"] = washer_ring(quick ? 3 : 11);
+  if (wanted("small_textured_48px_640x480")) j["small_textured_48px_640x480"] = small_textured(quick ? 5 : 21);
   if (wanted("memory")) j["memory"] = memory();  // before the bandwidth test's large buffer raises the peak RSS
   if (wanted("kernels")) j["kernels"] = kernels();
   std::cout << j.dump(2) << "\n";

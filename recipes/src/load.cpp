@@ -195,6 +195,8 @@ class Loader {
       return at(doc, "match.angle_max_deg", "a value >= match.angle_min_deg", "a smaller one");
     if (r.scale_min > r.scale_max)
       return at(doc, "match.scale_max", "a value >= match.scale_min", "a smaller one");
+    if (r.light.gain_min > r.light.gain_max)
+      return at(doc, "light.gain_max", "a value >= light.gain_min", "a smaller one");
     return std::nullopt;
   }
 
@@ -211,6 +213,7 @@ class Loader {
                 "an image of at least " + std::to_string(kMinTemplateSidePx) + "x" +
                     std::to_string(kMinTemplateSidePx) + " pixels",
                 std::to_string(r.template_image.cols) + "x" + std::to_string(r.template_image.rows));
+    if (auto err = check_origin(doc, r)) return err;
     if (r.template_mask_file.empty()) return std::nullopt;
     cv::Mat mask;
     if (auto err = load_one(doc, "template.mask", r.template_mask_file, lim, mask)) return err;
@@ -223,6 +226,17 @@ class Loader {
     if (cv::countNonZero(r.template_mask) == 0)
       return at(doc, "template.mask", "a mask with some part pixels (>= 128)", "an all-black mask");
     return std::nullopt;
+  }
+
+  // The part's point must lie on the template (within half its size of its centre).
+  std::optional<RecipeError> check_origin(const safe_input::Document& doc, const Recipe& r) const {
+    const bool x_out = std::abs(r.origin_x_px) > r.template_image.cols / 2.0;
+    if (!x_out && std::abs(r.origin_y_px) <= r.template_image.rows / 2.0) return std::nullopt;
+    std::ostringstream want, got;
+    want << "a point inside the " << r.template_image.cols << "x" << r.template_image.rows
+         << " template (within half its size of its centre)";
+    got << "(" << r.origin_x_px << ", " << r.origin_y_px << ")";
+    return at(doc, x_out ? "template.origin_x_px" : "template.origin_y_px", want.str(), got.str());
   }
 
   std::optional<RecipeError> load_one(const safe_input::Document& doc, const char* key,

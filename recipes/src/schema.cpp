@@ -68,6 +68,10 @@ const std::array kKeys{
     KeySpec{"match.pyramid_levels", KeyType::integer, "levels", "0", 0, 6, nullptr,
             "Image pyramid levels for the coarse search; 0 = chosen from the template.",
             INT(pyramid_levels)},
+    KeySpec{"match.light_normalized", KeyType::boolean, "", "false", 0, 0, nullptr,
+            "l1/l2: each window's grey levels brought to the template's mean and spread before the "
+            "sums (gain and offset normalised); false = the raw sums. ncc is normalised anyway.",
+            BOOL(light_normalized)},
     KeySpec{"size.x_mm", KeyType::number, "mm", nullptr, 0.5, 1000, nullptr,
             "Expected part size along the belt.", NUM(size_x_mm)},
     KeySpec{"size.y_mm", KeyType::number, "mm", nullptr, 0.5, 1000, nullptr,
@@ -87,6 +91,16 @@ const std::array kKeys{
             "Reject a part with a defect of at least min_area_mm2.", BOOL(reasons.defect)},
     KeySpec{"reasons.size", KeyType::boolean, "", "true", 0, 0, nullptr,
             "Reject a part whose size is out of tolerance.", BOOL(reasons.size)},
+    KeySpec{"light.gain_min", KeyType::number, "ratio", "0.85", 0.1, 1, nullptr,
+            "Lowest lighting gain (against the teach samples) every good part must still pass at; "
+            "teach checks the recipe against it.", NUM(light.gain_min)},
+    KeySpec{"light.gain_max", KeyType::number, "ratio", "1.15", 1, 10, nullptr,
+            "Highest lighting gain teach checks the recipe against.", NUM(light.gain_max)},
+    KeySpec{"light.offset_gray", KeyType::number, "gray levels", "8", 0, 100, nullptr,
+            "Grey-level offset (+ and -) teach checks the recipe against.", NUM(light.offset_gray)},
+    KeySpec{"light.vignetting", KeyType::number, "ratio", "0.1", 0, 0.5, nullptr,
+            "Light falloff towards the frame's corners (1 - v r^2 / r_corner^2) teach checks the "
+            "recipe against.", NUM(light.vignetting)},
     KeySpec{"max_parts_in_view", KeyType::integer, "parts", "4", 1, 64, nullptr,
             "Most parts searched for in one frame.", INT(max_parts_in_view)},
     KeySpec{"template.image", KeyType::file, "", nullptr, 0, 0, nullptr,
@@ -97,6 +111,13 @@ const std::array kKeys{
             FILE_(template_mask_file)},
     KeySpec{"template.px_per_mm", KeyType::number, "px/mm", "3", 0.1, 100, nullptr,
             "Image scale at which the template was taught.", NUM(template_px_per_mm)},
+    KeySpec{"template.origin_x_px", KeyType::number, "px", "0", -2000, 2000, nullptr,
+            "The part's point (a model origin, a fixture point), template px right of the template's "
+            "centre; turned with the part. Reported as the part's x/y; within the template.",
+            NUM(origin_x_px)},
+    KeySpec{"template.origin_y_px", KeyType::number, "px", "0", -2000, 2000, nullptr,
+            "The part's point, template px below the template's centre (see origin_x_px).",
+            NUM(origin_y_px)},
 };
 
 #undef NUM

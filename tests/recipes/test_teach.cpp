@@ -202,7 +202,8 @@ void teach_and_judge_drawn(bool nut) {
                       (tmp.path() / "lib").string() + " --px-per-mm 2");
     CAPTURE(t.out);
     REQUIRE(t.status == 0);
-    if (nut) CHECK(t.out.find("6-fold symmetric, aligned over one period") != std::string::npos);
+    if (nut) CHECK(t.out.find("6-fold symmetric") != std::string::npos);
+    if (!nut) CHECK(t.out.find("symmetric under every turn") != std::string::npos);
     const auto r = recipes::load_recipe(tmp.path() / "lib" / name);
     REQUIRE_MESSAGE(r.has_value(), r.error().message());
     const Table tab = judge(r.value(), tmp.path() / "eval");

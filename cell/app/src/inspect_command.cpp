@@ -75,7 +75,11 @@ void inspect_image(const InspectOptions& o) {
       all.push_back({{"x_px", in.center_px.x}, {"y_px", in.center_px.y}, {"x_mm", mm.x_mm}, {"y_mm", mm.y_mm},
                      {"angle_deg", in.angle_deg}, {"score", in.score}, {"size_along_mm", in.size_along_mm},
                      {"size_across_mm", in.size_across_mm}, {"defects", boxes}, {"verdict", in.verdict.accept ? "accept" : "reject"},
-                     {"reason", to_string(in.verdict.reason)}});
+                     {"reason", to_string(in.verdict.reason)},
+                     // The part's point above is the recipe's origin at the match; the outline's box
+                     // and its leading edge (the reject arm's aim) are their own fields.
+                     {"outline_px", {{"x", in.outline_px.x}, {"y", in.outline_px.y}, {"w", in.outline_px.width}, {"h", in.outline_px.height}}},
+                     {"lead_x_px", in.lead_x_px ? nlohmann::json(*in.lead_x_px) : nlohmann::json()}});
     } else {
       std::cout << fmt::format("{:>3} {:>8.2f} {:>8.2f} {:>8.2f} {:>8.2f} {:>8.2f} {:>7.3f} {:>5.1f}x{:<6.1f} {:>8} {:>8.2f} {:<14}\n", i + 1,
                                in.center_px.x, in.center_px.y, mm.x_mm, mm.y_mm, in.angle_deg, in.score, in.size_along_mm,

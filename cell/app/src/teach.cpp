@@ -168,17 +168,25 @@ double turned_similarity(const cv::Mat& templ, const cv::Mat& mask, cv::Point2f 
   return aa > 0 && bb > 0 ? ab / std::sqrt(aa * bb) : 0.0;
 }
 
+// A part that looks like itself turned by any angle (a disc, a ring, a washer: every whole degree
+// correlates at least this well) has no angle to find: it is searched without turning, and its
+// angle is reported as 0.
+constexpr double kFullSymmetryNcc = 0.95;
+constexpr int kFullSymmetry = 0;  // symmetry_order's answer for such a part
+
 // The largest n <= kMaxSymmetryOrder for which the part turned by every multiple of 360/n is
 // nearer to itself than to its least similar turn: within a third of the way from the worst turn
-// to a perfect match. 1 when it has no rotational symmetry.
+// to a perfect match. 1 when it has no rotational symmetry, kFullSymmetry when every turn is alike.
 int symmetry_order(const cv::Mat& templ, const cv::Mat& mask, cv::Point2f centre) {
   const cv::Mat care = mask.empty() ? cv::Mat(templ.size(), CV_8UC1, cv::Scalar(255)) : mask;
   std::vector<double> turned(360, 1.0);  // by whole degrees
-  double worst = 1.0;
+  double worst = 1.0, worst_any = 1.0;
   for (int deg = 1; deg < 360; ++deg) {
     turned[static_cast<std::size_t>(deg)] = turned_similarity(templ, care, centre, deg);
     if (deg >= 5 && deg <= 355) worst = std::min(worst, turned[static_cast<std::size_t>(deg)]);
+    worst_any = std::min(worst_any, turned[static_cast<std::size_t>(deg)]);
   }
+  if (worst_any >= kFullSymmetryNcc) return kFullSymmetry;
   const double alike = std::max(0.8, 1.0 - (1.0 - worst) / 3.0);
   for (int n = kMaxSymmetryOrder; n >= 2; --n) {
     bool symmetric = true;
@@ -191,7 +199,10 @@ int symmetry_order(const cv::Mat& templ, const cv::Mat& mask, cv::Point2f centre
 
 // Half the search range that covers one period of an n-fold symmetric part, with a degree of
 // overlap so a part lying right at the period's edge is still found.
-double half_period_deg(int order) { return order <= 1 ? 180.0 : std::min(180.0, 180.0 / order + 1.0); }
+double half_period_deg(int order) {
+  if (order == kFullSymmetry) return 0.0;
+  return order <= 1 ? 180.0 : std::min(180.0, 180.0 / order + 1.0);
+}
 
 // An elongated part lying near an axis of the belt (a can across it) is turned upright before it
 // is cropped, so the recipe's angle 0 is the belt's axis rather than the first sample's tilt: the
@@ -313,6 +324,9 @@ class Teacher {
     crop &= cv::Rect(0, 0, ref.sample->gray.cols, ref.sample->gray.rows);
     if (crop.width < 8 || crop.height < 8) return fail(ref.sample->name + ": the part is too small");
     cv::Mat templ = upright(crop).clone();
+    // The part's point: its silhouette's centroid, from the template's centre (the crop is whole
+    // pixels, the centroid is not); turning upright keeps it where it was.
+    origin_ = {c.x - crop.x - (crop.width - 1) / 2.0, c.y - crop.y - (crop.height - 1) / 2.0};
     cv::Mat mask = upright_mask(crop).clone();
     symmetry_ = symmetry_order(templ, mask, cv::Point2f(static_cast<float>(c.x - crop.x), static_cast<float>(c.y - crop.y)));
     // A symmetric part is aligned both over a full turn and over one period, and the one that
@@ -320,7 +334,8 @@ class Teacher {
     // one period cannot follow what breaks the symmetry (a gear's shading that turns with it).
     std::optional<Alignment> best;
     try {
-      best = align_goods(templ, mask, 180.0);
+      // A fully symmetric part is aligned without turning: any angle would fit it as well.
+      best = align_goods(templ, mask, symmetry_ == kFullSymmetry ? 0.0 : 180.0);
       if (symmetry_ > 1) {
         std::optional<Alignment> period = align_goods(templ, mask, half_period_deg(symmetry_));
         if (period && (!best || period->worst_score > best->worst_score)) best = std::move(period);
@@ -344,6 +359,11 @@ class Teacher {
       aligned_.push_back(a);
       votes += m;
     }
+    // The part's point: the centroid of the good samples' silhouettes, aligned (their mean blurs
+    // each one's segmentation error), from the template's centre.
+    const cv::Moments mv = cv::moments(votes);
+    if (mv.m00 > 0)
+      origin_ = {mv.m10 / mv.m00 - (templ.cols - 1) / 2.0, mv.m01 / mv.m00 - (templ.rows - 1) / 2.0};
     sum /= static_cast<double>(good_.size());
     sum.convertTo(golden_, CV_8U);
     mask_ = votes > 0.5 * static_cast<double>(good_.size());
@@ -397,17 +417,22 @@ class Teacher {
     r.name = o_.name;
     r.number = o_.number;
     r.method = o_.method;
-    r.angle_min_deg = -angle_range_;
+    r.angle_min_deg = 0.0 - angle_range_;  // +0 for a part searched without turning
     r.angle_max_deg = angle_range_;
     r.template_image = golden_;
     r.template_mask = mask_;
     r.template_px_per_mm = o_.px_per_mm;
+    r.light = o_.light;
+    r.light_normalized = o_.light_normalized && r.method != recipes::MatchMethod::ncc;
+    r.origin_x_px = std::round(origin_.x * 1000.0) / 1000.0;
+    r.origin_y_px = std::round(origin_.y * 1000.0) / 1000.0;
     r.min_defect_area_mm2 = o_.min_defect_area_mm2;
     r.max_parts_in_view = 4;
     vision::ModelParams p;
     p.method = to_score_method(r.method);
     p.angle_min_deg = r.angle_min_deg;
     p.angle_max_deg = r.angle_max_deg;
+    p.light_normalized = r.light_normalized;
     try {
       if (mask_dropped_) mask_ = cv::Mat();
       model_ = vision::MatchModel::train(golden_, mask_, p);
@@ -511,6 +536,7 @@ class Teacher {
     r.min_score = score_splits ? (worst_good + *res_.best_bad_score) / 2.0
                                : worst_good - std::max(0.05, 3.0 * sd);
     r.min_score = std::clamp(std::round(r.min_score * 1000.0) / 1000.0, 0.3, 0.99);
+    if (!hold_light(r)) return false;
     // Size: the median of the good samples, tolerance from their spread.
     std::vector<double> xs, ys;
     for (const Located& l : good_) {
@@ -533,6 +559,60 @@ class Teacher {
     res_.size_wobble_mm = wobble;
     r.size_tolerance_mm = std::round(std::max({1.0, 3.0 * dev, 1.2 * wobble}) * 100.0) / 100.0;
     return true;
+  }
+
+  // Every good sample under the recipe's light range (each end of the gain, the offset either
+  // way, with and without vignetting about the image centre) must still match above min_score:
+  // min_score comes down to the worst of them (less a margin) while it stays above every bad that
+  // only the score catches; otherwise the recipe cannot hold that light, and teach says so.
+  bool hold_light(recipes::Recipe& r) {
+    double worst = 1.0;
+    std::string worst_name;
+    for (const Located& l : good_)
+      for (double gain : {r.light.gain_min, r.light.gain_max})
+        for (double offset : {-r.light.offset_gray, r.light.offset_gray})
+          for (double vignetting : {0.0, r.light.vignetting}) {
+            const cv::Mat lit = relit(l.sample->gray, gain, offset, vignetting);
+            Located v = l;
+            TeachSample relit_sample{l.sample->name, lit};
+            v.sample = &relit_sample;
+            const auto m = locate(model_, searcher_, v);
+            const double score = m ? m->score : 0.0;
+            if (score < worst) worst = score, worst_name = l.sample->name;
+          }
+    res_.worst_good_under_light = worst;
+    // The margin teach keeps below the worst good when no bad sets the score (0.05).
+    const double wanted = std::round((worst - 0.05) * 1000.0) / 1000.0;
+    if (wanted >= r.min_score) return true;
+    if (res_.best_bad_score && wanted <= *res_.best_bad_score) {
+      // The score cannot both pass every good under that light and catch that bad: keep catching
+      // the bad (min_score stays) and say so plainly.
+      res_.light_warning = worst_name + " scores " + fmt2(worst) + " under the light range, not above the best bad's " +
+                           fmt2(*res_.best_bad_score) + ": the recipe holds a narrower light range" +
+                           (r.method != recipes::MatchMethod::ncc && !r.light_normalized
+                                ? " (l1/l2 with the light normalised may hold it)"
+                                : "");
+      return true;
+    }
+    r.min_score = std::max(0.3, wanted);
+    return true;
+  }
+
+  // The sample under other light. Vignetting falls off from the centre of a frame at least
+  // 640x480 whose corner the sample's centre is: a part in a corner of the view meets the steepest
+  // falloff, a slope across it that gain and offset do not undo.
+  static cv::Mat relit(const cv::Mat& gray, double gain, double offset, double vignetting) {
+    cv::Mat f;
+    gray.convertTo(f, CV_32F, gain, offset);
+    const double hw = std::max(gray.cols, 640) / 2.0, hh = std::max(gray.rows, 480) / 2.0;
+    const double cx = (gray.cols - 1) / 2.0 - hw, cy = (gray.rows - 1) / 2.0 - hh, rc2 = hw * hw + hh * hh;
+    if (vignetting > 0)
+      for (int y = 0; y < f.rows; ++y)
+        for (int x = 0; x < f.cols; ++x)
+          f.at<float>(y, x) *= static_cast<float>(1.0 - vignetting * ((x - cx) * (x - cx) + (y - cy) * (y - cy)) / rc2);
+    cv::Mat out;
+    f.convertTo(out, CV_8U);
+    return out;
   }
 
   // The size the line measures (vision::verify) is the part's extent where it differs from the
@@ -597,16 +677,22 @@ class Teacher {
       << angle_range_ << " deg"
       << (symmetry_ > 1 ? " (" + std::to_string(symmetry_) + "-fold symmetric, aligned over " +
                               (aligned_range_ < 180.0 ? "one period)" : "a full turn)")
-                        : "")
+          : symmetry_ == kFullSymmetry ? " (symmetric under every turn: no angle search, angle reported as 0)"
+                                       : " (no rotational symmetry)")
       << (deskew_deg_ != 0.0 ? ", template turned upright by " + fmt2(deskew_deg_) + " deg" : "")
       << ", size " << r.size_x_mm << " x " << r.size_y_mm << " mm +- "
       << r.size_tolerance_mm << " (wobble " << fmt2(res_.size_wobble_mm) << ")" << (dropped_px_ > 0 && !mask_dropped_ ? ", " + std::to_string(dropped_px_) + " unstable px made don't-care" : "")
       << (mask_dropped_ ? ", no care mask (the matcher did not locate the part with it)" : "")
       << "\n";
+    o << "search: " << model_.description() << "\n";
     o << "score: worst good " << fmt2(res_.worst_good_score);
     if (res_.best_bad_score) o << ", best bad not caught by a defect " << fmt2(*res_.best_bad_score)
                                << " (margin " << fmt2(res_.worst_good_score - *res_.best_bad_score) << ")";
-    o << " -> min_score " << r.min_score << "\n";
+    o << ", worst good under the light range (gain " << fmt2(r.light.gain_min) << ".." << fmt2(r.light.gain_max)
+      << ", offset +-" << fmt2(r.light.offset_gray) << ", vignetting " << fmt2(r.light.vignetting) << ") "
+      << fmt2(res_.worst_good_under_light) << (r.light_normalized ? ", light normalised" : "") << " -> min_score "
+      << r.min_score << "\n";
+    if (!res_.light_warning.empty()) o << "light: " << res_.light_warning << "\n";
     o << "defect: at " << r.defect_threshold << " gray levels the largest region on a held-out good is "
       << fmt2(res_.good_clean_from_gray) << " mm^2";
     if (res_.bad_caught_up_to_gray)
@@ -630,7 +716,8 @@ class Teacher {
   vision::MatchModel model_;
   cv::Mat golden_, mask_;
   double angle_range_ = 180.0;
-  int symmetry_ = 1;  // order of the part's rotational symmetry
+  int symmetry_ = 1;  // order of the part's rotational symmetry (kFullSymmetry: every turn)
+  cv::Point2d origin_;  // the part's point from the template's centre, template px
   double deskew_deg_ = 0.0;  // the first good sample turned by this to make the template upright
   double aligned_range_ = 180.0;  // the search range the goods were aligned with
   std::string unmatched_;         // the good sample the alignment did not find

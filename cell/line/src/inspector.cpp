@@ -18,6 +18,7 @@ vision::MatchModel train(const recipes::Recipe& r) {
   p.scale_min = r.scale_min;
   p.scale_max = r.scale_max;
   p.pyramid_levels = r.pyramid_levels;
+  p.light_normalized = r.light_normalized;
   return vision::MatchModel::train(r.template_image, r.template_mask, p);
 }
 
@@ -187,7 +188,7 @@ Inspection Inspector::judge(const cv::Mat& image, const vision::Match& m) {
   Inspection in;
   in.located = true;
   in.score = m.score;
-  in.center_px = m.center_px;
+  in.center_px = part_point(m);
   in.angle_deg = m.angle_deg;
   place_outline(m, in);
   const vision::Verification v = verifier_.verify(image, m);
@@ -213,7 +214,13 @@ void Inspector::place_outline(const vision::Match& m, Inspection& in) const {
   // Pixel centres are at integers: the outline's outer pixels cover half a pixel more.
   in.outline_px = cv::Rect2d(x0 - 0.5, y0 - 0.5, x1 - x0 + 1.0, y1 - y0 + 1.0);
   in.lead_x_px = x1;
-  in.center_px = {(x0 + x1) / 2.0, (y0 + y1) / 2.0};
+}
+
+cv::Point2d Inspector::part_point(const vision::Match& m) const {
+  const double a = m.angle_deg * CV_PI / 180.0;
+  const double c = std::cos(a) * m.scale, s = std::sin(a) * m.scale;
+  const double ox = recipe_.origin_x_px, oy = recipe_.origin_y_px;
+  return {m.center_px.x + c * ox + s * oy, m.center_px.y - s * ox + c * oy};
 }
 
 Verdict Inspector::decide(const Inspection& in) const {

@@ -19,6 +19,9 @@
 #include <limits>
 #include <numbers>
 #include <stdexcept>
+#include <iomanip>
+#include <sstream>
+#include <string>
 
 #include <opencv2/imgproc.hpp>
 
@@ -28,6 +31,11 @@
 
 namespace cell::vision {
 namespace detail {
+
+// A run of care pixels of one pose's box row: dx .. dx + len - 1 on row dy.
+struct CareRun {
+  int dy = 0, dx = 0, len = 0;
+};
 
 struct Level {
   cv::Mat templ, mask;  // this level's template and binary care mask
@@ -42,11 +50,19 @@ struct Level {
   std::vector<std::vector<QuadTemplate>> screens;
   std::vector<double> screen_care;
   bool angle_blind = false;           // top level only: see kTopAngleBlindNcc
+  // Top level only: the screen's window statistics summed over each pose's care pixels exactly
+  // (care_runs), not over the axis-aligned box around them (see kMinWindowFidelity).
+  bool exact_windows = false;
+  double window_fidelity = 1;  // care pixels' grey-level spread over the box's, on the template
+  std::vector<std::vector<CareRun>> care_runs;  // [pose], with exact_windows only
   int max_box = 0;                  // largest pose box side
 };
 
 struct ModelData {
   ModelParams params;
+  std::string description;  // the levels and the search's safety choices, in words
+  // What the search scores with: the method, or NCC for light-normalised L1/L2 (see match.hpp).
+  ScoreMethod search_method = ScoreMethod::ncc;
   cv::Mat templ, mask;
   std::vector<Level> levels;  // [0] = full resolution
   RefineModel refine;         // the final least-squares step's points (see refine.hpp)
@@ -80,6 +96,9 @@ struct SearchScratch {
   std::vector<std::uint32_t> quad_rows;  // top level quad rows
   std::vector<std::int32_t> num;         // screening numerators
   std::deque<WindowStats> windows;  // 1 / window sd per window shape (deque: stable references)
+  std::vector<std::int32_t> pre1, pre2;  // exact windows: row prefix sums of I and I^2
+  std::vector<std::int64_t> acc1, acc2;  // exact windows: one output row's care sums
+  std::vector<float> inv_row;            // exact windows: one output row's 1 / sd
   std::size_t windows_used = 0;
   cv::Mat best, best_pose;
   std::vector<Candidate> top;
@@ -98,6 +117,7 @@ struct SearchScratch {
 namespace {
 
 using detail::Candidate;
+using detail::CareRun;
 using detail::Level;
 using detail::ModelData;
 using detail::QuadTemplate;
@@ -120,6 +140,21 @@ constexpr int kTopTexturedSide = 16;
 // 0.26 / 0.37 / 0.53.) An 8 px top over 640x480, 0.57, misses parts.
 constexpr double kMaxScanNoise = 0.45;
 constexpr int kScreenDensities = 3;
+// The top level's screen divides by the grey-level spread of an axis-aligned window (integral
+// images) unless the care pixels fill less than kMinBoxCareShare of the box (a ring, a part whose
+// outline teach made don't-care): then the scene inside and around the part, not the part,
+// decides the window's spread, and it is summed over the care pixels themselves (row prefix
+// sums, several times slower). A disc in its square box (0.79) keeps the fast window: where the
+// window misjudges a pose, the exact rescoring of the top maxima (scan_top) still ranks them.
+constexpr double kMinBoxCareShare = 0.5;
+// A top level is trusted when chance, over a whole frame of this size, correlates with its worst
+// pose's independent pixels (see unsafe_top) no higher than kMaxTopChance; else a level less.
+const cv::Size kReferenceFrame(640, 480);
+constexpr double kMaxTopChance = 0.6;
+// The independent share counted at least: a smooth template still meets a textured belt or a
+// photograph pixel by pixel (the scene decides how smooth chance is); below this share the top is
+// judged by its care pixels as if they were independent.
+constexpr double kMinIndependentShare = 1.0;
 constexpr double kMaxFullResStepDeg = 1.0;
 // A top level whose template still correlates above this with itself turned by two angle steps is
 // angle-blind (a gear whose teeth blur away looks round there): its best angle is noise, so each
@@ -131,6 +166,8 @@ constexpr double kSeedSpacingSteps = 3.0;
 // textured part the highest top-level maximum can sit a pixel or two off while the true one
 // next to it is lower; both are refined and the final overlap test merges them.
 constexpr double kTopDuplicateRadius = 2.5;
+constexpr double kTopScoreSpread = 0.15;
+constexpr std::size_t kMaxTopCandidates = 400;
 // On a level below the top, a match's pose nearest to the predicted angle (up to half a step of
 // that level plus half a top step away) still scores over half of its peak there.
 constexpr double kAbandonShare = 0.5;
@@ -260,12 +297,12 @@ struct Scorer {
     s.stats.work += t.n;
     Sums sums;
     std::int64_t sad = 0;
-    if (md.params.method == ScoreMethod::l1) {
+    if (md.search_method == ScoreMethod::l1) {
       sad = s.k->sad(t, ptr, stride);
     } else {
       s.k->sums(t, ptr, stride, sums);
     }
-    return detail::similarity(md.params.method, t, sums, sad);
+    return detail::similarity(md.search_method, t, sums, sad);
   }
 };
 
@@ -549,6 +586,69 @@ const WindowStats& window_stats(SearchScratch& s, const cv::Mat& img, int w, int
   return ws;
 }
 
+// Row prefix sums of the top level for the exact windows: pre[y * (cols + 1) + x] = sum of row y's
+// first x pixels (and of their squares).
+void build_row_prefix(const cv::Mat& img, SearchScratch& s) {
+  const std::size_t pw = static_cast<std::size_t>(img.cols) + 1;
+  s.pre1.assign(pw * static_cast<std::size_t>(img.rows), 0);
+  s.pre2.assign(s.pre1.size(), 0);
+  for (int y = 0; y < img.rows; ++y) {
+    const std::uint8_t* r = img.ptr<std::uint8_t>(y);
+    std::int32_t* p1 = s.pre1.data() + static_cast<std::size_t>(y) * pw;
+    std::int32_t* p2 = s.pre2.data() + static_cast<std::size_t>(y) * pw;
+    for (int x = 0; x < img.cols; ++x) {
+      p1[x + 1] = p1[x] + r[x];
+      p2[x + 1] = p2[x] + r[x] * r[x];
+    }
+  }
+}
+
+// 1 / grey-level sd over one pose's care pixels, for box top-lefts (xlo + i, y), i < n.
+const float* exact_inv_sd(SearchScratch& s, const std::vector<CareRun>& runs, std::int64_t care, int cols, int y,
+                          int xlo, int n) {
+  const std::size_t pw = static_cast<std::size_t>(cols) + 1, un = static_cast<std::size_t>(n);
+  s.acc1.assign(un, 0);
+  s.acc2.assign(un, 0);
+  s.inv_row.resize(un);
+  std::int64_t* a1 = s.acc1.data();
+  std::int64_t* a2 = s.acc2.data();
+  for (const CareRun& r : runs) {
+    const std::size_t o = static_cast<std::size_t>(y + r.dy) * pw + static_cast<std::size_t>(xlo + r.dx);
+    const std::int32_t* p1 = s.pre1.data() + o;
+    const std::int32_t* p2 = s.pre2.data() + o;
+    const std::size_t len = static_cast<std::size_t>(r.len);
+    for (std::size_t i = 0; i < un; ++i) {
+      a1[i] += p1[i + len] - p1[i];
+      a2[i] += p2[i + len] - p2[i];
+    }
+  }
+  const double nb = static_cast<double>(care);
+  for (std::size_t i = 0; i < un; ++i) {
+    const double s1 = static_cast<double>(a1[i]);
+    const double var = (static_cast<double>(a2[i]) - s1 * s1 / nb) / nb;
+    s.inv_row[i] = var > 0.25 ? static_cast<float>(1.0 / std::sqrt(var)) : 0.0f;
+  }
+  return s.inv_row.data();
+}
+
+// The best exact similarity at box top-left (bx, by) of pose p on level l and of its two angle
+// neighbours (each moved to keep the centre), as the candidate's top-level score.
+double exact_top_score(const Scorer& sc, int l, int p, int bx, int by) {
+  const Level& lv = sc.md.levels[static_cast<std::size_t>(l)];
+  const int ns = static_cast<int>(lv.scales.size());
+  const int ai = p / ns, si = p % ns;
+  const SpanTemplate& t0 = lv.poses[static_cast<std::size_t>(p)];
+  const double cx = bx + t0.cx, cy = by + t0.cy;
+  double best = -2;
+  for (int d = -1; d <= 1; ++d) {
+    const int a = angle_step_index(lv, ai, d);
+    if (a < 0) continue;
+    const SpanTemplate& t = lv.poses[static_cast<std::size_t>(pose_of(lv, a, si))];
+    best = std::max(best, sc.at(l, t, static_cast<int>(std::lround(cx - t.cx)), static_cast<int>(std::lround(cy - t.cy))));
+  }
+  return best;
+}
+
 // Screening at the top level: for every pose and position, an NCC whose numerator is exact (the
 // zero-mean template against the image, quad-row kernel) and whose window variance comes from the
 // axis-aligned window approximating the pose's footprint (integral images). The best pose per centre
@@ -560,7 +660,8 @@ void scan_top(const Scorer& sc, int L, int density, const cv::Rect2d& centre_roi
   s.best.create(img.rows, img.cols, CV_32F);
   for (int y = 0; y < img.rows; ++y) std::fill_n(s.best.ptr<float>(y), img.cols, -3.0f);  // setTo allocates
   s.best_pose.create(img.rows, img.cols, CV_32S);
-  build_integrals(img, s);
+  if (lv.exact_windows) build_row_prefix(img, s);
+  else build_integrals(img, s);
   std::size_t stride = 0;
   detail::build_quad_rows(img, s.quad_rows, stride);
   s.windows_used = 0;
@@ -575,7 +676,7 @@ void scan_top(const Scorer& sc, int L, int density, const cv::Rect2d& centre_roi
     const QuadTemplate& pt = lv.screens[static_cast<std::size_t>(density)][p];
     const int nx = img.cols - t.box_w + 1, ny = img.rows - t.box_h + 1;
     if (nx <= 0 || ny <= 0 || pt.inv_norm == 0) continue;
-    const WindowStats& ws = window_stats(s, img, pt.win_w, pt.win_h);
+    const WindowStats* ws = lv.exact_windows ? nullptr : &window_stats(s, img, pt.win_w, pt.win_h);
     const int cxi = static_cast<int>(std::floor(t.cx)), cyi = static_cast<int>(std::floor(t.cy));
     // Only box positions whose centre lies in the centre ROI (the region around it holds the boxes).
     const int ylo = std::max(0, static_cast<int>(std::ceil(centre_roi.y)) - cyi);
@@ -591,7 +692,8 @@ void scan_top(const Scorer& sc, int L, int density, const cv::Rect2d& centre_roi
         const int y = y0 + r;
         const std::int32_t* num = s.num.data() + static_cast<std::size_t>(r) * ostride;
         const float* inv =
-            ws.inv_sd.data() + static_cast<std::size_t>(y + pt.win_y) * static_cast<std::size_t>(ws.cols) + pt.win_x + xlo;
+            ws ? ws->inv_sd.data() + static_cast<std::size_t>(y + pt.win_y) * static_cast<std::size_t>(ws->cols) + pt.win_x + xlo
+               : exact_inv_sd(s, lv.care_runs[p], t.n, img.cols, y, xlo, n);
         s.k->update_best(num, inv, inv_norm, n, s.best.ptr<float>(y + cyi) + cxi + xlo,
                          s.best_pose.ptr<int>(y + cyi) + cxi + xlo, static_cast<int>(p));
       }
@@ -600,7 +702,7 @@ void scan_top(const Scorer& sc, int L, int density, const cv::Rect2d& centre_roi
   }
   // Local maxima of the best-pose map above the relaxed threshold.
   // L1 and L2 are screened by correlation too; their own score decides from the next level on.
-  const double screen_min = sc.md.params.method == ScoreMethod::ncc ? s.params.min_score : std::min(s.params.min_score, 0.5);
+  const double screen_min = sc.md.search_method == ScoreMethod::ncc ? s.params.min_score : std::min(s.params.min_score, 0.5);
   const float thr = static_cast<float>(threshold_at(screen_min, L));
   s.top.clear();
   for (int y = 0; y < img.rows; ++y) {
@@ -624,15 +726,26 @@ void scan_top(const Scorer& sc, int L, int density, const cv::Rect2d& centre_roi
       const SpanTemplate& t = lv.poses[static_cast<std::size_t>(p)];
       // Centre of the pose at this centre pixel (undo the floor used to index the map).
       const double cxp = x + (t.cx - std::floor(t.cx)), cyp = y + (t.cy - std::floor(t.cy));
-      s.top.push_back(Candidate{cxp, cyp, t.angle_deg, t.scale, v});
+      // The screen only proposes: its window stands in for the pose's footprint, and where the two
+      // differ (a turned pose's corners on an edge, the window on a flat patch) it can score chance
+      // far above 1 and push true matches past the candidate cap. Ranked by the exact score of the
+      // pose and its two angle neighbours at this pixel.
+      const int bx = x - static_cast<int>(std::floor(t.cx)), by = y - static_cast<int>(std::floor(t.cy));
+      const double exact = exact_top_score(sc, L, p, bx, by);
+      if (exact < thr) continue;
+      s.top.push_back(Candidate{cxp, cyp, t.angle_deg, t.scale, exact});
     }
   }
   std::sort(s.top.begin(), s.top.end(), [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
   // Near-duplicates at the top (one part seen at neighbouring pixels) are refined once.
   const double r = kTopDuplicateRadius;
+  // The first 4 x max_matches + 8, and any more within kTopScoreSpread of the best: where the top
+  // cannot tell the part from its like (a photograph's smooth patches at 24 px) the true match can
+  // rank far down among near-equal ones, and only refinement tells them apart.
   const std::size_t keep = static_cast<std::size_t>(4 * std::max(1, s.params.max_matches) + 8);
+  const double close = s.top.empty() ? 0.0 : s.top.front().score - kTopScoreSpread;
   std::size_t out = 0;
-  for (std::size_t i = 0; i < s.top.size() && out < keep; ++i) {
+  for (std::size_t i = 0; i < s.top.size() && (out < keep || (s.top[i].score >= close && out < kMaxTopCandidates)); ++i) {
     bool dup = false;
     for (std::size_t j = 0; j < out && !dup; ++j)
       dup = std::hypot(s.top[i].x - s.top[j].x, s.top[i].y - s.top[j].y) < r;
@@ -750,8 +863,47 @@ double overlap(const Match& a, const Match& b, cv::Size ts) {
   return ua > 0 ? ia / ua : 0.0;
 }
 
+// The runs of care pixels of a pose, row by row (what the exact windows sum over).
+std::vector<CareRun> care_runs_of(const SpanTemplate& t) {
+  std::vector<CareRun> runs;
+  for (const detail::Span& sp : t.spans) {
+    int start = -1;
+    for (int j = 0; j <= sp.len; ++j) {
+      const bool care = j < sp.len && t.m[static_cast<std::size_t>(sp.off + j)] != 0;
+      if (care && start < 0) start = j;
+      if (!care && start >= 0) {
+        runs.push_back({sp.dy, sp.dx + start, j - start});
+        start = -1;
+      }
+    }
+  }
+  return runs;
+}
+
+// How faithfully the box window stands in for the care pixels on this level's own template: the
+// care pixels' grey-level spread over the whole box's (for the model's description). A screened
+// score is the exact correlation times this ratio where the scene shows what the template's
+// don't-care pixels show (a washer's belt through its bore, at the top, spreads the box's grey
+// levels five times the ring's).
+double window_fidelity(const cv::Mat& t, const cv::Mat& m) {
+  const double care = care_stddev(t, m), box = care_stddev(t, cv::Mat());
+  return box > 0 ? std::min(1.0, care / box) : 1.0;
+}
+
 // Screening forms and the angle-blind test of the top level.
 void prepare_scan_level(Level& lv, const ModelParams& params, std::size_t& bytes) {
+  const double care_share = static_cast<double>(cv::countNonZero(lv.mask)) / static_cast<double>(lv.mask.total());
+  lv.window_fidelity = window_fidelity(lv.templ, lv.mask);
+  // The box window also holds whatever the scene shows around and inside the part: once a large
+  // part of the box is don't-care, the scene decides the screen's denominator, not the part.
+  lv.exact_windows = care_share < kMinBoxCareShare;
+  if (lv.exact_windows) {
+    lv.care_runs.resize(lv.poses.size());
+    for (std::size_t p = 0; p < lv.poses.size(); ++p) {
+      lv.care_runs[p] = care_runs_of(lv.poses[p]);
+      bytes += lv.care_runs[p].size() * sizeof(CareRun);
+    }
+  }
   lv.angle_blind = params.angle_max_deg > params.angle_min_deg &&
                    self_similarity(lv.templ, lv.mask, 2 * lv.angle_step) > kTopAngleBlindNcc;
   lv.screens.assign(kScreenDensities, {});
@@ -791,15 +943,14 @@ int screen_density(const Level& top, int L, const cv::Rect& roi) {
 
 // ---- MatchModel ---------------------------------------------------------------------------------
 
-MatchModel MatchModel::train(const cv::Mat& templ8u, const cv::Mat& mask8u, const ModelParams& params) {
-  validate(templ8u, mask8u, params);
-  auto md = std::make_shared<ModelData>();
-  md->params = params;
-  md->templ = templ8u.clone();
-  md->mask = binary_mask(mask8u, templ8u.size());
-  if (cv::countNonZero(md->mask) == 0) throw std::invalid_argument("MatchModel::train: the mask has no care pixel");
-  const int L = params.pyramid_levels > 0 ? params.pyramid_levels : auto_levels(md->templ, md->mask);
-  cv::Mat t = md->templ, m = md->mask;
+namespace {
+
+// The levels 0..L of a model (fewer where the template runs out of pixels or care).
+void build_levels(ModelData& md, int L) {
+  md.levels.clear();
+  md.bytes = 0;
+  const ModelParams& params = md.params;
+  cv::Mat t = md.templ, m = md.mask;
   for (int l = 0; l <= L; ++l) {
     if (l > 0) {
       cv::Mat t2, m2;
@@ -830,15 +981,101 @@ MatchModel MatchModel::train(const cv::Mat& templ8u, const cv::Mat& mask8u, cons
         st.t.shrink_to_fit();
         st.m.shrink_to_fit();
         lv.max_box = std::max({lv.max_box, st.box_w, st.box_h});
-        md->bytes += st.bytes() + sizeof(SpanTemplate);
+        md.bytes += st.bytes() + sizeof(SpanTemplate);
       }
-    md->bytes += t.total() * 2;
-    md->levels.push_back(std::move(lv));
+    md.bytes += t.total() * 2;
+    md.levels.push_back(std::move(lv));
   }
+}
+
+// The share of a level template's care pixels that vary independently: the mean squared step to
+// the right or downward neighbour over twice the care pixels' variance (1 for white noise, about
+// 1 / (4 sigma^2) for noise blurred by a Gaussian of sigma px). A smooth top level (a ring's gentle shading,
+// a photograph's fine texture blurred away) has few independent pixels, and chance matches it.
+double independent_share(const cv::Mat& t, const cv::Mat& m) {
+  const double sd = care_stddev(t, m);
+  if (sd <= 0) return 0;
+  double sum = 0;
+  int pairs = 0;
+  for (int y = 0; y + 1 < t.rows; ++y)
+    for (int x = 0; x + 1 < t.cols; ++x) {
+      if (!m.at<std::uint8_t>(y, x)) continue;
+      const double v = t.at<std::uint8_t>(y, x);
+      if (m.at<std::uint8_t>(y, x + 1)) sum += std::pow(t.at<std::uint8_t>(y, x + 1) - v, 2), ++pairs;
+      if (m.at<std::uint8_t>(y + 1, x)) sum += std::pow(t.at<std::uint8_t>(y + 1, x) - v, 2), ++pairs;
+    }
+  if (pairs == 0) return 0;
+  return std::min(1.0, sum / pairs / (2.0 * sd * sd));
+}
+
+// Why the top level of md cannot be trusted to rank a true match above chance over a whole
+// kReferenceFrame frame; empty when it can. Chance: the largest correlation of P positions x A
+// poses with the worst pose's independent care pixels, sqrt(2 ln(P A) / N).
+std::string unsafe_top(const ModelData& md, int L, double& chance) {
+  const Level& top = md.levels.back();
+  std::int64_t worst = std::numeric_limits<std::int64_t>::max(), upright = 0;
+  for (const SpanTemplate& p : top.poses) worst = std::min(worst, p.n);
+  upright = top.poses.front().n;
+  const double share = independent_share(top.templ, top.mask);
+  const double f = std::ldexp(1.0, -L);
+  const double positions = (kReferenceFrame.width * f) * (kReferenceFrame.height * f);
+  const double n = static_cast<double>(worst) * std::max(share, kMinIndependentShare);
+  chance = n > 0 ? std::sqrt(2.0 * std::log(positions * static_cast<double>(top.poses.size())) / n) : 10.0;
+  if (chance <= kMaxTopChance) return "";
+  std::ostringstream o;
+  o.precision(2);
+  o << "at " << L << " levels the worst turned pose keeps " << worst << " care px of " << upright << ", "
+    << std::fixed << share << " of them independent: chance would score " << chance;
+  return o.str();
+}
+
+// The model in words: its levels, and each choice the safety rules made.
+void describe(ModelData& md, int wanted, const std::string& why_fewer, const std::string& still_unsafe, double chance) {
+  const Level& top = md.levels.back();
+  const int L = static_cast<int>(md.levels.size()) - 1;
+  std::ostringstream o;
+  o.setf(std::ios::fixed);
+  o.precision(2);
+  o << L << " pyramid level" << (L == 1 ? "" : "s") << " above full resolution (top " << top.templ.cols << "x"
+    << top.templ.rows << " px, " << top.poses.size() << " poses, " << top.angle_step << " deg apart; chance there "
+    << chance << ")";
+  if (L < wanted) o << "; " << wanted << " would be unsafe: " << why_fewer;
+  if (top.exact_windows)
+    o << "; top screen normalised over the care pixels themselves (they fill " << std::setprecision(0)
+      << 100.0 * cv::countNonZero(top.mask) / static_cast<double>(top.mask.total()) << " % of the box, their spread is "
+      << std::setprecision(2) << top.window_fidelity << " of the box's)";
+  if (top.angle_blind) o << "; top level angle-blind: refined from spread angles";
+  if (!still_unsafe.empty()) o << "; even so " << still_unsafe;
+  md.description = o.str();
+}
+
+}  // namespace
+
+MatchModel MatchModel::train(const cv::Mat& templ8u, const cv::Mat& mask8u, const ModelParams& params) {
+  validate(templ8u, mask8u, params);
+  auto md = std::make_shared<ModelData>();
+  md->params = params;
+  md->search_method = params.light_normalized ? ScoreMethod::ncc : params.method;
+  md->templ = templ8u.clone();
+  md->mask = binary_mask(mask8u, templ8u.size());
+  if (cv::countNonZero(md->mask) == 0) throw std::invalid_argument("MatchModel::train: the mask has no care pixel");
+  const int wanted = params.pyramid_levels > 0 ? params.pyramid_levels : auto_levels(md->templ, md->mask);
+  build_levels(*md, wanted);
+  // Fewer levels while the top cannot tell the part from chance.
+  std::string why;
+  double chance = 0;
+  for (int L = static_cast<int>(md->levels.size()) - 1; L > 0; --L) {
+    const std::string unsafe = unsafe_top(*md, L, chance);
+    if (unsafe.empty()) break;
+    if (why.empty()) why = unsafe;
+    build_levels(*md, L - 1);
+  }
+  const std::string still = unsafe_top(*md, static_cast<int>(md->levels.size()) - 1, chance);
   prepare_scan_level(md->levels.back(), params, md->bytes);
   md->refine = detail::make_refine_model(md->templ, md->mask, params.scale_max > params.scale_min);
   md->bytes += md->refine.bytes();
   md->bytes += md->templ.total() * 2;
+  describe(*md, wanted, why, still, chance);
   MatchModel model;
   model.data_ = std::move(md);
   return model;
@@ -848,6 +1085,10 @@ std::size_t MatchModel::memory_bytes() const { return data_ ? data_->bytes : 0; 
 cv::Size MatchModel::template_size() const { return data_ ? data_->templ.size() : cv::Size(); }
 int MatchModel::pyramid_levels() const { return data_ ? static_cast<int>(data_->levels.size()) - 1 : 0; }
 const ModelParams& MatchModel::params() const { return data_->params; }
+const std::string& MatchModel::description() const {
+  static const std::string none = "no model";
+  return data_ ? data_->description : none;
+}
 const cv::Mat& MatchModel::templ() const { return data_->templ; }
 const cv::Mat& MatchModel::mask() const { return data_->mask; }
 
@@ -871,8 +1112,56 @@ void refine_match(const ModelData& md, const cv::Mat& image8u, const detail::Ker
   const double max_turn = std::max(0.5, md.levels[0].angle_step);
   if (!detail::refine_pose(md.refine, image8u, p, 1.0, max_turn, k)) return;
   m.center_px = {p.x, p.y};
-  m.angle_deg = normalize_angle(p.angle_deg);
-  m.scale = p.scale;
+  // A model searched at one angle (or scale) reports that one: for a part that looks alike at
+  // every angle (a washer) the fit's angle is noise.
+  if (md.params.angle_max_deg > md.params.angle_min_deg) m.angle_deg = normalize_angle(p.angle_deg);
+  if (md.params.scale_max > md.params.scale_min) m.scale = p.scale;
+}
+
+// Light-normalised L1 of one full-resolution pose, best over the 3x3 integer positions about the
+// match: the window's grey levels are brought to the template's mean and spread
+// (I' = mean T + (I - mean I) sd T / sd I) before |I' - T| is summed; similarity as for L1.
+double normalized_l1_pose(const SpanTemplate& t, const cv::Mat& image8u, const Match& m) {
+  const double n = static_cast<double>(t.n), mt = static_cast<double>(t.st) / n;
+  const double sdt = std::sqrt(std::max(0.0, static_cast<double>(t.stt) / n - mt * mt));
+  const double at = std::max(t.abs_dev, n);
+  const int bx0 = static_cast<int>(std::lround(m.center_px.x - t.cx)), by0 = static_cast<int>(std::lround(m.center_px.y - t.cy));
+  double best = 0;
+  for (int dy = -1; dy <= 1; ++dy)
+    for (int dx = -1; dx <= 1; ++dx) {
+      const int bx = bx0 + dx, by = by0 + dy;
+      if (bx < 0 || by < 0 || bx + t.box_w > image8u.cols || by + t.box_h > image8u.rows) continue;
+      double si = 0, sii = 0;
+      for (const detail::Span& sp : t.spans)
+        for (int j = 0; j < sp.len; ++j)
+          if (t.m[static_cast<std::size_t>(sp.off + j)]) {
+            const double v = image8u.at<std::uint8_t>(by + sp.dy, bx + sp.dx + j);
+            si += v, sii += v * v;
+          }
+      const double mi = si / n, sdi = std::sqrt(std::max(0.0, sii / n - mi * mi));
+      const double g = sdi > 0 ? sdt / sdi : 0.0;
+      double l1 = 0;
+      for (const detail::Span& sp : t.spans)
+        for (int j = 0; j < sp.len; ++j)
+          if (t.m[static_cast<std::size_t>(sp.off + j)]) {
+            const double v = image8u.at<std::uint8_t>(by + sp.dy, bx + sp.dx + j);
+            l1 += std::abs(mt + (v - mi) * g - t.t[static_cast<std::size_t>(sp.off + j)]);
+          }
+      best = std::max(best, std::clamp(1.0 - std::pow(l1 / at, 2) / 2.0, 0.0, 1.0));
+    }
+  return best;
+}
+
+// ... over the nearest full-resolution angle and its two neighbours.
+double normalized_l1_at(const ModelData& md, const cv::Mat& image8u, const Match& m) {
+  const Level& lv = md.levels[0];
+  const int a0 = angle_index(lv, m.angle_deg), s0 = scale_index(lv, m.scale);
+  double best = 0;
+  for (int d = -1; d <= 1; ++d) {
+    const int a = angle_step_index(lv, a0, d);
+    if (a >= 0) best = std::max(best, normalized_l1_pose(lv.poses[static_cast<std::size_t>(pose_of(lv, a, s0))], image8u, m));
+  }
+  return best;
 }
 
 }  // namespace
@@ -969,6 +1258,8 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
   suppress(s.found, params, ts, static_cast<std::size_t>(std::max(1, params.max_matches)), out);
   if (params.subpixel == SearchParams::Subpixel::least_squares)
     for (Match& m : out) refine_match(md, image8u, *s.k, m);
+  if (md.params.light_normalized && md.params.method == ScoreMethod::l1)
+    for (Match& m : out) m.score = normalized_l1_at(md, image8u, m);
 }
 
 // ---- score maps ---------------------------------------------------------------------------------

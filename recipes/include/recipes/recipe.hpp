@@ -17,6 +17,15 @@ struct RejectReasonsEnabled {
   bool size = true;
 };
 
+// The light a recipe was checked against when taught: every good sample, turned brighter and
+// darker by these, still passes.
+struct LightRange {
+  double gain_min = 0.85;
+  double gain_max = 1.15;
+  double offset_gray = 8.0;  // + and -
+  double vignetting = 0.1;   // 1 - v (r / r_corner)^2 about the frame's centre
+};
+
 struct Recipe {
   int schema_version = 1;         // of recipe.yaml; see docs/recipes.md
   std::string name;               // product name, e.g. "gear20" (also the folder's name)
@@ -30,6 +39,8 @@ struct Recipe {
   double scale_min = 1.0;
   double scale_max = 1.0;
   int pyramid_levels = 0;         // 0 = chosen from the template's size and texture
+  bool light_normalized = false;  // l1/l2: window gain and offset brought to the template's first
+  LightRange light;               // what teach checked the recipe against
   double size_x_mm = 0.0;         // expected part size on the belt (along, across the belt)
   double size_y_mm = 0.0;
   double size_tolerance_mm = 1.0;
@@ -40,6 +51,10 @@ struct Recipe {
   cv::Mat template_image;         // CV_8UC1, the golden part
   cv::Mat template_mask;          // CV_8UC1, 255 = part, 0 = don't care (background); may be empty
   double template_px_per_mm = 3.0;  // scale the template was taught at
+  // The part's point from the template's centre (template px, turned with the part): what the
+  // cell reports as the part's position (HALCON's model origin, Cognex's fixture point).
+  double origin_x_px = 0.0;
+  double origin_y_px = 0.0;
   std::filesystem::path template_image_file;  // as resolved inside `folder`
   std::filesystem::path template_mask_file;   // empty when there is no mask
 };

@@ -26,6 +26,9 @@ struct TeachOptions {
   recipes::MatchMethod method = recipes::MatchMethod::ncc;
   double min_defect_area_mm2 = 1.0;
   std::optional<double> angle_range_deg;  // +- this; default: learned from the samples
+  // l1/l2: normalise each window's gain and offset (default) or keep the raw sums.
+  bool light_normalized = true;
+  recipes::LightRange light;  // every good must still pass under this light (checked by teach)
 };
 
 struct TeachSample {
@@ -56,6 +59,8 @@ struct TeachResult {
   std::optional<double> good_clean_from_t;       // lowest threshold where the goods are clean
   std::optional<double> bad_caught_to_t;         // highest where every bad still shows a defect
   double size_wobble_mm = 0.0;                   // a good's size under half-pixel and noise changes
+  double worst_good_under_light = 0.0;           // worst good's score over the light range
+  std::string light_warning;                     // why the recipe cannot hold the light range, if so
   std::string summary;                           // human-readable margins and verdicts
 };
 

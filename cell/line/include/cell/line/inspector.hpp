@@ -32,7 +32,7 @@ struct Inspection {
   Verdict verdict;
   bool located = false;
   double score = 0.0;         // the match's similarity (recipe method)
-  cv::Point2d center_px;      // the part's centre: the middle of its outline's box, subpixel
+  cv::Point2d center_px;      // the part's point: the recipe's origin at the located pose, subpixel
   cv::Rect2d outline_px;      // the box of the part's outline at the located pose (image px)
   // The centre x of the part's last pixel downstream (image px): the reject arm's aim. From an
   // edge caliper on the image, else from the outline at the located pose.
@@ -77,6 +77,8 @@ class Inspector {
  private:
   Verdict decide(const Inspection& in) const;
   void place_outline(const vision::Match& m, Inspection& in) const;
+  // The recipe's origin (template px from its centre) at the match's pose, image px.
+  cv::Point2d part_point(const vision::Match& m) const;
   Inspection judge(const cv::Mat& image, const vision::Match& m);
   // The reject arm's aim: where the part detected in `blob_px` ends downstream.
   void aim(const cv::Mat& image, const cv::Rect& blob_px, const EdgeReach& reach, Inspection& in) const;
