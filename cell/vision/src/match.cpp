@@ -4,7 +4,9 @@
 //   1. Top pyramid level: every pose (angle x scale on that level's grid, angle step atan(2/size))
 //      is screened at every position (int8 quad kernels; a sparse screen where chance allows,
 //      see kMaxScanNoise); the best pose per centre pixel forms a map whose local maxima above a
-//      relaxed threshold (min_score * 0.9^level) are the candidates.
+//      relaxed threshold (min_score * 0.9^level) are the candidates; each of the first places is
+//      also proposed at its other angles that score locally best there (a nearly symmetric part's
+//      other phases, see kMinAlternateSteps), so candidates are poses, not places.
 //   2. Each candidate is refined level by level, depth first: its centre doubles, the three
 //      nearest poses of the finer grid are scored around it with a hill climb, and it is dropped
 //      when it falls below that level's threshold - min_score relaxed, or, once max_matches
@@ -102,6 +104,7 @@ struct SearchScratch {
   std::size_t windows_used = 0;
   cv::Mat best, best_pose;
   std::vector<Candidate> top;
+  std::vector<double> angle_scores;  // one top place's score per angle (add_alternate_angles)
   std::vector<Match> found, kept;
   // The score a candidate must still be able to beat: min_score until max_matches distinct matches
   // are found, then the weakest of them (see raise_bar).
@@ -167,6 +170,13 @@ constexpr double kSeedSpacingSteps = 3.0;
 // next to it is lower; both are refined and the final overlap test merges them.
 constexpr double kTopDuplicateRadius = 2.5;
 constexpr double kTopScoreSpread = 0.15;
+// A place's best angle at the top is not always the part's: a nearly symmetric part (a gear whose
+// shading alone tells its teeth apart, a slab the wrong way round) scores its other phases within
+// noise of the true one there, and refinement from the wrong phase climbs to a lesser peak a tooth
+// away. So each of the first top places is also proposed at every other angle that is a local
+// maximum of its score over angle within kTopScoreSpread of that place's best, keeping poses
+// (place + angle), not places: suppression happens once at full resolution.
+constexpr int kMinAlternateSteps = 2;  // angles closer than this (top steps) are the same phase
 constexpr std::size_t kMaxTopCandidates = 400;
 // On a level below the top, a match's pose nearest to the predicted angle (up to half a step of
 // that level plus half a top step away) still scores over half of its peak there.
@@ -755,6 +765,38 @@ void scan_top(const Scorer& sc, int L, int density, const cv::Rect2d& centre_roi
   s.stats.top_candidates = static_cast<int>(out);
 }
 
+// Alternate phases: see kMinAlternateSteps. Only for the first `places` candidates (those the
+// keep rule guarantees), each scored once per top angle at its centre.
+void add_alternate_angles(const Scorer& sc, int L, std::size_t places) {
+  const Level& lv = sc.md.levels[static_cast<std::size_t>(L)];
+  SearchScratch& s = sc.s;
+  const int na = static_cast<int>(lv.angles.size());
+  if (na < 2 * kMinAlternateSteps + 1) return;
+  const double thr = threshold_at(sc.md.search_method == ScoreMethod::ncc ? s.params.min_score : std::min(s.params.min_score, 0.5), L);
+  const std::size_t count = std::min(places, s.top.size());
+  std::vector<double>& v = s.angle_scores;
+  for (std::size_t i = 0; i < count; ++i) {
+    const Candidate c = s.top[i];
+    const int si = scale_index(lv, c.scale), a0 = angle_index(lv, c.angle);
+    v.assign(static_cast<std::size_t>(na), -2.0);
+    for (int a = 0; a < na; ++a) {
+      const SpanTemplate& t = lv.poses[static_cast<std::size_t>(pose_of(lv, a, si))];
+      v[static_cast<std::size_t>(a)] = sc.at(L, t, static_cast<int>(std::lround(c.x - t.cx)), static_cast<int>(std::lround(c.y - t.cy)));
+    }
+    for (int a = 0; a < na; ++a) {
+      const int dm = angle_step_index(lv, a, -1), dp = angle_step_index(lv, a, 1);
+      const double va = v[static_cast<std::size_t>(a)];
+      if ((dm >= 0 && v[static_cast<std::size_t>(dm)] > va) || (dp >= 0 && v[static_cast<std::size_t>(dp)] >= va)) continue;
+      int apart = std::abs(a - a0);
+      if (lv.full_turn) apart = std::min(apart, na - apart);
+      if (apart < kMinAlternateSteps || va < thr || va < c.score - kTopScoreSpread) continue;
+      s.top.push_back(Candidate{c.x, c.y, lv.angles[static_cast<std::size_t>(a)], c.scale, va});
+    }
+  }
+  std::stable_sort(s.top.begin(), s.top.end(), [](const Candidate& a, const Candidate& b) { return a.score > b.score; });
+  s.stats.top_candidates = static_cast<int>(s.top.size());
+}
+
 // Angle-blind top: every candidate position is also tried from angles spread over the range.
 void add_angle_seeds(const Level& top, const ModelParams& p, SearchScratch& s) {
   const double spacing = kSeedSpacingSteps * top.angle_step;
@@ -1228,6 +1270,7 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
   scan_top(sc, L, density, centre_roi);
 
   if (top.angle_blind && L > 0) add_angle_seeds(top, md.params, s);
+  else add_alternate_angles(sc, L, static_cast<std::size_t>(4 * std::max(1, params.max_matches) + 8));
 
   s.found.clear();
   s.peaks.reserve(64);  // refine_level keeps pointers into it while it grows
