@@ -4,6 +4,7 @@
 // 0.1 px and 0.1 deg. Products and scenes are drawn by drawn_parts.hpp (not the simulator): rings,
 // discs, polygons, gears, labels, low-texture slabs; textured and plain belts; several instances;
 // noise and gain changes. CELL_VISION_PROPERTY_CASES=N runs N cases (default 60).
+// A symmetric product's other phases are other poses: see the hit rule below.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -66,6 +67,8 @@ TEST_CASE("the search finds every instance the reference scores above min_score,
     for (const drawn::Pose& p : truth) drawn::place(scene, part, p);
     std::uniform_real_distribution<double> ug(0.85, 1.15);
     drawn::light(scene, ug(rng), 0, 0, 1.5, k);
+    // CELL_VISION_PROPERTY_ONLY=k: that case alone (the cases before it are drawn, not searched).
+    if (const char* only = std::getenv("CELL_VISION_PROPERTY_ONLY"); only && k != std::atoi(only)) continue;
     const MatchModel model = MatchModel::train(templ, cv::Mat(), ModelParams{});
     SearchParams sp;
     sp.min_score = 0.7;
@@ -80,8 +83,7 @@ TEST_CASE("the search finds every instance the reference scores above min_score,
       const reference::Pose ref = reference::best_near(scene, pts, {p.x, p.y, p.angle_deg, 1}, 2, 2, step, false, ref_score);
       if (ref_score < sp.min_score) continue;
       ++instances;
-      // Symmetric products match at several angles: the pose is right when the found angle is any
-      // angle at which the reference scores as well.
+      // The match at the reference's place (a part's centre is the same at every angle).
       const Match* hit = nullptr;
       for (const Match& m : found)
         if (std::hypot(m.center_px.x - ref.x, m.center_px.y - ref.y) < 1.0) hit = &m;
@@ -92,15 +94,31 @@ TEST_CASE("the search finds every instance the reference scores above min_score,
         ++misses;
         continue;
       }
-      const double dp = std::hypot(hit->center_px.x - ref.x, hit->center_px.y - ref.y);
+      // A symmetric product matches at several angles, each with its own refined pose (the drawn
+      // template is not exactly symmetric: its belt, its noise). A match at another angle is right
+      // when the reference, refined from it, scores as well as at the drawn pose (within 1e-3) and
+      // the match lies at that pose, its angle within 0.1 deg unless the reference scores the
+      // found angle as well there (a disc: every angle alike). A match at a pose that scores less
+      // is the search missing the best one.
+      reference::Pose want = ref;
       double da = reference::angle_diff(hit->angle_deg, ref.angle_deg);
       if (da > 0.1) {
-        const double at_found = reference::ncc(scene, pts, {ref.x, ref.y, hit->angle_deg, 1});
-        if (at_found > ref_score - 1e-3) da = 0;  // an equally good angle of a symmetric part
+        double other_score = 0;
+        const reference::Pose other = reference::best_near(
+            scene, pts, {hit->center_px.x, hit->center_px.y, hit->angle_deg, 1}, 1, 1, step, false, other_score);
+        const double at_found = reference::ncc(scene, pts, {other.x, other.y, hit->angle_deg, 1});
+        CAPTURE(other_score); CAPTURE(at_found);
+        if (other_score > ref_score - 1e-3) {
+          want = other;
+          da = at_found > other_score - 1e-3 ? 0.0 : reference::angle_diff(hit->angle_deg, other.angle_deg);
+        }
       }
-      CAPTURE(hit->center_px); CAPTURE(hit->angle_deg); CAPTURE(ref.x); CAPTURE(ref.y); CAPTURE(ref.angle_deg);
+      const double dp = std::hypot(hit->center_px.x - want.x, hit->center_px.y - want.y);
+      CAPTURE(hit->center_px); CAPTURE(hit->angle_deg); CAPTURE(hit->score); CAPTURE(want.x); CAPTURE(want.y);
+      CAPTURE(want.angle_deg); CAPTURE(ref.angle_deg);
       CHECK(dp < 0.1);
       CHECK(da < 0.1);
+      if (dp >= 0.1 || da >= 0.1) ++misses;
       worst_px = std::max(worst_px, dp);
       worst_deg = std::max(worst_deg, da);
     }
