@@ -8,13 +8,17 @@ target_compile_options(test_recipes PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restri
 
 # `cell teach` end to end: runs the real binary, judges with the line's Inspector.
 # no_sanitize: about 10 s optimised, minutes under ASan (the matcher's search is the cost).
-cell_add_test(test_teach
-  SOURCES test_teach.cpp recipe_fixture.cpp
-  LIBS cell_app recipes opencv_imgcodecs opencv_imgproc
-  LABELS unit no_sanitize)
-target_compile_definitions(test_teach PRIVATE CELL_EXE="$<TARGET_FILE:cell>")
+# Registered twice so each run stays under a minute: the gears taught with l1 and l2 on their own.
+add_executable(test_teach test_teach.cpp recipe_fixture.cpp)
+target_link_libraries(test_teach PRIVATE cell_doctest_main cell_app recipes opencv_imgcodecs opencv_imgproc)
+target_compile_definitions(test_teach PRIVATE CELL_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CELL_BINARY_DIR="${PROJECT_BINARY_DIR}"
+  CELL_EXE="$<TARGET_FILE:cell>")
+cell_target_defaults(test_teach)
 add_dependencies(test_teach cell)
 target_compile_options(test_teach PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+add_test(NAME test_teach COMMAND test_teach "--test-case-exclude=teach_l*_from_simulated_gears*")
+add_test(NAME test_teach_l1_l2 COMMAND test_teach "--test-case=teach_l*_from_simulated_gears*")
+set_tests_properties(test_teach test_teach_l1_l2 PROPERTIES LABELS "unit;no_sanitize")
 
 cell_add_test(test_recipe_cli
   SOURCES test_recipe_cli.cpp recipe_fixture.cpp

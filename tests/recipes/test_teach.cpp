@@ -54,7 +54,24 @@ struct Table {
   int good = 0, bad = 0, escapes = 0, false_rejects = 0;
 };
 
-// Every image in dir/good and dir/bad judged by the line's Inspector with the recipe.
+// An image under other light, written here apart from teach's own check: gain and offset, and a
+// vignetting falloff 1 - v (d / d_corner)^2 about a point half a 640x480 frame up and left of the
+// image's centre (the part in a corner of the view, where the falloff is steepest).
+cv::Mat under_light(const cv::Mat& img, double gain, double offset, double vignetting) {
+  cv::Mat out(img.size(), CV_8UC1);
+  const double ox = img.cols / 2.0 - 320.0, oy = img.rows / 2.0 - 240.0, corner2 = 320.0 * 320.0 + 240.0 * 240.0;
+  for (int y = 0; y < img.rows; ++y)
+    for (int x = 0; x < img.cols; ++x) {
+      const double d2 = (x - ox) * (x - ox) + (y - oy) * (y - oy);
+      const double v = (gain * img.at<unsigned char>(y, x) + offset) * (1.0 - vignetting * d2 / corner2);
+      out.at<unsigned char>(y, x) = cv::saturate_cast<unsigned char>(v);
+    }
+  return out;
+}
+
+// Every image in dir/good and dir/bad judged by the line's Inspector with the recipe; each good
+// also under the two ends of the light range the recipe states (darkest and brightest, each with
+// its vignetting): teach promises those pass.
 Table judge(const recipes::Recipe& r, const fs::path& dir) {
   calibration::BeltFrame frame;
   frame.px_per_mm = r.template_px_per_mm;
@@ -66,20 +83,27 @@ Table judge(const recipes::Recipe& r, const fs::path& dir) {
     for (const auto& e : fs::directory_iterator(dir / kind)) files.push_back(e.path());
     std::sort(files.begin(), files.end());
     for (const auto& f : files) {
-      const cv::Mat img = cv::imread(f.string(), cv::IMREAD_GRAYSCALE);
-      const auto box = cell::app::find_part_box(img);
-      const auto in = inspector.inspect(img, box.value_or(cv::Rect(0, 0, img.cols, img.rows)));
-      (is_good ? t.good : t.bad)++;
-      if (is_good && !in.verdict.accept) {
-        ++t.false_rejects;
-        MESSAGE("false reject " << f.filename().string() << ": " << std::string(cell::app::to_string(in.verdict.reason))
-                                << " score " << in.score << " size " << in.size_along_mm << " x " << in.size_across_mm
-                                << " defects " << in.defects.size() << " first at " << (in.defects.empty() ? cv::Rect() : in.defects[0].box_px)
-                                << " part at " << in.center_px);
+      const cv::Mat original = cv::imread(f.string(), cv::IMREAD_GRAYSCALE);
+      std::vector<std::pair<std::string, cv::Mat>> lit{{"", original}};
+      if (is_good) {
+        lit.emplace_back(" (darkest light)", under_light(original, r.light.gain_min, -r.light.offset_gray, r.light.vignetting));
+        lit.emplace_back(" (brightest light)", under_light(original, r.light.gain_max, r.light.offset_gray, r.light.vignetting));
       }
-      if (!is_good && in.verdict.accept) {
-        ++t.escapes;
-        MESSAGE("escape " << f.filename().string() << " score " << in.score);
+      for (const auto& [light, img] : lit) {
+        const auto box = cell::app::find_part_box(img);
+        const auto in = inspector.inspect(img, box.value_or(cv::Rect(0, 0, img.cols, img.rows)));
+        (is_good ? t.good : t.bad)++;
+        if (is_good && !in.verdict.accept) {
+          ++t.false_rejects;
+          MESSAGE("false reject " << f.filename().string() << light << ": " << std::string(cell::app::to_string(in.verdict.reason))
+                                  << " score " << in.score << " size " << in.size_along_mm << " x " << in.size_across_mm
+                                  << " defects " << in.defects.size() << " first at " << (in.defects.empty() ? cv::Rect() : in.defects[0].box_px)
+                                  << " part at " << in.center_px);
+        }
+        if (!is_good && in.verdict.accept) {
+          ++t.escapes;
+          MESSAGE("escape " << f.filename().string() << " score " << in.score);
+        }
       }
     }
   }
@@ -90,7 +114,7 @@ Table judge(const recipes::Recipe& r, const fs::path& dir) {
 // and, when `on_the_line`, runs the simulated line with the taught recipe (exit 0: 0 escapes,
 // 0 false rejects, 0 never judged).
 void teach_and_judge(const std::string& product, const std::string& name, int number, int teach_seed = 1,
-                     bool on_the_line = false) {
+                     bool on_the_line = false, const std::string& method = "ncc") {
   TempDir tmp;
   const std::string teach_dir = (tmp.path() / "teach").string();
   const std::string eval_dir = (tmp.path() / "eval").string();
@@ -101,7 +125,8 @@ void teach_and_judge(const std::string& product, const std::string& name, int nu
   REQUIRE(run("samples --product " + product + " --good " + std::to_string(n - bad) + " --bad " +
               std::to_string(bad) + " --seed 2 --out " + eval_dir).status == 0);
   const Run t = run("teach --good " + teach_dir + "/good --bad " + teach_dir + "/bad --name " + name +
-                    " --number " + std::to_string(number) + " --library " + (tmp.path() / "lib").string());
+                    " --number " + std::to_string(number) + " --method " + method + " --library " +
+                    (tmp.path() / "lib").string());
   CAPTURE(t.out);
   REQUIRE(t.status == 0);
   CHECK(t.out.find("margin") != std::string::npos);
@@ -111,7 +136,7 @@ void teach_and_judge(const std::string& product, const std::string& name, int nu
   CHECK(fs::exists(tmp.path() / "lib" / name / "README.md"));
   CHECK(recipes_test::read_text(tmp.path() / "lib" / name / "README.md").find("cell teach --good") != std::string::npos);
   const Table tab = judge(r.value(), eval_dir);
-  std::cout << product << " taught from 8 good + 4 bad, judged on " << tab.good << " good + " << tab.bad
+  std::cout << product << " taught (" << method << ") from 8 good + 4 bad, judged on " << tab.good << " good + " << tab.bad
             << " bad fresh parts: " << tab.escapes << " escapes, " << tab.false_rejects << " false rejects\n";
   CHECK(tab.escapes == 0);
   CHECK(tab.false_rejects == 0);
@@ -181,7 +206,13 @@ void write_drawn(const fs::path& dir, bool nut, int good, int bad, unsigned seed
 
 }  // namespace
 
+// "good" counts each good three times: as drawn and under both ends of the recipe's light range.
+// The gear's missing tooth scores close to the goods (0.969 against a worst good of 0.983 with
+// NCC): the defect step, not the score, must catch it, so teach sets the defect threshold with the
+// held-out goods under the light range clean (the summary prints both).
 TEST_CASE("teach_from_simulated_gears_separates_fresh_parts") { teach_and_judge("gear", "gear20", 2); }
+TEST_CASE("teach_l1_from_simulated_gears_separates_fresh_parts") { teach_and_judge("gear", "gear20", 2, 1, false, "l1"); }
+TEST_CASE("teach_l2_from_simulated_gears_separates_fresh_parts") { teach_and_judge("gear", "gear20", 2, 1, false, "l2"); }
 
 // 12 fresh parts in the suite (about 8 s); CELL_TEACH_EVAL_PARTS=200 is the acceptance run.
 // Seed 4's eight goods all measure the can's full length, while on the line a can's shaded lids

@@ -241,12 +241,15 @@ std::optional<vision::Match> locate(const vision::MatchModel& model, vision::Sea
   return found.front();
 }
 
-// Largest defect (template px^2 scaled to image px) at threshold t; 0 = none.
-double largest_defect_px(const vision::MatchModel& model, const Located& l, double t, double min_area_px) {
+// Largest defect (template px^2 scaled to image px) at threshold t over regions of at least
+// min_area_px; 0 = none. The judged mask is the line's for a recipe whose smallest defect is
+// judged_area_px (its small holes filled by that measure), so teach sees what the line will.
+double largest_defect_px(const vision::MatchModel& model, const Located& l, double t, double min_area_px,
+                         double judged_area_px) {
   vision::VerifyParams vp;
   vp.defect_threshold = t;
   vp.min_defect_area_px = min_area_px;
-  vp.judged_mask = judged_mask(model, min_area_px);
+  vp.judged_mask = judged_mask(model, judged_area_px);
   double worst = 0.0;
   for (const auto& d : vision::verify(model, l.sample->gray, *l.match, vp).defects)
     worst = std::max(worst, d.area_px);
@@ -388,7 +391,10 @@ class Teacher {
   // empty (and unmatched_ names it) when one of them is not found.
   std::optional<Alignment> align_goods(const cv::Mat& templ, const cv::Mat& mask, double range_deg) {
     vision::ModelParams p;
-    p.method = to_score_method(o_.method);
+    // Aligning wants each good's pose only, under whatever light each sample was taken in: NCC,
+    // gain and offset invariant, whatever the recipe's method (raw L1 or L2 lost a good whose
+    // light differed from the first sample's before any threshold was set).
+    p.method = vision::ScoreMethod::ncc;
     p.angle_min_deg = -range_deg;
     p.angle_max_deg = range_deg;
     Alignment a;
@@ -477,6 +483,18 @@ class Teacher {
       }
       held_loc.push_back(lo);
     }
+    // The held-out goods under the ends of the light range too: verify fits gain and offset, but
+    // vignetting leaves a slope across the part that the fit does not undo, and a good under it
+    // must stay clean at the threshold chosen (the line's light, not the samples', decides).
+    const std::vector<TeachSample> lit = light_variants();
+    std::vector<std::pair<std::size_t, Located>> held_lit;  // (held model, the relit good)
+    for (std::size_t k = 0; k < lit.size(); ++k) {
+      const std::size_t i = k / kLightVariants;
+      Located v = held_loc[i];
+      v.sample = &lit[k];
+      v.match = locate(held[i], searcher_, v);
+      if (v.match) held_lit.emplace_back(i, v);
+    }
     // Bad samples the score alone catches (clearly below every good) need no defect.
     const double score_floor = worst_good - std::max(0.03, 2.0 * sd);
     std::vector<const Located*> need_defect;
@@ -494,8 +512,9 @@ class Teacher {
     for (double t = 10.0; t <= 160.0; t += 2.0) {
       double g = 0.0, b = need_defect.empty() ? 0.0 : 1e18;
       for (std::size_t i = 0; i < held_loc.size(); ++i)
-        g = std::max(g, largest_defect_px(held[i], held_loc[i], t, 1.0) / ppm2);
-      for (const Located* l : need_defect) b = std::min(b, largest_defect_px(model_, *l, t, 1.0) / ppm2);
+        g = std::max(g, largest_defect_px(held[i], held_loc[i], t, 1.0, floor_mm2 * ppm2) / ppm2);
+      for (const auto& [i, v] : held_lit) g = std::max(g, largest_defect_px(held[i], v, t, 1.0, floor_mm2 * ppm2) / ppm2);
+      for (const Located* l : need_defect) b = std::min(b, largest_defect_px(model_, *l, t, 1.0, floor_mm2 * ppm2) / ppm2);
       ts.push_back(t), gs.push_back(g), bs.push_back(b);
     }
     std::optional<std::size_t> lo, hi;
@@ -529,7 +548,7 @@ class Teacher {
     // Score: below the worst good, above the best bad that no defect catches.
     const double min_area_px = r.min_defect_area_mm2 * ppm2;
     for (const Located& l : bad_) {
-      const bool caught = l.match && largest_defect_px(model_, l, r.defect_threshold, min_area_px) > 0.0;
+      const bool caught = l.match && largest_defect_px(model_, l, r.defect_threshold, min_area_px, min_area_px) > 0.0;
       if (l.match && !caught) res_.best_bad_score = std::max(res_.best_bad_score.value_or(-1.0), l.match->score);
     }
     const bool score_splits = res_.best_bad_score && *res_.best_bad_score < worst_good;
@@ -596,6 +615,17 @@ class Teacher {
     }
     r.min_score = std::max(0.3, wanted);
     return true;
+  }
+
+  // Each good sample (in order) under the light range's ends that leave a slope across the part:
+  // the lowest and the highest gain, each with the range's vignetting.
+  static constexpr std::size_t kLightVariants = 2;
+  std::vector<TeachSample> light_variants() const {
+    std::vector<TeachSample> out;
+    for (const Located& l : good_)
+      for (double gain : {o_.light.gain_min, o_.light.gain_max})
+        out.push_back({l.sample->name, relit(l.sample->gray, gain, 0.0, o_.light.vignetting)});
+    return out;
   }
 
   // The sample under other light. Vignetting falls off from the centre of a frame at least
@@ -693,7 +723,7 @@ class Teacher {
       << fmt2(res_.worst_good_under_light) << (r.light_normalized ? ", light normalised" : "") << " -> min_score "
       << r.min_score << "\n";
     if (!res_.light_warning.empty()) o << "light: " << res_.light_warning << "\n";
-    o << "defect: at " << r.defect_threshold << " gray levels the largest region on a held-out good is "
+    o << "defect: at " << r.defect_threshold << " gray levels the largest region on a held-out good (also under the light range) is "
       << fmt2(res_.good_clean_from_gray) << " mm^2";
     if (res_.bad_caught_up_to_gray)
       o << ", on the weakest bad " << fmt2(*res_.bad_caught_up_to_gray) << " mm^2 (margin x" << fmt2(res_.defect_ratio) << ")";
