@@ -63,6 +63,11 @@ TEST_CASE("the search finds every instance the reference scores above min_score,
       std::uniform_real_distribution<double> jx(-0.5 * (cw - size - 20), 0.5 * (cw - size - 20));
       std::uniform_real_distribution<double> jy(-0.5 * (ch - size - 20), 0.5 * (ch - size - 20)), ua(-180, 180);
       truth.push_back({(cx + 0.5) * cw + jx(rng), (cy + 0.5) * ch + jy(rng), ua(rng), 1});
+      // The template's box, turned any way, inside the scene: a pose whose box leaves it is scored
+      // by neither the search nor the reference (both need every care pixel in the scene).
+      const double hd = 0.5 * std::hypot(size, size) + 2;
+      truth.back().x = std::clamp(truth.back().x, hd, ss.width - 1 - hd);
+      truth.back().y = std::clamp(truth.back().y, hd, ss.height - 1 - hd);
     }
     for (const drawn::Pose& p : truth) drawn::place(scene, part, p);
     std::uniform_real_distribution<double> ug(0.85, 1.15);
@@ -91,6 +96,7 @@ TEST_CASE("the search finds every instance the reference scores above min_score,
       CAPTURE(p.angle_deg); CAPTURE(ref_score); CAPTURE(model.description());
       CHECK(hit != nullptr);
       if (!hit) {
+        for (const Match& m : found) MESSAGE("found " << m.center_px << " at " << m.angle_deg << " deg, score " << m.score);
         ++misses;
         continue;
       }

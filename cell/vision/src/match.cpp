@@ -74,6 +74,7 @@ struct ModelData {
 struct Candidate {
   double x = 0, y = 0;  // centre, level coordinates
   double angle = 0, scale = 1, score = 0;
+  double peak = 0;  // the score's peak fitted over position and angle (refine_level)
 };
 
 struct PosePeak {
@@ -530,10 +531,9 @@ bool refine_level(const Scorer& sc, int l, Candidate& c, cv::Point2d centre, int
   double angle = lv.angles[static_cast<std::size_t>(best_a)];
   const PosePeak* am = score_pose(angle_step_index(lv, best_a, -1), best_s);
   const PosePeak* ap = score_pose(angle_step_index(lv, best_a, 1), best_s);
-  double angle_off = 0;
+  double angle_off = 0, peak = best->peak;
   if (am && ap && am->valid() && ap->valid()) {
-    double v = 0;
-    log_parabola(am->peak, best->peak, ap->peak, angle_off, v);
+    log_parabola(am->peak, best->peak, ap->peak, angle_off, peak);
     angle += angle_off * lv.angle_step;
   }
   double scale = lv.scales[static_cast<std::size_t>(best_s)];
@@ -561,6 +561,7 @@ bool refine_level(const Scorer& sc, int l, Candidate& c, cv::Point2d centre, int
   c.angle = angle;
   c.scale = scale;
   c.score = best->score;
+  c.peak = std::max(peak, best->score);
   return true;
 }
 
@@ -816,28 +817,35 @@ void add_angle_seeds(const Level& top, const ModelParams& p, SearchScratch& s) {
 
 double overlap(const Match& a, const Match& b, cv::Size ts);
 
-// Greedy non-maximum suppression of `found` (sorted by score on return) into `out`, at most n.
+// Greedy non-maximum suppression of `found` into `out`, at most n, sorted by score. Overlapping
+// matches are decided by their fitted peak, not their grid score: a symmetric part's phases (a
+// slab either way round, a polygon's corners) score within the grid's quantisation of each other
+// (0.959 against 0.958 at the grid, 0.962 against 0.970 at their true poses), and the grid's
+// ranking of them is noise.
 void suppress(std::vector<Match>& found, const SearchParams& params, cv::Size ts, std::size_t n,
               std::vector<Match>& out) {
   out.clear();
-  std::sort(found.begin(), found.end(), [](const Match& a, const Match& b) { return a.score > b.score; });
+  std::sort(found.begin(), found.end(), [](const Match& a, const Match& b) { return a.fit_score > b.fit_score; });
   for (const Match& m : found) {
     if (out.size() >= n) break;
     bool suppressed = false;
     for (const Match& o : out) suppressed = suppressed || overlap(m, o, ts) > params.max_overlap;
     if (!suppressed) out.push_back(m);
   }
+  std::stable_sort(out.begin(), out.end(), [](const Match& a, const Match& b) { return a.score > b.score; });
 }
 
 // Once max_matches distinct matches are found, a further candidate matters only if it can beat the
 // weakest of them: its refinement is then held to that score (relaxed per level like min_score),
 // so candidates that cannot win drop out at the first level below the top instead of being
-// refined at full resolution.
+// refined at full resolution. Held a grid's quantisation below it (kBarSlack): a candidate whose
+// grid score ties the weakest may still fit a higher peak (see suppress).
+constexpr double kBarSlack = 0.01;
 void raise_bar(SearchScratch& s, cv::Size ts) {
   const std::size_t n = static_cast<std::size_t>(std::max(1, s.params.max_matches));
   if (s.found.size() < n) return;
   suppress(s.found, s.params, ts, n, s.kept);
-  if (s.kept.size() == n) s.bar = std::max(s.bar, s.kept.back().score);
+  if (s.kept.size() == n) s.bar = std::max(s.bar, s.kept.back().score - kBarSlack);
 }
 
 struct Quad {
@@ -1292,6 +1300,7 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
     m.angle_deg = normalize_angle(c.angle);
     m.scale = c.scale;
     m.score = c.score;
+    m.fit_score = c.peak;
     if (c.score < params.min_score || !roi.contains(cv::Point(static_cast<int>(std::lround(m.center_px.x)),
                                                               static_cast<int>(std::lround(m.center_px.y)))))
       continue;

@@ -141,6 +141,9 @@ struct Match {
   // Similarity of the best grid pose (a trained rotation at an integer position) next to the
   // refined one, as defined above: what min_score and the suppression compare.
   double score = 0;
+  // The score's peak fitted over position and angle about that grid pose: which of two
+  // overlapping matches the search keeps (a symmetric part's phases tie at the grid).
+  double fit_score = 0;
 };
 
 struct SearchStats {
