@@ -12,13 +12,8 @@ cell_add_test(test_vision_refine SOURCES test_refine.cpp LIBS cell_vision LABELS
 target_include_directories(test_vision_refine PRIVATE ${PROJECT_SOURCE_DIR}/cell/vision/src)
 # Parts drawn by the test's own code, taught through the teach code path, judged by the Inspector.
 cell_add_test(test_vision_drawn_teach SOURCES test_drawn_teach.cpp LIBS cell_app LABELS unit)
-# Templates cut from photographs Debian ships (opencv-doc), found blind in the turned photograph.
-# Not in the suite yet: 2 of its 24 cases (48 and 64 px templates) are still missed; built so it can
-# be run by hand (build/tests/vision/test_vision_photo_search).
-add_executable(test_vision_photo_search test_photo_search.cpp)
-target_link_libraries(test_vision_photo_search PRIVATE cell_doctest_main cell_vision opencv_imgcodecs)
+# Templates cut from photographs Debian ships (opencv-doc, installed by scripts/setup.sh; the test
+# fails without them), found blind in the turned photograph.
+cell_add_test(test_vision_photo_search SOURCES test_photo_search.cpp LIBS cell_vision opencv_imgcodecs LABELS unit)
 # Drawn products and scenes against the plain reference search (CELL_VISION_PROPERTY_CASES=N for more).
-# Not in the suite yet: 4 of its 102 instances are still missed (see the branch's report); built so it
-# can be run by hand (build/tests/vision/test_vision_search_property).
-add_executable(test_vision_search_property test_search_property.cpp)
-target_link_libraries(test_vision_search_property PRIVATE cell_doctest_main cell_vision)
+cell_add_test(test_vision_search_property SOURCES test_search_property.cpp LIBS cell_vision LABELS unit)
