@@ -9,6 +9,7 @@ add_library(cell_vision
   src/kernels_vnni.cpp
   src/verify.cpp
   src/caliper.cpp
+  src/part_blobs.cpp
 )
 # Only the AVX2 and AVX-VNNI kernels are compiled for those instruction sets; they are entered
 # after a run-time CPU check.

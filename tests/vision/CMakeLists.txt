@@ -10,3 +10,5 @@ cell_add_test(test_vision_caliper SOURCES test_caliper.cpp LIBS cell_vision LABE
 # The least-squares refinement, scalar against AVX2 (internal header).
 cell_add_test(test_vision_refine SOURCES test_refine.cpp LIBS cell_vision LABELS unit)
 target_include_directories(test_vision_refine PRIVATE ${PROJECT_SOURCE_DIR}/cell/vision/src)
+# Blobs to parts: footprint, fragment joining and border centres on parts drawn by the test.
+cell_add_test(test_vision_part_blobs SOURCES test_part_blobs.cpp LIBS cell_vision LABELS unit)

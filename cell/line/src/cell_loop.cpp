@@ -8,6 +8,7 @@
 
 #include <fmt/format.h>
 
+#include "cell/vision/part_blobs.hpp"
 #include "plc_io/log.hpp"
 
 namespace cell::line {
@@ -18,92 +19,32 @@ double wall_ms() {
   return duration<double, std::milli>(steady_clock::now().time_since_epoch()).count();
 }
 
-// A blob cut by the image border shows only part of its part: its centre is placed from the edge
-// that is in view, using the recipe's size, so the first partial views already agree with the
-// whole ones on where the part sits on the belt.
-double centre_along(int lo, int hi, int limit, double expected_px) {
-  const double centre = (lo + hi - 1) / 2.0;
-  if (expected_px <= 0) return centre;
-  if (lo <= 0 && hi < limit) return hi - 1 - (expected_px - 1) / 2.0;
-  if (hi >= limit && lo > 0) return lo + (expected_px - 1) / 2.0;
-  return centre;
-}
-
 tracking::Observation observe(const vision::Blob& b, const calibration::PixelMapper& m, cv::Size image,
                               double part_x_px, double part_y_px) {
   const cv::Rect& r = b.box_px;
-  const double cx = centre_along(r.x, r.x + r.width, image.width, part_x_px);
-  const double cy = centre_along(r.y, r.y + r.height, image.height, part_y_px);
+  const double cx = vision::centre_along(r.x, r.x + r.width, image.width, part_x_px);
+  const double cy = vision::centre_along(r.y, r.y + r.height, image.height, part_y_px);
   const auto mm = m.to_belt_mm({cx, cy});
   const double ppm = m.frame().px_per_mm;
   return {mm.x_mm, mm.y_mm, r.width / ppm, r.height / ppm, !b.touches_edge};
 }
 
-// The most a single part can cover in the image: its box at the recipe's worst angle, plus the
-// size tolerance, and the area of its box at the nominal size.
-struct PartFootprint {
-  double width_px = 0.0;   // along the belt (image x)
-  double height_px = 0.0;  // across it (image y)
-  double area_px = 0.0;
-};
-
-// The largest of along*|cos a| + across*|sin a| for a in [lo, hi] degrees: the extent along x of
-// an along-by-across box turned by a. Within each quadrant it is a shifted cosine, so its maximum
-// is at an end of the range or where tan a = across / along.
-double widest_extent(double along, double across, double lo, double hi) {
-  auto extent = [&](double a_deg) {
-    const double a = a_deg * CV_PI / 180.0;
-    return along * std::abs(std::cos(a)) + across * std::abs(std::sin(a));
-  };
-  const double peak = std::atan2(across, along) * 180.0 / CV_PI;
-  double best = std::max(extent(lo), extent(hi));
-  for (const double a : {peak, -peak, 180.0 - peak, peak - 180.0}) {
-    if (a > lo && a < hi) best = std::max(best, extent(a));
-  }
-  return best;
-}
-
-PartFootprint footprint_of(const recipes::Recipe& r, double px_per_mm) {
-  PartFootprint f;
-  if (r.size_x_mm <= 0 || r.size_y_mm <= 0) return f;  // no size: nothing is joined
-  const double lo = std::max(r.angle_min_deg, -180.0), hi = std::min(r.angle_max_deg, 180.0);
-  f.width_px = (widest_extent(r.size_x_mm, r.size_y_mm, lo, hi) + r.size_tolerance_mm) * px_per_mm;
-  f.height_px = (widest_extent(r.size_y_mm, r.size_x_mm, lo, hi) + r.size_tolerance_mm) * px_per_mm;
-  f.area_px = r.size_x_mm * r.size_y_mm * px_per_mm * px_per_mm;
-  return f;
-}
-
-// The detector knows nothing of parts: a part whose print matches the belt in a band across it (a
-// wrong label) can come out as two boxes. A piece big enough to pass for a part starts a track of
-// its own that is never inspectable and leaves as a phantom not_inspected part; a smaller piece is
-// dropped, and what is left of the part is a fragment that is never inspectable either. Pieces
-// that together are no more than one part are one part: their joint box fits the footprint, and
-// their pixels add up to no more than the part's box holds. Two whole parts, each filling well
-// over half its box, fail the second test.
-void join_fragments(std::vector<vision::Blob>& pieces, const PartFootprint& f) {
-  if (f.area_px <= 0) return;
-  for (bool again = true; again;) {
-    again = false;
-    for (std::size_t i = 0; i < pieces.size() && !again; ++i) {
-      for (std::size_t j = i + 1; j < pieces.size() && !again; ++j) {
-        const cv::Rect box = pieces[i].box_px | pieces[j].box_px;
-        if (box.width > f.width_px || box.height > f.height_px || pieces[i].area_px + pieces[j].area_px > f.area_px)
-          continue;
-        pieces[i].box_px = box;
-        pieces[i].area_px += pieces[j].area_px;
-        pieces[i].touches_edge = pieces[i].touches_edge || pieces[j].touches_edge;
-        pieces.erase(pieces.begin() + static_cast<std::ptrdiff_t>(j));
-        again = true;
-      }
-    }
-  }
+// The recipe's part in the image's pixels, for the vision layer's part geometry.
+vision::PartFootprint footprint_of(const recipes::Recipe& r, double px_per_mm) {
+  vision::PartSize size;
+  size.along_px = r.size_x_mm * px_per_mm;
+  size.across_px = r.size_y_mm * px_per_mm;
+  size.tolerance_px = r.size_tolerance_mm * px_per_mm;
+  size.angle_min_deg = r.angle_min_deg;
+  size.angle_max_deg = r.angle_max_deg;
+  return vision::footprint_of(size);
 }
 
 // Where the caliper may look for the end of the part in `pieces[i]`. A blob shorter than the
 // recipe's shortest part is not the whole part (its bare end fades into the belt, or the image cuts
 // it): the part may end as far as the longest part reaches from the blob's upstream end, since the
 // blob lies within the part. The next blob downstream, beside it on the belt, bounds the search.
-EdgeReach reach_of(const std::vector<vision::Blob>& pieces, std::size_t i, const PartFootprint& f,
+EdgeReach reach_of(const std::vector<vision::Blob>& pieces, std::size_t i, const vision::PartFootprint& f,
                    double shortest_px) {
   EdgeReach reach;
   const cv::Rect& box = pieces[i].box_px;
@@ -500,7 +441,7 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
   for (const auto& b : blobs) {
     if (b.area_px >= min_fragment_area) kept.push_back(b);
   }
-  join_fragments(kept, footprint_of(inspector_.recipe(), config_.frame.px_per_mm));
+  vision::join_fragments(kept, footprint_of(inspector_.recipe(), config_.frame.px_per_mm));
   std::erase_if(kept, [&](const vision::Blob& b) { return b.area_px < min_area; });
   std::vector<tracking::Observation> obs;
   for (const vision::Blob& b : kept) {
@@ -510,7 +451,7 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
   }
   const auto ids = tracker_.update(obs, belt.travel_mm);
   const auto& recipe = inspector_.recipe();
-  const PartFootprint footprint = footprint_of(recipe, config_.frame.px_per_mm);
+  const vision::PartFootprint footprint = footprint_of(recipe, config_.frame.px_per_mm);
   const double shortest_px = (recipe.size_x_mm - recipe.size_tolerance_mm) * config_.frame.px_per_mm;
   for (std::size_t i = 0; i < ids.size(); ++i) {
     Pending& p = parts_[ids[i]];
