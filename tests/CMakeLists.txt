@@ -9,6 +9,8 @@ function(cell_add_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE cell_doctest_main ${T_LIBS})
+  # Headers shared by tests of several areas: "support/....hpp".
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_compile_definitions(${name} PRIVATE CELL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     CELL_BINARY_DIR="${PROJECT_BINARY_DIR}")
   cell_target_defaults(${name})

@@ -13,27 +13,15 @@
 
 #include "board_renderer.hpp"
 #include "calibration/calibration.hpp"
+#include "support/command.hpp"
+
+using cell_tests::CommandRun;
+using cell_tests::run_cell;
 
 namespace fs = std::filesystem;
 using namespace calib_test;
 
 namespace {
-
-struct Run {
-  int status;
-  std::string out;
-};
-
-Run run(const std::string& args) {
-  const std::string cmd = std::string(CELL_EXE) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  REQUIRE(p != nullptr);
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::fgets(buf.data(), static_cast<int>(buf.size()), p) != nullptr) out += buf.data();
-  const int st = pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
 
 }  // namespace
 
@@ -58,7 +46,7 @@ TEST_CASE("calibrate_subcommands_build_one_calibration_file") {
   REQUIRE(cv::imwrite((dir / "boards" / "empty.png").string(), cv::Mat(480, 640, CV_8UC1, cv::Scalar(100))));
   const std::string file = (dir / "calibration.yaml").string();
 
-  const Run intr = run("calibrate intrinsics --images " + (dir / "boards").string() +
+  const CommandRun intr = run_cell("calibrate intrinsics --images " + (dir / "boards").string() +
                        " --board 9x6 --square 15 --file " + file);
   CAPTURE(intr.out);
   REQUIRE(intr.status == 0);
@@ -68,19 +56,19 @@ TEST_CASE("calibrate_subcommands_build_one_calibration_file") {
   cv::Vec3d r, t;
   board_pose(board, 0, 0, 2.0, 0, 0, 400, r, t);
   REQUIRE(cv::imwrite((dir / "belt.png").string(), render_board(rays, board, r, t, 1.5, 77)));
-  const Run scale = run("calibrate scale --image " + (dir / "belt.png").string() +
+  const CommandRun scale = run_cell("calibrate scale --image " + (dir / "belt.png").string() +
                         " --board 9x6 --square 15 --file " + file);
   CAPTURE(scale.out);
   REQUIRE(scale.status == 0);
 
   std::ofstream(dir / "fires.csv") << "# fire_s,confirm_s,part_x_mm\n0.0,0.012,400.1\n1.0,1.0115,399.8\n"
                                       "2.0,,\n3.0,3.0125,400.3\n";
-  const Run rej = run("calibrate reject --fires " + (dir / "fires.csv").string() + " --file " + file);
+  const CommandRun rej = run_cell("calibrate reject --fires " + (dir / "fires.csv").string() + " --file " + file);
   CAPTURE(rej.out);
   REQUIRE(rej.status == 0);
   CHECK(rej.out.find("missed 1") != std::string::npos);
 
-  const Run belt = run("calibrate belt --speed-mm-per-s 250 --mm-per-count 0.05 --file " + file);
+  const CommandRun belt = run_cell("calibrate belt --speed-mm-per-s 250 --mm-per-count 0.05 --file " + file);
   REQUIRE(belt.status == 0);
 
   const auto cal = calibration::load_calibration(file);
@@ -96,7 +84,7 @@ TEST_CASE("calibrate_subcommands_build_one_calibration_file") {
 
   // A bad input is refused with its reason and leaves the file as it was.
   const std::string before = calibration::to_yaml(cal.value());
-  const Run bad = run("calibrate scale --image " + (dir / "boards" / "empty.png").string() +
+  const CommandRun bad = run_cell("calibrate scale --image " + (dir / "boards" / "empty.png").string() +
                       " --board 9x6 --square 15 --file " + file);
   CHECK(bad.status == 1);
   CHECK(bad.out.find("found none") != std::string::npos);
@@ -123,11 +111,11 @@ TEST_CASE("cell_run_works_in_the_calibrated_belt_frame_and_refuses_a_calibration
   REQUIRE(cv::imwrite((dir / "belt.png").string(), render_board(rays, board, r, t, 1.0, 5)));
 
   auto calibrate = [&](const std::string& file, double arm_x_mm) {
-    const Run scale = run("calibrate scale --new --image " + (dir / "belt.png").string() +
+    const CommandRun scale = run_cell("calibrate scale --new --image " + (dir / "belt.png").string() +
                           " --board 9x6 --square 10 --file " + file);
     CAPTURE(scale.out);
     REQUIRE(scale.status == 0);
-    const Run rej = run("calibrate reject --latency-ms 15 --arm-x-mm " + std::to_string(arm_x_mm) + " --file " + file);
+    const CommandRun rej = run_cell("calibrate reject --latency-ms 15 --arm-x-mm " + std::to_string(arm_x_mm) + " --file " + file);
     CAPTURE(rej.out);
     REQUIRE(rej.status == 0);
   };
@@ -141,7 +129,7 @@ TEST_CASE("cell_run_works_in_the_calibrated_belt_frame_and_refuses_a_calibration
 
   const std::string short_run = std::string("run --product gear --parts 12 --speed 400 --defect-rate 0.5 --seed 5 --json --recipes ") +
                                 CELL_SOURCE_DIR "/recipes/products --calibration ";
-  const Run ok = run(short_run + good);
+  const CommandRun ok = run_cell(short_run + good);
   CAPTURE(ok.out);
   REQUIRE(ok.status == 0);
   const auto max_error = [](const std::string& out) {
@@ -152,7 +140,7 @@ TEST_CASE("cell_run_works_in_the_calibrated_belt_frame_and_refuses_a_calibration
   CHECK(max_error(ok.out) < 1.0);
   // The cell believes the calibration: an arm calibrated 4 mm downstream of where it is fires late
   // by those 4 mm.
-  const Run off = run(short_run + arm_off);
+  const CommandRun off = run_cell(short_run + arm_off);
   CHECK(max_error(off.out) > 3.0);
 
   // A belt frame fitted worse than the stated limit is refused at start, naming file and key.
@@ -161,7 +149,7 @@ TEST_CASE("cell_run_works_in_the_calibrated_belt_frame_and_refuses_a_calibration
   REQUIRE(key != std::string::npos);
   text.replace(key, text.find('\n', key) - key, "residual_px: 0.9");
   std::ofstream(dir / "over.yaml") << text;
-  const Run over = run(short_run + (dir / "over.yaml").string());
+  const CommandRun over = run_cell(short_run + (dir / "over.yaml").string());
   CAPTURE(over.out);
   CHECK(over.status == 2);
   CHECK(over.out.find("over.yaml") != std::string::npos);

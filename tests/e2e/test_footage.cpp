@@ -27,26 +27,14 @@
 
 #include "cell/camera/frame_recorder.hpp"
 #include "cell/line/truth.hpp"
+#include "support/command.hpp"
+
+using cell_tests::CommandRun;
+using cell_tests::run_cell;
 
 namespace fs = std::filesystem;
 
 namespace {
-
-struct Run {
-  int status;
-  std::string out;
-};
-
-Run cell_cli(const std::string& args) {
-  const std::string cmd = std::string(CELL_EXE) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  REQUIRE(p != nullptr);
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::fgets(buf.data(), static_cast<int>(buf.size()), p) != nullptr) out += buf.data();
-  const int st = pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
 
 class TempDir {
  public:
@@ -169,13 +157,13 @@ cv::Mat draw_still(DrawnPart p, std::mt19937& rng) {
 TEST_CASE("a recorded simulated run replays through the file camera with the same verdicts, positions and aims") {
   TempDir tmp;
   const fs::path rec = tmp.path() / "rec", truth = tmp.path() / "truth.json";
-  const Run live = cell_cli("run --product can --parts 12 --speed 400 --seed 3 --record " + rec.string() +
+  const CommandRun live = run_cell("run --product can --parts 12 --speed 400 --seed 3 --record " + rec.string() +
                             " --write-truth " + truth.string() + " --events " + (tmp.path() / "live.jsonl").string() +
                             " --json");
   CAPTURE(live.out);
   REQUIRE(live.status == 0);
   REQUIRE(fs::exists(rec / "frames.jsonl"));
-  const Run replay = cell_cli("run --camera file:" + rec.string() + " --recipe can330 --truth " + truth.string() +
+  const CommandRun replay = run_cell("run --camera file:" + rec.string() + " --recipe can330 --truth " + truth.string() +
                               " --events " + (tmp.path() / "replay.jsonl").string() + " --json");
   CAPTURE(replay.out);
   REQUIRE(replay.status == 0);
@@ -214,7 +202,7 @@ TEST_CASE("footage drawn by the test, taught with cell teach and replayed, is ju
       const fs::path f = tmp.path() / "teach" / (i < 12 ? "good" : "bad") / ("s" + std::to_string(i) + ".png");
       REQUIRE(cv::imwrite(f.string(), draw_still(p, rng)));
     }
-    const Run t = cell_cli("teach --good " + (tmp.path() / "teach" / "good").string() + " --bad " +
+    const CommandRun t = run_cell("teach --good " + (tmp.path() / "teach" / "good").string() + " --bad " +
                            (tmp.path() / "teach" / "bad").string() + " --name " + name + " --number 9 --library " +
                            (tmp.path() / "lib").string() + " --px-per-mm 2");
     CAPTURE(t.out);
@@ -265,10 +253,10 @@ TEST_CASE("footage drawn by the test, taught with cell teach and replayed, is ju
                                                "reject_output:\n  kind: none\n"
                                                "confirm_input:\n  kind: none\n"
                                                "encoder:\n  kind: recorded\n";
-    const Run check = cell_cli("line check " + (tmp.path() / "line.yaml").string());
+    const CommandRun check = run_cell("line check " + (tmp.path() / "line.yaml").string());
     CAPTURE(check.out);
     REQUIRE(check.status == 0);
-    const Run r = cell_cli("run --line " + (tmp.path() / "line.yaml").string() + " --truth " +
+    const CommandRun r = run_cell("run --line " + (tmp.path() / "line.yaml").string() + " --truth " +
                            (tmp.path() / "truth.json").string() + " --json");
     CAPTURE(r.out);
     CHECK(r.status == 0);

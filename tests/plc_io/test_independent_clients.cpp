@@ -14,29 +14,16 @@
 
 #include "plc_io/modbus_server.hpp"
 #include "simulated_cell.hpp"
+#include "support/command.hpp"
+
+using cell_tests::CommandRun;
+using cell_tests::run_command;
 
 using namespace plc_io;
 
 namespace {
 
 const char* python = "/usr/bin/python3";
-
-struct Run {
-  int status = -1;
-  std::string out;
-};
-
-Run run(const std::string& command) {
-  Run r;
-  FILE* p = popen((command + " 2>&1").c_str(), "r");
-  REQUIRE(p != nullptr);
-  std::array<char, 4096> buf{};
-  std::size_t n = 0;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-  const int st = pclose(p);
-  r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
 
 std::map<std::string, std::uint32_t> table_of(const CellSnapshot& s) {
   const auto& c = s.counters;
@@ -92,7 +79,7 @@ struct Mbpoll {
   std::uint16_t port;
   std::string base() const { return "timeout 10 mbpoll -m tcp -a 1 -0 -1 -o 2 -p " + std::to_string(port) + " "; }
   std::vector<long long> read(const std::string& type, int ref, int count) const {
-    const auto r = run(base() + "-t " + type + " -r " + std::to_string(ref) + " -c " + std::to_string(count) +
+    const auto r = run_command(base() + "-t " + type + " -r " + std::to_string(ref) + " -c " + std::to_string(count) +
                        " 127.0.0.1");
     REQUIRE_MESSAGE(r.status == 0, r.out);
     auto v = mbpoll_values(r.out);
@@ -100,7 +87,7 @@ struct Mbpoll {
     return v;
   }
   void write(int ref, int value) const {
-    const auto r = run(base() + "-t 4 -r " + std::to_string(ref) + " 127.0.0.1 " + std::to_string(value));
+    const auto r = run_command(base() + "-t 4 -r " + std::to_string(ref) + " 127.0.0.1 " + std::to_string(value));
     REQUIRE_MESSAGE(r.status == 0, r.out);
   }
   // Polls input register `ref` until (value & mask) == want, at most ~3 s.
@@ -117,13 +104,13 @@ struct Mbpoll {
 
 // scripts/setup.sh installs both peers: a missing one is a failure, never a skip.
 void require_pymodbus() {
-  const auto r = run(std::string(python) + " -c 'import pymodbus.client'");
+  const auto r = run_command(std::string(python) + " -c 'import pymodbus.client'");
   REQUIRE_MESSAGE(r.status == 0, "pymodbus.client is not importable by /usr/bin/python3 (scripts/setup.sh "
                                  "installs python3-pymodbus and python3-serial-asyncio): " << r.out);
 }
 
 void require_mbpoll() {
-  REQUIRE_MESSAGE(run("command -v mbpoll >/dev/null").status == 0,
+  REQUIRE_MESSAGE(run_command("command -v mbpoll >/dev/null").status == 0,
                   "mbpoll is not installed (scripts/setup.sh installs it)");
 }
 
@@ -133,7 +120,7 @@ TEST_CASE("pymodbus polls, changes recipe and resets counters by handshake, and 
   require_pymodbus();
   Line line;
   const std::string script = std::string(CELL_SOURCE_DIR) + "/tests/plc_io/pymodbus_plc.py";
-  const auto r = run("timeout 60 " + std::string(python) + " " + script + " " + std::to_string(line.server->port()));
+  const auto r = run_command("timeout 60 " + std::string(python) + " " + script + " " + std::to_string(line.server->port()));
   REQUIRE_MESSAGE(r.status == 0, r.out);
   const auto last = r.out.substr(r.out.rfind('{'));
   const auto j = nlohmann::json::parse(last);
@@ -201,7 +188,7 @@ TEST_CASE("with the word order swapped in config, mbpoll's default (low word fir
   Served s(c);
   const Mbpoll mb{s.server->port()};
   CHECK(mb.read("3:int", 2, 1)[0] == 0x12345678);
-  const auto r = run(mb.base() + "-t 3:float -r 4 -c 1 127.0.0.1");
+  const auto r = run_command(mb.base() + "-t 3:float -r 4 -c 1 127.0.0.1");
   CHECK(r.out.find("1234.5") != std::string::npos);
 }
 
@@ -210,7 +197,7 @@ TEST_CASE("pymodbus: torn and non-finite belt speeds are refused, one write of c
   Served s;
   ModbusServer& server = *s.server;
   const std::string script = std::string(CELL_SOURCE_DIR) + "/tests/plc_io/pymodbus_writes.py";
-  const auto r = run("timeout 30 " + std::string(python) + " " + script + " " + std::to_string(server.port()));
+  const auto r = run_command("timeout 30 " + std::string(python) + " " + script + " " + std::to_string(server.port()));
   REQUIRE_MESSAGE(r.status == 0, r.out);
   const auto j = nlohmann::json::parse(r.out.substr(r.out.rfind('{')));
   CHECK(j.at("refused").get<int>() == j.at("tried_bad").get<int>());
@@ -225,12 +212,12 @@ TEST_CASE("mbpoll: a float written as one function 16 is taken; NaN and a single
   Served s;
   ModbusServer& server = *s.server;
   const Mbpoll mb{server.port()};
-  const auto nan = run(mb.base() + "-t 4:float -B -r 3 127.0.0.1 nan");
+  const auto nan = run_command(mb.base() + "-t 4:float -B -r 3 127.0.0.1 nan");
   CHECK_MESSAGE(nan.status != 0, nan.out);
-  const auto half = run(mb.base() + "-t 4 -r 3 127.0.0.1 17402");  // one register: function 06
+  const auto half = run_command(mb.base() + "-t 4 -r 3 127.0.0.1 17402");  // one register: function 06
   CHECK_MESSAGE(half.status != 0, half.out);
   CHECK_FALSE(server.take_commands().belt_speed_mm_s.has_value());
-  const auto ok = run(mb.base() + "-t 4:float -B -r 3 127.0.0.1 321.5");
+  const auto ok = run_command(mb.base() + "-t 4:float -B -r 3 127.0.0.1 321.5");
   REQUIRE_MESSAGE(ok.status == 0, ok.out);
   CHECK(server.take_commands().belt_speed_mm_s.value() == 321.5f);
   CHECK(mb.read("3:int -B", reg::count_writes_refused, 1)[0] == 2);

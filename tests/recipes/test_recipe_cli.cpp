@@ -8,24 +8,15 @@
 
 #include "recipe_fixture.hpp"
 #include "recipes/library.hpp"
+#include "support/command.hpp"
+
+using cell_tests::CommandRun;
+using cell_tests::run_cell;
 
 namespace fs = std::filesystem;
 using namespace recipes_test;
 
 namespace {
-struct Run {
-  int status;
-  std::string out;
-};
-Run run(const std::string& args) {
-  FILE* p = popen((std::string(CELL_EXE) + " " + args + " 2>&1").c_str(), "r");
-  REQUIRE(p != nullptr);
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::fgets(buf.data(), static_cast<int>(buf.size()), p) != nullptr) out += buf.data();
-  const int st = pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
 const fs::path kShipped = fs::path(CELL_SOURCE_DIR) / "recipes" / "products";
 }  // namespace
 
@@ -46,23 +37,23 @@ TEST_CASE("shipped_recipes_load_and_have_distinct_numbers") {
 }
 
 TEST_CASE("recipe_subcommands_report_and_exit_by_the_result") {
-  const Run list = run("recipe list --library " + kShipped.string());
+  const CommandRun list = run_cell("recipe list --library " + kShipped.string());
   CHECK(list.status == 0);
   CHECK(list.out.find("gear20") != std::string::npos);
   CHECK(list.out.find("can330") != std::string::npos);
-  const Run show = run("recipe show gear20 --library " + kShipped.string());
+  const CommandRun show = run_cell("recipe show gear20 --library " + kShipped.string());
   CHECK(show.status == 0);
   CHECK(show.out.find("min_score:") != std::string::npos);
 
   TempDir tmp;
   const fs::path bad = write_valid_recipe(tmp.path(), "bad", 2);
-  CHECK(run("recipe check " + bad.string()).status == 0);
+  CHECK(run_cell("recipe check " + bad.string()).status == 0);
   replace_in_file(bad / "recipe.yaml", "min_score: 0.8", "min_score: 7");
-  const Run check = run("recipe check " + (bad / "recipe.yaml").string());
+  const CommandRun check = run_cell("recipe check " + (bad / "recipe.yaml").string());
   CHECK(check.status == 1);
   CHECK(check.out.find("recipe.yaml:7: match.min_score: expected a number in [0, 1], got '7'") != std::string::npos);
-  const Run lst = run("recipe list --library " + tmp.path().string());
+  const CommandRun lst = run_cell("recipe list --library " + tmp.path().string());
   CHECK(lst.status == 1);
   CHECK(lst.out.find("BAD:") != std::string::npos);
-  CHECK(run("recipe schema").out.find("| `match.min_score` |") != std::string::npos);
+  CHECK(run_cell("recipe schema").out.find("| `match.min_score` |") != std::string::npos);
 }

@@ -23,27 +23,15 @@
 #include "cell/app/teach.hpp"
 #include "recipe_fixture.hpp"
 #include "recipes/load.hpp"
+#include "support/command.hpp"
+
+using cell_tests::CommandRun;
+using cell_tests::run_cell;
 
 namespace fs = std::filesystem;
 using recipes_test::TempDir;
 
 namespace {
-
-struct Run {
-  int status;
-  std::string out;
-};
-
-Run run(const std::string& args) {
-  const std::string cmd = std::string(CELL_EXE) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  REQUIRE(p != nullptr);
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (std::fgets(buf.data(), static_cast<int>(buf.size()), p) != nullptr) out += buf.data();
-  const int st = pclose(p);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, out};
-}
 
 int eval_parts() {
   const char* e = std::getenv("CELL_TEACH_EVAL_PARTS");
@@ -94,13 +82,13 @@ void teach_and_judge(const std::string& product, const std::string& name, int nu
   TempDir tmp;
   const std::string teach_dir = (tmp.path() / "teach").string();
   const std::string eval_dir = (tmp.path() / "eval").string();
-  REQUIRE(run("samples --product " + product + " --good 8 --bad 4 --seed " + std::to_string(teach_seed) +
+  REQUIRE(run_cell("samples --product " + product + " --good 8 --bad 4 --seed " + std::to_string(teach_seed) +
               " --out " + teach_dir).status == 0);
   const int n = eval_parts();
   const int bad = n / 4;
-  REQUIRE(run("samples --product " + product + " --good " + std::to_string(n - bad) + " --bad " +
+  REQUIRE(run_cell("samples --product " + product + " --good " + std::to_string(n - bad) + " --bad " +
               std::to_string(bad) + " --seed 2 --out " + eval_dir).status == 0);
-  const Run t = run("teach --good " + teach_dir + "/good --bad " + teach_dir + "/bad --name " + name +
+  const CommandRun t = run_cell("teach --good " + teach_dir + "/good --bad " + teach_dir + "/bad --name " + name +
                     " --number " + std::to_string(number) + " --library " + (tmp.path() / "lib").string());
   CAPTURE(t.out);
   REQUIRE(t.status == 0);
@@ -116,7 +104,7 @@ void teach_and_judge(const std::string& product, const std::string& name, int nu
   CHECK(tab.escapes == 0);
   CHECK(tab.false_rejects == 0);
   if (on_the_line) {
-    const Run line = run("run --product " + product + " --parts " + std::to_string(n) + " --" + product +
+    const CommandRun line = run_cell("run --product " + product + " --parts " + std::to_string(n) + " --" + product +
                          "-recipe " + name + " --recipes " + (tmp.path() / "lib").string());
     CAPTURE(line.out);
     CHECK(line.status == 0);
@@ -197,7 +185,7 @@ void teach_and_judge_drawn(bool nut) {
     write_drawn(tmp.path() / "teach", nut, 8, 4, 5);
     write_drawn(tmp.path() / "eval", nut, 12, 6, 6);
     const std::string name = nut ? "nut" : "washer";
-    const Run t = run("teach --good " + (tmp.path() / "teach" / "good").string() + " --bad " +
+    const CommandRun t = run_cell("teach --good " + (tmp.path() / "teach" / "good").string() + " --bad " +
                       (tmp.path() / "teach" / "bad").string() + " --name " + name + " --number 7 --library " +
                       (tmp.path() / "lib").string() + " --px-per-mm 2");
     CAPTURE(t.out);
@@ -224,7 +212,7 @@ TEST_CASE("teach_refuses_a_recipe_that_cannot_separate_good_from_bad") {
   write_drawn(tmp.path() / "s", false, 8, 0, 5);
   // "Bad" samples that are good parts: no recipe can reject them and accept the good ones.
   write_drawn(tmp.path() / "b", false, 3, 0, 9);
-  const Run t = run("teach --good " + (tmp.path() / "s" / "good").string() + " --bad " +
+  const CommandRun t = run_cell("teach --good " + (tmp.path() / "s" / "good").string() + " --bad " +
                     (tmp.path() / "b" / "good").string() + " --name w --number 3 --library " +
                     (tmp.path() / "lib").string() + " --px-per-mm 2");
   CAPTURE(t.out);
