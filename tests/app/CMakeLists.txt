@@ -48,3 +48,6 @@ target_compile_options(test_recipe_changes PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno
 # and `cell line check`'s output reading back to the same configuration.
 cell_add_test(test_app_line_file SOURCES test_line_file.cpp LIBS cell_app LABELS unit)
 target_compile_options(test_app_line_file PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+# The frame watchdog driven by hand as the two real-time threads drive it: a failed grab judged when
+# it returned, frames dropped between two no silence.
+cell_add_test(test_loop_camera_silence SOURCES test_loop_camera_silence.cpp LIBS cell_app LABELS unit)
