@@ -11,6 +11,7 @@ target_compile_options(test_recipes PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restri
 # Registered twice so each run stays under a minute: the gears taught with l1 and l2 on their own.
 add_executable(test_teach test_teach.cpp recipe_fixture.cpp)
 target_link_libraries(test_teach PRIVATE cell_doctest_main cell_app recipes opencv_imgcodecs opencv_imgproc)
+target_include_directories(test_teach PRIVATE ${PROJECT_SOURCE_DIR}/tests)  # "support/....hpp"
 target_compile_definitions(test_teach PRIVATE CELL_SOURCE_DIR="${PROJECT_SOURCE_DIR}" CELL_BINARY_DIR="${PROJECT_BINARY_DIR}"
   CELL_EXE="$<TARGET_FILE:cell>")
 cell_target_defaults(test_teach)

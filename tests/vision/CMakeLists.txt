@@ -17,3 +17,5 @@ cell_add_test(test_vision_drawn_teach SOURCES test_drawn_teach.cpp LIBS cell_app
 cell_add_test(test_vision_photo_search SOURCES test_photo_search.cpp LIBS cell_vision opencv_imgcodecs LABELS unit)
 # Drawn products and scenes against the plain reference search (CELL_VISION_PROPERTY_CASES=N for more).
 cell_add_test(test_vision_search_property SOURCES test_search_property.cpp LIBS cell_vision LABELS unit)
+# Blobs to parts: footprint, fragment joining and border centres on parts drawn by the test.
+cell_add_test(test_vision_part_blobs SOURCES test_part_blobs.cpp LIBS cell_vision LABELS unit)
