@@ -787,7 +787,14 @@ class Teacher {
     std::nth_element(w.begin(), w.begin() + static_cast<long>(w.size() / 2), w.end());
     const double limit = std::max(12.0, 4.0 * w[w.size() / 2]);
     cv::Mat unstable = (worst > limit) | clipped;
-    cv::dilate(unstable, unstable, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
+    // A neighbour of an unstable pixel goes too, unless it is itself clearly stable (within half
+    // the limit on every good): the belt ring around a part and through its bore is always
+    // unstable once the goods align well, and a blind dilation of it stripped the part's outline
+    // from the mask - a hex nut was then located by the shading of its face alone, 1.5 px and
+    // 10 degrees off wherever the line's vignetting tilted that shading.
+    cv::Mat near_unstable;
+    cv::dilate(unstable, near_unstable, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
+    unstable |= near_unstable & (worst > 0.5 * limit);
     dropped_px_ = cv::countNonZero(mask_ & unstable);
     mask_.setTo(0, unstable);
   }
