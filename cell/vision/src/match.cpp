@@ -20,6 +20,7 @@
 #include <deque>
 #include <limits>
 #include <numbers>
+#include <optional>
 #include <stdexcept>
 #include <iomanip>
 #include <sstream>
@@ -818,10 +819,10 @@ void add_angle_seeds(const Level& top, const ModelParams& p, SearchScratch& s) {
 double overlap(const Match& a, const Match& b, cv::Size ts);
 
 // Greedy non-maximum suppression of `found` into `out`, at most n, sorted by score. Overlapping
-// matches are decided by their fitted peak, not their grid score: a symmetric part's phases (a
-// slab either way round, a polygon's corners) score within the grid's quantisation of each other
-// (0.959 against 0.958 at the grid, 0.962 against 0.970 at their true poses), and the grid's
-// ranking of them is noise.
+// matches are decided by the correlation at their sub-pixel pose (fit_score), not their grid score:
+// a symmetric part's phases (a slab either way round, a polygon's corners) score within the grid's
+// quantisation of each other (0.959 against 0.958 at the grid, 0.962 against 0.970 at their true
+// poses), and the grid's ranking of them is noise.
 void suppress(std::vector<Match>& found, const SearchParams& params, cv::Size ts, std::size_t n,
               std::vector<Match>& out) {
   out.clear();
@@ -1159,13 +1160,39 @@ void within_reach(int& lo, int& len, int blob_lo, int blob_len, int reach) {
 // and a full-resolution angle step (the fit is already within a fraction of each).
 void refine_match(const ModelData& md, const cv::Mat& image8u, const detail::Kernels& k, Match& m) {
   RefinePose p{m.center_px.x, m.center_px.y, m.angle_deg, m.scale};
-  const double max_turn = std::max(0.5, md.levels[0].angle_step);
-  if (!detail::refine_pose(md.refine, image8u, p, 1.0, max_turn, k)) return;
+  const double max_turn = std::max(0.5, 3 * md.levels[0].angle_step);
+  if (!detail::refine_pose(md.refine, image8u, p, 2.0, max_turn, k, 30)) return;
   m.center_px = {p.x, p.y};
   // A model searched at one angle (or scale) reports that one: for a part that looks alike at
   // every angle (a washer) the fit's angle is noise.
   if (md.params.angle_max_deg > md.params.angle_min_deg) m.angle_deg = normalize_angle(p.angle_deg);
   if (md.params.scale_max > md.params.scale_min) m.scale = p.scale;
+}
+
+// The zero-mean correlation of every care pixel of the full-resolution template with the image
+// sampled bilinearly at the match's continuous pose; nothing where a care pixel leaves the image.
+std::optional<double> care_ncc_at(const ModelData& md, const cv::Mat& image8u, const Match& m) {
+  const Level& lv = md.levels[0];
+  const double ctx = (lv.templ.cols - 1) / 2.0, cty = (lv.templ.rows - 1) / 2.0;
+  const double c = std::cos(deg2rad(m.angle_deg)) * m.scale, s = std::sin(deg2rad(m.angle_deg)) * m.scale;
+  double n = 0, st = 0, stt = 0, si = 0, sii = 0, sti = 0;
+  for (int y = 0; y < lv.templ.rows; ++y)
+    for (int x = 0; x < lv.templ.cols; ++x) {
+      if (!lv.mask.at<std::uint8_t>(y, x)) continue;
+      const double dx = x - ctx, dy = y - cty;
+      const double ix = m.center_px.x + c * dx + s * dy, iy = m.center_px.y - s * dx + c * dy;
+      if (!(ix >= 0 && iy >= 0 && ix < image8u.cols - 1 && iy < image8u.rows - 1)) return std::nullopt;
+      const int x0 = static_cast<int>(ix), y0 = static_cast<int>(iy);
+      const double ax = ix - x0, ay = iy - y0;
+      const std::uint8_t* r0 = image8u.ptr<std::uint8_t>(y0);
+      const std::uint8_t* r1 = image8u.ptr<std::uint8_t>(y0 + 1);
+      const double v = (1 - ay) * ((1 - ax) * r0[x0] + ax * r0[x0 + 1]) + ay * ((1 - ax) * r1[x0] + ax * r1[x0 + 1]);
+      const double t = lv.templ.at<std::uint8_t>(y, x);
+      n += 1, st += t, stt += t * t, si += v, sii += v * v, sti += t * v;
+    }
+  const double vt = stt - st * st / n, vi = sii - si * si / n;
+  if (n < 2 || vt <= 0 || vi <= 0) return std::nullopt;
+  return (sti - st * si / n) / std::sqrt(vt * vi);
 }
 
 // Light-normalised L1 of one full-resolution pose, best over the 3x3 integer positions about the
@@ -1300,16 +1327,19 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
     m.angle_deg = normalize_angle(c.angle);
     m.scale = c.scale;
     m.score = c.score;
-    m.fit_score = c.peak;
     if (c.score < params.min_score || !roi.contains(cv::Point(static_cast<int>(std::lround(m.center_px.x)),
                                                               static_cast<int>(std::lround(m.center_px.y)))))
       continue;
+    if (params.subpixel == SearchParams::Subpixel::least_squares) refine_match(md, image8u, *s.k, m);
+    // What decides between overlapping matches: the correlation measured at the pose reported, not
+    // the grid's peak extrapolated by parabolas (which overshot 1.0 on a hex nut and ranked a pose
+    // 3 degrees off above one 1.5 degrees off).
+    const std::optional<double> fit = care_ncc_at(md, image8u, m);
+    m.fit_score = fit ? *fit : c.peak;
     s.found.push_back(m);
     raise_bar(s, ts);
   }
   suppress(s.found, params, ts, static_cast<std::size_t>(std::max(1, params.max_matches)), out);
-  if (params.subpixel == SearchParams::Subpixel::least_squares)
-    for (Match& m : out) refine_match(md, image8u, *s.k, m);
   if (md.params.light_normalized && md.params.method == ScoreMethod::l1)
     for (Match& m : out) m.score = normalized_l1_at(md, image8u, m);
 }

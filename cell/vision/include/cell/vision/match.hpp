@@ -41,9 +41,10 @@
 // the full-resolution peak is fitted by log-parabolas in x, y and angle (and scale). Once
 // max_matches matches are found, later candidates are held to the weakest of them. A top level
 // that cannot tell angles apart (a gear whose teeth blur away) seeds refinement from spread angles.
-// Last, each returned match is aligned by least squares (Gauss-Newton on the full-resolution
+// Each match found is then aligned by least squares (Gauss-Newton on the full-resolution
 // template's strongest-gradient pixels, gain and offset eliminated; see src/refine.hpp): the grid
-// fit is good to about 0.1 px / 0.2 deg, the least-squares pose to about 0.02 px / 0.05 deg.
+// fit is good to about 0.1 px / 0.2 deg, the least-squares pose to about 0.02 px / 0.05 deg; and
+// overlapping matches are decided by the correlation the care pixels measure at that pose.
 #pragma once
 
 #include <cstddef>
@@ -141,8 +142,9 @@ struct Match {
   // Similarity of the best grid pose (a trained rotation at an integer position) next to the
   // refined one, as defined above: what min_score and the suppression compare.
   double score = 0;
-  // The score's peak fitted over position and angle about that grid pose: which of two
-  // overlapping matches the search keeps (a symmetric part's phases tie at the grid).
+  // The zero-mean correlation of the care pixels measured at the reported (sub-pixel) pose (else,
+  // near the image's edge, the grid's peak fitted over position and angle): which of two overlapping matches
+  // the search keeps (a symmetric part's phases tie at the grid).
   double fit_score = 0;
 };
 
