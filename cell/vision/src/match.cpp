@@ -1156,8 +1156,10 @@ void within_reach(int& lo, int& len, int blob_lo, int blob_len, int reach) {
   if (l <= h) lo = l, len = h - l + 1;
 }
 
-// The least-squares step from the grid's fit, trusted within what the grid could be off by: a pixel
-// and a full-resolution angle step (the fit is already within a fraction of each).
+// The least-squares step from the grid's fit, trusted within what the grid could be off by: two
+// pixels and three full-resolution angle steps (a part whose score is flat in angle at the grid's
+// poses, a hex nut, settles 1.5-3 degrees from the peak there; refine_pose still refuses a pose
+// that correlates worse than the start).
 void refine_match(const ModelData& md, const cv::Mat& image8u, const detail::Kernels& k, Match& m) {
   RefinePose p{m.center_px.x, m.center_px.y, m.angle_deg, m.scale};
   const double max_turn = std::max(0.5, 3 * md.levels[0].angle_step);
