@@ -3,6 +3,7 @@ add_library(cell_app
   src/field_io.cpp
   src/line_file.cpp
   src/composition.cpp
+  src/head_devices.cpp
   src/recording_camera.cpp
   src/line_command.cpp
   src/run_command.cpp

@@ -6,6 +6,7 @@ add_library(cell_line
   src/inspector.cpp
   src/truth.cpp
   src/report.cpp
+  src/head_follow.cpp
 )
 target_include_directories(cell_line PUBLIC include)
 target_link_libraries(cell_line PUBLIC cell_vision cell_tracking cell_camera plc_io recipes calibration

@@ -48,3 +48,8 @@ target_compile_options(test_recipe_changes PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno
 # and `cell line check`'s output reading back to the same configuration.
 cell_add_test(test_app_line_file SOURCES test_line_file.cpp LIBS cell_app LABELS unit)
 target_compile_options(test_app_line_file PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+# The pan/tilt head in the running cell: the simulated head follows accepted gears downstream at 40
+# and 400 mm/s (both laws), verdicts as without it; a head that stops answering is fault code 9 to a
+# libmodbus client on loopback, and the cell keeps inspecting.
+cell_add_test(test_app_head_follow SOURCES test_head_follow.cpp LIBS cell_app LABELS e2e)
+set_tests_properties(test_app_head_follow PROPERTIES TIMEOUT 300)

@@ -13,6 +13,7 @@
 #include <fmt/format.h>
 
 #include "cell/app/field_io.hpp"
+#include "head_devices.hpp"
 #include "recording_camera.hpp"
 #include "cell/line/bounded_queue.hpp"
 #include "cell/services/control_channel.hpp"
@@ -358,6 +359,7 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
     cam = std::make_unique<RecordingCamera>(std::move(cam), field.belt(), rc);
   }
   if (const auto st = field.open(); !st.ok()) throw std::runtime_error(st.message);
+  HeadDevices head = make_head(c, b.sim_line.get(), hooks.faults);
   if (const auto st = cam->open(); !st.ok()) {
     // A live camera that is not there yet is looked for in the background (ReconnectingCamera):
     // the cell starts in its safe state and leaves it when frames flow.
@@ -380,6 +382,7 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   std::uint64_t failed_batches_seen = s.records ? s.records->records().health().failed_batches : 0;
   auto sink = [&](const PartEvent& e) {
     s.switcher->note_verdict(e.sequence);
+    if (head.follower) head.follower->on_verdict(e);
     if (s.records) {
       s.records->record(e);
       const services::RecordsHealth h = s.records->records().health();
@@ -419,6 +422,10 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
     s.records->recipe_changed(r ? recipe_info(r.value()) : services::RecipeInfo{s.switcher->active_name(), loop.active_recipe_number(), "", ""}, who);
   };
   auto each_cycle = [&] {
+    if (head.follower) {
+      head.follower->cycle(loop, clock->now());
+      if (s.plc) s.plc->set_head(head.follower->snapshot());
+    }
     if (s.records) {
       s.records->watch(loop);
       const services::RecordsHealth h = s.records->records().health();
@@ -469,6 +476,7 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
     s.plc->on_belt_speed(nullptr);  // the belt source goes with this batch
   }
   field.close();
+  head.close();
   cam->close();
 
   BatchOutcome out;
@@ -478,6 +486,7 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   out.table.strike_tolerance_mm = c.strike_tolerance_mm;
   out.table.counters = at_end;
   out.table.timing = loop.timing();
+  if (head.follower) out.table.head = head.follower->report();
   if (b.sim_line) {
     out.table.truth = line::score_against(sim::truth_of(*b.sim_line), events, sim::place_on(*b.sim_line), &out.verdicts);
     out.table.arm = sim::arm_score(*b.sim_line, out.verdicts, c.strike_tolerance_mm);

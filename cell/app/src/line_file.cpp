@@ -169,6 +169,128 @@ void add_link_keys(std::vector<Key>& k, const std::string& section, const std::s
                      [link](auto& c) -> auto& { return link(c).reconnect_interval_ns; }));
 }
 
+// One hobby servo's calibration (pan_tilt_servo.hpp), for the Maestro and the PWM head.
+template <class Axis>
+void add_servo_keys(std::vector<Key>& k, const std::string& kind, const std::string& axis, Axis acc) {
+  const Kinds kinds{kind};
+  k.push_back(integral("head", axis + "_channel", kinds, "", 0, 23, "The " + axis + " servo's channel.",
+                       [acc](auto& c) -> auto& { return acc(c).channel; }));
+  k.push_back(number("head", axis + "_min_us", kinds, "us", 500, 2400, "The " + axis + " servo's calibrated low end point.",
+                     [acc](auto& c) -> auto& { return acc(c).min_us; }));
+  k.push_back(number("head", axis + "_max_us", kinds, "us", 500, 2400, "The " + axis + " servo's calibrated high end point.",
+                     [acc](auto& c) -> auto& { return acc(c).max_us; }));
+  k.push_back(number("head", axis + "_deg_at_min_us", kinds, "deg", -180, 180, "The " + axis + " angle at the low end point.",
+                     [acc](auto& c) -> auto& { return acc(c).deg_at_min_us; }));
+  k.push_back(number("head", axis + "_deg_at_max_us", kinds, "deg", -180, 180, "The " + axis + " angle at the high end point.",
+                     [acc](auto& c) -> auto& { return acc(c).deg_at_max_us; }));
+  k.push_back(number("head", axis + "_speed_deg_s", kinds, "deg/s", 1, 5000,
+                     "The " + axis + " servo's calibrated speed (MG996R: 60 deg in 0.12 s = 500).",
+                     [acc](auto& c) -> auto& { return acc(c).speed_deg_s; }));
+}
+
+void add_head_keys(std::vector<Key>& k) {
+  const Kinds any{"sim", "pelco_d", "maestro", "pwm"};
+  const std::string h = "head";
+  k.push_back(choice(h, "law", any, {"region_division", "predictive"},
+                     "region_division: seed 000's tolerance area and discrete moves; predictive: belt speed and the "
+                     "part's belt coordinate fed forward, the pixel error corrected.",
+                     [](auto& c) -> auto& { return c.head.aim.law; }));
+  k.push_back(choice(h, "rule", any, {"largest", "longest_window"},
+                     "Which accepted part in view to follow: the largest (the seed's) or the one with the longest "
+                     "remaining follow window.",
+                     [](auto& c) -> auto& { return c.head.aim.rule; }));
+  k.push_back(choice(h, "arrangement", any, {"inspection_on_head", "follow_camera"},
+                     "follow_camera: a fixed inspection camera and a second camera on the head that follows accepted "
+                     "parts downstream (the running cell's only arrangement so far).",
+                     [](auto& c) -> auto& { return c.head.aim.arrangement; }));
+  k.push_back(number(h, "home_pan_deg", any, "deg", -180, 180, "The head's waiting pose (servo heads park there), pan.",
+                     [](auto& c) -> auto& { return c.head.aim.home.pan_deg; }));
+  k.push_back(number(h, "home_tilt_deg", any, "deg", -180, 180, "The head's waiting pose, tilt.",
+                     [](auto& c) -> auto& { return c.head.aim.home.tilt_deg; }));
+  k.push_back(number(h, "pan_min_deg", any, "deg", -180, 180, "The head's reach: lowest pan.",
+                     [](auto& c) -> auto& { return c.head.aim.limits.pan_min_deg; }));
+  k.push_back(number(h, "pan_max_deg", any, "deg", -180, 180, "Highest pan.", [](auto& c) -> auto& { return c.head.aim.limits.pan_max_deg; }));
+  k.push_back(number(h, "tilt_min_deg", any, "deg", -180, 180, "Lowest tilt.", [](auto& c) -> auto& { return c.head.aim.limits.tilt_min_deg; }));
+  k.push_back(number(h, "tilt_max_deg", any, "deg", -180, 180, "Highest tilt.", [](auto& c) -> auto& { return c.head.aim.limits.tilt_max_deg; }));
+  k.push_back(number(h, "max_speed_deg_s", any, "deg/s", 0.1, 5000, "The fastest the controller moves an axis.",
+                     [](auto& c) -> auto& { return c.head.aim.limits.max_speed_deg_s; }));
+  k.push_back(number(h, "max_accel_deg_s2", any, "deg/s2", 1, 1e6, "The largest change of an axis' speed.",
+                     [](auto& c) -> auto& { return c.head.aim.limits.max_accel_deg_s2; }));
+  k.push_back(integral(h, "image_width_px", any, "px", 16, 8192, "The head camera's frame width.",
+                       [](auto& c) -> auto& { return c.head.aim.image_width_px; }));
+  k.push_back(integral(h, "image_height_px", any, "px", 16, 8192, "The head camera's frame height.",
+                       [](auto& c) -> auto& { return c.head.aim.image_height_px; }));
+  k.push_back(number(h, "tolerance_fraction", any, "", 0.01, 1,
+                     "The tolerance area: this fraction of the width and of the height around the centre (0.25: 1/16 "
+                     "of the frame, the seed's).",
+                     [](auto& c) -> auto& { return c.head.aim.tolerance_fraction; }));
+  k.push_back(number(h, "lag_s", any, "s", 0, 1, "The head's command-to-motion lag, as the controller plans with it.",
+                     [](auto& c) -> auto& { return c.head.aim.head_lag_s; }));
+  k.push_back(number(h, "return_margin_s", any, "s", 0, 10, "inspection_on_head: home this long before the next part enters.",
+                     [](auto& c) -> auto& { return c.head.aim.return_margin_s; }));
+  k.push_back(number(h, "min_follow_s", any, "s", 0, 60, "A shorter follow window is not started.",
+                     [](auto& c) -> auto& { return c.head.aim.min_follow_s; }));
+  k.push_back(number(h, "correction_gain", any, "", 0, 1, "predictive: share of the seen belt-coordinate error taken per frame.",
+                     [](auto& c) -> auto& { return c.head.aim.correction_gain; }));
+  k.push_back(number(h, "settle_deg", any, "deg", 0.001, 10, "The head has arrived within this (region division waits for it).",
+                     [](auto& c) -> auto& { return c.head.aim.settle_deg; }));
+  k.push_back(number(h, "lost_after_s", any, "s", 0, 60,
+                     "A followed part the head camera has not seen this long is given up; 0: never (fed forward only, "
+                     "e.g. a real head whose camera's frames the cell does not take yet).",
+                     [](auto& c) -> auto& { return c.head.aim.lost_after_s; }));
+  k.push_back(number(h, "focal_px", any, "px", 10, 1e5,
+                     "Without a calibration's head section: the head camera's focal length.",
+                     [](auto& c) -> auto& { return c.head.focal_px; }));
+  k.push_back(number(h, "pivot_height_mm", any, "mm", 1, 1e4,
+                     "Without a calibration's head section: the pivot's height above the belt, over the optical axis.",
+                     [](auto& c) -> auto& { return c.head.pivot_height_mm; }));
+  k.push_back(number(h, "camera_below_pivot_mm", any, "mm", 0, 1e4,
+                     "Without a calibration's head section: the camera's distance below the pivot.",
+                     [](auto& c) -> auto& { return c.head.camera_below_pivot_mm; }));
+  k.push_back(number(h, "true_lag_ms", {"sim"}, "ms", 0, 1000, "The simulated head's true command-to-motion lag.",
+                     [](auto& c) -> auto& { return c.head.sim_lag_ms; }));
+  // pelco_d
+  const Kinds pd{"pelco_d"};
+  k.push_back(text(h, "device", pd, 256, "The serial port.", [](auto& c) -> auto& { return c.head.pelco_d.device; }));
+  k.push_back(integral(h, "baud", pd, "baud", 50, 4000000, "Serial rate (Pelco-D: 2400-9600).",
+                       [](auto& c) -> auto& { return c.head.pelco_d.baud; }));
+  k.push_back(integral(h, "address", pd, "", 1, 255, "The head's Pelco-D address.", [](auto& c) -> auto& { return c.head.pelco_d.address; }));
+  k.push_back(number(h, "pan_zero_deg", pd, "deg", 0, 360, "Head pan angle = pan_sign x cell angle + this.",
+                     [](auto& c) -> auto& { return c.head.pelco_d.pan_zero_deg; }));
+  k.push_back(number(h, "tilt_zero_deg", pd, "deg", 0, 360, "Head tilt angle = tilt_sign x cell angle + this.",
+                     [](auto& c) -> auto& { return c.head.pelco_d.tilt_zero_deg; }));
+  k.push_back(integral(h, "pan_sign", pd, "", -1, 1, "1 or -1: the head's pan direction against the cell's.",
+                       [](auto& c) -> auto& { return c.head.pelco_d.pan_sign; }));
+  k.push_back(integral(h, "tilt_sign", pd, "", -1, 1, "1 or -1: the head's tilt direction against the cell's.",
+                       [](auto& c) -> auto& { return c.head.pelco_d.tilt_sign; }));
+  k.push_back(number(h, "positioning_speed_deg_s", pd, "deg/s", 0.1, 5000,
+                     "How fast the head goes to an absolute position (its datasheet): max_speed_deg_s may not exceed it.",
+                     [](auto& c) -> auto& { return c.head.pelco_d.positioning_speed_deg_s; }));
+  k.push_back(number(h, "jog_max_speed_deg_s", pd, "deg/s", 0.1, 5000, "The head's speed at move speed byte 0x3F.",
+                     [](auto& c) -> auto& { return c.head.pelco_d.jog_max_speed_deg_s; }));
+  k.push_back(number(h, "reply_timeout_ms", pd, "ms", 1, 10000, "A head that does not answer this long is the head fault.",
+                     [](auto& c) -> auto& { return c.head.pelco_d.reply_timeout_ms; }));
+  // maestro
+  const Kinds ma{"maestro"};
+  k.push_back(text(h, "device", ma, 256, "The Maestro's command port.", [](auto& c) -> auto& { return c.head.maestro.device; }));
+  k.push_back(integral(h, "baud", ma, "baud", 50, 4000000, "Serial rate (the Maestro detects it; USB: any).",
+                       [](auto& c) -> auto& { return c.head.maestro.baud; }));
+  k.push_back(number(h, "reply_timeout_ms", ma, "ms", 1, 10000, "A controller that does not answer this long is the head fault.",
+                     [](auto& c) -> auto& { return c.head.maestro.reply_timeout_ms; }));
+  add_servo_keys(k, "maestro", "pan", [](auto& c) -> auto& { return c.head.maestro.pan; });
+  add_servo_keys(k, "maestro", "tilt", [](auto& c) -> auto& { return c.head.maestro.tilt; });
+  // pwm
+  const Kinds pw{"pwm"};
+  k.push_back(path(h, "chip", pw, "The PWM chip's sysfs folder (/sys/class/pwm/pwmchipN).",
+                   [](auto& c) -> auto& { return c.head.pwm.chip; }));
+  k.push_back(number(h, "period_ns", pw, "ns", 1e6, 1e8, "The servo frame (20 ms: 50 Hz).",
+                     [](auto& c) -> auto& { return c.head.pwm.period_ns; }));
+  k.push_back(number(h, "export_timeout_ms", pw, "ms", 1, 60000, "How long an exported channel may take to appear.",
+                     [](auto& c) -> auto& { return c.head.pwm.export_timeout_ms; }));
+  add_servo_keys(k, "pwm", "pan", [](auto& c) -> auto& { return c.head.pwm.pan; });
+  add_servo_keys(k, "pwm", "tilt", [](auto& c) -> auto& { return c.head.pwm.tilt; });
+}
+
 struct Section {
   std::string name;
   std::vector<std::string> kinds;  // empty: the section has no `kind`
@@ -187,6 +309,8 @@ const std::vector<Section>& sections() {
       {"confirm_input", {"sim", "gpio", "modbus_input", "none"}, "The reject confirmation sensor."},
       {"encoder", {"sim", "quadrature", "modbus_counter", "configured_speed", "recorded"},
        "Belt travel (recorded: the footage's sidecar, camera kind file)."},
+      {"head", {"none", "sim", "pelco_d", "maestro", "pwm"},
+       "The pan/tilt head whose camera follows accepted parts downstream (docs/pan-tilt.md)."},
       {"plc", {}, "The PLC's Modbus TCP server (docs/modbus-register-map.md)."},
       {"control", {}, "The operator's control socket."},
       {"records", {}, "The records: every verdict and the counters, durable before they are published; pictures and clips of rejects (docs/records.md)."},
@@ -369,6 +493,7 @@ std::vector<Key> declare_keys() {
   k.push_back(number(en, "speed_mm_s", {"configured_speed"}, "mm/s", 0, 10000,
                      "The belt's speed without an encoder (travel = speed x time); the PLC may set it (holding 3-4).",
                      [](auto& c) -> auto& { return c.field_io.configured_speed_mm_s; }));
+  add_head_keys(k);
   // plc
   k.push_back(boolean("plc", "enabled", all, "Serve the PLC's register map.", [](auto& c) -> auto& { return c.plc; }));
   k.push_back(text("plc", "bind", all, 64, "The address the server binds (a real line: the PLC network's interface).",
@@ -574,6 +699,7 @@ class Loader {
     if (s.name == "reject_output") out.field_io.reject = static_cast<RejectOutputKind>(index);
     if (s.name == "confirm_input") out.field_io.confirm = static_cast<ConfirmInputKind>(index);
     if (s.name == "encoder") out.field_io.encoder = static_cast<EncoderKind>(index);
+    if (s.name == "head") out.head.kind = static_cast<HeadKind>(index);
     return std::nullopt;
   }
 
@@ -633,6 +759,47 @@ std::optional<InputError> check_devices(const std::filesystem::path& file, const
   return std::nullopt;
 }
 
+// A driver's own check ("key: what is wrong", its keys spelled as the driver's struct has them) at
+// the line file's key: pan.min_us -> head.pan_min_us, limits.max_speed_deg_s -> head.max_speed_deg_s.
+InputError at_driver_key(const std::filesystem::path& file, const safe_input::Document& doc, const std::string& why) {
+  const auto colon = why.find(':');
+  std::string key = why.substr(0, std::min(colon, why.find('/')));
+  if (key.rfind("limits.", 0) == 0) key = key.substr(7);
+  if (key == "limits") key = "pan_max_deg";
+  std::replace(key.begin(), key.end(), '.', '_');
+  return at_key(file, &doc, "head." + key, colon == std::string::npos ? why : why.substr(colon + 2), "");
+}
+
+std::optional<InputError> check_head(const std::filesystem::path& file, const safe_input::Document& doc, const LineConfig& c) {
+  const HeadConfig& h = c.head;
+  if (h.kind == HeadKind::none) return std::nullopt;
+  if (h.aim.arrangement == tracking::Arrangement::inspection_on_head)
+    return at_key(file, &doc, "head.arrangement", "follow_camera (the running cell does not yet put its inspection camera on the head)",
+                  "inspection_on_head");
+  if (h.kind == HeadKind::sim && !c.simulated())
+    return at_key(file, &doc, "head.kind", "pelco_d, maestro, pwm or none (the simulated head needs the simulated line)", "sim");
+  const plc_io::PanTiltLimits& l = h.aim.limits;
+  if (l.pan_min_deg >= l.pan_max_deg) return at_key(file, &doc, "head.pan_max_deg", "above head.pan_min_deg", num_text(l.pan_max_deg));
+  if (l.tilt_min_deg >= l.tilt_max_deg) return at_key(file, &doc, "head.tilt_max_deg", "above head.tilt_min_deg", num_text(l.tilt_max_deg));
+  if (!l.contains(h.aim.home)) return at_key(file, &doc, "head.home_pan_deg", "a home pose within the head's limits", "");
+  std::string why;
+  if (h.kind == HeadKind::pelco_d) {
+    plc_io::PelcoDConfig d = h.pelco_d;
+    d.limits = l;
+    why = plc_io::validate(d);
+  } else if (h.kind == HeadKind::maestro) {
+    plc_io::MaestroConfig d = h.maestro;
+    d.limits = l;
+    why = plc_io::validate(d);
+  } else if (h.kind == HeadKind::pwm) {
+    plc_io::PwmServoConfig d = h.pwm;
+    d.limits = l;
+    why = plc_io::validate(d);
+  }
+  if (!why.empty()) return at_driver_key(file, doc, why);
+  return std::nullopt;
+}
+
 // What no single key can say: keys that only make sense together.
 std::optional<InputError> check_whole(const std::filesystem::path& file, const safe_input::Document& doc, LineConfig& c) {
   const bool sim_camera = c.simulated();
@@ -686,6 +853,7 @@ std::optional<InputError> check_whole(const std::filesystem::path& file, const s
   if (c.exit_x_mm && *c.exit_x_mm >= c.arm_x_mm)
     return at_key(file, &doc, "reject.arm_x_mm", "an arm downstream of the zone's exit", num_text(c.arm_x_mm));
   if (auto e = check_devices(file, doc, c.field_io)) return e;
+  if (auto e = check_head(file, doc, c)) return e;
   return std::nullopt;
 }
 
@@ -746,6 +914,7 @@ std::string to_yaml(const LineConfig& c) {
       {"reject_output", sections()[6].kinds[static_cast<std::size_t>(c.field_io.reject)]},
       {"confirm_input", sections()[7].kinds[static_cast<std::size_t>(c.field_io.confirm)]},
       {"encoder", sections()[8].kinds[static_cast<std::size_t>(c.field_io.encoder)]},
+      {"head", find_section("head")->kinds[static_cast<std::size_t>(c.head.kind)]},
   };
   std::string out;
   for (const Section& s : sections()) {

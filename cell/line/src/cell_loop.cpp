@@ -319,6 +319,7 @@ void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& fram
   {
     std::lock_guard lock(mutex_);
     belt_speed_mm_s_ = belt.speed_mm_s;
+    last_placed_ = PlacedFrame{frame.exposure, belt.travel_mm};
   }
   check_timing(frame, belt);
   process(frame, belt, started);
@@ -426,6 +427,11 @@ bool CellLoop::belt_answered(const plc_io::IoStatus& st, plc_io::TimeNs t) {
 double CellLoop::belt_speed_mm_s() const {
   std::lock_guard lock(mutex_);
   return belt_speed_mm_s_;
+}
+
+std::optional<CellLoop::PlacedFrame> CellLoop::last_placed_frame() const {
+  std::lock_guard lock(mutex_);
+  return last_placed_;
 }
 
 void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms) {

@@ -59,6 +59,10 @@ RunTable sum_tables(const std::vector<RunTable>& tables) {
       if (!s.arm) s.arm = ArmScore{};
       *s.arm += *t.arm;
     }
+    if (t.head) {
+      if (!s.head) s.head = HeadReport{};
+      *s.head += *t.head;
+    }
   }
   return s;
 }
@@ -114,6 +118,22 @@ nlohmann::json to_json(const RunTable& t) {
               {"strikes_outside_tolerance", a.strikes_outside_tolerance}, {"reject_error_mean_mm", a.error_mean_mm},
               {"reject_error_max_mm", a.error_max_mm}, {"reject_error_bias_mm", a.error_bias_mm}});
   }
+  if (t.head) {
+    const HeadReport& h = *t.head;
+    j["head"] = {{"law", h.law},
+                 {"arrangement", h.arrangement},
+                 {"follows", h.aim.follows},
+                 {"follow_s", h.aim.follow_s},
+                 {"tracking_error_rms_px", h.aim.error_rms_px()},
+                 {"tracking_error_max_px", h.aim.error_max_px},
+                 {"inside_tolerance_share", h.aim.inside_share()},
+                 {"followed_to_end_of_reach", h.aim.followed_to_end_of_reach},
+                 {"ended_for_inspection", h.aim.ended_for_inspection},
+                 {"lost", h.aim.lost},
+                 {"sightings", h.sightings},
+                 {"faults", h.faults},
+                 {"commands_refused", h.commands_refused}};
+  }
   return j;
 }
 
@@ -153,6 +173,7 @@ std::string format_tables(const std::vector<RunTable>& tables) {
   if (tables.size() > 1) cols.push_back(sum_tables(tables));
   const bool truth = std::any_of(cols.begin(), cols.end(), [](const RunTable& t) { return t.truth.has_value(); });
   const bool arm = std::any_of(cols.begin(), cols.end(), [](const RunTable& t) { return t.arm.has_value(); });
+  const bool head = std::any_of(cols.begin(), cols.end(), [](const RunTable& t) { return t.head.has_value(); });
   std::string out;
   auto row = [&](const std::string& label, const std::function<std::string(const RunTable&)>& value_of) {
     out += fmt::format("{:<34}", label);
@@ -197,6 +218,21 @@ std::string format_tables(const std::vector<RunTable>& tables) {
     row("  position error mean (mm)", [](const RunTable& t) { return t.arm ? fmt::format("{:.3f}", t.arm->error_mean_mm) : "-"; });
     row("  position error max (mm)", [](const RunTable& t) { return t.arm ? fmt::format("{:.3f}", t.arm->error_max_mm) : "-"; });
     row("  outside tolerance", of_arm(&ArmScore::strikes_outside_tolerance));
+  }
+  if (head) {
+    auto of_head = [](const std::function<std::string(const HeadReport&)>& f) {
+      return [f](const RunTable& t) { return t.head ? f(*t.head) : std::string("-"); };
+    };
+    row("head: law", of_head([](const HeadReport& h) { return h.law; }));
+    row("  follows", of_head([&](const HeadReport& h) { return num(h.aim.follows); }));
+    row("  time following (s)", of_head([](const HeadReport& h) { return fmt::format("{:.2f}", h.aim.follow_s); }));
+    row("  error from centre rms (px)", of_head([](const HeadReport& h) { return fmt::format("{:.1f}", h.aim.error_rms_px()); }));
+    row("  error from centre max (px)", of_head([](const HeadReport& h) { return fmt::format("{:.1f}", h.aim.error_max_px); }));
+    row("  inside tolerance area (%)", of_head([](const HeadReport& h) { return fmt::format("{:.1f}", 100.0 * h.aim.inside_share()); }));
+    row("  followed to end of reach", of_head([&](const HeadReport& h) { return num(h.aim.followed_to_end_of_reach); }));
+    row("  ended for inspection", of_head([&](const HeadReport& h) { return num(h.aim.ended_for_inspection); }));
+    row("  lost", of_head([&](const HeadReport& h) { return num(h.aim.lost); }));
+    row("  head faults", of_head([&](const HeadReport& h) { return num(h.faults); }));
   }
   row("camera faults (safe state)", [&](const RunTable& t) { return num(t.counters.camera_faults); });
   row("  frames incomplete (dropped)", [&](const RunTable& t) { return num(t.counters.frames_corrupt); });

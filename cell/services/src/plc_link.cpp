@@ -73,6 +73,11 @@ void PlcLink::set_record_fault(bool active, std::uint32_t occurrences) {
   record_faults_ = occurrences;
 }
 
+void PlcLink::set_head(const line::HeadSnapshot& head) {
+  std::lock_guard lock(results_mutex_);
+  head_ = head;
+}
+
 void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   const plc_io::PlcCommands cmd = server_->take_commands();
   online_ = cmd.online_request;
@@ -126,6 +131,7 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
     results.swap(pending_);
     s.sequence = last_sequence_;
     s.faults.set(plc_io::FaultCode::record, record_fault_, record_faults_);
+    s.faults.set(plc_io::FaultCode::head, head_.fault, u32(head_.faults));
   }
   Counters total = carried_;
   total += loop.counters();

@@ -30,6 +30,9 @@ const char* to_string(AimLaw v) {
 const char* to_string(TargetRule v) {
   return v == TargetRule::largest ? "largest" : "longest_window";
 }
+const char* to_string(Arrangement v) {
+  return v == Arrangement::follow_camera ? "follow_camera" : "inspection_on_head";
+}
 const char* to_string(HeadState v) {
   switch (v) {
     case HeadState::idle: return "idle";
@@ -241,7 +244,8 @@ AimOutput AimController::update(const AimInput& in) {
     const bool present = std::any_of(in.accepted.begin(), in.accepted.end(),
                                      [&](const AimPart& p) { return p.seq == follow_->seq; });
     if (present) correct(in);
-    if (!present || in.t_s - follow_->last_seen_s > config_.lost_after_s) {
+    // Without a head camera's sightings (lost_after_s 0) the follow is fed forward to its end.
+    if (!present || (config_.lost_after_s > 0 && in.t_s - follow_->last_seen_s > config_.lost_after_s)) {
       end_follow(FollowEnd::lost, out);
     } else if (time_left <= return_time_s(in.pose) + config_.return_margin_s + period_s_) {
       end_follow(FollowEnd::inspection, out);

@@ -16,6 +16,10 @@
 #include "cell/app/field_io.hpp"
 #include "cell/camera/make_camera.hpp"
 #include "cell/services/records_config.hpp"
+#include "cell/tracking/aim_controller.hpp"
+#include "plc_io/pan_tilt_maestro.hpp"
+#include "plc_io/pan_tilt_pelco_d.hpp"
+#include "plc_io/pan_tilt_pwm.hpp"
 #include "plc_io/modbus_server.hpp"
 #include "safe_input/expected.hpp"
 #include "safe_input/input_error.hpp"
@@ -37,6 +41,27 @@ struct SimScenario {
   bool motion_blur = false;
   double exposure_us = 100.0;
   double arm_latency_ms = plc_io::reject_defaults::latency_ms;  // the simulated arm's true latency (the cell knows reject.latency_ms)
+};
+
+enum class HeadKind { none, sim, pelco_d, maestro, pwm };
+
+// The pan/tilt head (docs/pan-tilt.md): which driver, the aim controller's settings, and the
+// head's geometry when the calibration file holds none. The limits are the controller's and every
+// driver's (a servo head narrows them to what its servos reach); home is also where a servo head
+// parks.
+struct HeadConfig {
+  HeadKind kind = HeadKind::none;
+  // The running cell follows with a second camera on the head (follow_camera) for now.
+  tracking::AimConfig aim{.arrangement = tracking::Arrangement::follow_camera};
+  // The geometry without a calibration's head section: a down-looking camera whose pan follows
+  // the belt (calibration::down_looking_head), its principal point at the head camera's centre.
+  double focal_px = 1200.0;
+  double pivot_height_mm = 440.0;
+  double camera_below_pivot_mm = 40.0;
+  double sim_lag_ms = 20.0;  // the simulated head's true command-to-motion lag
+  plc_io::PelcoDConfig pelco_d;
+  plc_io::MaestroConfig maestro;
+  plc_io::PwmServoConfig pwm;
 };
 
 struct LineConfig {
@@ -65,6 +90,7 @@ struct LineConfig {
   double arm_latency_ms = plc_io::reject_defaults::latency_ms;
   double strike_tolerance_mm = 1.0;
   FieldIoConfig field_io;
+  HeadConfig head;
 
   bool plc = false;
   plc_io::ModbusServerConfig plc_server;  // bind address, port, unit, word order, watchdog, who may write

@@ -267,6 +267,13 @@ class CellLoop {
   void note_frames_dropped(std::uint64_t count);
   // The belt speed the cell works with: its belt source's estimate at the last frame.
   double belt_speed_mm_s() const;
+  // The last frame placed on the belt: its exposure and the belt travel then (none before the
+  // first). What a service that acts on the belt each cycle (the pan/tilt head) works from.
+  struct PlacedFrame {
+    plc_io::TimeNs exposure = 0;
+    double travel_mm = 0.0;
+  };
+  std::optional<PlacedFrame> last_placed_frame() const;
   std::size_t pending_rejects() const { return actuator_.pending(); }  // scheduled, not yet fired
   // Switches the recipe. Call it on the processing thread, between frames (as the PLC link does):
   // the next frame, and every part not yet judged, is judged by `next`; verdicts already given
@@ -353,6 +360,7 @@ class CellLoop {
   bool safe_state_ = false;      // guarded by mutex_ (set from outside: the PLC's watchdog)
   double timing_safe_until_mm_ = -1e300;  // guarded by mutex_: the timing faults' hold
   double last_travel_mm_ = 0.0;           // guarded by mutex_: at the last frame processed
+  std::optional<PlacedFrame> last_placed_;  // guarded by mutex_
   LoopTiming timing_;                     // guarded by mutex_
   std::optional<std::uint64_t> last_frame_sequence_;  // processing thread only
   std::optional<double> last_frame_travel_mm_;        // processing thread only

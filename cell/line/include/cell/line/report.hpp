@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cell/line/cell_loop.hpp"
+#include "cell/line/head_follow.hpp"
 #include "cell/line/truth.hpp"
 
 namespace cell::line {
@@ -39,6 +40,7 @@ struct RunTable {
   LoopTiming timing;
   std::optional<TruthScore> truth;  // scored against a truth
   std::optional<ArmScore> arm;      // an arm that recorded its strikes
+  std::optional<HeadReport> head;   // a pan/tilt head followed accepted parts
   // Every verdict right against the truth and every strike right, as far as they were scored.
   bool all_right() const { return (!truth || truth->all_right()) && (!arm || arm->all_right()); }
 };

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "cell/line/cell_loop.hpp"
+#include "cell/line/head_follow.hpp"
 #include "plc_io/modbus_server.hpp"
 
 namespace cell::services {
@@ -52,6 +53,9 @@ class PlcLink {
   void on_clear_fault(std::function<void()> f) { clear_fault_ = std::move(f); }
   // The record fault (fault code 8), as the records report it; published at the next cycle.
   void set_record_fault(bool active, std::uint32_t occurrences);
+  // The pan/tilt head (fault code 9 while it does not answer), as the follower sees it; published
+  // at the next cycle.
+  void set_head(const line::HeadSnapshot& head);
   ~PlcLink();
 
   plc_io::IoStatus start();
@@ -74,6 +78,7 @@ class PlcLink {
   std::uint32_t last_sequence_ = 0;                // guarded by results_mutex_
   bool record_fault_ = false;                      // guarded by results_mutex_
   std::uint32_t record_faults_ = 0;                // guarded by results_mutex_
+  line::HeadSnapshot head_;                        // guarded by results_mutex_
   bool online_ = false;
   Counters carried_;
   RecipeRequest request_recipe_;

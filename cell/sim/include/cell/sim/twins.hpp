@@ -41,6 +41,10 @@ struct SimFaults {
   // as an encoder whose link is down); from < 0 = never.
   double belt_fail_from_s = -1.0;
   double belt_fail_for_s = 0.0;
+  // The simulated pan/tilt head stops answering (pose and command time out) for [from, from + for)
+  // seconds of the line's time; from < 0 = never.
+  double head_silent_from_s = -1.0;
+  double head_silent_for_s = 0.0;
 };
 
 // Whether 1-based event `n` falls in the window [from, from + count) (from 0: never).

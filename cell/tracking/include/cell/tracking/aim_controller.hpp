@@ -45,6 +45,7 @@ enum class FollowEnd { none, end_of_reach, inspection, lost, fault };
 
 const char* to_string(AimLaw v);
 const char* to_string(TargetRule v);
+const char* to_string(Arrangement v);
 const char* to_string(HeadState v);
 const char* to_string(FollowEnd v);
 
@@ -62,7 +63,7 @@ struct AimConfig {
   double min_follow_s = 0.3;         // a follow shorter than this is not started
   double correction_gain = 0.5;      // share of the seen belt-coordinate error taken per frame
   double settle_deg = 0.2;           // region division: the head has arrived within this
-  double lost_after_s = 1.0;         // a followed part not seen this long is given up
+  double lost_after_s = 1.0;         // a followed part not seen this long is given up; 0: never
 };
 
 // An accepted part the head may follow, in the belt frame (x of the centre = u_mm + travel).

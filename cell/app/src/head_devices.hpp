@@ -1,0 +1,25 @@
+#pragma once
+// The pan/tilt head of a batch, as the line file's head section names it: the driver (or the
+// simulator's head) behind plc_io::PanTiltHead and the follower that drives it each cycle.
+#include <memory>
+
+#include "cell/app/line_file.hpp"
+#include "cell/line/head_follow.hpp"
+#include "cell/sim/line.hpp"
+#include "cell/sim/twins.hpp"
+
+namespace cell::app {
+
+struct HeadDevices {
+  std::unique_ptr<plc_io::PanTiltHead> head;
+  std::unique_ptr<line::HeadFollower> follower;
+  void close() {
+    if (head) head->close();
+  }
+};
+
+// Nothing when the head's kind is none. A head that does not open is logged (logger "head") and
+// left in its fault: the cell inspects without it. `line`: the batch's simulated line, or null.
+HeadDevices make_head(const LineConfig& c, sim::Line* line, const sim::SimFaults& faults);
+
+}  // namespace cell::app

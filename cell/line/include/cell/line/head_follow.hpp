@@ -1,0 +1,86 @@
+#pragma once
+// The pan/tilt head in the running cell: each cycle it gives the aim controller the accepted parts
+// still on the belt (from the loop's verdicts), the belt travel and speed at the last frame's
+// exposure, the head's pose read back at that exposure and, when a head camera sees it, where the
+// followed part is in that camera's frame; then it sends the controller's command to the head.
+//
+// It lives in cell/line beside the loop, not in cell/services: it runs on the frame thread once
+// per cycle, as part of the line's own work (seed 001's loop keeps the camera on good parts), and
+// the run's table (report.hpp) reports its figures; a service layer above would make the table
+// depend upward.
+//
+// A head that stops answering (pose or command times out, or the driver fails otherwise) is the
+// head fault: logged once per episode (logger "head"), counted, the controller told
+// (head_ok = false: the follow ends, nothing is sent), and the cell keeps inspecting with its
+// fixed camera. It clears by itself when the head answers again; the controller then sends it home.
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "calibration/head_geometry.hpp"
+#include "cell/line/cell_loop.hpp"
+#include "cell/tracking/aim_controller.hpp"
+#include "plc_io/pan_tilt_head.hpp"
+
+namespace cell::line {
+
+// Where the head camera sees the followed part's centre in its frame exposed at `t` (undistorted
+// px), or nothing when it does not. On a real line: the head camera's own detection. On the
+// simulated line: the simulator's truth through the head geometry at the head's true pose (no
+// second view is rendered).
+using HeadSighting =
+    std::function<std::optional<tracking::AimSighting>(const tracking::AimPart& part, plc_io::TimeNs t)>;
+
+// The head as the PLC sees it (docs/modbus-register-map.md: head registers).
+struct HeadSnapshot {
+  bool present = false;
+  tracking::HeadState state = tracking::HeadState::idle;
+  plc_io::PanTiltPose pose;  // read back at the last cycle (the last good one while in fault)
+  std::optional<std::uint64_t> followed_seq;
+  bool fault = false;
+  std::uint64_t faults = 0;  // episodes
+};
+
+// The run's table: the controller's figures and the head's faults.
+struct HeadReport {
+  std::string law, arrangement;
+  tracking::AimStats aim;
+  std::uint64_t faults = 0;             // episodes of a head that did not answer
+  std::uint64_t commands_refused = 0;   // commands the driver refused (outside its limits)
+  std::uint64_t sightings = 0;          // cycles the followed part was seen by the head camera
+  HeadReport& operator+=(const HeadReport& o);
+};
+
+class HeadFollower {
+ public:
+  HeadFollower(plc_io::PanTiltHead& head, tracking::AimConfig config, const calibration::HeadGeometry& geometry,
+               HeadSighting sighting = {});
+
+  // Every verdict, from the loop's event sink (the frame thread): accepted parts may be followed.
+  void on_verdict(const PartEvent& e);
+  // Once per cycle, after the loop's: the last placed frame, the belt speed, and now (when the
+  // command goes out).
+  void cycle(const CellLoop::PlacedFrame& frame, double speed_mm_s, plc_io::TimeNs now);
+  void cycle(const CellLoop& loop, plc_io::TimeNs now);  // the same, from the loop
+
+  HeadSnapshot snapshot() const { return snapshot_; }
+  HeadReport report() const;
+  const tracking::AimController& controller() const { return controller_; }
+
+ private:
+  void note_fault(const std::string& why);
+  void note_answer();
+  void forget_departed(double travel_mm);
+
+  plc_io::PanTiltHead& head_;
+  tracking::AimController controller_;
+  HeadSighting sighting_;
+  std::vector<tracking::AimPart> accepted_;  // in verdict order
+  std::optional<plc_io::TimeNs> last_exposure_;
+  HeadSnapshot snapshot_;
+  HeadReport report_;
+};
+
+}  // namespace cell::line

@@ -1,0 +1,111 @@
+#include "cell/line/head_follow.hpp"
+
+#include <algorithm>
+
+#include "plc_io/log.hpp"
+
+namespace cell::line {
+
+HeadReport& HeadReport::operator+=(const HeadReport& o) {
+  if (law.empty()) law = o.law;
+  if (arrangement.empty()) arrangement = o.arrangement;
+  aim.follow_s += o.aim.follow_s;
+  aim.inside_tolerance_s += o.aim.inside_tolerance_s;
+  aim.error_sum_sq_px2 += o.aim.error_sum_sq_px2;
+  aim.error_max_px = std::max(aim.error_max_px, o.aim.error_max_px);
+  aim.error_frames += o.aim.error_frames;
+  aim.follows += o.aim.follows;
+  aim.followed_to_end_of_reach += o.aim.followed_to_end_of_reach;
+  aim.ended_for_inspection += o.aim.ended_for_inspection;
+  aim.lost += o.aim.lost;
+  faults += o.faults;
+  commands_refused += o.commands_refused;
+  sightings += o.sightings;
+  return *this;
+}
+
+HeadFollower::HeadFollower(plc_io::PanTiltHead& head, tracking::AimConfig config,
+                           const calibration::HeadGeometry& geometry, HeadSighting sighting)
+    : head_(head), controller_(config, geometry), sighting_(std::move(sighting)) {
+  snapshot_.present = true;
+  snapshot_.pose = config.home;
+  report_.law = tracking::to_string(config.law);
+  report_.arrangement = tracking::to_string(config.arrangement);
+}
+
+void HeadFollower::on_verdict(const PartEvent& e) {
+  if (!e.verdict.accept) return;
+  accepted_.push_back({e.sequence, e.belt_u_mm, e.y_mm, e.size_along_mm, e.size_across_mm});
+}
+
+// A part past the end of the head's reach by its own length can never be followed again.
+void HeadFollower::forget_departed(double travel_mm) {
+  const double beyond = controller_.reach_end_x_mm();
+  std::erase_if(accepted_, [&](const tracking::AimPart& p) {
+    return p.u_mm + travel_mm - p.length_mm > beyond;
+  });
+}
+
+void HeadFollower::note_fault(const std::string& why) {
+  if (!snapshot_.fault) {
+    ++report_.faults;
+    plc_io::logger("head")->error("head '{}' does not answer: {}; the cell keeps inspecting without it",
+                                  head_.name(), why);
+  }
+  snapshot_.fault = true;
+  snapshot_.faults = report_.faults;
+}
+
+void HeadFollower::note_answer() {
+  if (snapshot_.fault) plc_io::logger("head")->info("head '{}' answers again", head_.name());
+  snapshot_.fault = false;
+}
+
+void HeadFollower::cycle(const CellLoop& loop, plc_io::TimeNs now) {
+  if (const auto f = loop.last_placed_frame()) cycle(*f, loop.belt_speed_mm_s(), now);
+}
+
+void HeadFollower::cycle(const CellLoop::PlacedFrame& frame, double speed_mm_s, plc_io::TimeNs now) {
+  // One update per frame: a cycle without a new frame (a fault, a grab that timed out) adds nothing.
+  if (last_exposure_ && frame.exposure <= *last_exposure_) return;
+  last_exposure_ = frame.exposure;
+  forget_departed(frame.travel_mm);
+  tracking::AimInput in;
+  in.t_s = plc_io::s_from_ns(frame.exposure);
+  in.travel_mm = frame.travel_mm;
+  in.speed_mm_s = speed_mm_s;
+  in.accepted = accepted_;
+  const plc_io::IoStatus st = head_.pose(frame.exposure, in.pose);
+  in.head_ok = st.ok();
+  if (st.ok()) {
+    note_answer();
+    snapshot_.pose = in.pose;
+  } else {
+    note_fault(st.message);
+  }
+  if (in.head_ok && sighting_ && snapshot_.followed_seq) {
+    const auto p = std::find_if(accepted_.begin(), accepted_.end(),
+                                [&](const tracking::AimPart& a) { return a.seq == *snapshot_.followed_seq; });
+    if (p != accepted_.end()) in.sighting = sighting_(*p, frame.exposure);
+    if (in.sighting) ++report_.sightings;
+  }
+  const tracking::AimOutput out = controller_.update(in);
+  snapshot_.state = out.state;
+  snapshot_.followed_seq = out.target_seq;
+  if (!out.command) return;
+  const plc_io::IoStatus sent = head_.command(now, *out.command);
+  if (sent.code == plc_io::IoCode::config) {
+    ++report_.commands_refused;
+    plc_io::logger("head")->warn("head '{}' refused a command: {}", head_.name(), sent.message);
+  } else if (!sent.ok()) {
+    note_fault(sent.message);
+  }
+}
+
+HeadReport HeadFollower::report() const {
+  HeadReport r = report_;
+  r.aim = controller_.stats();
+  return r;
+}
+
+}  // namespace cell::line
