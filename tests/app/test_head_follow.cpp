@@ -72,7 +72,7 @@ TEST_CASE("followed parts stay inside the tolerance area with the predictive law
       CHECK(h.commands_refused == 0);
       CHECK(h.aim.follows >= 2);
       CHECK(h.aim.lost == 0);
-      CHECK(h.aim.followed_to_end_of_reach == h.aim.follows);
+      CHECK(h.aim.followed_to_end_of_reach + h.following_at_end == h.aim.follows);  // the run's end may cut the last
       CHECK(h.sightings > 0);
       CHECK(h.aim.follow_s > 0.0);
       if (law == AimLaw::predictive) {

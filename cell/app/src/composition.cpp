@@ -423,7 +423,7 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   };
   auto each_cycle = [&] {
     if (head.follower) {
-      head.follower->cycle(loop, clock->now());
+      head.follower->cycle(loop);
       if (s.plc) s.plc->set_head(head.follower->snapshot());
     }
     if (s.records) {

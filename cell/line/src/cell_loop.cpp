@@ -319,12 +319,13 @@ void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& fram
   {
     std::lock_guard lock(mutex_);
     belt_speed_mm_s_ = belt.speed_mm_s;
-    last_placed_ = PlacedFrame{frame.exposure, belt.travel_mm};
+    last_placed_ = PlacedFrame{frame.exposure, belt.travel_mm, frame.exposure};
   }
   check_timing(frame, belt);
   process(frame, belt, started);
   std::lock_guard lock(mutex_);
   timing_.processing.add(wall_ms() - started);
+  last_placed_->processed_at = dev_.clock.now();
 }
 
 // A grab that gave no frame. An incomplete frame is counted and dropped; the camera is in fault

@@ -21,6 +21,7 @@ HeadReport& HeadReport::operator+=(const HeadReport& o) {
   faults += o.faults;
   commands_refused += o.commands_refused;
   sightings += o.sightings;
+  following_at_end += o.following_at_end;
   return *this;
 }
 
@@ -61,11 +62,11 @@ void HeadFollower::note_answer() {
   snapshot_.fault = false;
 }
 
-void HeadFollower::cycle(const CellLoop& loop, plc_io::TimeNs now) {
-  if (const auto f = loop.last_placed_frame()) cycle(*f, loop.belt_speed_mm_s(), now);
+void HeadFollower::cycle(const CellLoop& loop) {
+  if (const auto f = loop.last_placed_frame()) cycle(*f, loop.belt_speed_mm_s());
 }
 
-void HeadFollower::cycle(const CellLoop::PlacedFrame& frame, double speed_mm_s, plc_io::TimeNs now) {
+void HeadFollower::cycle(const CellLoop::PlacedFrame& frame, double speed_mm_s) {
   // One update per frame: a cycle without a new frame (a fault, a grab that timed out) adds nothing.
   if (last_exposure_ && frame.exposure <= *last_exposure_) return;
   last_exposure_ = frame.exposure;
@@ -93,7 +94,7 @@ void HeadFollower::cycle(const CellLoop::PlacedFrame& frame, double speed_mm_s, 
   snapshot_.state = out.state;
   snapshot_.followed_seq = out.target_seq;
   if (!out.command) return;
-  const plc_io::IoStatus sent = head_.command(now, *out.command);
+  const plc_io::IoStatus sent = head_.command(frame.processed_at, *out.command);
   if (sent.code == plc_io::IoCode::config) {
     ++report_.commands_refused;
     plc_io::logger("head")->warn("head '{}' refused a command: {}", head_.name(), sent.message);
@@ -105,6 +106,7 @@ void HeadFollower::cycle(const CellLoop::PlacedFrame& frame, double speed_mm_s, 
 HeadReport HeadFollower::report() const {
   HeadReport r = report_;
   r.aim = controller_.stats();
+  r.following_at_end = snapshot_.state == tracking::HeadState::following ? 1 : 0;
   return r;
 }
 

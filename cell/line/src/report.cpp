@@ -130,6 +130,7 @@ nlohmann::json to_json(const RunTable& t) {
                  {"followed_to_end_of_reach", h.aim.followed_to_end_of_reach},
                  {"ended_for_inspection", h.aim.ended_for_inspection},
                  {"lost", h.aim.lost},
+                 {"following_at_end", h.following_at_end},
                  {"sightings", h.sightings},
                  {"faults", h.faults},
                  {"commands_refused", h.commands_refused}};
@@ -232,6 +233,7 @@ std::string format_tables(const std::vector<RunTable>& tables) {
     row("  followed to end of reach", of_head([&](const HeadReport& h) { return num(h.aim.followed_to_end_of_reach); }));
     row("  ended for inspection", of_head([&](const HeadReport& h) { return num(h.aim.ended_for_inspection); }));
     row("  lost", of_head([&](const HeadReport& h) { return num(h.aim.lost); }));
+    row("  still following at the end", of_head([&](const HeadReport& h) { return num(h.following_at_end); }));
     row("  head faults", of_head([&](const HeadReport& h) { return num(h.faults); }));
   }
   row("camera faults (safe state)", [&](const RunTable& t) { return num(t.counters.camera_faults); });

@@ -45,14 +45,20 @@ struct SimScenario {
 
 enum class HeadKind { none, sim, pelco_d, maestro, pwm };
 
+// The running cell follows with a second camera on the head (follow_camera) for now.
+inline tracking::AimConfig follow_camera_aim() {
+  tracking::AimConfig a;
+  a.arrangement = tracking::Arrangement::follow_camera;
+  return a;
+}
+
 // The pan/tilt head (docs/pan-tilt.md): which driver, the aim controller's settings, and the
 // head's geometry when the calibration file holds none. The limits are the controller's and every
 // driver's (a servo head narrows them to what its servos reach); home is also where a servo head
 // parks.
 struct HeadConfig {
   HeadKind kind = HeadKind::none;
-  // The running cell follows with a second camera on the head (follow_camera) for now.
-  tracking::AimConfig aim{.arrangement = tracking::Arrangement::follow_camera};
+  tracking::AimConfig aim = follow_camera_aim();
   // The geometry without a calibration's head section: a down-looking camera whose pan follows
   // the belt (calibration::down_looking_head), its principal point at the head camera's centre.
   double focal_px = 1200.0;

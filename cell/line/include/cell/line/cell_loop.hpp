@@ -267,11 +267,14 @@ class CellLoop {
   void note_frames_dropped(std::uint64_t count);
   // The belt speed the cell works with: its belt source's estimate at the last frame.
   double belt_speed_mm_s() const;
-  // The last frame placed on the belt: its exposure and the belt travel then (none before the
-  // first). What a service that acts on the belt each cycle (the pan/tilt head) works from.
+  // The last frame placed on the belt: its exposure, the belt travel then, and when the loop had
+  // processed it (the clock's time: under virtual time the exposure, since processing takes none,
+  // whatever the actuation stepped the clock to afterwards). None before the first. What a
+  // service that acts on the belt each cycle (the pan/tilt head) works from.
   struct PlacedFrame {
     plc_io::TimeNs exposure = 0;
     double travel_mm = 0.0;
+    plc_io::TimeNs processed_at = 0;
   };
   std::optional<PlacedFrame> last_placed_frame() const;
   std::size_t pending_rejects() const { return actuator_.pending(); }  // scheduled, not yet fired

@@ -50,6 +50,7 @@ struct HeadReport {
   std::uint64_t faults = 0;             // episodes of a head that did not answer
   std::uint64_t commands_refused = 0;   // commands the driver refused (outside its limits)
   std::uint64_t sightings = 0;          // cycles the followed part was seen by the head camera
+  std::uint64_t following_at_end = 0;   // a follow the run's end cut short (1 per batch at most)
   HeadReport& operator+=(const HeadReport& o);
 };
 
@@ -60,10 +61,10 @@ class HeadFollower {
 
   // Every verdict, from the loop's event sink (the frame thread): accepted parts may be followed.
   void on_verdict(const PartEvent& e);
-  // Once per cycle, after the loop's: the last placed frame, the belt speed, and now (when the
-  // command goes out).
-  void cycle(const CellLoop::PlacedFrame& frame, double speed_mm_s, plc_io::TimeNs now);
-  void cycle(const CellLoop& loop, plc_io::TimeNs now);  // the same, from the loop
+  // Once per cycle, after the loop's: the last placed frame and the belt speed. The pose is read
+  // at the frame's exposure; the command goes out as of when the loop had processed the frame.
+  void cycle(const CellLoop::PlacedFrame& frame, double speed_mm_s);
+  void cycle(const CellLoop& loop);  // the same, from the loop
 
   HeadSnapshot snapshot() const { return snapshot_; }
   HeadReport report() const;
