@@ -253,6 +253,10 @@ void PlcMap::refresh(TimeNs now) {
     put_u32(pair_at(m, static_cast<std::uint16_t>(reg::count_faults + 2 * i)), faults.count[i], order);
   put_u32(pair_at(m, reg::count_reject_inhibit_changes), inhibit_changes_, order);
   put_u32(pair_at(m, reg::count_writes_refused), writes_refused_, order);
+  m[reg::head_state] = static_cast<std::uint16_t>(s.head.state);
+  put_f32(pair_at(m, reg::head_pan_deg), s.head.pan_deg, order);
+  put_f32(pair_at(m, reg::head_tilt_deg), s.head.tilt_deg, order);
+  put_u32(pair_at(m, reg::head_followed_sequence), s.head.followed_sequence, order);
 }
 
 std::size_t PlcMap::execute(const modbus::Request& request, TimeNs now,

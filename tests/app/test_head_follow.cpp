@@ -89,7 +89,7 @@ TEST_CASE("followed parts stay inside the tolerance area with the predictive law
   }
 }
 
-TEST_CASE("a head that stops answering is the head fault: logged, counted, shown to the PLC; the cell keeps inspecting") {
+TEST_CASE("a head that stops answering is the head fault: logged, counted, shown to the PLC with the head's state, pose and followed part; the cell keeps inspecting") {
   auto sink = std::make_shared<spdlog::sinks::ringbuffer_sink_mt>(256);
   plc_io::log_sinks()->add_sink(sink);
   LineConfig c = with_head(gear_line(400.0, 14), AimLaw::predictive);
@@ -100,15 +100,33 @@ TEST_CASE("a head that stops answering is the head fault: logged, counted, shown
   c.plc = true;
   c.plc_server.port = static_cast<std::uint16_t>(free_port());
   test_plc::Plc plc(c.plc_server.port);
-  bool connected = false, seen_active = false, seen_cleared = false;
+  bool connected = false, seen_active = false, seen_cleared = false, seen_following = false;
+  using plc_io::HeadStateCode;
+  namespace reg = plc_io::reg;
+  auto state_is = [](const test_plc::Registers& r, HeadStateCode code) { return r[reg::head_state] == static_cast<std::uint16_t>(code); };
   hooks.each_cycle = [&](cell::line::CellLoop&) {
     if (!connected) connected = plc.connect();
     if (!connected) return;
     const auto r = plc.read();
+    CHECK(r[reg::map_version] == 3);
+    CHECK(r[reg::head_state] >= 1);  // a head is present: never 0
+    CHECK(r[reg::head_state] <= 4);
+    const float pan = plc.f32_at(r, reg::head_pan_deg);
+    CHECK(pan >= c.head.aim.limits.pan_min_deg);
+    CHECK(pan <= c.head.aim.limits.pan_max_deg);
+    const std::uint32_t followed = test_plc::u32_at(r, reg::head_followed_sequence);
+    if (state_is(r, HeadStateCode::following)) {
+      seen_following = true;
+      CHECK(followed >= 1);  // an accepted part's result sequence, already published
+      CHECK(followed <= test_plc::u32_at(r, reg::inspection_sequence));
+    } else {
+      CHECK(followed == 0);
+    }
     const bool active = test_plc::fault_active(r, plc_io::FaultCode::head);
     if (active) {
       seen_active = true;
-      CHECK(r[plc_io::reg::fault_code] == static_cast<std::uint16_t>(plc_io::FaultCode::head));
+      CHECK(state_is(r, HeadStateCode::fault));
+      CHECK(r[reg::fault_code] == static_cast<std::uint16_t>(plc_io::FaultCode::head));
       CHECK(test_plc::fault_count(r, plc_io::FaultCode::head) == 1);
     } else if (seen_active) {
       seen_cleared = true;  // by itself, once the head answers again
@@ -120,6 +138,7 @@ TEST_CASE("a head that stops answering is the head fault: logged, counted, shown
   REQUIRE(connected);
   CHECK(seen_active);
   CHECK(seen_cleared);
+  CHECK(seen_following);
   REQUIRE(run.tables[0].head.has_value());
   const cell::line::HeadReport& h = *run.tables[0].head;
   CHECK(h.faults == 1);

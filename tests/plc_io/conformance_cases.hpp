@@ -1,6 +1,6 @@
 #pragma once
 // Malformed and unexpected requests with the exact answer each must get from the cell's server
-// (map: input 0..81, holding 0..4 writable, holding 100..181 read-only; unit id 1).
+// (map: input 0..88, holding 0..4 writable, holding 100..188 read-only; unit id 1).
 // Shared by the checker's unit test and the loopback conformance test.
 #include <string>
 #include <vector>
@@ -77,14 +77,14 @@ inline std::vector<Case> conformance_cases() {
   ex("function 0x83 (an exception code as a request)", 201, req(201, u, {0x83, 0, 0, 0, 1}), 0x83, 1);
   ex("function 0xFF", 202, req(202, u, {0xFF}), 0xFF, 1);
   // addresses
-  ex("input register 82 is past the end", 300, req(300, u, {4, 0, 82, 0, 1}), 4, 2);
-  ex("input read 76..85 crosses the end", 301, req(301, u, {4, 0, 76, 0, 10}), 4, 2);
+  ex("input register 89 is past the end", 300, req(300, u, {4, 0, 89, 0, 1}), 4, 2);
+  ex("input read 83..92 crosses the end", 301, req(301, u, {4, 0, 83, 0, 10}), 4, 2);
   ex("input register 0xFFFF", 302, req(302, u, {4, 0xFF, 0xFF, 0, 1}), 4, 2);
   ex("input read 0xFF90 + 125 wraps past 0xFFFF", 303, req(303, u, {4, 0xFF, 0x90, 0, 125}), 4, 2);
   ex("holding register 5 is in the gap", 304, req(304, u, {3, 0, 5, 0, 1}), 3, 2);
   ex("holding read 0..5 crosses the writable block's end", 305, req(305, u, {3, 0, 0, 0, 6}), 3, 2);
   ex("holding read 99..100 starts in the gap", 306, req(306, u, {3, 0, 99, 0, 2}), 3, 2);
-  ex("holding read 176..185 crosses the mirror's end", 307, req(307, u, {3, 0, 176, 0, 10}), 3, 2);
+  ex("holding read 183..192 crosses the mirror's end", 307, req(307, u, {3, 0, 183, 0, 10}), 3, 2);
   ex("holding read 0..125 spans both blocks", 308, req(308, u, {3, 0, 0, 0, 125}), 3, 2);
   // writes to read-only areas
   ex("write single to the mirror (read-only)", 400, req(400, u, {6, 0, 100, 0, 1}), 6, 2);

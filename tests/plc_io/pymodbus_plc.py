@@ -11,7 +11,7 @@ import time
 from pymodbus.client import ModbusTcpClient
 
 UNIT = 1
-IN_COUNT = 82
+IN_COUNT = 89
 ONLINE, RESULT_ACK, RESET, CLEAR_FAULT, RECIPE, INHIBIT = (1 << i for i in range(6))
 S_READY, S_ONLINE, S_BUSY, S_VALID, S_PASSED, S_FAULT, S_DONE, S_FAILED = (1 << i for i in range(8))
 COUNTERS = ["total", "accepts", "rejects", "no_match", "low_score", "defect", "size",

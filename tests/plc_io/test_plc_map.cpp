@@ -66,7 +66,7 @@ TEST_CASE("the map publishes its known test values at fixed addresses in the con
   for (auto order : {WordOrder::high_first, WordOrder::low_first}) {
     PlcMap map(PlcMapConfig{order, 0, 1});
     const auto v = inputs(map);
-    CHECK(v[reg::map_version] == 2);
+    CHECK(v[reg::map_version] == 3);
     CHECK(v[reg::test_u16] == 0x1234);
     CHECK(u32_at(v, reg::test_u32, order) == 0x12345678u);
     CHECK(v[reg::test_u32] == (order == WordOrder::high_first ? 0x1234 : 0x5678));

@@ -21,6 +21,23 @@ plc_io::RejectReason to_plc(Reason r) {
 
 std::uint32_t u32(std::uint64_t v) { return static_cast<std::uint32_t>(v); }
 
+plc_io::HeadPublished published(const line::HeadSnapshot& h) {
+  using plc_io::HeadStateCode;
+  plc_io::HeadPublished p;
+  if (!h.present) return p;
+  switch (h.state) {
+    case tracking::HeadState::idle: p.state = HeadStateCode::idle; break;
+    case tracking::HeadState::following: p.state = HeadStateCode::following; break;
+    case tracking::HeadState::returning: p.state = HeadStateCode::returning; break;
+    case tracking::HeadState::fault: p.state = HeadStateCode::fault; break;
+  }
+  if (h.fault) p.state = HeadStateCode::fault;
+  p.pan_deg = static_cast<float>(h.pose.pan_deg);
+  p.tilt_deg = static_cast<float>(h.pose.tilt_deg);
+  p.followed_sequence = h.followed_seq ? u32(*h.followed_seq) : 0;
+  return p;
+}
+
 plc_io::CellCounters to_plc(const Counters& c) {
   plc_io::CellCounters p;
   p.total = u32(c.parts);
@@ -132,6 +149,7 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
     s.sequence = last_sequence_;
     s.faults.set(plc_io::FaultCode::record, record_fault_, record_faults_);
     s.faults.set(plc_io::FaultCode::head, head_.fault, u32(head_.faults));
+    s.head = published(head_);
   }
   Counters total = carried_;
   total += loop.counters();

@@ -54,7 +54,11 @@ constexpr std::uint16_t fault_code_count_reg = 57; // how many fault codes (and 
 constexpr std::uint16_t count_faults = 58;         // u32 per fault code n at 58 + 2 (n - 1)
 constexpr std::uint16_t count_reject_inhibit_changes = 78;  // u32, since start (not reset)
 constexpr std::uint16_t count_writes_refused = 80;  // u32: PLC writes refused by the map, since start
-constexpr std::uint16_t input_count = 82;          // one read of 0..81 is one snapshot
+constexpr std::uint16_t head_state = 82;           // HeadStateCode
+constexpr std::uint16_t head_pan_deg = 83;         // f32, the head's pose read back
+constexpr std::uint16_t head_tilt_deg = 85;        // f32
+constexpr std::uint16_t head_followed_sequence = 87;  // u32, the followed part's result sequence; 0: none
+constexpr std::uint16_t input_count = 89;          // one read of 0..88 is one snapshot
 
 // Holding registers (functions 03/06/16), PLC -> cell.
 constexpr std::uint16_t control = 0;               // ControlBit
@@ -62,9 +66,9 @@ constexpr std::uint16_t requested_recipe = 1;
 constexpr std::uint16_t plc_heartbeat = 2;         // the PLC changes it; watchdog
 constexpr std::uint16_t plc_belt_speed_mm_s = 3;   // f32, used when no encoder: both in one function 16
 constexpr std::uint16_t holding_count = 5;
-constexpr std::uint16_t mirror_base = 100;         // holding 100..181 = input 0..81, read-only
+constexpr std::uint16_t mirror_base = 100;         // holding 100..188 = input 0..88, read-only
 
-constexpr std::uint16_t map_version_value = 2;
+constexpr std::uint16_t map_version_value = 3;
 constexpr std::uint16_t test_u16_value = 0x1234;
 constexpr std::uint32_t test_u32_value = 0x12345678;
 constexpr float test_f32_value = 1234.5f;
@@ -129,6 +133,15 @@ inline constexpr std::array<FaultCode, fault_code_count> fault_priority = {
     FaultCode::reject_too_late, FaultCode::part_lost, FaultCode::head,
 };
 
+// Register 82: the pan/tilt head's state (none when the cell has no head).
+enum class HeadStateCode : std::uint16_t { none = 0, idle = 1, following = 2, returning = 3, fault = 4 };
+
+struct HeadPublished {
+  HeadStateCode state = HeadStateCode::none;
+  float pan_deg = 0.0f, tilt_deg = 0.0f;
+  std::uint32_t followed_sequence = 0;  // 0: none
+};
+
 struct InspectionResult {
   std::uint32_t sequence = 0;
   Verdict verdict = Verdict::none;
@@ -158,6 +171,7 @@ struct CellSnapshot {
   std::uint32_t sequence = 0;  // of the latest result
   CellCounters counters;
   float belt_speed_mm_s = 0.0f;
+  HeadPublished head;
 };
 
 // What the PLC asked for since the last take_commands().
