@@ -28,7 +28,7 @@ extern "C" void on_stop_signal(int) { g_stop.store(true); }
 struct Overrides {
   std::string line_file;
   std::optional<std::string> product, camera, recipe, recipes_dir, can_recipe, gear_recipe, modbus_bind, control, db,
-      io_file, calibration_file, truth_file, write_truth, record_dir;
+      io_file, calibration_file, truth_file, write_truth, record_dir, head_law;
   std::string record_format = "ffv1";
   std::optional<int> parts, width, height, cpu, modbus_port;
   std::optional<double> speed, defect_rate, fps, px_per_mm, noise, exposure_us, arm_x, arm_latency_ms, linger_s,
@@ -78,6 +78,11 @@ LineConfig configuration(const Overrides& o) {
   refuse_unless_sim(c, o.motion_blur, "--motion-blur");
   if (o.product) c.sim.products = *o.product == "both" ? std::vector<std::string>{"can", "gear"} : std::vector<std::string>{*o.product};
   if (o.parts) c.sim.parts = *o.parts;
+  refuse_unless_sim(c, o.head_law.has_value(), "--head");
+  if (o.head_law) {
+    if (c.head.kind == HeadKind::none) c.head.kind = HeadKind::sim;
+    c.head.aim.law = *o.head_law == "predictive" ? tracking::AimLaw::predictive : tracking::AimLaw::region_division;
+  }
   if (o.speed) {
     if (sim) c.sim.speed_mm_s = *o.speed;
     else c.field_io.configured_speed_mm_s = *o.speed;
@@ -202,6 +207,10 @@ void add_run_command(CLI::App& cli) {
   run->add_option("--product", o->product, "sim: product to run, can, gear or both (cans, then gears)")
       ->check(CLI::IsMember({"can", "gear", "both"}));
   run->add_option("--parts", o->parts, "sim: parts per product")->check(CLI::Range(1, 10000000));
+  run->add_option("--head", o->head_law,
+                  "sim: a camera on the simulated pan/tilt head follows accepted parts downstream by this law, "
+                  "predictive or region_division (the line file's head section, if any, with this law)")
+      ->check(CLI::IsMember({"predictive", "region_division"}));
   run->add_option("--speed", o->speed, "belt speed, mm/s (sim: the simulated belt; else the configured speed)")
       ->check(CLI::Range(1.0, 5000.0));
   run->add_option("--defect-rate", o->defect_rate, "sim: fraction of defective parts")->check(CLI::Range(0.0, 1.0));
