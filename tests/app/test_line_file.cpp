@@ -95,6 +95,11 @@ TEST_CASE("a line file of each camera and device kind validates") {
       {"plc any", kFileCamera + "plc:\n  enabled: true\n  bind: 0.0.0.0\n  writes: any\n"},
       {"services", kFileCamera + "control:\n  socket: /run/cell/control.sock\nrecords:\n  db: cell.db\n"
                                  "loop:\n  clock: wall\n  max_frame_lag_ms: 80\n"},
+      {"sim head", "camera:\n  kind: sim\nhead:\n  kind: sim\n  law: region_division\n  rule: largest\n  true_lag_ms: 30\n"},
+      {"pelco_d head", kFileCamera + "head:\n  kind: pelco_d\n  device: /dev/ttyS0\n  baud: 2400\n  address: 7\n"
+                                     "  pan_sign: -1\n  max_speed_deg_s: 60\n  lost_after_s: 0\n"},
+      {"maestro head", kFileCamera + "head:\n  kind: maestro\n  device: /dev/ttyACM1\n  pan_min_us: 600\n  tilt_channel: 3\n"},
+      {"pwm head", kFileCamera + "head:\n  kind: pwm\n  chip: /sys/class/pwm/pwmchip1\n  tilt_max_us: 2200\n  period_ns: 20000000\n"},
   };
   for (const auto& [name, text] : files) {
     CAPTURE(name);
@@ -108,6 +113,22 @@ TEST_CASE("a line file of each camera and device kind validates") {
   const auto plc = load_line_file(write(tmp.path(), "p.yaml", files[5].second));
   REQUIRE(plc.has_value());
   CHECK(plc.value().plc_server.write_allow_list.size() == 2);
+  const auto head = load_line_file(write(tmp.path(), "h.yaml", files[8].second));
+  REQUIRE(head.has_value());
+  CHECK(head.value().head.kind == cell::app::HeadKind::sim);
+  CHECK(head.value().head.aim.law == cell::tracking::AimLaw::region_division);
+  CHECK(head.value().head.aim.rule == cell::tracking::TargetRule::largest);
+  CHECK(head.value().head.sim_lag_ms == 30.0);
+  const auto pelco = load_line_file(write(tmp.path(), "pd.yaml", files[9].second));
+  REQUIRE(pelco.has_value());
+  CHECK(pelco.value().head.pelco_d.address == 7);
+  CHECK(pelco.value().head.pelco_d.pan_sign == -1);
+  CHECK(pelco.value().head.aim.lost_after_s == 0.0);
+  const auto maestro = load_line_file(write(tmp.path(), "m.yaml", files[10].second));
+  REQUIRE(maestro.has_value());
+  CHECK(maestro.value().head.maestro.pan.min_us == 600.0);
+  CHECK(maestro.value().head.maestro.tilt.channel == 3);
+  CHECK(load_line_file(write(tmp.path(), "none.yaml", kFileCamera)).value().head.kind == cell::app::HeadKind::none);
 }
 
 TEST_CASE("every malformed line file gets its own clear error, naming the file, the key and its line") {
@@ -154,6 +175,20 @@ TEST_CASE("every malformed line file gets its own clear error, naming the file, 
       {"camera:\n  kind: file\n  path: x\nreject_output:\n  kind: none\nconfirm_input:\n  kind: none\nencoder:\n  kind: configured_speed\n",
        "recipes.active: expected the recipe to start with, by name or number"},
       {kFileCamera + "sim:\n  parts: 5\n", "sim: expected no sim section: the camera is not the simulator's"},
+      {"head:\n  kind: gimbal\n", ":2: head.kind: expected one of none, sim, pelco_d, maestro, pwm, got 'gimbal'"},
+      {"head:\n  kind: none\n  law: predictive\n", ":3: head.law: expected a key of head kind none: kind"},
+      {"head:\n  kind: sim\n  law: fuzzy\n", ":3: head.law: expected one of region_division, predictive, got 'fuzzy'"},
+      {"head:\n  kind: sim\n  arrangement: inspection_on_head\n",
+       ":3: head.arrangement: expected follow_camera (the running cell does not yet put its inspection camera on the head)"},
+      {"head:\n  kind: sim\n  device: /dev/ttyS0\n", ":3: head.device: expected a key of head kind sim:"},
+      {"head:\n  kind: sim\n  pan_min_deg: 10\n  pan_max_deg: 5\n", ":4: head.pan_max_deg: expected above head.pan_min_deg, got '5'"},
+      {"head:\n  kind: sim\n  tolerance_fraction: 0\n", ":3: head.tolerance_fraction: expected a number in [0.01, 1], got '0'"},
+      {kFileCamera + "head:\n  kind: sim\n", "head.kind: expected pelco_d, maestro, pwm or none (the simulated head needs the simulated line), got 'sim'"},
+      {kFileCamera + "head:\n  kind: pelco_d\n  pan_sign: 0\n", "head.pan_sign: expected 1 or -1"},
+      {kFileCamera + "head:\n  kind: pelco_d\n  baud: 1234\n", "head.baud: expected 1234 is not a serial rate"},
+      {kFileCamera + "head:\n  kind: pelco_d\n  max_speed_deg_s: 200\n",
+       "head.max_speed_deg_s: expected at most positioning_speed_deg_s"},
+      {kFileCamera + "head:\n  kind: maestro\n  pan_min_us: 2000\n  pan_max_us: 1000\n", "head.pan_min_us: expected within 500..2400 us, min below max"},
       {"sim:\n  products: [can, bottle]\n", "sim.products: expected a list of can, gear, got 'bottle'"},
       {"sim:\n  products: can\n", ":2: sim.products: expected a list of can, gear, got 'can'"},
       {"sim:\n  parts: 0\n", ":2: sim.parts: expected an integer in [1, 10000000], got '0'"},
