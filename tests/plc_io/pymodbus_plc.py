@@ -72,7 +72,7 @@ class Plc:
 def main():
     plc = Plc(int(sys.argv[1]))
     regs = plc.inputs()
-    if regs[0] != 2 or regs[1] != 0x1234 or u32(regs, 2) != 0x12345678 or f32(regs, 4) != 1234.5:
+    if regs[0] != 3 or regs[1] != 0x1234 or u32(regs, 2) != 0x12345678 or f32(regs, 4) != 1234.5:
         fail("test values wrong: %s" % regs[:6])
 
     plc.set_control(ONLINE)
