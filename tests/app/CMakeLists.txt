@@ -53,3 +53,6 @@ target_compile_options(test_app_line_file PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-
 # libmodbus client on loopback, and the cell keeps inspecting.
 cell_add_test(test_app_head_follow SOURCES test_head_follow.cpp LIBS cell_app LABELS e2e)
 set_tests_properties(test_app_head_follow PROPERTIES TIMEOUT 300)
+# The frame watchdog driven by hand as the two real-time threads drive it: a failed grab judged when
+# it returned, frames dropped between two no silence.
+cell_add_test(test_loop_camera_silence SOURCES test_loop_camera_silence.cpp LIBS cell_app LABELS unit)
