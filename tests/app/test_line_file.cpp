@@ -1,6 +1,7 @@
 // The line file (docs/line.md): the docs' key table is the loader's own; a file of every camera and
 // device kind validates; each malformed file gets its own clear error naming the file, the key and
-// its line; `cell line check` prints a configuration that reads back to the same.
+// its line; `cell line check` prints a configuration that reads back to the same; `cell run`'s
+// --modbus-writes and --modbus-allow set who may write as plc.writes and plc.allow do.
 #include <doctest/doctest.h>
 
 #include <unistd.h>
@@ -14,6 +15,7 @@
 
 #include "cell/app/composition.hpp"
 #include "cell/app/line_file.hpp"
+#include "support/command.hpp"
 
 namespace fs = std::filesystem;
 using cell::app::load_line_file;
@@ -198,4 +200,34 @@ TEST_CASE("cell line check prints a configuration that reads back to the same") 
   CHECK(cell::app::to_yaml(cell::app::resolved(d.value())) == printed);
   CHECK(printed.find("trigger_x_mm: ") != std::string::npos);  // derived values filled in
   CHECK(printed.find("axis_x_px: 320") != std::string::npos);
+}
+
+TEST_CASE("cell run sets who may write the PLC map from the command line, with the line file's checks") {
+  using cell_tests::run_cell;
+  const std::string base = "run --line " CELL_SOURCE_DIR "/config/sim-line.yaml --modbus 0 --product gear --parts 2 ";
+  struct Refused {
+    std::string args, says;
+  };
+  const std::vector<Refused> refused = {
+      // 192.0.2.0/24 is documentation-only: refused before any bind, nothing leaves loopback.
+      {"--modbus-bind 192.0.2.10", "writes: a server bound to 192.0.2.10 (not loopback) with no write_allow_list"},
+      {"--modbus-bind 192.0.2.10 --modbus-writes allow_list", "writes: a server bound to 192.0.2.10 (not loopback)"},
+      {"--modbus-allow 300.1.2.3", "write_allow_list: expected IPv4 addresses, got '300.1.2.3'"},
+      {"--modbus-writes none --modbus-allow 127.0.0.1", "--modbus-writes: allow_list, since writers are listed"},
+      {"--modbus-writes everyone", "--modbus-writes"},
+  };
+  for (const auto& r : refused) {
+    INFO(r.args);
+    const auto run = run_cell(base + r.args);
+    CHECK(run.status != 0);
+    CHECK(run.out.find(r.says) != std::string::npos);
+    CHECK(run.out.find("parts seen") == std::string::npos);  // no line ran
+  }
+  for (const std::string taken : {"--modbus-writes none", "--modbus-writes any", "--modbus-allow 127.0.0.1"}) {
+    INFO(taken);
+    const auto run = run_cell(base + taken);
+    CHECK(run.status == 0);
+    CHECK(run.out.find("cell: error") == std::string::npos);
+    CHECK(run.out.find("parts seen") != std::string::npos);
+  }
 }

@@ -8,6 +8,8 @@
 #include <iostream>
 #include <memory>
 #include <optional>
+#include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -27,8 +29,9 @@ extern "C" void on_stop_signal(int) { g_stop.store(true); }
 // What the command line sets over the line file; only what was given.
 struct Overrides {
   std::string line_file;
-  std::optional<std::string> product, camera, recipe, recipes_dir, can_recipe, gear_recipe, modbus_bind, control, db,
-      io_file, calibration_file, truth_file, write_truth, record_dir;
+  std::optional<std::string> product, camera, recipe, recipes_dir, can_recipe, gear_recipe, modbus_bind, modbus_writes,
+      control, db, io_file, calibration_file, truth_file, write_truth, record_dir;
+  std::vector<std::string> modbus_allow;
   std::string record_format = "ffv1";
   std::optional<int> parts, width, height, cpu, modbus_port;
   std::optional<double> speed, defect_rate, fps, px_per_mm, noise, exposure_us, arm_x, arm_latency_ms, linger_s,
@@ -97,6 +100,11 @@ LineConfig configuration(const Overrides& o) {
   if (o.cpu) c.cpu = *o.cpu;
   if (o.modbus_port) c.plc = true, c.plc_server.port = static_cast<std::uint16_t>(*o.modbus_port);
   if (o.modbus_bind) c.plc_server.bind_address = *o.modbus_bind;
+  if (o.modbus_writes)
+    c.plc_server.writes = *o.modbus_writes == "any"    ? plc_io::WritePolicy::any
+                          : *o.modbus_writes == "none" ? plc_io::WritePolicy::none
+                                                       : plc_io::WritePolicy::allow_list;
+  if (!o.modbus_allow.empty()) c.plc_server.write_allow_list = o.modbus_allow;
   if (o.linger_s) c.linger_s = *o.linger_s;
   if (o.plc_watchdog_ms) c.plc_server.map.plc_watchdog_ns = plc_io::ns_from_ms(*o.plc_watchdog_ms);
   if (o.recipes_dir) c.recipe_library = *o.recipes_dir;
@@ -116,9 +124,13 @@ LineConfig configuration(const Overrides& o) {
     c.calibration_file = *o.calibration_file;
     c.calibration = cal.value();
   }
+  if (c.plc_server.writes != plc_io::WritePolicy::allow_list && !c.plc_server.write_allow_list.empty())
+    throw std::runtime_error("--modbus-writes: allow_list, since writers are listed (--modbus-allow, the line file's "
+                             "plc.allow)");
   if (c.plc) {
     if (const std::string why = plc_io::validate(c.plc_server); !why.empty())
-      throw std::runtime_error("the PLC server (--modbus, --modbus-bind, the line file's plc section): " + why);
+      throw std::runtime_error("the PLC server (--modbus, --modbus-bind, --modbus-writes, --modbus-allow, the line "
+                               "file's plc section): " + why);
   }
   if (!sim && c.active_recipe.empty()) throw std::runtime_error("--recipe: the recipe to judge the footage or camera by");
   return c;
@@ -229,7 +241,14 @@ void add_run_command(CLI::App& cli) {
   run->add_option("--modbus", o->modbus_port,
                   "serve the PLC register map (docs/modbus-register-map.md) on this TCP port; 0 = any free "
                   "port (printed on stderr); a real line uses 502")->check(CLI::Range(0, 65535));
-  run->add_option("--modbus-bind", o->modbus_bind, "address the Modbus server binds (loopback unless the line file allows writers)");
+  run->add_option("--modbus-bind", o->modbus_bind,
+                  "address the Modbus server binds; beyond loopback it needs --modbus-allow (or --modbus-writes any|none)");
+  run->add_option("--modbus-writes", o->modbus_writes,
+                  "who may write the PLC map: allow_list (the --modbus-allow addresses; with none listed, every "
+                  "client of a loopback bind), any (every host that reaches the port) or none (read-only)")
+      ->check(CLI::IsMember({"allow_list", "any", "none"}));
+  run->add_option("--modbus-allow", o->modbus_allow,
+                  "an IPv4 address that may write the PLC map (the PLC's); repeat for several; over plc.allow");
   run->add_option("--linger-s", o->linger_s, "keep serving the final state (PLC, control) this many seconds after the run")
       ->check(CLI::Range(0.0, 3600.0));
   run->add_option("--plc-watchdog-ms", o->plc_watchdog_ms,
