@@ -579,6 +579,44 @@ TEST_CASE("fast pollers from other addresses never push out the allow-listed PLC
   CHECK(st.open <= 16);
 }
 
+TEST_CASE("slots kept for the allow-list: pollers that fill the rest cannot take them, a PLC arriving late can") {
+  ModbusServerConfig c;
+  c.write_allow_list = {"127.0.0.1"};
+  c.max_connections = 6;
+  c.max_connections_per_address = 6;
+  c.reserved_for_allow_list = 2;
+  c.min_idle_to_replace_ns = ns_from_ms(60'000);  // every poller counts as in use, however slow the machine
+  Fixture f(c);
+  std::vector<std::unique_ptr<TcpClient>> pollers;
+  for (std::uint16_t i = 0; i < 4; ++i) {  // all the slots not kept for the allow-list
+    pollers.push_back(std::make_unique<TcpClient>(f.port(), "127.0.0.2"));
+    pollers.back()->send_bytes(read_input_frame(i, 1, 1));
+    expect_good_reply(*pollers.back(), i);
+  }
+  TcpClient fifth(f.port(), "127.0.0.3");  // another address, a free slot in sight: still refused
+  CHECK(fifth.closed_within(reply_wait_ms));
+  CHECK(f.server->stats().refused_full == 1);
+  std::vector<std::unique_ptr<TcpClient>> plc;
+  for (std::uint16_t i = 0; i < 3; ++i) {  // two kept slots, then a third that must make room
+    plc.push_back(std::make_unique<TcpClient>(f.port(), "127.0.0.1"));
+    plc.back()->send_bytes(read_input_frame(static_cast<std::uint16_t>(20 + i), 1, 1));
+    expect_good_reply(*plc.back(), static_cast<std::uint16_t>(20 + i));
+  }
+  const auto st = f.server->stats();
+  CHECK(st.closed_full == 1);  // the third PLC connection replaced a poller, never a PLC's
+  CHECK(st.refused_full == 1);
+  int pollers_closed = 0;
+  for (std::uint16_t i = 0; i < 4; ++i) {
+    pollers[i]->send_bytes(read_input_frame(static_cast<std::uint16_t>(30 + i), 1, 1));
+    if (pollers[i]->recv_adu(reply_wait_ms).size() != 11) ++pollers_closed;
+  }
+  CHECK(pollers_closed == 1);
+  for (std::uint16_t i = 0; i < 3; ++i) {
+    plc[i]->send_bytes(read_input_frame(static_cast<std::uint16_t>(40 + i), 1, 1));
+    expect_good_reply(*plc[i], static_cast<std::uint16_t>(40 + i));
+  }
+}
+
 TEST_CASE("an address at its cap replaces its own idlest connection, not another address's") {
   ModbusServerConfig c;
   c.max_connections_per_address = 3;
