@@ -8,6 +8,7 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cstring>
@@ -105,6 +106,31 @@ TEST_CASE("control_drops_a_client_that_never_finishes_its_line") {
   REQUIRE(server.start().ok());
   const std::string reply = raw_exchange(config_in(dir).socket_path, "swit");  // and then silence
   CHECK(reply.rfind("error: no complete request line within 300 ms", 0) == 0);
+  CHECK(ask(config_in(dir), "status") == "echo: status");
+}
+
+TEST_CASE("control_never_sends_a_requests_control_bytes_back_and_keeps_serving") {
+  TempDir dir;
+  std::atomic<int> handled{0};
+  ControlServer server(config_in(dir), [&handled](const std::string& request) {
+    ++handled;
+    return echo(request);
+  });
+  REQUIRE(server.start().ok());
+  // An ANSI escape (clear screen, retitle the terminal), a bell, a C1 control, a stray NUL.
+  for (const std::string& bytes : {std::string("switch \x1b[2J\x1b]0;owned\x07gear\n"), std::string("status\x9b" "2J\n"),
+                                  std::string("sta\0tus\n", 8)}) {
+    const std::string reply = raw_exchange(config_in(dir).socket_path, bytes);
+    CAPTURE(reply);
+    CHECK(reply.rfind("error: request byte ", 0) == 0);
+    CHECK(std::none_of(reply.begin(), reply.end() - 1, [](char ch) {
+      const auto u = static_cast<unsigned char>(ch);
+      return u < 0x20 || u > 0x7e;
+    }));
+  }
+  CHECK(raw_exchange(config_in(dir).socket_path, "switch \x1b[2J\n").rfind("error: request byte 8 is 0x1b:", 0) == 0);
+  CHECK(handled == 0);  // none reached the handler (nor the cell's log)
+  CHECK(raw_exchange(config_in(dir).socket_path, "status\r\n") == "echo: status\n");  // CRLF is a line end
   CHECK(ask(config_in(dir), "status") == "echo: status");
 }
 

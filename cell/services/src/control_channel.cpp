@@ -7,8 +7,10 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
+#include <cstdio>
 #include <cstring>
 
 namespace cell::services {
@@ -73,6 +75,20 @@ LineRead read_line(int fd, std::size_t limit, steady::time_point deadline, std::
       line.push_back(buf[i]);
     }
   }
+}
+
+// Where a request holds a byte that is neither printable ASCII nor a tab, as "byte N is 0xHH", or
+// "" when it holds none. Replies name the request, and raw control bytes (terminal escape
+// sequences) must never travel back to the operator's terminal, nor into the log.
+std::string unprintable_byte(const std::string& request) {
+  const auto bad = std::find_if(request.begin(), request.end(), [](char ch) {
+    const auto u = static_cast<unsigned char>(ch);
+    return (u < 0x20 && u != '\t') || u > 0x7e;
+  });
+  if (bad == request.end()) return "";
+  char hex[8];
+  std::snprintf(hex, sizeof hex, "0x%02x", static_cast<unsigned>(static_cast<unsigned char>(*bad)));
+  return "byte " + std::to_string(bad - request.begin() + 1) + " is " + hex;
 }
 
 bool write_all(int fd, const std::string& text, steady::time_point deadline) {
@@ -159,10 +175,13 @@ void ControlServer::serve_client(int fd) {
                                  steady::now() + std::chrono::milliseconds(config_.request_timeout_ms), line);
   std::string reply;
   if (got == LineRead::closed) return;
+  if (!line.empty() && line.back() == '\r') line.pop_back();  // a CRLF line end (nc -C, telnet)
   if (got == LineRead::too_long) {
     reply = "error: request longer than " + std::to_string(config_.max_request_bytes) + " bytes";
   } else if (got == LineRead::timeout) {
     reply = "error: no complete request line within " + std::to_string(config_.request_timeout_ms) + " ms";
+  } else if (const std::string bad = unprintable_byte(line); !bad.empty()) {
+    reply = "error: request " + bad + ": expected printable ASCII text (switch NAME|NUMBER, or status)";
   } else {
     ControlDecision d = handler_(line);
     reply = d.work ? hand_to_cell(std::move(d.work)) : d.immediate;
