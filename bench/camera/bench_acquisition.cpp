@@ -271,9 +271,7 @@ cell::line::LoopConfig loop_config_for(const Case& c) {
   l.tracker.gate_mm = 7.0;
   l.inspect_from_x_mm = (-half_view_mm + along_mm / 2.0) / 2.0;
   l.whole_view_window_mm = half_view_mm - along_mm / 2.0 - l.inspect_from_x_mm;
-  l.reject.arm_x_mm = 300.0;
-  l.reject.latency_ms = 15.0;
-  return l;
+  return l;  // the reject arm where the line's defaults put it (plc_io/reject_defaults.hpp)
 }
 
 // Per frame: when it was stamped by the camera, received, grabbed, taken and done (ns on the cell's
