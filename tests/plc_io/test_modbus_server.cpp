@@ -404,6 +404,16 @@ struct LogCapture {
   }
 };
 
+// The PLC at 127.0.0.1 on the allow-list, 2 slots kept for it, at most 6 connections per address.
+ModbusServerConfig plc_listed(std::size_t max_connections) {
+  ModbusServerConfig c;
+  c.write_allow_list = {"127.0.0.1"};
+  c.max_connections = max_connections;
+  c.max_connections_per_address = 6;
+  c.reserved_for_allow_list = 2;
+  return c;
+}
+
 }  // namespace
 
 TEST_CASE("every complete request in one segment is answered in order, whatever the one before it was") {
@@ -540,12 +550,7 @@ TEST_CASE("every change of reject inhibit is logged with the writer's address, c
 }
 
 TEST_CASE("fast pollers from other addresses never push out the allow-listed PLC") {
-  ModbusServerConfig c;
-  c.write_allow_list = {"127.0.0.1"};
-  c.max_connections = 16;
-  c.max_connections_per_address = 6;
-  c.reserved_for_allow_list = 2;
-  Fixture f(c);
+  Fixture f(plc_listed(16));
   TcpClient plc(f.port(), "127.0.0.1");
   std::atomic<bool> stop{false};
   std::atomic<int> poller_replies{0};
@@ -580,11 +585,7 @@ TEST_CASE("fast pollers from other addresses never push out the allow-listed PLC
 }
 
 TEST_CASE("slots kept for the allow-list: pollers that fill the rest cannot take them, a PLC arriving late can") {
-  ModbusServerConfig c;
-  c.write_allow_list = {"127.0.0.1"};
-  c.max_connections = 6;
-  c.max_connections_per_address = 6;
-  c.reserved_for_allow_list = 2;
+  ModbusServerConfig c = plc_listed(6);
   c.min_idle_to_replace_ns = ns_from_ms(60'000);  // every poller counts as in use, however slow the machine
   Fixture f(c);
   std::vector<std::unique_ptr<TcpClient>> pollers;
