@@ -50,3 +50,6 @@ cell_add_test(test_app_line_file SOURCES test_line_file.cpp LIBS cell_app LABELS
 target_compile_options(test_app_line_file PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
 target_compile_definitions(test_app_line_file PRIVATE CELL_EXE="$<TARGET_FILE:cell>")
 add_dependencies(test_app_line_file cell)
+# The frame watchdog driven by hand as the two real-time threads drive it: a failed grab judged when
+# it returned, frames dropped between two no silence.
+cell_add_test(test_loop_camera_silence SOURCES test_loop_camera_silence.cpp LIBS cell_app LABELS unit)
