@@ -45,7 +45,8 @@ cell_add_test(test_recipe_changes
 target_include_directories(test_recipe_changes PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../recipes)
 target_compile_options(test_recipe_changes PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
 # The line file: its docs table, a file of every kind, 30+ malformed files each with its own error,
-# and `cell line check`'s output reading back to the same configuration; `cell run`'s PLC write options over the line file's, refused and taken by the executable itself.
+# and `cell line check`'s output reading back to the same configuration; `cell run`'s PLC write
+# options over the line file's, refused and taken by the executable itself.
 cell_add_test(test_app_line_file SOURCES test_line_file.cpp LIBS cell_app LABELS unit)
 target_compile_options(test_app_line_file PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
 target_compile_definitions(test_app_line_file PRIVATE CELL_EXE="$<TARGET_FILE:cell>")
