@@ -347,9 +347,11 @@ void ModbusServer::admit(int fd, const sockaddr_in& peer) {
   const bool listed = have_list && std::find(l.allow_list.begin(), l.allow_list.end(), addr) != l.allow_list.end();
   const Room room = make_room(l.conns, addr, listed, have_list, config_, mono_ns());
   if (!room.admit) {
+    {
+      std::lock_guard lock(map_mutex_);  // counted before the close, as a victim is
+      ++l.stats.refused_full;
+    }
     ::close(fd);
-    std::lock_guard lock(map_mutex_);
-    ++l.stats.refused_full;
     return;
   }
   if (room.victim) {
