@@ -1,7 +1,8 @@
 // Field I/O chosen by configuration (`cell run --io FILE`): the file is validated once (errors
 // name the file, key and line), and the devices it names are the ones the running cell drives.
 // A Modbus coil on a libmodbus peer on loopback gets one pulse per rejected part of a short
-// simulated run; GPIO needs a gpiochip, which these machines lack: that part says it skipped.
+// simulated run; a GPIO chip that cannot be opened stops the run naming it (the GPIO backend itself
+// is test_plc_io_gpio_hw's, a skip where no chip exists). Nothing here skips.
 #include <doctest/doctest.h>
 
 #include <filesystem>
