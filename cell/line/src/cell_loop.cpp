@@ -448,17 +448,15 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
   for (const auto& b : blobs) {
     if (b.area_px >= min_fragment_area) kept.push_back(b);
   }
-  vision::join_fragments(kept, footprint_of(inspector_.recipe(), config_.frame.px_per_mm));
-  std::erase_if(kept, [&](const vision::Blob& b) { return b.area_px < min_area; });
-  std::vector<tracking::Observation> obs;
-  for (const vision::Blob& b : kept) {
-    const auto& r = inspector_.recipe();
-    obs.push_back(observe(b, mapper_, frame.image.size(), r.size_x_mm * config_.frame.px_per_mm,
-                          r.size_y_mm * config_.frame.px_per_mm));
-  }
-  const auto ids = tracker_.update(obs, belt.travel_mm);
   const auto& recipe = inspector_.recipe();
   const vision::PartFootprint footprint = footprint_of(recipe, config_.frame.px_per_mm);
+  vision::join_fragments(kept, footprint);
+  std::erase_if(kept, [&](const vision::Blob& b) { return b.area_px < min_area; });
+  std::vector<tracking::Observation> obs;
+  for (const vision::Blob& b : kept)
+    obs.push_back(observe(b, mapper_, frame.image.size(), recipe.size_x_mm * config_.frame.px_per_mm,
+                          recipe.size_y_mm * config_.frame.px_per_mm));
+  const auto ids = tracker_.update(obs, belt.travel_mm);
   const double shortest_px = (recipe.size_x_mm - recipe.size_tolerance_mm) * config_.frame.px_per_mm;
   for (std::size_t i = 0; i < ids.size(); ++i) {
     Pending& p = parts_[ids[i]];
