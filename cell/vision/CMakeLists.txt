@@ -11,6 +11,8 @@ add_library(cell_vision
   src/caliper.cpp
   src/part_blobs.cpp
 )
+# The detector's lighting sum is a simd reduction (the OpenMP pragma only, no OpenMP runtime).
+set_source_files_properties(src/detector.cpp PROPERTIES COMPILE_OPTIONS "-fopenmp-simd")
 # Only the AVX2 and AVX-VNNI kernels are compiled for those instruction sets; they are entered
 # after a run-time CPU check.
 set_source_files_properties(src/kernels_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2")

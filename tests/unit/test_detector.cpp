@@ -216,6 +216,48 @@ TEST_CASE("the shake filter is the 3x3 ring's count, on masks of every density a
     }
 }
 
+// Dust removal as OpenCV labels it: every 8-connected group with fewer than min_px pixels cleared.
+cv::Mat opencv_drop_small(const cv::Mat& mask01, int min_px) {
+  cv::Mat labels, stats, centroids;
+  const int n = cv::connectedComponentsWithStats(mask01, labels, stats, centroids, 8, CV_32S);
+  cv::Mat out = mask01.clone();
+  for (int i = 1; i < n; ++i)
+    if (stats.at<int>(i, cv::CC_STAT_AREA) < min_px) out.setTo(0, labels == i);
+  return out;
+}
+
+TEST_CASE("dust removal clears the groups OpenCV's labelling finds too small, on masks of every density") {
+  cell::vision::detail::ComponentScratch scratch;  // one scratch for every case: nothing leaks across
+  std::size_t cleared_px = 0, kept_px = 0;
+  for (const cv::Size size : {cv::Size(1, 1), cv::Size(1, 9), cv::Size(9, 1), cv::Size(7, 3), cv::Size(37, 23), cv::Size(320, 240)})
+    for (const double density : {0.0, 0.05, 0.3, 0.45, 0.6, 1.0})
+      for (const int min_px : {1, 2, 5, 24, 400}) {
+        CAPTURE(size);
+        CAPTURE(density);
+        CAPTURE(min_px);
+        const cv::Mat m = random_mask01(size, density, static_cast<std::uint64_t>(size.area() * 7 + density * 100 + min_px));
+        cv::Mat ours = m.clone();
+        cell::vision::detail::drop_small_components(ours, min_px, scratch);
+        const cv::Mat theirs = opencv_drop_small(m, min_px);
+        REQUIRE(cv::norm(ours, theirs, cv::NORM_INF) == 0);
+        kept_px += static_cast<std::size_t>(cv::countNonZero(ours));
+        cleared_px += static_cast<std::size_t>(cv::countNonZero(m) - cv::countNonZero(ours));
+      }
+  // Shapes that join only at a corner, or through a long snake: one group each.
+  cv::Mat corner = cv::Mat::zeros(6, 6, CV_8UC1);
+  for (int i = 0; i < 6; ++i) corner.at<uchar>(i, i) = 1;
+  cv::Mat snake = cv::Mat::zeros(20, 20, CV_8UC1);
+  for (int y = 0; y < 20; y += 2) snake.row(y).colRange(1, 19).setTo(1), snake.at<uchar>(y + 1, (y / 2) % 2 ? 1 : 18) = 1;
+  for (const cv::Mat& m : {corner, snake})
+    for (const int min_px : {2, 6, 7, 200}) {
+      cv::Mat ours = m.clone();
+      cell::vision::detail::drop_small_components(ours, min_px, scratch);
+      CHECK(cv::norm(ours, opencv_drop_small(m, min_px), cv::NORM_INF) == 0);
+    }
+  CHECK(cleared_px > 1000);  // the cases cleared something and kept something
+  CHECK(kept_px > 1000);
+}
+
 TEST_CASE("the difference mask is absdiff then compare, at every threshold") {
   cv::Mat small(240, 320, CV_8UC1), reference(240, 320, CV_32F);
   cv::RNG rng(7);

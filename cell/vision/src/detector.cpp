@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
+#include <numeric>
 
 #include <opencv2/imgproc.hpp>
 
@@ -60,27 +62,6 @@ void split_by_projection(const cv::Mat& mask01, cv::Rect r, int depth, int max_d
   for (const cv::Rect& piece : pieces) split_by_projection(mask01, piece, depth + 1, max_depth, merge_gap, out);
 }
 
-// Clears 8-connected groups smaller than `min_px`: dust and belt specks that survive the shake
-// filter would otherwise bridge neighbouring parts into one projection box.
-// labels, stats, centroids: scratch kept by the caller.
-void drop_small_components(cv::Mat& mask01, int min_px, cv::Mat& labels, cv::Mat& stats, cv::Mat& centroids) {
-  const int n = cv::connectedComponentsWithStats(mask01, labels, stats, centroids, 8, CV_32S);
-  std::vector<std::uint8_t> keep(static_cast<std::size_t>(n), 1);
-  bool any = false;
-  for (int i = 1; i < n; ++i) {
-    if (stats.at<int>(i, cv::CC_STAT_AREA) < min_px) {
-      keep[static_cast<std::size_t>(i)] = 0;
-      any = true;
-    }
-  }
-  if (!any) return;
-  for (int y = 0; y < mask01.rows; ++y) {
-    const int* l = labels.ptr<int>(y);
-    std::uint8_t* m = mask01.ptr<std::uint8_t>(y);
-    for (int x = 0; x < mask01.cols; ++x) m[x] = m[x] && keep[static_cast<std::size_t>(l[x])];
-  }
-}
-
 }  // namespace
 
 int adaptive_threshold(const DetectorParams& p, int max_gray) {
@@ -103,15 +84,18 @@ void shake_filter(const cv::Mat& mask01, cv::Mat& padded, cv::Mat& out01) {
   CV_Assert(mask01.type() == CV_8UC1);
   cv::copyMakeBorder(mask01, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
   out01.create(mask01.size(), CV_8UC1);
+  const int cols = mask01.cols;  // a local bound: the stores below could alias the Mat's own field
   for (int y = 0; y < mask01.rows; ++y) {
-    const std::uint8_t* above = padded.ptr<std::uint8_t>(y);
-    const std::uint8_t* row = padded.ptr<std::uint8_t>(y + 1);
-    const std::uint8_t* below = padded.ptr<std::uint8_t>(y + 2);
-    std::uint8_t* out = out01.ptr<std::uint8_t>(y);
-    for (int x = 0; x < mask01.cols; ++x) {
-      const int neighbours = above[x] + above[x + 1] + above[x + 2] + row[x] + row[x + 2] + below[x] +
-                             below[x + 1] + below[x + 2];
-      out[x] = row[x + 1] != 0 && neighbours >= 2 ? 1 : 0;
+    // Byte arithmetic (eight 0/1 neighbours fit a byte) and no aliasing: the compiler vectorises
+    // this loop sixteen pixels at a time, which it did not with int sums.
+    const std::uint8_t* __restrict above = padded.ptr<std::uint8_t>(y);
+    const std::uint8_t* __restrict row = padded.ptr<std::uint8_t>(y + 1);
+    const std::uint8_t* __restrict below = padded.ptr<std::uint8_t>(y + 2);
+    std::uint8_t* __restrict out = out01.ptr<std::uint8_t>(y);
+    for (int x = 0; x < cols; ++x) {
+      const auto neighbours = static_cast<std::uint8_t>(above[x] + above[x + 1] + above[x + 2] + row[x] + row[x + 2] +
+                                                        below[x] + below[x + 1] + below[x + 2]);
+      out[x] = static_cast<std::uint8_t>((row[x + 1] != 0) & (neighbours >= 2));
     }
   }
 }
@@ -122,11 +106,81 @@ void difference_mask(const cv::Mat& small, const cv::Mat& reference, int thresho
   CV_Assert(small.type() == CV_8UC1 && reference.type() == CV_32FC1 && small.size() == reference.size());
   out01.create(small.size(), CV_8UC1);
   const auto th = static_cast<float>(threshold);
+  const int cols = small.cols;
   for (int y = 0; y < small.rows; ++y) {
-    const std::uint8_t* s = small.ptr<std::uint8_t>(y);
-    const float* r = reference.ptr<float>(y);
-    std::uint8_t* out = out01.ptr<std::uint8_t>(y);
-    for (int x = 0; x < small.cols; ++x) out[x] = std::fabs(static_cast<float>(s[x]) - r[x]) > th ? 1 : 0;
+    const std::uint8_t* __restrict s = small.ptr<std::uint8_t>(y);
+    const float* __restrict r = reference.ptr<float>(y);
+    std::uint8_t* __restrict out = out01.ptr<std::uint8_t>(y);
+    for (int x = 0; x < cols; ++x)
+      out[x] = static_cast<std::uint8_t>(std::fabs(static_cast<float>(s[x]) - r[x]) > th);
+  }
+}
+
+namespace {
+
+// Appends the runs of non-zero bytes in one row, skipping zero bytes eight at a time.
+void append_row_runs(const std::uint8_t* row, int cols, std::vector<MaskRun>& runs) {
+  int x = 0;
+  while (x < cols) {
+    for (std::uint64_t word = 0; x + 8 <= cols; x += 8) {
+      std::memcpy(&word, row + x, sizeof word);
+      if (word != 0) break;
+    }
+    while (x < cols && row[x] == 0) ++x;
+    if (x == cols) return;
+    const int begin = x;
+    while (x < cols && row[x] != 0) ++x;
+    runs.push_back({begin, x});
+  }
+}
+
+int root_of(std::vector<int>& parent, int i) {
+  while (parent[static_cast<std::size_t>(i)] != i) {
+    const int up = parent[static_cast<std::size_t>(parent[static_cast<std::size_t>(i)])];
+    parent[static_cast<std::size_t>(i)] = up;  // path halving
+    i = up;
+  }
+  return i;
+}
+
+void unite(std::vector<int>& parent, int a, int b) {
+  const int ra = root_of(parent, a), rb = root_of(parent, b);
+  if (ra != rb) parent[static_cast<std::size_t>(std::max(ra, rb))] = std::min(ra, rb);
+}
+
+}  // namespace
+
+void drop_small_components(cv::Mat& mask01, int min_px, ComponentScratch& s) {
+  CV_Assert(mask01.type() == CV_8UC1);
+  s.runs.clear();
+  s.row_start.assign(static_cast<std::size_t>(mask01.rows) + 1, 0);
+  for (int y = 0; y < mask01.rows; ++y) {
+    s.row_start[static_cast<std::size_t>(y)] = static_cast<int>(s.runs.size());
+    append_row_runs(mask01.ptr<std::uint8_t>(y), mask01.cols, s.runs);
+  }
+  s.row_start.back() = static_cast<int>(s.runs.size());
+  s.parent.resize(s.runs.size());
+  std::iota(s.parent.begin(), s.parent.end(), 0);
+  // 8-connected: a run touches a run of the row above that overlaps it or meets it at a corner.
+  for (int y = 1; y < mask01.rows; ++y) {
+    int above = s.row_start[static_cast<std::size_t>(y) - 1];
+    const int above_end = s.row_start[static_cast<std::size_t>(y)];
+    for (int r = above_end; r < s.row_start[static_cast<std::size_t>(y) + 1]; ++r) {
+      const MaskRun& run = s.runs[static_cast<std::size_t>(r)];
+      while (above < above_end && s.runs[static_cast<std::size_t>(above)].end < run.begin) ++above;
+      for (int q = above; q < above_end && s.runs[static_cast<std::size_t>(q)].begin <= run.end; ++q) unite(s.parent, q, r);
+    }
+  }
+  s.area_px.assign(s.runs.size(), 0);
+  for (std::size_t r = 0; r < s.runs.size(); ++r)
+    s.area_px[static_cast<std::size_t>(root_of(s.parent, static_cast<int>(r)))] += s.runs[r].end - s.runs[r].begin;
+  for (int y = 0; y < mask01.rows; ++y) {
+    std::uint8_t* row = mask01.ptr<std::uint8_t>(y);
+    for (int r = s.row_start[static_cast<std::size_t>(y)]; r < s.row_start[static_cast<std::size_t>(y) + 1]; ++r) {
+      const MaskRun& run = s.runs[static_cast<std::size_t>(r)];
+      if (s.area_px[static_cast<std::size_t>(root_of(s.parent, r))] < min_px)
+        std::memset(row + run.begin, 0, static_cast<std::size_t>(run.end - run.begin));
+    }
   }
 }
 
@@ -173,7 +227,7 @@ std::vector<Blob> Detector::detect(const cv::Mat& frame) {
   } else {
     filtered_.copyTo(mask_);
   }
-  if (params_.min_component_px > 0) drop_small_components(mask_, params_.min_component_px, labels_, stats_, centroids_);
+  if (params_.min_component_px > 0) detail::drop_small_components(mask_, params_.min_component_px, components_);
   const std::vector<cv::Rect> boxes = projection_boxes(mask_, params_.max_projection_depth, params_.merge_gap_px);
   mark_occupied(boxes);
   update_reference(small_);
@@ -208,18 +262,28 @@ float Detector::lighting_scale(const cv::Mat& small) const {
   // belt's brightness now to the background's, measured outside this frame's part boxes (a stale
   // occupancy would count a fast part's new position as belt). Light drifts slowly, so one frame
   // may change it by a bounded step only.
+  // Branch-free, integer counts, and a float sum per row that the compiler may reorder (OpenMP's
+  // simd reduction, compiled with -fopenmp-simd: no runtime): vectorised, where a double sum in
+  // pixel order is not. A row is a few hundred belt pixels, well within a float's precision.
+  const int cols = small.cols;
   std::size_t free_px = 0;
   double now = 0.0, before = 0.0;
   for (int y = 0; y < small.rows; ++y) {
-    const std::uint8_t* s = small.ptr<std::uint8_t>(y);
-    const float* r = reference_.ptr<float>(y);
-    const std::uint8_t* occupied = occupied_.ptr<std::uint8_t>(y);
-    for (int x = 0; x < small.cols; ++x) {
-      if (occupied[x] != 0) continue;
-      ++free_px;
-      now += s[x];
-      before += r[x];
+    const std::uint8_t* __restrict s = small.ptr<std::uint8_t>(y);
+    const float* __restrict r = reference_.ptr<float>(y);
+    const std::uint8_t* __restrict occupied = occupied_.ptr<std::uint8_t>(y);
+    std::uint32_t free_row = 0, now_row = 0;
+    float before_row = 0.0f;
+#pragma omp simd reduction(+ : free_row, now_row, before_row)
+    for (int x = 0; x < cols; ++x) {
+      const std::uint32_t belt = occupied[x] == 0;  // 0 or 1: products, not branches
+      free_row += belt;
+      now_row += belt * s[x];
+      before_row += static_cast<float>(belt) * r[x];
     }
+    free_px += free_row;
+    now += now_row;
+    before += before_row;
   }
   if (free_px < small.total() / 50 || before <= static_cast<double>(free_px)) return 1.0f;
   const double step = params_.max_lighting_step;

@@ -52,6 +52,24 @@ namespace detail {
 // The detector's fused passes, public for their reference tests (tests/unit/test_detector.cpp).
 void shake_filter(const cv::Mat& mask01, cv::Mat& padded, cv::Mat& out01);  // padded: scratch
 void difference_mask(const cv::Mat& small, const cv::Mat& reference, int threshold, cv::Mat& out01);
+
+// One horizontal run of set pixels in a mask row [begin, end), and the labelling's scratch, kept by
+// the detector so that a frame allocates nothing.
+struct MaskRun {
+  int begin;
+  int end;
+};
+struct ComponentScratch {
+  std::vector<MaskRun> runs;
+  std::vector<int> row_start;  // runs of row y: [row_start[y], row_start[y + 1])
+  std::vector<int> parent;     // union-find over runs
+  std::vector<int> area_px;    // per root run: the group's set pixels
+};
+
+// Clears the 8-connected groups of a 0/1 mask smaller than `min_px`, the groups
+// cv::connectedComponentsWithStats finds. It labels runs, not pixels, and skips empty belt eight
+// bytes at a time: a frame's mask is mostly empty, and OpenCV's labelling writes a label per pixel.
+void drop_small_components(cv::Mat& mask01, int min_px, ComponentScratch& scratch);
 }  // namespace detail
 
 class Detector {
@@ -75,7 +93,7 @@ class Detector {
   cv::Mat reference_;  // CV_32F, down-sampled
   // Per-frame images, kept so that a frame allocates nothing once the size is known.
   cv::Mat small_, raw_, padded_, filtered_, mask_;
-  cv::Mat labels_, stats_, centroids_;
+  detail::ComponentScratch components_;
   cv::Mat occupied_;  // 0/1: inside a part's box last frame
   int last_threshold_ = 0;
 };
