@@ -319,11 +319,13 @@ void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& fram
   {
     std::lock_guard lock(mutex_);
     belt_speed_mm_s_ = belt.speed_mm_s;
+    last_placed_ = PlacedFrame{frame.exposure, belt.travel_mm, frame.exposure};
   }
   check_timing(frame, belt);
   process(frame, belt, started);
   std::lock_guard lock(mutex_);
   timing_.processing.add(wall_ms() - started);
+  last_placed_->processed_at = dev_.clock.now();
 }
 
 // A grab that gave no frame. An incomplete frame is counted and dropped; the camera is in fault
@@ -428,6 +430,11 @@ double CellLoop::belt_speed_mm_s() const {
   return belt_speed_mm_s_;
 }
 
+std::optional<CellLoop::PlacedFrame> CellLoop::last_placed_frame() const {
+  std::lock_guard lock(mutex_);
+  return last_placed_;
+}
+
 void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms) {
   {
     std::lock_guard lock(mutex_);
@@ -441,17 +448,15 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
   for (const auto& b : blobs) {
     if (b.area_px >= min_fragment_area) kept.push_back(b);
   }
-  vision::join_fragments(kept, footprint_of(inspector_.recipe(), config_.frame.px_per_mm));
-  std::erase_if(kept, [&](const vision::Blob& b) { return b.area_px < min_area; });
-  std::vector<tracking::Observation> obs;
-  for (const vision::Blob& b : kept) {
-    const auto& r = inspector_.recipe();
-    obs.push_back(observe(b, mapper_, frame.image.size(), r.size_x_mm * config_.frame.px_per_mm,
-                          r.size_y_mm * config_.frame.px_per_mm));
-  }
-  const auto ids = tracker_.update(obs, belt.travel_mm);
   const auto& recipe = inspector_.recipe();
   const vision::PartFootprint footprint = footprint_of(recipe, config_.frame.px_per_mm);
+  vision::join_fragments(kept, footprint);
+  std::erase_if(kept, [&](const vision::Blob& b) { return b.area_px < min_area; });
+  std::vector<tracking::Observation> obs;
+  for (const vision::Blob& b : kept)
+    obs.push_back(observe(b, mapper_, frame.image.size(), recipe.size_x_mm * config_.frame.px_per_mm,
+                          recipe.size_y_mm * config_.frame.px_per_mm));
+  const auto ids = tracker_.update(obs, belt.travel_mm);
   const double shortest_px = (recipe.size_x_mm - recipe.size_tolerance_mm) * config_.frame.px_per_mm;
   for (std::size_t i = 0; i < ids.size(); ++i) {
     Pending& p = parts_[ids[i]];
