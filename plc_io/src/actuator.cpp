@@ -159,9 +159,12 @@ std::optional<TimeNs> Actuator::next_time_due(TimeNs now, const BeltSample* belt
     TimeNs t = never;
     if (!queue_[i].travel_mm) t = queue_[i].at;
     else if (belt) {
+      // Remaining travel at the belt's speed; when the reach has already passed the point, the
+      // instant it passed it (in the past: the pulse goes at once and its lateness is the truth,
+      // not zero).
       const double remaining_mm = *queue_[i].travel_mm - reach_mm(*belt, queue_[i].lead_ns);
-      if (remaining_mm <= 0) t = now;
-      else if (belt->speed_mm_s > 0) t = now + static_cast<TimeNs>(remaining_mm / belt->speed_mm_s * 1e9);
+      if (belt->speed_mm_s > 0) t = now + static_cast<TimeNs>(remaining_mm / belt->speed_mm_s * 1e9);
+      else if (remaining_mm <= 0) t = now;
     }
     if (t < best) {
       best = t;
@@ -203,7 +206,7 @@ void Actuator::run() {
     const Entry e = queue_[index];
     queue_.erase(queue_.begin() + static_cast<std::ptrdiff_t>(index));
     lock.unlock();
-    clock_.sleep_until(*due);  // the last stretch: one absolute-time sleep
+    clock_.sleep_until_spinning(*due, config_.spin_ns);  // the last stretch: one absolute-time sleep
     fire(e, *due);
     lock.lock();
   }

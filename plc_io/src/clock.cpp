@@ -27,6 +27,15 @@ void SteadyClock::sleep_until(TimeNs deadline) {
   }
 }
 
+void SteadyClock::sleep_until_spinning(TimeNs deadline, TimeNs spin_ns) {
+  if (deadline - now() > spin_ns) sleep_until(deadline - spin_ns);
+  while (now() < deadline) {
+#if defined(__x86_64__) || defined(__i386__)
+    __builtin_ia32_pause();  // tells the core (and a hypervisor) this is a spin
+#endif
+  }
+}
+
 TimeNs VirtualClock::now() const {
   std::lock_guard lock(mutex_);
   return now_ns_;

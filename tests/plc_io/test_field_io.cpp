@@ -2,7 +2,9 @@
 // the GPIO backends' configuration errors (no GPIO chip is needed for those).
 #include <doctest/doctest.h>
 
+#include <chrono>
 #include <filesystem>
+#include <thread>
 
 #include "plc_io/actuator.hpp"
 #include "plc_io/belt_sources.hpp"
@@ -182,4 +184,27 @@ TEST_CASE("a travel entry fires early by the arm's latency times the belt's spee
   CHECK(std::llabs(fired[1].scheduled - ns_from_ms(2400)) <= ns_from_ms(1));
   REQUIRE(out.pulses.size() == 2);
   CHECK(out.pulses[1] >= fired[1].scheduled);  // never early
+}
+
+TEST_CASE("a travel entry handed to the running thread after the belt passed its point fires at once, as late as it is") {
+  SteadyClock clock;
+  RecordingOutput out;
+  ConfiguredSpeedBelt belt(0.0);
+  belt.set_speed(clock.now(), 1000.0);  // 1 mm per ms
+  BeltSample s;
+  REQUIRE(belt.read(clock.now(), s).ok());
+  ActuatorConfig ac;
+  ac.try_realtime_priority = false;
+  Actuator act(out, clock, ac, &belt);
+  act.start();
+  act.schedule_at_travel(s.travel_mm - 20.0, 9);  // the belt was there 20 ms before s
+  for (int i = 0; i < 1000 && act.pending() > 0; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  act.stop();
+  const auto f = act.take_fired();
+  REQUIRE(f.size() == 1);
+  // Its instant is when the belt was at the point, from the belt's own motion, not the moment the
+  // thread found it passed: the lateness says how far off the strike was.
+  CHECK(std::llabs(f[0].scheduled - (s.time - ns_from_ms(20))) <= ns_from_ms(0.1));
+  CHECK(f[0].lateness() >= ns_from_ms(20));
+  REQUIRE(out.pulses.size() == 1);
 }

@@ -22,6 +22,9 @@ namespace plc_io {
 struct ActuatorConfig {
   TimeNs pulse_ns = ns_from_ms(reject_defaults::pulse_ms);
   TimeNs fine_sleep_ns = ns_from_ms(2);   // the last stretch is one absolute sleep
+  // ...whose last 0.2 ms is spun on the clock: a sleeping thread wakes up to 0.3 ms late on a
+  // virtual machine even at SCHED_FIFO (0.6 mm of belt at 2000 mm/s); a spin costs 0.2 ms of CPU a pulse.
+  TimeNs spin_ns = 200'000;
   TimeNs belt_poll_ns = ns_from_ms(1);    // travel entries: how often the belt is re-read
   bool try_realtime_priority = true;      // SCHED_FIFO if allowed; the thread works without it
 };

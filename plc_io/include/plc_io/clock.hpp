@@ -19,6 +19,9 @@ class Clock {
   virtual TimeNs now() const = 0;
   // Absolute-time sleep: returns at or after `deadline` (at once if it has passed).
   virtual void sleep_until(TimeNs deadline) = 0;
+  // The same, for a deadline that must be met closely: a wall clock sleeps until `spin_ns` before it
+  // and spins on the clock for the rest (a timer's wake-up is late by tens to hundreds of us).
+  virtual void sleep_until_spinning(TimeNs deadline, TimeNs /*spin_ns*/) { sleep_until(deadline); }
 };
 
 // Wall time from CLOCK_MONOTONIC, with clock_nanosleep(TIMER_ABSTIME) so that sleeps do not drift.
@@ -30,6 +33,7 @@ class SteadyClock final : public Clock {
   void restart();
   TimeNs now() const override;
   void sleep_until(TimeNs deadline) override;
+  void sleep_until_spinning(TimeNs deadline, TimeNs spin_ns) override;
 
  private:
   TimeNs origin_ns_;
