@@ -422,7 +422,8 @@ std::vector<Key> declare_keys() {
   k.push_back(number("reject", "latency_ms", all, "ms", 0, 1000, "The arm's command-to-strike latency: pulses go out early by it.",
                      [](auto& c) -> auto& { return c.arm_latency_ms; }));
   k.push_back(number("reject", "strike_tolerance_mm", all, "mm", 0.01, 100,
-                     "A pulse so late that the belt moved further is a timing fault; the simulator counts a "
+                     "How far from the part's edge a strike may land. A pulse so late that the belt moved "
+                     "half of it is a timing fault (the other half is the aim's); the simulator counts a "
                      "strike further from the edge as missed.",
                      [](auto& c) -> auto& { return c.strike_tolerance_mm; }));
   // reject_output

@@ -632,12 +632,14 @@ void CellLoop::collect_fired() {
       const double lateness_ms = plc_io::ms_from_ns(f.lateness());
       counters_.max_fire_lateness_ms = std::max(counters_.max_fire_lateness_ms, lateness_ms);
       timing_.fire_lateness.add(lateness_ms);
-      // The belt moved on while the pulse was late: past the tolerance, it struck off its point.
+      // The belt moved on while the pulse was late. A strike's error is that plus the aim's own
+      // (the edge measured from the views, up to about 0.5 mm): the pulse has half the tolerance,
+      // so a strike that a late pulse carried off its edge is never a silent miss.
       const double off_mm = std::max(0.0, belt_speed_mm_s_) * lateness_ms * 1e-3;
-      if (off_mm > config_.strike_tolerance_mm) {
+      if (off_mm > config_.strike_tolerance_mm / 2.0) {
         ++counters_.pulses_late;
         late = fmt::format("reject late: the pulse for part {} went out {:.2f} ms after its instant, {:.2f} mm of belt "
-                           "(tolerance {:.2f} mm)", f.part_id, lateness_ms, off_mm, config_.strike_tolerance_mm);
+                           "(half the strike tolerance: {:.2f} mm)", f.part_id, lateness_ms, off_mm, config_.strike_tolerance_mm / 2.0);
       }
       if (confirm_) confirm_->expect(f.part_id, f.fired);
     }

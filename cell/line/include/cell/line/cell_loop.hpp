@@ -151,7 +151,7 @@ struct Counters {
   std::uint64_t record_faults = 0;     // verdicts the records could not take (disk full, busy, fsync)
   std::uint64_t frames_dropped = 0;    // never processed: gaps in the camera's sequence, queue overflows
   std::uint64_t frames_late = 0;       // processed later than max_frame_lag after their exposure
-  std::uint64_t pulses_late = 0;       // fired so late that the belt moved past strike_tolerance_mm
+  std::uint64_t pulses_late = 0;       // fired so late that the belt moved half of strike_tolerance_mm
   std::uint64_t timing_faults = 0;     // times the cell entered its safe state for a timing fault
   double max_fire_lateness_ms = 0.0;
 
