@@ -10,6 +10,7 @@
 #include <doctest/doctest.h>
 #include <sys/resource.h>
 
+#include <array>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
@@ -379,4 +380,113 @@ TEST_CASE("fault matrix: belt reads fail") {
   });
   report("belt read failing", FaultCode::belt, s);
   check_row(run, s);
+}
+
+namespace {
+
+// What the PLC's counters held when a fault began, and whether any of them ever went back:
+// nothing already counted may be lost through the fault (the counters only grow, and none is reset
+// in these rows).
+struct Kept {
+  static constexpr std::array<std::uint16_t, 4> kCounters = {reg::count_total, reg::count_accepts, reg::count_rejects,
+                                                            reg::count_rejects_fired};
+  std::array<std::uint32_t, 4> last{};
+  std::optional<std::array<std::uint32_t, 4>> at_fault;
+  bool went_back = false;
+  bool safe_state_seen = false;  // status bit 13 while the fault's code was on
+  bool on = false;               // the code, at the last snapshot
+  std::uint64_t accepted_at_last_clear = 0;  // when the code last went off
+  void cycle(const Registers& r, const Seen& seen, FaultCode code, std::uint64_t accepted) {
+    const bool now_on = test_plc::fault_active(r, code);
+    if (on && !now_on) accepted_at_last_clear = accepted;
+    on = now_on;
+    for (std::size_t i = 0; i < kCounters.size(); ++i) {
+      const std::uint32_t v = test_plc::u32_at(r, kCounters[i]);
+      if (v < last[i]) went_back = true;
+      last[i] = v;
+    }
+    if (seen.fault_at && !at_fault) at_fault = last;
+    if (now_on && (r[reg::status] & bit(plc_io::StatusBit::safe_state))) safe_state_seen = true;
+  }
+  void check(const cell::line::Counters& end) const {
+    CHECK(safe_state_seen);
+    // Recovered from its last episode too (check_row sees the first): off at the end, and good
+    // parts accepted since it last went off.
+    CHECK_FALSE(on);
+    CHECK(end.accepted > accepted_at_last_clear);
+    CHECK_FALSE(went_back);
+    REQUIRE(at_fault.has_value());
+    CHECK(end.parts >= (*at_fault)[0]);
+    CHECK(end.accepted >= (*at_fault)[1]);
+    CHECK(end.rejected >= (*at_fault)[2]);
+    CHECK(end.rejects_fired >= (*at_fault)[3]);
+    CHECK(last[0] == end.parts);  // the PLC's last snapshot holds every part the run counted
+  }
+};
+
+}  // namespace
+
+// Code 7. The frame thread stalls for 2 s in frame 20's grab: 800 mm of belt, 20 frame periods,
+// more than twice the 300 mm from the optical axis to the arm, far beyond any scheduling noise (and
+// the run is in virtual time: the stall is the clock's, not the host's). The pulses due meanwhile
+// go out late, and the parts judged from the frames that waited in the camera's buffers are
+// rejected after their strike point has passed the arm. The loop is behind too (code 5).
+TEST_CASE("fault matrix: the frame thread stalls past the strike points") {
+  SimRunOptions o = row_run(70, 32);
+  o.faults.stall_at_frame = 20;
+  o.faults.stall_ms = 2000.0;
+  Seen s;
+  Kept kept;
+  bool behind_too = false;
+  const auto run = run_row(o, FaultCode::reject_too_late, s, [&](cell::line::CellLoop& loop, Plc&, const Registers& r, Seen& seen) {
+    if (!seen.fault_at && seen.period >= 20) seen.fault_at = 20.0;
+    kept.cycle(r, seen, FaultCode::reject_too_late, loop.counters().accepted);
+    if (test_plc::fault_active(r, FaultCode::frames_dropped)) behind_too = true;
+  });
+  report("frame thread stalls 2 s", FaultCode::reject_too_late, s);
+  check_row(run, s);
+  const auto& c = run.tables[0].counters;
+  kept.check(c);
+  CHECK(behind_too);
+  CHECK(c.frames_late > 0);
+  CHECK(c.rejects_too_late > 0);  // rejects decided when the part had already passed the arm
+  CHECK(s.count == c.rejects_too_late + c.pulses_late);
+  // What the stall cost: the parts rejected too late passed the arm unstruck, and code 7 counted
+  // every one of them (none passed silently).
+  CHECK(run.tables[0].arm->rejected_not_struck > 0);
+  CHECK(run.tables[0].arm->rejected_not_struck <= s.count);
+  MESSAGE("stall: rejects too late " << c.rejects_too_late << ", pulses late " << c.pulses_late << ", frames late "
+                                     << c.frames_late << ", safe-state rejects " << c.safe_state_rejects);
+}
+
+// Code 10. Glare hides every part downstream of x = -45 mm for 15 frames (600 mm of belt): the
+// gears (20 mm, 40 mm of belt per frame) are seen only upstream of the trigger (-48 mm), where
+// none is judged yet, and then no more. A gear first seen whole there is seen once, too few times
+// to judge (min_views 2): a part lost. (One first seen cut by the view's edge is seen whole in the
+// next frame, twice: it leaves unjudged and is rejected as not inspected, no fault.) The band
+// starts far enough downstream that every gear is seen at least once: the cell cannot report a
+// part it never saw.
+TEST_CASE("fault matrix: a blind band hides the parts after their first view") {
+  SimRunOptions o = row_run(71, 32);
+  o.faults.blind_from_frame = 20;
+  o.faults.blind_frames = 15;
+  o.faults.blind_from_x_mm = -45.0;
+  o.faults.blind_to_x_mm = 1000.0;  // past the view's downstream edge
+  Seen s;
+  Kept kept;
+  const auto run = run_row(o, FaultCode::part_lost, s, [&](cell::line::CellLoop& loop, Plc&, const Registers& r, Seen& seen) {
+    // The fault begins when the loop counts its first lost part: the part's track leaving the view.
+    if (!seen.fault_at && loop.counters().parts_lost > 0) seen.fault_at = seen.period;
+    kept.cycle(r, seen, FaultCode::part_lost, loop.counters().accepted);
+  });
+  report("blind band (parts seen once)", FaultCode::part_lost, s);
+  check_row(run, s);
+  const auto& c = run.tables[0].counters;
+  kept.check(c);
+  CHECK(c.parts_lost > 0);
+  CHECK(s.count == c.parts_lost);
+  CHECK(run.tables[0].arm->rejected_not_struck == 0);  // every lost part's reject was scheduled and struck
+  REQUIRE(s.fault_at.has_value());
+  MESSAGE("blind band: parts lost " << c.parts_lost << ", first counted " << *s.fault_at - 20.0
+                                    << " periods after the band began, safe-state rejects " << c.safe_state_rejects);
 }

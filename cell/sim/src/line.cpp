@@ -172,7 +172,7 @@ std::size_t Line::prepare_sprites(plc_io::TimeNs from, plc_io::TimeNs until) {
   }
 }
 
-void Line::render(plc_io::TimeNs t, cv::Mat& frame) {
+void Line::render(plc_io::TimeNs t, cv::Mat& frame, std::optional<ViewBandMm> hidden) {
   frame.create(config_.height_px, config_.width_px, CV_8UC1);
   const double travel = travel_mm(t);
   const double ppm = config_.px_per_mm;
@@ -187,6 +187,7 @@ void Line::render(plc_io::TimeNs t, cv::Mat& frame) {
     }
     if (still_upstream(p, travel)) break;  // the rest are further upstream
     const double x = p.u_mm + travel;
+    if (hidden && hidden->reaches(x, p.length_mm)) continue;
     const cv::Point2d centre(config_.width_px / 2.0 + x * ppm, config_.height_px / 2.0 + p.y_mm * ppm);
     held.push_back(sprite_of(i));
     placed.push_back({held.back().get(), centre});

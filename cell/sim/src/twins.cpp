@@ -50,6 +50,8 @@ plc_io::TimeNs SimCamera::exposure_of(std::uint64_t sequence) const {
       std::llround(static_cast<double>(sequence) * 1e9 / line_.frame_rate_hz()));
 }
 
+plc_io::TimeNs SimCamera::stall_ns() const { return plc_io::ns_from_ms(faults_.stall_ms); }
+
 camera::CameraStats SimCamera::stats() const {
   camera::CameraStats s = stats_;
   s.connected = open_;
@@ -79,7 +81,7 @@ IoStatus SimCamera::grab_ahead(camera::Frame& out, plc_io::TimeNs timeout) {
       clock_.sleep_until(std::min(clock_.now() + timeout, delivered));
       return IoStatus::fail(IoCode::timeout, "sim-camera: no frame within the timeout (injected)");
     }
-    clock_.sleep_until(delivered);
+    clock_.sleep_until(f->sequence == faults_.stall_at_frame ? delivered + stall_ns() : delivered);
     if (in_window(f->sequence, faults_.camera_corrupt_from_frame, faults_.camera_corrupt_frames)) {
       ++stats_.frames_corrupt;
       return IoStatus::fail(camera::kCorruptFrame,
@@ -117,7 +119,7 @@ IoStatus SimCamera::grab(camera::Frame& out, plc_io::TimeNs timeout) {
     return IoStatus::fail(IoCode::timeout, "sim-camera: no frame within the timeout (injected)");
   }
   ++next_sequence_;
-  clock_.sleep_until(exposure);
+  clock_.sleep_until(seq == faults_.stall_at_frame ? exposure + stall_ns() : exposure);
   if (in_window(seq, faults_.camera_corrupt_from_frame, faults_.camera_corrupt_frames)) {
     ++stats_.frames_corrupt;
     return IoStatus::fail(camera::kCorruptFrame,
@@ -125,6 +127,8 @@ IoStatus SimCamera::grab(camera::Frame& out, plc_io::TimeNs timeout) {
   }
   if (head_ != nullptr) {
     line_.render_view(exposure, head_->image_from_belt(exposure), out.image);
+  } else if (in_window(seq, faults_.blind_from_frame, faults_.blind_frames)) {
+    line_.render(exposure, out.image, ViewBandMm{faults_.blind_from_x_mm, faults_.blind_to_x_mm});
   } else {
     line_.render(exposure, out.image);
   }

@@ -62,6 +62,15 @@ struct TruthPart {
   double leading_edge_u_mm() const { return u_mm + length_mm / 2.0; }
 };
 
+// A stretch of the view along the belt, x from the optical axis, downstream positive.
+struct ViewBandMm {
+  double from_x_mm = 0.0;
+  double to_x_mm = 0.0;
+  bool reaches(double centre_x_mm, double length_mm) const {
+    return centre_x_mm + length_mm / 2.0 >= from_x_mm && centre_x_mm - length_mm / 2.0 <= to_x_mm;
+  }
+};
+
 // What the simulated arm did when it was commanded.
 struct ArmStrike {
   plc_io::TimeNs command_time = 0;
@@ -83,7 +92,8 @@ class Line {
 
   // Renders what the camera sees at time t into `frame` (CV_8UC1, width x height). The parts'
   // sprites are made on first need, or beforehand by prepare_sprites(); either way the same pixels.
-  void render(plc_io::TimeNs t, cv::Mat& frame);
+  // With `hidden`, the parts that reach into that band of the view are left out (SimFaults' blind band).
+  void render(plc_io::TimeNs t, cv::Mat& frame, std::optional<ViewBandMm> hidden = std::nullopt);
   // Makes the sprite of every part that is in view at some time in [from, until] and has none yet
   // (a can's costs tens of ms: on the wall clock a helper thread does this ahead of the camera, so a
   // frame costs only its composition). Thread-safe against render() and strike(). Returns how many

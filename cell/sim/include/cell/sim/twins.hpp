@@ -45,6 +45,19 @@ struct SimFaults {
   // seconds of the line's time; from < 0 = never.
   double head_silent_from_s = -1.0;
   double head_silent_for_s = 0.0;
+  // The frame thread stalls (a host that descheduled it: a page-fault storm, swapping): the grab
+  // of frame `stall_at_frame` (0 = never) returns `stall_ms` after that frame's exposure, whatever
+  // its timeout. The frames exposed meanwhile wait in the camera's buffers and come next, late.
+  std::uint64_t stall_at_frame = 0;
+  double stall_ms = 0.0;
+  // A blind band: in frames [from, from + count) (0 = never) the camera does not see the parts
+  // that lie, any of them, between x = blind_from_x_mm and blind_to_x_mm of the view (belt frame:
+  // mm downstream of the optical axis), as glare or an obstruction across the belt would hide them.
+  // The belt is seen there. Virtual time only (the wall clock's frames are rendered ahead).
+  std::uint64_t blind_from_frame = 0;
+  std::uint64_t blind_frames = 0;
+  double blind_from_x_mm = 0.0;
+  double blind_to_x_mm = 0.0;
 };
 
 // Whether 1-based event `n` falls in the window [from, from + count) (from 0: never).
@@ -87,6 +100,7 @@ class SimCamera final : public camera::Camera {
 
  private:
   plc_io::TimeNs exposure_of(std::uint64_t sequence) const;
+  plc_io::TimeNs stall_ns() const;  // SimFaults' stall, for the frame it stalls
   plc_io::IoStatus grab_ahead(camera::Frame& out, plc_io::TimeNs timeout);
 
   Line& line_;
