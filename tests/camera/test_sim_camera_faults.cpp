@@ -1,10 +1,15 @@
 // The simulated camera's fault injection (SimFaults), seen through the Camera interface as the
-// loop sees it: silence (timeout), dropped frames (sequence gaps) and corrupt frames
-// (kCorruptFrame, no image), each over the frames it names, and normal frames around them.
+// loop sees it: silence (timeout), dropped frames (sequence gaps), corrupt frames (kCorruptFrame,
+// no image), a stalled frame thread (a frame handed over late, the ones exposed meanwhile after it)
+// and a blind band (parts in a stretch of the view not seen), each over the frames it names, and
+// normal frames around them.
 #include <doctest/doctest.h>
 
 #include <string>
 #include <vector>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "cell/camera/camera.hpp"
 #include "cell/sim/line.hpp"
@@ -129,4 +134,87 @@ TEST_CASE("sim_camera_waits_no_longer_than_the_grab_timeout_for_a_frame_due_late
   CHECK(f.exposure == plc_io::ns_from_ms(50));
   CHECK(camera.stats().grab_timeouts == 1);
   CHECK(camera.stats().frames_missed == 0);
+}
+
+TEST_CASE("sim_camera_stall_hands_the_stalled_frame_over_late_and_the_waiting_ones_after_it") {
+  sim::SimFaults faults;
+  faults.stall_at_frame = 2;  // exposed at 100 ms (20 frames/s)
+  faults.stall_ms = 300.0;
+  sim::Line line(small_line());
+  plc_io::VirtualClock clock;
+  sim::SimCamera camera(line, clock, faults);
+  REQUIRE(camera.open().ok());
+  camera::Frame f;
+  for (int i = 0; i < 2; ++i) REQUIRE(camera.grab(f, plc_io::ns_from_ms(150)).ok());
+  CHECK(clock.now() == plc_io::ns_from_ms(50));
+  // The stall outlasts the grab's timeout: the thread was not there to give up.
+  REQUIRE(camera.grab(f, plc_io::ns_from_ms(150)).ok());
+  CHECK(f.sequence == 2);
+  CHECK(f.exposure == plc_io::ns_from_ms(100));  // stamped with its true exposure
+  CHECK(clock.now() == plc_io::ns_from_ms(400));
+  // Frames 3..8 were exposed during the stall: they come at once, in order, with their exposures.
+  for (std::uint64_t seq = 3; seq <= 8; ++seq) {
+    REQUIRE(camera.grab(f, 0).ok());
+    CHECK(f.sequence == seq);
+    CHECK(f.exposure == plc_io::ns_from_ms(50.0 * static_cast<double>(seq)));
+  }
+  CHECK(clock.now() == plc_io::ns_from_ms(400));
+  REQUIRE(camera.grab(f, plc_io::ns_from_ms(150)).ok());  // frame 9 is waited for, not stalled
+  CHECK(f.sequence == 9);
+  CHECK(clock.now() == plc_io::ns_from_ms(450));
+  CHECK(camera.stats().frames_delivered == 10);
+}
+
+namespace {
+
+// The frames of two cameras on identical lines, one with `faults`: the frames that differ.
+std::vector<std::uint64_t> frames_changed_by(const sim::SimFaults& faults, int n) {
+  const auto plain = grab_n({}, n);
+  const auto faulty = grab_n(faults, n);
+  std::vector<std::uint64_t> changed;
+  for (int i = 0; i < n; ++i) {
+    REQUIRE(plain[i].status.ok());
+    REQUIRE(faulty[i].status.ok());
+    if (cv::norm(plain[i].frame.image, faulty[i].frame.image, cv::NORM_INF) > 0) changed.push_back(plain[i].frame.sequence);
+  }
+  return changed;
+}
+
+}  // namespace
+
+TEST_CASE("sim_camera_blind_band_hides_the_parts_reaching_into_it_over_its_frames_only") {
+  // 160 px at 3 px/mm: the view spans x = -26.7 .. 26.7 mm. At 40 mm/s the first gear crosses it
+  // in about 1.8 s, frames 0..40 at 20 frames/s.
+  sim::SimFaults faults;
+  faults.blind_from_frame = 1;
+  faults.blind_frames = 60;
+  faults.blind_from_x_mm = -100.0;
+  faults.blind_to_x_mm = 100.0;  // the whole view
+  const auto hidden = frames_changed_by(faults, 80);
+  REQUIRE_FALSE(hidden.empty());  // a part was in view, and was hidden
+  CHECK(hidden.front() >= 1);
+  CHECK(hidden.back() < 61);
+  // A band beside the view hides nothing.
+  faults.blind_from_x_mm = 30.0;
+  faults.blind_to_x_mm = 100.0;
+  CHECK(frames_changed_by(faults, 80).empty());
+
+  // Half the view: the pixels it changes are those of a part reaching into the band, never
+  // upstream of it by more than a part's length (a gear is 20 mm: 60 px).
+  faults.blind_from_x_mm = 0.0;
+  const auto plain = grab_n({}, 80);
+  const auto faulty = grab_n(faults, 80);
+  int changed_frames = 0;
+  for (std::size_t i = 0; i < plain.size(); ++i) {
+    cv::Mat diff;
+    cv::absdiff(plain[i].frame.image, faulty[i].frame.image, diff);
+    const cv::Rect changed = cv::boundingRect(diff > 0);
+    if (changed.empty()) continue;
+    ++changed_frames;
+    CAPTURE(i);
+    CHECK(changed.x + changed.width > 80);  // it reaches past the optical axis (x = 0, column 80)
+    CHECK(changed.x >= 80 - 60 - 2);
+  }
+  CHECK(changed_frames > 0);
+  CHECK(changed_frames < static_cast<int>(hidden.size()));  // fewer frames than with the whole view blind
 }

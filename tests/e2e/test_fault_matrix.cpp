@@ -2,7 +2,8 @@
 // injected at a time by the twins' named switches (sim::SimFaults) or by the PLC itself, and a PLC
 // (libmodbus's client on loopback) reading the whole map after every frame. For every fault:
 //   - no defective part is accepted (the simulator's truth: 0 escapes), and every part is judged;
-//   - the fault's code is on the map (fault_bits) within three frame periods of the fault;
+//   - the fault's code is on the map (fault_bits) within three frame periods of the fault (a lost
+//     part's: of the loop counting it, when its track leaves the view, the first it can know);
 //   - its counter (count_fault_N) is raised;
 //   - once the fault clears (by itself, or by the PLC's clear-fault handshake for a latched one)
 //     the code goes off and normal work resumes: good parts are accepted again.
@@ -396,9 +397,13 @@ struct Kept {
   bool safe_state_seen = false;  // status bit 13 while the fault's code was on
   bool on = false;               // the code, at the last snapshot
   std::uint64_t accepted_at_last_clear = 0;  // when the code last went off
+  double last_clear_period = -1.0;
   void cycle(const Registers& r, const Seen& seen, FaultCode code, std::uint64_t accepted) {
     const bool now_on = test_plc::fault_active(r, code);
-    if (on && !now_on) accepted_at_last_clear = accepted;
+    if (on && !now_on) {
+      accepted_at_last_clear = accepted;
+      last_clear_period = seen.period;
+    }
     on = now_on;
     for (std::size_t i = 0; i < kCounters.size(); ++i) {
       const std::uint32_t v = test_plc::u32_at(r, kCounters[i]);
@@ -456,7 +461,8 @@ TEST_CASE("fault matrix: the frame thread stalls past the strike points") {
   CHECK(run.tables[0].arm->rejected_not_struck > 0);
   CHECK(run.tables[0].arm->rejected_not_struck <= s.count);
   MESSAGE("stall: rejects too late " << c.rejects_too_late << ", pulses late " << c.pulses_late << ", frames late "
-                                     << c.frames_late << ", safe-state rejects " << c.safe_state_rejects);
+                                     << c.frames_late << ", safe-state rejects " << c.safe_state_rejects
+                                     << ", last cleared " << kept.last_clear_period - 20.0 << " periods after the stall");
 }
 
 // Code 10. Glare hides every part downstream of x = -45 mm for 15 frames (600 mm of belt): the
@@ -488,5 +494,6 @@ TEST_CASE("fault matrix: a blind band hides the parts after their first view") {
   CHECK(run.tables[0].arm->rejected_not_struck == 0);  // every lost part's reject was scheduled and struck
   REQUIRE(s.fault_at.has_value());
   MESSAGE("blind band: parts lost " << c.parts_lost << ", first counted " << *s.fault_at - 20.0
-                                    << " periods after the band began, safe-state rejects " << c.safe_state_rejects);
+                                    << " periods after the band began, last cleared " << kept.last_clear_period - 20.0
+                                    << " periods after it began, safe-state rejects " << c.safe_state_rejects);
 }
