@@ -180,30 +180,32 @@ std::vector<std::uint64_t> frames_changed_by(const sim::SimFaults& faults, int n
   return changed;
 }
 
+// The band over frames 1..60.
+sim::SimFaults blind_band(double from_x_mm, double to_x_mm) {
+  sim::SimFaults f;
+  f.blind_from_frame = 1;
+  f.blind_frames = 60;
+  f.blind_from_x_mm = from_x_mm;
+  f.blind_to_x_mm = to_x_mm;
+  return f;
+}
+
 }  // namespace
 
 TEST_CASE("sim_camera_blind_band_hides_the_parts_reaching_into_it_over_its_frames_only") {
   // 160 px at 3 px/mm: the view spans x = -26.7 .. 26.7 mm. At 40 mm/s the first gear crosses it
   // in about 1.8 s, frames 0..40 at 20 frames/s.
-  sim::SimFaults faults;
-  faults.blind_from_frame = 1;
-  faults.blind_frames = 60;
-  faults.blind_from_x_mm = -100.0;
-  faults.blind_to_x_mm = 100.0;  // the whole view
-  const auto hidden = frames_changed_by(faults, 80);
+  const auto hidden = frames_changed_by(blind_band(-100.0, 100.0), 80);  // the whole view
   REQUIRE_FALSE(hidden.empty());  // a part was in view, and was hidden
   CHECK(hidden.front() >= 1);
   CHECK(hidden.back() < 61);
   // A band beside the view hides nothing.
-  faults.blind_from_x_mm = 30.0;
-  faults.blind_to_x_mm = 100.0;
-  CHECK(frames_changed_by(faults, 80).empty());
+  CHECK(frames_changed_by(blind_band(30.0, 100.0), 80).empty());
 
   // Half the view: the pixels it changes are those of a part reaching into the band, never
   // upstream of it by more than a part's length (a gear is 20 mm: 60 px).
-  faults.blind_from_x_mm = 0.0;
   const auto plain = grab_n({}, 80);
-  const auto faulty = grab_n(faults, 80);
+  const auto faulty = grab_n(blind_band(0.0, 100.0), 80);
   int changed_frames = 0;
   for (std::size_t i = 0; i < plain.size(); ++i) {
     cv::Mat diff;
