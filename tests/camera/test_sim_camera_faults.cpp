@@ -199,8 +199,8 @@ TEST_CASE("sim_camera_blind_band_hides_the_parts_reaching_into_it_over_its_frame
   REQUIRE_FALSE(hidden.empty());  // a part was in view, and was hidden
   CHECK(hidden.front() >= 1);
   CHECK(hidden.back() < 61);
-  // A band beside the view hides nothing.
-  CHECK(frames_changed_by(blind_band(30.0, 100.0), 80).empty());
+  // A band beside the view hides nothing: a gear (20 mm) that reaches 50 mm lies wholly past 26.7.
+  CHECK(frames_changed_by(blind_band(50.0, 100.0), 80).empty());
 
   // Half the view: the pixels it changes are those of a part reaching into the band, never
   // upstream of it by more than a part's length (a gear is 20 mm: 60 px).
