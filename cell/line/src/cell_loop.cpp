@@ -363,10 +363,13 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
   const auto& recipe = inspector_.recipe();
   const PartFootprint footprint = footprint_of(recipe, config_.frame.px_per_mm);
   const double shortest_px = (recipe.size_x_mm - recipe.size_tolerance_mm) * config_.frame.px_per_mm;
+  std::optional<FrameView> view;
+  if (observer_) view.emplace(FrameView{frame, belt.travel_mm, {}});
   for (std::size_t i = 0; i < ids.size(); ++i) {
     Pending& p = parts_[ids[i]];
     p.last_seen = frame.exposure;
     p.last_seen_travel_mm = belt.travel_mm;
+    if (view) view->parts.push_back({ids[i], kept[i].box_px, p.judged, false, p.sequence, p.verdict, p.score, {}});
     if (p.judged) continue;
     const EdgeReach reach = reach_of(kept, i, footprint, shortest_px);
     if (obs[i].x_mm < config_.inspect_from_x_mm || !inspectable(kept[i].box_px, frame.image.size())) {
@@ -403,8 +406,20 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     for (const auto& d : in.defects) e.defect_area_mm2 += d.area_mm2;
     e.processing_ms = wall_ms() - started_ms;
     p.judged = true;
-    give_verdict(e);
+    e = give_verdict(e);
+    p.sequence = e.sequence;
+    p.verdict = e.verdict;
+    p.score = e.score;
+    if (view) {
+      PartOverlay& o = view->parts.back();
+      o.judged = o.judged_now = true;
+      o.sequence = e.sequence;
+      o.verdict = e.verdict;
+      o.score = e.score;
+      for (const auto& d : in.defects) o.defects_px.push_back(d.box_px);
+    }
   }
+  if (view) observer_(*view);
   // A part that will have left the view by the next frame is seen no more: it is judged now, not a
   // frame later, when frames far apart for the belt's speed may have carried it past the arm.
   judge_departed(belt.travel_mm + std::max(0.0, belt.speed_mm_s) * plc_io::s_from_ns(frame_period_));
@@ -459,7 +474,7 @@ double CellLoop::earliest_strike_travel_mm(double fallback_travel_mm) const {
   return now.travel_mm + std::max(0.0, now.speed_mm_s) * config_.reject.latency_ms * 1e-3;
 }
 
-void CellLoop::give_verdict(PartEvent e) {
+PartEvent CellLoop::give_verdict(PartEvent e) {
   {
     std::lock_guard lock(mutex_);
     if (safe_now() && e.verdict.accept) {
@@ -492,6 +507,15 @@ void CellLoop::give_verdict(PartEvent e) {
     actuator_.schedule_at_travel(*strike_travel, static_cast<std::uint32_t>(e.part_id),
                                  plc_io::ns_from_ms(config_.reject.latency_ms));
   if (sink_) sink_(e);
+  return e;
+}
+
+std::vector<float> CellLoop::fire_lateness_since(std::size_t& from) const {
+  std::lock_guard lock(mutex_);
+  const std::vector<float>& all = timing_.fire_lateness.samples_ms;
+  std::vector<float> out(all.begin() + static_cast<std::ptrdiff_t>(std::min(from, all.size())), all.end());
+  from = all.size();
+  return out;
 }
 
 // What the actuation fired since the last call: counted, and each expects its confirmation.

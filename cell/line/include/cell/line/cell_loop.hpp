@@ -169,6 +169,24 @@ struct Counters {
   }
 };
 
+// What one processed frame showed, for a live view (the web HMI): each tracked part's box, and its
+// verdict once it has one. The frame is lent for the call only: an observer that keeps it copies it.
+struct PartOverlay {
+  std::uint64_t part_id = 0;
+  cv::Rect box_px;
+  bool judged = false;
+  bool judged_now = false;          // judged on this frame (its defects below are this frame's)
+  std::uint64_t sequence = 0;       // the verdict's PartEvent::sequence, when judged
+  Verdict verdict;
+  double score = 0.0;
+  std::vector<cv::Rect> defects_px; // when judged_now
+};
+struct FrameView {
+  const camera::Frame& frame;
+  double travel_mm = 0.0;
+  std::vector<PartOverlay> parts;
+};
+
 struct Devices {
   camera::Camera& camera;
   plc_io::BeltPosition& belt;
@@ -239,6 +257,12 @@ class CellLoop {
   // keeps judging, counting and firing meanwhile: the fault tells the PLC, which stops the line.
   LoopFaults faults() const;
   void clear_faults();
+  // Called on the processing thread after each frame is processed (none: nothing is gathered).
+  using FrameObserver = std::function<void(const FrameView&)>;
+  void set_frame_observer(FrameObserver f) { observer_ = std::move(f); }
+  // The reject pulses' lateness samples (ms) from index `from` on, and `from` moved past them: what
+  // a reader that keeps its own histogram needs, without copying every sample each time.
+  std::vector<float> fire_lateness_since(std::size_t& from) const;
 
  private:
   struct Pending {
@@ -249,6 +273,9 @@ class CellLoop {
     // while it was not judged (for a part that leaves unjudged); none when no view showed its end.
     std::optional<double> lead_u_mm;
     int lead_views = 0;
+    std::uint64_t sequence = 0;  // the verdict, once judged (for the frame observer)
+    Verdict verdict;
+    double score = 0.0;
   };
   void process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms);
   void collect_fired();
@@ -258,7 +285,7 @@ class CellLoop {
   void note_leading_edge(Pending& p, const cv::Mat& image, const cv::Rect& box, const EdgeReach& reach,
                          double travel_mm) const;
   void judge_departed(double travel_mm);
-  void give_verdict(PartEvent event);
+  PartEvent give_verdict(PartEvent event);  // returns it as given (sequence set, safe state applied)
   void check_timing(const camera::Frame& frame, const plc_io::BeltSample& belt);
   void enter_timing_fault(bool LoopFaults::*which, double travel_mm, const std::string& why);
   void update_timing_faults(double travel_mm);
@@ -296,6 +323,7 @@ class CellLoop {
   double worst_lag_ms_ = 0.0;                          // processing thread only: while behind
   int active_recipe_number_ = 0;             // guarded by mutex_
   plc_io::TimeNs frame_period_ = 0;
+  FrameObserver observer_;                   // processing thread only
 };
 
 }  // namespace cell::line
