@@ -42,6 +42,21 @@ plc_io::CellCounters to_plc(const Counters& c) {
 
 void PlcLink::carry_over(const CellLoop& loop) { carried_ += loop.counters(); }
 
+void PlcLink::reset_counters(CellLoop& loop) {
+  loop.reset_counters();
+  carried_ = Counters{};
+}
+
+Counters PlcLink::counters(const CellLoop& loop) const {
+  Counters total = carried_;
+  total += loop.counters();
+  return total;
+}
+
+PlcLink::LinkState PlcLink::state() const {
+  return {online_, watchdog_expired_, server_->stats().open};
+}
+
 PlcLink::PlcLink(plc_io::ModbusServerConfig config, const plc_io::Clock& clock)
     : server_(std::make_unique<plc_io::ModbusServer>(std::move(config), clock)) {}
 
@@ -69,6 +84,7 @@ void PlcLink::add_result(const PartEvent& e) {
 void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   const plc_io::PlcCommands cmd = server_->take_commands();
   online_ = cmd.online_request;
+  watchdog_expired_ = cmd.watchdog_expired;
   // The PLC's heartbeat stopped: it hears no verdicts, so the cell goes to its safe state until
   // the heartbeat comes back.
   loop.set_safe_state(cmd.watchdog_expired);
@@ -77,10 +93,7 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   // missing confirmation).
   if (cmd.clear_fault) loop.clear_faults();
   // The counters are zeroed before the snapshot that acknowledges the reset is published.
-  if (cmd.reset_counters) {
-    loop.reset_counters();
-    carried_ = Counters{};
-  }
+  if (cmd.reset_counters) reset_counters(loop);
   if (cmd.belt_speed_mm_s && cmd.belt_speed_mm_s != plc_belt_speed_ && belt_speed_sink_) {
     plc_belt_speed_ = cmd.belt_speed_mm_s;
     belt_speed_sink_(*cmd.belt_speed_mm_s);
@@ -107,8 +120,7 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   s.safe_state = loop.in_safe_state();  // the PLC's watchdog (told above) or a timing fault
   s.active_recipe = static_cast<std::uint16_t>(active_recipe);
   s.sequence = last_sequence_;
-  Counters total = carried_;
-  total += loop.counters();
+  const Counters total = counters(loop);
   s.counters = to_plc(total);
   // The PLC watchdog's fault the map sets itself; register 8 shows the first active fault.
   const LoopFaults faults = loop.faults();

@@ -50,11 +50,25 @@ class PlcLink {
   void cycle(CellLoop& loop, double belt_speed_mm_s, bool running);
   // A run of several products is one cell to the PLC: a finished loop's counters carry over.
   void carry_over(const CellLoop& loop);
+  // Zeroes the counters the PLC sees (the loop's, and those carried over): the PLC's reset bit and
+  // the HMI's reset take this one path. On the processing thread.
+  void reset_counters(CellLoop& loop);
+  // The counters the PLC sees: those carried over plus the running loop's.
+  Counters counters(const CellLoop& loop) const;
+
+  // The link as the HMI shows it; read on the processing thread, like cycle().
+  struct LinkState {
+    bool online = false;            // the PLC holds the cell online (control bit 0)
+    bool watchdog_expired = false;  // the PLC's heartbeat stopped
+    std::uint64_t connections = 0;  // open Modbus TCP connections
+  };
+  LinkState state() const;
 
  private:
   std::unique_ptr<plc_io::ModbusServer> server_;
   std::vector<plc_io::InspectionResult> pending_;
   bool online_ = false;
+  bool watchdog_expired_ = false;
   std::uint32_t last_sequence_ = 0;
   Counters carried_;
   RecipeSwitch switch_recipe_;
