@@ -10,3 +10,25 @@ target_include_directories(cell_services PUBLIC include)
 target_link_libraries(cell_services PUBLIC cell_line plc_io recipes spdlog::spdlog fmt::fmt
   nlohmann_json::nlohmann_json PkgConfig::SQLITE)
 cell_target_defaults(cell_services)
+
+# cell_plant: the operator's screen and the plant's view of the cell. The live feed (the loop's
+# snapshot hand-off), the web HMI (cpp-httplib) with /metrics, the records the pages read, the
+# MQTT publisher (libmosquitto) with its durable queue, and systemd's notify/watchdog protocol.
+include(web/embed_assets.cmake)
+cell_embed_web_assets(${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp)
+add_library(cell_plant
+  src/live_feed.cpp
+  src/loop_mailbox.cpp
+  src/hmi_auth.cpp
+  src/metrics.cpp
+  src/records_sqlite.cpp
+  src/web_server.cpp
+  src/mqtt_publisher.cpp
+  src/durable_queue.cpp
+  src/systemd_notify.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp
+)
+target_include_directories(cell_plant PUBLIC include PRIVATE src)
+target_link_libraries(cell_plant PUBLIC cell_services opencv_imgcodecs opencv_imgproc
+  PRIVATE PkgConfig::HTTPLIB PkgConfig::MOSQUITTO PkgConfig::SYSTEMD OpenSSL::Crypto)
+cell_target_defaults(cell_plant)
