@@ -189,6 +189,8 @@ const std::vector<Section>& sections() {
       {"plc", {}, "The PLC's Modbus TCP server (docs/modbus-register-map.md)."},
       {"control", {}, "The operator's control socket."},
       {"records", {}, "The event store."},
+      {"hmi", {}, "The web HMI and /metrics (docs/hmi.md)."},
+      {"mqtt", {}, "Verdicts and counters to the plant's MQTT broker (docs/mqtt.md)."},
       {"loop", {}, "The frame loop's timing."},
       {"sim", {}, "What the simulated line carries (camera kind sim)."},
   };
@@ -397,6 +399,55 @@ std::vector<Key> declare_keys() {
                    [](auto& c) -> auto& { return c.control_socket; }, "none"));
   k.push_back(path("records", "db", all, "The SQLite event store: every verdict, durable before it is published.",
                    [](auto& c) -> auto& { return c.records_db; }, "none"));
+  // hmi
+  k.push_back(boolean("hmi", "enabled", all, "Serve the web HMI and /metrics.", [](auto& c) -> auto& { return c.hmi; }));
+  k.push_back(text("hmi", "bind", all, 253, "The address the HMI listens on (0.0.0.0: every interface).",
+                   [](auto& c) -> auto& { return c.web.bind_address; }));
+  k.push_back(integral("hmi", "port", all, "", 0, 65535, "Its TCP port; 0: any free one (printed on stderr).",
+                       [](auto& c) -> auto& { return c.web.port; }));
+  k.push_back(integral("hmi", "threads", all, "", 1, 64, "Server threads (a browser holds one while its connection is open).",
+                       [](auto& c) -> auto& { return c.web.threads; }));
+  k.push_back(text("hmi", "token_salt", all, 128, "The salt the tokens are hashed with (`cell hmi hash-token`).",
+                   [](auto& c) -> auto& { return c.web.tokens.salt; }, "none"));
+  k.push_back(text("hmi", "operator_token_sha256", all, 64, "SHA-256 of salt + the operator's token, hex: may switch "
+                   "recipes and reset counters. None: nobody may.", [](auto& c) -> auto& { return c.web.tokens.operator_sha256; }, "none"));
+  k.push_back(text("hmi", "maintenance_token_sha256", all, 64, "The same for maintenance.",
+                   [](auto& c) -> auto& { return c.web.tokens.maintenance_sha256; }, "none"));
+  k.push_back({"hmi", "shifts", {}, Type::list, "", 0, 24, "HH:MM", "When each shift starts (local time), for the counters by shift.",
+               [](LineConfig& c, const Entry& e) {
+                 c.web.shifts.start_minutes.clear();
+                 for (const auto& item : e.items) c.web.shifts.start_minutes.push_back(services::parse_shift_start(item).value_or(-1));
+               },
+               [](const LineConfig& c) {
+                 std::string out = "[";
+                 for (const int m : c.web.shifts.start_minutes) out += fmt::format("{}\"{:02}:{:02}\"", out.size() > 1 ? ", " : "", m / 60, m % 60);
+                 return out + "]";
+               }, ""});
+  k.push_back(integral("hmi", "frame_interval_ms", all, "ms", 20, 10000,
+                       "The loop copies a frame for the live view at most this often.",
+                       [](auto& c) -> auto& { return c.hmi_frame_interval_ms; }));
+  k.push_back(path("hmi", "changes_file", all, "Where every change (who switched a recipe, who reset the counters) is logged, "
+                   "one JSON line each.", [](auto& c) -> auto& { return c.hmi_changes_file; }, "records.db + `.changes.jsonl`"));
+  // mqtt
+  k.push_back(boolean("mqtt", "enabled", all, "Publish to the broker.", [](auto& c) -> auto& { return c.mqtt; }));
+  k.push_back(text("mqtt", "host", all, 253, "The broker.", [](auto& c) -> auto& { return c.mqtt_config.host; }));
+  k.push_back(integral("mqtt", "port", all, "", 1, 65535, "Its port.", [](auto& c) -> auto& { return c.mqtt_config.port; }));
+  k.push_back(text("mqtt", "client_id", all, 128, "The MQTT client id.", [](auto& c) -> auto& { return c.mqtt_config.client_id; },
+                   "cell-LINE-CELL"));
+  k.push_back(text("mqtt", "topic_prefix", all, 64, "Topics are PREFIX/LINE/CELL/{verdict,counters,status}.",
+                   [](auto& c) -> auto& { return c.mqtt_config.topic_prefix; }));
+  k.push_back(text("mqtt", "line", all, 64, "The plant's name of the line (the cell's is line.name).",
+                   [](auto& c) -> auto& { return c.mqtt_config.line; }));
+  k.push_back(integral("mqtt", "keepalive_s", all, "s", 5, 3600, "MQTT keep-alive.",
+                       [](auto& c) -> auto& { return c.mqtt_config.keepalive_s; }));
+  k.push_back(path("mqtt", "queue_dir", all, "The folder of the file-backed queue (survives outages and restarts).",
+                   [](auto& c) -> auto& { return c.mqtt_config.queue_dir; }));
+  k.push_back({"mqtt", "queue_max_mb", {}, Type::number, "MiB", 1, 100000, "",
+               "Past this the oldest queued messages are dropped (a broker gone for days must not fill the disk).",
+               [](LineConfig& c, const Entry& e) { c.mqtt_config.queue_max_bytes = static_cast<std::uint64_t>(num(e) * 1048576.0); },
+               [](const LineConfig& c) { return num_text(static_cast<double>(c.mqtt_config.queue_max_bytes) / 1048576.0); }, ""});
+  k.push_back(number("mqtt", "counters_interval_s", all, "s", 0.1, 3600, "The counters are published at most this often.",
+                     [](auto& c) -> auto& { return c.mqtt_config.counters_interval_s; }));
   // loop
   k.push_back(choice("loop", "clock", all, {"auto", "virtual", "wall"},
                      "virtual: as fast as the CPU allows (sim, file); wall: real time; auto: wall for live cameras.",
@@ -429,6 +480,9 @@ std::vector<Key> declare_keys() {
                      [](auto& c) -> auto& { return c.sim.exposure_us; }));
   k.push_back(number("sim", "arm_latency_ms", all, "ms", 0, 1000, "The simulated arm's true latency.",
                      [](auto& c) -> auto& { return c.sim.arm_latency_ms; }));
+  k.push_back(integral("sim", "rounds", all, "", 0, 1000000,
+                       "The products run this many times over, each round with new seeds; 0: until stopped (a service).",
+                       [](auto& c) -> auto& { return c.sim.rounds; }));
   return k;
 }
 
@@ -632,6 +686,19 @@ std::optional<InputError> check_whole(const std::filesystem::path& file, const s
       return at_key(file, &doc, dotted, expected, "");
     }
   }
+  for (const int m : c.web.shifts.start_minutes)
+    if (m < 0) return at_key(file, &doc, "hmi.shifts", "a list of HH:MM (00:00 .. 23:59)", "");
+  if (c.web.shifts.start_minutes.empty()) return at_key(file, &doc, "hmi.shifts", "at least one shift start", "an empty list");
+  if (!std::is_sorted(c.web.shifts.start_minutes.begin(), c.web.shifts.start_minutes.end()) ||
+      std::adjacent_find(c.web.shifts.start_minutes.begin(), c.web.shifts.start_minutes.end()) != c.web.shifts.start_minutes.end())
+    return at_key(file, &doc, "hmi.shifts", "shift starts in ascending order, each once", "");
+  for (const char* key : {"hmi.operator_token_sha256", "hmi.maintenance_token_sha256"}) {
+    const std::string& v = std::string(key) == "hmi.operator_token_sha256" ? c.web.tokens.operator_sha256 : c.web.tokens.maintenance_sha256;
+    if (!v.empty() && !services::is_sha256_hex(v))
+      return at_key(file, &doc, key, "64 hex digits: SHA-256 of hmi.token_salt + the token (`cell hmi hash-token`)", "");
+    if (!v.empty() && c.web.tokens.salt.empty())
+      return at_key(file, &doc, "hmi.token_salt", "the salt the token hashes were made with", "nothing");
+  }
   if (c.trigger_x_mm && c.exit_x_mm && *c.trigger_x_mm >= *c.exit_x_mm)
     return at_key(file, &doc, "zone.exit_x_mm", "a line downstream of zone.trigger_x_mm", num_text(*c.exit_x_mm));
   if (c.exit_x_mm && *c.exit_x_mm >= c.arm_x_mm)
@@ -650,6 +717,8 @@ void resolve_paths(const std::filesystem::path& file, const safe_input::Document
   fix("recipes.library", c.recipe_library);
   fix("control.socket", c.control_socket);
   fix("records.db", c.records_db);
+  fix("hmi.changes_file", c.hmi_changes_file);
+  fix("mqtt.queue_dir", c.mqtt_config.queue_dir);
   for (const auto& [key, value] : {std::pair{"camera.path", &c.camera_config.file.path},
                                    std::pair{"camera.sidecar", &c.camera_config.file.sidecar}}) {
     std::filesystem::path p = *value;

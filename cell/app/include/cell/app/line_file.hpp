@@ -15,6 +15,8 @@
 #include "calibration/calibration.hpp"
 #include "cell/app/field_io.hpp"
 #include "cell/camera/make_camera.hpp"
+#include "cell/services/mqtt_publisher.hpp"
+#include "cell/services/web_server.hpp"
 #include "plc_io/modbus_server.hpp"
 #include "safe_input/expected.hpp"
 #include "safe_input/input_error.hpp"
@@ -36,6 +38,7 @@ struct SimScenario {
   bool motion_blur = false;
   double exposure_us = 100.0;
   double arm_latency_ms = 15.0;    // the simulated arm's true latency (the cell knows reject.latency_ms)
+  int rounds = 1;                  // the products this many times over (new seeds each round); 0: until stopped
 };
 
 struct LineConfig {
@@ -70,6 +73,13 @@ struct LineConfig {
 
   std::filesystem::path control_socket;
   std::filesystem::path records_db;
+
+  bool hmi = false;                        // the web HMI and /metrics
+  services::WebConfig web;
+  int hmi_frame_interval_ms = 200;
+  std::filesystem::path hmi_changes_file;  // default: records_db + ".changes.jsonl"
+  bool mqtt = false;
+  services::MqttConfig mqtt_config;        // its `cell` is line.name
 
   ClockKind clock = ClockKind::automatic;
   int cpu = -1;
