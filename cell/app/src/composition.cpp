@@ -16,8 +16,14 @@
 #include "cell/line/bounded_queue.hpp"
 #include "cell/services/control_channel.hpp"
 #include "cell/services/event_store.hpp"
+#include "cell/services/live_feed.hpp"
+#include "cell/services/loop_mailbox.hpp"
+#include "cell/services/mqtt_publisher.hpp"
 #include "cell/services/plc_link.hpp"
 #include "cell/services/recipe_control.hpp"
+#include "cell/services/records_view.hpp"
+#include "cell/services/systemd_notify.hpp"
+#include "cell/services/web_server.hpp"
 #include "cell/sim/scoring.hpp"
 #include "plc_io/log.hpp"
 #include "recipes/library.hpp"
@@ -203,14 +209,93 @@ LoopConfig loop_config(const LineConfig& c, const calibration::BeltFrame& frame,
   return l;
 }
 
-// The services that outlive one batch: the records, the operator's channel, the PLC.
+// The services that outlive one batch: the records, the operator's channel, the PLC, the operator's
+// screen and the plant's view. Destroyed in reverse: the web server goes before what it reads.
 struct Services {
   std::unique_ptr<services::EventStore> store;
   std::unique_ptr<services::RecipeSwitcher> switcher;
   std::unique_ptr<services::ControlServer> control;
   std::unique_ptr<services::PlcLink> plc;
   plc_io::SteadyClock plc_clock;
+  std::unique_ptr<services::LiveFeed> feed;          // the loop's snapshot, for the HMI and /metrics
+  std::unique_ptr<services::MqttPublisher> mqtt;
+  std::unique_ptr<services::Records> records;        // what the HMI's record pages read
+  services::LoopMailbox mailbox;                     // the HMI's changes, taken between frames
+  std::unique_ptr<services::WebServer> web;
+  services::SystemdNotifier notifier;                // READY and the frame loop's watchdog pings
+  std::uint64_t verdicts = 0;                        // cell-wide verdict number (no records kept)
+  line::Counters carried;                            // earlier batches', as the PLC carries them
+
+  ~Services() {
+    if (web) web->stop();
+    if (mqtt) mqtt->stop();
+  }
+  // What every cycle of the frame loop tells the services beside the PLC's and the channel's.
+  void cycle(CellLoop& loop, bool running) {
+    notifier.ping();
+    mailbox.service(loop);
+    if (!feed && !mqtt) return;
+    const line::Counters now = counters_now(loop);
+    if (feed) feed->on_cycle(loop, now, switcher->active_name(), loop.active_recipe_number(), plc.get(), running);
+    if (mqtt) mqtt->counters(now, switcher->active_name());
+  }
+  line::Counters counters_now(const CellLoop& loop) const {
+    if (plc) return plc->counters(loop);  // the PLC's reset bit zeroes these too
+    line::Counters c = carried;
+    c += loop.counters();
+    return c;
+  }
+  // A batch's loop ends: its counters carry over, and the plant hears the batch's final ones.
+  void batch_end(const CellLoop& loop) {
+    if (mqtt) mqtt->counters(counters_now(loop), switcher->active_name(), true);
+    carried += loop.counters();
+    if (feed) feed->on_batch_end();
+  }
+  // The HMI's reset: what the PLC's reset bit does, and the records' and the feed's counters too.
+  std::string reset_counters(CellLoop& loop) {
+    if (plc) plc->reset_counters(loop);
+    else loop.reset_counters();
+    carried = line::Counters{};
+    if (store) store->reset_counters();
+    return "reset: the counters are zero";
+  }
 };
+
+void start_plant_services(const LineConfig& c, Services& s) {
+  if (c.mqtt) {
+    services::MqttConfig mc = c.mqtt_config;
+    mc.cell = c.name;
+    s.mqtt = std::make_unique<services::MqttPublisher>(mc);
+    s.mqtt->start();
+  }
+  if (!c.hmi) return;
+  services::LiveFeedConfig fc;
+  fc.cell = c.name;
+  fc.frame_interval = std::chrono::milliseconds(c.hmi_frame_interval_ms);
+  s.feed = std::make_unique<services::LiveFeed>(fc);
+  if (s.store) {
+    const std::filesystem::path changes = c.hmi_changes_file.empty() ? std::filesystem::path(c.records_db.string() + ".changes.jsonl")
+                                                                     : c.hmi_changes_file;
+    const services::LiveFeed& feed = *s.feed;
+    // Main's event store keeps no pictures: the live feed's latest rejects stand in.
+    s.records = services::open_sqlite_records(c.records_db, changes, [&feed](std::uint64_t seq) {
+      const auto p = feed.picture(seq);
+      return p ? std::optional(services::render_reject_picture(*p)) : std::nullopt;
+    });
+  }
+  services::WebConfig wc = c.web;
+  wc.recipe_library = c.recipe_library;
+  services::WebActions actions;
+  actions.switcher = s.switcher.get();
+  actions.reset_counters = [&s](CellLoop& loop) { return s.reset_counters(loop); };
+  services::MqttPublisher* mqtt = s.mqtt.get();
+  s.web = std::make_unique<services::WebServer>(wc, *s.feed, s.records.get(), s.mailbox, actions, [mqtt] {
+    return mqtt ? std::optional(mqtt->state()) : std::nullopt;
+  });
+  if (const auto st = s.web->start(); !st.ok()) throw std::runtime_error(st.message);
+  // The port goes to stderr, like the PLC's: the tests read it from there when asked for any free one.
+  std::fprintf(stderr, "hmi: serving on http://%s:%d/\n", wc.bind_address.c_str(), s.web->port());
+}
 
 void start_services(const LineConfig& c, const calibration::BeltFrame& frame, Services& s) {
   if (!c.records_db.empty()) s.store = std::make_unique<services::EventStore>(c.records_db);
@@ -239,6 +324,8 @@ void start_services(const LineConfig& c, const calibration::BeltFrame& frame, Se
     // The port goes to stderr as before: the PLC tests read it from there when asked for any free one.
     std::fprintf(stderr, "modbus: serving on %s:%u\n", mc.bind_address.c_str(), static_cast<unsigned>(s.plc->port()));
   }
+  start_plant_services(c, s);
+  s.notifier.ready("serving line " + c.name);
 }
 
 // One loop's run: a product batch of the simulated line, or the whole run of any other camera.
@@ -298,12 +385,21 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   // The verdict is on disk before anything else hears of it, under the recipe that judged it.
   auto sink = [&](const PartEvent& e) {
     s.switcher->note_verdict(e.sequence);
-    if (s.store) s.store->record(e, s.switcher->active_name());
+    const std::string& recipe = s.switcher->active_name();
+    const std::uint64_t number = s.store ? s.store->record(e, recipe) : ++s.verdicts;
     if (s.plc) s.plc->add_result(e);
+    if (s.mqtt) s.mqtt->verdict(e, number, recipe);
+    if (s.feed) s.feed->on_verdict(e, number, recipe);
     events.push_back(e);
   };
   CellLoop loop({*cam, field.belt(), field.reject(), *clock, field.confirm()}, line::Inspector(b.recipe, config.frame),
                 config, sink);
+  if (s.feed) {
+    // Virtual time has no wall-clock age: the frame is taken as captured when it is shown.
+    loop.set_frame_observer([&s, &clock, wall](const line::FrameView& v) {
+      s.feed->on_frame(v, wall ? clock->now() - v.frame.exposure : 0);
+    });
+  }
   // Without an encoder the PLC may tell the cell the belt's speed; the cell publishes the speed it
   // works with either way.
   if (s.plc) {
@@ -316,6 +412,7 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   auto each_cycle = [&] {
     if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), true);
     if (s.control) s.control->service(loop);
+    s.cycle(loop, true);
     if (hooks.each_cycle) hooks.each_cycle(loop);
   };
   if (wall) {
@@ -337,15 +434,18 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), false);
   // The final state stays readable, and the PLC's commands and the operator's requests answered,
   // a while after the run.
-  if (s.plc || s.control) {
+  s.cycle(loop, false);
+  if (s.plc || s.control || s.web) {
     const double linger = b.last && !stop_asked(hooks) ? c.linger_s : 0.0;
     for (auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(linger);
          std::chrono::steady_clock::now() < until && !stop_asked(hooks);) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
       if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), false);
       if (s.control) s.control->service(loop);
+      s.cycle(loop, false);
     }
   }
+  s.batch_end(loop);  // before the PLC carries the loop's counters over
   if (s.plc) {
     s.plc->carry_over(loop);
     s.plc->on_belt_speed(nullptr);  // the belt source goes with this batch
@@ -373,7 +473,8 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   return out;
 }
 
-std::vector<Batch> batches_of(const LineConfig& c, const RunHooks& hooks) {
+// The batches of one round (the simulated line's products; round r runs with seeds past round r-1's).
+std::vector<Batch> batches_of(const LineConfig& c, const RunHooks& hooks, int round = 0, bool last_round = true) {
   std::vector<Batch> batches;
   if (c.simulated()) {
     for (std::size_t i = 0; i < c.sim.products.size(); ++i) {
@@ -382,8 +483,9 @@ std::vector<Batch> batches_of(const LineConfig& c, const RunHooks& hooks) {
       b.label = sim::to_string(product);
       b.recipe = load_recipe(c, product == sim::Product::can ? c.sim.can_recipe : c.sim.gear_recipe);
       b.along_mm = sim::nominal_size(product).along_mm;
-      b.sim_line = std::make_unique<sim::Line>(sim_line_config(c, product, c.sim.seed + i, hooks));
-      b.last = i + 1 == c.sim.products.size();
+      const std::uint64_t seed = c.sim.seed + i + static_cast<std::uint64_t>(round) * c.sim.products.size();
+      b.sim_line = std::make_unique<sim::Line>(sim_line_config(c, product, seed, hooks));
+      b.last = last_round && i + 1 == c.sim.products.size();
       batches.push_back(std::move(b));
     }
     return batches;
@@ -447,22 +549,33 @@ RunResult run_line(const LineConfig& c, const RunHooks& hooks) {
   if (!hooks.write_truth.empty() && (!c.simulated() || c.sim.products.size() != 1))
     throw std::runtime_error("--write-truth: one product of the simulated line at a time (each product's belt starts at 0)");
   const auto started = std::chrono::steady_clock::now();
-  std::vector<Batch> batches = batches_of(c, hooks);
+  const int rounds = c.simulated() ? c.sim.rounds : 1;
+  std::vector<Batch> batches = batches_of(c, hooks, 0, rounds == 1);
   Services services;
   start_services(c, belt_frame_of(c, cv::Size(c.width_px, c.height_px)), services);
   RunResult result;
   line::Truth written;
-  for (Batch& b : batches) {
-    if (stop_asked(hooks)) break;
-    BatchOutcome o = run_batch(c, b, services, hooks);
-    result.tables.push_back(std::move(o.table));
-    result.verdicts.insert(result.verdicts.end(), o.verdicts.begin(), o.verdicts.end());
-    result.scored = result.scored || o.scored;
-    if (b.sim_line && !hooks.write_truth.empty()) {
-      const line::Truth t = sim::truth_of(*b.sim_line);
-      written.parts.insert(written.parts.end(), t.parts.begin(), t.parts.end());
+  for (int round = 0; rounds == 0 || round < rounds; ++round) {
+    // A run of many rounds (a service) keeps the last round's tables and verdicts only.
+    if (round > 0) {
+      batches = batches_of(c, hooks, round, round + 1 == rounds);
+      result.tables.clear();
+      result.verdicts.clear();
     }
+    for (Batch& b : batches) {
+      if (stop_asked(hooks)) break;
+      BatchOutcome o = run_batch(c, b, services, hooks);
+      result.tables.push_back(std::move(o.table));
+      result.verdicts.insert(result.verdicts.end(), o.verdicts.begin(), o.verdicts.end());
+      result.scored = result.scored || o.scored;
+      if (b.sim_line && !hooks.write_truth.empty()) {
+        const line::Truth t = sim::truth_of(*b.sim_line);
+        written.parts.insert(written.parts.end(), t.parts.begin(), t.parts.end());
+      }
+    }
+    if (stop_asked(hooks)) break;
   }
+  services.notifier.stopping();
   if (!hooks.write_truth.empty()) line::save_truth(written, hooks.write_truth);
   result.stopped = stop_asked(hooks);
   result.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
