@@ -13,9 +13,11 @@ add_library(cell_app
   src/cameras_command.cpp
   src/teach.cpp
   src/teach_command.cpp
+  src/hmi_command.cpp
+  src/report_command.cpp
 )
 target_include_directories(cell_app PUBLIC include)
-target_link_libraries(cell_app PUBLIC cell_line cell_services cell_vision cell_tracking cell_camera cell_sim plc_io recipes
+target_link_libraries(cell_app PUBLIC cell_line cell_services cell_plant cell_vision cell_tracking cell_camera cell_sim plc_io recipes
   calibration spdlog::spdlog fmt::fmt nlohmann_json::nlohmann_json PkgConfig::SQLITE)
 cell_target_defaults(cell_app)
 

@@ -26,6 +26,8 @@ int main(int argc, char** argv) {
   cell::app::add_calibrate_command(cli);
   cell::app::add_teach_command(cli);
   cell::app::add_cameras_command(cli);
+  cell::app::add_hmi_command(cli);
+  cell::app::add_report_command(cli);
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -14,5 +14,7 @@ void add_recipe_command(CLI::App& cli);
 void add_calibrate_command(CLI::App& cli);
 void add_teach_command(CLI::App& cli);
 void add_cameras_command(CLI::App& cli);
+void add_hmi_command(CLI::App& cli);     // `hmi hash-token`
+void add_report_command(CLI::App& cli);  // `report`: a run or a shift as one HTML page
 
 }  // namespace cell::app
