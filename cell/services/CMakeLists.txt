@@ -18,7 +18,6 @@ include(web/embed_assets.cmake)
 cell_embed_web_assets(${CMAKE_CURRENT_BINARY_DIR}/web_assets.cpp)
 add_library(cell_plant
   src/live_feed.cpp
-  src/loop_mailbox.cpp
   src/hmi_auth.cpp
   src/metrics.cpp
   src/records_sqlite.cpp
