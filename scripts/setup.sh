@@ -9,7 +9,12 @@ packages=(
   libsqlite3-dev sqlite3
   python3-pymodbus python3-serial-asyncio python3-opencv mbpoll
   clang libclang-rt-14-dev iproute2 util-linux
+  libcpp-httplib-dev libssl-dev libmosquitto-dev mosquitto libsystemd-dev
+  chromium debootstrap dpkg-dev file
 )
+# node and npm: Debian's packages, unless the machine already has them (another node install
+# provides both commands).
+command -v npm >/dev/null && command -v node >/dev/null || packages+=(nodejs npm)
 
 missing=()
 for p in "${packages[@]}"; do
@@ -31,4 +36,12 @@ fi
 if ! /usr/bin/python3 -c 'import pymodbus.client' 2>/dev/null; then
   echo "setup: /usr/bin/python3 cannot import pymodbus.client; the Modbus tests need it" >&2
   exit 1
+fi
+
+# The HMI's browser test: playwright-core from npm (its lock file is committed), driving Debian's
+# chromium; no browser is downloaded.
+root=$(cd "$(dirname "$0")/.." && pwd)
+if [ ! -d "$root/tests/hmi/node_modules/playwright-core" ]; then
+  echo "setup: npm ci in tests/hmi (playwright-core)" >&2
+  (cd "$root/tests/hmi" && PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm ci --no-audit --no-fund >&2)
 fi
