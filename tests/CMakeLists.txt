@@ -19,7 +19,7 @@ function(cell_add_test name)
 endfunction()
 
 # Each area keeps its own CMakeLists.txt, so areas are added without editing this file.
-foreach(area unit vision tracking sim camera plc_io recipes calibration app e2e fuzz)
+foreach(area unit vision tracking sim camera plc_io recipes calibration app e2e fuzz hmi mqtt install)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

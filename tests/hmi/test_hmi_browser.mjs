@@ -1,0 +1,238 @@
+// The web HMI in a real browser: Debian's chromium driven by playwright-core, against the simulated
+// line running in real time with its PLC server, records and HMI on loopback. Checks: the counters
+// on the page equal the PLC map's (read over Modbus TCP by this script), a recipe switch from the
+// page reaches the loop (the PLC map's active recipe and the records follow), a wrong token is
+// refused and changes nothing, and every page renders (a screenshot of each is kept as an artifact).
+//   node test_hmi_browser.mjs CELL_BINARY SOURCE_DIR ARTIFACT_DIR
+import assert from "node:assert/strict";
+import { spawn } from "node:child_process";
+import { createHash } from "node:crypto";
+import fs from "node:fs";
+import net from "node:net";
+import os from "node:os";
+import path from "node:path";
+import { chromium } from "playwright-core";
+
+const [cellBin, sourceDir, artifacts] = process.argv.slice(2);
+if (!cellBin || !sourceDir || !artifacts) throw new Error("usage: test_hmi_browser.mjs CELL SOURCE_DIR ARTIFACT_DIR");
+const CHROMIUM = "/usr/bin/chromium";
+if (!fs.existsSync(CHROMIUM)) throw new Error(`${CHROMIUM} missing: scripts/setup.sh installs Debian's chromium`);
+fs.mkdirSync(artifacts, { recursive: true });
+
+const work = fs.mkdtempSync(path.join(os.tmpdir(), "cell-hmi-"));
+const salt = "test-salt-" + process.pid;
+const operatorToken = "operator-" + Math.random().toString(36).slice(2);
+const sha = (s) => createHash("sha256").update(s).digest("hex");
+const deadline = Date.now() + 170_000;  // the whole test, bounded
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+let checks = 0;
+const check = (what, fn) => { fn(); ++checks; console.log("ok: " + what); };
+
+// Gears judged in real time at 200 mm/s (about 0.3 s apart); the final state lingers for the checks.
+fs.writeFileSync(path.join(work, "line.yaml"), `
+line:
+  name: browser-test
+recipes:
+  library: ${path.join(sourceDir, "recipes/products")}
+plc:
+  enabled: true
+  port: 0
+records:
+  db: ${path.join(work, "records.db")}
+hmi:
+  enabled: true
+  port: 0
+  frame_interval_ms: 100
+  token_salt: ${salt}
+  operator_token_sha256: ${sha(salt + operatorToken)}
+loop:
+  clock: wall
+  linger_s: 90
+sim:
+  products: [gear]
+  parts: 60
+  speed_mm_s: 200
+`);
+
+// One Modbus TCP read of input registers (function 04), by this script's own framing.
+function readInputRegisters(port, address, count) {
+  return new Promise((resolve, reject) => {
+    const s = net.connect(port, "127.0.0.1");
+    const req = Buffer.from([0, 1, 0, 0, 0, 6, 1, 4, address >> 8, address & 255, count >> 8, count & 255]);
+    let got = Buffer.alloc(0);
+    s.setTimeout(3000, () => { s.destroy(); reject(new Error("modbus: no answer")); });
+    s.on("connect", () => s.write(req));
+    s.on("data", (d) => {
+      got = Buffer.concat([got, d]);
+      if (got.length >= 9 && got.length >= 9 + got[8]) {
+        s.end();
+        if (got[7] !== 4) return reject(new Error("modbus exception " + got[8]));
+        const regs = [];
+        for (let i = 0; i < count; ++i) regs.push(got.readUInt16BE(9 + 2 * i));
+        resolve(regs);
+      }
+    });
+    s.on("error", reject);
+  });
+}
+const u32 = (regs, at) => regs[at] * 65536 + regs[at + 1];  // high word first (the map's default)
+
+const cell = spawn(cellBin, ["run", "--line", path.join(work, "line.yaml")], { cwd: sourceDir, stdio: ["ignore", "ignore", "pipe"] });
+let stderr = "";
+cell.stderr.on("data", (d) => { stderr += d; });
+const waitFor = async (what, fn, ms = 30000) => {
+  const until = Math.min(Date.now() + ms, deadline);
+  for (;;) {
+    const v = await fn();
+    if (v) return v;
+    if (Date.now() > until) throw new Error("timed out waiting for " + what + "\n" + stderr);
+    await sleep(100);
+  }
+};
+
+let context;
+try {
+  const hmiPort = +(await waitFor("the HMI's port", () => (stderr.match(/hmi: serving on http:\/\/127\.0\.0\.1:(\d+)/) || [])[1]));
+  const plcPort = +(await waitFor("the PLC's port", () => (stderr.match(/modbus: serving on 127\.0\.0\.1:(\d+)/) || [])[1]));
+  const base = `http://127.0.0.1:${hmiPort}`;
+  const api = async (p) => (await fetch(base + p)).json();
+
+  context = await chromium.launchPersistentContext(fs.mkdtempSync(path.join(work, "profile-")), {
+    executablePath: CHROMIUM,
+    headless: true,
+    args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+           "--disable-sync", "--no-first-run"],
+    viewport: { width: 1280, height: 900 },
+  });
+  const page = context.pages()[0] || (await context.newPage());
+  // The page must need nothing beyond the cell.
+  const outside = [];
+  page.on("request", (r) => { if (!r.url().startsWith(base) && !r.url().startsWith("blob:") && !r.url().startsWith("data:")) outside.push(r.url()); });
+
+  // Live view: pictures keep coming, with the parts drawn.
+  await page.goto(base + "/live");
+  await page.waitForFunction(() => window.cellLatencies && window.cellLatencies.length >= 4, null, { timeout: 20000 });
+  await waitFor("parts judged", async () => (await api("/api/status")).counters?.parts >= 5);
+  await sleep(600);
+  await page.screenshot({ path: path.join(artifacts, "live.png") });
+  check("the live view shows new pictures", () => assert.ok(true));
+
+  // Recipes: a wrong token is refused and changes nothing.
+  await page.goto(base + "/recipes");
+  await page.waitForSelector('button[data-recipe="can330"]');
+  await page.fill("#token", "not-the-token");
+  const refused = page.waitForResponse((r) => r.url().endsWith("/api/recipes/switch"));
+  await page.click('button[data-recipe="can330"]');
+  const refusedStatus = (await refused).status();
+  await page.waitForSelector("#result.refused");
+  const refusedText = await page.textContent("#result");
+  check("a wrong token is refused (403, said on the page)", () => {
+    assert.equal(refusedStatus, 403);
+    assert.match(refusedText, /refused/);
+  });
+  await sleep(300);
+  const afterRefusal = await api("/api/status");
+  check("the refused switch changed nothing", () => {
+    assert.equal(afterRefusal.recipe, "gear20");
+    assert.equal(afterRefusal.counters.recipe_switches, 0);
+  });
+  await page.screenshot({ path: path.join(artifacts, "recipes-refused.png") });
+
+  // The operator's token: the switch reaches the loop.
+  const before = await api("/api/status");
+  await page.fill("#token", operatorToken);
+  const accepted = page.waitForResponse((r) => r.url().endsWith("/api/recipes/switch"));
+  await page.click('button[data-recipe="can330"]');
+  assert.equal((await accepted).status(), 200);
+  await page.waitForSelector("#result.done");
+  const reply = await page.textContent("#result");
+  assert.match(reply, /switched: gear20 \(2\) -> can330 \(1\)/);
+  const switchedAfter = +reply.match(/after part sequence (\d+)/)[1];
+  const switched = await waitFor("the loop on can330", async () => { const s = await api("/api/status"); return s.recipe === "can330" && s; });
+  // The PLC's snapshot is published at the loop's next cycle.
+  const plcRecipe = await waitFor("the PLC map's active recipe", async () => (await readInputRegisters(plcPort, 9, 1))[0] === 1 && 1, 5000);
+  check("the switch from the page reached the loop (status, PLC map)", () => {
+    assert.equal(switched.counters.recipe_switches, 1);
+    assert.equal(plcRecipe, 1);
+  });
+  check("the switch came mid-run", () => assert.ok(before.counters.parts < 60 && switchedAfter > 0));
+  await page.goto(base + "/recipes");
+  await page.waitForSelector("#changes td");
+  const changes = await page.textContent("#changes");
+  check("the changes page names who switched and who was refused", () => {
+    assert.match(changes, /operator \(127\.0\.0\.1\)/);
+    assert.match(changes, /refused: no valid token/);
+  });
+  await page.screenshot({ path: path.join(artifacts, "recipes.png") });
+
+  // The run ends; the cell lingers. The counters page equals the PLC map.
+  await waitFor("the run's end", async () => (await api("/api/status")).running === false, 60000);
+  await page.goto(base + "/counters");
+  await page.waitForFunction(() => document.querySelector('[data-counter="parts"]').textContent !== "-");
+  await sleep(1500);  // two status polls after the end
+  const shown = await page.evaluate(() => {
+    const v = {};
+    for (const td of document.querySelectorAll("#live-counters [data-counter]")) v[td.dataset.counter] = +td.textContent;
+    for (const td of document.querySelectorAll("#live-counters [data-reason]")) v[td.dataset.reason] = +td.textContent;
+    return v;
+  });
+  const regs = await readInputRegisters(plcPort, 30, 22);
+  const plc = { parts: u32(regs, 0), accepted: u32(regs, 2), rejected: u32(regs, 4), no_match: u32(regs, 6), low_score: u32(regs, 8),
+                defect: u32(regs, 10), size: u32(regs, 12), not_inspected: u32(regs, 14), rejects_fired: u32(regs, 16),
+                rejects_confirmed: u32(regs, 18) };
+  // After the switch the gears are judged by the can's recipe (many no longer pass for a part at
+  // all): the records, not the simulator's count, say how many verdicts there were.
+  const recorded = (await api("/api/counters?by=recipe")).rows.reduce((n, r) => n + r.parts, 0);
+  check(`the page's counters equal the PLC map's (${JSON.stringify(plc)}) and the records' ${recorded}`, () => {
+    for (const k of Object.keys(plc)) assert.equal(shown[k], plc[k], k);
+    assert.ok(plc.parts > 0);
+    assert.equal(plc.parts, recorded);
+  });
+  // Every verdict up to the switch is gear20's, every one after it can330's (the records say so).
+  const all = (await api("/api/events?verdict=&limit=1000")).events;
+  check(`the records carry gear20 up to part ${switchedAfter} and can330 after it`, () => {
+    assert.equal(all.length, recorded);
+    for (const e of all) assert.equal(e.recipe, e.seq <= switchedAfter ? "gear20" : "can330", "part " + e.seq);
+  });
+  await page.waitForSelector("#by-recipe td");
+  // A run of under a minute: the 10 s bucket gives the plot several points.
+  await page.selectOption("#bucket", "10");
+  await page.waitForFunction(() => document.querySelectorAll("#rate circle").length >= 2);
+  const byRecipe = await page.textContent("#by-recipe");
+  check("the counters by recipe show gear20's", () => assert.match(byRecipe, /gear20/));
+  await page.screenshot({ path: path.join(artifacts, "counters.png"), fullPage: true });
+
+  // Rejects: the gallery shows the latest rejects' pictures; the search filters by reason.
+  await page.goto(base + "/rejects");
+  await page.waitForSelector("#events td");
+  await page.waitForFunction(() => [...document.querySelectorAll("#gallery img")].some((i) => i.complete && i.naturalWidth > 0), null, { timeout: 10000 });
+  await page.screenshot({ path: path.join(artifacts, "rejects.png"), fullPage: true });
+  const reasons = (await api("/api/counters?by=reason")).rows.filter((r) => r.key !== "none" && r.rejected > 0);
+  assert.ok(reasons.length > 0, "the run had rejects");
+  const reason = reasons[0].key;
+  await page.selectOption('select[name="reason"]', reason);
+  await page.click('form button[type="submit"]');
+  await page.waitForFunction((want) => {
+    const rows = [...document.querySelectorAll("#events tr")].slice(1);
+    return rows.length === want && rows.every((r) => r.children[4].textContent === document.querySelector('select[name="reason"]').value);
+  }, reasons[0].rejected);
+  const rows = await page.$$eval("#events tr", (t) => t.length - 1);
+  check(`the search by reason lists exactly the ${reasons[0].rejected} ${reason} rejects`, () => assert.equal(rows, reasons[0].rejected));
+
+  // /metrics agrees with the map.
+  const metrics = await (await fetch(base + "/metrics")).text();
+  check("/metrics counts the same parts", () => {
+    assert.match(metrics, new RegExp(`^cell_parts_total ${plc.parts}$`, "m"));
+    assert.match(metrics, /^cell_inspection_seconds_count \d+$/m);
+    assert.match(metrics, /^# TYPE cell_reject_lateness_seconds histogram$/m);
+  });
+  check("no request left the cell", () => assert.deepEqual(outside, []));
+  console.log(`${checks} passed, 0 failed`);
+} finally {
+  if (context) await context.close();
+  cell.kill("SIGTERM");
+  await new Promise((r) => cell.once("exit", r));
+  fs.writeFileSync(path.join(artifacts, "cell-stderr.txt"), stderr);
+  fs.rmSync(work, { recursive: true, force: true });
+}

@@ -1,0 +1,210 @@
+// The HMI's parts on their own: tokens and roles, shifts, the histograms and /metrics, the durable
+// queue, the loop mailbox, the drawing of the live frame, and the line file's hmi keys.
+#include <doctest/doctest.h>
+
+#include <atomic>
+#include <fstream>
+#include <thread>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "cell/app/line_file.hpp"
+#include "cell/services/durable_queue.hpp"
+#include "cell/services/hmi_auth.hpp"
+#include "cell/services/live_feed.hpp"
+#include "cell/services/loop_mailbox.hpp"
+#include "cell/services/metrics.hpp"
+#include "cell/services/records_view.hpp"
+#include "cell/services/web_server.hpp"
+
+using namespace cell::services;
+
+namespace {
+
+std::filesystem::path fresh_dir(const std::string& name) {
+  auto d = std::filesystem::temp_directory_path() / ("cell-hmi-" + name + "-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(d);
+  std::filesystem::create_directories(d);
+  return d;
+}
+
+}  // namespace
+
+TEST_CASE("sha256_hex matches the FIPS 180-2 test vectors") {
+  CHECK(sha256_hex("abc") == "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  CHECK(sha256_hex("") == "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+}
+
+TEST_CASE("a token grants its role only with the salt it was hashed with") {
+  TokenConfig t;
+  t.salt = "pepper";
+  t.operator_sha256 = token_hash("pepper", "op");
+  t.maintenance_sha256 = token_hash("pepper", "mt");
+  CHECK(role_of(t, "op") == Role::operator_role);
+  CHECK(role_of(t, "mt") == Role::maintenance);
+  CHECK_FALSE(role_of(t, "OP").has_value());
+  CHECK_FALSE(role_of(t, "").has_value());
+  t.salt = "salt";
+  CHECK_FALSE(role_of(t, "op").has_value());
+  CHECK_FALSE(role_of(TokenConfig{}, "op").has_value());  // no tokens configured: nobody may change
+}
+
+TEST_CASE("a time falls in the last shift started before it, the night shift running past midnight") {
+  const ShiftPlan plan;  // 06:00, 14:00, 22:00
+  const auto utc = [](double) { return 0L; };
+  const double day = 19000 * 86400.0;  // 2022-01-08, 00:00 UTC
+  CHECK(shift_of(day + 6 * 3600, plan, utc).label == "2022-01-08 shift 1 (06:00)");
+  CHECK(shift_of(day + 6 * 3600 - 1, plan, utc).label == "2022-01-07 shift 3 (22:00)");
+  CHECK(shift_of(day + 23 * 3600, plan, utc).label == "2022-01-08 shift 3 (22:00)");
+  CHECK(shift_of(day + 23 * 3600, plan, utc).start_unix_s == day + 22 * 3600);
+  // Local time two hours ahead of UTC: 05:00 UTC is 07:00 local, the morning shift that began 04:00 UTC.
+  const auto plus2 = [](double) { return 7200L; };
+  CHECK(shift_of(day + 5 * 3600, plan, plus2).start_unix_s == day + 4 * 3600);
+  CHECK(parse_shift_start("06:30") == 390);
+  CHECK_FALSE(parse_shift_start("6:30").has_value());
+  CHECK_FALSE(parse_shift_start("24:00").has_value());
+}
+
+TEST_CASE("/metrics writes cumulative histogram buckets in seconds, with +Inf equal to the count") {
+  LiveStatus s;
+  s.cell = "c\"1";
+  s.inspection_ms = Histogram({1, 10});
+  for (double v : {0.5, 0.7, 5.0, 50.0}) s.inspection_ms.add(v);
+  s.counters.parts = 4;
+  s.counters.rejected = 1;
+  s.counters.rejected_by_reason[static_cast<std::size_t>(cell::line::Reason::defect)] = 1;
+  s.faults.push_back({"reject_confirm", "t", "w", 1});
+  const std::string m = prometheus_text(&s, PublisherState{true, 3, 7});
+  CHECK(m.find("cell_inspection_seconds_bucket{le=\"0.001\"} 2\n") != std::string::npos);
+  CHECK(m.find("cell_inspection_seconds_bucket{le=\"0.01\"} 3\n") != std::string::npos);
+  CHECK(m.find("cell_inspection_seconds_bucket{le=\"+Inf\"} 4\n") != std::string::npos);
+  CHECK(m.find("cell_inspection_seconds_count 4\n") != std::string::npos);
+  CHECK(m.find("cell_rejected_total{reason=\"defect\"} 1\n") != std::string::npos);
+  CHECK(m.find("cell_reject_ratio 0.25\n") != std::string::npos);
+  CHECK(m.find("cell_fault_active{fault=\"reject_confirm\"} 1\n") != std::string::npos);
+  CHECK(m.find("cell_fault_active{fault=\"camera\"} 0\n") != std::string::npos);
+  CHECK(m.find("cell_info{cell=\"c\\\"1\",recipe=\"\"} 1\n") != std::string::npos);
+  CHECK(m.find("cell_mqtt_queued 3\n") != std::string::npos);
+  // Every sample's family is declared before it.
+  CHECK(m.find("# TYPE cell_parts_total counter\ncell_parts_total 4\n") != std::string::npos);
+}
+
+TEST_CASE("the durable queue keeps what was not acknowledged, in order, across a reopen") {
+  const auto dir = fresh_dir("queue");
+  {
+    DurableQueue q(dir, 1 << 20);
+    std::vector<QueuedMessage> m{{0, "a/verdict", "1", false}, {0, "a/verdict", "2", false}, {0, "a/counters", "3", true}};
+    q.append(m);
+    CHECK(q.size() == 3);
+    CHECK(q.front().seq == 1);
+    q.pop_front();
+    q.sync_ack();
+  }
+  {
+    DurableQueue q(dir, 1 << 20);
+    REQUIRE(q.size() == 2);
+    CHECK(q.front().payload == "2");
+    q.pop_front();
+    CHECK(q.front().payload == "3");
+    CHECK(q.front().retain);
+    CHECK(q.next_seq() == 4);
+  }
+  // Not synced: the second pop was lost with the process, so "2" comes again (at least once).
+  DurableQueue q(dir, 1 << 20);
+  CHECK(q.front().payload == "2");
+}
+
+TEST_CASE("a record cut short by a crash is dropped, and the queue goes on after it") {
+  const auto dir = fresh_dir("torn");
+  {
+    DurableQueue q(dir, 1 << 20);
+    std::vector<QueuedMessage> m{{0, "t", "whole", false}, {0, "t", "torn", false}};
+    q.append(m);
+  }
+  const auto size = std::filesystem::file_size(dir / "queue.log");
+  std::filesystem::resize_file(dir / "queue.log", size - 3);
+  DurableQueue q(dir, 1 << 20);
+  REQUIRE(q.size() == 1);
+  CHECK(q.front().payload == "whole");
+  std::vector<QueuedMessage> more{{0, "t", "next", false}};
+  q.append(more);
+  CHECK(more[0].seq == 2);  // the torn record's number is given again: it never reached anyone
+  DurableQueue again(dir, 1 << 20);
+  CHECK(again.size() == 2);
+}
+
+TEST_CASE("a full queue drops its oldest messages and counts them") {
+  DurableQueue q(fresh_dir("full"), 30);
+  std::vector<QueuedMessage> m;
+  for (int i = 0; i < 10; ++i) m.push_back({0, "t", "0123456789", false});
+  q.append(m);
+  CHECK(q.size() == 2);
+  CHECK(q.dropped() == 8);
+  CHECK(q.front().seq == 9);
+}
+
+TEST_CASE("work posted to the loop is withdrawn when the loop does not take it in time") {
+  BasicMailbox<int> box;
+  int target = 0;
+  std::atomic<bool> ran{false};
+  const auto r = box.post([&](int&) { ran = true; return std::string("done"); }, std::chrono::milliseconds(50));
+  CHECK_FALSE(r.has_value());
+  // Serviced afterwards: the withdrawn work never runs.
+  box.service(target);
+  CHECK_FALSE(ran.load());
+}
+
+TEST_CASE("work posted to the loop runs on the servicing thread and its reply comes back") {
+  BasicMailbox<int> box;
+  int target = 0;
+  std::atomic<bool> stop{false};
+  std::thread loop([&] {
+    while (!stop) {
+      box.service(target);
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+  });
+  const auto id = std::this_thread::get_id();
+  const auto r = box.post([id](int&) { return std::string(std::this_thread::get_id() == id ? "same" : "other"); },
+                          std::chrono::milliseconds(5000));
+  const auto thrown = box.post([](int&) -> std::string { throw std::runtime_error("boom"); },
+                               std::chrono::milliseconds(5000));
+  stop = true;
+  loop.join();
+  CHECK(r == "other");
+  CHECK(thrown == "error: boom");
+}
+
+TEST_CASE("the live frame is drawn with a red box round a rejected part and a green one round an accepted part") {
+  LiveFrame f;
+  f.image = cv::Mat(120, 160, CV_8UC1, cv::Scalar(30));
+  cell::line::PartOverlay rejected;
+  rejected.box_px = cv::Rect(10, 40, 40, 40);
+  rejected.judged = true;
+  rejected.verdict = {false, cell::line::Reason::defect};
+  cell::line::PartOverlay accepted = rejected;
+  accepted.box_px = cv::Rect(100, 40, 40, 40);
+  accepted.verdict = {true, cell::line::Reason::none};
+  f.parts = {rejected, accepted};
+  const auto bytes = render_live_frame(f);
+  const cv::Mat img = cv::imdecode(bytes, cv::IMREAD_COLOR);
+  REQUIRE(img.size() == f.image.size());
+  const cv::Vec3b r = img.at<cv::Vec3b>(60, 10), g = img.at<cv::Vec3b>(60, 100);  // left edges, mid height
+  CHECK(r[2] > 150);
+  CHECK(r[1] < 110);
+  CHECK(g[1] > 150);
+  CHECK(g[2] < 110);
+}
+
+TEST_CASE("the line file refuses a token hash that is not SHA-256 hex, naming the key") {
+  const auto dir = fresh_dir("line");
+  std::ofstream(dir / "l.yaml") << "hmi:\n  enabled: true\n  token_salt: s\n  operator_token_sha256: "
+                                   "zzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzzz\n";
+  const auto r = cell::app::load_line_file(dir / "l.yaml");
+  REQUIRE_FALSE(r);
+  CHECK(r.error().message().find("hmi.operator_token_sha256") != std::string::npos);
+  std::ofstream(dir / "s.yaml") << "hmi:\n  shifts: [\"06:00\", \"25:00\"]\n";
+  const auto s = cell::app::load_line_file(dir / "s.yaml");
+  REQUIRE_FALSE(s);
+  CHECK(s.error().message().find("hmi.shifts") != std::string::npos);
+}
