@@ -10,7 +10,7 @@ packages=(
   python3-pymodbus python3-serial-asyncio python3-opencv mbpoll
   clang libclang-rt-14-dev iproute2 util-linux
   libcpp-httplib-dev libssl-dev libmosquitto-dev mosquitto libsystemd-dev
-  chromium debootstrap dpkg-dev file
+  chromium dpkg-dev file
 )
 # node and npm: Debian's packages, unless the machine already has them (another node install
 # provides both commands).

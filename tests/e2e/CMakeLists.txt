@@ -30,3 +30,10 @@ add_dependencies(test_e2e_footage cell)
 set_tests_properties(test_e2e_footage PROPERTIES TIMEOUT 600 WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 # GCC 12 reports false -Wrestrict on std::string concatenation at -O2 (GCC bug 105651).
 target_compile_options(test_e2e_footage PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+# The records survive SIGKILL: the simulated line killed at random moments and restarted on the same
+# database; every published verdict recorded exactly once, counters equal to the records, integrity
+# ok. 12 kills here (about a minute); CELL_RECORDS_CRASH=long for the issue's 120. The unit tests
+# cover the records under the sanitizers.
+add_test(NAME test_records_crash COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_records_crash.py
+         $<TARGET_FILE:cell> WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(test_records_crash PROPERTIES LABELS "e2e;no_sanitize" TIMEOUT 1200)

@@ -1,4 +1,4 @@
-// The HMI's parts on their own: tokens and roles, shifts, the histograms and /metrics, the durable
+// The HMI's parts on their own: tokens and roles, the records view, the histograms and /metrics, the durable
 // queue, the loop mailbox, the drawing of the live frame, and the line file's hmi keys.
 #include <doctest/doctest.h>
 
@@ -14,6 +14,7 @@
 #include "cell/services/live_feed.hpp"
 #include "cell/services/loop_mailbox.hpp"
 #include "cell/services/metrics.hpp"
+#include "cell/services/records_config.hpp"
 #include "cell/services/records_view.hpp"
 #include "cell/services/web_server.hpp"
 
@@ -49,20 +50,68 @@ TEST_CASE("a token grants its role only with the salt it was hashed with") {
   CHECK_FALSE(role_of(TokenConfig{}, "op").has_value());  // no tokens configured: nobody may change
 }
 
-TEST_CASE("a time falls in the last shift started before it, the night shift running past midnight") {
-  const ShiftPlan plan;  // 06:00, 14:00, 22:00
-  const auto utc = [](double) { return 0L; };
-  const double day = 19000 * 86400.0;  // 2022-01-08, 00:00 UTC
-  CHECK(shift_of(day + 6 * 3600, plan, utc).label == "2022-01-08 shift 1 (06:00)");
-  CHECK(shift_of(day + 6 * 3600 - 1, plan, utc).label == "2022-01-07 shift 3 (22:00)");
-  CHECK(shift_of(day + 23 * 3600, plan, utc).label == "2022-01-08 shift 3 (22:00)");
-  CHECK(shift_of(day + 23 * 3600, plan, utc).start_unix_s == day + 22 * 3600);
-  // Local time two hours ahead of UTC: 05:00 UTC is 07:00 local, the morning shift that began 04:00 UTC.
-  const auto plus2 = [](double) { return 7200L; };
-  CHECK(shift_of(day + 5 * 3600, plan, plus2).start_unix_s == day + 4 * 3600);
-  CHECK(parse_shift_start("06:30") == 390);
-  CHECK_FALSE(parse_shift_start("6:30").has_value());
-  CHECK_FALSE(parse_shift_start("24:00").has_value());
+TEST_CASE("the records view counts by shift, recipe and reason, searches, and lists the changes, from the records' own store") {
+  const auto dir = fresh_dir("view");
+  const auto db = dir / "records.db";
+  const std::int64_t t0 = 1'700'000'000'000'000'000;  // ns
+  {
+    EventStore store(db, EventStore::Access::cell);
+    std::vector<StoreEntry> batch;
+    // Three parts by hand: two gears in the morning shift (one a defect), a can in the next.
+    const std::pair<const char*, cell::line::Reason> parts[] = {
+        {"gear20", cell::line::Reason::none}, {"gear20", cell::line::Reason::defect}, {"can330", cell::line::Reason::size}};
+    for (std::size_t i = 0; i < 3; ++i) {
+      PartRecord r;
+      r.seq = store.next_seq() + i;
+      r.time_ns = t0 + static_cast<std::int64_t>(i) * 1'000'000'000;
+      r.shift = i < 2 ? "2023-11-14 06:00" : "2023-11-14 14:00";
+      r.recipe = parts[i].first;
+      r.event.sequence = i + 1;
+      r.event.verdict = {parts[i].second == cell::line::Reason::none, parts[i].second};
+      r.event.score = 0.5 + 0.1 * static_cast<double>(i);
+      if (i == 1) r.picture = (dir / "r-2.jpg").string();
+      batch.emplace_back(r);
+    }
+    batch.emplace_back(CellEvent{0, t0 + 5'000'000'000, 0, "recipe_change", "web operator (127.0.0.1)", "gear20 -> can330", "can330", ""});
+    batch.emplace_back(CellEvent{0, t0 + 6'000'000'000, 0, kRefusedChange, "unknown (127.0.0.1)", "counter reset: refused", "can330", ""});
+    store.write(batch);
+  }
+  std::ofstream(dir / "r-2.jpg", std::ios::binary) << "JPEG";
+  const RecordsView view(db, dir);
+  const auto by_recipe = view.counters(Grouping::recipe, {});
+  REQUIRE(by_recipe.size() == 2);
+  CHECK(by_recipe[1].key == "gear20");
+  CHECK(by_recipe[1].parts == 2);
+  CHECK(by_recipe[1].rejected == 1);
+  const auto by_shift = view.counters(Grouping::shift, {});
+  REQUIRE(by_shift.size() == 2);
+  CHECK(by_shift[0].key == "2023-11-14 06:00");
+  CHECK(by_shift[0].parts == 2);
+  // A range of the first two seconds holds the gears only.
+  const auto early = view.counters(Grouping::reason, {1.7e9, 1.7e9 + 2});
+  std::uint64_t n = 0;
+  for (const auto& r : early) n += r.parts;
+  CHECK(n == 2);
+  EventSearch q;
+  q.reason = "defect";
+  const auto found = view.search(q);
+  REQUIRE(found.size() == 1);
+  CHECK(found[0].recipe == "gear20");
+  CHECK(found[0].picture);
+  REQUIRE(view.picture(found[0].seq).has_value());
+  CHECK(view.picture(found[0].seq)->size() == 4);
+  CHECK_FALSE(view.picture(found[0].seq + 1).has_value());  // the size reject has none
+  const auto changes = view.changes(10);
+  REQUIRE(changes.size() == 2);
+  CHECK(changes[0].what == kRefusedChange);  // newest first
+  CHECK_FALSE(changes[0].done);
+  CHECK(changes[1].who == "web operator (127.0.0.1)");
+  CHECK(changes[1].done);
+  // A shift's name back to its local start.
+  const auto start = shift_start_unix_s("2023-11-14 06:00");
+  REQUIRE(start.has_value());
+  CHECK(shift_of(static_cast<std::int64_t>(*start * 1e9), {6 * 60, 14 * 60, 22 * 60}) == "2023-11-14 06:00");
+  CHECK_FALSE(shift_start_unix_s("06:00").has_value());
 }
 
 TEST_CASE("/metrics writes cumulative histogram buckets in seconds, with +Inf equal to the count") {

@@ -16,7 +16,7 @@
 #include "recording_camera.hpp"
 #include "cell/line/bounded_queue.hpp"
 #include "cell/services/control_channel.hpp"
-#include "cell/services/event_store.hpp"
+#include "cell/services/line_records.hpp"
 #include "cell/services/live_feed.hpp"
 #include "cell/services/loop_mailbox.hpp"
 #include "cell/services/mqtt_publisher.hpp"
@@ -228,24 +228,28 @@ LoopConfig loop_config(const LineConfig& c, const calibration::BeltFrame& frame,
 }
 
 // The services that outlive one batch: the records, the operator's channel, the PLC, the operator's
-// screen and the plant's view. Destroyed in reverse: the web server goes before what it reads.
+// screen and the plant's view. Destroyed in reverse: the web server goes before what it reads, and
+// the records before the PLC (their writer publishes to it).
 struct Services {
-  std::unique_ptr<services::EventStore> store;
   std::unique_ptr<services::RecipeSwitcher> switcher;
   std::unique_ptr<services::ControlServer> control;
   std::unique_ptr<services::PlcLink> plc;
   plc_io::SteadyClock plc_clock;
   std::unique_ptr<services::LiveFeed> feed;          // the loop's snapshot, for the HMI and /metrics
   std::unique_ptr<services::MqttPublisher> mqtt;
-  std::unique_ptr<services::Records> records;        // what the HMI's record pages read
+  std::unique_ptr<services::LineRecords> records;
+  std::unique_ptr<services::RecordsView> records_view;  // what the HMI's record pages read
   services::LoopMailbox mailbox;                     // the HMI's changes, taken between frames
   std::unique_ptr<services::WebServer> web;
   services::SystemdNotifier notifier;                // READY and the frame loop's watchdog pings
-  std::uint64_t verdicts = 0;                        // cell-wide verdict number (no records kept)
   line::Counters carried;                            // earlier batches', as the PLC carries them
+  std::uint64_t verdicts = 0;                        // cell-wide verdict number when no records are kept
 
   ~Services() {
     if (web) web->stop();
+    web.reset();
+    records_view.reset();
+    records.reset();  // its writer's last batch publishes to the PLC and the plant
     if (mqtt) mqtt->stop();
   }
   // What every cycle of the frame loop tells the services beside the PLC's and the channel's.
@@ -269,15 +273,44 @@ struct Services {
     carried += loop.counters();
     if (feed) feed->on_batch_end();
   }
-  // The HMI's reset: what the PLC's reset bit does, and the records' and the feed's counters too.
-  std::string reset_counters(CellLoop& loop) {
+  // The HMI's reset: what the PLC's reset bit does, and the records' counters too, with who asked.
+  std::string reset_counters(CellLoop& loop, const std::string& who) {
     if (plc) plc->reset_counters(loop);
     else loop.reset_counters();
     carried = line::Counters{};
-    if (store) store->reset_counters();
+    if (records) records->records().reset_counters(who, "the HMI's counter reset");
     return "reset: the counters are zero";
   }
 };
+
+// What a record says of the recipe that judged it.
+services::RecipeInfo recipe_info(const recipes::Recipe& r) {
+  return {r.name, r.number, services::recipe_version_of(r.folder), recipes::to_string(r.method)};
+}
+
+// A verdict is published once its record has committed (the records' writer calls this), or at
+// once when the cell keeps no records: to the PLC, the plant's broker and the run's hook.
+void publish(Services& s, const RunHooks& hooks, const services::PartRecord& r, std::uint64_t number) {
+  if (s.plc) s.plc->add_result(r.event);
+  if (s.mqtt) s.mqtt->verdict(r.event, number, r.recipe);
+  if (hooks.on_published) hooks.on_published(r);
+}
+
+void start_records(const LineConfig& c, Services& s, const RunHooks& hooks) {
+  if (c.records.db.empty()) return;
+  const std::string what = c.simulated() ? fmt::format("the simulated line, seed {}", c.sim.seed)
+                                         : std::string("camera ") + camera::to_string(c.camera_config.kind);
+  s.records = std::make_unique<services::LineRecords>(
+      c.records, services::StartInfo{c.name, c.file, c.calibration_file, what},
+      [&s, &hooks](std::span<const services::PartRecord> parts) {
+        for (const services::PartRecord& r : parts) publish(s, hooks, r, r.seq);
+      });
+  if (s.plc) {
+    services::Records& records = s.records->records();
+    s.plc->on_reset_counters([&records] { records.reset_counters("plc", "the PLC's reset bit (control bit 2)"); });
+    s.plc->on_clear_fault([&records] { records.clear_fault(); });
+  }
+}
 
 void start_plant_services(const LineConfig& c, Services& s) {
   if (c.mqtt) {
@@ -291,23 +324,20 @@ void start_plant_services(const LineConfig& c, Services& s) {
   fc.cell = c.name;
   fc.frame_interval = std::chrono::milliseconds(c.hmi_frame_interval_ms);
   s.feed = std::make_unique<services::LiveFeed>(fc);
-  if (s.store) {
-    const std::filesystem::path changes = c.hmi_changes_file.empty() ? std::filesystem::path(c.records_db.string() + ".changes.jsonl")
-                                                                     : c.hmi_changes_file;
-    const services::LiveFeed& feed = *s.feed;
-    // Main's event store keeps no pictures: the live feed's latest rejects stand in.
-    s.records = services::open_sqlite_records(c.records_db, changes, [&feed](std::uint64_t seq) {
-      const auto p = feed.picture(seq);
-      return p ? std::optional(services::render_reject_picture(*p)) : std::nullopt;
-    });
-  }
+  if (s.records) s.records_view = std::make_unique<services::RecordsView>(c.records.db, services::pictures_folder_of(c.records));
   services::WebConfig wc = c.web;
   wc.recipe_library = c.recipe_library;
   services::WebActions actions;
   actions.switcher = s.switcher.get();
-  actions.reset_counters = [&s](CellLoop& loop) { return s.reset_counters(loop); };
+  actions.reset_counters = [&s](CellLoop& loop, const std::string& who) { return s.reset_counters(loop, who); };
+  if (s.records) {
+    services::Records& records = s.records->records();
+    actions.log_refused = [&records, &s](const services::ChangeRecord& r) {
+      records.event(services::kRefusedChange, r.who, r.detail, s.switcher->active_name());
+    };
+  }
   services::MqttPublisher* mqtt = s.mqtt.get();
-  s.web = std::make_unique<services::WebServer>(wc, *s.feed, s.records.get(), s.mailbox, actions, [mqtt] {
+  s.web = std::make_unique<services::WebServer>(wc, *s.feed, s.records_view.get(), s.mailbox, actions, [mqtt] {
     return mqtt ? std::optional(mqtt->state()) : std::nullopt;
   });
   if (const auto st = s.web->start(); !st.ok()) throw std::runtime_error(st.message);
@@ -315,8 +345,7 @@ void start_plant_services(const LineConfig& c, Services& s) {
   std::fprintf(stderr, "hmi: serving on http://%s:%d/\n", wc.bind_address.c_str(), s.web->port());
 }
 
-void start_services(const LineConfig& c, const calibration::BeltFrame& frame, Services& s) {
-  if (!c.records_db.empty()) s.store = std::make_unique<services::EventStore>(c.records_db);
+void start_services(const LineConfig& c, const calibration::BeltFrame& frame, Services& s, const RunHooks& hooks) {
   // One switching path for the PLC and the operator's control channel.
   s.switcher = std::make_unique<services::RecipeSwitcher>(c.recipe_library, frame);
   if (!c.control_socket.empty()) {
@@ -342,17 +371,18 @@ void start_services(const LineConfig& c, const calibration::BeltFrame& frame, Se
     // The port goes to stderr as before: the PLC tests read it from there when asked for any free one.
     std::fprintf(stderr, "modbus: serving on %s:%u\n", mc.bind_address.c_str(), static_cast<unsigned>(s.plc->port()));
   }
+  start_records(c, s, hooks);
   start_plant_services(c, s);
   s.notifier.ready("serving line " + c.name);
 }
 
 // One loop's run: a product batch of the simulated line, or the whole run of any other camera.
 struct Batch {
+  std::uint32_t index = 0;
   std::string label;
   recipes::Recipe recipe;
   double along_mm = 0;                   // the part's length along the belt, for the zone
   std::unique_ptr<sim::Line> sim_line;   // camera kind sim
-  std::size_t index = 0;
   bool last = true;
 };
 
@@ -412,23 +442,27 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   const LoopConfig config = loop_config(c, frame, image, b.along_mm);
   std::vector<PartEvent> events;
   s.switcher->started(b.recipe);
-  // The verdict is on disk before anything else hears of it, under the recipe that judged it.
+  if (s.records) s.records->begin_batch(b.index, *clock, recipe_info(b.recipe));
+  // The verdict is handed to the records, under the recipe that judged it, and published once it
+  // is on disk; its reject is already scheduled. Without records it is published at once.
   auto sink = [&](const PartEvent& e) {
     s.switcher->note_verdict(e.sequence);
-    const std::string& recipe = s.switcher->active_name();
-    const std::uint64_t number = s.store ? s.store->record(e, recipe) : ++s.verdicts;
-    if (s.plc) s.plc->add_result(e);
-    if (s.mqtt) s.mqtt->verdict(e, number, recipe);
-    if (s.feed) s.feed->on_verdict(e, number, recipe);
+    if (s.records) s.records->record(e);
+    else {
+      services::PartRecord unrecorded;
+      unrecorded.event = e;
+      unrecorded.recipe = s.switcher->active_name();
+      publish(s, hooks, unrecorded, ++s.verdicts);
+    }
     events.push_back(e);
   };
   CellLoop loop({*cam, field.belt(), field.reject(), *clock, field.confirm()}, line::Inspector(b.recipe, config.frame),
                 config, sink);
+  // The loop's observers: the records (pictures, pulses, confirmations), then the live view.
+  if (s.records) loop.add_observer(s.records.get());
   if (s.feed) {
-    // Virtual time has no wall-clock age: the frame is taken as captured when it is shown.
-    loop.set_frame_observer([&s, &clock, wall](const line::FrameView& v) {
-      s.feed->on_frame(v, wall ? clock->now() - v.frame.exposure : 0);
-    });
+    s.feed->begin_batch(wall ? clock.get() : nullptr);
+    loop.add_observer(s.feed.get());
   }
   if (!wall) camera_clock.before_sleep = [&loop](plc_io::TimeNs until) { loop.service_actuation(until); };
   // Without an encoder the PLC may tell the cell the belt's speed; the cell publishes the speed it
@@ -440,10 +474,28 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
     }) : nullptr);
   }
   Progress progress(hooks.show_progress, b.label, b.sim_line ? c.sim.parts : 0);
+  // A recipe change is a cell event naming who asked.
+  auto switched_by = [&](const std::string& before, const char* who) {
+    if (!s.records || s.switcher->active_name() == before) return;
+    recipes::RecipeLibrary library(c.recipe_library);
+    auto r = library.load_by_name(s.switcher->active_name());
+    s.records->recipe_changed(r ? recipe_info(r.value()) : services::RecipeInfo{s.switcher->active_name(), loop.active_recipe_number(), "", ""}, who);
+  };
   auto each_cycle = [&] {
+    if (s.records) {
+      s.records->watch(loop);
+      const services::RecordsHealth h = s.records->records().health();
+      if (s.plc) s.plc->set_record_fault(h.fault, static_cast<std::uint32_t>(h.failed_batches));
+    }
+    std::string before = s.switcher->active_name();
     if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), true);
+    switched_by(before, "plc");
+    before = s.switcher->active_name();
     if (s.control) s.control->service(loop);
+    switched_by(before, "control channel");
+    before = s.switcher->active_name();
     s.cycle(loop, true);
+    switched_by(before, s.switcher->switched_by().c_str());  // the HMI's, naming its role
     if (hooks.each_cycle) hooks.each_cycle(loop);
   };
   if (wall) {
@@ -460,6 +512,8 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
     }
   }
   loop.finish();
+  // Every verdict of the batch durable and queued for the PLC before its last snapshot.
+  if (s.records) s.records->end_batch();
   progress.done();
   const Counters at_end = loop.counters();  // the run's table, whatever the PLC does afterwards
   if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), false);
@@ -516,7 +570,7 @@ std::vector<Batch> batches_of(const LineConfig& c, const RunHooks& hooks, int ro
       b.along_mm = sim::nominal_size(product).along_mm;
       const std::uint64_t seed = c.sim.seed + i + static_cast<std::uint64_t>(round) * c.sim.products.size();
       b.sim_line = std::make_unique<sim::Line>(sim_line_config(c, product, seed, hooks));
-      b.index = i;
+      b.index = static_cast<std::uint32_t>(i);
       b.last = last_round && i + 1 == c.sim.products.size();
       batches.push_back(std::move(b));
     }
@@ -584,7 +638,7 @@ RunResult run_line(const LineConfig& c, const RunHooks& hooks) {
   const int rounds = c.simulated() ? c.sim.rounds : 1;
   std::vector<Batch> batches = batches_of(c, hooks, 0, rounds == 1);
   Services services;
-  start_services(c, belt_frame_of(c, cv::Size(c.width_px, c.height_px)), services);
+  start_services(c, belt_frame_of(c, cv::Size(c.width_px, c.height_px)), services, hooks);
   RunResult result;
   line::Truth written;
   for (int round = 0; rounds == 0 || round < rounds; ++round) {
@@ -610,6 +664,7 @@ RunResult run_line(const LineConfig& c, const RunHooks& hooks) {
   services.notifier.stopping();
   if (!hooks.write_truth.empty()) line::save_truth(written, hooks.write_truth);
   result.stopped = stop_asked(hooks);
+  if (services.records) services.records->records().stop(result.stopped ? "stopped by a signal" : "the run ended");
   result.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   return result;
 }

@@ -189,7 +189,7 @@ const std::vector<Section>& sections() {
        "Belt travel (recorded: the footage's sidecar, camera kind file)."},
       {"plc", {}, "The PLC's Modbus TCP server (docs/modbus-register-map.md)."},
       {"control", {}, "The operator's control socket."},
-      {"records", {}, "The event store."},
+      {"records", {}, "The records: every verdict and the counters, durable before they are published; pictures and clips of rejects (docs/records.md)."},
       {"hmi", {}, "The web HMI and /metrics (docs/hmi.md)."},
       {"mqtt", {}, "Verdicts and counters to the plant's MQTT broker (docs/mqtt.md)."},
       {"loop", {}, "The frame loop's timing."},
@@ -398,8 +398,33 @@ std::vector<Key> declare_keys() {
   // control, records
   k.push_back(path("control", "socket", all, "The operator's Unix control socket (`cell recipe switch --control`).",
                    [](auto& c) -> auto& { return c.control_socket; }, "none"));
-  k.push_back(path("records", "db", all, "The SQLite event store: every verdict, durable before it is published.",
-                   [](auto& c) -> auto& { return c.records_db; }, "none"));
+  const std::string rec = "records";
+  k.push_back(path(rec, "db", all, "The SQLite event store: every verdict, durable before it is published.",
+                   [](auto& c) -> auto& { return c.records.db; }, "none"));
+  k.push_back(list(rec, "shifts", all, "local times HH:MM, ascending",
+                   "When each shift starts (the counters are kept per shift); the last runs past midnight.",
+                   [](auto& c) -> auto& { return c.records.shifts; }));
+  k.push_back(boolean(rec, "pictures", all, "A JPEG of every reject (and sampled accepts) and clips around rejects and faults.",
+                      [](auto& c) -> auto& { return c.records.pictures; }));
+  k.push_back(path(rec, "pictures_folder", all, "Where the pictures and clips go.",
+                   [](auto& c) -> auto& { return c.records.pictures_folder; }, "the db's path without its extension, plus -pictures"));
+  k.push_back(integral(rec, "accepted_picture_every", all, "", 0, 1000000, "Every Nth accepted part gets a picture too; 0: none.",
+                       [](auto& c) -> auto& { return c.records.accepted_picture_every; }));
+  k.push_back(number(rec, "clip_before_s", all, "s", 0, 30, "A clip starts this long before a reject or fault (0 and clip_after_s 0: no clips).",
+                     [](auto& c) -> auto& { return c.records.clip_before_s; }));
+  k.push_back(number(rec, "clip_after_s", all, "s", 0, 30, "... and ends this long after the last event it covers.",
+                     [](auto& c) -> auto& { return c.records.clip_after_s; }));
+  k.push_back(number(rec, "clip_max_s", all, "s", 1, 600, "A clip that events keep extending is cut at this length.",
+                     [](auto& c) -> auto& { return c.records.clip_max_s; }));
+  k.push_back(number(rec, "picture_budget_mb", all, "MiB", 1, 1e7, "Pictures and clips together; past it the oldest are removed.",
+                     [](auto& c) -> auto& { return c.records.picture_budget_mb; }));
+  k.push_back(integral(rec, "keep_last_rejects", all, "", 0, 1000000, "The pictures and clips of this many latest rejects are never removed.",
+                       [](auto& c) -> auto& { return c.records.keep_last_rejects; }));
+  k.push_back(number(rec, "min_free_disk_mb", all, "MiB", 0, 1e7,
+                     "Below this free space pictures are dropped (counted), so the records keep room.",
+                     [](auto& c) -> auto& { return c.records.min_free_disk_mb; }));
+  k.push_back(integral(rec, "jpeg_quality", all, "", 10, 100, "JPEG quality of pictures and clip frames.",
+                       [](auto& c) -> auto& { return c.records.jpeg_quality; }));
   // hmi
   k.push_back(boolean("hmi", "enabled", all, "Serve the web HMI and /metrics.", [](auto& c) -> auto& { return c.hmi; }));
   k.push_back(text("hmi", "bind", all, 253, "The address the HMI listens on (0.0.0.0: every interface).",
@@ -414,21 +439,9 @@ std::vector<Key> declare_keys() {
                    "recipes and reset counters. None: nobody may.", [](auto& c) -> auto& { return c.web.tokens.operator_sha256; }, "none"));
   k.push_back(text("hmi", "maintenance_token_sha256", all, 64, "The same for maintenance.",
                    [](auto& c) -> auto& { return c.web.tokens.maintenance_sha256; }, "none"));
-  k.push_back({"hmi", "shifts", {}, Type::list, "", 0, 24, "HH:MM", "When each shift starts (local time), for the counters by shift.",
-               [](LineConfig& c, const Entry& e) {
-                 c.web.shifts.start_minutes.clear();
-                 for (const auto& item : e.items) c.web.shifts.start_minutes.push_back(services::parse_shift_start(item).value_or(-1));
-               },
-               [](const LineConfig& c) {
-                 std::string out = "[";
-                 for (const int m : c.web.shifts.start_minutes) out += fmt::format("{}\"{:02}:{:02}\"", out.size() > 1 ? ", " : "", m / 60, m % 60);
-                 return out + "]";
-               }, ""});
   k.push_back(integral("hmi", "frame_interval_ms", all, "ms", 20, 10000,
                        "The loop copies a frame for the live view at most this often.",
                        [](auto& c) -> auto& { return c.hmi_frame_interval_ms; }));
-  k.push_back(path("hmi", "changes_file", all, "Where every change (who switched a recipe, who reset the counters) is logged, "
-                   "one JSON line each.", [](auto& c) -> auto& { return c.hmi_changes_file; }, "records.db + `.changes.jsonl`"));
   // mqtt
   k.push_back(boolean("mqtt", "enabled", all, "Publish to the broker.", [](auto& c) -> auto& { return c.mqtt; }));
   k.push_back(text("mqtt", "host", all, 253, "The broker.", [](auto& c) -> auto& { return c.mqtt_config.host; }));
@@ -691,12 +704,15 @@ std::optional<InputError> check_whole(const std::filesystem::path& file, const s
       return at_key(file, &doc, dotted, expected, "");
     }
   }
-  for (const int m : c.web.shifts.start_minutes)
-    if (m < 0) return at_key(file, &doc, "hmi.shifts", "a list of HH:MM (00:00 .. 23:59)", "");
-  if (c.web.shifts.start_minutes.empty()) return at_key(file, &doc, "hmi.shifts", "at least one shift start", "an empty list");
-  if (!std::is_sorted(c.web.shifts.start_minutes.begin(), c.web.shifts.start_minutes.end()) ||
-      std::adjacent_find(c.web.shifts.start_minutes.begin(), c.web.shifts.start_minutes.end()) != c.web.shifts.start_minutes.end())
-    return at_key(file, &doc, "hmi.shifts", "shift starts in ascending order, each once", "");
+  // The records' own check: "key: expected X, got Y".
+  if (const std::string why = services::validate(c.records); !why.empty()) {
+    const auto colon = why.find(':'), got_at = why.find(", got ");
+    const std::string key = "records." + why.substr(0, colon);
+    std::string expected = why.substr(colon + 2, got_at == std::string::npos ? std::string::npos : got_at - colon - 2);
+    if (expected.rfind("expected ", 0) == 0) expected = expected.substr(9);
+    const Entry* e = doc.find(key);
+    return InputError{file, key, e ? e->line : 0, expected, got_at == std::string::npos ? "" : why.substr(got_at + 6)};
+  }
   for (const char* key : {"hmi.operator_token_sha256", "hmi.maintenance_token_sha256"}) {
     const std::string& v = std::string(key) == "hmi.operator_token_sha256" ? c.web.tokens.operator_sha256 : c.web.tokens.maintenance_sha256;
     if (!v.empty() && !services::is_sha256_hex(v))
@@ -721,8 +737,8 @@ void resolve_paths(const std::filesystem::path& file, const safe_input::Document
   fix("calibration.file", c.calibration_file);
   fix("recipes.library", c.recipe_library);
   fix("control.socket", c.control_socket);
-  fix("records.db", c.records_db);
-  fix("hmi.changes_file", c.hmi_changes_file);
+  fix("records.db", c.records.db);
+  fix("records.pictures_folder", c.records.pictures_folder);
   fix("mqtt.queue_dir", c.mqtt_config.queue_dir);
   for (const auto& [key, value] : {std::pair{"camera.path", &c.camera_config.file.path},
                                    std::pair{"camera.sidecar", &c.camera_config.file.sidecar}}) {

@@ -152,9 +152,9 @@ struct ReportOptions {
   std::string line_file, db, recipes_dir, from, to, shift, out = "report.html";
 };
 
-std::string render(const services::Records& records, const services::TimeRange& range, double from, double to,
-                   const std::map<std::string, double>& thresholds, const services::ShiftPlan& plan, const std::string& title) {
-  services::EventQuery q;
+std::string render(const services::RecordsView& records, const services::TimeRange& range, double from, double to,
+                   const std::map<std::string, double>& thresholds, const std::string& title) {
+  services::EventSearch q;
   q.range = range;
   q.limit = 10'000'000;
   std::vector<EventRow> rows = records.search(q);
@@ -166,9 +166,9 @@ std::string render(const services::Records& records, const services::TimeRange& 
       "h2{{border-bottom:1px solid #999;margin-top:1.5em}} @media print{{h2{{break-before:auto}}}}</style></head><body>"
       "<h1>{0}</h1><p>{1} to {2} &middot; {3} verdicts</p>", esc(title), local_time(from), local_time(to), rows.size());
   html += "<h2>Counters</h2><div style='display:flex;gap:2em;flex-wrap:wrap'>" +
-          table(records.counters(services::Grouping::shift, range, plan), "shift") +
-          table(records.counters(services::Grouping::recipe, range, plan), "recipe") +
-          table(records.counters(services::Grouping::reason, range, plan), "reason") + "</div>";
+          table(records.counters(services::Grouping::shift, range), "shift") +
+          table(records.counters(services::Grouping::recipe, range), "recipe") +
+          table(records.counters(services::Grouping::reason, range), "reason") + "</div>";
   html += "<h2>Rejects by reason over time</h2>" + rejects_over_time(rows, from, to);
   html += "<h2>Scores per recipe</h2>";
   std::map<std::string, std::vector<double>> scores;
@@ -187,12 +187,12 @@ std::string render(const services::Records& records, const services::TimeRange& 
     if (e.processing_ms) times.push_back(*e.processing_ms);
   }
   html += "<h2>Reject position error</h2>";
-  html += errors.empty() ? note("These records keep no strike positions (the event store of this version records none).")
+  html += errors.empty() ? note("These records keep no strike positions (the records keep when the pulse fired, not where it struck).")
                          : histogram(errors, std::min(-2.0, *std::min_element(errors.begin(), errors.end())),
                                      std::max(2.0, *std::max_element(errors.begin(), errors.end())), "mm (+: the arm struck late)",
                                      std::pair{0.0, std::string("on the edge")}, "#dc2626");
   html += "<h2>Frame processing time</h2>";
-  html += times.empty() ? note("These records keep no processing times (the event store of this version records none).")
+  html += times.empty() ? note("These records keep no processing times (the records keep when the pulse fired, not where it struck).")
                         : histogram(times, 0, std::max(1.0, *std::max_element(times.begin(), times.end())), "ms per judged part",
                                     std::nullopt, "#059669");
   html += "<h2>Changes</h2><table><tr><th>time</th><th>who</th><th>what</th><th>outcome</th></tr>";
@@ -211,29 +211,37 @@ void run_report(const ReportOptions& o) {
     if (!loaded) throw std::runtime_error(loaded.error().message());
     line = loaded.value();
   }
-  const std::filesystem::path db = o.db.empty() ? line.records_db : std::filesystem::path(o.db);
+  const std::filesystem::path db = o.db.empty() ? line.records.db : std::filesystem::path(o.db);
   if (db.empty()) throw std::runtime_error("report: --db FILE (or a line file with records.db) is needed");
   if (!std::filesystem::exists(db)) throw std::runtime_error("report: " + db.string() + ": no such records");
-  const std::filesystem::path changes = line.hmi_changes_file.empty() ? std::filesystem::path(db.string() + ".changes.jsonl") : line.hmi_changes_file;
-  const auto records = services::open_sqlite_records(db, changes);
+  services::RecordsConfig rc = line.records;
+  rc.db = db;
+  const services::RecordsView records(db, services::pictures_folder_of(rc));
+  const auto starts = services::shift_starts_min(line.records.shifts);
+  if (!starts) throw std::runtime_error("report: records.shifts: expected local times HH:MM, ascending");
   services::TimeRange range;
   std::string title = "Run report";
   const double now = static_cast<double>(std::time(nullptr));
   if (!o.shift.empty()) {
     if (o.shift != "current" && o.shift != "previous") throw std::runtime_error("--shift: expected current or previous");
-    const auto cur = services::shift_of(now, line.web.shifts);
-    const auto shift = o.shift == "current" ? cur : services::shift_of(cur.start_unix_s - 1, line.web.shifts);
-    range.from_unix_s = shift.start_unix_s;
-    range.to_unix_s = o.shift == "current" ? now + 1 : cur.start_unix_s;
-    title = "Shift report: " + shift.label;
+    // The records name a shift by its local start ("2024-05-01 06:00").
+    const auto start_of = [&](double t) {
+      const std::string label = services::shift_of(static_cast<std::int64_t>(t * 1e9), *starts);
+      return std::pair{label, services::shift_start_unix_s(label).value_or(t)};
+    };
+    const auto cur = start_of(now);
+    const auto shift = o.shift == "current" ? cur : start_of(cur.second - 1);
+    range.from_unix_s = shift.second;
+    range.to_unix_s = o.shift == "current" ? now + 1 : cur.second;
+    title = "Shift report: " + shift.first;
   }
   if (!o.from.empty()) range.from_unix_s = parse_time(o.from, "--from");
   if (!o.to.empty()) range.to_unix_s = parse_time(o.to, "--to");
   // An open range spans the records.
-  services::EventQuery all;
+  services::EventSearch all;
   all.range = range;
   all.limit = 10'000'000;
-  const auto rows = records->search(all);
+  const auto rows = records.search(all);
   const double from = range.from_unix_s.value_or(rows.empty() ? now : rows.back().time_unix_s);
   const double to = range.to_unix_s.value_or(rows.empty() ? now : rows.front().time_unix_s + 1);
   std::map<std::string, double> thresholds;
@@ -241,7 +249,7 @@ void run_report(const ReportOptions& o) {
   for (const auto& e : recipes::RecipeLibrary(library).list())
     if (e.recipe) thresholds[e.recipe->name] = e.recipe->min_score;
   std::ofstream out(o.out);
-  out << render(*records, range, from, to, thresholds, line.web.shifts, title + " — " + line.name);
+  out << render(records, range, from, to, thresholds, title + " — " + line.name);
   if (!out) throw std::runtime_error("report: cannot write " + o.out);
   std::fprintf(stderr, "report: %zu verdicts -> %s\n", rows.size(), o.out.c_str());
 }

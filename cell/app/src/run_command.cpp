@@ -3,11 +3,13 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <chrono>
 #include <csignal>
 #include <fstream>
 #include <iostream>
 #include <memory>
 #include <optional>
+#include <thread>
 
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -15,6 +17,7 @@
 #include "cell/app/commands.hpp"
 #include "cell/app/composition.hpp"
 #include "cell/app/line_file.hpp"
+#include "plc_io/log.hpp"
 
 namespace cell::app {
 namespace {
@@ -32,10 +35,10 @@ struct Overrides {
   std::string record_format = "ffv1";
   std::optional<int> parts, width, height, cpu, modbus_port;
   std::optional<double> speed, defect_rate, fps, px_per_mm, noise, exposure_us, arm_x, arm_latency_ms, linger_s,
-      plc_watchdog_ms;
+      plc_watchdog_ms, hang_after_s;
   std::optional<std::uint64_t> seed;
   bool motion_blur = false, real_time = false, json = false;
-  std::string events_path;
+  std::string events_path, event_stream_path;
 };
 
 void refuse_unless_sim(const LineConfig& c, bool given, const char* option) {
@@ -104,7 +107,7 @@ LineConfig configuration(const Overrides& o) {
   if (o.can_recipe) c.sim.can_recipe = *o.can_recipe;
   if (o.gear_recipe) c.sim.gear_recipe = *o.gear_recipe;
   if (o.control) c.control_socket = *o.control;
-  if (o.db) c.records_db = *o.db;
+  if (o.db) c.records.db = *o.db;
   if (o.io_file) {
     auto io = load_field_io(*o.io_file);
     if (!io) throw std::runtime_error(io.error().message());
@@ -131,6 +134,20 @@ int run_and_report(const Overrides& o, const LineConfig& c) {
     if (!events) throw CLI::ValidationError("--events", "cannot write " + o.events_path);
   }
   RunHooks hooks;
+  // Each verdict as it is published, one line flushed at once: what a crash leaves in the file was
+  // published, and so is in the records.
+  std::ofstream stream;
+  if (!o.event_stream_path.empty()) {
+    stream.open(o.event_stream_path, std::ios::app);
+    if (!stream) throw CLI::ValidationError("--event-stream", "cannot write " + o.event_stream_path);
+    hooks.on_published = [&stream](const services::PartRecord& r) {
+      nlohmann::json j = line::event_json(r.event, std::nullopt, false);
+      j["record"] = r.seq;
+      j["run"] = r.run;
+      j["batch"] = r.batch;
+      stream << j.dump() << std::endl;
+    };
+  }
   hooks.show_progress = !o.json && isatty(STDERR_FILENO);
   hooks.stop = &g_stop;
   if (o.write_truth) hooks.write_truth = *o.write_truth;
@@ -142,6 +159,16 @@ int run_and_report(const Overrides& o, const LineConfig& c) {
     auto t = line::load_truth(*o.truth_file);
     if (!t) throw std::runtime_error(t.error().message());
     hooks.truth = t.value();
+  }
+  if (o.hang_after_s) {
+    // The frame loop stops (its thread waits for ever) while every other thread goes on: what the
+    // service's watchdog must catch, since only the loop pings it.
+    const auto hang_at = std::chrono::steady_clock::now() + std::chrono::duration<double>(*o.hang_after_s);
+    hooks.each_cycle = [hang_at](line::CellLoop&) {
+      if (std::chrono::steady_clock::now() < hang_at) return;
+      plc_io::logger("loop")->error("--hang-after-s: the frame loop hangs now");
+      for (;;) std::this_thread::sleep_for(std::chrono::seconds(1));
+    };
   }
   std::signal(SIGINT, on_stop_signal);
   std::signal(SIGTERM, on_stop_signal);
@@ -209,6 +236,9 @@ void add_run_command(CLI::App& cli) {
       ->check(CLI::Range(0, 4095));
   run->add_flag("--json", o->json, "print the table as one JSON object (keys in README)");
   run->add_option("--events", o->events_path, "write one JSON line per part to FILE");
+  run->add_option("--event-stream", o->event_stream_path,
+                  "append each verdict to FILE as one JSON line the moment it is published (with --db: once its "
+                  "record has committed; `record` and `run` name it in the database), flushed line by line");
   run->add_option("--modbus", o->modbus_port,
                   "serve the PLC register map (docs/modbus-register-map.md) on this TCP port; 0 = any free "
                   "port (printed on stderr); a real line uses 502")->check(CLI::Range(0, 65535));
@@ -218,6 +248,9 @@ void add_run_command(CLI::App& cli) {
   run->add_option("--plc-watchdog-ms", o->plc_watchdog_ms,
                   "with --modbus: when the PLC's heartbeat (holding 2) stops this long, every part is rejected "
                   "(safe state, fault code 1) until it beats again; 0 = off")->check(CLI::Range(0.0, 600000.0));
+  run->add_option("--hang-after-s", o->hang_after_s,
+                  "a test of the service's watchdog: the frame loop hangs this long after the start (every other "
+                  "thread goes on); only SIGKILL or the watchdog's SIGABRT ends the cell then")->check(CLI::Range(0.0, 86400.0));
   run->add_option("--recipes", o->recipes_dir, "recipe library folder");
   run->add_option("--can-recipe", o->can_recipe, "sim: recipe for the cans");
   run->add_option("--gear-recipe", o->gear_recipe, "sim: recipe for the gears");

@@ -346,6 +346,7 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     std::lock_guard lock(mutex_);
     ++counters_.frames;
   }
+  for (LoopObserver* o : observers_) o->on_frame(frame);
   const auto blobs = detector_.detect(frame.image);
   const double min_area = config_.min_part_area_fraction * expected_part_area_px();
   const double min_fragment_area = config_.min_fragment_area_fraction * expected_part_area_px();
@@ -366,7 +367,7 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
   const PartFootprint footprint = footprint_of(recipe, config_.frame.px_per_mm);
   const double shortest_px = (recipe.size_x_mm - recipe.size_tolerance_mm) * config_.frame.px_per_mm;
   std::optional<FrameView> view;
-  if (observer_) view.emplace(FrameView{frame, belt.travel_mm, {}});
+  if (want_view_) view.emplace(FrameView{frame, belt.travel_mm, {}});
   for (std::size_t i = 0; i < ids.size(); ++i) {
     Pending& p = parts_[ids[i]];
     p.last_seen = frame.exposure;
@@ -408,7 +409,7 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     for (const auto& d : in.defects) e.defect_area_mm2 += d.area_mm2;
     e.processing_ms = wall_ms() - started_ms;
     p.judged = true;
-    e = give_verdict(e);
+    e = give_verdict(e, &frame, &in);
     p.sequence = e.sequence;
     p.verdict = e.verdict;
     p.score = e.score;
@@ -421,7 +422,8 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
       for (const auto& d : in.defects) o.defects_px.push_back(d.box_px);
     }
   }
-  if (view) observer_(*view);
+  if (view)
+    for (LoopObserver* o : observers_) o->on_view(*view);
   // A part that will have left the view by the next frame is seen no more: it is judged now, not a
   // frame later, when frames far apart for the belt's speed may have carried it past the arm.
   judge_departed(belt.travel_mm + std::max(0.0, belt.speed_mm_s) * plc_io::s_from_ns(frame_period_));
@@ -476,7 +478,7 @@ double CellLoop::earliest_strike_travel_mm(double fallback_travel_mm) const {
   return now.travel_mm + std::max(0.0, now.speed_mm_s) * config_.reject.latency_ms * 1e-3;
 }
 
-PartEvent CellLoop::give_verdict(PartEvent e) {
+PartEvent CellLoop::give_verdict(PartEvent e, const camera::Frame* frame, const Inspection* inspection) {
   {
     std::lock_guard lock(mutex_);
     if (safe_now() && e.verdict.accept) {
@@ -508,8 +510,14 @@ PartEvent CellLoop::give_verdict(PartEvent e) {
   if (strike_travel)
     actuator_.schedule_at_travel(*strike_travel, static_cast<std::uint32_t>(e.part_id),
                                  plc_io::ns_from_ms(config_.reject.latency_ms));
+  for (LoopObserver* o : observers_) o->on_verdict(e, frame, inspection);
   if (sink_) sink_(e);
   return e;
+}
+
+void CellLoop::add_observer(LoopObserver* observer) {
+  observers_.push_back(observer);
+  want_view_ = want_view_ || observer->wants_view();
 }
 
 std::vector<float> CellLoop::fire_lateness_since(std::size_t& from) const {
@@ -552,6 +560,8 @@ void CellLoop::collect_fired() {
     }
   }
   if (late) enter_timing_fault(&LoopFaults::reject_late, travel_mm, *late);
+  for (LoopObserver* o : observers_)
+    for (const plc_io::FiredPulse& f : fired) o->on_fired(f.part_id, f.fired, f.status.ok());
 }
 
 // Matches the sensor's edges up to `now` to the pulses fired, and decides the windows that have
@@ -560,17 +570,24 @@ void CellLoop::poll_confirmation(plc_io::TimeNs now) {
   if (dev_.confirm == nullptr) return;
   edges_.clear();
   const plc_io::IoStatus st = dev_.confirm->poll(now, edges_);  // may be I/O: not under the lock
-  std::lock_guard lock(mutex_);
-  if (!st.ok()) ++counters_.confirm_input_faults;
-  for (const plc_io::TimeNs edge : edges_) confirm_->on_confirm(edge);
-  for (const plc_io::ConfirmOutcome& o : confirm_->poll(now)) {
-    if (o.confirmed) {
-      ++counters_.rejects_confirmed;
-    } else {
-      ++counters_.rejects_unconfirmed;
-      faults_.reject_confirm = true;
+  std::vector<plc_io::ConfirmOutcome> decided;
+  {
+    std::lock_guard lock(mutex_);
+    if (!st.ok()) ++counters_.confirm_input_faults;
+    for (const plc_io::TimeNs edge : edges_) confirm_->on_confirm(edge);
+    decided = confirm_->poll(now);
+    for (const plc_io::ConfirmOutcome& o : decided) {
+      if (o.confirmed) {
+        ++counters_.rejects_confirmed;
+      } else {
+        ++counters_.rejects_unconfirmed;
+        faults_.reject_confirm = true;
+      }
     }
   }
+  for (LoopObserver* ob : observers_)
+    for (const plc_io::ConfirmOutcome& o : decided)
+      ob->on_confirmation(o.part_id, o.confirmed, o.confirmed ? o.confirmed_at : o.fired);
 }
 
 void CellLoop::service_actuation(plc_io::TimeNs until) {

@@ -44,12 +44,6 @@ const FaultText& text_of(const std::string& code) {
   return kFaultTexts[0];
 }
 
-// The region of `box` grown by `margin`, inside the image.
-cv::Rect grown(const cv::Rect& box, int margin, cv::Size image) {
-  const cv::Rect g(box.x - margin, box.y - margin, box.width + 2 * margin, box.height + 2 * margin);
-  return g & cv::Rect(0, 0, image.width, image.height);
-}
-
 }  // namespace
 
 std::vector<std::string> fault_codes() {
@@ -78,45 +72,14 @@ std::vector<double> lateness_buckets_ms() { return {0.05, 0.1, 0.25, 0.5, 1, 2, 
 LiveFeed::LiveFeed(LiveFeedConfig config)
     : config_(std::move(config)), inspection_ms_(inspection_buckets_ms()), lateness_ms_(lateness_buckets_ms()) {}
 
-void LiveFeed::on_verdict(const line::PartEvent& e, std::uint64_t record_seq, const std::string& recipe) {
+void LiveFeed::on_verdict(const line::PartEvent& e, const camera::Frame*, const line::Inspection*) {
   if (e.processing_ms > 0) inspection_ms_.add(e.processing_ms);
-  // Rejects judged on a frame are pictured when the frame observer sees that frame, right after.
-  if (!e.verdict.accept) {
-    record_seq_of_[e.sequence] = record_seq;
-    recipe_of_[e.sequence] = recipe;
-  }
 }
 
-void LiveFeed::on_frame(const line::FrameView& view, std::int64_t age_ns) {
+void LiveFeed::on_view(const line::FrameView& view) {
   const auto now = Clock::now();
+  const std::int64_t age_ns = wall_clock_ != nullptr ? wall_clock_->now() - view.frame.exposure : 0;
   const std::int64_t capture_ms = unix_ms_now() - age_ns / 1'000'000;
-  for (const line::PartOverlay& p : view.parts) {
-    if (!p.judged_now || p.verdict.accept) continue;
-    const auto seq = record_seq_of_.find(p.sequence);
-    if (seq == record_seq_of_.end()) continue;
-    RejectPicture pic;
-    pic.seq = seq->second;
-    pic.unix_ms = capture_ms;
-    pic.recipe = recipe_of_[p.sequence];
-    pic.reason = line::to_string(p.verdict.reason);
-    pic.score = p.score;
-    const cv::Rect roi = grown(p.box_px, config_.picture_margin_px, view.frame.image.size());
-    pic.crop = view.frame.image(roi).clone();
-    pic.box_px = p.box_px - roi.tl();
-    for (const cv::Rect& d : p.defects_px) pic.defects_px.push_back(d - roi.tl());
-    {
-      std::lock_guard lock(mutex_);
-      pictures_.push_back(std::move(pic));
-      while (pictures_.size() > config_.pictures_kept) pictures_.pop_front();
-    }
-    recipe_of_.erase(p.sequence);
-    record_seq_of_.erase(seq);
-  }
-  // A reject judged on no frame (it left unjudged) has no picture.
-  while (record_seq_of_.size() > 256) {
-    recipe_of_.erase(record_seq_of_.begin()->first);
-    record_seq_of_.erase(record_seq_of_.begin());
-  }
   if (now < next_frame_) return;
   next_frame_ = now + config_.frame_interval;
   auto f = std::make_shared<LiveFrame>();
@@ -205,13 +168,6 @@ std::shared_ptr<const LiveStatus> LiveFeed::status() const {
 std::shared_ptr<const LiveFrame> LiveFeed::frame() const {
   std::lock_guard lock(mutex_);
   return frame_;
-}
-
-std::optional<RejectPicture> LiveFeed::picture(std::uint64_t seq) const {
-  std::lock_guard lock(mutex_);
-  for (const RejectPicture& p : pictures_)
-    if (p.seq == seq) return p;
-  return std::nullopt;
 }
 
 }  // namespace cell::services

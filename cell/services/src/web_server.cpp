@@ -177,17 +177,10 @@ std::vector<unsigned char> render_live_frame(const LiveFrame& f) {
   return jpeg(img);
 }
 
-std::vector<unsigned char> render_reject_picture(const RejectPicture& p) {
-  cv::Mat img = colour(p.crop);
-  cv::rectangle(img, p.box_px, kReject, 1);
-  for (const cv::Rect& d : p.defects_px) cv::rectangle(img, d, kDefect, 2);
-  return jpeg(img);
-}
-
 struct WebServer::Impl {
   WebConfig config;
   const LiveFeed& feed;
-  Records* records;
+  const RecordsView* records;
   LoopMailbox& mailbox;
   WebActions actions;
   std::function<std::optional<PublisherState>()> mqtt_state;
@@ -197,7 +190,7 @@ struct WebServer::Impl {
   std::uint64_t cached_number = 0;
   std::shared_ptr<const std::string> cached_jpeg;
 
-  Impl(WebConfig c, const LiveFeed& f, Records* r, LoopMailbox& m, WebActions a,
+  Impl(WebConfig c, const LiveFeed& f, const RecordsView* r, LoopMailbox& m, WebActions a,
        std::function<std::optional<PublisherState>()> mq)
       : config(std::move(c)), feed(f), records(r), mailbox(m), actions(std::move(a)), mqtt_state(std::move(mq)) {}
 
@@ -222,6 +215,12 @@ struct WebServer::Impl {
     return false;
   }
 
+  // Who asks, as the logs and the records name them: the token's role and where from.
+  std::string who_of(const httplib::Request& req) const {
+    const std::optional<Role> role = role_of(config.tokens, bearer_token(req));
+    return std::string(role ? to_string(*role) : "unknown") + " (" + (req.remote_addr.empty() ? "?" : req.remote_addr) + ")";
+  }
+
   // A change: the token's role, then the work on the loop, then the record of who did what.
   void change(const httplib::Request& req, httplib::Response& res, const std::string& what,
               const std::function<std::optional<ControlWork>(std::string& why)>& prepare) {
@@ -230,12 +229,12 @@ struct WebServer::Impl {
     auto log = plc_io::logger("hmi");
     if (!role) {
       log->warn("{} refused: no valid operator or maintenance token (from {})", what, from);
-      note(ChangeRecord{static_cast<double>(unix_ms_now()) / 1000.0, "unknown (" + from + ")", what,
-                        "refused: no valid token", false});
+      note(ChangeRecord{static_cast<double>(unix_ms_now()) / 1000.0, "unknown (" + from + ")", kRefusedChange,
+                        what + ": refused: no valid token", false});
       reply_error(res, 403, what + ": refused: the operator's or maintenance's token is needed");
       return;
     }
-    const std::string who = std::string(to_string(*role)) + " (" + from + ")";
+    const std::string who = who_of(req);
     std::string why;
     const std::optional<ControlWork> work = prepare(why);
     std::optional<std::string> reply;
@@ -244,14 +243,14 @@ struct WebServer::Impl {
     const bool done = reply && reply->rfind("refused", 0) != 0 && reply->rfind("error", 0) != 0;
     const std::string detail = reply ? *reply : "refused: " + why;
     log->info("{} by {}: {}", what, who, detail);
-    note(ChangeRecord{static_cast<double>(unix_ms_now()) / 1000.0, who, what, detail, done});
+    if (!done) note(ChangeRecord{static_cast<double>(unix_ms_now()) / 1000.0, who, kRefusedChange, what + ": " + detail, false});
     reply_json(res, {{"done", done}, {"who", who}, {"reply", detail}}, done ? 200 : 409);
   }
 
   void note(const ChangeRecord& c) {
-    if (records == nullptr) return;
+    if (!actions.log_refused) return;
     try {
-      records->record_change(c);
+      actions.log_refused(c);
     } catch (const std::exception& e) {
       plc_io::logger("hmi")->error("change not recorded: {}", e.what());
     }
@@ -293,7 +292,7 @@ void WebServer::Impl::record_routes() {
     const auto by = grouping_from(req.has_param("by") ? req.get_param_value("by") : "shift");
     if (!by) return reply_error(res, 400, "parameter by: expected shift, recipe or reason");
     json rows = json::array();
-    for (const CounterRow& r : records->counters(*by, range_of(req), config.shifts))
+    for (const CounterRow& r : records->counters(*by, range_of(req)))
       rows.push_back({{"key", r.key}, {"parts", r.parts}, {"accepted", r.accepted}, {"rejected", r.rejected},
                       {"first_unix_s", r.first_unix_s}});
     reply_json(res, {{"by", req.has_param("by") ? req.get_param_value("by") : "shift"}, {"rows", rows}});
@@ -309,7 +308,7 @@ void WebServer::Impl::record_routes() {
   });
   server.Get("/api/events", [this](const httplib::Request& req, httplib::Response& res) {
     if (!need_records(res)) return;
-    EventQuery q;
+    EventSearch q;
     q.range = range_of(req);
     q.reason = text_param(req, "reason");
     q.recipe = text_param(req, "recipe");
@@ -320,7 +319,7 @@ void WebServer::Impl::record_routes() {
     json rows = json::array();
     for (const EventRow& e : records->search(q)) {
       json j = event_json(e);
-      j["picture"] = e.verdict == "reject" && records->picture(e.seq).has_value();
+      j["picture"] = e.picture;
       rows.push_back(std::move(j));
     }
     reply_json(res, {{"events", rows}});
@@ -366,7 +365,7 @@ void WebServer::Impl::change_routes() {
       // Loaded and built here, on the server's thread; only the swap waits for the frame loop.
       auto prepared = std::make_shared<PreparedRecipe>(actions.switcher->prepare(which));
       RecipeSwitcher* switcher = actions.switcher;
-      const std::string who = "web " + std::string(to_string(*role_of(config.tokens, bearer_token(req))));
+      const std::string who = "web " + who_of(req);
       return ControlWork([switcher, prepared, who](CellLoop& loop) { return switcher->apply(loop, std::move(*prepared), who).reply; });
     });
   });
@@ -376,7 +375,9 @@ void WebServer::Impl::change_routes() {
         why = "no counter reset in this cell";
         return std::nullopt;
       }
-      return ControlWork(actions.reset_counters);
+      const std::string who = "web " + who_of(req);
+      auto reset = actions.reset_counters;
+      return ControlWork([reset, who](CellLoop& loop) { return reset(loop, who); });
     });
   });
 }
@@ -405,7 +406,7 @@ void WebServer::Impl::routes() {
   change_routes();
 }
 
-WebServer::WebServer(WebConfig config, const LiveFeed& feed, Records* records, LoopMailbox& mailbox, WebActions actions,
+WebServer::WebServer(WebConfig config, const LiveFeed& feed, const RecordsView* records, LoopMailbox& mailbox, WebActions actions,
                      std::function<std::optional<PublisherState>()> mqtt_state)
     : impl_(std::make_unique<Impl>(std::move(config), feed, records, mailbox, std::move(actions), std::move(mqtt_state))) {
   impl_->routes();

@@ -17,6 +17,7 @@
 #include "cell/camera/make_camera.hpp"
 #include "cell/services/mqtt_publisher.hpp"
 #include "cell/services/web_server.hpp"
+#include "cell/services/records_config.hpp"
 #include "plc_io/modbus_server.hpp"
 #include "safe_input/expected.hpp"
 #include "safe_input/input_error.hpp"
@@ -72,12 +73,11 @@ struct LineConfig {
   plc_io::ModbusServerConfig plc_server;  // bind address, port, unit, word order, watchdog, who may write
 
   std::filesystem::path control_socket;
-  std::filesystem::path records_db;
+  services::RecordsConfig records;  // the database, the shifts, the pictures and their budget
 
   bool hmi = false;                        // the web HMI and /metrics
   services::WebConfig web;
   int hmi_frame_interval_ms = 200;
-  std::filesystem::path hmi_changes_file;  // default: records_db + ".changes.jsonl"
   bool mqtt = false;
   services::MqttConfig mqtt_config;        // its `cell` is line.name
 

@@ -212,12 +212,34 @@ struct LoopFaults {
   bool any() const { return reject_confirm || reject_output || timing(); }
 };
 
+// The loop's one observer interface: what the records and the live view need beside the verdict
+// (the event sink has it): the frames, each judged part's inspection, each frame's tracked parts
+// with their boxes and verdicts, and when each reject fired and whether it was confirmed. Called
+// on the thread that does it (the frame thread; fired and confirmed from the field-I/O thread in
+// real time), never under the loop's lock; it must hand over and return, never wait. Each call
+// does nothing unless overridden: an observer takes what it needs.
+class LoopObserver {
+ public:
+  virtual ~LoopObserver() = default;
+  virtual void on_frame(const camera::Frame& /*frame*/) {}  // every frame processed, before its parts
+  // Just before the sink hears of the same verdict, on the same thread. `frame` and `inspection`
+  // are null for a part judged without one (it left the view unjudged).
+  virtual void on_verdict(const PartEvent& /*e*/, const camera::Frame* /*frame*/, const Inspection* /*inspection*/) {}
+  // Every frame processed, after its parts: the view (built only when an observer wants it).
+  virtual bool wants_view() const { return false; }
+  virtual void on_view(const FrameView& /*view*/) {}
+  virtual void on_fired(std::uint64_t /*part_id*/, plc_io::TimeNs /*fired*/, bool /*output_took_it*/) {}
+  virtual void on_confirmation(std::uint64_t /*part_id*/, bool /*confirmed*/, plc_io::TimeNs /*at*/) {}
+};
+
 class CellLoop {
  public:
   using EventSink = std::function<void(const PartEvent&)>;
 
   CellLoop(Devices devices, Inspector inspector, LoopConfig config, EventSink sink);
   ~CellLoop();
+  // Added before the loop runs, heard in the order added. Each must outlive the loop.
+  void add_observer(LoopObserver* observer);
 
   // One cycle on one thread: acquire, handle, then fire the rejects due before the next frame.
   // Returns false when the camera reports the end of its stream. (Virtual time.)
@@ -261,9 +283,6 @@ class CellLoop {
   // keeps judging, counting and firing meanwhile: the fault tells the PLC, which stops the line.
   LoopFaults faults() const;
   void clear_faults();
-  // Called on the processing thread after each frame is processed (none: nothing is gathered).
-  using FrameObserver = std::function<void(const FrameView&)>;
-  void set_frame_observer(FrameObserver f) { observer_ = std::move(f); }
   // The reject pulses' lateness samples (ms) from index `from` on, and `from` moved past them: what
   // a reader that keeps its own histogram needs, without copying every sample each time.
   std::vector<float> fire_lateness_since(std::size_t& from) const;
@@ -289,7 +308,8 @@ class CellLoop {
   void note_leading_edge(Pending& p, const cv::Mat& image, const cv::Rect& box, const EdgeReach& reach,
                          double travel_mm) const;
   void judge_departed(double travel_mm);
-  PartEvent give_verdict(PartEvent event);  // returns it as given (sequence set, safe state applied)
+  // Returns it as given (sequence set, safe state applied).
+  PartEvent give_verdict(PartEvent event, const camera::Frame* frame = nullptr, const Inspection* inspection = nullptr);
   void check_timing(const camera::Frame& frame, const plc_io::BeltSample& belt);
   void enter_timing_fault(bool LoopFaults::*which, double travel_mm, const std::string& why);
   void update_timing_faults(double travel_mm);
@@ -302,6 +322,8 @@ class CellLoop {
   Inspector inspector_;
   LoopConfig config_;
   EventSink sink_;
+  std::vector<LoopObserver*> observers_;  // set before the loop runs
+  bool want_view_ = false;                // one of them wants each frame's view
   calibration::PixelMapper mapper_;  // image px -> belt mm (undistorted), from lens and frame
   vision::Detector detector_;
   tracking::Tracker tracker_;
@@ -327,7 +349,6 @@ class CellLoop {
   double worst_lag_ms_ = 0.0;                          // processing thread only: while behind
   int active_recipe_number_ = 0;             // guarded by mutex_
   plc_io::TimeNs frame_period_ = 0;
-  FrameObserver observer_;                   // processing thread only
   plc_io::TimeNs serviced_until_ = std::numeric_limits<plc_io::TimeNs>::min();  // virtual time: actuation done up to
 };
 

@@ -67,24 +67,10 @@ struct LiveFrame {
   std::vector<line::PartOverlay> parts;
 };
 
-// A rejected part as it was judged: its crop, with its box and defects in the crop's pixels.
-struct RejectPicture {
-  std::uint64_t seq = 0;                   // the record's sequence (the loop's when nothing is recorded)
-  std::int64_t unix_ms = 0;
-  std::string recipe;
-  std::string reason;
-  double score = 0.0;
-  cv::Mat crop;
-  cv::Rect box_px;
-  std::vector<cv::Rect> defects_px;
-};
-
 struct LiveFeedConfig {
   std::string cell = "cell";
   std::chrono::milliseconds status_interval{100};  // at most this often a status
   std::chrono::milliseconds frame_interval{200};   // at most this often a frame copy
-  std::size_t pictures_kept = 64;                  // the latest reject pictures, in memory
-  int picture_margin_px = 12;
 };
 
 // Every fault the banner knows, by code, in the order it lists them.
@@ -94,15 +80,19 @@ std::vector<std::string> fault_codes();
 std::vector<double> inspection_buckets_ms();
 std::vector<double> lateness_buckets_ms();
 
-class LiveFeed {
+// One of the loop's observers (the reject pictures are the records': records_view.hpp).
+class LiveFeed final : public line::LoopObserver {
  public:
   explicit LiveFeed(LiveFeedConfig config);
 
   // --- the processing thread ---
-  // A verdict (the loop's event sink), with the sequence under which it was recorded.
-  void on_verdict(const line::PartEvent& e, std::uint64_t record_seq, const std::string& recipe);
-  // A processed frame (the loop's frame observer); `age_ns` is how long ago it was exposed.
-  void on_frame(const line::FrameView& view, std::int64_t age_ns);
+  // A loop starts: `wall_clock` is its clock when it runs in real time (a frame's age is then
+  // measured on it); null for virtual time, where a frame counts as captured when it is shown.
+  void begin_batch(const plc_io::Clock* wall_clock) { wall_clock_ = wall_clock; }
+  // The loop's observer: each verdict's inspection time, and each processed frame's view.
+  void on_verdict(const line::PartEvent& e, const camera::Frame* frame, const line::Inspection* inspection) override;
+  bool wants_view() const override { return true; }
+  void on_view(const line::FrameView& view) override;
   // Once per cycle: publishes a status when one is due, with the counters as the PLC sees them
   // (earlier batches' and the running loop's). `plc` may be null.
   void on_cycle(const line::CellLoop& loop, const line::Counters& counters, const std::string& recipe, int recipe_number,
@@ -113,7 +103,6 @@ class LiveFeed {
   // --- any thread ---
   std::shared_ptr<const LiveStatus> status() const;
   std::shared_ptr<const LiveFrame> frame() const;
-  std::optional<RejectPicture> picture(std::uint64_t seq) const;
 
  private:
   void note_faults(const line::CellLoop& loop, const PlcLink* plc, bool camera_ok, std::int64_t now_ms);
@@ -122,8 +111,7 @@ class LiveFeed {
   // Processing thread only.
   Histogram inspection_ms_, lateness_ms_;
   std::size_t lateness_cursor_ = 0;
-  std::map<std::uint64_t, std::uint64_t> record_seq_of_;  // loop sequence -> record, until pictured
-  std::map<std::uint64_t, std::string> recipe_of_;
+  const plc_io::Clock* wall_clock_ = nullptr;
   std::map<std::string, std::int64_t> fault_since_;
   std::uint64_t version_ = 0, frames_published_ = 0;
   std::uint64_t frames_at_rate_ = 0, camera_faults_seen_ = 0;
@@ -134,7 +122,6 @@ class LiveFeed {
   mutable std::mutex mutex_;
   std::shared_ptr<const LiveStatus> status_;
   std::shared_ptr<const LiveFrame> frame_;
-  std::deque<RejectPicture> pictures_;
 };
 
 // The wall clock in ms since the epoch (what browsers' Date.now() reads).

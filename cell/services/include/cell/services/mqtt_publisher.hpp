@@ -6,8 +6,9 @@
 //   PREFIX/LINE/CELL/status     "online" / "offline" (retained; offline is the broker's will)
 // Verdicts and counters go through a file-backed queue first, on the publisher's own thread, so a
 // broker outage or a restart of the cell loses nothing: the queue drains in order, one message in
-// flight at a time, each removed only when the broker acknowledged it. The processing thread only
-// hands a message over (a mutex and a vector); it never waits for the broker or the disk.
+// flight at a time, each removed only when the broker acknowledged it. Whoever publishes (the
+// records' writer once a verdict is durable, or the processing thread) only hands a message over
+// (a mutex and a vector); it never waits for the broker or the disk.
 #include <atomic>
 #include <condition_variable>
 #include <cstdint>
@@ -57,7 +58,7 @@ class MqttPublisher {
   // Drains what was handed over into the queue, tries for a while to deliver it, and stops.
   void stop(std::chrono::milliseconds drain_for = std::chrono::milliseconds(2000));
 
-  // The processing thread: verdict `number` (cell-wide, 1, 2, ...).
+  // Any thread, in order: verdict `number` (cell-wide: the record's number, or 1, 2, ... unrecorded).
   void verdict(const line::PartEvent& e, std::uint64_t number, const std::string& recipe);
   // The processing thread, every cycle: the counters go out when the interval has passed (or `now`).
   void counters(const line::Counters& c, const std::string& recipe, bool now = false);

@@ -28,7 +28,6 @@ struct WebConfig {
   int threads = 16;                // browsers keep connections open: one thread each while they do
   int nice = 10;                   // the server's threads yield to the line's
   TokenConfig tokens;
-  ShiftPlan shifts;
   std::filesystem::path recipe_library;
   std::chrono::milliseconds loop_timeout{5000};  // how long a change waits for the loop to take it
 };
@@ -36,12 +35,16 @@ struct WebConfig {
 // What the HMI may change, each run by the processing thread between frames.
 struct WebActions {
   RecipeSwitcher* switcher = nullptr;                    // the one recipe-switching path
-  std::function<std::string(CellLoop&)> reset_counters;  // returns the reply
+  // Returns the reply; `who` is recorded with the reset (the records' counter_reset event).
+  std::function<std::string(CellLoop&, const std::string& who)> reset_counters;
+  // A change made or refused, for the records (recipe switches are recorded by the switch's own
+  // path, resets by the reset: only a refused change comes here).
+  std::function<void(const ChangeRecord&)> log_refused;
 };
 
 class WebServer {
  public:
-  WebServer(WebConfig config, const LiveFeed& feed, Records* records, LoopMailbox& mailbox, WebActions actions,
+  WebServer(WebConfig config, const LiveFeed& feed, const RecordsView* records, LoopMailbox& mailbox, WebActions actions,
             std::function<std::optional<PublisherState>()> mqtt_state = {});
   ~WebServer();
   WebServer(const WebServer&) = delete;
@@ -60,7 +63,5 @@ class WebServer {
 // The live frame as the page shows it: grey turned to colour, each part's box (green accepted, red
 // rejected, amber not judged yet) with its verdict and score, defects outlined. JPEG.
 std::vector<unsigned char> render_live_frame(const LiveFrame& frame);
-// A reject's picture: its crop with its box and defects drawn. JPEG.
-std::vector<unsigned char> render_reject_picture(const RejectPicture& p);
 
 }  // namespace cell::services
