@@ -29,7 +29,9 @@ const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 let checks = 0;
 const check = (what, fn) => { fn(); ++checks; console.log("ok: " + what); };
 
-// Gears judged in real time at 200 mm/s (about 0.3 s apart); the final state lingers for the checks.
+// Gears judged in real time at 200 mm/s (about 0.3 s apart: the run lasts about 45 s, so the switch
+// falls in it even on loaded cores); the final state lingers for the checks.
+const parts = 150;
 fs.writeFileSync(path.join(work, "line.yaml"), `
 line:
   name: browser-test
@@ -51,7 +53,7 @@ loop:
   linger_s: 90
 sim:
   products: [gear]
-  parts: 60
+  parts: ${parts}
   speed_mm_s: 200
 `);
 
@@ -156,7 +158,7 @@ try {
     assert.equal(switched.counters.recipe_switches, 1);
     assert.equal(plcRecipe, 1);
   });
-  check("the switch came mid-run", () => assert.ok(before.counters.parts < 60 && switchedAfter > 0));
+  check("the switch came mid-run", () => assert.ok(before.counters.parts < parts && switchedAfter > 0));
   await page.goto(base + "/recipes");
   await page.waitForSelector("#changes td");
   const changes = await page.textContent("#changes");
@@ -167,7 +169,7 @@ try {
   await page.screenshot({ path: path.join(artifacts, "recipes.png") });
 
   // The run ends; the cell lingers. The counters page equals the PLC map.
-  await waitFor("the run's end", async () => (await api("/api/status")).running === false, 60000);
+  await waitFor("the run's end", async () => (await api("/api/status")).running === false, 90000);
   await page.goto(base + "/counters");
   await page.waitForFunction(() => document.querySelector('[data-counter="parts"]').textContent !== "-");
   await sleep(1500);  // two status polls after the end
