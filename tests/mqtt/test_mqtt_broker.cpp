@@ -1,7 +1,8 @@
 // The publisher against a real mosquitto broker (Debian's, started by the test on a free loopback
 // port with persistence in a temp folder), heard by a libmosquitto subscriber with a persistent
 // session: the simulated line runs in real time, the broker is stopped and started again in the
-// middle of the run, and every verdict arrives exactly once, in order.
+// middle of the run, and every verdict arrives, in order, once but for the one in flight at the
+// restart (QoS 1: at least once; its repeat carries the same number).
 #include <doctest/doctest.h>
 
 #include <arpa/inet.h>
@@ -116,16 +117,16 @@ struct Subscriber {
     mosquitto_loop_stop(mosq, false);
     mosquitto_destroy(mosq);
   }
-  std::size_t count() {
+  std::uint64_t last_n() {  // the number of the latest verdict heard (0: none)
     std::lock_guard lock(mutex);
-    return verdicts.size();
+    return verdicts.empty() ? 0 : verdicts.back()["n"].get<std::uint64_t>();
   }
   std::string root;
 };
 
 }  // namespace
 
-TEST_CASE("every verdict reaches the broker's subscriber once and in order, across a broker restart mid-run") {
+TEST_CASE("every verdict reaches the broker's subscriber in order, none lost, at most the one in flight repeated, across a broker restart mid-run") {
   mosquitto_lib_init();
   const auto dir = std::filesystem::temp_directory_path() / ("cell-mqtt-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
@@ -171,16 +172,30 @@ TEST_CASE("every verdict reaches the broker's subscriber once and in order, acro
   for (const auto& t : r.tables) given += t.counters.parts;
   REQUIRE(given > 20);
   // The publisher drained what it could before run_line returned; the subscriber may lag a little.
-  for (int i = 0; i < 200 && sub.count() < given; ++i) std::this_thread::sleep_for(50ms);
+  for (int i = 0; i < 200 && sub.last_n() < given; ++i) std::this_thread::sleep_for(50ms);
 
   std::lock_guard lock(sub.mutex);
-  REQUIRE(sub.verdicts.size() == given);
+  // QoS 1 is at least once: the message in flight when the broker went away may come twice (its
+  // acknowledgement was lost with the connection). A repeat is the same `n` right after itself;
+  // at most one per restart. Without the repeats, every verdict once, in order.
+  std::vector<nlohmann::json> once;
+  std::size_t repeats = 0;
+  for (const auto& v : sub.verdicts) {
+    if (!once.empty() && v["n"] == once.back()["n"]) {
+      ++repeats;
+      CHECK(v == once.back());
+      continue;
+    }
+    once.push_back(v);
+  }
+  CHECK(repeats <= 1);
+  REQUIRE(once.size() == given);
   std::size_t during_outage = 0;
-  for (std::size_t i = 0; i < sub.verdicts.size(); ++i) {
-    INFO("message " << i << ": " << sub.verdicts[i].dump());
-    CHECK(sub.verdicts[i]["n"].get<std::uint64_t>() == i + 1);
-    CHECK(sub.verdicts[i]["cell"] == "mqtt-test");
-    const auto t = sub.verdicts[i]["time_unix_ms"].get<std::int64_t>();
+  for (std::size_t i = 0; i < once.size(); ++i) {
+    INFO("message " << i << ": " << once[i].dump());
+    CHECK(once[i]["n"].get<std::uint64_t>() == i + 1);
+    CHECK(once[i]["cell"] == "mqtt-test");
+    const auto t = once[i]["time_unix_ms"].get<std::int64_t>();
     if (t >= down_ms && t < up_ms) ++during_outage;
   }
   INFO("verdicts given while the broker was down: " << during_outage);
