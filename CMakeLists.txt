@@ -42,3 +42,26 @@ add_subdirectory(recipes)
 add_subdirectory(cell)
 add_subdirectory(tests)
 add_subdirectory(bench)
+
+# Installation and the .deb (`cpack -G DEB` in the build folder; docs/install.md): the cell in
+# /usr/bin, the shipped recipes, the service unit, its line file as /etc/cell/line.yaml (a
+# conffile), and a postinst that makes the cell's user and starts the simulated line as a service.
+include(GNUInstallDirs)
+install(TARGETS cell RUNTIME DESTINATION bin)
+install(DIRECTORY recipes/products/ DESTINATION share/cell/recipes)
+install(FILES packaging/cell.service DESTINATION lib/systemd/system)
+install(FILES packaging/line.yaml DESTINATION /etc/cell)
+install(FILES README.md docs/line.md docs/hmi.md docs/mqtt.md docs/install.md DESTINATION share/doc/cell)
+set(CPACK_GENERATOR DEB)
+set(CPACK_PACKAGE_NAME cell)
+set(CPACK_PACKAGE_CONTACT "the cell's maintainers")
+set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "Controller of a conveyor sorting cell: camera, inspection, reject arm, PLC over Modbus TCP")
+set(CPACK_PACKAGING_INSTALL_PREFIX /usr)
+set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
+set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
+set(CPACK_DEBIAN_PACKAGE_DEPENDS "adduser, systemd")
+set(CPACK_DEBIAN_PACKAGE_SECTION misc)
+set(CPACK_DEBIAN_PACKAGE_CONTROL_EXTRA ${PROJECT_SOURCE_DIR}/packaging/postinst ${PROJECT_SOURCE_DIR}/packaging/prerm
+  ${PROJECT_SOURCE_DIR}/packaging/conffiles)
+set(CPACK_DEBIAN_PACKAGE_CONTROL_STRICT_PERMISSION ON)
+include(CPack)
