@@ -47,6 +47,8 @@ add_subdirectory(bench)
 # /usr/bin, the shipped recipes, the service unit, its line file as /etc/cell/line.yaml (a
 # conffile), and a postinst that makes the cell's user and starts the simulated line as a service.
 include(GNUInstallDirs)
+# `cpack` installs what is built (the cell), without building every test and benchmark first.
+set(CMAKE_SKIP_INSTALL_ALL_DEPENDENCY TRUE)
 install(TARGETS cell RUNTIME DESTINATION bin)
 install(DIRECTORY recipes/products/ DESTINATION share/cell/recipes)
 install(FILES packaging/cell.service DESTINATION lib/systemd/system)
