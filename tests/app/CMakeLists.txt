@@ -32,6 +32,18 @@ cell_add_test(test_app_departure_in_time SOURCES test_departure_in_time.cpp LIBS
 cell_add_test(test_app_frame_rate_floor SOURCES test_frame_rate_floor.cpp LIBS cell_app LABELS e2e)
 # `cell run --cpu N`: the frame loop pinned to one CPU, unpinned again after the run.
 cell_add_test(test_app_frame_loop_cpu SOURCES test_frame_loop_cpu.cpp LIBS cell_app LABELS integration)
+# SIGTERM / SIGINT end `cell run` cleanly (the real binary, a coil wired to energise to pass on a
+# libmodbus peer, the event store): rejects owed fired, the output de-energised, every verdict recorded.
+cell_add_test(test_app_stop_signal SOURCES test_stop_signal.cpp LIBS cell_app LABELS integration)
+add_dependencies(test_app_stop_signal cell)
+set_tests_properties(test_app_stop_signal PROPERTIES TIMEOUT 300)
+# The PLC's recipe changes: the library's index by number, the worker (newest wins, rate limit).
+cell_add_test(test_recipe_changes
+  SOURCES test_recipe_changes.cpp ../recipes/recipe_fixture.cpp
+  LIBS cell_app recipes opencv_imgcodecs opencv_imgproc
+  LABELS unit)
+target_include_directories(test_recipe_changes PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../recipes)
+target_compile_options(test_recipe_changes PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
 # The line file: its docs table, a file of every kind, 30+ malformed files each with its own error,
 # and `cell line check`'s output reading back to the same configuration.
 cell_add_test(test_app_line_file SOURCES test_line_file.cpp LIBS cell_app LABELS unit)

@@ -95,8 +95,8 @@ const waitFor = async (what, fn, ms = 30000) => {
 
 let context;
 try {
-  const hmiPort = +(await waitFor("the HMI's port", () => (stderr.match(/hmi: serving on http:\/\/127\.0\.0\.1:(\d+)/) || [])[1]));
-  const plcPort = +(await waitFor("the PLC's port", () => (stderr.match(/modbus: serving on 127\.0\.0\.1:(\d+)/) || [])[1]));
+  const hmiPort = +(await waitFor("the HMI's port", () => (stderr.match(/serving on http:\/\/127\.0\.0\.1:(\d+)/) || [])[1]));
+  const plcPort = +(await waitFor("the PLC's port", () => (stderr.match(/serving on 127\.0\.0\.1:(\d+)/) || [])[1]));
   const base = `http://127.0.0.1:${hmiPort}`;
   const api = async (p) => (await fetch(base + p)).json();
 

@@ -65,7 +65,7 @@ def hmi_port(proc, within_s):
     end = time.monotonic() + within_s
     while time.monotonic() < end:
         for line in list(proc.lines):
-            m = re.search(r"hmi: serving on http://[\d.]+:(\d+)/", line)
+            m = re.search(r"serving on http://[\d.]+:(\d+)/", line)
             if m:
                 return int(m.group(1))
         time.sleep(0.1)

@@ -233,6 +233,7 @@ LoopConfig loop_config(const LineConfig& c, const calibration::BeltFrame& frame,
 struct Services {
   std::unique_ptr<services::RecipeSwitcher> switcher;
   std::unique_ptr<services::ControlServer> control;
+  std::unique_ptr<services::RecipeChangeWorker> recipe_changes;  // the PLC's, off the frame thread
   std::unique_ptr<services::PlcLink> plc;
   plc_io::SteadyClock plc_clock;
   std::unique_ptr<services::LiveFeed> feed;          // the loop's snapshot, for the HMI and /metrics
@@ -341,8 +342,8 @@ void start_plant_services(const LineConfig& c, Services& s) {
     return mqtt ? std::optional(mqtt->state()) : std::nullopt;
   });
   if (const auto st = s.web->start(); !st.ok()) throw std::runtime_error(st.message);
-  // The port goes to stderr, like the PLC's: the tests read it from there when asked for any free one.
-  std::fprintf(stderr, "hmi: serving on http://%s:%d/\n", wc.bind_address.c_str(), s.web->port());
+  // The line ends with the port, like the PLC's: the tests read it when asked for any free one.
+  plc_io::logger("hmi")->info("serving on http://{}:{}/", wc.bind_address, s.web->port());
 }
 
 void start_services(const LineConfig& c, const calibration::BeltFrame& frame, Services& s, const RunHooks& hooks) {
@@ -362,14 +363,20 @@ void start_services(const LineConfig& c, const calibration::BeltFrame& frame, Se
     const plc_io::ModbusServerConfig& mc = c.plc_server;
     s.plc = std::make_unique<services::PlcLink>(mc, s.plc_clock);
     services::RecipeSwitcher& switcher = *s.switcher;
-    // The PLC selects a recipe by number from the library; the loop takes it between frames.
-    s.plc->on_recipe_change([&switcher](CellLoop& loop, int number) -> std::optional<std::string> {
-      const services::SwitchOutcome o = switcher.switch_to(loop, std::to_string(number), "plc");
-      return o.switched ? std::nullopt : std::optional<std::string>(o.why);
-    });
+    // The PLC selects a recipe by number from the library: prepared on the worker's thread,
+    // rate-limited, and taken by the loop between frames.
+    s.recipe_changes = std::make_unique<services::RecipeChangeWorker>(
+        switcher, plc_io::ns_from_ms(c.recipe_change_interval_ms));
+    services::RecipeChangeWorker& changes = *s.recipe_changes;
+    s.plc->on_recipe_change([&changes](int number) { changes.request(number); },
+                            [&changes, &switcher](CellLoop& loop) -> std::optional<bool> {
+                              std::optional<services::PreparedRecipe> p = changes.take_prepared();
+                              if (!p) return std::nullopt;
+                              return switcher.apply(loop, std::move(*p), "plc").switched;
+                            });
     if (const auto st = s.plc->start(); !st.ok()) throw std::runtime_error("modbus server: " + st.message);
-    // The port goes to stderr as before: the PLC tests read it from there when asked for any free one.
-    std::fprintf(stderr, "modbus: serving on %s:%u\n", mc.bind_address.c_str(), static_cast<unsigned>(s.plc->port()));
+    // The line ends with the port: the PLC tests read it from there when asked for any free one.
+    plc_io::logger("modbus")->info("serving on {}:{}", mc.bind_address, s.plc->port());
   }
   start_records(c, s, hooks);
   start_plant_services(c, s);
@@ -470,7 +477,10 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   if (s.plc) {
     plc_io::ConfiguredSpeedBelt* configured = field.configured_speed();
     s.plc->on_belt_speed(configured ? services::PlcLink::BeltSpeedSink([configured, &clock](double v) {
-      configured->set_speed(clock->now(), v);
+      if (const plc_io::IoStatus st = configured->set_speed(clock->now(), v); !st.ok())
+        plc_io::logger("plc")->warn("belt speed {} mm/s from the PLC refused: {}; the belt keeps its speed", v, st.message);
+      else
+        plc_io::logger("plc")->info("belt speed set by the PLC: {} mm/s", v);
     }) : nullptr);
   }
   Progress progress(hooks.show_progress, b.label, b.sim_line ? c.sim.parts : 0);
@@ -486,6 +496,9 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
       s.records->watch(loop);
       const services::RecordsHealth h = s.records->records().health();
       if (s.plc) s.plc->set_record_fault(h.fault, static_cast<std::uint32_t>(h.failed_batches));
+      // A batch the records could not commit is the loop's record fault too: its safe state.
+      if (h.fault && !loop.faults().record)
+        loop.latch_record_fault(h.last_error.empty() ? "the records fell behind or failed" : h.last_error);
     }
     std::string before = s.switcher->active_name();
     if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), true);

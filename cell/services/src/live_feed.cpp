@@ -36,6 +36,12 @@ constexpr FaultText kFaultTexts[] = {
     {"reject_late", "Reject too late",
      "A verdict or a pulse came after its part had passed the arm; every part is rejected for a while. Slow the belt "
      "or move the arm downstream. It clears by itself."},
+    {"part_lost", "Part seen too rarely",
+     "A part crossed the zone seen too few times to judge (rejected as not inspected); every part is rejected for a "
+     "while. Check the frame rate against the belt speed, and the lighting. It clears by itself."},
+    {"record", "Records not written",
+     "A verdict could not be recorded (disk full, database fault); the cell is in its safe state. Free the disk or "
+     "check the database (`cell events`), then clear the fault from the PLC."},
 };
 
 const FaultText& text_of(const std::string& code) {
@@ -102,6 +108,8 @@ void LiveFeed::note_faults(const line::CellLoop& loop, const PlcLink* plc, bool 
       {"loop_behind", f.loop_behind},
       {"frames_lost", f.frames_lost},
       {"reject_late", f.reject_late},
+      {"part_lost", f.part_lost},
+      {"record", f.record},
   };
   for (const auto& [code, on] : active) {
     if (!on) fault_since_.erase(code);
