@@ -385,7 +385,6 @@ void start_services(const LineConfig& c, const calibration::BeltFrame& frame, Se
 
 // One loop's run: a product batch of the simulated line, or the whole run of any other camera.
 struct Batch {
-  std::uint32_t index = 0;
   std::string label;
   recipes::Recipe recipe;
   double along_mm = 0;                   // the part's length along the belt, for the zone
@@ -449,7 +448,7 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   const LoopConfig config = loop_config(c, frame, image, b.along_mm);
   std::vector<PartEvent> events;
   s.switcher->started(b.recipe);
-  if (s.records) s.records->begin_batch(b.index, *clock, recipe_info(b.recipe));
+  if (s.records) s.records->begin_batch(static_cast<std::uint32_t>(b.index), *clock, recipe_info(b.recipe));
   // The verdict is handed to the records, under the recipe that judged it, and published once it
   // is on disk; its reject is already scheduled. Without records it is published at once.
   auto sink = [&](const PartEvent& e) {
