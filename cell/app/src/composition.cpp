@@ -389,6 +389,7 @@ struct Batch {
   recipes::Recipe recipe;
   double along_mm = 0;                   // the part's length along the belt, for the zone
   std::unique_ptr<sim::Line> sim_line;   // camera kind sim
+  std::uint32_t index = 0;               // the product within a round (the records' batch)
   bool last = true;
 };
 
