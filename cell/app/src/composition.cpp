@@ -451,11 +451,21 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   s.switcher->started(b.recipe);
   if (s.records) s.records->begin_batch(static_cast<std::uint32_t>(b.index), *clock, recipe_info(b.recipe));
   // The verdict is handed to the records, under the recipe that judged it, and published once it
-  // is on disk; its reject is already scheduled. Without records it is published at once.
+  // is on disk; its reject is already scheduled. Without records it is published at once. A batch
+  // the writer cannot commit (disk full, database busy, fsync failure) must not end the loop with
+  // rejects owed: the loop latches the record fault (safe state) at the next verdict after it.
+  CellLoop* running = nullptr;
+  std::uint64_t failed_batches_seen = s.records ? s.records->records().health().failed_batches : 0;
   auto sink = [&](const PartEvent& e) {
     s.switcher->note_verdict(e.sequence);
-    if (s.records) s.records->record(e);
-    else {
+    if (s.records) {
+      s.records->record(e);
+      const services::RecordsHealth h = s.records->records().health();
+      if (h.failed_batches > failed_batches_seen) {
+        failed_batches_seen = h.failed_batches;
+        running->latch_record_fault(fmt::format("{} verdicts not recorded: {}", h.unrecorded_parts, h.last_error));
+      }
+    } else {
       services::PartRecord unrecorded;
       unrecorded.event = e;
       unrecorded.recipe = s.switcher->active_name();
@@ -465,6 +475,7 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   };
   CellLoop loop({*cam, field.belt(), field.reject(), *clock, field.confirm()}, line::Inspector(b.recipe, config.frame),
                 config, sink);
+  running = &loop;
   // The loop's observers: the records (pictures, pulses, confirmations), then the live view.
   if (s.records) loop.add_observer(s.records.get());
   if (s.feed) {
@@ -496,9 +507,6 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
       s.records->watch(loop);
       const services::RecordsHealth h = s.records->records().health();
       if (s.plc) s.plc->set_record_fault(h.fault, static_cast<std::uint32_t>(h.failed_batches));
-      // A batch the records could not commit is the loop's record fault too: its safe state.
-      if (h.fault && !loop.faults().record)
-        loop.latch_record_fault(h.last_error.empty() ? "the records fell behind or failed" : h.last_error);
     }
     std::string before = s.switcher->active_name();
     if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), true);
