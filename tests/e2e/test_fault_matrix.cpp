@@ -6,8 +6,7 @@
 //   - its counter (count_fault_N) is raised;
 //   - once the fault clears (by itself, or by the PLC's clear-fault handshake for a latched one)
 //     the code goes off and normal work resumes: good parts are accepted again.
-// Each row prints its measured figures (MESSAGE), the note's table. Rows whose loop side is built
-// elsewhere are marked: they run once that side lands.
+// Each row prints its measured figures (MESSAGE), the note's table.
 #include <doctest/doctest.h>
 #include <sys/resource.h>
 
@@ -324,7 +323,7 @@ TEST_CASE("fault matrix: a recipe-change storm") {
     if (cycle == 8) storm_start = std::chrono::steady_clock::now();
     if (cycle >= 8 && cycle < 40) {
       if (cycle % 2 == 0) {
-        plc.write(reg::requested_recipe, cycle == 38 ? 2 : static_cast<std::uint16_t>(1 + (cycle / 2) % 2));
+        plc.write(reg::requested_recipe, static_cast<std::uint16_t>(cycle == 38 ? 2 : 1 + (cycle / 2) % 2));
         plc.control(bit(ControlBit::execute_recipe_change));
         ++asked;
       } else {
@@ -337,6 +336,10 @@ TEST_CASE("fault matrix: a recipe-change storm") {
     }
     if (cycle > 40 && (r[reg::status] & bit(plc_io::StatusBit::recipe_change_done)) && r[reg::active_recipe] == 2)
       done_on_gear = true;
+    // The recipe is prepared on a worker thread, in wall time, while this run is in virtual time:
+    // on a slow build (sanitizers) the last preparation may outlast the run's frames. Give it
+    // wall time (at most 100 ms a frame for the rest of the run) instead of ending first.
+    if (cycle > 40 && !done_on_gear) std::this_thread::sleep_for(std::chrono::milliseconds(100));
   });
   const double storm_s = std::chrono::duration<double>(storm_end - storm_start).count();
   const auto& t = run.tables[0];
@@ -353,9 +356,8 @@ TEST_CASE("fault matrix: a recipe-change storm") {
   CHECK(s.accepted_at_end > 0);
 }
 
-// The camera and belt faults' loop side (codes 4 and 6) is built beside this matrix; their rows run
-// once it lands (drop the skip decorator then).
-TEST_CASE("fault matrix: the camera is silent" * doctest::skip(true)) {
+// The camera and belt faults (codes 4 and 6).
+TEST_CASE("fault matrix: the camera is silent") {
   SimRunOptions o = row_run(68);
   o.faults.camera_silent_from_frame = 20;
   o.faults.camera_silent_frames = 3;
@@ -367,7 +369,7 @@ TEST_CASE("fault matrix: the camera is silent" * doctest::skip(true)) {
   check_row(run, s);
 }
 
-TEST_CASE("fault matrix: belt reads fail" * doctest::skip(true)) {
+TEST_CASE("fault matrix: belt reads fail") {
   SimRunOptions o = row_run(69);
   o.faults.belt_fail_from_s = 20 / kFps;
   o.faults.belt_fail_for_s = 3 / kFps;

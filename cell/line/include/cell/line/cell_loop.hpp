@@ -41,7 +41,12 @@ struct LoopConfig {
   // The camera's lens (the calibration's intrinsics): image points are undistorted before they
   // are placed on the belt. Not present: the image is taken as distortion-free.
   calibration::Intrinsics lens;
-  plc_io::TimeNs frame_timeout = plc_io::ns_from_ms(500);
+  // The frame watchdog (the line file's camera.timeout_ms): no complete frame for this long (the
+  // camera silent, being reopened, or sending only incomplete frames) is a camera fault, and the
+  // cell is in its safe state until frames flow again and the belt has moved safe_hold_mm more.
+  // A lost camera (IoCode::unavailable) is a fault at once. 0: three frame periods. Each grab
+  // waits at most this, and at most one frame period, so a silence is noticed in time.
+  plc_io::TimeNs frame_timeout = 0;
   // A blob smaller than this fraction of the recipe's part area is debris, not a part.
   double min_part_area_fraction = 0.25;
   // Blobs of at least this fraction that together make no more than one part (a part cut in two by
@@ -64,7 +69,8 @@ struct LoopConfig {
   // between two frames processed (the stretch past the trigger where every part is wholly in view;
   // 0: not checked): more, and a part may have crossed the zone unseen. Each of these is a timing
   // fault: the cell is in its safe state from it until the belt has moved safe_hold_mm more (0: the
-  // view's length), so every part that was in view meanwhile is rejected.
+  // view's length), so every part that was in view meanwhile is rejected. The camera fault holds
+  // the same stretch once frames flow again.
   plc_io::TimeNs max_frame_lag_ns = 0;
   double strike_tolerance_mm = 1.0;
   double whole_view_window_mm = 0.0;
@@ -124,7 +130,9 @@ struct PartEvent {
 
 struct Counters {
   std::uint64_t frames = 0;
-  std::uint64_t camera_faults = 0;
+  std::uint64_t camera_faults = 0;   // times the cell entered its safe state for want of frames
+  std::uint64_t frames_corrupt = 0;  // incomplete or corrupt frames dropped, never inspected
+  std::uint64_t belt_faults = 0;     // belt reads that failed (the frame or the cycle had no travel)
   std::uint64_t parts = 0;  // verdicts given
   std::uint64_t accepted = 0;
   std::uint64_t rejected = 0;
@@ -152,6 +160,8 @@ struct Counters {
   Counters& operator+=(const Counters& o) {
     frames += o.frames;
     camera_faults += o.camera_faults;
+    frames_corrupt += o.frames_corrupt;
+    belt_faults += o.belt_faults;
     parts += o.parts;
     accepted += o.accepted;
     rejected += o.rejected;
@@ -205,9 +215,13 @@ struct Devices {
 
 // The loop's faults. The field-I/O ones and the record fault latch until they are cleared (the
 // PLC's clear-fault bit, clear_faults()); the timing ones and a lost part last while the cell is in
-// their safe state, and clear by themselves once it has kept up for the hold. The timing faults, a
-// lost part and the record fault put the cell in its safe state (every part rejected).
+// their safe state, and clear by themselves once it has kept up for the hold. The input ones
+// (camera, belt) last while their device fails and clear by themselves: the belt's at its next
+// good read, the camera's once frames flow again and the belt has moved the hold. All but the
+// field-I/O ones put the cell in its safe state (every part rejected).
 struct LoopFaults {
+  bool camera = false;          // no complete frame for frame_timeout, or the camera lost
+  bool belt = false;            // the belt position could not be read
   bool reject_confirm = false;  // a pulse was not confirmed within the window
   bool reject_output = false;   // the reject output refused a pulse
   bool loop_behind = false;     // frames processed later than the bound after their exposure
@@ -216,8 +230,9 @@ struct LoopFaults {
   bool part_lost = false;       // a track long enough to be a part left seen too few times to judge
   bool record = false;          // a verdict could not be recorded (latched)
   bool timing() const { return loop_behind || frames_lost || reject_late; }
+  bool inputs() const { return camera || belt; }
   bool held() const { return timing() || part_lost; }  // clear by themselves after the safe hold
-  bool safe() const { return held() || record; }       // the cell is in its safe state
+  bool safe() const { return held() || record || inputs(); }  // the cell is in its safe state
   bool any() const { return reject_confirm || reject_output || safe(); }
 };
 
@@ -255,10 +270,12 @@ class CellLoop {
   bool cycle();
   // The same steps for separate threads (real time): start_actuation() starts the actuation
   // thread (fires at absolute times) and the field-I/O thread (confirmations); acquisition calls
-  // acquire() and hands the result to the processing thread, which calls handle().
+  // acquire() and hands the result, with the instant the grab returned, to the processing thread,
+  // which calls handle(). A failed grab is judged at that instant, not when it is processed: a
+  // processing thread running behind is no camera silence.
   void start_actuation();
-  plc_io::IoStatus acquire(camera::Frame& frame);
-  void handle(const plc_io::IoStatus& grabbed, const camera::Frame& frame);
+  plc_io::IoStatus acquire(camera::Frame& frame, plc_io::TimeNs& returned_at);
+  void handle(const plc_io::IoStatus& grabbed, const camera::Frame& frame, plc_io::TimeNs returned_at);
   // Virtual time: fires every scheduled reject due by `until`, each at its instant, then
   // collects the fired pulses and the confirmations up to `until`.
   void service_actuation(plc_io::TimeNs until);
@@ -324,6 +341,16 @@ class CellLoop {
   // Returns it as given (sequence set, safe state applied).
   PartEvent give_verdict(PartEvent event, const camera::Frame* frame = nullptr, const Inspection* inspection = nullptr);
   void check_timing(const camera::Frame& frame, const plc_io::BeltSample& belt);
+  // The camera and belt paths: a grab that gave no frame, a frame that came, the belt read for an
+  // instant (false: the belt fault, logged and counted).
+  void note_camera_failure(const plc_io::IoStatus& grabbed, plc_io::TimeNs returned_at);
+  void enter_camera_fault(const std::string& why);
+  void note_frame_flowing(const camera::Frame& frame, double travel_mm);
+  bool belt_answered(const plc_io::IoStatus& st, plc_io::TimeNs t);
+  plc_io::TimeNs silence_bound() const;
+  plc_io::TimeNs grab_wait() const;
+  bool silent_too_long(plc_io::TimeNs silent) const;
+  double hold_mm() const;
   void enter_timing_fault(bool LoopFaults::*which, double travel_mm, const std::string& why);
   bool long_enough_for_a_part(const tracking::Track& t) const;
   void update_timing_faults(double travel_mm);
@@ -363,7 +390,16 @@ class CellLoop {
   double worst_lag_ms_ = 0.0;                          // processing thread only: while behind
   int active_recipe_number_ = 0;             // guarded by mutex_
   plc_io::TimeNs frame_period_ = 0;
-  plc_io::TimeNs serviced_until_ = std::numeric_limits<plc_io::TimeNs>::min();  // virtual time: actuation done up to
+  // The camera path (processing thread only, but for the fault and its hold, under mutex_): when
+  // the last complete frame was exposed (or the first grab failed), the corrupt frames since, and
+  // the travel at which the camera fault's hold ends once frames flow again.
+  std::optional<plc_io::TimeNs> last_frame_at_;
+  std::uint64_t corrupt_since_frame_ = 0;
+  std::uint64_t failed_since_frame_ = 0;  // grabs that gave no frame since the last complete one
+  std::optional<double> camera_safe_until_mm_;  // guarded by mutex_
+  // Virtual time: the actuation has fired what was due up to here (cycle()'s grab waits no longer).
+  plc_io::TimeNs serviced_until_ = std::numeric_limits<plc_io::TimeNs>::min();
+  std::string camera_name_;
 };
 
 }  // namespace cell::line

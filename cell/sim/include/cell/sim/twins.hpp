@@ -65,7 +65,8 @@ struct SimCameraTiming {
 
 // A camera at a fixed frame rate. grab() sleeps on the clock until the next exposure (a jump
 // under virtual time, a real wait under wall time) and renders the line at that instant: the
-// fixed view, or with `head` the view from the pose that head is at then.
+// fixed view, or with `head` the view from the pose that head is at then. Like any camera's, its
+// wait ends at the grab's timeout: a frame due later is not waited for (IoCode::timeout).
 class SimCamera final : public camera::Camera {
  public:
   SimCamera(Line& line, plc_io::Clock& clock, SimFaults faults = {}, SimCameraTiming timing = {},
