@@ -658,6 +658,10 @@ LineConfig resolved(const LineConfig& c) {
   const Zone z = zone_of(c, frame, image, along);
   if (!r.trigger_x_mm) r.trigger_x_mm = z.trigger_x_mm;
   if (!r.exit_x_mm) r.exit_x_mm = z.exit_x_mm;
+  // A default path (the recipe library, the MQTT queue) is relative to where cell runs, a path written
+  // in a file to the file's folder: printed absolute, the configuration reads back the same.
+  for (std::filesystem::path* p : {&r.recipe_library, &r.mqtt_config.queue_dir})
+    if (!p->empty() && p->is_relative()) *p = std::filesystem::absolute(*p).lexically_normal();
   return r;
 }
 
