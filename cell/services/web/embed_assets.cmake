@@ -5,6 +5,8 @@ function(cell_embed_web_assets out_cpp)
   file(GLOB assets CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/web/*.html ${CMAKE_CURRENT_SOURCE_DIR}/web/*.js
        ${CMAKE_CURRENT_SOURCE_DIR}/web/*.css)
   list(SORT assets)
+  # The glob's CONFIGURE_DEPENDS sees only files added or removed; this, an edited one.
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${assets})
   set(body "// Generated from cell/services/web by embed_assets.cmake: do not edit.\n#include \"web_assets.hpp\"\n\n")
   string(APPEND body "namespace cell::services {\n\nconst std::vector<WebAsset>& web_assets() {\n  static const std::vector<WebAsset> assets{\n")
   foreach(a ${assets})
