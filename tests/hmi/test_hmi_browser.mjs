@@ -29,6 +29,18 @@ const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 let checks = 0;
 const check = (what, fn) => { fn(); ++checks; console.log("ok: " + what); };
 
+// The recipe library: the shipped one and gear20b, a copy of gear20 under another name and number,
+// so the gears after the page's switch are still judged as parts (under can330 most would not be
+// found at all, and whether any is would depend on timing).
+const library = path.join(work, "recipes");
+fs.cpSync(path.join(sourceDir, "recipes/products"), library, { recursive: true });
+fs.cpSync(path.join(library, "gear20"), path.join(library, "gear20b"), { recursive: true });
+const gear20b = path.join(library, "gear20b", "recipe.yaml");
+const copied = fs.readFileSync(gear20b, "utf8");
+assert.match(copied, /^name: "gear20"$/m);
+assert.match(copied, /^number: 2$/m);
+fs.writeFileSync(gear20b, copied.replace(/^name: "gear20"$/m, 'name: "gear20b"').replace(/^number: 2$/m, "number: 3"));
+
 // Gears judged in real time at 200 mm/s (about 0.3 s apart: the run lasts about 45 s, so the switch
 // falls in it even on loaded cores); the final state lingers for the checks.
 const parts = 150;
@@ -36,7 +48,7 @@ fs.writeFileSync(path.join(work, "line.yaml"), `
 line:
   name: browser-test
 recipes:
-  library: ${path.join(sourceDir, "recipes/products")}
+  library: ${library}
 plc:
   enabled: true
   port: 0
@@ -122,10 +134,10 @@ try {
 
   // Recipes: a wrong token is refused and changes nothing.
   await page.goto(base + "/recipes");
-  await page.waitForSelector('button[data-recipe="can330"]');
+  await page.waitForSelector('button[data-recipe="gear20b"]');
   await page.fill("#token", "not-the-token");
   const refused = page.waitForResponse((r) => r.url().endsWith("/api/recipes/switch"));
-  await page.click('button[data-recipe="can330"]');
+  await page.click('button[data-recipe="gear20b"]');
   const refusedStatus = (await refused).status();
   await page.waitForSelector("#result.refused");
   const refusedText = await page.textContent("#result");
@@ -145,18 +157,18 @@ try {
   const before = await api("/api/status");
   await page.fill("#token", operatorToken);
   const accepted = page.waitForResponse((r) => r.url().endsWith("/api/recipes/switch"));
-  await page.click('button[data-recipe="can330"]');
+  await page.click('button[data-recipe="gear20b"]');
   assert.equal((await accepted).status(), 200);
   await page.waitForSelector("#result.done");
   const reply = await page.textContent("#result");
-  assert.match(reply, /switched: gear20 \(2\) -> can330 \(1\)/);
+  assert.match(reply, /switched: gear20 \(2\) -> gear20b \(3\)/);
   const switchedAfter = +reply.match(/after part sequence (\d+)/)[1];
-  const switched = await waitFor("the loop on can330", async () => { const s = await api("/api/status"); return s.recipe === "can330" && s; });
+  const switched = await waitFor("the loop on gear20b", async () => { const s = await api("/api/status"); return s.recipe === "gear20b" && s; });
   // The PLC's snapshot is published at the loop's next cycle.
-  const plcRecipe = await waitFor("the PLC map's active recipe", async () => (await readInputRegisters(plcPort, 9, 1))[0] === 1 && 1, 5000);
+  const plcRecipe = await waitFor("the PLC map's active recipe", async () => (await readInputRegisters(plcPort, 9, 1))[0] === 3 && 3, 5000);
   check("the switch from the page reached the loop (status, PLC map)", () => {
     assert.equal(switched.counters.recipe_switches, 1);
-    assert.equal(plcRecipe, 1);
+    assert.equal(plcRecipe, 3);
   });
   check("the switch came mid-run", () => assert.ok(before.counters.parts < parts && switchedAfter > 0));
   await page.goto(base + "/recipes");
@@ -183,26 +195,63 @@ try {
   const plc = { parts: u32(regs, 0), accepted: u32(regs, 2), rejected: u32(regs, 4), no_match: u32(regs, 6), low_score: u32(regs, 8),
                 defect: u32(regs, 10), size: u32(regs, 12), not_inspected: u32(regs, 14), rejects_fired: u32(regs, 16),
                 rejects_confirmed: u32(regs, 18) };
-  // After the switch the gears are judged by the can's recipe (many no longer pass for a part at
-  // all): the records, not the simulator's count, say how many verdicts there were.
+  // The records, not the simulator's count, say how many verdicts there were (a part the matcher
+  // did not find is no verdict).
   const recorded = (await api("/api/counters?by=recipe")).rows.reduce((n, r) => n + r.parts, 0);
   check(`the page's counters equal the PLC map's (${JSON.stringify(plc)}) and the records' ${recorded}`, () => {
     for (const k of Object.keys(plc)) assert.equal(shown[k], plc[k], k);
     assert.ok(plc.parts > 0);
     assert.equal(plc.parts, recorded);
   });
-  // Every verdict up to the switch is gear20's, every one after it can330's (the records say so).
+  // Every verdict up to the switch is gear20's, every one after it gear20b's (the records say so).
   const all = (await api("/api/events?verdict=&limit=1000")).events;
-  check(`the records carry gear20 up to part ${switchedAfter} and can330 after it`, () => {
+  const afterSwitch = all.filter((e) => e.seq > switchedAfter).length;
+  check(`the records carry gear20 up to part ${switchedAfter} and gear20b for the ${afterSwitch} after it`, () => {
+    assert.ok(afterSwitch > 0, "parts judged after the switch");
     assert.equal(all.length, recorded);
-    for (const e of all) assert.equal(e.recipe, e.seq <= switchedAfter ? "gear20" : "can330", "part " + e.seq);
+    for (const e of all) assert.equal(e.recipe, e.seq <= switchedAfter ? "gear20" : "gear20b", "part " + e.seq);
   });
   await page.waitForSelector("#by-recipe td");
-  // A run of under a minute: the 10 s bucket gives the plot several points.
-  await page.selectOption("#bucket", "10");
-  await page.waitForFunction(() => document.querySelectorAll("#rate circle").length >= 2);
   const byRecipe = await page.textContent("#by-recipe");
-  check("the counters by recipe show gear20's", () => assert.match(byRecipe, /gear20/));
+  check("the counters by recipe show gear20's and gear20b's", () => {
+    assert.match(byRecipe, /gear20/);
+    assert.match(byRecipe, /gear20b/);
+  });
+
+  // The reject rate plot in 10 s buckets. When each part was judged depends on the scheduling, so
+  // the reference is the test's own bucketing of the run's recorded events (read above, after the
+  // run's end): the plot must show exactly those buckets, in time order, totalling the PLC's
+  // counters, drawn higher for a higher rate, with the switch marked where gear20b's first part is.
+  await page.selectOption("#bucket", "10");
+  await page.waitForFunction(() => /per 10 s/.test(document.querySelector("#rate").textContent));
+  const plot = await page.evaluate(() => ({
+    points: [...document.querySelectorAll("#rate circle")].map((c) => ({
+      start: +c.dataset.start, parts: +c.dataset.parts, rejected: +c.dataset.rejected, cy: +c.getAttribute("cy") })),
+    marks: [...document.querySelectorAll("#rate line.mark")].map((l) => ({ recipe: l.dataset.recipe, start: +l.dataset.start })),
+  }));
+  const bucketOf = (t) => Math.floor(t / 10) * 10;  // as the records view buckets (floor of t / bucket)
+  const expected = new Map();
+  for (const e of all) {
+    const b = expected.get(bucketOf(e.time_unix_s)) || { start: bucketOf(e.time_unix_s), parts: 0, rejected: 0 };
+    b.parts += 1;
+    b.rejected += e.verdict === "reject" ? 1 : 0;
+    expected.set(b.start, b);
+  }
+  const firstNew = Math.min(...all.filter((e) => e.recipe === "gear20b").map((e) => e.time_unix_s));
+  check(`the rate plot's ${plot.points.length} buckets are the run's, in time order, totalling the PLC's counters`, () => {
+    const sum = (k) => plot.points.reduce((n, p) => n + p[k], 0);
+    assert.equal(sum("parts"), plc.parts);
+    assert.equal(sum("rejected"), plc.rejected);
+    for (let i = 1; i < plot.points.length; ++i) assert.ok(plot.points[i].start > plot.points[i - 1].start, "bucket " + i);
+    assert.deepEqual(plot.points.map(({ start, parts, rejected }) => ({ start, parts, rejected })),
+                     [...expected.values()].sort((a, b) => a.start - b.start));
+    const rate = (p) => p.rejected / p.parts;
+    for (const p of plot.points)
+      for (const q of plot.points) if (rate(p) > rate(q)) assert.ok(p.cy < q.cy, `${p.start} drawn above ${q.start}`);
+  });
+  check("the rate plot marks the one switch, to gear20b, in the bucket of gear20b's first part", () => {
+    assert.deepEqual(plot.marks, [{ recipe: "gear20b", start: bucketOf(firstNew) }]);
+  });
   await page.screenshot({ path: path.join(artifacts, "counters.png"), fullPage: true });
 
   // Rejects: the gallery shows the latest rejects' pictures; the search filters by reason.

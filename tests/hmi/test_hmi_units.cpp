@@ -92,6 +92,20 @@ TEST_CASE("the records view counts by shift, recipe and reason, searches, and li
   std::uint64_t n = 0;
   for (const auto& r : early) n += r.parts;
   CHECK(n == 2);
+  // Buckets of 2 s from t0 (a multiple of 2 s): the two gears, then the can; each bucket names its recipes.
+  const auto rate = view.reject_rate({}, 2.0);
+  REQUIRE(rate.size() == 2);
+  CHECK(rate[0].start_unix_s == 1.7e9);
+  CHECK(rate[0].parts == 2);
+  CHECK(rate[0].rejected == 1);
+  CHECK(rate[0].recipes == std::vector<std::string>{"gear20"});
+  CHECK(rate[1].start_unix_s == 1.7e9 + 2);
+  CHECK(rate[1].rejected == 1);
+  CHECK(rate[1].recipes == std::vector<std::string>{"can330"});
+  const auto one = view.reject_rate({}, 10.0);  // one bucket across the switch
+  REQUIRE(one.size() == 1);
+  CHECK(one[0].parts == 3);
+  CHECK(one[0].recipes == std::vector<std::string>{"gear20", "can330"});
   EventSearch q;
   q.reason = "defect";
   const auto found = view.search(q);

@@ -1,6 +1,7 @@
 // The HMI's and the report's reading of the records, over the records' own queries (EventStore).
 #include "cell/services/records_view.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <ctime>
 #include <fstream>
@@ -91,6 +92,7 @@ std::vector<RateBucket> RecordsView::reject_rate(const TimeRange& range, double 
     x.start_unix_s = static_cast<double>(b) * bucket_s;
     ++x.parts;
     if (!r.event.verdict.accept) ++x.rejected;
+    if (std::find(x.recipes.begin(), x.recipes.end(), r.recipe) == x.recipes.end()) x.recipes.push_back(r.recipe);
   }
   std::vector<RateBucket> out;
   for (auto& [b, x] : buckets) out.push_back(x);

@@ -303,7 +303,7 @@ void WebServer::Impl::record_routes() {
     if (bucket < 1 || bucket > 86400) return reply_error(res, 400, "parameter bucket_s: expected 1 .. 86400");
     json rows = json::array();
     for (const RateBucket& b : records->reject_rate(range_of(req), bucket))
-      rows.push_back({{"start_unix_s", b.start_unix_s}, {"parts", b.parts}, {"rejected", b.rejected}});
+      rows.push_back({{"start_unix_s", b.start_unix_s}, {"parts", b.parts}, {"rejected", b.rejected}, {"recipes", b.recipes}});
     reply_json(res, {{"bucket_s", bucket}, {"buckets", rows}});
   });
   server.Get("/api/events", [this](const httplib::Request& req, httplib::Response& res) {

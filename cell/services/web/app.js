@@ -76,7 +76,9 @@ cell.pollStatus = async () => {
   setTimeout(cell.pollStatus, 1000);
 };
 
-// A line plot into an <svg>: points [{x, y}], x in unix seconds.
+// A line plot into an <svg>: points [{x, y, data}], x in unix seconds; each point's data (an object)
+// becomes its circle's data-* attributes, so what a point stands for can be read off the page.
+// opts.marks [{x, label, data}]: vertical lines at events (a recipe switch).
 cell.plot = (svg, points, opts) => {
   const W = +svg.getAttribute("width"), H = +svg.getAttribute("height");
   const L = 48, R = 10, T = 12, B = 28;
@@ -109,7 +111,12 @@ cell.plot = (svg, points, opts) => {
     add("text", { x: sx(x) - 24, y: H - 8 }, new Date(x * 1000).toLocaleTimeString());
   }
   add("polyline", { points: points.map((p) => sx(p.x) + "," + sy(p.y)).join(" "), fill: "none", stroke: "#b91c1c", "stroke-width": 2 });
-  for (const p of points) add("circle", { cx: sx(p.x), cy: sy(p.y), r: 2.5, fill: "#b91c1c" });
+  const dataAttrs = (d) => Object.fromEntries(Object.entries(d || {}).map(([k, v]) => ["data-" + k, v]));
+  for (const m of opts.marks || []) {
+    add("line", { x1: sx(m.x), y1: T, x2: sx(m.x), y2: H - B, stroke: "#2563eb", "stroke-dasharray": "4 3", class: "mark", ...dataAttrs(m.data) });
+    add("text", { x: sx(m.x) + 3, y: T + 24, fill: "#2563eb" }, m.label);
+  }
+  for (const p of points) add("circle", { cx: sx(p.x), cy: sy(p.y), r: 2.5, fill: "#b91c1c", ...dataAttrs(p.data) });
   if (opts.label) add("text", { x: L + 6, y: T + 10 }, opts.label);
 };
 

@@ -32,6 +32,7 @@ struct CounterRow {
 struct RateBucket {
   double start_unix_s = 0;
   std::uint64_t parts = 0, rejected = 0;
+  std::vector<std::string> recipes;  // of its parts, in the order they first came (a switch: two)
 };
 
 struct EventSearch {
