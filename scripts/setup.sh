@@ -38,10 +38,15 @@ if ! /usr/bin/python3 -c 'import pymodbus.client' 2>/dev/null; then
   exit 1
 fi
 
-# The HMI's browser test: playwright-core from npm (its lock file is committed), driving Debian's
-# chromium; no browser is downloaded.
+# The HMI's browser test: playwright-core from npm, the version and checksum its committed lock file
+# names, installed into tests/hmi/node_modules beside the test (where node looks for it), driving
+# Debian's chromium. From npm's cache when it has it, else from the registry; no install scripts run
+# and no browser is downloaded. Reinstalled when the lock file names another version.
 root=$(cd "$(dirname "$0")/.." && pwd)
-if [ ! -d "$root/tests/hmi/node_modules/playwright-core" ]; then
-  echo "setup: npm ci in tests/hmi (playwright-core)" >&2
-  (cd "$root/tests/hmi" && PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm ci --no-audit --no-fund >&2)
+hmi_tests="$root/tests/hmi"
+want=$(cd "$hmi_tests" && node -p 'require("./package-lock.json").packages["node_modules/playwright-core"].version')
+have=$(cd "$hmi_tests" && node -p 'try { require("./node_modules/playwright-core/package.json").version } catch { "" }')
+if [ "$have" != "$want" ]; then
+  echo "setup: npm ci in tests/hmi (playwright-core $want)" >&2
+  (cd "$hmi_tests" && PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm ci --prefer-offline --ignore-scripts --no-audit --no-fund >&2)
 fi

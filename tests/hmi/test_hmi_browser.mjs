@@ -11,12 +11,18 @@ import fs from "node:fs";
 import net from "node:net";
 import os from "node:os";
 import path from "node:path";
-import { chromium } from "playwright-core";
 
 const [cellBin, sourceDir, artifacts] = process.argv.slice(2);
 if (!cellBin || !sourceDir || !artifacts) throw new Error("usage: test_hmi_browser.mjs CELL SOURCE_DIR ARTIFACT_DIR");
+// Both tools come from scripts/setup.sh: without them the test fails (it never skips).
 const CHROMIUM = "/usr/bin/chromium";
 if (!fs.existsSync(CHROMIUM)) throw new Error(`${CHROMIUM} missing: scripts/setup.sh installs Debian's chromium`);
+let chromium;
+try {
+  ({ chromium } = await import("playwright-core"));
+} catch (e) {
+  throw new Error(`playwright-core missing (${e.code || e.message}): scripts/setup.sh installs it into tests/hmi/node_modules`);
+}
 fs.mkdirSync(artifacts, { recursive: true });
 
 const work = fs.mkdtempSync(path.join(os.tmpdir(), "cell-hmi-"));
