@@ -3,6 +3,7 @@
 # store (SQLite), its writer thread, and the pictures and clips of rejects.
 add_library(cell_services
   src/plc_link.cpp
+  src/cell_faults.cpp
   src/control_channel.cpp
   src/recipe_control.cpp
   src/event_store.cpp

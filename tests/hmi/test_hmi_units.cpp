@@ -4,11 +4,15 @@
 
 #include <atomic>
 #include <fstream>
+#include <regex>
+#include <set>
 #include <thread>
 
 #include <opencv2/imgcodecs.hpp>
 
 #include "cell/app/line_file.hpp"
+#include "cell/camera/camera.hpp"
+#include "cell/services/cell_faults.hpp"
 #include "cell/services/durable_queue.hpp"
 #include "cell/services/hmi_auth.hpp"
 #include "cell/services/live_feed.hpp"
@@ -17,6 +21,9 @@
 #include "cell/services/records_config.hpp"
 #include "cell/services/records_view.hpp"
 #include "cell/services/web_server.hpp"
+#include "plc_io/belt_sources.hpp"
+#include "plc_io/clock.hpp"
+#include "recipes/library.hpp"
 
 using namespace cell::services;
 
@@ -28,6 +35,45 @@ std::filesystem::path fresh_dir(const std::string& name) {
   std::filesystem::create_directories(d);
   return d;
 }
+
+// A loop handed its grabs by the test (as the frame threads hand them), on a virtual clock.
+class HandFedCamera final : public cell::camera::Camera {
+ public:
+  std::string name() const override { return "hand-fed"; }
+  plc_io::IoStatus open() override { return plc_io::IoStatus::success(); }
+  void close() override {}
+  cell::camera::CameraInfo info() const override { return {640, 480, 10.0}; }
+  plc_io::IoStatus grab(cell::camera::Frame&, plc_io::TimeNs) override {
+    return plc_io::IoStatus::fail(plc_io::IoCode::timeout, "not used");
+  }
+};
+
+class NullOutput final : public plc_io::RejectOutput {
+ public:
+  std::string name() const override { return "null"; }
+  plc_io::IoStatus open() override { return plc_io::IoStatus::success(); }
+  void close() override {}
+  plc_io::IoStatus pulse(plc_io::TimeNs, plc_io::TimeNs) override { return plc_io::IoStatus::success(); }
+};
+
+struct HandFedLoop {
+  HandFedCamera camera;
+  plc_io::ConfiguredSpeedBelt belt{100.0};
+  NullOutput reject;
+  plc_io::VirtualClock clock;
+  cell::line::CellLoop loop;
+
+  static cell::line::CellLoop make(HandFedLoop& r) {
+    const recipes::RecipeLibrary library(std::string(CELL_SOURCE_DIR) + "/recipes/products");
+    auto recipe = library.load_by_name("gear20");
+    REQUIRE(recipe.has_value());
+    cell::line::LoopConfig config;
+    config.frame_timeout = 300'000'000;
+    return {{r.camera, r.belt, r.reject, r.clock, nullptr}, cell::line::Inspector(recipe.value(), config.frame), config,
+            [](const cell::line::PartEvent&) {}};
+  }
+  HandFedLoop() : loop(make(*this)) {}
+};
 
 }  // namespace
 
@@ -136,7 +182,10 @@ TEST_CASE("/metrics writes cumulative histogram buckets in seconds, with +Inf eq
   s.counters.parts = 4;
   s.counters.rejected = 1;
   s.counters.rejected_by_reason[static_cast<std::size_t>(cell::line::Reason::defect)] = 1;
-  s.faults.push_back({"reject_confirm", "t", "w", 1});
+  s.faults.push_back({"reject_confirm", 2, "t", "w", 1});
+  s.fault_table.set(plc_io::FaultCode::reject_confirm, true, 2);
+  s.fault_table.set(plc_io::FaultCode::head, false, 5);
+  s.head.state = plc_io::HeadStateCode::returning;
   const std::string m = prometheus_text(&s, PublisherState{true, 3, 7});
   CHECK(m.find("cell_inspection_seconds_bucket{le=\"0.001\"} 2\n") != std::string::npos);
   CHECK(m.find("cell_inspection_seconds_bucket{le=\"0.01\"} 3\n") != std::string::npos);
@@ -144,12 +193,122 @@ TEST_CASE("/metrics writes cumulative histogram buckets in seconds, with +Inf eq
   CHECK(m.find("cell_inspection_seconds_count 4\n") != std::string::npos);
   CHECK(m.find("cell_rejected_total{reason=\"defect\"} 1\n") != std::string::npos);
   CHECK(m.find("cell_reject_ratio 0.25\n") != std::string::npos);
-  CHECK(m.find("cell_fault_active{fault=\"reject_confirm\"} 1\n") != std::string::npos);
-  CHECK(m.find("cell_fault_active{fault=\"camera\"} 0\n") != std::string::npos);
+  CHECK(m.find("cell_fault_active{fault=\"reject_confirm\",code=\"2\"} 1\n") != std::string::npos);
+  CHECK(m.find("cell_fault_active{fault=\"camera\",code=\"4\"} 0\n") != std::string::npos);
+  CHECK(m.find("cell_fault_active{fault=\"head\",code=\"9\"} 0\n") != std::string::npos);
+  CHECK(m.find("cell_fault_occurrences_total{fault=\"reject_confirm\",code=\"2\"} 2\n") != std::string::npos);
+  CHECK(m.find("cell_fault_occurrences_total{fault=\"head\",code=\"9\"} 5\n") != std::string::npos);
+  CHECK(m.find("cell_head_state 3\n") != std::string::npos);
   CHECK(m.find("cell_info{cell=\"c\\\"1\",recipe=\"\"} 1\n") != std::string::npos);
   CHECK(m.find("cell_mqtt_queued 3\n") != std::string::npos);
   // Every sample's family is declared before it.
   CHECK(m.find("# TYPE cell_parts_total counter\ncell_parts_total 4\n") != std::string::npos);
+}
+
+TEST_CASE("the banner knows every fault code of the PLC's fault table, as the register map's document lists them") {
+  // The document's fault table: rows "| priority | code | what: ... |" under its header.
+  std::ifstream doc(std::string(CELL_SOURCE_DIR) + "/docs/modbus-register-map.md");
+  REQUIRE(doc.good());
+  const std::regex row(R"(^\| *[0-9]+ *\| *([0-9]+) *\| *([^|:]+):)");
+  std::set<int> documented;
+  bool in_table = false;
+  for (std::string line; std::getline(doc, line);) {
+    if (line.rfind("| Priority | Code | Fault |", 0) == 0) in_table = true;
+    else if (in_table && line.empty()) break;
+    std::smatch m;
+    if (in_table && std::regex_search(line, m, row)) documented.insert(std::stoi(m[1]));
+  }
+  std::set<int> shown;
+  std::set<std::string> names;
+  for (const FaultText& t : fault_texts()) {
+    shown.insert(static_cast<int>(t.code));
+    names.insert(t.name);
+    CHECK(std::string(t.title).size() > 3);
+    CHECK(std::string(t.what_to_do).size() > 20);
+    CHECK(&fault_text(t.code) == &t);
+  }
+  CHECK(documented.size() == plc_io::fault_code_count);
+  CHECK(shown == documented);
+  CHECK(names.size() == shown.size());  // /metrics' labels tell the codes apart
+  CHECK(std::string(fault_text(plc_io::FaultCode::head).name) == "head");
+}
+
+TEST_CASE("the cell's fault table: the loop's faults, the records' and the head's, each under its code") {
+  using plc_io::FaultCode;
+  cell::line::LoopFaults f;
+  f.loop_behind = true;  // a frame processed late: code 5, like frames lost
+  cell::line::Counters total;
+  total.frames_late = 2;
+  total.frames_dropped = 1;
+  total.belt_faults = 4;
+  FaultSources more;
+  more.records_fault = true;
+  more.records_faults = 3;
+  more.head.present = true;
+  more.head.state = cell::tracking::HeadState::following;
+  more.head.fault = true;  // not answering: input 82 shows 4 whatever it was doing
+  more.head.faults = 1;
+  const plc_io::FaultTable t = cell_faults(f, total, more);
+  CHECK(t.is_active(FaultCode::frames_dropped));
+  CHECK(t.occurrences(FaultCode::frames_dropped) == 3);
+  CHECK_FALSE(t.is_active(FaultCode::belt));
+  CHECK(t.occurrences(FaultCode::belt) == 4);
+  CHECK(t.is_active(FaultCode::record));
+  CHECK(t.occurrences(FaultCode::record) == 3);
+  CHECK(t.is_active(FaultCode::head));
+  CHECK(t.occurrences(FaultCode::head) == 1);
+  CHECK_FALSE(t.is_active(FaultCode::plc_watchdog));  // the map's own
+  CHECK(t.bits() == ((1u << 4) | (1u << 7) | (1u << 8)));
+  CHECK(head_published(more.head).state == plc_io::HeadStateCode::fault);
+  more.head.fault = false;
+  CHECK(head_published(more.head).state == plc_io::HeadStateCode::following);
+  CHECK(std::string(to_string(head_published(more.head).state)) == "following");
+  CHECK(head_published(cell::line::HeadSnapshot{}).state == plc_io::HeadStateCode::none);
+}
+
+TEST_CASE("the live status's banner shows the camera's and the head's faults by their PLC codes, and the head's state") {
+  HandFedLoop r;
+  LiveFeed feed(LiveFeedConfig{"c1", std::chrono::milliseconds(0), std::chrono::milliseconds(0)});
+  FaultSources more;
+  more.head.present = true;
+  more.head.state = cell::tracking::HeadState::following;
+  more.head.followed_seq = 7;
+  r.clock.sleep_until(plc_io::ns_from_ms(10));
+  r.loop.handle(plc_io::IoStatus::success(), {cv::Mat(480, 640, CV_8UC1, cv::Scalar(45)), 0, 1}, r.clock.now());
+  feed.on_cycle(r.loop, r.loop.counters(), "gear20", 1, nullptr, more, true);
+  auto s = feed.status();
+  REQUIRE(s != nullptr);
+  CHECK(s->faults.empty());
+  CHECK(s->camera_ok);
+  CHECK(s->head.state == plc_io::HeadStateCode::following);
+  CHECK(s->head.followed_sequence == 7);
+  // The camera falls silent past its watchdog; the head stops answering.
+  r.clock.sleep_until(plc_io::ns_from_ms(500));
+  r.loop.handle(plc_io::IoStatus::fail(plc_io::IoCode::timeout, "no frame"), {}, plc_io::ns_from_ms(400));
+  more.head.fault = true;
+  more.head.faults = 1;
+  feed.on_cycle(r.loop, r.loop.counters(), "gear20", 1, nullptr, more, true);
+  s = feed.status();
+  REQUIRE(s->faults.size() == 2);
+  std::set<std::pair<std::string, int>> shown;
+  for (const FaultNotice& f : s->faults) {
+    shown.insert({f.code, f.plc_code});
+    CHECK(f.what_to_do == fault_text(static_cast<plc_io::FaultCode>(f.plc_code)).what_to_do);
+  }
+  CHECK(shown == std::set<std::pair<std::string, int>>{{"camera", 4}, {"head", 9}});
+  CHECK_FALSE(s->camera_ok);
+  CHECK(s->head.state == plc_io::HeadStateCode::fault);
+  CHECK(s->fault_table.occurrences(plc_io::FaultCode::head) == 1);
+  const std::string m = prometheus_text(s.get(), std::nullopt);
+  CHECK(m.find("cell_fault_active{fault=\"head\",code=\"9\"} 1\n") != std::string::npos);
+  CHECK(m.find("cell_head_state 4\n") != std::string::npos);
+  // The head answers again: its fault leaves the banner, the camera's stays.
+  more.head.fault = false;
+  feed.on_cycle(r.loop, r.loop.counters(), "gear20", 1, nullptr, more, true);
+  s = feed.status();
+  REQUIRE(s->faults.size() == 1);
+  CHECK(s->faults[0].code == "camera");
+  CHECK(s->head.state == plc_io::HeadStateCode::following);
 }
 
 TEST_CASE("the durable queue keeps what was not acknowledged, in order, across a reopen") {

@@ -247,6 +247,7 @@ struct Services {
   std::unique_ptr<services::WebServer> web;
   services::SystemdNotifier notifier;                // READY and the frame loop's watchdog pings
   line::Counters carried;                            // earlier batches', as the PLC carries them
+  services::FaultSources faults;                     // the records' and the head's, this cycle
   std::uint64_t verdicts = 0;                        // cell-wide verdict number when no records are kept
 
   ~Services() {
@@ -262,7 +263,7 @@ struct Services {
     mailbox.service(loop);
     if (!feed && !mqtt) return;
     const line::Counters now = counters_now(loop);
-    if (feed) feed->on_cycle(loop, now, switcher->active_name(), loop.active_recipe_number(), plc.get(), running);
+    if (feed) feed->on_cycle(loop, now, switcher->active_name(), loop.active_recipe_number(), plc.get(), faults, running);
     if (mqtt) mqtt->counters(now, switcher->active_name());
   }
   line::Counters counters_now(const CellLoop& loop) const {
@@ -518,12 +519,15 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   auto each_cycle = [&] {
     if (head.follower) {
       head.follower->cycle(loop);
-      if (s.plc) s.plc->set_head(head.follower->snapshot());
+      s.faults.head = head.follower->snapshot();
+      if (s.plc) s.plc->set_head(s.faults.head);
     }
     if (s.records) {
       s.records->watch(loop);
       const services::RecordsHealth h = s.records->records().health();
-      if (s.plc) s.plc->set_record_fault(h.fault, static_cast<std::uint32_t>(h.failed_batches));
+      s.faults.records_fault = h.fault;
+      s.faults.records_faults = static_cast<std::uint32_t>(h.failed_batches);
+      if (s.plc) s.plc->set_record_fault(s.faults.records_fault, s.faults.records_faults);
     }
     std::string before = s.switcher->active_name();
     if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), true);

@@ -7,56 +7,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// What each fault means to the people at the line: one place, read by the banner and /metrics.
-struct FaultText {
-  const char* code;
-  const char* title;
-  const char* what_to_do;
-};
-
-constexpr FaultText kFaultTexts[] = {
-    {"camera", "Camera silent",
-     "No frames are coming: check the camera's power, cable and trigger. Parts leaving meanwhile are rejected as "
-     "not_inspected; the fault clears with the next frame."},
-    {"plc_watchdog", "PLC heartbeat stopped",
-     "The PLC stopped incrementing its heartbeat: nobody hears the verdicts, so every part is rejected. Check the "
-     "PLC program and its network link; the fault clears when the heartbeat resumes."},
-    {"reject_confirm", "Reject not confirmed",
-     "A reject pulse was not seen by the sensor at the arm within its window. Check the arm, its air and its sensor "
-     "(jam, bin full), then clear the fault from the PLC (control bit 3)."},
-    {"reject_output", "Reject output refused a pulse",
-     "The reject output (GPIO or remote I/O) refused a pulse: check its link and wiring, then clear the fault from "
-     "the PLC (control bit 3)."},
-    {"loop_behind", "Frame loop behind",
-     "Frames were processed too late after their exposure; every part is rejected until the loop keeps up. Lower the "
-     "belt speed or frame rate, or relieve the CPU. It clears by itself."},
-    {"frames_lost", "Frames lost",
-     "Frames went missing where a part could have crossed the zone unseen; every part is rejected for a while. Check "
-     "the camera link for packet loss. It clears by itself."},
-    {"reject_late", "Reject too late",
-     "A verdict or a pulse came after its part had passed the arm; every part is rejected for a while. Slow the belt "
-     "or move the arm downstream. It clears by itself."},
-    {"part_lost", "Part seen too rarely",
-     "A part crossed the zone seen too few times to judge (rejected as not inspected); every part is rejected for a "
-     "while. Check the frame rate against the belt speed, and the lighting. It clears by itself."},
-    {"record", "Records not written",
-     "A verdict could not be recorded (disk full, database fault); the cell is in its safe state. Free the disk or "
-     "check the database (`cell events`), then clear the fault from the PLC."},
-};
-
-const FaultText& text_of(const std::string& code) {
-  for (const FaultText& t : kFaultTexts)
-    if (code == t.code) return t;
-  return kFaultTexts[0];
-}
-
 }  // namespace
-
-std::vector<std::string> fault_codes() {
-  std::vector<std::string> out;
-  for (const FaultText& t : kFaultTexts) out.emplace_back(t.code);
-  return out;
-}
 
 std::int64_t unix_ms_now() {
   using namespace std::chrono;
@@ -98,38 +49,24 @@ void LiveFeed::on_view(const line::FrameView& view) {
   frame_ = std::move(f);
 }
 
-void LiveFeed::note_faults(const line::CellLoop& loop, const PlcLink* plc, bool camera_ok, std::int64_t now_ms) {
-  const line::LoopFaults f = loop.faults();
-  const std::pair<const char*, bool> active[] = {
-      {"camera", !camera_ok},
-      {"plc_watchdog", plc != nullptr && plc->state().watchdog_expired},
-      {"reject_confirm", f.reject_confirm},
-      {"reject_output", f.reject_output},
-      {"loop_behind", f.loop_behind},
-      {"frames_lost", f.frames_lost},
-      {"reject_late", f.reject_late},
-      {"part_lost", f.part_lost},
-      {"record", f.record},
-  };
-  for (const auto& [code, on] : active) {
-    if (!on) fault_since_.erase(code);
-    else fault_since_.try_emplace(code, now_ms);
+void LiveFeed::note_faults(const plc_io::FaultTable& table, std::int64_t now_ms) {
+  for (const FaultText& t : fault_texts()) {
+    if (table.is_active(t.code)) fault_since_.try_emplace(t.code, now_ms);
+    else fault_since_.erase(t.code);
   }
 }
 
 void LiveFeed::on_cycle(const line::CellLoop& loop, const line::Counters& counters, const std::string& recipe,
-                        int recipe_number, const PlcLink* plc, bool running) {
+                        int recipe_number, const PlcLink* plc, const FaultSources& more, bool running) {
   const auto now = Clock::now();
   if (now < next_status_) return;
   next_status_ = now + config_.status_interval;
   auto s = std::make_shared<LiveStatus>();
   s->counters = counters;
   const line::Counters c = loop.counters();
-  // The camera is silent when grabs failed since the last status and no frame came meanwhile.
-  const bool new_faults = c.camera_faults > camera_faults_seen_ || c.camera_faults < camera_faults_seen_;
-  if (c.frames > frames_at_rate_) camera_ok_ = true;
-  else if (new_faults) camera_ok_ = false;
-  camera_faults_seen_ = c.camera_faults;
+  // The faults and the head as the PLC's map shows them (without a PLC, as it would).
+  s->fault_table = plc != nullptr ? plc->faults() : cell_faults(loop.faults(), counters, more);
+  s->head = plc != nullptr ? plc->head() : head_published(more.head);
   const double dt = std::chrono::duration<double>(now - rate_since_).count();
   if (c.frames < frames_at_rate_) frames_at_rate_ = 0;  // the counters were reset
   if (rate_since_ != Clock::time_point{} && dt > 0)
@@ -138,7 +75,7 @@ void LiveFeed::on_cycle(const line::CellLoop& loop, const line::Counters& counte
   rate_since_ = now;
   for (const float ms : loop.fire_lateness_since(lateness_cursor_)) lateness_ms_.add(ms);
   const std::int64_t now_ms = unix_ms_now();
-  note_faults(loop, plc, camera_ok_, now_ms);
+  note_faults(s->fault_table, now_ms);
   s->version = ++version_;
   s->published_unix_ms = now_ms;
   s->cell = config_.cell;
@@ -146,15 +83,16 @@ void LiveFeed::on_cycle(const line::CellLoop& loop, const line::Counters& counte
   s->recipe = recipe;
   s->recipe_number = recipe_number;
   s->safe_state = loop.in_safe_state();
-  s->camera_ok = camera_ok_;
+  s->camera_ok = !s->fault_table.is_active(plc_io::FaultCode::camera);
   if (plc != nullptr) s->plc = plc->state();
   s->belt_speed_mm_s = loop.belt_speed_mm_s();
   s->frame_rate_hz = running ? frame_rate_hz_ : 0.0;
   for (const auto& [code, since] : fault_since_) {
-    const FaultText& t = text_of(code);
-    s->faults.push_back({t.code, t.title, t.what_to_do, since});
+    const FaultText& t = fault_text(code);
+    s->faults.push_back({t.name, static_cast<int>(code), t.title, t.what_to_do, since});
   }
-  std::sort(s->faults.begin(), s->faults.end(), [](const auto& a, const auto& b) { return a.since_unix_ms < b.since_unix_ms; });
+  std::stable_sort(s->faults.begin(), s->faults.end(),
+                   [](const auto& a, const auto& b) { return a.since_unix_ms < b.since_unix_ms; });
   s->inspection_ms = inspection_ms_;
   s->reject_lateness_ms = lateness_ms_;
   std::lock_guard lock(mutex_);
@@ -163,7 +101,7 @@ void LiveFeed::on_cycle(const line::CellLoop& loop, const line::Counters& counte
 
 void LiveFeed::on_batch_end() {
   lateness_cursor_ = 0;
-  frames_at_rate_ = camera_faults_seen_ = 0;
+  frames_at_rate_ = 0;
   rate_since_ = {};
   next_status_ = {};  // the next loop's first cycle publishes
 }

@@ -50,6 +50,11 @@ std::string escaped(const std::string& s) {
   return out;
 }
 
+// A fault's labels: its stable name and its number in the PLC's fault table.
+std::string fault_labels(const FaultText& t) {
+  return fmt::format("fault=\"{}\",code=\"{}\"", t.name, static_cast<int>(t.code));
+}
+
 void counters(Exposition& x, const line::Counters& c) {
   const auto u = [](std::uint64_t v) { return static_cast<double>(v); };
   x.single("cell_frames_total", "counter", "Frames processed.", u(c.frames));
@@ -91,11 +96,15 @@ std::string prometheus_text(const LiveStatus* s, const std::optional<PublisherSt
   x.single("cell_safe_state", "gauge", "1 while every part is rejected (a timing fault or the PLC's watchdog).",
            st.safe_state ? 1 : 0);
   x.family("cell_fault_active", "gauge", "1 while the fault is active.");
-  for (const std::string& code : fault_codes()) {
-    bool on = false;
-    for (const FaultNotice& f : st.faults) on = on || f.code == code;
-    x.sample("cell_fault_active", on ? 1 : 0, "fault=\"" + code + "\"");
-  }
+  for (const FaultText& t : fault_texts())
+    x.sample("cell_fault_active", st.fault_table.is_active(t.code) ? 1 : 0, fault_labels(t));
+  x.family("cell_fault_occurrences_total", "counter",
+           "Occurrences of each fault code, as the PLC's fault block counts them (count_fault_N).");
+  for (const FaultText& t : fault_texts())
+    x.sample("cell_fault_occurrences_total", st.fault_table.occurrences(t.code), fault_labels(t));
+  x.single("cell_head_state", "gauge",
+           "The pan/tilt head as input 82 shows it: 0 no head, 1 idle, 2 following, 3 returning, 4 fault.",
+           static_cast<double>(st.head.state));
   x.single("cell_camera_up", "gauge", "1 while frames are coming.", st.camera_ok ? 1 : 0);
   x.single("cell_plc_link_configured", "gauge", "1 when the cell serves a PLC.", st.plc ? 1 : 0);
   if (st.plc) {

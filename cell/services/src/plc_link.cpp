@@ -1,5 +1,6 @@
 #include "cell/services/plc_link.hpp"
 
+#include "cell/services/cell_faults.hpp"
 #include "plc_io/log.hpp"
 
 namespace cell::services {
@@ -20,23 +21,6 @@ plc_io::RejectReason to_plc(Reason r) {
 }
 
 std::uint32_t u32(std::uint64_t v) { return static_cast<std::uint32_t>(v); }
-
-plc_io::HeadPublished published(const line::HeadSnapshot& h) {
-  using plc_io::HeadStateCode;
-  plc_io::HeadPublished p;
-  if (!h.present) return p;
-  switch (h.state) {
-    case tracking::HeadState::idle: p.state = HeadStateCode::idle; break;
-    case tracking::HeadState::following: p.state = HeadStateCode::following; break;
-    case tracking::HeadState::returning: p.state = HeadStateCode::returning; break;
-    case tracking::HeadState::fault: p.state = HeadStateCode::fault; break;
-  }
-  if (h.fault) p.state = HeadStateCode::fault;
-  p.pan_deg = static_cast<float>(h.pose.pan_deg);
-  p.tilt_deg = static_cast<float>(h.pose.tilt_deg);
-  p.followed_sequence = h.followed_seq ? u32(*h.followed_seq) : 0;
-  return p;
-}
 
 plc_io::CellCounters to_plc(const Counters& c) {
   plc_io::CellCounters p;
@@ -158,37 +142,21 @@ void PlcLink::cycle(CellLoop& loop, double belt_speed_mm_s, bool running) {
   s.safe_state = loop.in_safe_state();  // the PLC's watchdog (told above), a timing, camera or belt fault
   s.active_recipe = static_cast<std::uint16_t>(active_recipe);
   std::vector<plc_io::InspectionResult> results;
-  bool records_fault = false;
-  std::uint32_t records_faults = 0;
+  FaultSources more;
   {
     std::lock_guard lock(results_mutex_);
     results.swap(pending_);
     s.sequence = last_sequence_;
-    records_fault = record_fault_;
-    records_faults = record_faults_;
-    s.faults.set(plc_io::FaultCode::head, head_.fault, u32(head_.faults));
-    s.head = published(head_);
+    more = {record_fault_, record_faults_, head_};
   }
+  s.head = head_published(more.head);
   const Counters total = counters(loop);
   s.counters = to_plc(total);
   // The PLC watchdog's fault the map sets itself; register 8 shows the first active fault.
-  const LoopFaults faults = loop.faults();
-  // The inputs: no frames (or only incomplete ones), no belt position. Code 4 counts fault episodes
-  // and incomplete frames dropped; code 6 counts failed belt reads.
-  s.faults.set(plc_io::FaultCode::camera, faults.camera, u32(total.camera_faults + total.frames_corrupt));
-  s.faults.set(plc_io::FaultCode::belt, faults.belt, u32(total.belt_faults));
-  s.faults.set(plc_io::FaultCode::reject_confirm, faults.reject_confirm, u32(total.rejects_unconfirmed));
-  s.faults.set(plc_io::FaultCode::reject_output, faults.reject_output, u32(total.reject_output_faults));
-  // The timing faults: frames the loop did not see in time (lost, or processed late), and rejects
-  // after their strike point (a late verdict, or a pulse late by more than the strike tolerance).
-  s.faults.set(plc_io::FaultCode::frames_dropped, faults.frames_lost || faults.loop_behind,
-               u32(total.frames_dropped + total.frames_late));
-  s.faults.set(plc_io::FaultCode::reject_too_late, faults.reject_late, u32(total.rejects_too_late + total.pulses_late));
-  // A part that crossed seen too few times to judge (rejected as not inspected), and a verdict the
-  // records could not take: both hold the safe state.
-  s.faults.set(plc_io::FaultCode::part_lost, faults.part_lost, u32(total.parts_lost));
-  // The records' own fault (a batch not committed) and the loop's latch of it are one fault.
-  s.faults.set(plc_io::FaultCode::record, faults.record || records_fault, std::max(u32(total.record_faults), records_faults));
+  s.faults = cell_faults(loop.faults(), total, more);
+  published_faults_ = s.faults;
+  published_faults_.set_active(plc_io::FaultCode::plc_watchdog, watchdog_expired_);
+  published_head_ = s.head;
   s.belt_speed_mm_s = static_cast<float>(belt_speed_mm_s);
   server_->publish(s, results);
 }

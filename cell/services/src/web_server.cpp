@@ -127,13 +127,19 @@ json status_json(const LiveStatus* s, const std::optional<PublisherState>& mqtt)
   if (s == nullptr) return {{"version", 0}, {"running", false}, {"faults", json::array()}};
   json faults = json::array();
   for (const FaultNotice& f : s->faults)
-    faults.push_back({{"code", f.code}, {"title", f.title}, {"what_to_do", f.what_to_do}, {"since_unix_ms", f.since_unix_ms}});
+    faults.push_back({{"code", f.code}, {"plc_code", f.plc_code}, {"title", f.title}, {"what_to_do", f.what_to_do},
+                      {"since_unix_ms", f.since_unix_ms}});
   json j{{"version", s->version}, {"published_unix_ms", s->published_unix_ms}, {"cell", s->cell}, {"running", s->running},
          {"counters", counters_json(s->counters)}, {"recipe", s->recipe}, {"recipe_number", s->recipe_number},
          {"safe_state", s->safe_state}, {"camera_ok", s->camera_ok}, {"belt_speed_mm_s", s->belt_speed_mm_s},
          {"frame_rate_hz", s->frame_rate_hz}, {"faults", faults}};
   j["plc"] = s->plc ? json{{"online", s->plc->online}, {"watchdog_expired", s->plc->watchdog_expired},
                            {"connections", s->plc->connections}} : json(nullptr);
+  // The head as the PLC's inputs 82-88 show it; null when the cell has none.
+  const plc_io::HeadPublished& h = s->head;
+  j["head"] = h.state == plc_io::HeadStateCode::none ? json(nullptr)
+              : json{{"state", to_string(h.state)}, {"state_code", static_cast<int>(h.state)}, {"pan_deg", h.pan_deg},
+                     {"tilt_deg", h.tilt_deg}, {"followed_sequence", h.followed_sequence}};
   j["mqtt"] = mqtt ? json{{"connected", mqtt->connected}, {"queued", mqtt->queued}, {"published", mqtt->published}} : json(nullptr);
   return j;
 }

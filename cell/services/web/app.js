@@ -48,17 +48,24 @@ cell.showStatus = (s) => {
   const faults = s.faults || [];
   banner.className = faults.length ? "on" : "";
   banner.innerHTML = faults.map((f) =>
-    `<div class="fault" data-fault="${cell.esc(f.code)}"><b>${cell.esc(f.title)}</b>
+    `<div class="fault" data-fault="${cell.esc(f.code)}" data-plc-code="${cell.esc(f.plc_code)}"><b>${cell.esc(f.title)}</b>
+     <span class="code">(fault code ${cell.esc(f.plc_code)})</span>
      <span class="since">since ${new Date(f.since_unix_ms).toLocaleTimeString()} (${cell.duration(Date.now() - f.since_unix_ms)})</span>
      <div>${cell.esc(f.what_to_do)}</div></div>`).join("");
   document.getElementById("cellname").textContent = s.cell ? "cell " + s.cell : "";
   const plc = s.plc ? (s.plc.watchdog_expired ? '<span class="bad">heartbeat stopped</span>'
                        : s.plc.online ? '<span class="ok">online</span>' : "offline") + `, ${s.plc.connections} connection(s)` : "none";
   const mqtt = s.mqtt ? (s.mqtt.connected ? '<span class="ok">connected</span>' : '<span class="bad">disconnected</span>') + `, ${s.mqtt.queued} queued` : "none";
+  // The pan/tilt head, as the PLC's inputs 82-88 show it (none: the cell has no head).
+  const h = s.head;
+  const head = h ? ` &middot; head <span id="head-state" data-state="${cell.esc(h.state)}"` +
+    ` class="${h.state === "fault" ? "bad" : "ok"}">${cell.esc(h.state)}</span>` +
+    ` pan ${h.pan_deg.toFixed(1)}&deg; tilt ${h.tilt_deg.toFixed(1)}&deg;` +
+    (h.followed_sequence ? ` following result ${h.followed_sequence}` : "") : "";
   document.getElementById("statusline").innerHTML =
     `recipe <b id="active-recipe">${cell.esc(s.recipe || "-")}</b> &middot; ${s.running ? "running" : "stopped"}` +
     ` &middot; camera ${s.camera_ok ? '<span class="ok">ok</span>' : '<span class="bad">silent</span>'}` +
-    ` &middot; PLC ${plc} &middot; MQTT ${mqtt}` +
+    ` &middot; PLC ${plc} &middot; MQTT ${mqtt}` + head +
     (s.safe_state ? ' &middot; <span class="bad">SAFE STATE: every part rejected</span>' : "") +
     ` &middot; ${(s.frame_rate_hz || 0).toFixed(1)} frames/s`;
 };
@@ -71,7 +78,13 @@ cell.pollStatus = async () => {
     cell.showStatus(s);
     for (const f of cell.onStatus) f(s);
   } catch (e) {
-    document.getElementById("statusline").innerHTML = '<span class="bad">cell not reachable: ' + cell.esc(e.message) + "</span>";
+    // The pan/tilt head, as the PLC's inputs 82-88 show it (none: the cell has no head).
+  const h = s.head;
+  const head = h ? ` &middot; head <span id="head-state" data-state="${cell.esc(h.state)}"` +
+    ` class="${h.state === "fault" ? "bad" : "ok"}">${cell.esc(h.state)}</span>` +
+    ` pan ${h.pan_deg.toFixed(1)}&deg; tilt ${h.tilt_deg.toFixed(1)}&deg;` +
+    (h.followed_sequence ? ` following result ${h.followed_sequence}` : "") : "";
+  document.getElementById("statusline").innerHTML = '<span class="bad">cell not reachable: ' + cell.esc(e.message) + "</span>";
   }
   setTimeout(cell.pollStatus, 1000);
 };

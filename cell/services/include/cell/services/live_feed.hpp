@@ -17,6 +17,7 @@
 #include <opencv2/core.hpp>
 
 #include "cell/line/cell_loop.hpp"
+#include "cell/services/cell_faults.hpp"
 #include "cell/services/plc_link.hpp"
 
 namespace cell::services {
@@ -34,7 +35,8 @@ struct Histogram {
 
 // One active fault as the operator's banner shows it.
 struct FaultNotice {
-  std::string code;        // stable name (reject_confirm, plc_watchdog, camera, ...)
+  std::string code;        // stable name (reject_confirm, plc_watchdog, camera, ...: cell_faults.hpp)
+  int plc_code = 0;        // its number in the PLC's fault table (register 8)
   std::string title;       // what happened, in a few words
   std::string what_to_do;  // for the operator or maintenance
   std::int64_t since_unix_ms = 0;
@@ -50,11 +52,13 @@ struct LiveStatus {
   std::string recipe;
   int recipe_number = 0;
   bool safe_state = false;
-  bool camera_ok = true;                   // frames are coming
+  bool camera_ok = true;                   // frames are coming (fault code 4 not active)
   std::optional<PlcLink::LinkState> plc;   // none: no PLC link configured
   double belt_speed_mm_s = 0.0;
   double frame_rate_hz = 0.0;              // frames processed per second of wall time, lately
-  std::vector<FaultNotice> faults;         // active ones
+  std::vector<FaultNotice> faults;         // active ones, oldest first
+  plc_io::FaultTable fault_table;          // every code as the PLC sees it: active, occurrences
+  plc_io::HeadPublished head;              // the pan/tilt head as inputs 82-88 show it (none: no head)
   Histogram inspection_ms;                 // detect-to-verdict of each judged part
   Histogram reject_lateness_ms;            // each pulse's call after its due instant
 };
@@ -72,9 +76,6 @@ struct LiveFeedConfig {
   std::chrono::milliseconds status_interval{100};  // at most this often a status
   std::chrono::milliseconds frame_interval{200};   // at most this often a frame copy
 };
-
-// Every fault the banner knows, by code, in the order it lists them.
-std::vector<std::string> fault_codes();
 
 // Histogram bounds: inspection times and pulse lateness, in ms.
 std::vector<double> inspection_buckets_ms();
@@ -94,9 +95,10 @@ class LiveFeed final : public line::LoopObserver {
   bool wants_view() const override { return true; }
   void on_view(const line::FrameView& view) override;
   // Once per cycle: publishes a status when one is due, with the counters as the PLC sees them
-  // (earlier batches' and the running loop's). `plc` may be null.
+  // (earlier batches' and the running loop's). The faults and the head are the PLC link's as it
+  // published them; with `plc` null, built from the loop and `more` the same way.
   void on_cycle(const line::CellLoop& loop, const line::Counters& counters, const std::string& recipe, int recipe_number,
-                const PlcLink* plc, bool running);
+                const PlcLink* plc, const FaultSources& more, bool running);
   // A batch's loop ends: the next one's timing starts afresh.
   void on_batch_end();
 
@@ -105,17 +107,16 @@ class LiveFeed final : public line::LoopObserver {
   std::shared_ptr<const LiveFrame> frame() const;
 
  private:
-  void note_faults(const line::CellLoop& loop, const PlcLink* plc, bool camera_ok, std::int64_t now_ms);
+  void note_faults(const plc_io::FaultTable& table, std::int64_t now_ms);
 
   LiveFeedConfig config_;
   // Processing thread only.
   Histogram inspection_ms_, lateness_ms_;
   std::size_t lateness_cursor_ = 0;
   const plc_io::Clock* wall_clock_ = nullptr;
-  std::map<std::string, std::int64_t> fault_since_;
+  std::map<plc_io::FaultCode, std::int64_t> fault_since_;  // active faults, since when
   std::uint64_t version_ = 0, frames_published_ = 0;
-  std::uint64_t frames_at_rate_ = 0, camera_faults_seen_ = 0;
-  bool camera_ok_ = true;
+  std::uint64_t frames_at_rate_ = 0;
   double frame_rate_hz_ = 0.0;
   std::chrono::steady_clock::time_point next_status_{}, next_frame_{}, rate_since_{};
   // Shared.

@@ -83,6 +83,10 @@ class PlcLink {
     std::uint64_t connections = 0;  // open Modbus TCP connections
   };
   LinkState state() const;
+  // The fault table and the head as the last cycle published them (the watchdog's fault active
+  // while it is expired); read on the processing thread, like cycle().
+  const plc_io::FaultTable& faults() const { return published_faults_; }
+  const plc_io::HeadPublished& head() const { return published_head_; }
 
  private:
   std::unique_ptr<plc_io::ModbusServer> server_;
@@ -92,6 +96,8 @@ class PlcLink {
   bool record_fault_ = false;                      // guarded by results_mutex_
   std::uint32_t record_faults_ = 0;                // guarded by results_mutex_
   line::HeadSnapshot head_;                        // guarded by results_mutex_
+  plc_io::FaultTable published_faults_;
+  plc_io::HeadPublished published_head_;
   bool online_ = false;
   bool watchdog_expired_ = false;
   Counters carried_;
