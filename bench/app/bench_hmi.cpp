@@ -6,11 +6,6 @@
 // exposure, on the wall clock) when it has reached a client, p50 and p99.
 //
 //   bench_hmi [--parts N] [--rounds R] [--latency-s S]   (run from the repository: recipes/products)
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -24,24 +19,13 @@
 #include <httplib.h>
 #include <nlohmann/json.hpp>
 
+#include "app/short_run.hpp"  // free_port(), as the tests ask for one
 #include "cell/app/composition.hpp"
 #include "cell/services/live_feed.hpp"
 
 using namespace cell;
 
 namespace {
-
-int free_port() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  socklen_t n = sizeof a;
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &n);
-  ::close(fd);
-  return ntohs(a.sin_port);
-}
 
 app::LineConfig bench_line(int parts, bool hmi, int port, bool wall) {
   app::LineConfig c;
