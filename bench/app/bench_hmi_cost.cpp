@@ -69,14 +69,18 @@ void poll(int port, const std::atomic<bool>& stop, std::atomic<std::uint64_t>& r
   cli.set_connection_timeout(1, 0);
   cli.set_read_timeout(2, 0);
   cli.set_keep_alive(true);
+  bool listening = false;  // refusals before the server's first answer are its start-up, not failures
   for (int tick = 0; !stop; ++tick) {
     const auto next = Clock::now() + std::chrono::milliseconds(200);
     std::vector<const char*> paths{"/api/frame.jpg"};
     if (tick % 5 == 0) paths.insert(paths.end(), {"/api/status", "/metrics"});
     for (const char* path : paths) {
       auto r = cli.Get(path);
+      const bool ok = r && (r->status == 200 || r->status == 404);  // 404: no frame drawn yet
+      listening = listening || ok;
+      if (!listening) continue;
       ++requests;
-      if (!r || (r->status != 200 && r->status != 404)) ++failures;  // 404: no frame drawn yet
+      if (!ok) ++failures;
     }
     std::this_thread::sleep_until(next);
   }
@@ -86,6 +90,7 @@ Window run_cell(const std::string& cell, const fs::path& work, bool hmi, double 
   const int port = free_port();
   const fs::path line = work / (hmi ? "with-hmi.yaml" : "without-hmi.yaml");
   fs::remove_all(work / (hmi ? "with" : "without"));
+  fs::create_directories(work / (hmi ? "with" : "without"));
   std::ofstream(line) << "line:\n  name: bench-hmi-cost\n"
                       << "records:\n  db: " << (work / (hmi ? "with" : "without") / "records.db").string() << "\n"
                       << "hmi:\n  enabled: " << (hmi ? "true" : "false") << "\n  port: " << port << "\n"
@@ -127,7 +132,8 @@ Window run_cell(const std::string& cell, const fs::path& work, bool hmi, double 
   ::kill(pid, SIGTERM);
   int status = 0;
   ::waitpid(pid, &status, 0);
-  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+  // 3: the truth's scoring counts the parts the stop left unjudged (docs/truth.md); still a clean end.
+  if (!WIFEXITED(status) || (WEXITSTATUS(status) != 0 && WEXITSTATUS(status) != 3)) {
     std::cerr << "bench_hmi_cost: cell run ended badly (see " << log << ")\n";
     std::exit(2);
   }
