@@ -10,7 +10,12 @@ packages=(
   python3-pymodbus python3-serial-asyncio python3-opencv mbpoll
   opencv-doc
   clang libclang-rt-14-dev iproute2 util-linux
+  libcpp-httplib-dev libssl-dev libmosquitto-dev mosquitto libsystemd-dev
+  chromium dpkg-dev file
 )
+# node and npm: Debian's packages, unless the machine already has them (another node install
+# provides both commands).
+command -v npm >/dev/null && command -v node >/dev/null || packages+=(nodejs npm)
 
 missing=()
 for p in "${packages[@]}"; do
@@ -32,4 +37,17 @@ fi
 if ! /usr/bin/python3 -c 'import pymodbus.client' 2>/dev/null; then
   echo "setup: /usr/bin/python3 cannot import pymodbus.client; the Modbus tests need it" >&2
   exit 1
+fi
+
+# The HMI's browser test: playwright-core from npm, the version and checksum its committed lock file
+# names, installed into tests/hmi/node_modules beside the test (where node looks for it), driving
+# Debian's chromium. From npm's cache when it has it, else from the registry; no install scripts run
+# and no browser is downloaded. Reinstalled when the lock file names another version.
+root=$(cd "$(dirname "$0")/.." && pwd)
+hmi_tests="$root/tests/hmi"
+want=$(cd "$hmi_tests" && node -p 'require("./package-lock.json").packages["node_modules/playwright-core"].version')
+have=$(cd "$hmi_tests" && node -p 'try { require("./node_modules/playwright-core/package.json").version } catch { "" }')
+if [ "$have" != "$want" ]; then
+  echo "setup: npm ci in tests/hmi (playwright-core $want)" >&2
+  (cd "$hmi_tests" && PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm ci --prefer-offline --ignore-scripts --no-audit --no-fund >&2)
 fi

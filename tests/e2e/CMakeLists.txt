@@ -34,7 +34,6 @@ add_dependencies(test_e2e_footage cell)
 set_tests_properties(test_e2e_footage PROPERTIES TIMEOUT 600 WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 # GCC 12 reports false -Wrestrict on std::string concatenation at -O2 (GCC bug 105651).
 target_compile_options(test_e2e_footage PRIVATE $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
-
 # The records survive SIGKILL: the simulated line killed at random moments and restarted on the same
 # database; every published verdict recorded exactly once, counters equal to the records, integrity
 # ok. 12 kills here (about a minute); CELL_RECORDS_CRASH=long for the issue's 120. The unit tests

@@ -18,8 +18,14 @@
 #include "cell/line/bounded_queue.hpp"
 #include "cell/services/control_channel.hpp"
 #include "cell/services/line_records.hpp"
+#include "cell/services/live_feed.hpp"
+#include "cell/services/loop_mailbox.hpp"
+#include "cell/services/mqtt_publisher.hpp"
 #include "cell/services/plc_link.hpp"
 #include "cell/services/recipe_control.hpp"
+#include "cell/services/records_view.hpp"
+#include "cell/services/systemd_notify.hpp"
+#include "cell/services/web_server.hpp"
 #include "cell/sim/scoring.hpp"
 #include "plc_io/log.hpp"
 #include "recipes/library.hpp"
@@ -224,15 +230,62 @@ LoopConfig loop_config(const LineConfig& c, const calibration::BeltFrame& frame,
   return l;
 }
 
-// The services that outlive one batch: the records, the operator's channel, the PLC. The records
-// go first (declared last): their writer publishes to the PLC.
+// The services that outlive one batch: the records, the operator's channel, the PLC, the operator's
+// screen and the plant's view. Destroyed in reverse: the web server goes before what it reads, and
+// the records before the PLC (their writer publishes to it).
 struct Services {
   std::unique_ptr<services::RecipeSwitcher> switcher;
   std::unique_ptr<services::ControlServer> control;
   std::unique_ptr<services::RecipeChangeWorker> recipe_changes;  // the PLC's, off the frame thread
   std::unique_ptr<services::PlcLink> plc;
   plc_io::SteadyClock plc_clock;
+  std::unique_ptr<services::LiveFeed> feed;          // the loop's snapshot, for the HMI and /metrics
+  std::unique_ptr<services::MqttPublisher> mqtt;
   std::unique_ptr<services::LineRecords> records;
+  std::unique_ptr<services::RecordsView> records_view;  // what the HMI's record pages read
+  services::LoopMailbox mailbox;                     // the HMI's changes, taken between frames
+  std::unique_ptr<services::WebServer> web;
+  services::SystemdNotifier notifier;                // READY and the frame loop's watchdog pings
+  line::Counters carried;                            // earlier batches', as the PLC carries them
+  services::FaultSources faults;                     // the records' and the head's, this cycle
+  std::uint64_t verdicts = 0;                        // cell-wide verdict number when no records are kept
+
+  ~Services() {
+    if (web) web->stop();
+    web.reset();
+    records_view.reset();
+    records.reset();  // its writer's last batch publishes to the PLC and the plant
+    if (mqtt) mqtt->stop();
+  }
+  // What every cycle of the frame loop tells the services beside the PLC's and the channel's.
+  void cycle(CellLoop& loop, bool running) {
+    notifier.ping();
+    mailbox.service(loop);
+    if (!feed && !mqtt) return;
+    const line::Counters now = counters_now(loop);
+    if (feed) feed->on_cycle(loop, now, switcher->active_name(), loop.active_recipe_number(), plc.get(), faults, running);
+    if (mqtt) mqtt->counters(now, switcher->active_name());
+  }
+  line::Counters counters_now(const CellLoop& loop) const {
+    if (plc) return plc->counters(loop);  // the PLC's reset bit zeroes these too
+    line::Counters c = carried;
+    c += loop.counters();
+    return c;
+  }
+  // A batch's loop ends: its counters carry over, and the plant hears the batch's final ones.
+  void batch_end(const CellLoop& loop) {
+    if (mqtt) mqtt->counters(counters_now(loop), switcher->active_name(), true);
+    carried += loop.counters();
+    if (feed) feed->on_batch_end();
+  }
+  // The HMI's reset: what the PLC's reset bit does, and the records' counters too, with who asked.
+  std::string reset_counters(CellLoop& loop, const std::string& who) {
+    if (plc) plc->reset_counters(loop);
+    else loop.reset_counters();
+    carried = line::Counters{};
+    if (records) records->records().reset_counters(who, "the HMI's counter reset");
+    return "reset: the counters are zero";
+  }
 };
 
 // What a record says of the recipe that judged it.
@@ -241,9 +294,10 @@ services::RecipeInfo recipe_info(const recipes::Recipe& r) {
 }
 
 // A verdict is published once its record has committed (the records' writer calls this), or at
-// once when the cell keeps no records.
-void publish(Services& s, const RunHooks& hooks, const services::PartRecord& r) {
+// once when the cell keeps no records: to the PLC, the plant's broker and the run's hook.
+void publish(Services& s, const RunHooks& hooks, const services::PartRecord& r, std::uint64_t number) {
   if (s.plc) s.plc->add_result(r.event);
+  if (s.mqtt) s.mqtt->verdict(r.event, number, r.recipe);
   if (hooks.on_published) hooks.on_published(r);
 }
 
@@ -254,13 +308,46 @@ void start_records(const LineConfig& c, Services& s, const RunHooks& hooks) {
   s.records = std::make_unique<services::LineRecords>(
       c.records, services::StartInfo{c.name, c.file, c.calibration_file, what},
       [&s, &hooks](std::span<const services::PartRecord> parts) {
-        for (const services::PartRecord& r : parts) publish(s, hooks, r);
+        for (const services::PartRecord& r : parts) publish(s, hooks, r, r.seq);
       });
   if (s.plc) {
     services::Records& records = s.records->records();
     s.plc->on_reset_counters([&records] { records.reset_counters("plc", "the PLC's reset bit (control bit 2)"); });
     s.plc->on_clear_fault([&records] { records.clear_fault(); });
   }
+}
+
+void start_plant_services(const LineConfig& c, Services& s) {
+  if (c.mqtt) {
+    services::MqttConfig mc = c.mqtt_config;
+    mc.cell = c.name;
+    s.mqtt = std::make_unique<services::MqttPublisher>(mc);
+    s.mqtt->start();
+  }
+  if (!c.hmi) return;
+  services::LiveFeedConfig fc;
+  fc.cell = c.name;
+  fc.frame_interval = std::chrono::milliseconds(c.hmi_frame_interval_ms);
+  s.feed = std::make_unique<services::LiveFeed>(fc);
+  if (s.records) s.records_view = std::make_unique<services::RecordsView>(c.records.db, services::pictures_folder_of(c.records));
+  services::WebConfig wc = c.web;
+  wc.recipe_library = c.recipe_library;
+  services::WebActions actions;
+  actions.switcher = s.switcher.get();
+  actions.reset_counters = [&s](CellLoop& loop, const std::string& who) { return s.reset_counters(loop, who); };
+  if (s.records) {
+    services::Records& records = s.records->records();
+    actions.log_refused = [&records, &s](const services::ChangeRecord& r) {
+      records.event(services::kRefusedChange, r.who, r.detail, s.switcher->active_name());
+    };
+  }
+  services::MqttPublisher* mqtt = s.mqtt.get();
+  s.web = std::make_unique<services::WebServer>(wc, *s.feed, s.records_view.get(), s.mailbox, actions, [mqtt] {
+    return mqtt ? std::optional(mqtt->state()) : std::nullopt;
+  });
+  if (const auto st = s.web->start(); !st.ok()) throw std::runtime_error(st.message);
+  // The line ends with the port, like the PLC's: the tests read it when asked for any free one.
+  plc_io::logger("hmi")->info("serving on http://{}:{}/", wc.bind_address, s.web->port());
 }
 
 void start_services(const LineConfig& c, const calibration::BeltFrame& frame, Services& s, const RunHooks& hooks) {
@@ -296,6 +383,8 @@ void start_services(const LineConfig& c, const calibration::BeltFrame& frame, Se
     plc_io::logger("modbus")->info("serving on {}:{}", mc.bind_address, s.plc->port());
   }
   start_records(c, s, hooks);
+  start_plant_services(c, s);
+  s.notifier.ready("serving line " + c.name);
 }
 
 // One loop's run: a product batch of the simulated line, or the whole run of any other camera.
@@ -304,7 +393,7 @@ struct Batch {
   recipes::Recipe recipe;
   double along_mm = 0;                   // the part's length along the belt, for the zone
   std::unique_ptr<sim::Line> sim_line;   // camera kind sim
-  std::size_t index = 0;
+  std::uint32_t index = 0;               // the product within a round (the records' batch)
   bool last = true;
 };
 
@@ -393,14 +482,20 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
     } else {
       services::PartRecord unrecorded;
       unrecorded.event = e;
-      publish(s, hooks, unrecorded);
+      unrecorded.recipe = s.switcher->active_name();
+      publish(s, hooks, unrecorded, ++s.verdicts);
     }
     events.push_back(e);
   };
   CellLoop loop({*cam, field.belt(), field.reject(), *clock, field.confirm()}, line::Inspector(b.recipe, config.frame),
                 config, sink);
   running = &loop;
-  if (s.records) loop.set_observer(s.records.get());
+  // The loop's observers: the records (pictures, pulses, confirmations), then the live view.
+  if (s.records) loop.add_observer(s.records.get());
+  if (s.feed) {
+    s.feed->begin_batch(wall ? clock.get() : nullptr);
+    loop.add_observer(s.feed.get());
+  }
   if (!wall) camera_clock.before_sleep = [&loop](plc_io::TimeNs until) { loop.service_actuation(until); };
   // Without an encoder the PLC may tell the cell the belt's speed; the cell publishes the speed it
   // works with either way.
@@ -424,12 +519,15 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   auto each_cycle = [&] {
     if (head.follower) {
       head.follower->cycle(loop);
-      if (s.plc) s.plc->set_head(head.follower->snapshot());
+      s.faults.head = head.follower->snapshot();
+      if (s.plc) s.plc->set_head(s.faults.head);
     }
     if (s.records) {
       s.records->watch(loop);
       const services::RecordsHealth h = s.records->records().health();
-      if (s.plc) s.plc->set_record_fault(h.fault, static_cast<std::uint32_t>(h.failed_batches));
+      s.faults.records_fault = h.fault;
+      s.faults.records_faults = static_cast<std::uint32_t>(h.failed_batches);
+      if (s.plc) s.plc->set_record_fault(s.faults.records_fault, s.faults.records_faults);
     }
     std::string before = s.switcher->active_name();
     if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), true);
@@ -437,6 +535,9 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
     before = s.switcher->active_name();
     if (s.control) s.control->service(loop);
     switched_by(before, "control channel");
+    before = s.switcher->active_name();
+    s.cycle(loop, true);
+    switched_by(before, s.switcher->switched_by().c_str());  // the HMI's, naming its role
     if (hooks.each_cycle) hooks.each_cycle(loop);
   };
   if (wall) {
@@ -462,15 +563,18 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), false);
   // The final state stays readable, and the PLC's commands and the operator's requests answered,
   // a while after the run.
-  if (s.plc || s.control) {
+  s.cycle(loop, false);
+  if (s.plc || s.control || s.web) {
     const double linger = b.last && !stop_asked(hooks) ? c.linger_s : 0.0;
     for (auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(linger);
          std::chrono::steady_clock::now() < until && !stop_asked(hooks);) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
       if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), false);
       if (s.control) s.control->service(loop);
+      s.cycle(loop, false);
     }
   }
+  s.batch_end(loop);  // before the PLC carries the loop's counters over
   if (s.plc) {
     s.plc->carry_over(loop);
     s.plc->on_belt_speed(nullptr);  // the belt source goes with this batch
@@ -500,7 +604,8 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   return out;
 }
 
-std::vector<Batch> batches_of(const LineConfig& c, const RunHooks& hooks) {
+// The batches of one round (the simulated line's products; round r runs with seeds past round r-1's).
+std::vector<Batch> batches_of(const LineConfig& c, const RunHooks& hooks, int round = 0, bool last_round = true) {
   std::vector<Batch> batches;
   if (c.simulated() || hooks.simulated_world) {
     for (std::size_t i = 0; i < c.sim.products.size(); ++i) {
@@ -509,9 +614,10 @@ std::vector<Batch> batches_of(const LineConfig& c, const RunHooks& hooks) {
       b.label = sim::to_string(product);
       b.recipe = load_recipe(c, product == sim::Product::can ? c.sim.can_recipe : c.sim.gear_recipe);
       b.along_mm = sim::nominal_size(product).along_mm;
-      b.sim_line = std::make_unique<sim::Line>(sim_line_config(c, product, c.sim.seed + i, hooks));
-      b.index = i;
-      b.last = i + 1 == c.sim.products.size();
+      const std::uint64_t seed = c.sim.seed + i + static_cast<std::uint64_t>(round) * c.sim.products.size();
+      b.sim_line = std::make_unique<sim::Line>(sim_line_config(c, product, seed, hooks));
+      b.index = static_cast<std::uint32_t>(i);
+      b.last = last_round && i + 1 == c.sim.products.size();
       batches.push_back(std::move(b));
     }
     return batches;
@@ -565,6 +671,10 @@ LineConfig resolved(const LineConfig& c) {
   const Zone z = zone_of(c, frame, image, along);
   if (!r.trigger_x_mm) r.trigger_x_mm = z.trigger_x_mm;
   if (!r.exit_x_mm) r.exit_x_mm = z.exit_x_mm;
+  // A default path (the recipe library, the MQTT queue) is relative to where cell runs, a path written
+  // in a file to the file's folder: printed absolute, the configuration reads back the same.
+  for (std::filesystem::path* p : {&r.recipe_library, &r.mqtt_config.queue_dir})
+    if (!p->empty() && p->is_relative()) *p = std::filesystem::absolute(*p).lexically_normal();
   return r;
 }
 
@@ -575,22 +685,33 @@ RunResult run_line(const LineConfig& c, const RunHooks& hooks) {
   if (!hooks.write_truth.empty() && (!c.simulated() || c.sim.products.size() != 1))
     throw std::runtime_error("--write-truth: one product of the simulated line at a time (each product's belt starts at 0)");
   const auto started = std::chrono::steady_clock::now();
-  std::vector<Batch> batches = batches_of(c, hooks);
+  const int rounds = c.simulated() ? c.sim.rounds : 1;
+  std::vector<Batch> batches = batches_of(c, hooks, 0, rounds == 1);
   Services services;
   start_services(c, belt_frame_of(c, cv::Size(c.width_px, c.height_px)), services, hooks);
   RunResult result;
   line::Truth written;
-  for (Batch& b : batches) {
-    if (stop_asked(hooks)) break;
-    BatchOutcome o = run_batch(c, b, services, hooks);
-    result.tables.push_back(std::move(o.table));
-    result.verdicts.insert(result.verdicts.end(), o.verdicts.begin(), o.verdicts.end());
-    result.scored = result.scored || o.scored;
-    if (b.sim_line && !hooks.write_truth.empty()) {
-      const line::Truth t = sim::truth_of(*b.sim_line);
-      written.parts.insert(written.parts.end(), t.parts.begin(), t.parts.end());
+  for (int round = 0; rounds == 0 || round < rounds; ++round) {
+    // A run of many rounds (a service) keeps the last round's tables and verdicts only.
+    if (round > 0) {
+      batches = batches_of(c, hooks, round, round + 1 == rounds);
+      result.tables.clear();
+      result.verdicts.clear();
     }
+    for (Batch& b : batches) {
+      if (stop_asked(hooks)) break;
+      BatchOutcome o = run_batch(c, b, services, hooks);
+      result.tables.push_back(std::move(o.table));
+      result.verdicts.insert(result.verdicts.end(), o.verdicts.begin(), o.verdicts.end());
+      result.scored = result.scored || o.scored;
+      if (b.sim_line && !hooks.write_truth.empty()) {
+        const line::Truth t = sim::truth_of(*b.sim_line);
+        written.parts.insert(written.parts.end(), t.parts.begin(), t.parts.end());
+      }
+    }
+    if (stop_asked(hooks)) break;
   }
+  services.notifier.stopping();
   if (!hooks.write_truth.empty()) line::save_truth(written, hooks.write_truth);
   result.stopped = stop_asked(hooks);
   if (services.records) services.records->records().stop(result.stopped ? "stopped by a signal" : "the run ended");

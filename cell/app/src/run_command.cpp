@@ -3,12 +3,14 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <chrono>
 #include <csignal>
 #include <fstream>
 #include <iostream>
 #include <memory>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <CLI/CLI.hpp>
@@ -17,6 +19,7 @@
 #include "cell/app/commands.hpp"
 #include "cell/app/composition.hpp"
 #include "cell/app/line_file.hpp"
+#include "plc_io/log.hpp"
 
 namespace cell::app {
 namespace {
@@ -35,7 +38,7 @@ struct Overrides {
   std::string record_format = "ffv1";
   std::optional<int> parts, width, height, cpu, modbus_port;
   std::optional<double> speed, defect_rate, fps, px_per_mm, noise, exposure_us, arm_x, arm_latency_ms, linger_s,
-      plc_watchdog_ms;
+      plc_watchdog_ms, hang_after_s;
   std::optional<std::uint64_t> seed;
   bool motion_blur = false, real_time = false, json = false;
   std::string events_path, event_stream_path;
@@ -174,6 +177,16 @@ int run_and_report(const Overrides& o, const LineConfig& c) {
     if (!t) throw std::runtime_error(t.error().message());
     hooks.truth = t.value();
   }
+  if (o.hang_after_s) {
+    // The frame loop stops (its thread waits for ever) while every other thread goes on: what the
+    // service's watchdog must catch, since only the loop pings it.
+    const auto hang_at = std::chrono::steady_clock::now() + std::chrono::duration<double>(*o.hang_after_s);
+    hooks.each_cycle = [hang_at](line::CellLoop&) {
+      if (std::chrono::steady_clock::now() < hang_at) return;
+      plc_io::logger("loop")->error("--hang-after-s: the frame loop hangs now");
+      for (;;) std::this_thread::sleep_for(std::chrono::seconds(1));
+    };
+  }
   std::signal(SIGINT, on_stop_signal);
   std::signal(SIGTERM, on_stop_signal);
   const RunResult r = run_line(c, hooks);
@@ -263,6 +276,9 @@ void add_run_command(CLI::App& cli) {
   run->add_option("--plc-watchdog-ms", o->plc_watchdog_ms,
                   "with --modbus: when the PLC's heartbeat (holding 2) stops this long, every part is rejected "
                   "(safe state, fault code 1) until it beats again; 0 = off")->check(CLI::Range(0.0, 600000.0));
+  run->add_option("--hang-after-s", o->hang_after_s,
+                  "a test of the service's watchdog: the frame loop hangs this long after the start (every other "
+                  "thread goes on); only SIGKILL or the watchdog's SIGABRT ends the cell then")->check(CLI::Range(0.0, 86400.0));
   run->add_option("--recipes", o->recipes_dir, "recipe library folder");
   run->add_option("--can-recipe", o->can_recipe, "sim: recipe for the cans");
   run->add_option("--gear-recipe", o->gear_recipe, "sim: recipe for the gears");

@@ -440,7 +440,7 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     std::lock_guard lock(mutex_);
     ++counters_.frames;
   }
-  if (observer_) observer_->on_frame(frame);
+  for (LoopObserver* o : observers_) o->on_frame(frame);
   const auto blobs = detector_.detect(frame.image);
   const double min_area = config_.min_part_area_fraction * expected_part_area_px();
   const double min_fragment_area = config_.min_fragment_area_fraction * expected_part_area_px();
@@ -458,10 +458,13 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
                           recipe.size_y_mm * config_.frame.px_per_mm));
   const auto ids = tracker_.update(obs, belt.travel_mm);
   const double shortest_px = (recipe.size_x_mm - recipe.size_tolerance_mm) * config_.frame.px_per_mm;
+  std::optional<FrameView> view;
+  if (want_view_) view.emplace(FrameView{frame, belt.travel_mm, {}});
   for (std::size_t i = 0; i < ids.size(); ++i) {
     Pending& p = parts_[ids[i]];
     p.last_seen = frame.exposure;
     p.last_seen_travel_mm = belt.travel_mm;
+    if (view) view->parts.push_back({ids[i], kept[i].box_px, p.judged, false, p.sequence, p.verdict, p.score, {}});
     if (p.judged) continue;
     const EdgeReach reach = reach_of(kept, i, footprint, shortest_px);
     if (obs[i].x_mm < config_.inspect_from_x_mm || !inspectable(kept[i].box_px, frame.image.size())) {
@@ -498,8 +501,21 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     for (const auto& d : in.defects) e.defect_area_mm2 += d.area_mm2;
     e.processing_ms = wall_ms() - started_ms;
     p.judged = true;
-    give_verdict(e, &frame, &in);
+    e = give_verdict(e, &frame, &in);
+    p.sequence = e.sequence;
+    p.verdict = e.verdict;
+    p.score = e.score;
+    if (view) {
+      PartOverlay& o = view->parts.back();
+      o.judged = o.judged_now = true;
+      o.sequence = e.sequence;
+      o.verdict = e.verdict;
+      o.score = e.score;
+      for (const auto& d : in.defects) o.defects_px.push_back(d.box_px);
+    }
   }
+  if (view)
+    for (LoopObserver* o : observers_) o->on_view(*view);
   // A part that will have left the view by the next frame is seen no more: it is judged now, not a
   // frame later, when frames far apart for the belt's speed may have carried it past the arm.
   judge_departed(belt.travel_mm + std::max(0.0, belt.speed_mm_s) * plc_io::s_from_ns(frame_period_));
@@ -575,7 +591,7 @@ double CellLoop::earliest_strike_travel_mm(double fallback_travel_mm) const {
   return plc_io::reach_mm(now, plc_io::ns_from_ms(config_.reject.latency_ms));
 }
 
-void CellLoop::give_verdict(PartEvent e, const camera::Frame* frame, const Inspection* inspection) {
+PartEvent CellLoop::give_verdict(PartEvent e, const camera::Frame* frame, const Inspection* inspection) {
   {
     std::lock_guard lock(mutex_);
     if (safe_now() && e.verdict.accept) {
@@ -607,8 +623,22 @@ void CellLoop::give_verdict(PartEvent e, const camera::Frame* frame, const Inspe
   if (strike_travel)
     actuator_.schedule_at_travel(*strike_travel, static_cast<std::uint32_t>(e.part_id),
                                  plc_io::ns_from_ms(config_.reject.latency_ms));
-  if (observer_) observer_->on_verdict(e, frame, inspection);
+  for (LoopObserver* o : observers_) o->on_verdict(e, frame, inspection);
   if (sink_) sink_(e);
+  return e;
+}
+
+void CellLoop::add_observer(LoopObserver* observer) {
+  observers_.push_back(observer);
+  want_view_ = want_view_ || observer->wants_view();
+}
+
+std::vector<float> CellLoop::fire_lateness_since(std::size_t& from) const {
+  std::lock_guard lock(mutex_);
+  const std::vector<float>& all = timing_.fire_lateness.samples_ms;
+  std::vector<float> out(all.begin() + static_cast<std::ptrdiff_t>(std::min(from, all.size())), all.end());
+  from = all.size();
+  return out;
 }
 
 // What the actuation fired since the last call: counted, and each expects its confirmation.
@@ -645,8 +675,8 @@ void CellLoop::collect_fired() {
     }
   }
   if (late) enter_timing_fault(&LoopFaults::reject_late, travel_mm, *late);
-  if (observer_)
-    for (const plc_io::FiredPulse& f : fired) observer_->on_fired(f.part_id, f.fired, f.status.ok());
+  for (LoopObserver* o : observers_)
+    for (const plc_io::FiredPulse& f : fired) o->on_fired(f.part_id, f.fired, f.status.ok());
 }
 
 // Matches the sensor's edges up to `now` to the pulses fired, and decides the windows that have
@@ -670,9 +700,9 @@ void CellLoop::poll_confirmation(plc_io::TimeNs now) {
       }
     }
   }
-  if (observer_)
+  for (LoopObserver* ob : observers_)
     for (const plc_io::ConfirmOutcome& o : decided)
-      observer_->on_confirmation(o.part_id, o.confirmed, o.confirmed ? o.confirmed_at : o.fired);
+      ob->on_confirmation(o.part_id, o.confirmed, o.confirmed ? o.confirmed_at : o.fired);
 }
 
 void CellLoop::service_actuation(plc_io::TimeNs until) {

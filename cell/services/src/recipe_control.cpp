@@ -129,6 +129,7 @@ SwitchOutcome RecipeSwitcher::apply(CellLoop& loop, PreparedRecipe prepared, con
     active_name_ = prepared.inspector->recipe().name;
     active_number_ = prepared.inspector->recipe().number;
     loop.switch_recipe(std::move(*prepared.inspector));
+    switched_by_ = who;
     out.switched = true;
     out.reply = "switched: " + from + " -> " + active_label() + " after part sequence " +
                 std::to_string(last_sequence_) + " (parts judged so far keep their verdicts; every part not "

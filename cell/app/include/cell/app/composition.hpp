@@ -38,11 +38,11 @@ struct RunHooks {
   std::function<void(const plc_io::Clock&)> clock_started;
   std::optional<line::Truth> truth;             // challenge parts to score the run against (--truth)
   std::filesystem::path write_truth;            // sim: write the truth of what it drew (docs/truth.md)
+  std::filesystem::path record_dir;             // record every frame delivered, with its belt travel
+  camera::RecordingFormat record_format = camera::RecordingFormat::ffv1;
   // Each verdict as it is published (to the PLC map and here), after its record has committed
   // (at once when there are no records: then `record.seq` is 0). On the records' writer thread.
   std::function<void(const services::PartRecord& record)> on_published;
-  std::filesystem::path record_dir;             // record every frame delivered, with its belt travel
-  camera::RecordingFormat record_format = camera::RecordingFormat::ffv1;
   bool show_progress = false;
   const std::atomic<bool>* stop = nullptr;      // set (SIGINT/SIGTERM): the run ends cleanly
 };

@@ -15,6 +15,8 @@
 #include "calibration/calibration.hpp"
 #include "cell/app/field_io.hpp"
 #include "cell/camera/make_camera.hpp"
+#include "cell/services/mqtt_publisher.hpp"
+#include "cell/services/web_server.hpp"
 #include "cell/services/records_config.hpp"
 #include "cell/tracking/aim_controller.hpp"
 #include "plc_io/pan_tilt_maestro.hpp"
@@ -41,6 +43,7 @@ struct SimScenario {
   bool motion_blur = false;
   double exposure_us = 100.0;
   double arm_latency_ms = plc_io::reject_defaults::latency_ms;  // the simulated arm's true latency (the cell knows reject.latency_ms)
+  int rounds = 1;                  // the products this many times over (new seeds each round); 0: until stopped
 };
 
 enum class HeadKind { none, sim, pelco_d, maestro, pwm };
@@ -104,6 +107,12 @@ struct LineConfig {
 
   std::filesystem::path control_socket;
   services::RecordsConfig records;  // the database, the shifts, the pictures and their budget
+
+  bool hmi = false;                        // the web HMI and /metrics
+  services::WebConfig web;
+  int hmi_frame_interval_ms = 200;
+  bool mqtt = false;
+  services::MqttConfig mqtt_config;        // its `cell` is line.name
 
   ClockKind clock = ClockKind::automatic;
   int cpu = -1;

@@ -187,6 +187,24 @@ struct Counters {
   }
 };
 
+// What one processed frame showed, for a live view (the web HMI): each tracked part's box, and its
+// verdict once it has one. The frame is lent for the call only: an observer that keeps it copies it.
+struct PartOverlay {
+  std::uint64_t part_id = 0;
+  cv::Rect box_px;
+  bool judged = false;
+  bool judged_now = false;          // judged on this frame (its defects below are this frame's)
+  std::uint64_t sequence = 0;       // the verdict's PartEvent::sequence, when judged
+  Verdict verdict;
+  double score = 0.0;
+  std::vector<cv::Rect> defects_px; // when judged_now
+};
+struct FrameView {
+  const camera::Frame& frame;
+  double travel_mm = 0.0;
+  std::vector<PartOverlay> parts;
+};
+
 struct Devices {
   camera::Camera& camera;
   plc_io::BeltPosition& belt;
@@ -218,19 +236,24 @@ struct LoopFaults {
   bool any() const { return reject_confirm || reject_output || safe(); }
 };
 
-// What the records need beside the verdict (the event sink has it): the frames, the inspection
-// of each part judged, and when each reject fired and whether it was confirmed. Called on the
-// thread that does it (the frame thread; fired and confirmed from the field-I/O thread in real
-// time), never under the loop's lock; it must hand over and return, never wait.
+// The loop's one observer interface: what the records and the live view need beside the verdict
+// (the event sink has it): the frames, each judged part's inspection, each frame's tracked parts
+// with their boxes and verdicts, and when each reject fired and whether it was confirmed. Called
+// on the thread that does it (the frame thread; fired and confirmed from the field-I/O thread in
+// real time), never under the loop's lock; it must hand over and return, never wait. Each call
+// does nothing unless overridden: an observer takes what it needs.
 class LoopObserver {
  public:
   virtual ~LoopObserver() = default;
-  virtual void on_frame(const camera::Frame& frame) = 0;  // every frame processed, before its parts
+  virtual void on_frame(const camera::Frame& /*frame*/) {}  // every frame processed, before its parts
   // Just before the sink hears of the same verdict, on the same thread. `frame` and `inspection`
   // are null for a part judged without one (it left the view unjudged).
-  virtual void on_verdict(const PartEvent& e, const camera::Frame* frame, const Inspection* inspection) = 0;
-  virtual void on_fired(std::uint64_t part_id, plc_io::TimeNs fired, bool output_took_it) = 0;
-  virtual void on_confirmation(std::uint64_t part_id, bool confirmed, plc_io::TimeNs at) = 0;
+  virtual void on_verdict(const PartEvent& /*e*/, const camera::Frame* /*frame*/, const Inspection* /*inspection*/) {}
+  // Every frame processed, after its parts: the view (built only when an observer wants it).
+  virtual bool wants_view() const { return false; }
+  virtual void on_view(const FrameView& /*view*/) {}
+  virtual void on_fired(std::uint64_t /*part_id*/, plc_io::TimeNs /*fired*/, bool /*output_took_it*/) {}
+  virtual void on_confirmation(std::uint64_t /*part_id*/, bool /*confirmed*/, plc_io::TimeNs /*at*/) {}
 };
 
 class CellLoop {
@@ -239,8 +262,8 @@ class CellLoop {
 
   CellLoop(Devices devices, Inspector inspector, LoopConfig config, EventSink sink);
   ~CellLoop();
-  // Set before the loop runs; null: none. It must outlive the loop.
-  void set_observer(LoopObserver* observer) { observer_ = observer; }
+  // Added before the loop runs, heard in the order added. Each must outlive the loop.
+  void add_observer(LoopObserver* observer);
 
   // One cycle on one thread: acquire, handle, then fire the rejects due before the next frame.
   // Returns false when the camera reports the end of its stream. (Virtual time.)
@@ -296,6 +319,9 @@ class CellLoop {
   // keeps judging, counting and firing meanwhile: the fault tells the PLC, which stops the line.
   LoopFaults faults() const;
   void clear_faults();
+  // The reject pulses' lateness samples (ms) from index `from` on, and `from` moved past them: what
+  // a reader that keeps its own histogram needs, without copying every sample each time.
+  std::vector<float> fire_lateness_since(std::size_t& from) const;
   // A verdict could not be recorded (the event sink's store threw): latched until clear_faults(),
   // counted, and the cell is in its safe state meanwhile. Rejects owed still fire. Logged once per
   // latch. Call it from the event sink (the processing thread).
@@ -310,6 +336,9 @@ class CellLoop {
     // while it was not judged (for a part that leaves unjudged); none when no view showed its end.
     std::optional<double> lead_u_mm;
     int lead_views = 0;
+    std::uint64_t sequence = 0;  // the verdict, once judged (for the frame observer)
+    Verdict verdict;
+    double score = 0.0;
   };
   void process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms);
   void collect_fired();
@@ -319,7 +348,8 @@ class CellLoop {
   void note_leading_edge(Pending& p, const cv::Mat& image, const cv::Rect& box, const EdgeReach& reach,
                          double travel_mm) const;
   void judge_departed(double travel_mm);
-  void give_verdict(PartEvent event, const camera::Frame* frame = nullptr, const Inspection* inspection = nullptr);
+  // Returns it as given (sequence set, safe state applied).
+  PartEvent give_verdict(PartEvent event, const camera::Frame* frame = nullptr, const Inspection* inspection = nullptr);
   void check_timing(const camera::Frame& frame, const plc_io::BeltSample& belt);
   // The camera and belt paths: a grab that gave no frame, a frame that came, the belt read for an
   // instant (false: the belt fault, logged and counted).
@@ -343,7 +373,8 @@ class CellLoop {
   Inspector inspector_;
   LoopConfig config_;
   EventSink sink_;
-  LoopObserver* observer_ = nullptr;
+  std::vector<LoopObserver*> observers_;  // set before the loop runs
+  bool want_view_ = false;                // one of them wants each frame's view
   calibration::PixelMapper mapper_;  // image px -> belt mm (undistorted), from lens and frame
   vision::Detector detector_;
   tracking::Tracker tracker_;

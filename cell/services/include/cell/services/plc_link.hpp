@@ -70,6 +70,23 @@ class PlcLink {
   void cycle(CellLoop& loop, double belt_speed_mm_s, bool running);
   // A run of several products is one cell to the PLC: a finished loop's counters carry over.
   void carry_over(const CellLoop& loop);
+  // Zeroes the counters the PLC sees (the loop's, and those carried over): the PLC's reset bit and
+  // the HMI's reset take this one path. On the processing thread.
+  void reset_counters(CellLoop& loop);
+  // The counters the PLC sees: those carried over plus the running loop's.
+  Counters counters(const CellLoop& loop) const;
+
+  // The link as the HMI shows it; read on the processing thread, like cycle().
+  struct LinkState {
+    bool online = false;            // the PLC holds the cell online (control bit 0)
+    bool watchdog_expired = false;  // the PLC's heartbeat stopped
+    std::uint64_t connections = 0;  // open Modbus TCP connections
+  };
+  LinkState state() const;
+  // The fault table and the head as the last cycle published them (the watchdog's fault active
+  // while it is expired); read on the processing thread, like cycle().
+  const plc_io::FaultTable& faults() const { return published_faults_; }
+  const plc_io::HeadPublished& head() const { return published_head_; }
 
  private:
   std::unique_ptr<plc_io::ModbusServer> server_;
@@ -79,7 +96,10 @@ class PlcLink {
   bool record_fault_ = false;                      // guarded by results_mutex_
   std::uint32_t record_faults_ = 0;                // guarded by results_mutex_
   line::HeadSnapshot head_;                        // guarded by results_mutex_
+  plc_io::FaultTable published_faults_;
+  plc_io::HeadPublished published_head_;
   bool online_ = false;
+  bool watchdog_expired_ = false;
   Counters carried_;
   RecipeRequest request_recipe_;
   RecipeApply apply_recipe_;

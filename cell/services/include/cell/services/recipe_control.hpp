@@ -60,6 +60,8 @@ class RecipeSwitcher {
   // The loop gave verdict `sequence` (the event sink); a switch says after which part it applies.
   void note_verdict(std::uint64_t sequence) { last_sequence_ = sequence; }
   const std::string& active_name() const { return active_name_; }
+  // Who asked for the last switch that took (for the records' recipe_change event).
+  const std::string& switched_by() const { return switched_by_; }
   // "active: NAME (NUMBER); switches N; last part sequence S" for the operator.
   std::string status(const CellLoop& loop) const;
 
@@ -82,6 +84,7 @@ class RecipeSwitcher {
   std::string active_name_;
   int active_number_ = 0;
   std::uint64_t last_sequence_ = 0;
+  std::string switched_by_;
 };
 
 // The PLC's recipe changes, prepared on a thread of their own so the frame thread only swaps a
