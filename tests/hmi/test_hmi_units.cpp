@@ -4,8 +4,8 @@
 
 #include <atomic>
 #include <fstream>
-#include <regex>
 #include <set>
+#include <sstream>
 #include <thread>
 
 #include <opencv2/imgcodecs.hpp>
@@ -205,18 +205,37 @@ TEST_CASE("/metrics writes cumulative histogram buckets in seconds, with +Inf eq
   CHECK(m.find("# TYPE cell_parts_total counter\ncell_parts_total 4\n") != std::string::npos);
 }
 
+namespace {
+
+// A row "| priority | code | what: ... |" of the register map's fault table: its code, or -1.
+// Parsed by hand: std::regex trips GCC 12's maybe-uninitialized warning in the sanitizer build.
+int fault_row_code(const std::string& line) {
+  std::vector<std::string> cells;
+  std::stringstream in(line);
+  for (std::string cell; std::getline(in, cell, '|');) cells.push_back(cell);
+  const auto number = [](const std::string& cell) {
+    const auto first = cell.find_first_not_of(' '), last = cell.find_last_not_of(' ');
+    if (first == std::string::npos) return -1;
+    const std::string digits = cell.substr(first, last - first + 1);
+    if (digits.find_first_not_of("0123456789") != std::string::npos) return -1;
+    return std::stoi(digits);
+  };
+  if (cells.size() < 4 || !cells[0].empty() || number(cells[1]) < 0 || cells[3].find(':') == std::string::npos) return -1;
+  return number(cells[2]);
+}
+
+}  // namespace
+
 TEST_CASE("the banner knows every fault code of the PLC's fault table, as the register map's document lists them") {
   // The document's fault table: rows "| priority | code | what: ... |" under its header.
   std::ifstream doc(std::string(CELL_SOURCE_DIR) + "/docs/modbus-register-map.md");
   REQUIRE(doc.good());
-  const std::regex row(R"(^\| *[0-9]+ *\| *([0-9]+) *\| *([^|:]+):)");
   std::set<int> documented;
   bool in_table = false;
   for (std::string line; std::getline(doc, line);) {
     if (line.rfind("| Priority | Code | Fault |", 0) == 0) in_table = true;
     else if (in_table && line.empty()) break;
-    std::smatch m;
-    if (in_table && std::regex_search(line, m, row)) documented.insert(std::stoi(m[1]));
+    if (const int code = in_table ? fault_row_code(line) : -1; code >= 0) documented.insert(code);
   }
   std::set<int> shown;
   std::set<std::string> names;
