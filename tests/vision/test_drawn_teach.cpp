@@ -107,8 +107,16 @@ drawn::Part damaged_nut(int kind) {
 
 }  // namespace
 
+// Under a sanitizer, NCC only: each teach takes minutes there, and the three methods share every
+// code path but the score, whose kernels test_vision_scores checks under the sanitizers too.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr recipes::MatchMethod kNutMethods[] = {recipes::MatchMethod::ncc};
+#else
+constexpr recipes::MatchMethod kNutMethods[] = {recipes::MatchMethod::l1, recipes::MatchMethod::l2, recipes::MatchMethod::ncc};
+#endif
+
 TEST_CASE("hex nuts taught with l1, l2 and ncc reject no good nut under gain 0.85..1.15 and vignetting") {
-  for (recipes::MatchMethod method : {recipes::MatchMethod::l1, recipes::MatchMethod::l2, recipes::MatchMethod::ncc}) {
+  for (recipes::MatchMethod method : kNutMethods) {
     const std::string method_name = recipes::to_string(method);
     CAPTURE(method_name);
     std::mt19937 rng(31);
