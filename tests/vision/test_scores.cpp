@@ -292,6 +292,64 @@ TEST_CASE("screening, best-map and pyramid-row kernels: AVX2 (and AVX-VNNI) equa
   }
 }
 
+// The top screen's exact windows: 1 / sd over care runs from row prefix sums, against a direct
+// sum over the image's pixels in double; every kernel gives the same floats.
+TEST_CASE("care-run window statistics equal a direct computation, in every kernel") {
+  using namespace cell::vision::detail;
+  std::mt19937 rng(31);
+  const Kernels* avx = avx2_kernels();
+  for (int trial = 0; trial < 24; ++trial) {
+    const int w = 40 + static_cast<int>(rng() % 60), h = 30 + static_cast<int>(rng() % 30);
+    cv::Mat img = random_image(rng, w, h, trial % 3 == 0);
+    if (trial % 5 == 0) img.setTo(200);                                        // flat: 1 / sd is 0
+    if (trial % 5 == 1) img(cv::Rect(0, 0, w / 2, h)).setTo(255);               // half flat, bright
+    const std::size_t pw = static_cast<std::size_t>(w) + 1;
+    std::vector<std::int32_t> pre1(pw * static_cast<std::size_t>(h), 0), pre2(pre1.size(), 0);
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x) {
+        const std::int32_t v = img.at<uchar>(y, x);
+        pre1[static_cast<std::size_t>(y) * pw + static_cast<std::size_t>(x) + 1] = pre1[static_cast<std::size_t>(y) * pw + static_cast<std::size_t>(x)] + v;
+        pre2[static_cast<std::size_t>(y) * pw + static_cast<std::size_t>(x) + 1] = pre2[static_cast<std::size_t>(y) * pw + static_cast<std::size_t>(x)] + v * v;
+      }
+    // A ring-like pose: each box row one or two runs.
+    const int bw = 8 + static_cast<int>(rng() % 16), bh = 6 + static_cast<int>(rng() % 12);
+    std::vector<CareRun> runs;
+    std::int64_t care = 0;
+    for (int r = 0; r < bh; ++r) {
+      const int a = static_cast<int>(rng() % static_cast<unsigned>(bw / 2)), len = 1 + static_cast<int>(rng() % static_cast<unsigned>(bw / 2 - 0));
+      runs.push_back({r, a, std::min(len, bw - a)});
+      care += runs.back().len;
+      if (r % 2 == 0 && a + len + 2 < bw) {
+        runs.push_back({r, a + len + 1, bw - a - len - 1});
+        care += runs.back().len;
+      }
+    }
+    const int y = static_cast<int>(rng() % static_cast<unsigned>(h - bh + 1)), nx = w - bw + 1;
+    const int x0 = static_cast<int>(rng() % 3), n = nx - x0;
+    const CareRows rows{runs.data(), runs.size(), care};
+    std::vector<float> a(static_cast<std::size_t>(n)), b(a.size(), -1.0f);
+    scalar_kernels().care_inv_sd(rows, pre1.data(), pre2.data(), pw, y, x0, n, a.data());
+    if (avx) avx->care_inv_sd(rows, pre1.data(), pre2.data(), pw, y, x0, n, b.data());
+    CAPTURE(trial);
+    int flat = 0;
+    for (int i = 0; i < n; ++i) {
+      double s1 = 0, s2 = 0;
+      for (const CareRun& r : runs)
+        for (int k = 0; k < r.len; ++k) {
+          const double v = img.at<uchar>(y + r.dy, x0 + i + r.dx + k);
+          s1 += v;
+          s2 += v * v;
+        }
+      const double var = s2 / static_cast<double>(care) - (s1 / static_cast<double>(care)) * (s1 / static_cast<double>(care));
+      const double want = var > 0.25 ? 1.0 / std::sqrt(var) : 0.0;
+      flat += want == 0.0;
+      CHECK(a[static_cast<std::size_t>(i)] == doctest::Approx(want).epsilon(1e-6));
+      if (avx) CHECK(b[static_cast<std::size_t>(i)] == a[static_cast<std::size_t>(i)]);
+    }
+    if (trial % 5 == 0) CHECK(flat == n);
+  }
+}
+
 TEST_CASE("masked scores on flat windows are finite (OpenCV's masked modes gave NaN/inf there)") {
   std::mt19937 rng(8);
   cv::Mat img(40, 40, CV_8UC1, cv::Scalar(90));

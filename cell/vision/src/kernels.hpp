@@ -2,6 +2,7 @@
 // Not installed; tests include it to compare the scalar and AVX2 kernels with a reference.
 #pragma once
 
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -64,6 +65,23 @@ struct Sums {
   std::int64_t ti = 0, i = 0, ii = 0;  // sum m*T*I, sum m*I, sum m*I^2
 };
 
+// A run of care pixels of one pose's box row: dx .. dx + len - 1 on row dy.
+struct CareRun {
+  int dy = 0, dx = 0, len = 0;
+};
+
+// One output row of the top-level screen's exact window statistics: for box top-lefts (x0 + i, y),
+// i < n, the grey-level spread over a pose's care runs (`care` pixels in all), from row prefix
+// sums (pre1[r * pw + x] = sum of row r's first x pixels, pre2 of their squares):
+// inv[i] = care / sqrt(care * S2 - S1^2) = 1 / sd, or 0 where the variance is <= 0.25 (flat).
+// The sums are exact integers and the last step is the same double arithmetic in every kernel,
+// so all kernels give the same floats.
+struct CareRows {
+  const CareRun* runs = nullptr;
+  std::size_t count = 0;
+  std::int64_t care = 0;
+};
+
 // The least-squares refinement's points (refine.hpp), as arrays of n floats.
 struct RefinePoints {
   const float* px = nullptr;  // offset from the template centre
@@ -92,6 +110,8 @@ struct Kernels {
                  std::int32_t* out, std::size_t ostride);
   // best[x] = max(best[x], num[x] * scale * inv[x]); pose[x] = p where it grew; x < n.
   void (*update_best)(const std::int32_t* num, const float* inv, float scale, int n, float* best, int* pose, int p);
+  void (*care_inv_sd)(const CareRows& runs, const std::int32_t* pre1, const std::int32_t* pre2, std::size_t pw, int y,
+                      int x0, int n, float* inv);
   // Pyramid rows: horizontal binomial at even columns (reflect-101), and the vertical combination.
   void (*pyr_row_h)(const std::uint8_t* src, int w, std::uint16_t* out, int dw);
   void (*pyr_row_v)(const std::uint16_t* const rows[5], int dw, std::uint8_t* out);
@@ -111,6 +131,14 @@ void pyr_row_h_scalar(const std::uint8_t* src, int w, std::uint16_t* out, int dw
 void pyr_row_v_scalar(const std::uint16_t* const rows[5], int dw, std::uint8_t* out);
 // Scalar warp of out's rows [y0, y1) and columns [x0, out.cols), also the AVX2 kernel's border.
 void warp_bilinear_scalar_rows(const cv::Mat& img8u, const float w[6], cv::Mat& out8u, int y0, int y1, int x0);
+// Scalar exact window statistics for outputs [begin, n), also the AVX2 kernel's tail.
+void care_inv_sd_scalar_from(const CareRows& runs, const std::int32_t* pre1, const std::int32_t* pre2, std::size_t pw,
+                             int y, int x0, int begin, int n, float* inv);
+// 1 / sd from exact care sums (the shared last step of care_inv_sd).
+inline float inv_sd_of(double s1, double s2, double care) {
+  const double d = care * s2 - s1 * s1;  // care^2 x variance, exact in double for any top level
+  return d > 0.25 * care * care ? static_cast<float>(care / std::sqrt(d)) : 0.0f;
+}
 // Scalar refinement sums over points [begin, n), also the AVX2 kernel's tail.
 void refine_sums_scalar_from(const RefinePoints& p, std::size_t begin, const float w[6], const std::uint8_t* img,
                              std::size_t stride, RefineSums& out);

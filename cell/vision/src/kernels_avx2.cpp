@@ -184,6 +184,65 @@ void update_best_avx2(const std::int32_t* num, const float* inv, float scale, in
   }
 }
 
+// Exact window statistics, 16 then 8 outputs per step, the care sums in int32 lanes (at most
+// kMaxCare32 care pixels of 255^2 each fit; a larger top level takes the scalar int64 sums).
+constexpr std::int64_t kMaxCare32 = 0x7fffffff / (255 * 255);
+
+// Four outputs' 1 / sd from their care sums (inv_sd_of, lane by lane: the same double operations).
+inline __m128 inv_sd_of_avx2(__m128i s1i, __m128i s2i, __m256d care, __m256d flat) {
+  const __m256d s1 = _mm256_cvtepi32_pd(s1i), s2 = _mm256_cvtepi32_pd(s2i);
+  const __m256d d = _mm256_sub_pd(_mm256_mul_pd(care, s2), _mm256_mul_pd(s1, s1));
+  const __m256d r = _mm256_div_pd(care, _mm256_sqrt_pd(d));
+  return _mm256_cvtpd_ps(_mm256_and_pd(_mm256_cmp_pd(d, flat, _CMP_GT_OQ), r));
+}
+
+inline void store_inv_sd8(__m256i s1, __m256i s2, __m256d care, __m256d flat, float* out) {
+  _mm_storeu_ps(out, inv_sd_of_avx2(_mm256_castsi256_si128(s1), _mm256_castsi256_si128(s2), care, flat));
+  _mm_storeu_ps(out + 4, inv_sd_of_avx2(_mm256_extracti128_si256(s1, 1), _mm256_extracti128_si256(s2, 1), care, flat));
+}
+
+inline __m256i run_sum8(const std::int32_t* p, std::size_t len) {
+  return _mm256_sub_epi32(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(p + len)),
+                          _mm256_loadu_si256(reinterpret_cast<const __m256i*>(p)));
+}
+
+void care_inv_sd_avx2(const CareRows& runs, const std::int32_t* pre1, const std::int32_t* pre2, std::size_t pw, int y,
+                      int x0, int n, float* inv) {
+  int i = 0;
+  if (runs.care <= kMaxCare32) {
+    const double c = static_cast<double>(runs.care);
+    const __m256d care = _mm256_set1_pd(c), flat = _mm256_set1_pd(0.25 * c * c);
+    auto row_offset = [&](const CareRun& r) {
+      return static_cast<std::size_t>(y + r.dy) * pw + static_cast<std::size_t>(x0 + i + r.dx);
+    };
+    for (; i + 16 <= n; i += 16) {
+      __m256i a1 = _mm256_setzero_si256(), b1 = a1, a2 = a1, b2 = a1;
+      for (std::size_t k = 0; k < runs.count; ++k) {
+        const std::size_t o = row_offset(runs.runs[k]), len = static_cast<std::size_t>(runs.runs[k].len);
+        a1 = _mm256_add_epi32(a1, run_sum8(pre1 + o, len));
+        b1 = _mm256_add_epi32(b1, run_sum8(pre1 + o + 8, len));
+        a2 = _mm256_add_epi32(a2, run_sum8(pre2 + o, len));
+        b2 = _mm256_add_epi32(b2, run_sum8(pre2 + o + 8, len));
+      }
+      store_inv_sd8(a1, a2, care, flat, inv + i);
+      store_inv_sd8(b1, b2, care, flat, inv + i + 8);
+    }
+    // The last outputs as one block of 8 ending at n (it may redo some: they come out the same).
+    while (i < n && n >= 8) {
+      i = std::min(i, n - 8);
+      __m256i a1 = _mm256_setzero_si256(), a2 = a1;
+      for (std::size_t k = 0; k < runs.count; ++k) {
+        const std::size_t o = row_offset(runs.runs[k]), len = static_cast<std::size_t>(runs.runs[k].len);
+        a1 = _mm256_add_epi32(a1, run_sum8(pre1 + o, len));
+        a2 = _mm256_add_epi32(a2, run_sum8(pre2 + o, len));
+      }
+      store_inv_sd8(a1, a2, care, flat, inv + i);
+      i += 8;
+    }
+  }
+  care_inv_sd_scalar_from(runs, pre1, pre2, pw, y, x0, i, n, inv);
+}
+
 // 16 outputs per step: even/odd bytes of three overlapping loads give the five taps.
 void pyr_row_h_avx2(const std::uint8_t* s, int w, std::uint16_t* o, int dw) {
   const __m256i lo = _mm256_set1_epi16(0x00ff);
@@ -317,9 +376,9 @@ void warp_bilinear_avx2(const cv::Mat& img8u, const float w[6], cv::Mat& out8u) 
 }
 
 const Kernels kAvx2{&sums_avx2, &ti_avx2, &sad_avx2, &screen_avx2, &update_best_avx2,
-                    &pyr_row_h_avx2, &pyr_row_v_avx2, &refine_sums_avx2, &warp_bilinear_avx2, "avx2"};
+                    &care_inv_sd_avx2, &pyr_row_h_avx2, &pyr_row_v_avx2, &refine_sums_avx2, &warp_bilinear_avx2, "avx2"};
 const Kernels kAvx2Vnni{&sums_avx2, &ti_avx2, &sad_avx2, &screen_avx2_vnni, &update_best_avx2,
-                        &pyr_row_h_avx2, &pyr_row_v_avx2, &refine_sums_avx2, &warp_bilinear_avx2, "avx2+avxvnni"};
+                        &care_inv_sd_avx2, &pyr_row_h_avx2, &pyr_row_v_avx2, &refine_sums_avx2, &warp_bilinear_avx2, "avx2+avxvnni"};
 
 }  // namespace
 

@@ -84,7 +84,26 @@ void update_best_scalar(const std::int32_t* num, const float* inv, float scale, 
   }
 }
 
+void care_inv_sd_scalar(const CareRows& runs, const std::int32_t* pre1, const std::int32_t* pre2, std::size_t pw,
+                        int y, int x0, int n, float* inv) {
+  care_inv_sd_scalar_from(runs, pre1, pre2, pw, y, x0, 0, n, inv);
+}
+
 }  // namespace
+
+void care_inv_sd_scalar_from(const CareRows& runs, const std::int32_t* pre1, const std::int32_t* pre2, std::size_t pw,
+                             int y, int x0, int begin, int n, float* inv) {
+  for (int i = begin; i < n; ++i) {
+    std::int64_t s1 = 0, s2 = 0;
+    for (std::size_t k = 0; k < runs.count; ++k) {
+      const CareRun& r = runs.runs[k];
+      const std::size_t o = static_cast<std::size_t>(y + r.dy) * pw + static_cast<std::size_t>(x0 + i + r.dx);
+      s1 += pre1[o + static_cast<std::size_t>(r.len)] - pre1[o];
+      s2 += pre2[o + static_cast<std::size_t>(r.len)] - pre2[o];
+    }
+    inv[i] = inv_sd_of(static_cast<double>(s1), static_cast<double>(s2), static_cast<double>(runs.care));
+  }
+}
 
 void pyr_row_h_scalar(const std::uint8_t* s, int w, std::uint16_t* o, int dw) {
   for (int x = 0; x < dw; ++x) {
@@ -154,7 +173,7 @@ void refine_sums_scalar(const RefinePoints& p, const float w[6], const std::uint
 }
 
 const Kernels kScalar{&sums_scalar, &ti_scalar, &sad_scalar, &screen_scalar, &update_best_scalar,
-                      &pyr_row_h_scalar, &pyr_row_v_scalar, &refine_sums_scalar, &warp_bilinear_scalar, "scalar"};
+                      &care_inv_sd_scalar, &pyr_row_h_scalar, &pyr_row_v_scalar, &refine_sums_scalar, &warp_bilinear_scalar, "scalar"};
 
 // Appends the spans of one box row; runs are padded with don't-care pixels to a multiple of 8
 // (inside the box) so the vector kernels rarely need a scalar tail.

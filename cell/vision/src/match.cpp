@@ -35,10 +35,6 @@
 namespace cell::vision {
 namespace detail {
 
-// A run of care pixels of one pose's box row: dx .. dx + len - 1 on row dy.
-struct CareRun {
-  int dy = 0, dx = 0, len = 0;
-};
 
 struct Level {
   cv::Mat templ, mask;  // this level's template and binary care mask
@@ -101,7 +97,6 @@ struct SearchScratch {
   std::vector<std::int32_t> num;         // screening numerators
   std::deque<WindowStats> windows;  // 1 / window sd per window shape (deque: stable references)
   std::vector<std::int32_t> pre1, pre2;  // exact windows: row prefix sums of I and I^2
-  std::vector<std::int64_t> acc1, acc2;  // exact windows: one output row's care sums
   std::vector<float> inv_row;            // exact windows: one output row's 1 / sd
   std::size_t windows_used = 0;
   cv::Mat best, best_pose;
@@ -618,28 +613,9 @@ void build_row_prefix(const cv::Mat& img, SearchScratch& s) {
 // 1 / grey-level sd over one pose's care pixels, for box top-lefts (xlo + i, y), i < n.
 const float* exact_inv_sd(SearchScratch& s, const std::vector<CareRun>& runs, std::int64_t care, int cols, int y,
                           int xlo, int n) {
-  const std::size_t pw = static_cast<std::size_t>(cols) + 1, un = static_cast<std::size_t>(n);
-  s.acc1.assign(un, 0);
-  s.acc2.assign(un, 0);
-  s.inv_row.resize(un);
-  std::int64_t* a1 = s.acc1.data();
-  std::int64_t* a2 = s.acc2.data();
-  for (const CareRun& r : runs) {
-    const std::size_t o = static_cast<std::size_t>(y + r.dy) * pw + static_cast<std::size_t>(xlo + r.dx);
-    const std::int32_t* p1 = s.pre1.data() + o;
-    const std::int32_t* p2 = s.pre2.data() + o;
-    const std::size_t len = static_cast<std::size_t>(r.len);
-    for (std::size_t i = 0; i < un; ++i) {
-      a1[i] += p1[i + len] - p1[i];
-      a2[i] += p2[i + len] - p2[i];
-    }
-  }
-  const double nb = static_cast<double>(care);
-  for (std::size_t i = 0; i < un; ++i) {
-    const double s1 = static_cast<double>(a1[i]);
-    const double var = (static_cast<double>(a2[i]) - s1 * s1 / nb) / nb;
-    s.inv_row[i] = var > 0.25 ? static_cast<float>(1.0 / std::sqrt(var)) : 0.0f;
-  }
+  s.inv_row.resize(static_cast<std::size_t>(n));
+  s.k->care_inv_sd(detail::CareRows{runs.data(), runs.size(), care}, s.pre1.data(), s.pre2.data(),
+                   static_cast<std::size_t>(cols) + 1, y, xlo, n, s.inv_row.data());
   return s.inv_row.data();
 }
 
