@@ -663,8 +663,10 @@ void CellLoop::collect_fired() {
       counters_.max_fire_lateness_ms = std::max(counters_.max_fire_lateness_ms, lateness_ms);
       timing_.fire_lateness.add(lateness_ms);
       // The belt moved on while the pulse was late. A strike's error is that plus the aim's own
-      // (the edge measured from the views, up to about 0.5 mm): the pulse has half the tolerance,
-      // so a strike that a late pulse carried off its edge is never a silent miss.
+      // (the edge measured from the views, about +-0.25 mm on the simulated line): the pulse has
+      // half the tolerance and the aim the other half. So a late pulse is a fault whenever it alone
+      // could carry the strike out; a strike carried out by a late pulse plus an aim error beyond
+      // half the tolerance is not seen here (the cell cannot know the aim's error on a real line).
       const double off_mm = std::max(0.0, belt_speed_mm_s_) * lateness_ms * 1e-3;
       if (off_mm > config_.strike_tolerance_mm / 2.0) {
         ++counters_.pulses_late;
