@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <memory>
 #include <stdexcept>
 #include <thread>
@@ -91,6 +92,35 @@ class PinnedThread {
   bool pinned_ = false;
 };
 
+// Runs the calling thread at SCHED_FIFO `priority` while it lives (0: leaves it alone), then gives
+// it back its former policy. Real time only: a line PC gives the frame loop and the camera's thread
+// a real-time priority below the actuation's (plc_io::Actuator, 80), so that a busy process at
+// normal priority cannot hold a frame back. run_line has checked the range.
+class RealtimeThread {
+ public:
+  explicit RealtimeThread(int priority) {
+    if (priority <= 0) return;
+    if (pthread_getschedparam(pthread_self(), &policy_, &before_) != 0)
+      throw std::runtime_error("loop.realtime_priority: cannot read the thread's scheduling policy");
+    sched_param sp{};
+    sp.sched_priority = priority;
+    if (const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp); e != 0)
+      throw std::runtime_error("loop.realtime_priority " + std::to_string(priority) + ": SCHED_FIFO refused (" +
+                               std::strerror(e) + "; it needs CAP_SYS_NICE or an rtprio limit)");
+    set_ = true;
+  }
+  ~RealtimeThread() {
+    if (set_) pthread_setschedparam(pthread_self(), policy_, &before_);
+  }
+  RealtimeThread(const RealtimeThread&) = delete;
+  RealtimeThread& operator=(const RealtimeThread&) = delete;
+
+ private:
+  int policy_ = SCHED_OTHER;
+  sched_param before_{};
+  bool set_ = false;
+};
+
 bool stop_asked(const RunHooks& h) { return h.stop != nullptr && h.stop->load(); }
 
 // Under virtual time the camera's wait for its next exposure moves the clock, and the clock never
@@ -113,15 +143,25 @@ class ActuationFirstClock final : public plc_io::Clock {
 // Real time: acquisition, processing and actuation each on their own thread, as on a real line.
 // Frames pass through a short bounded queue; rejects fire at their absolute times.
 void run_threaded(CellLoop& loop, Progress& progress, const std::function<void()>& each_cycle, int frame_loop_cpu,
-                  const RunHooks& hooks) {
+                  int realtime_priority, const RunHooks& hooks) {
   struct Grab {
     plc_io::IoStatus status;
     camera::Frame frame;
     plc_io::TimeNs returned_at = 0;
   };
+  // First, so that a priority the system refuses stops the run before anything starts.
+  const RealtimeThread realtime(realtime_priority);
   line::BoundedQueue<Grab> frames(4);
   loop.start_actuation();
   std::thread acquisition([&] {
+    // The frame thread was granted this priority: so is its camera thread (it renders the simulated
+    // line's frames, and a live camera's thread only waits for its driver).
+    std::optional<RealtimeThread> camera_realtime;
+    try {
+      camera_realtime.emplace(realtime_priority);
+    } catch (const std::exception& e) {
+      plc_io::logger("line")->warn("camera thread at normal priority: {}", e.what());
+    }
     while (!stop_asked(hooks)) {
       Grab g;
       g.status = loop.acquire(g.frame, g.returned_at);
@@ -544,7 +584,7 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
     // The belt starts now, not when the recipes began to load: the line's time 0 is the run's.
     wall_clock->restart();
     if (hooks.clock_started) hooks.clock_started(*clock);
-    run_threaded(loop, progress, each_cycle, c.cpu, hooks);
+    run_threaded(loop, progress, each_cycle, c.cpu, c.realtime_priority, hooks);
   } else {
     // Virtual time moves only with the loop, so one thread steps acquisition, processing and
     // actuation in order; every reject still fires at its own instant.

@@ -604,6 +604,11 @@ std::vector<Key> declare_keys() {
                      [](auto& c) -> auto& { return c.clock; }));
   k.push_back(integral("loop", "cpu", all, "", -1, 4095, "Pin the frame loop to this CPU; -1: unpinned.",
                        [](auto& c) -> auto& { return c.cpu; }));
+  k.push_back(integral("loop", "realtime_priority", all, "", 0, 79,
+                       "Real time: run the frame loop and the camera's thread at this SCHED_FIFO priority, below the "
+                       "actuation thread's 80, so a busy process at normal priority cannot hold a frame back; needs "
+                       "CAP_SYS_NICE (else the run stops with the reason). 0: normal priority.",
+                       [](auto& c) -> auto& { return c.realtime_priority; }));
   k.push_back(number("loop", "max_frame_lag_ms", all, "ms", 0, 60000,
                      "A frame processed later than this after its exposure is a timing fault; 0: three frame periods.",
                      [](auto& c) -> auto& { return c.max_frame_lag_ms; }));

@@ -36,7 +36,7 @@ struct Overrides {
       control, db, io_file, calibration_file, truth_file, write_truth, record_dir, head_law;
   std::vector<std::string> modbus_allow;
   std::string record_format = "ffv1";
-  std::optional<int> parts, width, height, cpu, modbus_port;
+  std::optional<int> parts, width, height, cpu, realtime_priority, modbus_port;
   std::optional<double> speed, defect_rate, fps, px_per_mm, noise, exposure_us, arm_x, arm_latency_ms, linger_s,
       plc_watchdog_ms, hang_after_s;
   std::optional<std::uint64_t> seed;
@@ -106,6 +106,7 @@ LineConfig configuration(const Overrides& o) {
   if (o.arm_latency_ms) c.arm_latency_ms = c.sim.arm_latency_ms = *o.arm_latency_ms;
   if (o.real_time) c.clock = ClockKind::wall;
   if (o.cpu) c.cpu = *o.cpu;
+  if (o.realtime_priority) c.realtime_priority = *o.realtime_priority;
   if (o.modbus_port) c.plc = true, c.plc_server.port = static_cast<std::uint16_t>(*o.modbus_port);
   if (o.modbus_bind) c.plc_server.bind_address = *o.modbus_bind;
   if (o.modbus_writes)
@@ -255,6 +256,10 @@ void add_run_command(CLI::App& cli) {
   run->add_flag("--real-time", o->real_time, "run on the wall clock (live cameras always do)");
   run->add_option("--cpu", o->cpu, "run the frame loop (detect, inspect, decide) pinned to this CPU; default: unpinned")
       ->check(CLI::Range(0, 4095));
+  run->add_option("--realtime-priority", o->realtime_priority,
+                  "real time: SCHED_FIFO priority of the frame loop and camera threads, below the actuation's 80 "
+                  "(loop.realtime_priority); default: normal priority")
+      ->check(CLI::Range(0, 79));
   run->add_flag("--json", o->json, "print the table as one JSON object (keys in README)");
   run->add_option("--events", o->events_path, "write one JSON line per part to FILE");
   run->add_option("--event-stream", o->event_stream_path,

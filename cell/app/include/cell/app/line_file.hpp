@@ -116,6 +116,7 @@ struct LineConfig {
 
   ClockKind clock = ClockKind::automatic;
   int cpu = -1;
+  int realtime_priority = 0;  // SCHED_FIFO of the frame loop and camera threads (real time); 0: normal
   double max_frame_lag_ms = 0.0;   // 0: three frame periods
   double linger_s = 0.0;
 
