@@ -118,6 +118,51 @@ TEST_CASE("rotated and shifted textured templates 48..200 px are found within 0.
   MESSAGE("trials " << trials << ", worst position error " << worst_px << " px, worst angle error " << worst_deg << " deg");
 }
 
+// The correlation that decides between overlapping matches (Match::fit_score): every care pixel of
+// the template against the scene sampled bilinearly at the reported pose, here in double by the
+// test itself; also for a part whose template reaches within two pixels of the right edge.
+double care_ncc_reference(const cv::Mat& templ, const cv::Mat& mask, const cv::Mat& scene, const Match& m) {
+  const double ctx = (templ.cols - 1) / 2.0, cty = (templ.rows - 1) / 2.0;
+  const double c = std::cos(m.angle_deg * CV_PI / 180) * m.scale, s = std::sin(m.angle_deg * CV_PI / 180) * m.scale;
+  double n = 0, st = 0, stt = 0, si = 0, sii = 0, sti = 0;
+  for (int y = 0; y < templ.rows; ++y)
+    for (int x = 0; x < templ.cols; ++x) {
+      if (mask.at<uchar>(y, x) == 0) continue;
+      const double ix = m.center_px.x + c * (x - ctx) + s * (y - cty), iy = m.center_px.y - s * (x - ctx) + c * (y - cty);
+      const int x0 = static_cast<int>(std::floor(ix)), y0 = static_cast<int>(std::floor(iy));
+      const double ax = ix - x0, ay = iy - y0;
+      const double v = (1 - ay) * ((1 - ax) * scene.at<uchar>(y0, x0) + ax * scene.at<uchar>(y0, x0 + 1)) +
+                       ay * ((1 - ax) * scene.at<uchar>(y0 + 1, x0) + ax * scene.at<uchar>(y0 + 1, x0 + 1));
+      const double t = templ.at<uchar>(y, x);
+      n += 1, st += t, stt += t * t, si += v, sii += v * v, sti += t * v;
+    }
+  return (sti - st * si / n) / std::sqrt((stt - st * st / n) * (sii - si * si / n));
+}
+
+TEST_CASE("fit_score is the care pixels' correlation at the reported pose, in the image and at its edge") {
+  const int size = 64;
+  const cv::Mat master = texture(500, 500, 5);
+  const cv::Rect crop(250 - size / 2, 250 - size / 2, size, size);
+  const cv::Mat templ = master(crop).clone();
+  cv::Mat mask(size, size, CV_8UC1, cv::Scalar(0));
+  cv::circle(mask, cv::Point(size / 2, size / 2), size / 2 - 2, cv::Scalar(255), cv::FILLED);
+  const MatchModel model = MatchModel::train(templ, mask, ModelParams{});
+  Searcher searcher;
+  // The disc's rightmost care pixel (30.5 px right of the centre) lands 1.5 px from the image's last
+  // column in the second scene: the vector kernel's four-byte reads would pass the edge there.
+  for (const Pose truth : {Pose{200.3, 160.6, 33.0}, Pose{399 - 1.5 - 30.5, 150.2, 0.0}}) {
+    cv::Mat scene(320, 400, CV_8UC1);
+    render(master, crop, truth, scene, true);
+    add_noise(scene, 2.0, 3);
+    const std::vector<Match> found = searcher.find(model, scene, SearchParams{});
+    CAPTURE(truth.x);
+    REQUIRE(found.size() == 1);
+    CHECK(std::hypot(found[0].center_px.x - truth.x, found[0].center_px.y - truth.y) < 0.2);
+    CHECK(found[0].fit_score == doctest::Approx(care_ncc_reference(templ, mask, scene, found[0])).epsilon(1e-4));
+    CHECK(found[0].fit_score > 0.9);
+  }
+}
+
 TEST_CASE("several instances, touching or at different angles, are each found once") {
   const int size = 64;
   const cv::Mat master = texture(400, 400, 77);

@@ -57,6 +57,22 @@ struct Level {
   int max_box = 0;                  // largest pose box side
 };
 
+// Every care pixel of the full-resolution template, for the correlation at a match's continuous
+// pose (care_ncc_at) through the refinement's bilinear kernel.
+struct CarePoints {
+  std::vector<float> px, py;  // offset from the template centre, template px
+  std::vector<float> t;       // template value, zero mean over the care pixels
+  double t_norm2 = 0;         // sum t^2
+  float x_min = 0, x_max = 0, y_min = 0, y_max = 0;  // the points' bounding box
+  RefinePoints points() const {
+    RefinePoints p;
+    p.px = px.data(), p.py = py.data(), p.t = t.data();
+    p.n = px.size();
+    return p;
+  }
+  std::size_t bytes() const { return 3 * px.size() * sizeof(float); }
+};
+
 struct ModelData {
   ModelParams params;
   std::string description;  // the levels and the search's safety choices, in words
@@ -65,6 +81,7 @@ struct ModelData {
   cv::Mat templ, mask;
   std::vector<Level> levels;  // [0] = full resolution
   RefineModel refine;         // the final least-squares step's points (see refine.hpp)
+  CarePoints care;            // every care pixel, for care_ncc_at
   std::size_t bytes = 0;
 };
 
@@ -117,12 +134,14 @@ struct SearchScratch {
 namespace {
 
 using detail::Candidate;
+using detail::CarePoints;
 using detail::CareRun;
 using detail::Level;
 using detail::ModelData;
 using detail::QuadTemplate;
 using detail::RefineModel;
 using detail::RefinePose;
+using detail::RefineSums;
 using detail::PosePeak;
 using detail::WindowStats;
 using detail::SearchScratch;
@@ -917,6 +936,29 @@ double window_fidelity(const cv::Mat& t, const cv::Mat& m) {
   return box > 0 ? std::min(1.0, care / box) : 1.0;
 }
 
+// Every care pixel of the full-resolution template as points (see CarePoints).
+CarePoints care_points_of(const cv::Mat& templ, const cv::Mat& mask) {
+  CarePoints cp;
+  const double ctx = (templ.cols - 1) / 2.0, cty = (templ.rows - 1) / 2.0;
+  double sum = 0;
+  for (int y = 0; y < templ.rows; ++y)
+    for (int x = 0; x < templ.cols; ++x) {
+      if (!mask.at<std::uint8_t>(y, x)) continue;
+      cp.px.push_back(static_cast<float>(x - ctx));
+      cp.py.push_back(static_cast<float>(y - cty));
+      cp.t.push_back(templ.at<std::uint8_t>(y, x));
+      sum += templ.at<std::uint8_t>(y, x);
+    }
+  const float mean = static_cast<float>(sum / static_cast<double>(cp.t.size()));
+  for (float& v : cp.t) {
+    v -= mean;
+    cp.t_norm2 += static_cast<double>(v) * v;
+  }
+  cp.x_min = *std::min_element(cp.px.begin(), cp.px.end()), cp.x_max = *std::max_element(cp.px.begin(), cp.px.end());
+  cp.y_min = *std::min_element(cp.py.begin(), cp.py.end()), cp.y_max = *std::max_element(cp.py.begin(), cp.py.end());
+  return cp;
+}
+
 // Screening forms and the angle-blind test of the top level.
 void prepare_scan_level(Level& lv, const ModelParams& params, std::size_t& bytes) {
   const double care_share = static_cast<double>(cv::countNonZero(lv.mask)) / static_cast<double>(lv.mask.total());
@@ -1101,6 +1143,8 @@ MatchModel MatchModel::train(const cv::Mat& templ8u, const cv::Mat& mask8u, cons
   prepare_scan_level(md->levels.back(), params, md->bytes);
   md->refine = detail::make_refine_model(md->templ, md->mask, params.scale_max > params.scale_min);
   md->bytes += md->refine.bytes();
+  md->care = care_points_of(md->templ, md->mask);
+  md->bytes += md->care.bytes();
   md->bytes += md->templ.total() * 2;
   describe(*md, wanted, why, still, chance);
   MatchModel model;
@@ -1147,30 +1191,41 @@ void refine_match(const ModelData& md, const cv::Mat& image8u, const detail::Ker
   if (md.params.scale_max > md.params.scale_min) m.scale = p.scale;
 }
 
+// Whether every point of cp, placed by w, lies where a kernel can sample it: x in [0, max_x),
+// y in [0, rows - 1). The corners of the points' box decide (the map is affine), with a margin
+// for float rounding; a point left of 0 would truncate towards 0, not floor.
+bool points_inside(const CarePoints& cp, const float w[6], float max_x, float max_y) {
+  constexpr float kMargin = 0.01f;
+  for (const float px : {cp.x_min, cp.x_max})
+    for (const float py : {cp.y_min, cp.y_max}) {
+      const float x = w[0] * px + w[1] * py + w[2], y = w[3] * px + w[4] * py + w[5];
+      if (!(x >= kMargin && y >= kMargin && x < max_x - kMargin && y < max_y - kMargin)) return false;
+    }
+  return true;
+}
+
 // The zero-mean correlation of every care pixel of the full-resolution template with the image
 // sampled bilinearly at the match's continuous pose; nothing where a care pixel leaves the image.
-std::optional<double> care_ncc_at(const ModelData& md, const cv::Mat& image8u, const Match& m) {
-  const Level& lv = md.levels[0];
-  const double ctx = (lv.templ.cols - 1) / 2.0, cty = (lv.templ.rows - 1) / 2.0;
+std::optional<double> care_ncc_at(const ModelData& md, const cv::Mat& image8u, const Match& m, const detail::Kernels& k) {
+  const CarePoints& cp = md.care;
   const double c = std::cos(deg2rad(m.angle_deg)) * m.scale, s = std::sin(deg2rad(m.angle_deg)) * m.scale;
-  double n = 0, st = 0, stt = 0, si = 0, sii = 0, sti = 0;
-  for (int y = 0; y < lv.templ.rows; ++y)
-    for (int x = 0; x < lv.templ.cols; ++x) {
-      if (!lv.mask.at<std::uint8_t>(y, x)) continue;
-      const double dx = x - ctx, dy = y - cty;
-      const double ix = m.center_px.x + c * dx + s * dy, iy = m.center_px.y - s * dx + c * dy;
-      if (!(ix >= 0 && iy >= 0 && ix < image8u.cols - 1 && iy < image8u.rows - 1)) return std::nullopt;
-      const int x0 = static_cast<int>(ix), y0 = static_cast<int>(iy);
-      const double ax = ix - x0, ay = iy - y0;
-      const std::uint8_t* r0 = image8u.ptr<std::uint8_t>(y0);
-      const std::uint8_t* r1 = image8u.ptr<std::uint8_t>(y0 + 1);
-      const double v = (1 - ay) * ((1 - ax) * r0[x0] + ax * r0[x0 + 1]) + ay * ((1 - ax) * r1[x0] + ax * r1[x0 + 1]);
-      const double t = lv.templ.at<std::uint8_t>(y, x);
-      n += 1, st += t, stt += t * t, si += v, sii += v * v, sti += t * v;
+  const float w[6] = {static_cast<float>(c), static_cast<float>(s), static_cast<float>(m.center_px.x),
+                      static_cast<float>(-s), static_cast<float>(c), static_cast<float>(m.center_px.y)};
+  const float cols = static_cast<float>(image8u.cols), rows = static_cast<float>(image8u.rows);
+  const detail::Kernels* kernels = &k;
+  // The vector kernel reads four bytes of each row; near the right edge the scalar one (two).
+  if (!points_inside(cp, w, cols - 3, rows - 1)) {
+    for (std::size_t i = 0; i < cp.px.size(); ++i) {
+      const float x = w[0] * cp.px[i] + w[1] * cp.py[i] + w[2], y = w[3] * cp.px[i] + w[4] * cp.py[i] + w[5];
+      if (!(x >= 0 && y >= 0 && x < cols - 1 && y < rows - 1)) return std::nullopt;
     }
-  const double vt = stt - st * st / n, vi = sii - si * si / n;
-  if (n < 2 || vt <= 0 || vi <= 0) return std::nullopt;
-  return (sti - st * si / n) / std::sqrt(vt * vi);
+    kernels = &detail::scalar_kernels();
+  }
+  RefineSums r;
+  kernels->refine_sums(cp.points(), w, image8u.data, image8u.step[0], r);
+  const double n = static_cast<double>(cp.px.size()), vi = r.vv - r.v * r.v / n;
+  if (n < 2 || cp.t_norm2 <= 0 || vi <= 0) return std::nullopt;
+  return r.vt / std::sqrt(cp.t_norm2 * vi);
 }
 
 // Light-normalised L1 of one full-resolution pose, best over the 3x3 integer positions about the
@@ -1312,7 +1367,7 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
     // What decides between overlapping matches: the correlation measured at the pose reported, not
     // the grid's peak extrapolated by parabolas (which overshot 1.0 on a hex nut and ranked a pose
     // 3 degrees off above one 1.5 degrees off).
-    const std::optional<double> fit = care_ncc_at(md, image8u, m);
+    const std::optional<double> fit = care_ncc_at(md, image8u, m, *s.k);
     m.fit_score = fit ? *fit : c.peak;
     s.found.push_back(m);
     raise_bar(s, ts);
