@@ -124,6 +124,9 @@ struct SearchScratch {
   // are found, then the weakest of them (see raise_bar).
   double bar = 0;
   std::vector<PosePeak> peaks;
+  // Candidates' poses after each level below the top ([level] of (x, y, angle, scale)): one that
+  // arrives where another already did would repeat its refinement step for step.
+  std::vector<std::vector<std::array<double, 4>>> reached;
   SearchStats stats;
   SearchParams params;
   const Kernels* k = nullptr;
@@ -837,6 +840,18 @@ void suppress(std::vector<Match>& found, const SearchParams& params, cv::Size ts
 // refined at full resolution. Held a grid's quantisation below it (kBarSlack): a candidate whose
 // grid score ties the weakest may still fit a higher peak (see suppress).
 constexpr double kBarSlack = 0.01;
+// Whether no candidate of this search reached this pose on level l before c: the steps below
+// depend only on the pose, so a second one would end as the same match (suppressed as its own
+// duplicate) after repeating every climb. Exact equality: two climbs that end on the same peak
+// give the same doubles.
+bool first_to_reach(SearchScratch& s, int l, const Candidate& c) {
+  auto& reached = s.reached[static_cast<std::size_t>(l)];
+  const std::array<double, 4> pose{c.x, c.y, c.angle, c.scale};
+  if (std::find(reached.begin(), reached.end(), pose) != reached.end()) return false;
+  reached.push_back(pose);
+  return true;
+}
+
 void raise_bar(SearchScratch& s, cv::Size ts) {
   const std::size_t n = static_cast<std::size_t>(std::max(1, s.params.max_matches));
   if (s.found.size() < n) return;
@@ -1341,6 +1356,8 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
   else add_alternate_angles(sc, L, static_cast<std::size_t>(4 * std::max(1, params.max_matches) + 8));
 
   s.found.clear();
+  s.reached.resize(md.levels.size());
+  for (auto& r : s.reached) r.clear();
   s.peaks.reserve(64);  // refine_level keeps pointers into it while it grows
   s.bar = params.min_score;
   const cv::Size ts = md.templ.size();
@@ -1351,7 +1368,10 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
     }
     Candidate c = top_c;
     bool alive = true;
-    for (int l = L - 1; l >= 0 && alive; --l) alive = refine_level(sc, l, c, predict_centre(md, l, c), l == L - 1 ? 2 : 1);
+    for (int l = L - 1; l >= 0 && alive; --l) {
+      alive = refine_level(sc, l, c, predict_centre(md, l, c), l == L - 1 ? 2 : 1);
+      alive = alive && first_to_reach(s, l, c);
+    }
     // Without a pyramid the scan was at full resolution: refine in place for the subpixel fit.
     if (L == 0) alive = refine_level(sc, 0, c, cv::Point2d(c.x, c.y), 1);
     if (!alive) continue;
