@@ -6,12 +6,15 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <mutex>
 #include <vector>
 
+#include "cell/services/cell_faults.hpp"
+#include "cell/services/line_records.hpp"
 #include "cell/services/records.hpp"
 
 using namespace cell::services;
@@ -184,4 +187,38 @@ TEST_CASE("a start tells of the last run that ended without a stop, not of maint
                                     CounterReset{now + 1, 0, "alice", "after the kill"}});
   }
   CHECK(start_detail().find("run 7 ended without a stop") != std::string::npos);
+}
+
+TEST_CASE("the line's fault events are named as the PLC's fault table numbers them, each start and recovery once") {
+  const auto db = temp_db("line-faults.db");
+  {
+    LineRecords line(config_for(db), {"test", {}, {}, ""}, [](std::span<const PartRecord>) {});
+    ::plc_io::FaultTable t;
+    line.watch(t, false);  // nothing active: no event
+    t.set_active(::plc_io::FaultCode::belt, true);
+    line.watch(t, true);
+    line.watch(t, true);  // still on: told once
+    t.set_active(::plc_io::FaultCode::head, true);
+    t.set_active(::plc_io::FaultCode::record, true);  // the records tell of their own
+    line.watch(t, true);
+    t.set_active(::plc_io::FaultCode::belt, false);
+    line.watch(t, false);
+    line.records().flush();
+  }
+  EventStore reader(db, EventStore::Access::read_only);
+  std::vector<std::string> told;
+  for (const char* kind : {"fault", "recovery"}) {
+    EventQuery q;
+    q.kind = kind;
+    for (const auto& e : reader.events(q)) told.push_back(std::string(kind) + ": " + e.detail);
+  }
+  std::sort(told.begin(), told.end());
+  const std::vector<std::string> want = {
+      "fault: belt (fault code 6): " + std::string(fault_text(::plc_io::FaultCode::belt).title),
+      "fault: head (fault code 9): " + std::string(fault_text(::plc_io::FaultCode::head).title),
+      "fault: safe_state: every part is rejected as not inspected",
+      "recovery: belt (fault code 6): " + std::string(fault_text(::plc_io::FaultCode::belt).title),
+      "recovery: safe_state: every part is rejected as not inspected",
+  };
+  CHECK(told == want);
 }

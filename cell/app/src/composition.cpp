@@ -563,11 +563,11 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
       if (s.plc) s.plc->set_head(s.faults.head);
     }
     if (s.records) {
-      s.records->watch(loop);
       const services::RecordsHealth h = s.records->records().health();
       s.faults.records_fault = h.fault;
       s.faults.records_faults = static_cast<std::uint32_t>(h.failed_batches);
       if (s.plc) s.plc->set_record_fault(s.faults.records_fault, s.faults.records_faults);
+      s.records->watch(services::cell_faults(loop.faults(), loop.counters(), s.faults), loop.in_safe_state());
     }
     std::string before = s.switcher->active_name();
     if (s.plc) s.plc->cycle(loop, loop.belt_speed_mm_s(), true);

@@ -1,16 +1,18 @@
 #include "cell/services/line_records.hpp"
 
+#include <array>
 #include <cassert>
 
 #include <fmt/format.h>
+
+#include "cell/services/cell_faults.hpp"
 
 namespace cell::services {
 
 // What the last cycle showed of each fault, so that a start and a recovery are each told once.
 struct LineRecords::Faults {
-  bool reject_confirm = false, reject_output = false, loop_behind = false, frames_lost = false, reject_late = false;
-  bool safe_state = false, camera = false;
-  std::uint64_t camera_faults = 0, frames = 0;
+  std::array<bool, plc_io::fault_code_count> active{};  // [code - 1], as last seen
+  bool safe_state = false;
 };
 
 LineRecords::LineRecords(const RecordsConfig& config, const StartInfo& start, Records::Publish publish)
@@ -61,21 +63,14 @@ void LineRecords::note_fault(bool now, bool& before, const std::string& what) {
   records_->event("fault", "", detail, recipe_.name);
 }
 
-void LineRecords::watch(const line::CellLoop& loop) {
-  const line::LoopFaults f = loop.faults();
-  const line::Counters c = loop.counters();
+void LineRecords::watch(const plc_io::FaultTable& faults, bool safe_state) {
   Faults& was = *faults_;
-  note_fault(f.reject_confirm, was.reject_confirm, "reject_confirm: a reject pulse was not confirmed in its window");
-  note_fault(f.reject_output, was.reject_output, "reject_output: the reject output refused a pulse");
-  note_fault(f.loop_behind, was.loop_behind, "loop_behind: frames processed too long after their exposure");
-  note_fault(f.frames_lost, was.frames_lost, "frames_lost: a part may have crossed the zone unseen");
-  note_fault(f.reject_late, was.reject_late, "reject_late: a reject after its strike point");
-  note_fault(loop.in_safe_state(), was.safe_state, "safe_state: every part is rejected");
-  // The camera: grabs that fail, until a frame is processed again.
-  const bool camera_down = c.camera_faults > was.camera_faults || (was.camera && c.frames == was.frames);
-  note_fault(camera_down, was.camera, "camera: no frames, or frames that cannot be used");
-  was.camera_faults = c.camera_faults;
-  was.frames = c.frames;
+  for (const FaultText& t : fault_texts()) {
+    if (t.code == plc_io::FaultCode::record) continue;
+    const std::size_t code = static_cast<std::size_t>(t.code);
+    note_fault(faults.is_active(t.code), was.active[code - 1], fmt::format("{} (fault code {}): {}", t.name, code, t.title));
+  }
+  note_fault(safe_state, was.safe_state, "safe_state: every part is rejected as not inspected");
 }
 
 void LineRecords::on_frame(const camera::Frame& frame) {

@@ -14,6 +14,7 @@
 #include "cell/services/pictures.hpp"
 #include "cell/services/records.hpp"
 #include "plc_io/clock.hpp"
+#include "plc_io/plc_map.hpp"
 
 namespace cell::services {
 
@@ -38,9 +39,11 @@ class LineRecords final : public line::LoopObserver {
   void end_batch();
   // The recipe changed between frames; `who` asked.
   void recipe_changed(RecipeInfo recipe, const std::string& who);
-  // Once a cycle on the processing thread: a fault's start and its recovery are cell events, and a
-  // fault's start gets a clip.
-  void watch(const line::CellLoop& loop);
+  // Once a cycle on the processing thread, with the cell's fault table (cell_faults: the one the
+  // PLC and the HMI see) and whether the loop is in its safe state: a fault's start and its
+  // recovery are cell events named as the PLC numbers them, and a fault's start gets a clip. The
+  // record fault (8) is not among them: the records tell of their own failed batches.
+  void watch(const plc_io::FaultTable& faults, bool safe_state);
   // The event sink's hand-off. Returns the record's number.
   std::uint64_t record(const line::PartEvent& e);
 
