@@ -1,13 +1,16 @@
 // `cell run --cpu N`: the frame loop runs on CPU N for the whole run, and the thread gets its former
-// CPUs back afterwards; a CPU the process may not use is refused.
+// CPUs back afterwards; a CPU the process may not use is refused. `--realtime-priority N`: the frame
+// loop runs at SCHED_FIFO N where the system allows it, and the run stops with the reason where not.
 #include <doctest/doctest.h>
 
 #include <pthread.h>
 #include <sched.h>
 
 #include <set>
+#include <thread>
 #include <vector>
 
+#include "cell/app/composition.hpp"
 #include "short_run.hpp"
 
 namespace {
@@ -91,4 +94,52 @@ TEST_CASE("--cpu refuses a CPU outside the process's affinity before the line st
   REQUIRE(r.tables.size() == 1);
   CHECK(r.tables[0].counters.parts == 2);
   CHECK(seen == std::set<int>{cpus.front()});
+}
+
+// Whether this process may give a thread SCHED_FIFO (CAP_SYS_NICE or an rtprio limit), tried on a
+// thread of its own.
+bool may_use_fifo(int priority) {
+  bool granted = false;
+  std::thread probe([&] {
+    sched_param sp{};
+    sp.sched_priority = priority;
+    granted = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
+  });
+  probe.join();
+  return granted;
+}
+
+TEST_CASE("loop.realtime_priority: the frame loop runs at SCHED_FIFO in real time, or the run stops with the reason first") {
+  cell::app::LineConfig c = cell::app::to_line_config(short_run("gear", 2, 3));
+  c.clock = cell::app::ClockKind::wall;
+  c.realtime_priority = 20;
+  int policy_before = -1;
+  sched_param before{};
+  REQUIRE(pthread_getschedparam(pthread_self(), &policy_before, &before) == 0);
+  int cycles = 0, fifo_cycles = 0;
+  cell::app::RunHooks hooks;
+  hooks.each_cycle = [&](cell::line::CellLoop&) {
+    int policy = -1;
+    sched_param sp{};
+    pthread_getschedparam(pthread_self(), &policy, &sp);
+    ++cycles;
+    fifo_cycles += policy == SCHED_FIFO && sp.sched_priority == 20;
+  };
+  if (may_use_fifo(20)) {
+    const auto r = cell::app::run_line(c, hooks);
+    REQUIRE(r.tables.size() == 1);
+    CHECK(r.tables[0].counters.parts == 2);
+    CHECK(cycles > 0);
+    CHECK(fifo_cycles == cycles);
+  } else {
+    MESSAGE("SCHED_FIFO is not allowed here: checking that the run refuses before its first frame");
+    CHECK_THROWS_WITH_AS(cell::app::run_line(c, hooks), doctest::Contains("loop.realtime_priority 20"), std::runtime_error);
+    CHECK(cycles == 0);
+  }
+  // The calling thread has its own policy back.
+  int policy_after = -1;
+  sched_param after{};
+  REQUIRE(pthread_getschedparam(pthread_self(), &policy_after, &after) == 0);
+  CHECK(policy_after == policy_before);
+  CHECK(after.sched_priority == before.sched_priority);
 }
