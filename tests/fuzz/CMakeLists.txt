@@ -7,6 +7,10 @@
 #   sanitizer suite).
 # - test_fuzz_*_short: libFuzzer (clang, ASan + UBSan) for 100k inputs, when clang is present.
 # - test_fuzz_*_long (CELL_FUZZ=ON): 1e6 inputs.
+#   fuzz_modbus_server: the real server (epoll loop, accept, admission, closes) on loopback, each
+#     input sent over many connections cut into segments; replay driver only (each input is real
+#     socket traffic). test_fuzz_modbus_server_replay: 3000 inputs; FUZZ_REPLAY_RUNS=1000000 to run
+#     the harness by hand for long, or test_fuzz_modbus_server_long (CELL_FUZZ=ON).
 set(fuzz_lib_sources
   ${PROJECT_SOURCE_DIR}/plc_io/src/modbus_frame.cpp
   ${PROJECT_SOURCE_DIR}/plc_io/src/modbus_session.cpp
@@ -44,3 +48,15 @@ foreach(harness modbus_request modbus_session)
     endif()
   endif()
 endforeach()
+
+add_executable(fuzz_modbus_server_replay fuzz_replay_main.cpp fuzz_modbus_server.cpp)
+target_link_libraries(fuzz_modbus_server_replay PRIVATE plc_io)
+target_compile_definitions(fuzz_modbus_server_replay PRIVATE FUZZ_REPLAY_DEFAULT_RUNS=3000)
+cell_target_defaults(fuzz_modbus_server_replay)
+add_test(NAME test_fuzz_modbus_server_replay COMMAND fuzz_modbus_server_replay)
+set_tests_properties(test_fuzz_modbus_server_replay PROPERTIES LABELS "unit;fuzz" TIMEOUT 300)
+if(CELL_FUZZ)
+  add_test(NAME test_fuzz_modbus_server_long COMMAND fuzz_modbus_server_replay)
+  set_tests_properties(test_fuzz_modbus_server_long PROPERTIES LABELS "fuzz;no_sanitize" TIMEOUT 7200
+    ENVIRONMENT FUZZ_REPLAY_RUNS=1000000)
+endif()

@@ -1,11 +1,15 @@
 // Runs the libFuzzer harness without libFuzzer (any compiler, under the sanitizer suite too):
 // seeded random mutations of valid and malformed frames, plus pure noise. FUZZ_REPLAY_RUNS sets
-// the count (default 20000).
+// the count (default FUZZ_REPLAY_DEFAULT_RUNS: 20000 unless the harness's build says fewer).
 #include <cstdint>
 #include <cstdlib>
 #include <cstdio>
 #include <random>
 #include <vector>
+
+#ifndef FUZZ_REPLAY_DEFAULT_RUNS
+#define FUZZ_REPLAY_DEFAULT_RUNS 20000
+#endif
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size);
 
@@ -36,7 +40,7 @@ std::vector<std::uint8_t> seed_frame(std::mt19937& rng) {
 
 int main() {
   const char* env = std::getenv("FUZZ_REPLAY_RUNS");
-  const long runs = env ? std::atol(env) : 20000;
+  const long runs = env ? std::atol(env) : FUZZ_REPLAY_DEFAULT_RUNS;
   std::mt19937 rng(12345);
   for (long i = 0; i < runs; ++i) {
     std::vector<std::uint8_t> input{static_cast<std::uint8_t>(rng())};
