@@ -3,6 +3,9 @@
 // switch itself, through a running loop, is tested end to end (tests/e2e/test_recipe_switch.py).
 #include <doctest/doctest.h>
 
+#include <fcntl.h>
+#include <sys/inotify.h>
+#include <sys/syscall.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
@@ -13,7 +16,10 @@
 #include <chrono>
 #include <cstring>
 #include <fstream>
+#include <mutex>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include "cell/services/control_channel.hpp"
 #include "cell/services/recipe_control.hpp"
@@ -65,7 +71,25 @@ std::string raw_exchange(const std::string& path, const std::string& bytes) {
   return got;
 }
 
+// Every path chmod() or fchmodat() is asked to change in this process, recorded by the two
+// definitions below (they take the place of the C library's, then do the system call).
+std::mutex chmod_mutex;
+std::vector<std::string> chmodded;
+
+int record_chmod(int dirfd, const char* path, mode_t mode) {
+  {
+    std::lock_guard lock(chmod_mutex);
+    chmodded.emplace_back(path);
+  }
+  return static_cast<int>(syscall(SYS_fchmodat, dirfd, path, mode));
+}
+
 }  // namespace
+
+extern "C" int chmod(const char* path, mode_t mode) { return record_chmod(AT_FDCWD, path, mode); }
+extern "C" int fchmodat(int dirfd, const char* path, mode_t mode, int /*flags*/) {
+  return record_chmod(dirfd, path, mode);
+}
 
 TEST_CASE("control_socket_is_only_for_the_cells_user_and_group") {
   TempDir dir;
@@ -74,9 +98,52 @@ TEST_CASE("control_socket_is_only_for_the_cells_user_and_group") {
   struct stat st {};
   REQUIRE(lstat(config_in(dir).socket_path.c_str(), &st) == 0);
   CHECK(S_ISSOCK(st.st_mode));
-  CHECK((st.st_mode & 0777) == 0660);
+  CHECK((st.st_mode & 0777) == cell::services::control_socket_mode);
   server.stop();
   CHECK_FALSE(std::filesystem::exists(config_in(dir).socket_path));
+}
+
+// The mode is the socket's from the moment its file appears: created under the umask that gives
+// it, never changed by a chmod after bind (recorded above), whatever the process's umask, which
+// start() leaves as it was. A watcher also looks at the file as soon as inotify reports it.
+TEST_CASE("control_socket_has_its_mode_from_the_moment_it_appears") {
+  for (const mode_t process_umask : {mode_t{0}, mode_t{022}, mode_t{077}}) {
+    CAPTURE(process_umask);
+    TempDir dir;
+    const auto cfg = config_in(dir);
+    const int in = inotify_init1(IN_CLOEXEC);
+    REQUIRE(in >= 0);
+    REQUIRE(inotify_add_watch(in, dir.path().c_str(), IN_CREATE) >= 0);
+    mode_t first_seen = 0;
+    std::thread watcher([&] {
+      alignas(inotify_event) char buf[4096];
+      if (read(in, buf, sizeof buf) <= 0) return;
+      struct stat st {};
+      if (lstat(cfg.socket_path.c_str(), &st) == 0) first_seen = st.st_mode;
+    });
+    const mode_t old = umask(process_umask);
+    ControlServer server(cfg, echo);
+    {
+      std::lock_guard lock(chmod_mutex);
+      chmodded.clear();
+    }
+    const bool started = server.start().ok();
+    const mode_t after = umask(old);
+    {
+      std::lock_guard lock(chmod_mutex);
+      CHECK(chmodded.empty());
+    }
+    watcher.join();
+    close(in);
+    REQUIRE(started);
+    CHECK(after == process_umask);  // the process's umask was not touched
+    CHECK(S_ISSOCK(first_seen));
+    CHECK((first_seen & 07777) == cell::services::control_socket_mode);
+    struct stat st {};
+    REQUIRE(lstat(cfg.socket_path.c_str(), &st) == 0);
+    CHECK((st.st_mode & 07777) == cell::services::control_socket_mode);
+    CHECK(ask(cfg, "hello") == "echo: hello");
+  }
 }
 
 TEST_CASE("control_clients_are_answered_one_after_another") {

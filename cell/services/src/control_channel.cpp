@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <poll.h>
+#include <sched.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
 #include <sys/un.h>
@@ -117,6 +118,27 @@ IoStatus clear_stale_socket(const std::string& path, const sockaddr_un& a) {
   return IoStatus::success();
 }
 
+// bind() of a Unix socket creates its file with mode 0777 & ~umask (Linux: unix_bind takes the
+// socket inode's mode, masked by the umask; fchmod on the socket before bind cannot add bits the
+// umask takes away, so under the usual umask 022 the group could not connect). A chmod by path
+// after bind leaves a moment with the wrong mode and acts on whatever the path names by then. So
+// the file is created with the umask that gives `mode` exactly, on a short-lived thread that has
+// its own umask (unshare(CLONE_FS)): the process's umask, which the other threads use, never
+// changes. Returns 0 or the errno of what failed.
+int bind_with_mode(int fd, const sockaddr_un& a, mode_t mode) {
+  int err = 0;
+  std::thread binder([&] {
+    if (unshare(CLONE_FS) != 0) {
+      err = errno;
+      return;
+    }
+    umask(~mode & 0777);
+    if (bind(fd, reinterpret_cast<const sockaddr*>(&a), sizeof(a)) != 0) err = errno;
+  });
+  binder.join();
+  return err;
+}
+
 }  // namespace
 
 ControlServer::ControlServer(ControlConfig config, ControlHandler handler)
@@ -131,10 +153,9 @@ IoStatus ControlServer::start() {
   if (auto st = clear_stale_socket(config_.socket_path, *a); !st.ok()) return st;
   listen_fd_ = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0);
   if (listen_fd_ < 0) return IoStatus::fail(IoCode::unavailable, errno_text("socket"));
-  // Nobody can connect before listen(), so the mode is set before anyone can use the socket.
-  const bool bound = bind(listen_fd_, reinterpret_cast<const sockaddr*>(&*a), sizeof(*a)) == 0 &&
-                     chmod(config_.socket_path.c_str(), 0660) == 0 && listen(listen_fd_, 8) == 0;
-  if (!bound) {
+  const int bind_err = bind_with_mode(listen_fd_, *a, control_socket_mode);
+  if (bind_err != 0) errno = bind_err;
+  if (bind_err != 0 || listen(listen_fd_, 8) != 0) {
     const IoStatus st = IoStatus::fail(IoCode::unavailable, errno_text(config_.socket_path));
     close(listen_fd_);
     listen_fd_ = -1;

@@ -23,6 +23,9 @@ namespace cell::services {
 
 using line::CellLoop;
 
+// The socket file's mode from the moment it exists: the cell's user and group may connect.
+inline constexpr unsigned control_socket_mode = 0660;
+
 struct ControlConfig {
   std::string socket_path;
   std::size_t max_request_bytes = 256;  // one line, newline included
