@@ -19,14 +19,19 @@ if [ "${CELL_SANITIZE:-1}" != 0 ]; then
 fi
 
 if [ "${CELL_TSAN:-1}" != 0 ]; then
-  # For now the TSan stage covers the Modbus server, clients, remote I/O, encoder poller and belt
-  # history (plc_io), and the records' writer thread with its store (test_records,
-  # test_event_store): our own threads and locks, with no uninstrumented library threads, all clean.
-  # The other tests still report races and lock-order inversions inside libraries built without
-  # TSan (Aravis's GLib buffer hand-off, GDAL's mutexes under OpenCV's imgcodecs) that the
-  # suppressions do not yet cover; CELL_TSAN=all runs every test to triage them.
+  # The TSan stage covers the Modbus server, clients, remote I/O, encoder poller and belt history
+  # (plc_io), the server's socket loop under the fuzzer (test_fuzz_modbus_server_replay), the
+  # records' writer thread with its store (test_records, test_event_store), and the frame loop's
+  # threads on the wall clock (camera, processing, actuation, Modbus server, records:
+  # test_e2e_realtime's smoke case, one short run with no CPU hog). Not yet the Aravis tests:
+  # test_aravis_fake_camera reports a race between the frame Aravis's stream thread writes (a
+  # memcpy) and our conversion of it, because the buffer is handed over through GLib's queue,
+  # which TSan cannot see (it needs a happens-before annotation at the hand-off), and
+  # test_aravis_camera's checks of a separate camera process's timing fail at TSan's speed.
+  # CELL_TSAN=all runs every test to triage the rest.
   echo "== ThreadSanitizer build"
   tsan_tests="test_plc_io_(clock|server|clients|remote_io|belt_encoder|stress|field|belt_history)|test_records$|test_event_store"
+  tsan_tests="$tsan_tests|test_fuzz_modbus_server_replay|test_e2e_realtime"
   cmake -S "$root" -B "$root/build-tsan" -DCELL_TSAN=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
   if [ "${CELL_TSAN:-1}" = all ]; then
     cmake --build "$root/build-tsan" -j"$(nproc)"
@@ -34,9 +39,10 @@ if [ "${CELL_TSAN:-1}" != 0 ]; then
   else
     cmake --build "$root/build-tsan" -j"$(nproc)" --target test_plc_io_clock test_plc_io_server test_plc_io_clients \
       test_plc_io_remote_io test_plc_io_belt_encoder test_plc_io_stress test_plc_io_field test_plc_io_belt_history \
-      test_records test_event_store
+      test_records test_event_store fuzz_modbus_server_replay test_e2e_realtime
   fi
   # halt_on_error: a data race fails its test, never only a line in the log.
   (cd "$root/build-tsan" && TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$root/scripts/tsan.supp" \
+     CELL_RT_MATRIX=smoke CELL_RT_HOG=0 \
      ctest --output-on-failure --timeout 900 -j2 -LE "no_sanitize|no_tsan" -R "$tsan_tests")
 fi

@@ -4,7 +4,10 @@
 // silent miss, and never a defective part accepted.
 //
 // CELL_RT_MATRIX=long runs 200 parts of each product, 5 seeds, at every speed (about 45 minutes)
-// and prints each table; CELL_RT_HOG=0 leaves out the runs beside a CPU hog.
+// and prints each table; CELL_RT_HOG=0 leaves out the runs beside a CPU hog. CELL_RT_MATRIX=smoke
+// runs one short case (10 cans at 400 mm/s): the ThreadSanitizer stage uses it to run the frame
+// loop's threads on the wall clock, where the timing is that of a sanitizer and only the
+// "no silent miss" rule holds.
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -24,10 +27,12 @@ using cell::app::SimRunOptions;
 
 namespace {
 
-bool long_matrix() {
+std::string matrix_kind() {
   const char* v = std::getenv("CELL_RT_MATRIX");
-  return v != nullptr && std::string(v) == "long";
+  return v != nullptr ? v : "";
 }
+
+bool long_matrix() { return matrix_kind() == "long"; }
 
 // A busy process per core at normal priority, competing with the cell until it goes out of scope.
 class CpuHog {
@@ -67,6 +72,7 @@ std::vector<Case> matrix() {
       for (const char* product : {"can", "gear"}) m.push_back({product, speed, 200});
     return m;
   }
+  if (matrix_kind() == "smoke") return {{"can", 400.0, 10}};
   // A few seconds of belt each (the arm is 300 mm downstream of the view).
   return {{"gear", 40.0, 2}, {"can", 400.0, 10}, {"gear", 400.0, 10}, {"can", 2000.0, 30}, {"gear", 2000.0, 30}};
 }
