@@ -86,6 +86,16 @@ int record_chmod(int dirfd, const char* path, mode_t mode) {
 
 }  // namespace
 
+// unshare() as a sandbox without it answers (a container's default seccomp profile), when asked.
+std::atomic<bool> refuse_unshare{false};
+extern "C" int unshare(int flags) {
+  if (refuse_unshare) {
+    errno = EPERM;
+    return -1;
+  }
+  return static_cast<int>(syscall(SYS_unshare, flags));
+}
+
 extern "C" int chmod(const char* path, mode_t mode) { return record_chmod(AT_FDCWD, path, mode); }
 extern "C" int fchmodat(int dirfd, const char* path, mode_t mode, int /*flags*/) {
   return record_chmod(dirfd, path, mode);
@@ -139,6 +149,35 @@ TEST_CASE("control_socket_has_its_mode_from_the_moment_it_appears") {
     CHECK(after == process_umask);  // the process's umask was not touched
     CHECK(S_ISSOCK(first_seen));
     CHECK((first_seen & 07777) == cell::services::control_socket_mode);
+    struct stat st {};
+    REQUIRE(lstat(cfg.socket_path.c_str(), &st) == 0);
+    CHECK((st.st_mode & 07777) == cell::services::control_socket_mode);
+    CHECK(ask(cfg, "hello") == "echo: hello");
+  }
+}
+
+// Where unshare is refused the socket is bound under the process's umask and given its mode by path
+// before it listens: the mode is right by the time any client can connect.
+TEST_CASE("control_socket_mode_without_unshare: set before listen, under any umask") {
+  for (const mode_t process_umask : {mode_t{0}, mode_t{077}}) {
+    CAPTURE(process_umask);
+    TempDir dir;
+    const auto cfg = config_in(dir);
+    const mode_t old = umask(process_umask);
+    {
+      std::lock_guard lock(chmod_mutex);
+      chmodded.clear();
+    }
+    refuse_unshare = true;
+    ControlServer server(cfg, echo);
+    const bool started = server.start().ok();
+    refuse_unshare = false;
+    umask(old);
+    REQUIRE(started);
+    {
+      std::lock_guard lock(chmod_mutex);
+      CHECK(chmodded == std::vector<std::string>{cfg.socket_path});
+    }
     struct stat st {};
     REQUIRE(lstat(cfg.socket_path.c_str(), &st) == 0);
     CHECK((st.st_mode & 07777) == cell::services::control_socket_mode);

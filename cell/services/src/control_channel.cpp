@@ -14,6 +14,8 @@
 #include <cstdio>
 #include <cstring>
 
+#include "plc_io/log.hpp"
+
 namespace cell::services {
 
 using namespace line;  // the line's types, as the services speak of them
@@ -127,16 +129,27 @@ IoStatus clear_stale_socket(const std::string& path, const sockaddr_un& a) {
 // changes. Returns 0 or the errno of what failed.
 int bind_with_mode(int fd, const sockaddr_un& a, mode_t mode) {
   int err = 0;
+  bool own_umask = false;
+  int unshare_err = 0;
   std::thread binder([&] {
-    if (unshare(CLONE_FS) != 0) {
-      err = errno;
+    own_umask = unshare(CLONE_FS) == 0;
+    if (!own_umask) {
+      unshare_err = errno;
       return;
     }
     umask(~mode & 0777);
     if (bind(fd, reinterpret_cast<const sockaddr*>(&a), sizeof(a)) != 0) err = errno;
   });
   binder.join();
-  return err;
+  if (own_umask) return err;
+  // A sandbox that forbids unshare (a container's default seccomp profile): bound under the
+  // process's umask, then given its mode by path before listen(), so no client can connect to it
+  // in between (a socket that is not listening refuses every connection).
+  plc_io::logger("control")->warn("control socket {}: unshare(CLONE_FS) refused ({}); its mode is set after bind, before listen",
+                                  a.sun_path, std::strerror(unshare_err));
+  if (bind(fd, reinterpret_cast<const sockaddr*>(&a), sizeof(a)) != 0) return errno;
+  if (chmod(a.sun_path, mode) != 0) return errno;
+  return 0;
 }
 
 }  // namespace
