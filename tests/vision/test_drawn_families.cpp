@@ -1,0 +1,188 @@
+// A product family the simulator does not draw, drawn here (drawn_parts.hpp places it): a stamped
+// L-bracket with three holes (the hex nuts of test_vision_drawn_teach are the other). It is taught
+// by the teach code path
+// `cell teach` runs from a few good and bad crops, then judged by the line's Inspector in whole
+// 640x480 frames under light the samples did not have (gain 0.85..1.15, vignetting), about a quarter
+// of the parts carrying a 2-3 mm defect of one of four kinds. 0 escapes, 0 false rejects, and the
+// found pose against the drawn one.
+// The suite judges 40 parts per method; CELL_DRAWN_PARTS=N judges N (the 200).
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <cstdlib>
+#include <numbers>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "cell/app/teach.hpp"
+#include "cell/line/inspector.hpp"
+#include "drawn_parts.hpp"
+
+using namespace cell;
+
+namespace {
+
+constexpr double kPxPerMm = 4.0;
+constexpr double k = kPxPerMm;  // mm -> px inside the shading functions
+
+bool inside(double x, double y, double x0, double y0, double x1, double y1) {
+  return x >= x0 * k && x < x1 * k && y >= y0 * k && y < y1 * k;
+}
+
+// A stamped L-bracket, 30 x 24 mm: a 9 mm wide bottom bar and left bar, three 4 mm holes, a faint
+// rolled grain. Defects: 0 a hole punched 2.5 mm off place, 1 a 2.5 mm corner chipped off, 2 a 2.5 mm blob of
+// weld spatter, 3 a 3 mm scratch.
+drawn::Part bracket(int defect = -1) {
+  return {[=](double x, double y) {
+            const double metal = 175 + 0.3 * x - 0.15 * y + 8 * std::sin(0.35 * (x + 2 * y));
+            const bool plate = inside(x, y, -15, 3, 15, 12) || inside(x, y, -15, -12, -6, 12);
+            if (!plate) return drawn::kBelt;
+            if (defect == 1 && x < -12.5 * k && y < -9.5 * k) return drawn::kBelt;
+            if (defect == 2 && std::hypot(x, y - 7.5 * k) < 1.25 * k) return 245.0;  // weld spatter
+            if (defect == 3 && std::abs(y + 3 * k - 0.3 * (x + 10.5 * k)) < 0.35 * k && x > -13 * k && x < -10 * k) return 90.0;
+            // A hole punched 2.5 mm off its place. (A hole not punched at all is not seen: the holes
+            // show the belt, which teach leaves out of the care mask, so metal there is not compared.)
+            const bool hole1 = std::hypot(x - (defect == 0 ? 6.5 : 9) * k, y - 7.5 * k) < 2 * k;
+            const bool hole2 = std::hypot(x + 10.5 * k, y + 7 * k) < 2 * k;
+            const bool hole3 = std::hypot(x + 10.5 * k, y - 7.5 * k) < 2 * k;
+            if (hole1 || hole2 || hole3) return drawn::kBelt;
+            return metal;
+          },
+          std::hypot(15.0, 12.0) * k + 1};
+}
+
+struct Family {
+  const char* name;
+  drawn::Part (*draw)(int defect);
+  int number;
+};
+
+int judged_parts() {
+  const char* v = std::getenv("CELL_DRAWN_PARTS");
+  return v ? std::max(8, std::atoi(v)) : 40;
+}
+
+// The pose found against the drawn one: the recipe's point is the taught silhouette's centroid and
+// its angle 0 the first good sample's, so the found pose is the drawn one composed with a fixed
+// offset (point p0 in part coordinates, turn a0). The offset is fitted over the judged parts; what
+// is left is each part's pose error.
+struct PoseErrors {
+  std::vector<drawn::Pose> truth, found;
+  double max_px = 0, max_deg = 0;
+  void fit() {
+    std::complex<double> turn = 0;
+    for (std::size_t i = 0; i < truth.size(); ++i) turn += std::polar(1.0, (found[i].angle_deg - truth[i].angle_deg) * std::numbers::pi / 180);
+    const double a0 = std::arg(turn) * 180 / std::numbers::pi;
+    // The image turns a part counter-clockwise by its angle (y down): part (x, y) -> (c x + s y, -s x + c y).
+    auto to_part = [](double dx, double dy, double deg) {
+      const double a = deg * std::numbers::pi / 180, c = std::cos(a), s = std::sin(a);
+      return std::complex<double>(c * dx - s * dy, s * dx + c * dy);
+    };
+    std::complex<double> p0 = 0;
+    for (std::size_t i = 0; i < truth.size(); ++i) p0 += to_part(found[i].x - truth[i].x, found[i].y - truth[i].y, truth[i].angle_deg);
+    p0 /= static_cast<double>(truth.size());
+    for (std::size_t i = 0; i < truth.size(); ++i) {
+      const std::complex<double> p = to_part(found[i].x - truth[i].x, found[i].y - truth[i].y, truth[i].angle_deg);
+      max_px = std::max(max_px, std::abs(p - p0));
+      double d = std::remainder(found[i].angle_deg - truth[i].angle_deg - a0, 360.0);
+      max_deg = std::max(max_deg, std::abs(d));
+    }
+  }
+};
+
+cv::Mat shot(const drawn::Part& part, cv::Size size, drawn::Pose pose, int seed, double gain = 1.0, double vignetting = 0.0) {
+  cv::Mat img = drawn::belt(size, seed);
+  drawn::place(img, part, pose);
+  drawn::light(img, gain, 0.0, vignetting, 1.5, seed);
+  return img;
+}
+
+void teach_and_judge(const Family& f, recipes::MatchMethod method, int parts) {
+  const std::string method_name = recipes::to_string(method);
+  const std::string family = f.name;
+  CAPTURE(family);
+  CAPTURE(method_name);
+  std::mt19937 rng(static_cast<unsigned>(f.number));
+  std::uniform_real_distribution<double> jitter(-6, 6), turn(-180, 180);
+  std::vector<app::TeachSample> good, bad;
+  // The first good, whose crop becomes the template, lies square to the camera as a user lays the
+  // reference part (a part turned 45 deg would make the template half belt); the others any way.
+  for (int i = 0; i < 8; ++i)
+    good.push_back({"good" + std::to_string(i),
+                    shot(f.draw(-1), {280, 280}, {139.5 + jitter(rng), 139.5 + jitter(rng), i == 0 ? 0.5 * jitter(rng) : turn(rng)}, 100 + i)});
+  for (int i = 0; i < 4; ++i)
+    bad.push_back({"bad" + std::to_string(i), shot(f.draw(i), {280, 280}, {139.5 + jitter(rng), 139.5 + jitter(rng), turn(rng)}, 200 + i)});
+  app::TeachOptions o;
+  o.name = f.name;
+  o.number = f.number;
+  o.px_per_mm = kPxPerMm;
+  o.method = method;
+  const app::TeachResult taught = app::teach_recipe(good, bad, o);
+  INFO(taught.summary);
+  INFO(taught.error);
+  REQUIRE(taught.recipe);
+  CHECK(taught.summary.find("no rotational symmetry") != std::string::npos);
+  calibration::BeltFrame frame;
+  frame.px_per_mm = kPxPerMm;
+  line::Inspector inspector(*taught.recipe, frame);
+  // Where the template, turned any way, lies wholly in the frame: the search places it only there
+  // (the line sees a part nearer the edge again in a later frame).
+  const double reach = std::hypot(taught.recipe->template_image.cols, taught.recipe->template_image.rows) / 2 + 1;
+  REQUIRE(reach < 230);
+  std::uniform_real_distribution<double> ux(reach, 639 - reach), uy(reach, 479 - reach), ugain(0.85, 1.15);
+  int false_rejects = 0, escapes = 0, goods = 0, bads = 0;
+  int missed_kind[4] = {0, 0, 0, 0};
+  PoseErrors pose;
+  for (int i = 0; i < parts; ++i) {
+    const int defect = i % 4 == 0 ? (i / 4) % 4 : -1;  // a quarter defective, the four kinds in turn
+    const drawn::Pose truth{ux(rng), uy(rng), turn(rng)};
+    const cv::Mat img = shot(f.draw(defect), {640, 480}, truth, 1000 + i, ugain(rng), 0.1);
+    const auto all = inspector.inspect_all(img, 1);
+    CAPTURE(i); CAPTURE(defect); CAPTURE(truth.x); CAPTURE(truth.y); CAPTURE(truth.angle_deg);
+    // Found at the part: the recipe's point lies within a few mm of the drawn centre.
+    const bool at_part = !all.empty() && std::hypot(all.front().center_px.x - truth.x, all.front().center_px.y - truth.y) < 6 * k;
+    const bool accepted = at_part && all.front().verdict.accept;
+    if (!all.empty()) {
+      const std::string reason = line::to_string(all.front().verdict.reason);
+      CAPTURE(all.front().score); CAPTURE(reason); CAPTURE(all.front().center_px.x); CAPTURE(all.front().center_px.y);
+      CHECK(accepted == (defect < 0));
+    } else {
+      CHECK(defect >= 0);
+    }
+    if (at_part && defect < 0) {
+      pose.truth.push_back(truth);
+      pose.found.push_back({all.front().center_px.x, all.front().center_px.y, all.front().angle_deg});
+    }
+    (defect < 0 ? goods : bads)++;
+    false_rejects += defect < 0 && !accepted;
+    escapes += defect >= 0 && accepted;
+    if (defect >= 0 && accepted) ++missed_kind[defect];
+  }
+  REQUIRE(pose.truth.size() >= 2);
+  pose.fit();
+  MESSAGE(family << " " << method_name << ": " << goods << " good, " << false_rejects << " rejected; " << bads << " defective, " << escapes
+                 << " accepted (by kind " << missed_kind[0] << "/" << missed_kind[1] << "/" << missed_kind[2] << "/" << missed_kind[3]
+                 << "); min_score " << taught.recipe->min_score << "; found vs drawn over " << pose.truth.size() << " good parts: max "
+                 << pose.max_px << " px, " << pose.max_deg << " deg");
+  CHECK(false_rejects == 0);
+  CHECK(escapes == 0);
+  CHECK(pose.max_px < 0.5);
+  CHECK(pose.max_deg < 0.3);
+}
+
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+// Under a sanitizer, NCC only (as test_vision_drawn_teach): the methods differ only in the score,
+// whose kernels test_vision_scores checks under the sanitizers.
+constexpr recipes::MatchMethod kMethods[] = {recipes::MatchMethod::ncc};
+#else
+constexpr recipes::MatchMethod kMethods[] = {recipes::MatchMethod::ncc, recipes::MatchMethod::l1, recipes::MatchMethod::l2};
+#endif
+
+}  // namespace
+
+TEST_CASE("stamped L-brackets taught from crops are judged right in whole frames under changed light") {
+  for (recipes::MatchMethod m : kMethods) teach_and_judge({"bracket", bracket, 21}, m, judged_parts());
+}
