@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "cell/app/sim_run.hpp"
@@ -35,9 +36,9 @@ double quantile(std::vector<double> v, double q) {
 TEST_CASE("every seed's worst strike is within 1 mm of the rejected part's leading edge at 40 and 2000 mm/s") {
   const int seeds = env_int("CELL_AIM_SEEDS", long_run() ? 100 : 2), parts = env_int("CELL_AIM_PARTS", long_run() ? 200 : 30);
   const int first = env_int("CELL_AIM_FIRST_SEED", 1);
-  for (double speed : {40.0, 2000.0}) {
-    std::map<std::string, std::vector<double>> worst;  // per product, one per seed
-    for (int seed = first; seed < first + seeds; ++seed) {
+  std::map<std::pair<double, std::string>, std::vector<double>> worst;  // per speed and product, one per seed
+  for (int seed = first; seed < first + seeds; ++seed)  // seed outermost: a cut-short long run has both speeds
+    for (double speed : {40.0, 2000.0}) {
       cell::app::SimRunOptions o;
       o.product = "both";
       o.parts = parts;
@@ -59,12 +60,11 @@ TEST_CASE("every seed's worst strike is within 1 mm of the rejected part's leadi
         CHECK(t.arm->error_max_mm < 1.0);
         MESSAGE("seed " << seed << " " << t.label << " at " << speed << " mm/s: " << t.arm->strikes << " strikes, worst "
                         << t.arm->error_max_mm << " mm, mean " << t.arm->error_mean_mm << " mm");
-        worst[t.label].push_back(t.arm->error_max_mm);
+        worst[{speed, t.label}].push_back(t.arm->error_max_mm);
       }
     }
-    for (const auto& [product, w] : worst)
-      MESSAGE(product << " at " << speed << " mm/s, " << w.size() << " seeds x " << parts << " parts: worst strike per seed min "
-                      << quantile(w, 0) << " median " << quantile(w, 0.5) << " p95 " << quantile(w, 0.95) << " max " << quantile(w, 1)
-                      << " mm");
-  }
+  for (const auto& [key, w] : worst)
+    MESSAGE(key.second << " at " << key.first << " mm/s, " << w.size() << " seeds x " << parts << " parts: worst strike per seed min "
+                       << quantile(w, 0) << " median " << quantile(w, 0.5) << " p95 " << quantile(w, 0.95) << " max " << quantile(w, 1)
+                       << " mm");
 }
