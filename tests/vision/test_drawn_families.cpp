@@ -1,7 +1,6 @@
 // A product family the simulator does not draw, drawn here (drawn_parts.hpp places it): a stamped
-// L-bracket with three holes (the hex nuts of test_vision_drawn_teach are the other). It is taught
-// by the teach code path
-// `cell teach` runs from a few good and bad crops, then judged by the line's Inspector in whole
+// L-bracket with three holes (the hex nuts of test_vision_drawn_teach are the other). It is taught by
+// the teach code path `cell teach` runs from a few good and bad crops, then judged by the line's Inspector in whole
 // 640x480 frames under light the samples did not have (gain 0.85..1.15, vignetting), about a quarter
 // of the parts carrying a 2-3 mm defect of one of four kinds. 0 escapes, 0 false rejects, and the
 // found pose against the drawn one.

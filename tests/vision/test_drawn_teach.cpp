@@ -2,6 +2,7 @@
 // teach code path from crops and found and judged in whole frames by the Inspector the line runs.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <random>
@@ -141,8 +142,11 @@ TEST_CASE("hex nuts taught with l1, l2 and ncc reject no good nut under gain 0.8
     line::Inspector inspector(*taught.recipe, frame);
     std::uniform_real_distribution<double> ux(70, 570), uy(70, 410), ugain(0.85, 1.15);
     int false_rejects = 0, escapes = 0, goods = 0, bads = 0;
-    for (int k = 0; k < 54; ++k) {
-      const bool is_good = k % 9 != 0;
+    // 54 nuts, a quarter defective; CELL_DRAWN_PARTS=N judges N (the issue's 200).
+    const char* count = std::getenv("CELL_DRAWN_PARTS");
+    const int parts = count ? std::max(8, std::atoi(count)) : 54;
+    for (int k = 0; k < parts; ++k) {
+      const bool is_good = k % 4 != 0;
       const drawn::Pose truth{ux(rng), uy(rng), turn(rng)};
       cv::Mat img = drawn::belt({640, 480}, 600 + k);
       drawn::place(img, is_good ? hex_nut() : damaged_nut(k % 3), truth);
