@@ -43,5 +43,6 @@ add_test(NAME test_records_crash COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE
 set_tests_properties(test_records_crash PROPERTIES LABELS "e2e;no_sanitize" TIMEOUT 1200)
 # The reject aim on many seeds (virtual time): 200 parts of each product at 40 and 2000 mm/s, the
 # worst strike of each seed under 1 mm. 2 seeds of 30 parts here; CELL_AIM=long for the issue's 100 of 200.
-cell_add_test(test_e2e_reject_aim SOURCES test_reject_aim.cpp LIBS cell_app LABELS e2e)
+# Not under the sanitizers: it runs test_e2e_sim_line's code for 240 parts, which they cover.
+cell_add_test(test_e2e_reject_aim SOURCES test_reject_aim.cpp LIBS cell_app LABELS e2e no_sanitize)
 set_tests_properties(test_e2e_reject_aim PROPERTIES TIMEOUT 600)

@@ -21,4 +21,6 @@ cell_add_test(test_vision_search_property SOURCES test_search_property.cpp LIBS 
 cell_add_test(test_vision_part_blobs SOURCES test_part_blobs.cpp LIBS cell_vision LABELS unit)
 # One more family drawn by the test (an L-bracket with three holes) with four kinds of 2-3 mm
 # defect, taught and judged in whole frames under changed light (CELL_DRAWN_PARTS=200 for the issue's 200).
-cell_add_test(test_vision_drawn_families SOURCES test_drawn_families.cpp LIBS cell_app LABELS unit)
+# Not under the sanitizers: a teach and 40 whole-frame searches per method are minutes there, and
+# the code they run is test_vision_drawn_teach's, which the sanitizers do cover.
+cell_add_test(test_vision_drawn_families SOURCES test_drawn_families.cpp LIBS cell_app LABELS unit no_sanitize)
