@@ -4,6 +4,8 @@ add_library(cell_app
   src/line_file.cpp
   src/composition.cpp
   src/head_devices.cpp
+  src/head_recording.cpp
+  src/head_plot_command.cpp
   src/recording_camera.cpp
   src/line_command.cpp
   src/run_command.cpp

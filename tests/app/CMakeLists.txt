@@ -59,3 +59,6 @@ set_tests_properties(test_app_head_follow PROPERTIES TIMEOUT 300)
 # The frame watchdog driven by hand as the two real-time threads drive it: a failed grab judged when
 # it returned, frames dropped between two no silence.
 cell_add_test(test_loop_camera_silence SOURCES test_loop_camera_silence.cpp LIBS cell_app LABELS unit)
+# `cell run --record` with the simulated head: the follow's trace against the run's head table, the
+# head camera's recorded view, the error's picture; a malformed trace named by file and line.
+cell_add_test(test_app_head_recording SOURCES test_head_recording.cpp LIBS cell_app LABELS e2e)

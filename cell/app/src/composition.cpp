@@ -14,6 +14,7 @@
 
 #include "cell/app/field_io.hpp"
 #include "head_devices.hpp"
+#include "cell/app/head_recording.hpp"
 #include "recording_camera.hpp"
 #include "cell/line/bounded_queue.hpp"
 #include "cell/services/control_channel.hpp"
@@ -422,6 +423,21 @@ std::unique_ptr<camera::Camera> make_camera_of(const LineConfig& c, Batch& b, pl
   }
 }
 
+// The follow's trace beside the recording, and on the simulated line the head camera's view.
+std::unique_ptr<HeadRecording> record_head(const LineConfig& c, HeadDevices& head, sim::Line* line,
+                                           const std::filesystem::path& folder, bool wall, camera::RecordingFormat format) {
+  auto* sim_head = c.head.kind == HeadKind::sim ? static_cast<sim::SimPanTiltHead*>(head.head.get()) : nullptr;
+  if (wall && sim_head != nullptr) {
+    plc_io::logger("record")->warn("{}: the head camera's view is recorded under virtual time only: "
+                                   "the trace and its picture are written, the view is not", folder.string());
+    sim_head = nullptr;
+  }
+  auto r = std::make_unique<HeadRecording>(folder, head.follower->controller().config(), sim_head ? line : nullptr, sim_head,
+                                           line ? line->frame_rate_hz() : c.frame_rate_hz, format);
+  head.follower->set_observer([rec = r.get()](const line::HeadSample& s) { rec->on_sample(s); });
+  return r;
+}
+
 BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHooks& hooks) {
   const bool wall = c.wall_clock();
   std::unique_ptr<plc_io::Clock> clock;
@@ -438,10 +454,12 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   if (hooks.wrap_camera) cam = hooks.wrap_camera(std::move(cam), b.sim_line.get());
   FieldDevices field(c.field_io, b.sim_line.get(), *clock, hooks.faults,
                      c.field_io.encoder == EncoderKind::recorded ? camera::make_recorded_belt(c.camera_config) : nullptr);
-  if (!hooks.record_dir.empty()) {
+  // One recording folder a batch: each product of the simulated line has a belt of its own.
+  const std::filesystem::path record_folder =
+      hooks.record_dir.empty() ? std::filesystem::path() : (b.last && b.index == 0 ? hooks.record_dir : hooks.record_dir / b.label);
+  if (!record_folder.empty()) {
     camera::FrameRecorderConfig rc;
-    // One folder a batch: each product of the simulated line has a belt of its own.
-    rc.folder = (b.last && b.index == 0 ? hooks.record_dir : hooks.record_dir / b.label).string();
+    rc.folder = record_folder.string();
     rc.nominal_rate_hz = cam->info().frame_rate_hz > 0 ? cam->info().frame_rate_hz : 30.0;
     rc.wait_when_full = !wall;
     rc.format = hooks.record_format;
@@ -449,6 +467,8 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   }
   if (const auto st = field.open(); !st.ok()) throw std::runtime_error(st.message);
   HeadDevices head = make_head(c, b.sim_line.get(), hooks.faults);
+  std::unique_ptr<HeadRecording> head_recording;
+  if (head.follower && !record_folder.empty()) head_recording = record_head(c, head, b.sim_line.get(), record_folder, wall, hooks.record_format);
   if (const auto st = cam->open(); !st.ok()) {
     // A live camera that is not there yet is looked for in the background (ReconnectingCamera):
     // the cell starts in its safe state and leaves it when frames flow.
@@ -556,6 +576,7 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
     }
   }
   loop.finish();
+  if (head_recording) head_recording->close();
   // Every verdict of the batch durable and queued for the PLC before its last snapshot.
   if (s.records) s.records->end_batch();
   progress.done();

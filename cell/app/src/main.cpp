@@ -30,6 +30,7 @@ int main(int argc, char** argv) {
   cell::app::add_cameras_command(cli);
   cell::app::add_hmi_command(cli);
   cell::app::add_report_command(cli);
+  cell::app::add_head_plot_command(cli);
   try {
     cli.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -319,7 +319,7 @@ void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& fram
   {
     std::lock_guard lock(mutex_);
     belt_speed_mm_s_ = belt.speed_mm_s;
-    last_placed_ = PlacedFrame{frame.exposure, belt.travel_mm, frame.exposure};
+    last_placed_ = PlacedFrame{frame.exposure, belt.travel_mm, frame.exposure, frame.sequence};
   }
   check_timing(frame, belt);
   process(frame, belt, started);

@@ -90,7 +90,14 @@ void HeadFollower::cycle(const CellLoop::PlacedFrame& frame, double speed_mm_s) 
     if (p != accepted_.end()) in.sighting = sighting_(*p, frame.exposure);
     if (in.sighting) ++report_.sightings;
   }
+  const double followed_before_s = controller_.stats().follow_s;
   const tracking::AimOutput out = controller_.update(in);
+  if (observer_) {
+    HeadSample s{frame.sequence, frame.exposure, frame.travel_mm, in.head_ok, in.pose, out, out.target_seq,
+                 controller_.stats().follow_s - followed_before_s};
+    if (!s.seq && s.follow_dt_s > 0) s.seq = snapshot_.followed_seq;
+    observer_(s);
+  }
   snapshot_.state = out.state;
   snapshot_.followed_seq = out.target_seq;
   if (!out.command) return;

@@ -17,6 +17,7 @@ void add_calibrate_command(CLI::App& cli);
 void add_teach_command(CLI::App& cli);
 void add_cameras_command(CLI::App& cli);
 void add_hmi_command(CLI::App& cli);     // `hmi hash-token`
-void add_report_command(CLI::App& cli);  // `report`: a run or a shift as one HTML page
+void add_report_command(CLI::App& cli);
+void add_head_plot_command(CLI::App& cli);  // `head-plot`: a recorded follow's error as a PNG  // `report`: a run or a shift as one HTML page
 
 }  // namespace cell::app

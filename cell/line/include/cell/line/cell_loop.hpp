@@ -298,6 +298,7 @@ class CellLoop {
     plc_io::TimeNs exposure = 0;
     double travel_mm = 0.0;
     plc_io::TimeNs processed_at = 0;
+    std::uint64_t sequence = 0;  // the camera's
   };
   std::optional<PlacedFrame> last_placed_frame() const;
   std::size_t pending_rejects() const { return actuator_.pending(); }  // scheduled, not yet fired

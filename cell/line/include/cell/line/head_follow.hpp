@@ -33,6 +33,22 @@ namespace cell::line {
 using HeadSighting =
     std::function<std::optional<tracking::AimSighting>(const tracking::AimPart& part, plc_io::TimeNs t)>;
 
+// One update of the controller, for a recording of the follow (`cell run --record`): the frame it
+// was made for, the pose read back at its exposure, and what the controller made of it.
+struct HeadSample {
+  std::uint64_t frame = 0;  // the frame's sequence number
+  plc_io::TimeNs exposure = 0;
+  double travel_mm = 0.0;
+  bool head_ok = true;
+  plc_io::PanTiltPose pose;
+  tracking::AimOutput out;
+  std::optional<std::uint64_t> seq;  // the followed part: out.target_seq, or the one whose follow just ended
+  double follow_dt_s = 0.0;          // follow time this update added to the table (AimStats::follow_s)
+};
+// Called once per update, before the command goes to the head (a simulated head is still at the
+// pose of the exposure then), on the frame thread.
+using HeadObserver = std::function<void(const HeadSample&)>;
+
 // The head as the PLC sees it (docs/modbus-register-map.md: head registers).
 struct HeadSnapshot {
   bool present = false;
@@ -66,6 +82,8 @@ class HeadFollower {
   void cycle(const CellLoop::PlacedFrame& frame, double speed_mm_s);
   void cycle(const CellLoop& loop);  // the same, from the loop
 
+  void set_observer(HeadObserver o) { observer_ = std::move(o); }
+
   HeadSnapshot snapshot() const { return snapshot_; }
   HeadReport report() const;
   const tracking::AimController& controller() const { return controller_; }
@@ -78,6 +96,7 @@ class HeadFollower {
   plc_io::PanTiltHead& head_;
   tracking::AimController controller_;
   HeadSighting sighting_;
+  HeadObserver observer_;
   std::vector<tracking::AimPart> accepted_;  // in verdict order
   std::optional<plc_io::TimeNs> last_exposure_;
   HeadSnapshot snapshot_;
