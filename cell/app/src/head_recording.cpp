@@ -206,7 +206,7 @@ cv::Mat draw_head_error(const std::vector<HeadTraceRow>& rows, const std::string
     return img;
   }
   label(img, fmt::format("error from the image centre: rms {:.1f} px, max {:.1f} px; inside the tolerance area {:.1f} % of "
-                         "{:.2f} s following (red: outside)",
+                         "{:.2f} s following (red: outside the area, either axis)",
                          f.error_rms_px, f.error_max_px, 100.0 * f.inside_share(), f.follow_s),
         cv::Point(10, 44), 0.45);
   double t0 = 1e300, t1 = -1e300, range = 0.0;

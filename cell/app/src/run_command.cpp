@@ -225,7 +225,8 @@ void add_run_command(CLI::App& cli) {
   run->add_option("--write-truth", o->write_truth, "sim, one product: write the truth of what the line drew (docs/truth.md)");
   run->add_option("--record", o->record_dir,
                   "record every frame the camera delivers, losslessly, with its exposure time and belt travel, into "
-                  "this new folder (replay: --camera file:DIR, encoder kind recorded; sim, both products: a folder each)");
+                  "this new folder (replay: --camera file:DIR, encoder kind recorded; sim, both products: a folder each); "
+                  "with a pan/tilt head also its trace, view and error picture (docs/pan-tilt.md)");
   run->add_option("--record-format", o->record_format,
                   "ffv1 (lossless video, small), png (one image a frame) or raw (uncompressed, fastest to replay)")
       ->check(CLI::IsMember({"ffv1", "png", "raw"}));

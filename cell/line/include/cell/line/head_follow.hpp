@@ -28,8 +28,8 @@ namespace cell::line {
 
 // Where the head camera sees the followed part's centre in its frame exposed at `t` (undistorted
 // px), or nothing when it does not. On a real line: the head camera's own detection. On the
-// simulated line: the simulator's truth through the head geometry at the head's true pose (no
-// second view is rendered).
+// simulated line: the simulator's truth through the head geometry at the head's true pose (its view
+// is rendered only for a recording, cell/app/head_recording.hpp).
 using HeadSighting =
     std::function<std::optional<tracking::AimSighting>(const tracking::AimPart& part, plc_io::TimeNs t)>;
 
