@@ -9,8 +9,11 @@
 namespace cell::sim::detail {
 namespace {
 // Sprites are made this far ahead of the wall clock: more than the longest a burst of new parts
-// takes to render, little enough to hold only a few parts' sprites.
-constexpr plc_io::TimeNs kSpriteLeadNs = plc_io::ns_from_ms(500);
+// takes to render, or the sprite thread is held off its core. At 2000 mm/s cans keep it about 90 %
+// busy, so with 500 ms of lead a stall of a few hundred ms (two cores shared with the cell) left
+// the frames thread rendering sprites itself and the camera behind. Two seconds is about 40 cans'
+// sprites at that speed (a few MB).
+constexpr plc_io::TimeNs kSpriteLeadNs = plc_io::ns_from_ms(2000);
 constexpr auto kIdlePoll = std::chrono::milliseconds(2);
 }  // namespace
 
