@@ -47,8 +47,24 @@ plc_io::TimeNs FramePump::exposure_of(std::uint64_t sequence) const {
   return static_cast<plc_io::TimeNs>(std::llround(static_cast<double>(sequence) * 1e9 / frame_rate_hz_));
 }
 
+// Started by a camera thread the cell runs at a real-time priority (loop.realtime_priority), the
+// sprite thread takes one step below it: the simulated world still runs ahead of any busy process
+// at normal priority, but the cell's own frame loop, at the priority itself, preempts it. At the same
+// SCHED_FIFO priority the sprite thread, busy most of the time at 2000 mm/s, held the frame loop off
+// its core for hundreds of ms.
+namespace {
+void below_the_cell() {
+  int policy = 0;
+  sched_param sp{};
+  if (pthread_getschedparam(pthread_self(), &policy, &sp) != 0 || policy != SCHED_FIFO || sp.sched_priority <= 1) return;
+  sp.sched_priority -= 1;
+  pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+}
+}  // namespace
+
 void FramePump::make_sprites() {
   pthread_setname_np(pthread_self(), "sim-sprites");
+  below_the_cell();
   std::unique_lock lock(mutex_);
   while (!stopping_ && !finished_) {
     lock.unlock();
