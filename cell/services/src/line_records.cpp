@@ -68,7 +68,9 @@ void LineRecords::watch(const plc_io::FaultTable& faults, bool safe_state) {
   for (const FaultText& t : fault_texts()) {
     if (t.code == plc_io::FaultCode::record) continue;
     const std::size_t code = static_cast<std::size_t>(t.code);
-    note_fault(faults.is_active(t.code), was.active[code - 1], fmt::format("{} (fault code {}): {}", t.name, code, t.title));
+    // Once a cycle on the frame thread: the text is made only when the fault starts or ends.
+    if (faults.is_active(t.code) == was.active[code - 1]) continue;
+    note_fault(!was.active[code - 1], was.active[code - 1], fmt::format("{} (fault code {}): {}", t.name, code, t.title));
   }
   note_fault(safe_state, was.safe_state, "safe_state: every part is rejected as not inspected");
 }
