@@ -13,6 +13,8 @@ endif()
 option(CELL_WERROR "Treat warnings as errors" ON)
 option(CELL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(CELL_FUZZ "Build the libFuzzer harnesses (needs clang)" OFF)
+# The sanitizer trees run tests only; building the benchmarks there costs CI minutes for nothing.
+option(CELL_BENCH "Build the benchmarks under bench/" ON)
 
 include(cmake/warnings.cmake)
 
@@ -41,7 +43,9 @@ add_subdirectory(calibration)
 add_subdirectory(recipes)
 add_subdirectory(cell)
 add_subdirectory(tests)
-add_subdirectory(bench)
+if(CELL_BENCH)
+  add_subdirectory(bench)
+endif()
 
 # Installation and the .deb (`cpack -G DEB` in the build folder; docs/install.md): the cell in
 # /usr/bin, the shipped recipes, the service unit, its line file as /etc/cell/line.yaml (a

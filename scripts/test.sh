@@ -13,7 +13,7 @@ echo "== optimized build"
 
 if [ "${CELL_SANITIZE:-1}" != 0 ]; then
   echo "== AddressSanitizer + UndefinedBehaviorSanitizer build"
-  "$root/scripts/build.sh" "$root/build-asan" -DCELL_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo
+  "$root/scripts/build.sh" "$root/build-asan" -DCELL_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCELL_BENCH=OFF
   (cd "$root/build-asan" && ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
      ctest --output-on-failure --timeout 900 -j2 -LE no_sanitize)
 fi
@@ -32,7 +32,7 @@ if [ "${CELL_TSAN:-1}" != 0 ]; then
   echo "== ThreadSanitizer build"
   tsan_tests="test_plc_io_(clock|server|clients|remote_io|belt_encoder|stress|field|belt_history)|test_records$|test_event_store"
   tsan_tests="$tsan_tests|test_fuzz_modbus_server_replay|test_e2e_realtime"
-  cmake -S "$root" -B "$root/build-tsan" -DCELL_TSAN=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+  cmake -S "$root" -B "$root/build-tsan" -DCELL_TSAN=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCELL_BENCH=OFF >/dev/null
   if [ "${CELL_TSAN:-1}" = all ]; then
     cmake --build "$root/build-tsan" -j"$(nproc)"
     tsan_tests="."

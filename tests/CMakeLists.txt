@@ -7,6 +7,11 @@ target_link_libraries(cell_doctest_main PUBLIC doctest::doctest)
 # cell_add_test(NAME SOURCES ... LIBS ... [LABELS ...])
 function(cell_add_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  # A sanitizer tree never runs a no_sanitize test (scripts/test.sh passes -LE no_sanitize), so it
+  # does not spend build minutes on one either.
+  if((CELL_SANITIZE OR CELL_TSAN) AND "no_sanitize" IN_LIST T_LABELS)
+    return()
+  endif()
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE cell_doctest_main ${T_LIBS})
   # Headers shared by tests of several areas: "support/....hpp".

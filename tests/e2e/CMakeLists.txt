@@ -45,4 +45,6 @@ set_tests_properties(test_records_crash PROPERTIES LABELS "e2e;no_sanitize" TIME
 # worst strike of each seed under 1 mm. 2 seeds of 30 parts here; CELL_AIM=long for the issue's 100 of 200.
 # Not under the sanitizers: it runs test_e2e_sim_line's code for 240 parts, which they cover.
 cell_add_test(test_e2e_reject_aim SOURCES test_reject_aim.cpp LIBS cell_app LABELS e2e no_sanitize)
-set_tests_properties(test_e2e_reject_aim PROPERTIES TIMEOUT 600)
+if(TEST test_e2e_reject_aim)
+  set_tests_properties(test_e2e_reject_aim PROPERTIES TIMEOUT 600)
+endif()
