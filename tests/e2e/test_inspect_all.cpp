@@ -1,6 +1,9 @@
 // cell inspect's core: every part in one frame located, verified and judged by the shipped recipe.
 #include <doctest/doctest.h>
 
+#include <cmath>
+#include <optional>
+
 #include "cell/line/inspector.hpp"
 #include "cell/sim/render.hpp"
 #include "recipes/library.hpp"
@@ -53,5 +56,30 @@ TEST_CASE("inspect_all finds each gear once and rejects the notched one with its
                            s.defect_box_px.height);
       CHECK((it->defects.front().box_px & notch).area() > 0);
     }
+  }
+}
+
+TEST_CASE("the leading edge is measured on belt when the blob stops short of a dark limb") {
+  // Drawn here, not by the simulator: a bright part on a dark, noisy belt whose last 30 columns
+  // downstream (a shaded limb) are darker than the belt, so a detector's blob may stop where the
+  // bright face ends. The caliper window that starts from such a blob ends inside the limb; the
+  // edge it finds there lies before columns that are still part, not belt.
+  auto loaded = recipes::RecipeLibrary(CELL_SOURCE_DIR "/recipes/products").load_by_name("can330");
+  REQUIRE_MESSAGE(loaded.has_value(), loaded.error().message());
+  calibration::BeltFrame frame;
+  cell::line::Inspector inspector(loaded.value(), frame);
+  cv::Mat image(480, 640, CV_8UC1);
+  cv::RNG rng(7);
+  rng.fill(image, cv::RNG::NORMAL, 28, 2.5);
+  const int face_x0 = 150, face_x1 = 330, limb_x1 = 360, y0 = 80, y1 = 400;  // limb: [face_x1, limb_x1)
+  image(cv::Rect(face_x0, y0, face_x1 - face_x0, y1 - y0)).setTo(150);
+  image(cv::Rect(face_x1, y0, limb_x1 - face_x1, y1 - y0)).setTo(10);
+  const cv::Rect blob(face_x0, y0, face_x1 - face_x0, y1 - y0);  // the bright face only
+  for (const bool unjudged_view : {false, true}) {
+    CAPTURE(unjudged_view);
+    const std::optional<double> lead =
+        unjudged_view ? inspector.leading_edge_px(image, blob, {}) : inspector.inspect(image, blob, {}).lead_x_px;
+    REQUIRE(lead.has_value());
+    CHECK(std::abs(*lead - (limb_x1 - 1)) <= 1.0);  // the centre of the limb's last column
   }
 }

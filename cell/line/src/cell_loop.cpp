@@ -491,7 +491,7 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     const cv::Rect& box = kept[i].box_px;
     const double lead_px = in.lead_x_px.value_or(box.x + box.width - 1.0);
     const double centre_y_px = in.located ? in.center_px.y : box.y + (box.height - 1) / 2.0;
-    e.lead_u_mm = mapper_.to_belt_mm({lead_px, centre_y_px}).x_mm - belt.travel_mm;
+    e.lead_u_mm = leading_edge_u_mm(lead_px, centre_y_px, belt.travel_mm);
     e.verdict = in.verdict;
     e.score = in.score;
     e.angle_deg = in.angle_deg;
@@ -528,10 +528,16 @@ void CellLoop::note_leading_edge(Pending& p, const cv::Mat& image, const cv::Rec
                                  double travel_mm) const {
   const auto lead_px = inspector_.leading_edge_px(image, box, reach);
   if (!lead_px) return;
-  const double lead_u = mapper_.to_belt_mm({*lead_px, box.y + (box.height - 1) / 2.0}).x_mm - travel_mm;
+  const double lead_u = leading_edge_u_mm(*lead_px, box.y + (box.height - 1) / 2.0, travel_mm);
   // The mean of every view: like the track's centre, each view refines where the edge sits on the belt.
   const double n = static_cast<double>(p.lead_views++);
   p.lead_u_mm = (p.lead_u_mm.value_or(0.0) * n + lead_u) / (n + 1.0);
+}
+
+double CellLoop::leading_edge_u_mm(double last_pixel_x_px, double y_px, double travel_mm) const {
+  // A part's last pixel is the last one it covers at least half of: on average its edge lies half a
+  // pixel past that pixel's centre (at 3 px/mm, 0.17 mm the arm would otherwise strike late).
+  return mapper_.to_belt_mm({last_pixel_x_px + 0.5, y_px}).x_mm - travel_mm;
 }
 
 void CellLoop::judge_departed(double travel_mm) {

@@ -160,10 +160,29 @@ std::optional<double> Inspector::caliper_lead_x_px(const cv::Mat& image, const c
   int window_end = end + beyond;
   if (reach.next_part_x_px) window_end = std::min(window_end, *reach.next_part_x_px);
   if (window_end < end + 2 + p.belt_columns) return std::nullopt;  // no belt before the next part
-  const cv::Rect window(x0, blob_px.y, window_end - x0, blob_px.height);
   // A window the image cuts short downstream may end on the part, not on belt.
-  if (whole_window_only && window.x + window.width > image.cols) return std::nullopt;
-  return vision::last_part_column(image, window, p);
+  if (whole_window_only && window_end > image.cols) return std::nullopt;
+  auto edge_before = [&](int window_end_x) {
+    return vision::last_part_column(image, cv::Rect(x0, blob_px.y, window_end_x - x0, blob_px.height), p);
+  };
+  auto edge = edge_before(window_end);
+  // The window must end on belt, and nothing above makes sure that it does: where the blob and a
+  // poor pose both stop short of the part's end (a wrong print matched at a wrong angle, a shaded
+  // limb the detector took for belt), its last columns are part, the caliper reads the part as the
+  // belt, and the edge it finds lies millimetres inside the part. So the window grows by the slack,
+  // as long as the edge moves out with it, within the image, before the next part, and no further
+  // than the longest part (at any angle) reaches from its blob.
+  const double longest_px = (std::hypot(recipe_.size_x_mm, recipe_.size_y_mm) + recipe_.size_tolerance_mm) * frame_.px_per_mm;
+  const int limit = std::min({image.cols, reach.next_part_x_px.value_or(image.cols),
+                              blob_px.x + static_cast<int>(std::ceil(longest_px)) + beyond});
+  while (edge && window_end < limit) {
+    const int grown = std::min(limit, window_end + beyond);
+    const auto further = edge_before(grown);
+    if (!further || *further <= *edge) break;
+    edge = further;
+    window_end = grown;
+  }
+  return edge;
 }
 
 bool Inspector::wholly_in_view(const Inspection& in, cv::Size image) const {

@@ -346,6 +346,9 @@ class CellLoop {
   void poll_confirmation(plc_io::TimeNs now);
   void run_field_io();
   void stop_threads();
+  // Belt-fixed coordinate of the edge of a part whose last pixel downstream is centred at
+  // last_pixel_x_px, in a view taken at belt travel travel_mm.
+  double leading_edge_u_mm(double last_pixel_x_px, double y_px, double travel_mm) const;
   void note_leading_edge(Pending& p, const cv::Mat& image, const cv::Rect& box, const EdgeReach& reach,
                          double travel_mm) const;
   void judge_departed(double travel_mm);
