@@ -15,6 +15,21 @@
 #include <arv.h>
 #include <fmt/format.h>
 
+// ThreadSanitizer builds (GCC defines __SANITIZE_THREAD__, Clang has the feature).
+#if defined(__SANITIZE_THREAD__)
+#define CELL_CAMERA_TSAN 1
+#elif defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+#define CELL_CAMERA_TSAN 1
+#endif
+#endif
+#ifdef CELL_CAMERA_TSAN
+#include <sanitizer/tsan_interface.h>
+
+#include <chrono>
+#include <thread>
+#endif
+
 #include "cell/camera/frame_stamps.hpp"
 #include "cell/camera/frame_watchdog.hpp"
 #include "cell/camera/pixel_format.hpp"
@@ -136,6 +151,69 @@ std::int64_t udp_receive_buffer_bytes(std::uint16_t port) {
   return granted;
 }
 
+// A buffer passes between Aravis's stream thread and ours through GLib's queues, whose futex locks
+// live in a library built without ThreadSanitizer: TSan sees the stream thread's memcpy into the
+// buffer and our reads of it, but not the queue between them, and reports a race that is not one.
+// In TSan builds only, the hand-off is annotated both ways; elsewhere all of this compiles to nothing.
+//   Frame to us: Aravis 0.8 pushes a finished buffer onto its output queue first and calls the
+//   stream callback (BUFFER_DONE) after, so our pop can come before the callback's release. Each
+//   buffer carries a flag (its user data) that the callback raises after releasing; the grabbing
+//   thread waits for it (briefly) before acquiring, so the acquire always follows the release.
+//   Buffer back to Aravis: we release before pushing it back; the stream thread acquires when it
+//   starts filling a buffer (START_BUFFER, which Aravis calls after taking it from the input queue
+//   and before the first copy into it; it passes no buffer, so the stream itself is the address).
+class StreamHandOff {
+ public:
+  static void on_stream_event([[maybe_unused]] void* user_data, [[maybe_unused]] ArvStreamCallbackType type,
+                              [[maybe_unused]] ArvBuffer* buffer) {
+#ifdef CELL_CAMERA_TSAN
+    auto* self = static_cast<StreamHandOff*>(user_data);
+    if (type == ARV_STREAM_CALLBACK_TYPE_START_BUFFER) __tsan_acquire(self);
+    if (type == ARV_STREAM_CALLBACK_TYPE_BUFFER_DONE && buffer != nullptr) {
+      __tsan_release(buffer);
+      flag_of(buffer)->store(true, std::memory_order_relaxed);  // no ordering: the annotation is it
+    }
+#endif
+  }
+
+  static ArvBuffer* new_buffer(guint payload_bytes) {
+#ifdef CELL_CAMERA_TSAN
+    return arv_buffer_new_full(payload_bytes, nullptr, new std::atomic<bool>(false),
+                               [](gpointer flag) { delete static_cast<std::atomic<bool>*>(flag); });
+#else
+    return arv_buffer_new_allocate(payload_bytes);
+#endif
+  }
+
+  // After a pop, before reading the buffer.
+  static void taken([[maybe_unused]] ArvBuffer* buffer) {
+#ifdef CELL_CAMERA_TSAN
+    // The callback runs right after the push, on a thread that is not waiting: a second is far more
+    // than it needs. Past it, the acquire is done anyway (a report then would be a real finding).
+    std::atomic<bool>& done = *flag_of(buffer);
+    const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(1);
+    while (!done.load(std::memory_order_relaxed) && std::chrono::steady_clock::now() < give_up)
+      std::this_thread::yield();
+    done.store(false, std::memory_order_relaxed);
+    __tsan_acquire(buffer);
+#endif
+  }
+
+  // Before pushing a buffer (back) to Aravis.
+  void giving() {
+#ifdef CELL_CAMERA_TSAN
+    __tsan_release(this);
+#endif
+  }
+
+ private:
+#ifdef CELL_CAMERA_TSAN
+  static std::atomic<bool>* flag_of(ArvBuffer* buffer) {
+    return static_cast<std::atomic<bool>*>(const_cast<void*>(arv_buffer_get_user_data(buffer)));
+  }
+#endif
+};
+
 const char* buffer_status_name(ArvBufferStatus status) {
   switch (status) {
     case ARV_BUFFER_STATUS_TIMEOUT: return "timed out";
@@ -201,6 +279,7 @@ struct AravisCamera::Impl {
   ArvStream* stream = nullptr;
   gulong lost_handler = 0;
   ControlLost control;
+  StreamHandOff hand_off;  // the stream callback's data: lives as long as the stream
   FrameWatchdog watchdog;
   bool trigger_pending = false;  // software trigger sent, its frame not yet here
   BlockIdUnwrapper block_ids;
@@ -384,15 +463,18 @@ IoStatus AravisCamera::Impl::start_stream() {
       return refuse(IoCode::config, fmt::format("refused packet size {} bytes: {}",
                                                 config.packet_size_bytes, error.message()));
   }
-  stream = arv_camera_create_stream(camera, nullptr, nullptr, error.out());
+  stream = arv_camera_create_stream(camera, &StreamHandOff::on_stream_event, &hand_off, error.out());
   if (stream == nullptr)
     return refuse(IoCode::hardware, "cannot create stream: " + error.message());
   configure_gv_stream();
   const guint payload = arv_camera_get_payload(camera, error.out());
   if (error.failed() || payload == 0)
     return refuse(IoCode::hardware, "cannot read payload size: " + error.message());
-  for (int i = 0; i < config.buffer_count; ++i)
-    arv_stream_push_buffer(stream, arv_buffer_new_allocate(payload));
+  for (int i = 0; i < config.buffer_count; ++i) {
+    ArvBuffer* buffer = StreamHandOff::new_buffer(payload);
+    hand_off.giving();
+    arv_stream_push_buffer(stream, buffer);
+  }
   arv_camera_start_acquisition(camera, error.out());
   if (error.failed())
     return refuse(IoCode::hardware, "cannot start acquisition: " + error.message());
@@ -641,9 +723,11 @@ IoStatus AravisCamera::grab(Frame& out, TimeNs timeout) {
       if (remaining <= 0) break;
       continue;
     }
+    StreamHandOff::taken(buffer);
     const ArvBufferStatus status = arv_buffer_get_status(buffer);
     const IoStatus result =
         status == ARV_BUFFER_STATUS_SUCCESS ? m.deliver(buffer, out) : m.drop(buffer, status);
+    m.hand_off.giving();
     arv_stream_push_buffer(m.stream, buffer);
     if (result.ok()) {
       m.watchdog.frame_arrived(m.clock.now());
