@@ -131,13 +131,29 @@ bool is_fake_ramp(const cv::Mat& image) {
 // GigE Vision 1.x block id of the n-th frame counted across wraps (65535 is followed by 1).
 std::uint64_t raw_block_id(std::uint64_t sequence) { return (sequence - 1) % 65535 + 1; }
 
-// Grabs `count` frames and checks size, format, pattern and sequence.
+// The next complete frame. Frames Aravis reports incomplete come back as corrupt, are counted and
+// are never delivered: a loaded machine (and ThreadSanitizer's speed) lets the kernel drop stream
+// packets when Aravis's thread runs late, so they may occur, but never more often than complete ones.
+IoStatus grab_complete_frame(Camera& camera, Frame& frame, int& corrupt) {
+  IoStatus s;
+  for (int attempt = 0; attempt < 20; ++attempt) {
+    s = camera.grab(frame, ns_from_ms(1000));
+    if (!is_corrupt_frame(s)) return s;
+    ++corrupt;
+  }
+  return s;
+}
+
+// Grabs `count` complete frames and checks size, format, pattern and sequence; the incomplete ones
+// met on the way are counted by the camera as corrupt.
 void grab_good_frames(Camera& camera, plc_io::Clock& clock, int count) {
   std::uint64_t previous = 0;
   TimeNs previous_exposure = 0;
+  const std::uint64_t corrupt_before = camera.stats().frames_corrupt;
+  int corrupt = 0;
   for (int i = 0; i < count; ++i) {
     Frame frame;
-    const IoStatus s = camera.grab(frame, ns_from_ms(1000));
+    const IoStatus s = grab_complete_frame(camera, frame, corrupt);
     CAPTURE(i);
     REQUIRE_MESSAGE(s.ok(), s.message);
     REQUIRE(frame.image.type() == CV_8UC1);
@@ -152,6 +168,9 @@ void grab_good_frames(Camera& camera, plc_io::Clock& clock, int count) {
     previous = frame.sequence;
     previous_exposure = frame.exposure;
   }
+  if (corrupt > 0) MESSAGE(corrupt << " incomplete frame(s) among " << count << " complete ones");
+  CHECK(camera.stats().frames_corrupt - corrupt_before == static_cast<std::uint64_t>(corrupt));
+  CHECK(corrupt < count);
 }
 
 }  // namespace
@@ -294,33 +313,12 @@ TEST_CASE("aravis_camera_never_delivers_an_incomplete_buffer") {
   CHECK(delivered > 0);
   CHECK(stats.frames_delivered == static_cast<std::uint64_t>(delivered));
   CHECK(stats.frames_corrupt == static_cast<std::uint64_t>(corrupt));
-  CHECK(failures.missing_packets + failures.timeout == stats.frames_corrupt);
+  CHECK(failures.missing_packets + failures.timeout + failures.late == stats.frames_corrupt);
   CHECK(failures.wrong_format == 0);  // incomplete buffers never even reach the format check
 }
 
-TEST_CASE("aravis_camera_can_stamp_frames_from_the_cameras_own_clock") {
-  SKIP_WITHOUT_PRIVATE_NETWORK();
-  FakeCamera fake;
-  plc_io::SteadyClock clock;
-  AravisCameraConfig config = fake_camera_config();
-  config.timestamp_source = TimestampSource::device;
-  AravisCamera camera(config, clock);
-  const IoStatus s = open_when_ready(camera);
-  REQUIRE_MESSAGE(s.ok(), s.message);
-  Frame first;
-  Frame frame;
-  for (int i = 0; i < 40; ++i) {
-    REQUIRE(camera.grab(frame, ns_from_ms(1000)).ok());
-    CHECK(frame.exposure <= clock.now());
-    if (i == 9) first = frame;  // by now the mapper has seen the smallest delay
-  }
-  // The camera's clock ticks with its frames: 100 Hz means 10 ms per block id, whatever the
-  // network did to the packets' arrival.
-  const double period_ms = ms_from_ns(frame.exposure - first.exposure) /
-                           static_cast<double>(frame.sequence - first.sequence);
-  MESSAGE("frame period on the camera's clock: " << period_ms << " ms");
-  CHECK(period_ms == doctest::Approx(10.0).epsilon(0.05));
-}
+// Frames stamped from the camera's own clock: test_aravis_fake_camera, where the test sets that
+// clock (this fake camera's clock is the host's, and under load it skips frame slots).
 
 TEST_CASE("a_killed_camera_is_reported_within_the_watchdog_and_reconnected_by_itself") {
   SKIP_WITHOUT_PRIVATE_NETWORK();

@@ -17,6 +17,7 @@
 #include "aravis_test_network.hpp"
 #include "cell/camera/aravis_camera.hpp"
 #include "cell/camera/camera_list.hpp"
+#include "cell/camera/frame_stamps.hpp"
 #include "cell/camera/gv_fake_camera.hpp"
 #include "cell/camera/pixel_format.hpp"
 #include "pixel_packing.hpp"
@@ -235,6 +236,56 @@ TEST_CASE("under_a_software_trigger_one_frame_comes_per_trigger_and_waiting_is_n
   s = free_running.software_trigger();
   CHECK(s.code == IoCode::config);
   CHECK(s.message == "camera 'Aravis-Fake-CELLF4': software trigger with trigger free_running configured");
+}
+
+// The camera's clock is the test's here: it runs at a tenth of the frames' pace (1 ms per frame at
+// 100 frames/s), so exposures stamped from it step by at most 1 ms a frame, where arrival times
+// step by about 10 ms. The mapper keeps the smallest (arrival - camera) offset seen, and that one
+// grows with every frame, so within its window each step is the camera's step, never more, however
+// late the frames arrive.
+TEST_CASE("with_timestamps_from_the_device_exposures_step_with_the_cameras_clock_not_the_arrivals") {
+  SKIP_WITHOUT_PRIVATE_NETWORK();
+  constexpr plc_io::TimeNs kCameraTickNs = 1'000'000;
+  const FakeFill draw =
+      mono8_fill([](std::uint64_t index, std::uint64_t, cv::Mat& image) { drawn(index).copyTo(image); });
+  GvFakeCamera fake({"CELLF8", {}, 0.0}, [draw](FakeFrame& frame) {
+    draw(frame);
+    frame.timestamp_ns = 1'000'000'000u + frame.index * static_cast<std::uint64_t>(kCameraTickNs);
+  });
+  plc_io::SteadyClock clock;
+  AravisCameraConfig config = config_for(fake);
+  config.timestamp_source = TimestampSource::device;
+  AravisCamera camera(config, clock);
+  IoStatus s = camera.open();
+  REQUIRE_MESSAGE(s.ok(), s.message);
+  Frame previous;
+  const plc_io::TimeNs started = clock.now();
+  constexpr int kFrames = 30;  // within DeviceClockMapper::kWindow
+  static_assert(kFrames < static_cast<int>(DeviceClockMapper::kWindow));
+  std::uint64_t first_index = 0, last_index = 0;
+  plc_io::TimeNs first_exposure = 0;
+  for (int i = 0; i < kFrames; ++i) {
+    Frame frame;
+    s = camera.grab(frame, ns_from_ms(1000));
+    CAPTURE(i);
+    REQUIRE_MESSAGE(s.ok(), s.message);
+    last_index = index_in(frame.image);
+    if (i == 0) {
+      first_index = last_index;
+      first_exposure = frame.exposure;
+    } else {
+      const auto ticks = static_cast<plc_io::TimeNs>(last_index - index_in(previous.image));
+      const plc_io::TimeNs step = frame.exposure - previous.exposure;
+      CHECK(step >= 0);
+      CHECK(step <= ticks * kCameraTickNs);
+    }
+    CHECK(frame.exposure <= clock.now());
+    previous = frame;
+  }
+  const plc_io::TimeNs spanned = previous.exposure - first_exposure;
+  MESSAGE("exposures span " << plc_io::ms_from_ns(spanned) << " ms over " << last_index - first_index
+                            << " camera ticks, grabbed in " << plc_io::ms_from_ns(clock.now() - started) << " ms");
+  CHECK(spanned <= static_cast<plc_io::TimeNs>(last_index - first_index) * kCameraTickNs);
 }
 
 TEST_CASE("incomplete_frames_are_returned_as_corrupt_counted_and_never_as_images") {

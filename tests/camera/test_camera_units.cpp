@@ -40,6 +40,31 @@ TEST_CASE("a_block_id_count_that_restarts_still_gives_an_increasing_sequence") {
   CHECK(ids.next(2) == 504);  // a repeated id still moves on
 }
 
+TEST_CASE("a_frame_that_comes_late_gets_its_own_number_and_leaves_the_count_alone") {
+  BlockIdUnwrapper ids;
+  CHECK(ids.next(10) == 10);
+  CHECK(ids.next(12) == 12);
+  CHECK_FALSE(ids.last_was_late());
+  CHECK(ids.next(11) == 11);  // closed after 12 (Aravis gave up on it later)
+  CHECK(ids.last_was_late());
+  CHECK(ids.next(13) == 13);  // the count goes on from 12, not from 11
+  CHECK_FALSE(ids.last_was_late());
+  // Across the wrap: 65535 and 65534 come after 1.
+  BlockIdUnwrapper wrapped;
+  CHECK(wrapped.next(65533) == 65533);
+  CHECK(wrapped.next(1) == 65536);
+  CHECK(wrapped.next(65535) == 65535);
+  CHECK(wrapped.last_was_late());
+  CHECK(wrapped.next(65534) == 65534);
+  CHECK(wrapped.next(2) == 65537);
+  // Further back than any stream keeps in flight: a restart, counted as one step.
+  CHECK(ids.next(200) == 200);
+  CHECK(ids.next(200 - BlockIdUnwrapper::kLateWindow) == 200 - BlockIdUnwrapper::kLateWindow);
+  CHECK(ids.last_was_late());
+  CHECK(ids.next(199 - BlockIdUnwrapper::kLateWindow) == 201);
+  CHECK_FALSE(ids.last_was_late());
+}
+
 TEST_CASE("block_ids_wider_than_16_bits_are_taken_as_they_are") {
   BlockIdUnwrapper ids;
   CHECK(ids.next(70000) == 70000);

@@ -590,6 +590,13 @@ IoStatus AravisCamera::Impl::deliver(ArvBuffer* buffer, Frame& out) {
   const bool image = payload == ARV_BUFFER_PAYLOAD_TYPE_IMAGE ||
                      payload == ARV_BUFFER_PAYLOAD_TYPE_EXTENDED_CHUNK_DATA;
   const std::uint64_t sequence = block_ids.next(arv_buffer_get_frame_id(buffer));
+  // The loop takes frames in exposure order: one that completed after a newer one is too late.
+  if (block_ids.last_was_late()) {
+    ++failures.late;
+    ++stats.frames_corrupt;
+    return refuse(kCorruptFrame, fmt::format("frame {} arrived after a newer one: dropped",
+                                             arv_buffer_get_frame_id(buffer)));
+  }
   note_sequence(sequence);
   const int w = image ? arv_buffer_get_image_width(buffer) : 0;
   const int h = image ? arv_buffer_get_image_height(buffer) : 0;

@@ -5,6 +5,17 @@
 namespace cell::camera {
 
 std::uint64_t BlockIdUnwrapper::next(std::uint64_t raw) {
+  late_ = false;
+  if (started_) {
+    const bool wrapped_since = last_raw_ < kWrapWindow && raw <= kMax16 && raw > kMax16 - kWrapWindow;
+    const std::uint64_t behind = raw < last_raw_ ? last_raw_ - raw
+                                 : wrapped_since ? last_raw_ + (kMax16 - raw)
+                                                 : 0;
+    if (behind > 0 && behind <= kLateWindow && behind < sequence_) {
+      late_ = true;
+      return sequence_ - behind;
+    }
+  }
   if (!started_) {
     sequence_ = raw;
   } else if (raw > last_raw_) {

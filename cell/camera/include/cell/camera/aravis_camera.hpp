@@ -91,11 +91,12 @@ class AravisCamera final : public Camera {
   CameraStats stats() const override;
   plc_io::IoStatus software_trigger() override;
 
-  // Incomplete buffers by Aravis status, for diagnosis (their sum is stats().frames_corrupt less
-  // the frames of the wrong size or format).
+  // Incomplete buffers by Aravis status, for diagnosis; with the frames of the wrong size or
+  // format and the late ones, their sum is stats().frames_corrupt.
   struct BufferFailures {
     std::uint64_t timeout = 0, missing_packets = 0, wrong_packet_id = 0, size_mismatch = 0,
                   aborted = 0, other = 0, wrong_format = 0;
+    std::uint64_t late = 0;  // complete, but older than a frame already delivered
   };
   BufferFailures buffer_failures() const;
   std::uint64_t control_lost_signals() const;

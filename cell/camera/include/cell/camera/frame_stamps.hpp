@@ -10,19 +10,27 @@ namespace cell::camera {
 
 // GigE Vision 1.x block ids are 16 bits and skip 0 when they wrap (GigE Vision 2.0, chapter
 // "GVSP": block_id 0 is reserved), so 65535 is followed by 1. Ids above 16 bits (GigE Vision 2.0
-// extended ids, USB3 Vision) are taken as they are. A step back that is not a wrap (the camera
-// restarted its count) counts as one frame, so the result always increases.
+// extended ids, USB3 Vision) are taken as they are. A frame at most kLateWindow ids behind the
+// newest one (across a wrap too) came late: Aravis closes an incomplete frame when it gives up on
+// it, which can be after a newer frame completed. It gets its own, smaller number and changes
+// nothing else. A longer step back that is not a wrap (the camera restarted its count) counts as
+// one frame, so the count keeps increasing.
 class BlockIdUnwrapper {
  public:
   static constexpr std::uint64_t kMax16 = 0xFFFF;
   // A wrap is a step from the top kWrapWindow ids to the bottom kWrapWindow ids.
   static constexpr std::uint64_t kWrapWindow = 0x1000;
+  // More frames than any stream keeps in flight (one buffer each).
+  static constexpr std::uint64_t kLateWindow = 64;
 
   std::uint64_t next(std::uint64_t raw);
+  // Whether the id last given to next() was a late frame's.
+  bool last_was_late() const { return late_; }
   void reset() { started_ = false; }
 
  private:
   bool started_ = false;
+  bool late_ = false;
   std::uint64_t last_raw_ = 0;
   std::uint64_t sequence_ = 0;
 };
