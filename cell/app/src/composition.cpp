@@ -18,6 +18,7 @@
 #include "cell/app/head_recording.hpp"
 #include "recording_camera.hpp"
 #include "cell/line/bounded_queue.hpp"
+#include "cell/line/realtime_thread.hpp"
 #include "cell/services/control_channel.hpp"
 #include "cell/services/line_records.hpp"
 #include "cell/services/live_feed.hpp"
@@ -93,35 +94,6 @@ class PinnedThread {
   bool pinned_ = false;
 };
 
-// Runs the calling thread at SCHED_FIFO `priority` while it lives (0: leaves it alone), then gives
-// it back its former policy. Real time only: a line PC gives the frame loop and the camera's thread
-// a real-time priority below the actuation's (plc_io::Actuator, 80), so that a busy process at
-// normal priority cannot hold a frame back. run_line has checked the range.
-class RealtimeThread {
- public:
-  explicit RealtimeThread(int priority) {
-    if (priority <= 0) return;
-    if (pthread_getschedparam(pthread_self(), &policy_, &before_) != 0)
-      throw std::runtime_error("loop.realtime_priority: cannot read the thread's scheduling policy");
-    sched_param sp{};
-    sp.sched_priority = priority;
-    if (const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp); e != 0)
-      throw std::runtime_error("loop.realtime_priority " + std::to_string(priority) + ": SCHED_FIFO refused (" +
-                               std::strerror(e) + "; it needs CAP_SYS_NICE or an rtprio limit)");
-    set_ = true;
-  }
-  ~RealtimeThread() {
-    if (set_) pthread_setschedparam(pthread_self(), policy_, &before_);
-  }
-  RealtimeThread(const RealtimeThread&) = delete;
-  RealtimeThread& operator=(const RealtimeThread&) = delete;
-
- private:
-  int policy_ = SCHED_OTHER;
-  sched_param before_{};
-  bool set_ = false;
-};
-
 bool stop_asked(const RunHooks& h) { return h.stop != nullptr && h.stop->load(); }
 
 // Under virtual time the camera's wait for its next exposure moves the clock, and the clock never
@@ -151,13 +123,13 @@ void run_threaded(CellLoop& loop, Progress& progress, const std::function<void()
     plc_io::TimeNs returned_at = 0;
   };
   // First, so that a priority the system refuses stops the run before anything starts.
-  const RealtimeThread realtime(realtime_priority);
+  const line::RealtimeThread realtime(realtime_priority);
   line::BoundedQueue<Grab> frames(4);
   loop.start_actuation();
   std::thread acquisition([&] {
     // The frame thread was granted this priority: so is its camera thread (it renders the simulated
     // line's frames, and a live camera's thread only waits for its driver).
-    std::optional<RealtimeThread> camera_realtime;
+    std::optional<line::RealtimeThread> camera_realtime;
     try {
       camera_realtime.emplace(realtime_priority);
     } catch (const std::exception& e) {
@@ -456,6 +428,8 @@ std::unique_ptr<camera::Camera> make_camera_of(const LineConfig& c, Batch& b, pl
   const double rate_hz = c.frame_rate_hz > 0 ? c.frame_rate_hz : cc.aravis.frame_rate_hz;
   const plc_io::TimeNs timeout = c.frame_timeout_ms > 0 ? plc_io::ns_from_ms(c.frame_timeout_ms) : plc_io::ns_from_s(3.0 / rate_hz);
   cc.aravis.frame_timeout = cc.v4l2.frame_timeout = timeout;
+  // Aravis's stream thread receives the frames the camera thread waits for: the same priority.
+  cc.aravis.stream_thread_priority = c.realtime_priority;
   try {
     return camera::make_camera(cc, clock);
   } catch (const std::invalid_argument& e) {
