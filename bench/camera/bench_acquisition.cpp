@@ -19,9 +19,18 @@
 //
 //   bench_camera_acquisition [--duration-s 60] [--baseline-s 10] [--socket-buffer BYTES]
 //                            [--packet-size BYTES (8192; 0 = what Aravis negotiates)]
+//                            [--realtime-priority N (0)] [--packet-socket on|off (on)]
 //                            [--only cell_loop]
 //
+// --realtime-priority N runs the threads the cell runs at SCHED_FIFO N under `cell run
+// --realtime-priority N`: the processing thread, the acquisition thread and Aravis's stream thread
+// (the receiver; the baseline's too, with its popping thread). The fake camera's sender, standing
+// for the camera, keeps its normal priority. --packet-socket off makes Aravis read the stream through a
+// plain UDP socket instead of its AF_PACKET ring (which it uses when it may, e.g. as root).
+//
 // Runs in a private network namespace (needs root or CAP_SYS_ADMIN), like every Aravis test.
+#include <pthread.h>
+#include <sched.h>
 #include <time.h>
 
 #include <algorithm>
@@ -34,6 +43,7 @@
 #include <deque>
 #include <fstream>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -48,6 +58,7 @@
 #include "cell/camera/private_network.hpp"
 #include "cell/line/bounded_queue.hpp"
 #include "cell/line/cell_loop.hpp"
+#include "cell/line/realtime_thread.hpp"
 #include "cell/sim/line.hpp"
 #include "cell/sim/twins.hpp"
 #include "plc_io/belt_sources.hpp"
@@ -62,6 +73,13 @@ struct Case {
   int width;
   int height;
   double rate_hz;
+};
+
+struct Options {
+  int socket_buffer = 0;
+  int packet_size = 8192;  // a jumbo-frame GigE link; loopback's MTU is 64 KiB
+  int realtime_priority = 0;
+  bool packet_socket = true;
 };
 
 std::uint64_t realtime_ns() {
@@ -98,7 +116,7 @@ json latency_json(std::vector<double> ms) {
 }
 
 // Acquisition thread -> bounded queue -> consuming thread, for `seconds`.
-json run_cell_path(const Case& c, double seconds, int socket_buffer, int packet_size) {
+json run_cell_path(const Case& c, double seconds, const Options& o) {
   GvFakeCamera fake({"BENCH1", {}, 0.0}, stamping_fill(c.width, c.height));
   plc_io::SteadyClock clock;
   AravisCameraConfig config;
@@ -108,8 +126,10 @@ json run_cell_path(const Case& c, double seconds, int socket_buffer, int packet_
   config.frame_rate_hz = c.rate_hz;
   config.exposure_time_us = 1000.0;
   config.buffer_count = 16;
-  config.socket_buffer_bytes = socket_buffer;
-  config.packet_size_bytes = packet_size;
+  config.socket_buffer_bytes = o.socket_buffer;
+  config.packet_size_bytes = o.packet_size;
+  config.packet_socket = o.packet_socket;
+  config.stream_thread_priority = o.realtime_priority;
   AravisCamera camera(config, clock);
   const plc_io::IoStatus opened = camera.open();
   if (!opened.ok()) return {{"error", opened.message}};
@@ -124,6 +144,7 @@ json run_cell_path(const Case& c, double seconds, int socket_buffer, int packet_
   latency_ms.reserve(static_cast<std::size_t>(seconds * c.rate_hz * 1.2) + 16);
 
   std::thread consumer([&] {
+    const cell::line::RealtimeThread realtime(o.realtime_priority);
     std::unique_lock lock(mutex);
     for (;;) {
       ready.wait(lock, [&] { return done || !queue.empty(); });
@@ -136,6 +157,7 @@ json run_cell_path(const Case& c, double seconds, int socket_buffer, int packet_
       lock.lock();
     }
   });
+  std::optional<cell::line::RealtimeThread> realtime(o.realtime_priority);
   const auto start = std::chrono::steady_clock::now();
   const auto stop = start + std::chrono::duration<double>(seconds);
   while (std::chrono::steady_clock::now() < stop) {
@@ -155,6 +177,7 @@ json run_cell_path(const Case& c, double seconds, int socket_buffer, int packet_
     ready.notify_one();
   }
   const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  realtime.reset();
   {
     std::lock_guard lock(mutex);
     done = true;
@@ -182,23 +205,35 @@ json run_cell_path(const Case& c, double seconds, int socket_buffer, int packet_
           {"stream_underruns", s.stream_underruns}};
 }
 
+// The baseline's stream thread at the priority AravisCamera gives its own (user data: the priority).
+void raise_stream_thread(void* priority, ArvStreamCallbackType type, ArvBuffer*) {
+  sched_param sp{};
+  sp.sched_priority = *static_cast<const int*>(priority);
+  if (type == ARV_STREAM_CALLBACK_TYPE_INIT && sp.sched_priority > 0 &&
+      pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) != 0)
+    std::fprintf(stderr, "bench_camera_acquisition: baseline stream thread at normal priority\n");
+}
+
 // Baseline: Aravis's stream popped on this thread, nothing else.
-json run_raw_aravis(const Case& c, double seconds, int socket_buffer, int packet_size) {
+json run_raw_aravis(const Case& c, double seconds, const Options& o) {
   GvFakeCamera fake({"BENCH2", {}, 0.0}, stamping_fill(c.width, c.height));
   ArvCamera* camera = arv_camera_new(fake.device_id().c_str(), nullptr);
   if (camera == nullptr) return {{"error", "no camera"}};
   arv_camera_set_region(camera, 0, 0, c.width, c.height, nullptr);
   arv_camera_set_frame_rate(camera, c.rate_hz, nullptr);
-  if (packet_size > 0) arv_camera_gv_set_packet_size(camera, packet_size, nullptr);
-  ArvStream* stream = arv_camera_create_stream(camera, nullptr, nullptr, nullptr);
-  if (socket_buffer > 0)
+  if (o.packet_size > 0) arv_camera_gv_set_packet_size(camera, o.packet_size, nullptr);
+  if (!o.packet_socket) arv_camera_gv_set_stream_options(camera, ARV_GV_STREAM_OPTION_PACKET_SOCKET_DISABLED);
+  ArvStream* stream = arv_camera_create_stream(camera, raise_stream_thread,
+                                               const_cast<int*>(&o.realtime_priority), nullptr);
+  if (o.socket_buffer > 0)
     g_object_set(stream, "socket-buffer", ARV_GV_STREAM_SOCKET_BUFFER_FIXED, "socket-buffer-size",
-                 socket_buffer, nullptr);
+                 o.socket_buffer, nullptr);
   const guint payload = arv_camera_get_payload(camera, nullptr);
   for (int i = 0; i < 16; ++i) arv_stream_push_buffer(stream, arv_buffer_new_allocate(payload));
   arv_camera_start_acquisition(camera, nullptr);
   std::vector<double> latency_ms;
   std::uint64_t ok = 0, failed = 0;
+  std::optional<cell::line::RealtimeThread> realtime(o.realtime_priority);
   const auto start = std::chrono::steady_clock::now();
   const auto stop = start + std::chrono::duration<double>(seconds);
   while (std::chrono::steady_clock::now() < stop) {
@@ -215,6 +250,7 @@ json run_raw_aravis(const Case& c, double seconds, int socket_buffer, int packet
     arv_stream_push_buffer(stream, b);
   }
   const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  realtime.reset();
   arv_camera_stop_acquisition(camera, nullptr);
   g_object_unref(stream);
   g_object_unref(camera);
@@ -288,7 +324,7 @@ struct Stages {
   }
 };
 
-json run_cell_loop(const Case& c, double seconds, int socket_buffer, int packet_size) {
+json run_cell_loop(const Case& c, double seconds, const Options& o) {
   GvFakeCamera fake({"BENCH3", {}, 0.0}, ring_fill(gear_ring(c)));
   plc_io::SteadyClock clock;
   CameraConfig cc;
@@ -299,8 +335,10 @@ json run_cell_loop(const Case& c, double seconds, int socket_buffer, int packet_
   cc.aravis.frame_rate_hz = c.rate_hz;
   cc.aravis.exposure_time_us = kExposureUs;
   cc.aravis.buffer_count = 16;
-  cc.aravis.socket_buffer_bytes = socket_buffer;
-  cc.aravis.packet_size_bytes = packet_size;
+  cc.aravis.socket_buffer_bytes = o.socket_buffer;
+  cc.aravis.packet_size_bytes = o.packet_size;
+  cc.aravis.packet_socket = o.packet_socket;
+  cc.aravis.stream_thread_priority = o.realtime_priority;
   cc.aravis.frame_timeout = plc_io::ns_from_s(3.0 / c.rate_hz);
   const std::unique_ptr<Camera> camera = make_camera(cc, clock);
   auto recipe = recipes::RecipeLibrary(CELL_SOURCE_DIR "/recipes/products").load_by_name("gear20");
@@ -331,6 +369,7 @@ json run_cell_loop(const Case& c, double seconds, int socket_buffer, int packet_
   stages.camera_to_processing.reserve(static_cast<std::size_t>(seconds * c.rate_hz * 1.2) + 16);
   loop.start_actuation();
   std::thread acquisition([&] {
+    const cell::line::RealtimeThread realtime(o.realtime_priority);
     while (!done) {
       Grab g;
       g.status = loop.acquire(g.frame, g.grabbed);
@@ -349,6 +388,7 @@ json run_cell_loop(const Case& c, double seconds, int socket_buffer, int packet_
     std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
     done = true;
   });
+  std::optional<cell::line::RealtimeThread> realtime(o.realtime_priority);
   std::size_t dropped_seen = 0;
   while (auto g = queue.pop()) {
     if (const std::size_t dropped = queue.dropped(); dropped != dropped_seen) {
@@ -362,6 +402,7 @@ json run_cell_loop(const Case& c, double seconds, int socket_buffer, int packet_
     const std::int64_t received = g->frame.exposure + static_cast<std::int64_t>(kExposureUs * 500.0);
     stages.add(stamp, received, g->grabbed, taken, clock.now());
   }
+  realtime.reset();
   acquisition.join();
   stopper.join();
   const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -405,25 +446,38 @@ long read_number(const char* path) {
   return v;
 }
 
+// The machine's load when the run started: figures taken while others compile are noisy.
+double read_loadavg() {
+  double v = -1.0;
+  std::ifstream("/proc/loadavg") >> v;
+  return v;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   double duration_s = 60.0, baseline_s = 10.0;
-  int socket_buffer = 0;
-  int packet_size = 8192;  // a jumbo-frame GigE link; loopback's MTU is 64 KiB
+  Options o;
   std::string only;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string key = argv[i];
-    if (key == "--duration-s") duration_s = std::atof(argv[i + 1]);
-    else if (key == "--only") only = argv[i + 1];
-    else if (key == "--baseline-s") baseline_s = std::atof(argv[i + 1]);
-    else if (key == "--socket-buffer") socket_buffer = std::atoi(argv[i + 1]);
-    else if (key == "--packet-size") packet_size = std::atoi(argv[i + 1]);
+    const std::string value = argv[i + 1];
+    if (key == "--duration-s") duration_s = std::atof(value.c_str());
+    else if (key == "--only") only = value;
+    else if (key == "--baseline-s") baseline_s = std::atof(value.c_str());
+    else if (key == "--socket-buffer") o.socket_buffer = std::atoi(value.c_str());
+    else if (key == "--packet-size") o.packet_size = std::atoi(value.c_str());
+    else if (key == "--realtime-priority") o.realtime_priority = std::atoi(value.c_str());
+    else if (key == "--packet-socket" && (value == "on" || value == "off")) o.packet_socket = value == "on";
     else {
       std::fprintf(stderr, "usage: %s [--duration-s S] [--baseline-s S] [--socket-buffer BYTES] [--packet-size BYTES] "
-                   "[--only cell_loop]\n", argv[0]);
+                   "[--realtime-priority 1..99] [--packet-socket on|off] [--only cell_loop]\n", argv[0]);
       return 2;
     }
+  }
+  if (o.realtime_priority < 0 || o.realtime_priority > 99) {
+    std::fprintf(stderr, "bench_camera_acquisition: --realtime-priority: expected 0..99, got %d\n", o.realtime_priority);
+    return 2;
   }
   if (const std::string why = enter_private_network(); !why.empty()) {
     std::fprintf(stderr, "bench_camera_acquisition: %s\n", why.c_str());
@@ -433,18 +487,27 @@ int main(int argc, char** argv) {
   out["bench"] = "camera_acquisition_gige_loopback";
   out["host"] = {{"net.core.rmem_max", read_number("/proc/sys/net/core/rmem_max")},
                  {"net.core.rmem_default", read_number("/proc/sys/net/core/rmem_default")},
-                 {"cpus", std::thread::hardware_concurrency()}};
-  for (const Case& c : {Case{640, 480, 100.0}, Case{1280, 1024, 30.0}}) {
-    json run;
-    run["size"] = std::to_string(c.width) + "x" + std::to_string(c.height);
-    run["rate_hz"] = c.rate_hz;
-    run["packet_size_asked_bytes"] = packet_size;
-    run["cell_loop"] = run_cell_loop(c, duration_s, socket_buffer, packet_size);
-    if (only.empty()) {
-      run["cell"] = run_cell_path(c, duration_s, socket_buffer, packet_size);
-      run["baseline_raw_aravis"] = run_raw_aravis(c, std::min(duration_s, baseline_s), socket_buffer, packet_size);
+                 {"cpus", std::thread::hardware_concurrency()},
+                 {"loadavg_1min_at_start", read_loadavg()}};
+  out["options"] = {{"duration_s", duration_s}, {"baseline_s", baseline_s}, {"socket_buffer_bytes", o.socket_buffer},
+                    {"packet_size_asked_bytes", o.packet_size}, {"realtime_priority", o.realtime_priority},
+                    {"packet_socket", o.packet_socket}};
+  try {
+    for (const Case& c : {Case{640, 480, 100.0}, Case{1280, 1024, 30.0}}) {
+      json run;
+      run["size"] = std::to_string(c.width) + "x" + std::to_string(c.height);
+      run["rate_hz"] = c.rate_hz;
+      run["packet_size_asked_bytes"] = o.packet_size;
+      run["cell_loop"] = run_cell_loop(c, duration_s, o);
+      if (only.empty()) {
+        run["cell"] = run_cell_path(c, duration_s, o);
+        run["baseline_raw_aravis"] = run_raw_aravis(c, std::min(duration_s, baseline_s), o);
+      }
+      out["runs"].push_back(run);
     }
-    out["runs"].push_back(run);
+  } catch (const std::exception& e) {  // a refused SCHED_FIFO names itself
+    std::fprintf(stderr, "bench_camera_acquisition: %s\n", e.what());
+    return 1;
   }
   std::printf("%s\n", out.dump(2).c_str());
   return 0;

@@ -389,6 +389,10 @@ std::vector<Key> declare_keys() {
                        [](auto& c) -> auto& { return c.camera_config.aravis.packet_size_bytes; }));
   k.push_back(boolean("camera", "packet_resend", {"aravis"}, "Ask the camera to resend missing packets.",
                       [](auto& c) -> auto& { return c.camera_config.aravis.packet_resend; }));
+  k.push_back(boolean("camera", "packet_socket", {"aravis"},
+                      "GigE: let Aravis read the stream through its AF_PACKET ring where allowed (root, CAP_NET_RAW); "
+                      "the ring holds a frame smaller than 2 MiB up to 5 ms. false: a UDP socket, no such wait.",
+                      [](auto& c) -> auto& { return c.camera_config.aravis.packet_socket; }));
   k.push_back(text("camera", "device", {"v4l2"}, 256, "The V4L2 device: /dev/videoN or its index N.",
                    [](auto& c) -> auto& { return c.camera_config.v4l2.device; }));
   k.push_back(boolean("camera", "reconnect", {"aravis", "v4l2"},

@@ -2,6 +2,8 @@
 
 #include <dirent.h>
 #include <netinet/in.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/socket.h>
 #include <time.h>
 
@@ -9,6 +11,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <stdexcept>
 #include <utility>
 
@@ -30,6 +33,7 @@
 #include <thread>
 #endif
 
+#include "camera_log.hpp"
 #include "cell/camera/frame_stamps.hpp"
 #include "cell/camera/frame_watchdog.hpp"
 #include "cell/camera/pixel_format.hpp"
@@ -162,12 +166,16 @@ std::int64_t udp_receive_buffer_bytes(std::uint16_t port) {
 //   Buffer back to Aravis: we release before pushing it back; the stream thread acquires when it
 //   starts filling a buffer (START_BUFFER, which Aravis calls after taking it from the input queue
 //   and before the first copy into it; it passes no buffer, so the stream itself is the address).
+//   The same callback, when the stream thread starts (INIT), gives it its real-time priority.
 class StreamHandOff {
  public:
-  static void on_stream_event([[maybe_unused]] void* user_data, [[maybe_unused]] ArvStreamCallbackType type,
-                              [[maybe_unused]] ArvBuffer* buffer) {
-#ifdef CELL_CAMERA_TSAN
+  int thread_priority = 0;  // set before the stream is created
+  std::string device;       // for the log
+
+  static void on_stream_event(void* user_data, ArvStreamCallbackType type, [[maybe_unused]] ArvBuffer* buffer) {
     auto* self = static_cast<StreamHandOff*>(user_data);
+    if (type == ARV_STREAM_CALLBACK_TYPE_INIT && self->thread_priority > 0) self->raise_priority();
+#ifdef CELL_CAMERA_TSAN
     if (type == ARV_STREAM_CALLBACK_TYPE_START_BUFFER) __tsan_acquire(self);
     if (type == ARV_STREAM_CALLBACK_TYPE_BUFFER_DONE && buffer != nullptr) {
       __tsan_release(buffer);
@@ -197,6 +205,14 @@ class StreamHandOff {
     done.store(false, std::memory_order_relaxed);
     __tsan_acquire(buffer);
 #endif
+  }
+
+  void raise_priority() const {
+    sched_param sp{};
+    sp.sched_priority = thread_priority;
+    if (const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp); e != 0)
+      camera_log().warn("camera '{}': Aravis's stream thread at normal priority: SCHED_FIFO {} refused ({})", device,
+                        thread_priority, std::strerror(e));
   }
 
   // Before pushing a buffer (back) to Aravis.
@@ -256,6 +272,9 @@ std::string check_config(const AravisCameraConfig& c) {
   if (c.buffer_count < 2) return fmt::format("buffer_count: expected >= 2, got {}", c.buffer_count);
   if (c.frame_timeout <= 0) return "frame_timeout: expected > 0 ms";
   if (c.receive_latency < 0) return "receive_latency: expected >= 0 ms";
+  if (c.stream_thread_priority < 0 || c.stream_thread_priority > 99)
+    return fmt::format("stream_thread_priority: expected 0 (normal) or a SCHED_FIFO priority 1..99, got {}",
+                       c.stream_thread_priority);
   if (c.socket_buffer_bytes < 0)
     return fmt::format("socket_buffer_bytes: expected >= 0 (0 = automatic), got {}",
                        c.socket_buffer_bytes);
@@ -463,6 +482,10 @@ IoStatus AravisCamera::Impl::start_stream() {
       return refuse(IoCode::config, fmt::format("refused packet size {} bytes: {}",
                                                 config.packet_size_bytes, error.message()));
   }
+  hand_off.thread_priority = config.stream_thread_priority;
+  hand_off.device = label();
+  if (!config.packet_socket && arv_camera_is_gv_device(camera))
+    arv_camera_gv_set_stream_options(camera, ARV_GV_STREAM_OPTION_PACKET_SOCKET_DISABLED);
   stream = arv_camera_create_stream(camera, &StreamHandOff::on_stream_event, &hand_off, error.out());
   if (stream == nullptr)
     return refuse(IoCode::hardware, "cannot create stream: " + error.message());

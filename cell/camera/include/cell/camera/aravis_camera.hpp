@@ -72,6 +72,14 @@ struct AravisCameraConfig {
   int socket_buffer_bytes = 0;
   int packet_size_bytes = 0;  // GVSP packet size: 0 = what Aravis negotiates; keep <= path MTU
   bool packet_resend = true;  // ask the camera to resend missing packets
+  // GigE: Aravis reads the stream through an AF_PACKET ring where it may (root or CAP_NET_RAW).
+  // The ring hands the packets over in 2 MiB blocks, a block that is not full only after 5 ms:
+  // that adds up to 5 ms to every frame smaller than a block. false: a plain UDP socket (a system
+  // call per packet, no such wait).
+  bool packet_socket = true;
+  // SCHED_FIFO priority of Aravis's stream thread (it receives the packets); 0 leaves it alone.
+  // The cell gives it the frame loop's (loop.realtime_priority). Refused: logged, runs as it is.
+  int stream_thread_priority = 0;
 };
 
 // Empty when valid, else one sentence naming the key (relative to the camera's config section).
