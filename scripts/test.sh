@@ -23,15 +23,14 @@ if [ "${CELL_TSAN:-1}" != 0 ]; then
   # (plc_io), the server's socket loop under the fuzzer (test_fuzz_modbus_server_replay), the
   # records' writer thread with its store (test_records, test_event_store), and the frame loop's
   # threads on the wall clock (camera, processing, actuation, Modbus server, records:
-  # test_e2e_realtime's smoke case, one short run with no CPU hog). Not yet the Aravis tests:
-  # test_aravis_fake_camera reports a race between the frame Aravis's stream thread writes (a
-  # memcpy) and our conversion of it, because the buffer is handed over through GLib's queue,
-  # which TSan cannot see (it needs a happens-before annotation at the hand-off), and
-  # test_aravis_camera's checks of a separate camera process's timing fail at TSan's speed.
+  # test_e2e_realtime's smoke case, one short run with no CPU hog), and the Aravis camera with
+  # Aravis's threads (test_aravis_fake_camera, test_aravis_camera; each enters its own network
+  # namespace as everywhere). Aravis hands buffers over through GLib's queues, which TSan cannot
+  # see: AravisCamera annotates that hand-off in TSan builds (aravis_camera.cpp, StreamHandOff).
   # CELL_TSAN=all runs every test to triage the rest.
   echo "== ThreadSanitizer build"
   tsan_tests="test_plc_io_(clock|server|clients|remote_io|belt_encoder|stress|field|belt_history)|test_records$|test_event_store"
-  tsan_tests="$tsan_tests|test_fuzz_modbus_server_replay|test_e2e_realtime"
+  tsan_tests="$tsan_tests|test_fuzz_modbus_server_replay|test_e2e_realtime|test_aravis_(fake_)?camera$"
   cmake -S "$root" -B "$root/build-tsan" -DCELL_TSAN=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCELL_BENCH=OFF >/dev/null
   if [ "${CELL_TSAN:-1}" = all ]; then
     cmake --build "$root/build-tsan" -j"$(nproc)"
@@ -39,7 +38,7 @@ if [ "${CELL_TSAN:-1}" != 0 ]; then
   else
     cmake --build "$root/build-tsan" -j"$(nproc)" --target test_plc_io_clock test_plc_io_server test_plc_io_clients \
       test_plc_io_remote_io test_plc_io_belt_encoder test_plc_io_stress test_plc_io_field test_plc_io_belt_history \
-      test_records test_event_store fuzz_modbus_server_replay test_e2e_realtime
+      test_records test_event_store fuzz_modbus_server_replay test_e2e_realtime test_aravis_fake_camera test_aravis_camera
   fi
   # halt_on_error: a data race fails its test, never only a line in the log.
   (cd "$root/build-tsan" && TSAN_OPTIONS="halt_on_error=1 second_deadlock_stack=1 suppressions=$root/scripts/tsan.supp" \
