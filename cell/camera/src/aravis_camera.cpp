@@ -158,7 +158,7 @@ std::int64_t udp_receive_buffer_bytes(std::uint16_t port) {
 // A buffer passes between Aravis's stream thread and ours through GLib's queues, whose futex locks
 // live in a library built without ThreadSanitizer: TSan sees the stream thread's memcpy into the
 // buffer and our reads of it, but not the queue between them, and reports a race that is not one.
-// In TSan builds only, the hand-off is annotated both ways; elsewhere all of this compiles to nothing.
+// In TSan builds only, the hand-off is annotated both ways; elsewhere the annotations compile away.
 //   Frame to us: Aravis 0.8 pushes a finished buffer onto its output queue first and calls the
 //   stream callback (BUFFER_DONE) after, so our pop can come before the callback's release. Each
 //   buffer carries a flag (its user data) that the callback raises after releasing; the grabbing
