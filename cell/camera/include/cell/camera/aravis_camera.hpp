@@ -72,6 +72,14 @@ struct AravisCameraConfig {
   int socket_buffer_bytes = 0;
   int packet_size_bytes = 0;  // GVSP packet size: 0 = what Aravis negotiates; keep <= path MTU
   bool packet_resend = true;  // ask the camera to resend missing packets
+  // GigE: Aravis reads the stream through an AF_PACKET ring where it may (root or CAP_NET_RAW).
+  // The ring hands the packets over in 2 MiB blocks, a block that is not full only after 5 ms:
+  // that adds up to 5 ms to every frame smaller than a block. false: a plain UDP socket (a system
+  // call per packet, no such wait).
+  bool packet_socket = true;
+  // SCHED_FIFO priority of Aravis's stream thread (it receives the packets); 0 leaves it alone.
+  // The cell gives it the frame loop's (loop.realtime_priority). Refused: logged, runs as it is.
+  int stream_thread_priority = 0;
 };
 
 // Empty when valid, else one sentence naming the key (relative to the camera's config section).
@@ -91,11 +99,12 @@ class AravisCamera final : public Camera {
   CameraStats stats() const override;
   plc_io::IoStatus software_trigger() override;
 
-  // Incomplete buffers by Aravis status, for diagnosis (their sum is stats().frames_corrupt less
-  // the frames of the wrong size or format).
+  // Incomplete buffers by Aravis status, for diagnosis; with the frames of the wrong size or
+  // format and the late ones, their sum is stats().frames_corrupt.
   struct BufferFailures {
     std::uint64_t timeout = 0, missing_packets = 0, wrong_packet_id = 0, size_mismatch = 0,
                   aborted = 0, other = 0, wrong_format = 0;
+    std::uint64_t late = 0;  // complete, but older than a frame already delivered
   };
   BufferFailures buffer_failures() const;
   std::uint64_t control_lost_signals() const;
