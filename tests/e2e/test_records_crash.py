@@ -28,9 +28,10 @@ import tempfile
 import time
 
 COUNTER_NAMES = ["total", "accepted", "rejected", "rejected.no_match", "rejected.low_score",
-                 "rejected.defect", "rejected.size", "rejected.not_inspected", "rejects_fired",
+                 "rejected.defect", "rejected.size", "rejected.not_inspected", "rejected.missing_hole",
+                 "rejects_fired",
                  "rejects_confirmed", "rejects_unconfirmed", "faults"]
-REASONS = ["no_match", "low_score", "defect", "size", "not_inspected"]
+REASONS = ["no_match", "low_score", "defect", "size", "not_inspected", "missing_hole"]
 
 
 def fail(msg):

@@ -103,7 +103,7 @@ void add_events_command(CLI::App& cli) {
                 "from this time on: YYYY-MM-DD[ HH:MM[:SS]] local (Z: UTC), now, or back from now: -30m, -8h, -7d");
   e->add_option("--until", o->until, "before this time (same forms)");
   e->add_option("--reason", o->reason, "only rejects for this reason (none: accepts)")
-      ->check(CLI::IsMember({"none", "no_match", "low_score", "defect", "size", "not_inspected"}));
+      ->check(CLI::IsMember({"none", "no_match", "low_score", "defect", "size", "not_inspected", "missing_hole"}));
   e->add_option("--recipe", o->recipe, "only parts judged by this recipe");
   e->add_option("--verdict", o->verdict, "only accepts or only rejects")->check(CLI::IsMember({"accept", "reject"}));
   e->add_option("--limit", o->limit, "at most this many, newest first")->capture_default_str()->check(CLI::Range(1, 100000000));

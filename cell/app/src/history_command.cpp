@@ -134,7 +134,7 @@ void add_history_command(CLI::App& cli) {
   h->add_option("--last", o->last, "how many verdicts, newest first")->capture_default_str();
   h->add_flag("--rejects", o->rejects_only, "only rejects");
   h->add_option("--reason", o->reason, "only rejects for this reason")
-      ->check(CLI::IsMember({"no_match", "low_score", "defect", "size", "not_inspected"}));
+      ->check(CLI::IsMember({"no_match", "low_score", "defect", "size", "not_inspected", "missing_hole"}));
   h->add_flag("--json", o->json, "one JSON object per line");
   h->callback([o] { print_history(*o); });
 

@@ -22,7 +22,7 @@ namespace {
 
 using services::EventRow;
 
-constexpr const char* kReasons[] = {"no_match", "low_score", "defect", "size", "not_inspected"};
+constexpr const char* kReasons[] = {"no_match", "low_score", "defect", "size", "not_inspected", "missing_hole"};
 constexpr const char* kReasonColours[] = {"#7c3aed", "#f59e0b", "#dc2626", "#2563eb", "#6b7280"};
 
 std::string esc(const std::string& s) {

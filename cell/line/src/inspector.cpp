@@ -92,6 +92,7 @@ const char* to_string(Reason r) {
     case Reason::defect: return "defect";
     case Reason::size: return "size";
     case Reason::not_inspected: return "not_inspected";
+    case Reason::missing_hole: return "missing_hole";
   }
   return "unknown";
 }

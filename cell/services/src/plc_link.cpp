@@ -16,6 +16,7 @@ plc_io::RejectReason to_plc(Reason r) {
     case Reason::defect: return plc_io::RejectReason::defect;
     case Reason::size: return plc_io::RejectReason::size;
     case Reason::not_inspected: return plc_io::RejectReason::not_inspected;
+    case Reason::missing_hole: return plc_io::RejectReason::missing_hole;
   }
   return plc_io::RejectReason::none;
 }

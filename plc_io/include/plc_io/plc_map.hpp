@@ -90,7 +90,7 @@ constexpr std::uint16_t bit(ControlBit b) { return static_cast<std::uint16_t>(1u
 
 enum class Verdict : std::uint16_t { none = 0, accept = 1, reject = 2 };
 enum class RejectReason : std::uint16_t {
-  none = 0, no_match = 1, low_score = 2, defect = 3, size = 4, not_inspected = 5,
+  none = 0, no_match = 1, low_score = 2, defect = 3, size = 4, not_inspected = 5, missing_hole = 6,
 };
 
 // Register 8 and the fault block (docs/modbus-register-map.md, "Fault codes").

@@ -37,10 +37,10 @@ inline constexpr int kSchemaVersion = 2;  // 1: the first cell's (parts + global
 
 // The counters every scope holds, in the order they print: one list, from which the writes, the
 // reads and the commands follow.
-inline constexpr std::array<std::string_view, 12> kCounterNames = {
+inline constexpr std::array<std::string_view, 13> kCounterNames = {
     "total",          "accepted",          "rejected",        "rejected.no_match",
     "rejected.low_score", "rejected.defect", "rejected.size", "rejected.not_inspected",
-    "rejects_fired",  "rejects_confirmed", "rejects_unconfirmed", "faults"};
+    "rejected.missing_hole", "rejects_fired",  "rejects_confirmed", "rejects_unconfirmed", "faults"};
 
 struct BoxPx {
   double x = 0, y = 0, width = 0, height = 0;  // image pixels
