@@ -214,6 +214,7 @@ class Loader {
                     std::to_string(kMinTemplateSidePx) + " pixels",
                 std::to_string(r.template_image.cols) + "x" + std::to_string(r.template_image.rows));
     if (auto err = check_origin(doc, r)) return err;
+    if (auto err = load_belt(doc, lim, r)) return err;
     if (r.template_mask_file.empty()) return std::nullopt;
     cv::Mat mask;
     if (auto err = load_one(doc, "template.mask", r.template_mask_file, lim, mask)) return err;
@@ -225,6 +226,26 @@ class Loader {
     cv::threshold(mask, r.template_mask, 127, 255, cv::THRESH_BINARY);
     if (cv::countNonZero(r.template_mask) == 0)
       return at(doc, "template.mask", "a mask with some part pixels (>= 128)", "an all-black mask");
+    return std::nullopt;
+  }
+
+  // The belt mask, to 255 (hole), 128 (belt around the part) and 0; holes need belt to compare with.
+  std::optional<RecipeError> load_belt(const safe_input::Document& doc, const safe_input::ImageLimits& lim, Recipe& r) {
+    if (r.template_belt_file.empty()) return std::nullopt;
+    cv::Mat belt;
+    if (auto err = load_one(doc, "template.belt", r.template_belt_file, lim, belt)) return err;
+    if (belt.size() != r.template_image.size())
+      return at(doc, "template.belt",
+                "the template image's size " + std::to_string(r.template_image.cols) + "x" +
+                    std::to_string(r.template_image.rows),
+                std::to_string(belt.cols) + "x" + std::to_string(belt.rows));
+    const cv::Mat hole = belt >= 192, around = (belt >= 64) & (belt < 192);
+    if (cv::countNonZero(hole) > 0 && cv::countNonZero(around) == 0)
+      return at(doc, "template.belt", "belt around the part (64..191) to compare its holes (>= 192) with",
+                "holes only");
+    r.template_belt = cv::Mat::zeros(belt.size(), CV_8UC1);
+    r.template_belt.setTo(128, around);
+    r.template_belt.setTo(255, hole);
     return std::nullopt;
   }
 

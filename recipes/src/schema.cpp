@@ -91,6 +91,9 @@ const std::array kKeys{
             "Reject a part with a defect of at least min_area_mm2.", BOOL(reasons.defect)},
     KeySpec{"reasons.size", KeyType::boolean, "", "true", 0, 0, nullptr,
             "Reject a part whose size is out of tolerance.", BOOL(reasons.size)},
+    KeySpec{"reasons.missing_hole", KeyType::boolean, "", "true", 0, 0, nullptr,
+            "Reject a part that covers a through-hole of template.belt (the hole not drilled, or "
+            "half covered).", BOOL(reasons.missing_hole)},
     KeySpec{"light.gain_min", KeyType::number, "ratio", "0.85", 0.1, 1, nullptr,
             "Lowest lighting gain (against the teach samples) every good part must still pass at; "
             "teach checks the recipe against it.", NUM(light.gain_min)},
@@ -109,6 +112,11 @@ const std::array kKeys{
     KeySpec{"template.mask", KeyType::file, "", "", 0, 0, nullptr,
             "Optional mask, same size as the image: >= 128 = part, else don't care.",
             FILE_(template_mask_file)},
+    KeySpec{"template.belt", KeyType::file, "", "", 0, 0, nullptr,
+            "Optional belt mask, same size as the image, where every taught good showed the belt: "
+            ">= 192 = a hole through the part (its pixels must look like the belt, not the part), "
+            "64..191 = belt around the part (the belt level they are compared with), else neither.",
+            FILE_(template_belt_file)},
     KeySpec{"template.px_per_mm", KeyType::number, "px/mm", "3", 0.1, 100, nullptr,
             "Image scale at which the template was taught.", NUM(template_px_per_mm)},
     KeySpec{"template.origin_x_px", KeyType::number, "px", "0", -2000, 2000, nullptr,

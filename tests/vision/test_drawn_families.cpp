@@ -33,7 +33,8 @@ bool inside(double x, double y, double x0, double y0, double x1, double y1) {
 
 // A stamped L-bracket, 30 x 24 mm: a 9 mm wide bottom bar and left bar, three 4 mm holes, a faint
 // rolled grain. Defects: 0 a hole punched 2.5 mm off place, 1 a 2.5 mm corner chipped off, 2 a 2.5 mm blob of
-// weld spatter, 3 a 3 mm scratch.
+// weld spatter, 3 a 3 mm scratch, 4 a hole not punched (metal where the belt shows), 5 a hole half
+// covered (a burr or a slug left in it).
 drawn::Part bracket(int defect = -1) {
   return {[=](double x, double y) {
             const double metal = 175 + 0.3 * x - 0.15 * y + 8 * std::sin(0.35 * (x + 2 * y));
@@ -42,10 +43,9 @@ drawn::Part bracket(int defect = -1) {
             if (defect == 1 && x < -12.5 * k && y < -9.5 * k) return drawn::kBelt;
             if (defect == 2 && std::hypot(x, y - 7.5 * k) < 1.25 * k) return 245.0;  // weld spatter
             if (defect == 3 && std::abs(y + 3 * k - 0.3 * (x + 10.5 * k)) < 0.35 * k && x > -13 * k && x < -10 * k) return 90.0;
-            // A hole punched 2.5 mm off its place. (A hole not punched at all is not seen: the holes
-            // show the belt, which teach leaves out of the care mask, so metal there is not compared.)
-            const bool hole1 = std::hypot(x - (defect == 0 ? 6.5 : 9) * k, y - 7.5 * k) < 2 * k;
-            const bool hole2 = std::hypot(x + 10.5 * k, y + 7 * k) < 2 * k;
+            // A hole punched 2.5 mm off its place, one not punched, one half covered.
+            const bool hole1 = defect != 4 && std::hypot(x - (defect == 0 ? 6.5 : 9) * k, y - 7.5 * k) < 2 * k;
+            const bool hole2 = std::hypot(x + 10.5 * k, y + 7 * k) < 2 * k && !(defect == 5 && x > -10.5 * k);
             const bool hole3 = std::hypot(x + 10.5 * k, y - 7.5 * k) < 2 * k;
             if (hole1 || hole2 || hole3) return drawn::kBelt;
             return metal;
@@ -57,6 +57,7 @@ struct Family {
   const char* name;
   drawn::Part (*draw)(int defect);
   int number;
+  int kinds;  // of defect, 0..kinds-1
 };
 
 int judged_parts() {
@@ -133,10 +134,10 @@ void teach_and_judge(const Family& f, recipes::MatchMethod method, int parts) {
   REQUIRE(reach < 230);
   std::uniform_real_distribution<double> ux(reach, 639 - reach), uy(reach, 479 - reach), ugain(0.85, 1.15);
   int false_rejects = 0, escapes = 0, goods = 0, bads = 0;
-  int missed_kind[4] = {0, 0, 0, 0};
+  std::vector<int> missed_kind(static_cast<std::size_t>(f.kinds), 0);
   PoseErrors pose;
   for (int i = 0; i < parts; ++i) {
-    const int defect = i % 4 == 0 ? (i / 4) % 4 : -1;  // a quarter defective, the four kinds in turn
+    const int defect = i % 4 == 0 ? (i / 4) % f.kinds : -1;  // a quarter defective, the kinds in turn
     const drawn::Pose truth{ux(rng), uy(rng), turn(rng)};
     const cv::Mat img = shot(f.draw(defect), {640, 480}, truth, 1000 + i, ugain(rng), 0.1);
     const auto all = inspector.inspect_all(img, 1);
@@ -148,6 +149,8 @@ void teach_and_judge(const Family& f, recipes::MatchMethod method, int parts) {
       const std::string reason = line::to_string(all.front().verdict.reason);
       CAPTURE(all.front().score); CAPTURE(reason); CAPTURE(all.front().center_px.x); CAPTURE(all.front().center_px.y);
       CHECK(accepted == (defect < 0));
+      // A hole not punched or half covered is rejected for that, with its own reason.
+      if (defect >= 4 && at_part) CHECK(all.front().verdict.reason == line::Reason::missing_hole);
     } else {
       CHECK(defect >= 0);
     }
@@ -158,13 +161,14 @@ void teach_and_judge(const Family& f, recipes::MatchMethod method, int parts) {
     (defect < 0 ? goods : bads)++;
     false_rejects += defect < 0 && !accepted;
     escapes += defect >= 0 && accepted;
-    if (defect >= 0 && accepted) ++missed_kind[defect];
+    if (defect >= 0 && accepted) ++missed_kind[static_cast<std::size_t>(defect)];
   }
   REQUIRE(pose.truth.size() >= 2);
   pose.fit();
+  std::string by_kind;
+  for (int m : missed_kind) by_kind += (by_kind.empty() ? "" : "/") + std::to_string(m);
   MESSAGE(family << " " << method_name << ": " << goods << " good, " << false_rejects << " rejected; " << bads << " defective, " << escapes
-                 << " accepted (by kind " << missed_kind[0] << "/" << missed_kind[1] << "/" << missed_kind[2] << "/" << missed_kind[3]
-                 << "); min_score " << taught.recipe->min_score << "; found vs drawn over " << pose.truth.size() << " good parts: max "
+                 << " accepted (by kind " << by_kind << "); min_score " << taught.recipe->min_score << "; found vs drawn over " << pose.truth.size() << " good parts: max "
                  << pose.max_px << " px, " << pose.max_deg << " deg");
   CHECK(false_rejects == 0);
   CHECK(escapes == 0);
@@ -183,5 +187,5 @@ constexpr recipes::MatchMethod kMethods[] = {recipes::MatchMethod::ncc, recipes:
 }  // namespace
 
 TEST_CASE("stamped L-brackets taught from crops are judged right in whole frames under changed light") {
-  for (recipes::MatchMethod m : kMethods) teach_and_judge({"bracket", bracket, 21}, m, judged_parts());
+  for (recipes::MatchMethod m : kMethods) teach_and_judge({"bracket", bracket, 21, 6}, m, judged_parts());
 }

@@ -369,6 +369,7 @@ class Teacher {
       origin_ = {mv.m10 / mv.m00 - (templ.cols - 1) / 2.0, mv.m01 / mv.m00 - (templ.rows - 1) / 2.0};
     sum /= static_cast<double>(good_.size());
     sum.convertTo(golden_, CV_8U);
+    learn_belt(votes);
     mask_ = votes > 0.5 * static_cast<double>(good_.size());
     cv::erode(mask_, mask_, cv::getStructuringElement(cv::MORPH_ELLIPSE, {3, 3}));
     drop_unstable_pixels();
@@ -378,6 +379,34 @@ class Teacher {
     const double learned = max_abs_angle <= 15.0 ? std::max(5.0, 1.5 * max_abs_angle + 2.0) : 180.0;
     angle_range_ = o_.angle_range_deg ? *o_.angle_range_deg : std::min(learned, aligned_range_);
     return true;
+  }
+
+  // Where every good sample showed the belt (no good's silhouette, which segment_part widens by
+  // 3 px, reached): inside the part's outline, its through-holes, which the line checks for belt
+  // (a hole not drilled is metal there, and the score, blind to don't-care pixels, passes it);
+  // outside, the belt around the part they are compared with. Holes under kMinHolePx (after a
+  // pixel's erosion against sampling) are too small to judge.
+  static constexpr int kMinHolePx = 16;
+  static constexpr int kMinBeltAroundPx = 32;
+  void learn_belt(const cv::Mat& votes) {
+    const cv::Mat silhouette = votes > 0.5 * static_cast<double>(good_.size()), none = votes < 0.5;
+    cv::Mat outline = silhouette.clone();
+    std::vector<std::vector<cv::Point>> contours;
+    cv::findContours(silhouette.clone(), contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+    cv::drawContours(outline, contours, -1, cv::Scalar(255), cv::FILLED);
+    cv::Mat holes = outline & none, around = ~outline & none;
+    cv::erode(holes, holes, cv::getStructuringElement(cv::MORPH_ELLIPSE, {3, 3}));
+    cv::Mat labels, stats, centroids;
+    const int n = cv::connectedComponentsWithStats(holes, labels, stats, centroids, 8, CV_32S);
+    for (int i = 1; i < n; ++i)
+      if (stats.at<int>(i, cv::CC_STAT_AREA) < kMinHolePx) holes.setTo(0, labels == i);
+    holes_ = 0;
+    belt_ = cv::Mat();
+    if (cv::countNonZero(around) < kMinBeltAroundPx || cv::countNonZero(holes) == 0) return;
+    belt_ = cv::Mat::zeros(votes.size(), CV_8UC1);
+    belt_.setTo(128, around);
+    belt_.setTo(255, holes);
+    for (int i = 1; i < n; ++i) holes_ += stats.at<int>(i, cv::CC_STAT_AREA) >= kMinHolePx ? 1 : 0;
   }
 
   struct Alignment {
@@ -427,6 +456,7 @@ class Teacher {
     r.angle_max_deg = angle_range_;
     r.template_image = golden_;
     r.template_mask = mask_;
+    r.template_belt = belt_;
     r.template_px_per_mm = o_.px_per_mm;
     r.light = o_.light;
     r.light_normalized = o_.light_normalized && r.method != recipes::MatchMethod::ncc;
@@ -713,6 +743,7 @@ class Teacher {
       << ", size " << r.size_x_mm << " x " << r.size_y_mm << " mm +- "
       << r.size_tolerance_mm << " (wobble " << fmt2(res_.size_wobble_mm) << ")" << (dropped_px_ > 0 && !mask_dropped_ ? ", " + std::to_string(dropped_px_) + " unstable px made don't-care" : "")
       << (mask_dropped_ ? ", no care mask (the matcher did not locate the part with it)" : "")
+      << (holes_ > 0 ? ", " + std::to_string(holes_) + " through-hole" + (holes_ > 1 ? "s" : "") + " (the belt must show)" : "")
       << "\n";
     o << "search: " << model_.description() << "\n";
     o << "score: worst good " << fmt2(res_.worst_good_score);
@@ -745,6 +776,8 @@ class Teacher {
   vision::Searcher searcher_;
   vision::MatchModel model_;
   cv::Mat golden_, mask_;
+  cv::Mat belt_;   // the recipe's belt mask (through-holes 255, belt around 128); empty: no holes
+  int holes_ = 0;  // through-holes in it
   double angle_range_ = 180.0;
   int symmetry_ = 1;  // order of the part's rotational symmetry (kFullSymmetry: every turn)
   cv::Point2d origin_;  // the part's point from the template's centre, template px
@@ -841,8 +874,10 @@ std::string write_recipe_folder(const recipes::Recipe& recipe, const fs::path& f
   recipes::Recipe r = recipe;
   r.template_image_file = "template.png";
   r.template_mask_file = r.template_mask.empty() ? fs::path() : fs::path("mask.png");
+  r.template_belt_file = r.template_belt.empty() ? fs::path() : fs::path("belt.png");
   bool ok = cv::imwrite((stage / "template.png").string(), r.template_image);
   if (!r.template_mask.empty()) ok = ok && cv::imwrite((stage / "mask.png").string(), r.template_mask);
+  if (!r.template_belt.empty()) ok = ok && cv::imwrite((stage / "belt.png").string(), r.template_belt);
   std::ofstream((stage / "recipe.yaml")) << "# Taught by `cell teach`; see README.md.\n" << recipes::to_yaml(r);
   std::ofstream((stage / "README.md")) << readme;
   auto loaded = recipes::load_recipe(stage);

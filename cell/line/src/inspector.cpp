@@ -102,6 +102,7 @@ Inspector::Inspector(const recipes::Recipe& recipe, calibration::BeltFrame frame
   verify_params_.defect_threshold = recipe.defect_threshold;
   verify_params_.min_defect_area_px = recipe.min_defect_area_mm2 * frame.px_per_mm * frame.px_per_mm;
   verify_params_.judged_mask = judged_mask(model_, verify_params_.min_defect_area_px);
+  verify_params_.belt_mask = recipe.template_belt;
   verifier_ = vision::Verifier(model_, verify_params_);
 }
 
@@ -195,6 +196,7 @@ Inspection Inspector::judge(const cv::Mat& image, const vision::Match& m) {
   const vision::Verification v = verifier_.verify(image, m);
   const double ppm2 = frame_.px_per_mm * frame_.px_per_mm;
   for (const auto& d : v.defects) in.defects.push_back({d.box_px, d.area_px / ppm2});
+  for (const auto& h : v.covered_holes) in.covered_holes_px.push_back(h.box_px);
   in.size_along_mm = v.size_along_px / frame_.px_per_mm;
   in.size_across_mm = v.size_across_px / frame_.px_per_mm;
   in.verdict = decide(in);
@@ -229,6 +231,7 @@ Verdict Inspector::decide(const Inspection& in) const {
   auto reject = [](Reason r) { return Verdict{false, r}; };
   if (!in.located) return on.no_match ? reject(Reason::no_match) : Verdict{true, Reason::none};
   if (on.low_score && in.score < recipe_.min_score) return reject(Reason::low_score);
+  if (on.missing_hole && !in.covered_holes_px.empty()) return reject(Reason::missing_hole);
   if (on.defect && !in.defects.empty()) return reject(Reason::defect);
   if (on.size && recipe_.size_x_mm > 0) {
     const bool off = std::abs(in.size_along_mm - recipe_.size_x_mm) > recipe_.size_tolerance_mm ||

@@ -42,6 +42,10 @@ struct Verifier::Prepared {
   cv::Mat fit_care;     // model mask, eroded: the gain/offset fit and the score
   cv::Mat judged_care;  // judged mask (or the model's), eroded: the deviations
   cv::Mat tmax, tmin;   // 3x3 max and min of the template
+  // From the belt mask: each through-hole's pixels (template px) and box, and the belt around the part.
+  std::vector<std::vector<cv::Point>> holes;
+  std::vector<cv::Rect> hole_boxes;
+  std::vector<cv::Point> belt_around;
 };
 
 namespace {
@@ -187,6 +191,38 @@ double histogram_median(const std::array<int, 256>& h, int n) {
   return 255;
 }
 
+double median_at(const cv::Mat& img, const std::vector<cv::Point>& where) {
+  std::array<int, 256> h{};
+  for (const cv::Point& p : where) ++h[img.at<std::uint8_t>(p)];
+  return histogram_median(h, static_cast<int>(where.size()));
+}
+
+double median_over(const cv::Mat& img, const cv::Mat& mask) {
+  std::array<int, 256> h{};
+  int n = 0;
+  for (int y = 0; y < img.rows; ++y) {
+    const std::uint8_t* r = img.ptr<std::uint8_t>(y);
+    const std::uint8_t* m = mask.ptr<std::uint8_t>(y);
+    for (int x = 0; x < img.cols; ++x)
+      if (m[x]) ++h[r[x]], ++n;
+  }
+  return n > 0 ? histogram_median(h, n) : 0.0;
+}
+
+// The through-holes the aligned part covers (verify.hpp, "Through-holes").
+void check_holes(const Verifier::Prepared& pr, const Aligned& a, const cv::Matx23d& fwd, Verification& out) {
+  if (pr.holes.empty() || pr.belt_around.empty()) return;
+  const double belt = median_at(a.part, pr.belt_around), part = median_over(a.part, pr.fit_care);
+  if (std::abs(part - belt) < kMinHoleContrast) return;
+  const double half = 0.5 * std::abs(part - belt);
+  for (std::size_t i = 0; i < pr.holes.size(); ++i) {
+    int covered = 0;
+    for (const cv::Point& p : pr.holes[i]) covered += std::abs(a.part.at<std::uint8_t>(p) - belt) > half ? 1 : 0;
+    const double share = static_cast<double>(covered) / static_cast<double>(pr.holes[i].size());
+    if (share > pr.params.max_hole_covered) out.covered_holes.push_back({image_box(fwd, pr.hole_boxes[i]), share});
+  }
+}
+
 void measure_size(const MatchModel& model, const Aligned& a, double scale, Verification& out) {
   const cv::Mat& mask = model.mask();
   const cv::Mat& part = a.part;
@@ -246,6 +282,18 @@ Verifier::Verifier(const MatchModel& model, const VerifyParams& params) {
   pr->judged_care = params.judged_mask.empty() ? pr->fit_care : eroded(params.judged_mask, params.edge_margin_px);
   cv::dilate(model.templ(), pr->tmax, cv::Mat(), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
   cv::erode(model.templ(), pr->tmin, cv::Mat(), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  if (!params.belt_mask.empty()) {
+    CV_Assert(params.belt_mask.type() == CV_8UC1 && params.belt_mask.size() == model.template_size());
+    cv::findNonZero((params.belt_mask >= 64) & (params.belt_mask < 192), pr->belt_around);
+    cv::Mat labels, stats, centroids;
+    const int n = cv::connectedComponentsWithStats(params.belt_mask >= 192, labels, stats, centroids, 8, CV_32S);
+    for (int i = 1; i < n; ++i) {
+      pr->hole_boxes.emplace_back(stats.at<int>(i, cv::CC_STAT_LEFT), stats.at<int>(i, cv::CC_STAT_TOP),
+                                  stats.at<int>(i, cv::CC_STAT_WIDTH), stats.at<int>(i, cv::CC_STAT_HEIGHT));
+      pr->holes.emplace_back();
+      cv::findNonZero(labels == i, pr->holes.back());
+    }
+  }
   prepared_ = std::move(pr);
 }
 
@@ -282,6 +330,7 @@ Verification Verifier::verify(const cv::Mat& image8u, const Match& match) const 
   std::sort(out.defects.begin(), out.defects.end(),
             [](const DefectRegion& x, const DefectRegion& y) { return x.area_px > y.area_px; });
   measure_size(model, a, match.scale, out);
+  check_holes(*prepared_, a, fwd, out);
   return out;
 }
 

@@ -15,6 +15,7 @@ struct RejectReasonsEnabled {
   bool low_score = true;
   bool defect = true;
   bool size = true;
+  bool missing_hole = true;
 };
 
 // The light a recipe was checked against when taught: every good sample, turned brighter and
@@ -50,6 +51,10 @@ struct Recipe {
   RejectReasonsEnabled reasons;
   cv::Mat template_image;         // CV_8UC1, the golden part
   cv::Mat template_mask;          // CV_8UC1, 255 = part, 0 = don't care (background); may be empty
+  // CV_8UC1, template-sized; may be empty. Where every taught good showed the belt: 255 = a hole
+  // through the part (the belt must show there), 128 = belt around the part (what a hole is
+  // compared with), 0 = neither.
+  cv::Mat template_belt;
   double template_px_per_mm = 3.0;  // scale the template was taught at
   // The part's point from the template's centre (template px, turned with the part): what the
   // cell reports as the part's position (HALCON's model origin, Cognex's fixture point).
@@ -57,6 +62,7 @@ struct Recipe {
   double origin_y_px = 0.0;
   std::filesystem::path template_image_file;  // as resolved inside `folder`
   std::filesystem::path template_mask_file;   // empty when there is no mask
+  std::filesystem::path template_belt_file;   // empty when there is no belt mask
 };
 
 const char* to_string(MatchMethod m);

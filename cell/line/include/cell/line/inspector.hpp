@@ -41,6 +41,7 @@ struct Inspection {
   double size_along_mm = 0.0;
   double size_across_mm = 0.0;
   std::vector<DefectMm> defects;
+  std::vector<cv::Rect> covered_holes_px;  // through-holes the part covers (image px boxes)
 };
 
 // How far the caliper may look for where a part ends downstream (image columns), beyond the blob

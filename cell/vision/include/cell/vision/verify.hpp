@@ -14,6 +14,13 @@
 //   4. A pixel is defective when d(p) > tolerance(p), tolerance = defect_threshold, or, when a
 //      learned tolerance map is given, max(defect_threshold, learned(p)).
 //   5. Defective pixels are grouped 8-connected; groups of at least min_defect_area_px are reported.
+// Through-holes (an optional belt mask: where every taught good showed the belt): each hole's
+// pixels of A must look like the belt, not like the part. The belt's level is the median of A over
+// the mask's belt around the part, the part's the median of A over the care pixels, both at this
+// pose in this image (so gain, offset and vignetting move them together); a hole pixel is covered
+// when it lies nearer the part's level than the belt's (past half the contrast), and a hole is
+// covered when more than `max_hole_covered` of its pixels are. Below kMinHoleContrast gray levels
+// of contrast nothing is told from anything: the holes are not judged.
 #pragma once
 
 #include <memory>
@@ -33,6 +40,16 @@ struct VerifyParams {
   // Optional CV_8U template-sized mask of the pixels judged for defects (the gain/offset fit and the
   // score keep the model's mask). Empty: the model's mask.
   cv::Mat judged_mask;
+  // Optional CV_8U template-sized belt mask: 255 = a through-hole, 128 = belt around the part.
+  cv::Mat belt_mask;
+  double max_hole_covered = 0.25;  // share of a hole's pixels that may look like the part
+};
+
+constexpr double kMinHoleContrast = 15.0;  // gray levels between the part and the belt
+
+struct CoveredHole {
+  cv::Rect box_px;             // axis-aligned box in image pixels
+  double covered_share = 0;    // of the hole's pixels, those that look like the part
 };
 
 struct DefectRegion {
@@ -48,6 +65,7 @@ struct Verification {
   double size_across_px = 0;  // part extent along the template's y axis, image px
   double gain = 1, offset = 0;
   double score = 0;           // NCC of the aligned part with the template over the care pixels
+  std::vector<CoveredHole> covered_holes;  // through-holes the part covers (see belt_mask)
   bool ok() const { return defects.empty(); }
 };
 
