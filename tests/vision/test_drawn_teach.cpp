@@ -86,16 +86,44 @@ TEST_CASE("a washer taught from 152 px crops is found in whole 640x480 and 400x3
     }
   }
   MESSAGE("washer found " << found << " of " << trials);
+  // Its bore is a through-hole: a washer whose bore is not punched, or half covered, is rejected
+  // for that, whatever the light.
+  CHECK(taught.summary.find("1 through-hole") != std::string::npos);
+  std::uniform_real_distribution<double> ugain(0.85, 1.15);
+  for (int k = 0; k < 6; ++k) {
+    const bool half = k % 2 == 1;
+    const drawn::Part w = washer24();
+    const drawn::Part unpunched{[=](double x, double y) {
+                                  const double v = w.shade(x, y);
+                                  if (!std::isnan(v) || std::hypot(x, y) > 6.5 * kPxPerMm || (half && x < 0)) return v;
+                                  return 200.0;  // the ring's inner grey
+                                },
+                                w.radius_px};
+    cv::Mat img = drawn::belt({640, 480}, 700 + k);
+    const drawn::Pose truth{ux(rng), uy(rng), turn(rng)};
+    drawn::place(img, unpunched, truth);
+    drawn::light(img, ugain(rng), 0.0, 0.1, 1.5, 700 + k);
+    const auto all = inspector.inspect_all(img, 1);
+    CAPTURE(k); CAPTURE(half);
+    REQUIRE(!all.empty());
+    const std::string reason = line::to_string(all.front().verdict.reason);
+    CAPTURE(reason); CAPTURE(all.front().score);
+    CHECK(std::hypot(all.front().center_px.x - truth.x, all.front().center_px.y - truth.y) < 2.0);
+    CHECK(all.front().verdict.reason == line::Reason::missing_hole);
+  }
 }
 
 namespace {
 
 drawn::Part hex_nut() { return drawn::polygon(6, 9.0 * kPxPerMm, 4.0 * kPxPerMm); }
 
-// A nut with a defect: a corner chipped off (0), a dark burn (1), a crack across a face (2).
+// A nut with a defect: a corner chipped off (0), a dark burn (1), a crack across a face (2), the
+// bore not drilled (3), the bore half covered (4).
 drawn::Part damaged_nut(int kind) {
   const drawn::Part n = hex_nut();
   return {[=](double x, double y) {
+            const bool bore = std::hypot(x, y) < 4.0 * kPxPerMm;
+            if (bore && (kind == 3 || (kind == 4 && y > 0))) return 185 + 0.4 * x - 0.08 * y;  // the nut's metal
             const double v = n.shade(x, y);
             if (std::isnan(v)) return v;
             if (kind == 0 && x > 6.0 * kPxPerMm && std::abs(y) < 2.5 * kPxPerMm) return drawn::kBelt;
@@ -149,13 +177,18 @@ TEST_CASE("hex nuts taught with l1, l2 and ncc reject no good nut under gain 0.8
       const bool is_good = k % 4 != 0;
       const drawn::Pose truth{ux(rng), uy(rng), turn(rng)};
       cv::Mat img = drawn::belt({640, 480}, 600 + k);
-      drawn::place(img, is_good ? hex_nut() : damaged_nut(k % 3), truth);
+      const int kind = (k / 4) % 5;
+      drawn::place(img, is_good ? hex_nut() : damaged_nut(kind), truth);
       drawn::light(img, ugain(rng), 0.0, 0.1, 1.5, 600 + k);
       const auto all = inspector.inspect_all(img, 1);
       const bool accepted = !all.empty() && all.front().verdict.accept &&
                             std::hypot(all.front().center_px.x - truth.x, all.front().center_px.y - truth.y) < 1.0;
-      CAPTURE(k); CAPTURE(is_good);
-      if (!all.empty()) { CAPTURE(all.front().score); const std::string reason = line::to_string(all.front().verdict.reason); CAPTURE(reason); CAPTURE(all.front().defects.size()); CAPTURE(all.front().size_along_mm); CHECK(accepted == is_good); }
+      CAPTURE(k); CAPTURE(is_good); CAPTURE(kind);
+      if (!all.empty()) {
+        CAPTURE(all.front().score); const std::string reason = line::to_string(all.front().verdict.reason); CAPTURE(reason); CAPTURE(all.front().defects.size()); CAPTURE(all.front().size_along_mm);
+        CHECK(accepted == is_good);
+        if (!is_good && kind >= 3) CHECK(all.front().verdict.reason == line::Reason::missing_hole);  // a reason of its own
+      }
       else CHECK_FALSE(is_good);
       (is_good ? goods : bads)++;
       false_rejects += is_good && !accepted;
