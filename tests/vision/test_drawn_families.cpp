@@ -1,5 +1,6 @@
-// A product family the simulator does not draw, drawn here (drawn_parts.hpp places it): a stamped
-// L-bracket with three holes (the hex nuts of test_vision_drawn_teach are the other). It is taught by
+// Product families the simulator does not draw, drawn here (drawn_parts.hpp places them): a stamped
+// L-bracket with three holes and a printed label (the hex nuts and washers of
+// test_vision_drawn_teach are others). It is taught by
 // the teach code path `cell teach` runs from a few good and bad crops, then judged by the line's Inspector in whole
 // 640x480 frames under light the samples did not have (gain 0.85..1.15, vignetting), about a quarter
 // of the parts carrying a 2-3 mm defect of one of four kinds. 0 escapes, 0 false rejects, and the
@@ -53,11 +54,30 @@ drawn::Part bracket(int defect = -1) {
           std::hypot(15.0, 12.0) * k + 1};
 }
 
+// A printed label, 30 x 20 mm: light paper carrying dark print (drawn::label; the print is as dark
+// as the belt or darker, so it must not be taken for a hole). Defects: 0 a 2.5 mm smudge of ink on
+// the paper, 1 a 2.5 mm corner torn off, 2 a 3 mm scratch through the print and the paper, 3 a
+// 2.5 mm patch of print missing (paper where ink should be).
+drawn::Part printed_label(int defect = -1) {
+  const drawn::Part l = drawn::label(30 * k, 20 * k, 5);
+  return {[=](double x, double y) {
+            const double v = l.shade(x, y);
+            if (std::isnan(v)) return v;
+            if (defect == 0 && std::hypot(x - 6 * k, y - 5 * k) < 1.25 * k) return 40.0;
+            if (defect == 1 && x > 12.5 * k && y > 7.5 * k) return drawn::kBelt;
+            if (defect == 2 && std::abs(y - 0.4 * x) < 0.35 * k && x > -10 * k && x < -7 * k) return 250.0;
+            if (defect == 3 && v < 150 && std::abs(x + 2 * k) < 1.25 * k && std::abs(y) < 10 * k) return 225.0;
+            return v;
+          },
+          l.radius_px};
+}
+
 struct Family {
   const char* name;
   drawn::Part (*draw)(int defect);
   int number;
   int kinds;  // of defect, 0..kinds-1
+  int holes;  // through-holes teach must find (a label's dark print is none)
 };
 
 int judged_parts() {
@@ -125,6 +145,8 @@ void teach_and_judge(const Family& f, recipes::MatchMethod method, int parts) {
   INFO(taught.error);
   REQUIRE(taught.recipe);
   CHECK(taught.summary.find("no rotational symmetry") != std::string::npos);
+  const std::string holes = f.holes == 0 ? "through-hole" : std::to_string(f.holes) + " through-hole";
+  CHECK((taught.summary.find(holes) != std::string::npos) == (f.holes > 0));
   calibration::BeltFrame frame;
   frame.px_per_mm = kPxPerMm;
   line::Inspector inspector(*taught.recipe, frame);
@@ -187,5 +209,9 @@ constexpr recipes::MatchMethod kMethods[] = {recipes::MatchMethod::ncc, recipes:
 }  // namespace
 
 TEST_CASE("stamped L-brackets taught from crops are judged right in whole frames under changed light") {
-  for (recipes::MatchMethod m : kMethods) teach_and_judge({"bracket", bracket, 21, 6}, m, judged_parts());
+  for (recipes::MatchMethod m : kMethods) teach_and_judge({"bracket", bracket, 21, 6, 3}, m, judged_parts());
+}
+
+TEST_CASE("printed labels taught from crops are judged right in whole frames under changed light") {
+  for (recipes::MatchMethod m : kMethods) teach_and_judge({"label", printed_label, 22, 4, 0}, m, judged_parts());
 }

@@ -35,9 +35,29 @@ struct Segment {
 
 // Part vs belt: the belt's gray level and spread are measured on the image border (robustly:
 // median and MAD), and the part is every pixel that differs from the belt by more than the belt's
-// own variation, bright or dark. The part is the largest such component. Small holes in it (dark
-// print that happens to match the belt) are filled; large ones (a washer's bore) stay
-// don't-care.
+// own variation, bright or dark. The part is the largest such component. Small holes in it are
+// filled; large ones stay don't-care only when they show the belt (a washer's bore): a dark print
+// on the part (a label's logo) also differs little from the belt's level, but it is not the belt.
+// Whether an enclosed region shows the belt (a through-hole) rather than dark print on the part:
+// away from its rim (blurred with the part), its level is the belt plane's within the belt's own
+// variation, and on a textured belt it is textured like the belt (print is flat ink).
+bool shows_belt(const cv::Mat& blur, const cv::Mat& plane, const cv::Mat& region, double sigma, double belt_spread) {
+  cv::Mat core;
+  cv::erode(region, core, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
+  std::vector<double> d;
+  for (int y = 0; y < core.rows; ++y)
+    for (int x = 0; x < core.cols; ++x)
+      if (core.at<unsigned char>(y, x)) d.push_back(blur.at<unsigned char>(y, x) - plane.at<double>(y, x));
+  if (d.size() < 8) return true;  // too thin to tell: left as it was segmented
+  std::nth_element(d.begin(), d.begin() + static_cast<long>(d.size() / 2), d.end());
+  const double level = d[d.size() / 2];
+  for (double& v : d) v = std::abs(v - level);
+  std::nth_element(d.begin(), d.begin() + static_cast<long>(d.size() / 2), d.end());
+  const double spread = 1.4826 * d[d.size() / 2];
+  constexpr double kTexturedBelt = 3.0;  // gray levels of spread: below, a plain belt
+  return std::abs(level) <= std::max(6.0, 3.0 * sigma) && (belt_spread < kTexturedBelt || spread >= 0.3 * belt_spread);
+}
+
 std::optional<Segment> segment_part(const cv::Mat& gray, const cv::Rect& roi) {
   const cv::Mat img = gray(roi);
   cv::Mat blur;
@@ -58,7 +78,8 @@ std::optional<Segment> segment_part(const cv::Mat& gray, const cv::Rect& roi) {
   std::vector<double> dev;
   for (int i = 0; i < A.rows; ++i) dev.push_back(std::abs(v.at<double>(i, 0) - cv::Mat(A.row(i) * coef).at<double>(0, 0)));
   std::nth_element(dev.begin(), dev.begin() + static_cast<long>(dev.size() / 2), dev.end());
-  const double sigma = std::max(2.0, 1.4826 * dev[dev.size() / 2]);
+  const double belt_spread = 1.4826 * dev[dev.size() / 2];
+  const double sigma = std::max(2.0, belt_spread);
   cv::Mat plane(blur.size(), CV_64F), blur64, diff64, diff;
   for (int y = 0; y < blur.rows; ++y)
     for (int x = 0; x < blur.cols; ++x)
@@ -84,7 +105,8 @@ std::optional<Segment> segment_part(const cv::Mat& gray, const cv::Rect& roi) {
   cv::Mat hole_labels, hole_stats, hole_centroids;
   const int nh = cv::connectedComponentsWithStats(holes, hole_labels, hole_stats, hole_centroids, 8, CV_32S);
   for (int h = 1; h < nh; ++h)
-    if (hole_stats.at<int>(h, cv::CC_STAT_AREA) * 33 < best_area) part |= (hole_labels == h);
+    if (hole_stats.at<int>(h, cv::CC_STAT_AREA) * 33 < best_area || !shows_belt(blur, plane, hole_labels == h, sigma, belt_spread))
+      part |= (hole_labels == h);
   // The care mask takes a ring of belt around the part: the outline's contrast is what locates
   // the part (a uniformly bright part alone correlates poorly), while the belt further out, which
   // changes from image to image, stays don't-care.
