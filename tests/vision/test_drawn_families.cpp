@@ -213,5 +213,8 @@ TEST_CASE("stamped L-brackets taught from crops are judged right in whole frames
 }
 
 TEST_CASE("printed labels taught from crops are judged right in whole frames under changed light") {
-  for (recipes::MatchMethod m : kMethods) teach_and_judge({"label", printed_label, 22, 4, 0}, m, judged_parts());
+  // The suite teaches the label with NCC only (each teach of its 150 px template costs seconds);
+  // CELL_DRAWN_PARTS=N runs every method.
+  for (recipes::MatchMethod m : kMethods)
+    if (m == recipes::MatchMethod::ncc || std::getenv("CELL_DRAWN_PARTS")) teach_and_judge({"label", printed_label, 22, 4, 0}, m, judged_parts());
 }
