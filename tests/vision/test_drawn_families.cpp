@@ -1,5 +1,6 @@
-// A product family the simulator does not draw, drawn here (drawn_parts.hpp places it): a stamped
-// L-bracket with three holes (the hex nuts of test_vision_drawn_teach are the other). It is taught by
+// Product families the simulator does not draw, drawn here (drawn_parts.hpp places them): a stamped
+// L-bracket with three holes and a printed label (the hex nuts and washers of
+// test_vision_drawn_teach are others). It is taught by
 // the teach code path `cell teach` runs from a few good and bad crops, then judged by the line's Inspector in whole
 // 640x480 frames under light the samples did not have (gain 0.85..1.15, vignetting), about a quarter
 // of the parts carrying a 2-3 mm defect of one of four kinds. 0 escapes, 0 false rejects, and the
@@ -33,7 +34,8 @@ bool inside(double x, double y, double x0, double y0, double x1, double y1) {
 
 // A stamped L-bracket, 30 x 24 mm: a 9 mm wide bottom bar and left bar, three 4 mm holes, a faint
 // rolled grain. Defects: 0 a hole punched 2.5 mm off place, 1 a 2.5 mm corner chipped off, 2 a 2.5 mm blob of
-// weld spatter, 3 a 3 mm scratch.
+// weld spatter, 3 a 3 mm scratch, 4 a hole not punched (metal where the belt shows), 5 a hole half
+// covered (a burr or a slug left in it).
 drawn::Part bracket(int defect = -1) {
   return {[=](double x, double y) {
             const double metal = 175 + 0.3 * x - 0.15 * y + 8 * std::sin(0.35 * (x + 2 * y));
@@ -42,10 +44,9 @@ drawn::Part bracket(int defect = -1) {
             if (defect == 1 && x < -12.5 * k && y < -9.5 * k) return drawn::kBelt;
             if (defect == 2 && std::hypot(x, y - 7.5 * k) < 1.25 * k) return 245.0;  // weld spatter
             if (defect == 3 && std::abs(y + 3 * k - 0.3 * (x + 10.5 * k)) < 0.35 * k && x > -13 * k && x < -10 * k) return 90.0;
-            // A hole punched 2.5 mm off its place. (A hole not punched at all is not seen: the holes
-            // show the belt, which teach leaves out of the care mask, so metal there is not compared.)
-            const bool hole1 = std::hypot(x - (defect == 0 ? 6.5 : 9) * k, y - 7.5 * k) < 2 * k;
-            const bool hole2 = std::hypot(x + 10.5 * k, y + 7 * k) < 2 * k;
+            // A hole punched 2.5 mm off its place, one not punched, one half covered.
+            const bool hole1 = defect != 4 && std::hypot(x - (defect == 0 ? 6.5 : 9) * k, y - 7.5 * k) < 2 * k;
+            const bool hole2 = std::hypot(x + 10.5 * k, y + 7 * k) < 2 * k && !(defect == 5 && x > -10.5 * k);
             const bool hole3 = std::hypot(x + 10.5 * k, y - 7.5 * k) < 2 * k;
             if (hole1 || hole2 || hole3) return drawn::kBelt;
             return metal;
@@ -53,10 +54,30 @@ drawn::Part bracket(int defect = -1) {
           std::hypot(15.0, 12.0) * k + 1};
 }
 
+// A printed label, 30 x 20 mm: light paper carrying dark print (drawn::label; the print is as dark
+// as the belt or darker, so it must not be taken for a hole). Defects: 0 a 2.5 mm smudge of ink on
+// the paper, 1 a 2.5 mm corner torn off, 2 a 3 mm scratch through the print and the paper, 3 a
+// 2.5 mm patch of print missing (paper where ink should be).
+drawn::Part printed_label(int defect = -1) {
+  const drawn::Part l = drawn::label(30 * k, 20 * k, 5);
+  return {[=](double x, double y) {
+            const double v = l.shade(x, y);
+            if (std::isnan(v)) return v;
+            if (defect == 0 && std::hypot(x - 6 * k, y - 5 * k) < 1.25 * k) return 40.0;
+            if (defect == 1 && x > 12.5 * k && y > 7.5 * k) return drawn::kBelt;
+            if (defect == 2 && std::abs(y - 0.4 * x) < 0.35 * k && x > -10 * k && x < -7 * k) return 250.0;
+            if (defect == 3 && v < 150 && std::abs(x + 2 * k) < 1.25 * k && std::abs(y) < 10 * k) return 225.0;
+            return v;
+          },
+          l.radius_px};
+}
+
 struct Family {
   const char* name;
   drawn::Part (*draw)(int defect);
   int number;
+  int kinds;  // of defect, 0..kinds-1
+  int holes;  // through-holes teach must find (a label's dark print is none)
 };
 
 int judged_parts() {
@@ -124,6 +145,8 @@ void teach_and_judge(const Family& f, recipes::MatchMethod method, int parts) {
   INFO(taught.error);
   REQUIRE(taught.recipe);
   CHECK(taught.summary.find("no rotational symmetry") != std::string::npos);
+  const std::string holes = f.holes == 0 ? "through-hole" : std::to_string(f.holes) + " through-hole";
+  CHECK((taught.summary.find(holes) != std::string::npos) == (f.holes > 0));
   calibration::BeltFrame frame;
   frame.px_per_mm = kPxPerMm;
   line::Inspector inspector(*taught.recipe, frame);
@@ -133,10 +156,10 @@ void teach_and_judge(const Family& f, recipes::MatchMethod method, int parts) {
   REQUIRE(reach < 230);
   std::uniform_real_distribution<double> ux(reach, 639 - reach), uy(reach, 479 - reach), ugain(0.85, 1.15);
   int false_rejects = 0, escapes = 0, goods = 0, bads = 0;
-  int missed_kind[4] = {0, 0, 0, 0};
+  std::vector<int> missed_kind(static_cast<std::size_t>(f.kinds), 0);
   PoseErrors pose;
   for (int i = 0; i < parts; ++i) {
-    const int defect = i % 4 == 0 ? (i / 4) % 4 : -1;  // a quarter defective, the four kinds in turn
+    const int defect = i % 4 == 0 ? (i / 4) % f.kinds : -1;  // a quarter defective, the kinds in turn
     const drawn::Pose truth{ux(rng), uy(rng), turn(rng)};
     const cv::Mat img = shot(f.draw(defect), {640, 480}, truth, 1000 + i, ugain(rng), 0.1);
     const auto all = inspector.inspect_all(img, 1);
@@ -148,6 +171,8 @@ void teach_and_judge(const Family& f, recipes::MatchMethod method, int parts) {
       const std::string reason = line::to_string(all.front().verdict.reason);
       CAPTURE(all.front().score); CAPTURE(reason); CAPTURE(all.front().center_px.x); CAPTURE(all.front().center_px.y);
       CHECK(accepted == (defect < 0));
+      // A hole not punched or half covered is rejected for that, with its own reason.
+      if (defect >= 4 && at_part) CHECK(all.front().verdict.reason == line::Reason::missing_hole);
     } else {
       CHECK(defect >= 0);
     }
@@ -158,13 +183,14 @@ void teach_and_judge(const Family& f, recipes::MatchMethod method, int parts) {
     (defect < 0 ? goods : bads)++;
     false_rejects += defect < 0 && !accepted;
     escapes += defect >= 0 && accepted;
-    if (defect >= 0 && accepted) ++missed_kind[defect];
+    if (defect >= 0 && accepted) ++missed_kind[static_cast<std::size_t>(defect)];
   }
   REQUIRE(pose.truth.size() >= 2);
   pose.fit();
+  std::string by_kind;
+  for (int m : missed_kind) by_kind += (by_kind.empty() ? "" : "/") + std::to_string(m);
   MESSAGE(family << " " << method_name << ": " << goods << " good, " << false_rejects << " rejected; " << bads << " defective, " << escapes
-                 << " accepted (by kind " << missed_kind[0] << "/" << missed_kind[1] << "/" << missed_kind[2] << "/" << missed_kind[3]
-                 << "); min_score " << taught.recipe->min_score << "; found vs drawn over " << pose.truth.size() << " good parts: max "
+                 << " accepted (by kind " << by_kind << "); min_score " << taught.recipe->min_score << "; found vs drawn over " << pose.truth.size() << " good parts: max "
                  << pose.max_px << " px, " << pose.max_deg << " deg");
   CHECK(false_rejects == 0);
   CHECK(escapes == 0);
@@ -183,5 +209,12 @@ constexpr recipes::MatchMethod kMethods[] = {recipes::MatchMethod::ncc, recipes:
 }  // namespace
 
 TEST_CASE("stamped L-brackets taught from crops are judged right in whole frames under changed light") {
-  for (recipes::MatchMethod m : kMethods) teach_and_judge({"bracket", bracket, 21}, m, judged_parts());
+  for (recipes::MatchMethod m : kMethods) teach_and_judge({"bracket", bracket, 21, 6, 3}, m, judged_parts());
+}
+
+TEST_CASE("printed labels taught from crops are judged right in whole frames under changed light") {
+  // The suite teaches the label with NCC only (each teach of its 150 px template costs seconds);
+  // CELL_DRAWN_PARTS=N runs every method.
+  for (recipes::MatchMethod m : kMethods)
+    if (m == recipes::MatchMethod::ncc || std::getenv("CELL_DRAWN_PARTS")) teach_and_judge({"label", printed_label, 22, 4, 0}, m, judged_parts());
 }
