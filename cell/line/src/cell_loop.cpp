@@ -316,16 +316,56 @@ void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& fram
     return;
   }
   note_frame_flowing(frame, belt.travel_mm);
+  PlacedFrame placed{frame.exposure, belt.travel_mm, frame.exposure, frame.sequence};
+  const bool at_home = head_at_home(frame, placed);
   {
     std::lock_guard lock(mutex_);
     belt_speed_mm_s_ = belt.speed_mm_s;
-    last_placed_ = PlacedFrame{frame.exposure, belt.travel_mm, frame.exposure, frame.sequence};
+    last_placed_ = placed;
   }
   check_timing(frame, belt);
-  process(frame, belt, started);
+  if (at_home) {
+    process(frame, belt, started);
+  } else {
+    pass_away_frame(frame, belt);
+  }
+  const bool unjudged = std::any_of(parts_.begin(), parts_.end(), [](const auto& kv) { return !kv.second.judged; });
   std::lock_guard lock(mutex_);
   timing_.processing.add(wall_ms() - started);
   last_placed_->processed_at = dev_.clock.now();
+  last_placed_->unjudged_in_view = unjudged;
+}
+
+// The inspection camera on a head: its pose read back at the exposure. Away from home (or not
+// answering) the frame shows another stretch of belt than the loop's belt frame maps: it is not
+// inspected. The head's own fault is the follower's to report.
+bool CellLoop::head_at_home(const camera::Frame& frame, PlacedFrame& placed) {
+  if (dev_.head == nullptr) return true;
+  placed.head_read = dev_.head->pose(frame.exposure, placed.head_pose);
+  const plc_io::PanTiltPose& home = config_.head_home;
+  const double tol = config_.head_home_tolerance_deg;
+  placed.inspected = placed.head_read->ok() && std::abs(placed.head_pose.pan_deg - home.pan_deg) <= tol &&
+                     std::abs(placed.head_pose.tilt_deg - home.tilt_deg) <= tol;
+  return placed.inspected;
+}
+
+// A frame taken with the head away: counted, shown to the observers without parts, and nothing
+// learnt from it (the detector's belt model, the tracks). Every part still waiting for its verdict
+// is marked: if it leaves unjudged, the head's absence is why. Parts leave by the belt's travel.
+void CellLoop::pass_away_frame(const camera::Frame& frame, const plc_io::BeltSample& belt) {
+  {
+    std::lock_guard lock(mutex_);
+    ++counters_.frames;
+    ++counters_.frames_away;
+  }
+  for (auto& [id, p] : parts_)
+    if (!p.judged) p.head_away = true;
+  for (LoopObserver* o : observers_) o->on_frame(frame);
+  if (want_view_) {
+    const FrameView view{frame, belt.travel_mm, {}};
+    for (LoopObserver* o : observers_) o->on_view(view);
+  }
+  judge_departed(belt.travel_mm + std::max(0.0, belt.speed_mm_s) * plc_io::s_from_ns(frame_period_));
 }
 
 // A grab that gave no frame. An incomplete frame is counted and dropped; the camera is in fault
@@ -541,6 +581,10 @@ void CellLoop::judge_departed(double travel_mm) {
     const Pending seen = it != parts_.end() ? it->second : Pending{};
     if (it != parts_.end()) parts_.erase(it);
     if (judged) continue;
+    if (seen.head_away) {
+      std::lock_guard lock(mutex_);
+      ++counters_.unjudged_while_away;
+    }
     if (t.views < config_.min_views) {
       if (!long_enough_for_a_part(t)) {
         std::lock_guard lock(mutex_);

@@ -28,6 +28,7 @@
 #include "plc_io/belt_position.hpp"
 #include "plc_io/clock.hpp"
 #include "plc_io/confirm_input.hpp"
+#include "plc_io/pan_tilt_head.hpp"
 #include "plc_io/reject_confirm.hpp"
 #include "plc_io/reject_output.hpp"
 
@@ -75,6 +76,12 @@ struct LoopConfig {
   double strike_tolerance_mm = 1.0;
   double whole_view_window_mm = 0.0;
   double safe_hold_mm = 0.0;
+  // The inspection camera on a pan/tilt head (Devices::head, the seed's arrangement): a frame is
+  // inspected only when the head's pose read back at its exposure is within head_home_tolerance_deg of
+  // head_home on both axes. A frame taken away from home (or when the head does not answer) is not
+  // detected in, tracked or inspected, and the detector's belt model does not learn from it.
+  plc_io::PanTiltPose head_home;
+  double head_home_tolerance_deg = 0.1;
 };
 
 // Samples of one timing figure (ms), summarised by percentiles. Kept apart from the counters,
@@ -153,6 +160,8 @@ struct Counters {
   std::uint64_t frames_late = 0;       // processed later than max_frame_lag after their exposure
   std::uint64_t pulses_late = 0;       // fired so late that the belt moved half of strike_tolerance_mm
   std::uint64_t timing_faults = 0;     // times the cell entered its safe state for a timing fault
+  std::uint64_t frames_away = 0;       // not inspected: the inspection camera's head was away from home
+  std::uint64_t unjudged_while_away = 0;  // left unjudged (rejected, not inspected) after the head was away
   double max_fire_lateness_ms = 0.0;
 
   // Two runs' counters as one (a run of several products is one cell): counts add, the worst
@@ -182,6 +191,8 @@ struct Counters {
     frames_late += o.frames_late;
     pulses_late += o.pulses_late;
     timing_faults += o.timing_faults;
+    frames_away += o.frames_away;
+    unjudged_while_away += o.unjudged_while_away;
     max_fire_lateness_ms = std::max(max_fire_lateness_ms, o.max_fire_lateness_ms);
     return *this;
   }
@@ -211,6 +222,7 @@ struct Devices {
   plc_io::RejectOutput& reject;
   plc_io::Clock& clock;
   plc_io::ConfirmInput* confirm = nullptr;  // none: pulses are not confirmed
+  plc_io::PanTiltHead* head = nullptr;      // the head the inspection camera is on; none: a fixed camera
 };
 
 // The loop's faults. The field-I/O ones and the record fault latch until they are cleared (the
@@ -299,6 +311,14 @@ class CellLoop {
     double travel_mm = 0.0;
     plc_io::TimeNs processed_at = 0;
     std::uint64_t sequence = 0;  // the camera's
+    // With the inspection camera on a head: the pose read back at the exposure (the head's status
+    // says whether it answered) and whether the frame was inspected (the head at home). What the
+    // head's follower works from, so the head is asked once a frame.
+    std::optional<plc_io::IoStatus> head_read;
+    plc_io::PanTiltPose head_pose;
+    bool inspected = true;
+    // A part tracked in this view still waits for its verdict: the head must stay home.
+    bool unjudged_in_view = false;
   };
   std::optional<PlacedFrame> last_placed_frame() const;
   std::size_t pending_rejects() const { return actuator_.pending(); }  // scheduled, not yet fired
@@ -340,8 +360,12 @@ class CellLoop {
     std::uint64_t sequence = 0;  // the verdict, once judged (for the frame observer)
     Verdict verdict;
     double score = 0.0;
+    bool head_away = false;  // the head was away from home while it waited for its verdict
   };
   void process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms);
+  // The inspection camera's head at the frame's exposure: true when the frame may be inspected.
+  bool head_at_home(const camera::Frame& frame, PlacedFrame& placed);
+  void pass_away_frame(const camera::Frame& frame, const plc_io::BeltSample& belt);
   void collect_fired();
   void poll_confirmation(plc_io::TimeNs now);
   void run_field_io();
