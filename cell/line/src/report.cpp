@@ -97,6 +97,8 @@ nlohmann::json to_json(const RunTable& t) {
       {"pulses_late", c.pulses_late},
       {"timing_faults", c.timing_faults},
       {"safe_state_rejects", c.safe_state_rejects},
+      {"frames_away", c.frames_away},
+      {"unjudged_while_away", c.unjudged_while_away},
       {"frame_lag_ms", distribution_json(t.timing.frame_lag)},
       {"verdict_lag_ms", distribution_json(t.timing.verdict_lag)},
       {"fire_lateness_ms", distribution_json(t.timing.fire_lateness)},
@@ -235,6 +237,8 @@ std::string format_tables(const std::vector<RunTable>& tables) {
     row("  lost", of_head([&](const HeadReport& h) { return num(h.aim.lost); }));
     row("  still following at the end", of_head([&](const HeadReport& h) { return num(h.following_at_end); }));
     row("  head faults", of_head([&](const HeadReport& h) { return num(h.faults); }));
+    row("  frames away (not inspected)", [&](const RunTable& t) { return t.head ? num(t.counters.frames_away) : "-"; });
+    row("  unjudged while away", [&](const RunTable& t) { return t.head ? num(t.counters.unjudged_while_away) : "-"; });
   }
   row("camera faults (safe state)", [&](const RunTable& t) { return num(t.counters.camera_faults); });
   row("  frames incomplete (dropped)", [&](const RunTable& t) { return num(t.counters.frames_corrupt); });
