@@ -66,7 +66,7 @@ TEST_CASE("docs/line.md lists exactly the loader's keys") {
 }
 
 TEST_CASE("the shipped line files validate") {
-  for (const char* f : {"config/sim-line.yaml"}) {
+  for (const char* f : {"config/sim-line.yaml", "config/sim-head-line.yaml"}) {
     CAPTURE(f);
     const auto c = load_line_file(fs::path(CELL_SOURCE_DIR) / f);
     REQUIRE_MESSAGE(c.has_value(), c.error().message());
@@ -180,8 +180,7 @@ TEST_CASE("every malformed line file gets its own clear error, naming the file, 
       {"head:\n  kind: gimbal\n", ":2: head.kind: expected one of none, sim, pelco_d, maestro, pwm, got 'gimbal'"},
       {"head:\n  kind: none\n  law: predictive\n", ":3: head.law: expected a key of head kind none: kind"},
       {"head:\n  kind: sim\n  law: fuzzy\n", ":3: head.law: expected one of region_division, predictive, got 'fuzzy'"},
-      {"head:\n  kind: sim\n  arrangement: inspection_on_head\n",
-       ":3: head.arrangement: expected follow_camera (the running cell does not yet put its inspection camera on the head)"},
+      {"head:\n  kind: sim\n  home_tolerance_deg: 0\n", ":3: head.home_tolerance_deg: expected a number in [0.001, 5], got '0'"},
       {"head:\n  kind: sim\n  device: /dev/ttyS0\n", ":3: head.device: expected a key of head kind sim:"},
       {"head:\n  kind: sim\n  pan_min_deg: 10\n  pan_max_deg: 5\n", ":4: head.pan_max_deg: expected above head.pan_min_deg, got '5'"},
       {"head:\n  kind: sim\n  tolerance_fraction: 0\n", ":3: head.tolerance_fraction: expected a number in [0.01, 1], got '0'"},

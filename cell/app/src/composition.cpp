@@ -268,6 +268,8 @@ LoopConfig loop_config(const LineConfig& c, const calibration::BeltFrame& frame,
   }
   l.reject.pulse_ms = c.field_io.pulse_ms;
   l.confirm_window_ns = plc_io::ns_from_ms(c.field_io.confirm_window_ms);
+  l.head_home = c.head.aim.home;
+  l.head_home_tolerance_deg = c.head.home_tolerance_deg;
   return l;
 }
 
@@ -444,10 +446,13 @@ struct BatchOutcome {
   bool scored = false;
 };
 
+// `view_head`: the simulated head the inspection camera is on (its view rendered from the head's
+// pose at each exposure, in the grab: the renderer running ahead cannot know the pose to come).
 std::unique_ptr<camera::Camera> make_camera_of(const LineConfig& c, Batch& b, plc_io::Clock& clock, const RunHooks& hooks,
-                                               bool wall) {
+                                               bool wall, sim::SimPanTiltHead* view_head) {
   if (c.simulated())
-    return std::make_unique<sim::SimCamera>(*b.sim_line, clock, hooks.faults, sim::SimCameraTiming{.render_ahead = wall});
+    return std::make_unique<sim::SimCamera>(*b.sim_line, clock, hooks.faults,
+                                            sim::SimCameraTiming{.render_ahead = wall && view_head == nullptr}, view_head);
   camera::CameraConfig cc = c.camera_config;
   cc.aravis.width = c.width_px;
   cc.aravis.height = c.height_px;
@@ -490,7 +495,9 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
     clock = std::make_unique<plc_io::VirtualClock>();
   }
   ActuationFirstClock camera_clock(*clock);
-  std::unique_ptr<camera::Camera> cam = make_camera_of(c, b, wall ? *clock : camera_clock, hooks, wall);
+  HeadDevices head = make_head(c, b.sim_line.get(), hooks.faults);
+  std::unique_ptr<camera::Camera> cam =
+      make_camera_of(c, b, wall ? *clock : camera_clock, hooks, wall, inspection_sim_head(c, head));
   if (hooks.wrap_camera) cam = hooks.wrap_camera(std::move(cam), b.sim_line.get());
   FieldDevices field(c.field_io, b.sim_line.get(), *clock, hooks.faults,
                      c.field_io.encoder == EncoderKind::recorded ? camera::make_recorded_belt(c.camera_config) : nullptr);
@@ -506,7 +513,6 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
     cam = std::make_unique<RecordingCamera>(std::move(cam), field.belt(), rc);
   }
   if (const auto st = field.open(); !st.ok()) throw std::runtime_error(st.message);
-  HeadDevices head = make_head(c, b.sim_line.get(), hooks.faults);
   std::unique_ptr<HeadRecording> head_recording;
   if (head.follower && !record_folder.empty()) head_recording = record_head(c, head, b.sim_line.get(), record_folder, wall, hooks.record_format);
   if (const auto st = cam->open(); !st.ok()) {
@@ -520,6 +526,9 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   const cv::Size image(info.width > 0 ? info.width : c.width_px, info.height > 0 ? info.height : c.height_px);
   const calibration::BeltFrame frame = belt_frame_of(c, image);
   const LoopConfig config = loop_config(c, frame, image, b.along_mm);
+  const bool inspection_on_head = head.head && c.head.aim.arrangement == tracking::Arrangement::inspection_on_head;
+  if (inspection_on_head && b.sim_line)
+    head.follower->set_next_entry(truth_next_entry(*b.sim_line, -frame.axis_x_px / frame.px_per_mm, config.inspect_from_x_mm));
   std::vector<PartEvent> events;
   s.switcher->started(b.recipe);
   if (s.records) s.records->begin_batch(static_cast<std::uint32_t>(b.index), *clock, recipe_info(b.recipe));
@@ -547,7 +556,8 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
     }
     events.push_back(e);
   };
-  CellLoop loop({*cam, field.belt(), field.reject(), *clock, field.confirm()}, line::Inspector(b.recipe, config.frame),
+  CellLoop loop({*cam, field.belt(), field.reject(), *clock, field.confirm(), inspection_on_head ? head.head.get() : nullptr},
+                line::Inspector(b.recipe, config.frame),
                 config, sink);
   running = &loop;
   // The loop's observers: the records (pictures, pulses, confirmations), then the live view.

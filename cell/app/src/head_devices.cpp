@@ -80,6 +80,24 @@ line::HeadSighting truth_sighting(sim::Line& line, sim::SimPanTiltHead& head, co
 
 }  // namespace
 
+line::NextEntry truth_next_entry(const sim::Line& line, double view_entry_x_mm, double trigger_x_mm) {
+  return [&line, view_entry_x_mm, trigger_x_mm](double travel_mm) -> std::optional<double> {
+    std::optional<double> next;
+    for (const sim::TruthPart& p : line.truth()) {
+      if (p.u_mm + travel_mm >= trigger_x_mm) continue;  // judged by now, or waited for in view
+      const double entry = view_entry_x_mm - p.leading_edge_u_mm();
+      next = std::min(next.value_or(entry), entry);
+    }
+    return next;
+  };
+}
+
+sim::SimPanTiltHead* inspection_sim_head(const LineConfig& c, HeadDevices& d) {
+  if (!d.head || c.head.kind != HeadKind::sim || c.head.aim.arrangement != tracking::Arrangement::inspection_on_head)
+    return nullptr;
+  return static_cast<sim::SimPanTiltHead*>(d.head.get());
+}
+
 HeadDevices make_head(const LineConfig& c, sim::Line* line, const sim::SimFaults& faults) {
   HeadDevices d;
   if (c.head.kind == HeadKind::none) return d;

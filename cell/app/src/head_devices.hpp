@@ -22,4 +22,12 @@ struct HeadDevices {
 // left in its fault: the cell inspects without it. `line`: the batch's simulated line, or null.
 HeadDevices make_head(const LineConfig& c, sim::Line* line, const sim::SimFaults& faults);
 
+// The simulated line's upstream part sensor, for the inspection camera on the head: the belt
+// travel at which the next part still upstream of the trigger line (trigger_x_mm) has its leading
+// edge at the view's upstream edge (view_entry_x_mm, at home).
+line::NextEntry truth_next_entry(const sim::Line& line, double view_entry_x_mm, double trigger_x_mm);
+
+// The simulated head the simulated camera renders from, when the inspection camera is on it.
+sim::SimPanTiltHead* inspection_sim_head(const LineConfig& c, HeadDevices& d);
+
 }  // namespace cell::app

@@ -226,6 +226,10 @@ void add_head_keys(std::vector<Key>& k) {
                      [](auto& c) -> auto& { return c.head.aim.tolerance_fraction; }));
   k.push_back(number(h, "lag_s", any, "s", 0, 1, "The head's command-to-motion lag, as the controller plans with it.",
                      [](auto& c) -> auto& { return c.head.aim.head_lag_s; }));
+  k.push_back(number(h, "home_tolerance_deg", any, "deg", 0.001, 5,
+                     "inspection_on_head: a frame is inspected only when the head's pose at its exposure is this close "
+                     "to home on each axis (frames away are not inspected, and teach the detector nothing).",
+                     [](auto& c) -> auto& { return c.head.home_tolerance_deg; }));
   k.push_back(number(h, "return_margin_s", any, "s", 0, 10, "inspection_on_head: home this long before the next part enters.",
                      [](auto& c) -> auto& { return c.head.aim.return_margin_s; }));
   k.push_back(number(h, "min_follow_s", any, "s", 0, 60, "A shorter follow window is not started.",
@@ -821,9 +825,6 @@ InputError at_driver_key(const std::filesystem::path& file, const safe_input::Do
 std::optional<InputError> check_head(const std::filesystem::path& file, const safe_input::Document& doc, const LineConfig& c) {
   const HeadConfig& h = c.head;
   if (h.kind == HeadKind::none) return std::nullopt;
-  if (h.aim.arrangement == tracking::Arrangement::inspection_on_head)
-    return at_key(file, &doc, "head.arrangement", "follow_camera (the running cell does not yet put its inspection camera on the head)",
-                  "inspection_on_head");
   if (h.kind == HeadKind::sim && !c.simulated())
     return at_key(file, &doc, "head.kind", "pelco_d, maestro, pwm or none (the simulated head needs the simulated line)", "sim");
   const plc_io::PanTiltLimits& l = h.aim.limits;

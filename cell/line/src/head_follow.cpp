@@ -76,7 +76,10 @@ void HeadFollower::cycle(const CellLoop::PlacedFrame& frame, double speed_mm_s) 
   in.travel_mm = frame.travel_mm;
   in.speed_mm_s = speed_mm_s;
   in.accepted = accepted_;
-  const plc_io::IoStatus st = head_.pose(frame.exposure, in.pose);
+  in.inspection_pending = frame.unjudged_in_view;
+  if (next_entry_) in.next_entry_travel_mm = next_entry_(frame.travel_mm);
+  in.pose = frame.head_pose;
+  const plc_io::IoStatus st = frame.head_read ? *frame.head_read : head_.pose(frame.exposure, in.pose);
   in.head_ok = st.ok();
   if (st.ok()) {
     note_answer();

@@ -68,6 +68,8 @@ struct HeadConfig {
   double pivot_height_mm = 440.0;
   double camera_below_pivot_mm = 40.0;
   double sim_lag_ms = 20.0;  // the simulated head's true command-to-motion lag
+  // inspection_on_head: a frame is inspected only with the head this close to home (each axis).
+  double home_tolerance_deg = 0.02;
   plc_io::PelcoDConfig pelco_d;
   plc_io::MaestroConfig maestro;
   plc_io::PwmServoConfig pwm;

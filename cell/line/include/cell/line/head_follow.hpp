@@ -33,6 +33,12 @@ namespace cell::line {
 using HeadSighting =
     std::function<std::optional<tracking::AimSighting>(const tracking::AimPart& part, plc_io::TimeNs t)>;
 
+// With the inspection camera on the head: the belt travel at which the next part to inspect enters
+// the inspection camera's view at home, as of the belt travel given (a travel already passed: a
+// part is entering now), or nothing when none is known. On a real line: an upstream part sensor.
+// On the simulated line: the simulator's truth (the parts still to come, as a sensor would see them).
+using NextEntry = std::function<std::optional<double>(double travel_mm)>;
+
 // One update of the controller, for a recording of the follow (`cell run --record`): the frame it
 // was made for, the pose read back at its exposure, and what the controller made of it.
 struct HeadSample {
@@ -78,11 +84,15 @@ class HeadFollower {
   // Every verdict, from the loop's event sink (the frame thread): accepted parts may be followed.
   void on_verdict(const PartEvent& e);
   // Once per cycle, after the loop's: the last placed frame and the belt speed. The pose is read
-  // at the frame's exposure; the command goes out as of when the loop had processed the frame.
+  // at the frame's exposure (or taken from the frame, when the loop read it: the inspection camera
+  // on the head); the command goes out as of when the loop had processed the frame. With the
+  // inspection camera on the head, a part the frame's view still waits to judge keeps the head
+  // home, and the next entry sets the deadline of every follow.
   void cycle(const CellLoop::PlacedFrame& frame, double speed_mm_s);
   void cycle(const CellLoop& loop);  // the same, from the loop
 
   void set_observer(HeadObserver o) { observer_ = std::move(o); }
+  void set_next_entry(NextEntry e) { next_entry_ = std::move(e); }
 
   HeadSnapshot snapshot() const { return snapshot_; }
   HeadReport report() const;
@@ -96,6 +106,7 @@ class HeadFollower {
   plc_io::PanTiltHead& head_;
   tracking::AimController controller_;
   HeadSighting sighting_;
+  NextEntry next_entry_;
   HeadObserver observer_;
   std::vector<tracking::AimPart> accepted_;  // in verdict order
   std::optional<plc_io::TimeNs> last_exposure_;
