@@ -204,6 +204,8 @@ sim::LineConfig sim_line_config(const LineConfig& c, sim::Product product, std::
   s.exposure_us = c.sim.exposure_us;
   s.arm_x_mm = c.arm_x_mm;
   s.arm_latency_ms = c.sim.arm_latency_ms;
+  s.gap_min_mm = c.sim.gap_min_mm;
+  s.gap_max_mm = c.sim.gap_max_mm;
   s.seed = seed;
   return s;
 }

@@ -201,7 +201,8 @@ void add_head_keys(std::vector<Key>& k) {
                      [](auto& c) -> auto& { return c.head.aim.rule; }));
   k.push_back(choice(h, "arrangement", any, {"inspection_on_head", "follow_camera"},
                      "follow_camera: a fixed inspection camera and a second camera on the head that follows accepted "
-                     "parts downstream (the running cell's only arrangement so far).",
+                     "parts downstream; inspection_on_head: the seed's one camera on the head, frames inspected only "
+                     "at home, the head home again before the next part enters.",
                      [](auto& c) -> auto& { return c.head.aim.arrangement; }));
   k.push_back(number(h, "home_pan_deg", any, "deg", -180, 180, "The head's waiting pose (servo heads park there), pan.",
                      [](auto& c) -> auto& { return c.head.aim.home.pan_deg; }));
@@ -639,6 +640,11 @@ std::vector<Key> declare_keys() {
                      [](auto& c) -> auto& { return c.sim.exposure_us; }));
   k.push_back(number("sim", "arm_latency_ms", all, "ms", 0, 1000, "The simulated arm's true latency.",
                      [](auto& c) -> auto& { return c.sim.arm_latency_ms; }));
+  k.push_back(number("sim", "gap_min_mm", all, "mm", 0, 10000, "Free belt between consecutive parts: the least.",
+                     [](auto& c) -> auto& { return c.sim.gap_min_mm; }));
+  k.push_back(number("sim", "gap_max_mm", all, "mm", 0, 10000,
+                     "The most (each gap is drawn evenly between the two; a sparse belt leaves the head time to follow).",
+                     [](auto& c) -> auto& { return c.sim.gap_max_mm; }));
   k.push_back(integral("sim", "rounds", all, "", 0, 1000000,
                        "The products run this many times over, each round with new seeds; 0: until stopped (a service).",
                        [](auto& c) -> auto& { return c.sim.rounds; }));
@@ -867,6 +873,7 @@ std::optional<InputError> check_whole(const std::filesystem::path& file, const s
   for (const std::string& p : c.sim.products)
     if (p != "can" && p != "gear") return at_key(file, &doc, "sim.products", "a list of can, gear", "'" + p + "'");
   if (c.sim.products.empty()) return at_key(file, &doc, "sim.products", "at least one of can, gear", "an empty list");
+  if (c.sim.gap_max_mm < c.sim.gap_min_mm) return at_key(file, &doc, "sim.gap_max_mm", "at least sim.gap_min_mm", num_text(c.sim.gap_max_mm));
   if (c.camera_config.kind == camera::CameraKind::file && c.camera_config.file.path.empty())
     return at_key(file, &doc, "camera.path", "the footage's path", "nothing");
   if (c.camera_config.kind == camera::CameraKind::v4l2 && c.camera_config.v4l2.device.empty())

@@ -16,6 +16,7 @@
 #include "cell/app/field_io.hpp"
 #include "cell/camera/make_camera.hpp"
 #include "cell/services/mqtt_publisher.hpp"
+#include "cell/sim/line.hpp"
 #include "cell/services/web_server.hpp"
 #include "cell/services/records_config.hpp"
 #include "cell/tracking/aim_controller.hpp"
@@ -43,12 +44,15 @@ struct SimScenario {
   bool motion_blur = false;
   double exposure_us = 100.0;
   double arm_latency_ms = plc_io::reject_defaults::latency_ms;  // the simulated arm's true latency (the cell knows reject.latency_ms)
+  double gap_min_mm = sim::LineConfig{}.gap_min_mm;  // free belt between consecutive parts, drawn in [min, max]
+  double gap_max_mm = sim::LineConfig{}.gap_max_mm;
   int rounds = 1;                  // the products this many times over (new seeds each round); 0: until stopped
 };
 
 enum class HeadKind { none, sim, pelco_d, maestro, pwm };
 
-// The running cell follows with a second camera on the head (follow_camera) for now.
+// A head follows with a second camera on it (follow_camera) unless the line file puts the
+// inspection camera on it (head.arrangement: inspection_on_head).
 inline tracking::AimConfig follow_camera_aim() {
   tracking::AimConfig a;
   a.arrangement = tracking::Arrangement::follow_camera;
