@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <cstring>
 #include <numeric>
+#include <utility>
 
 #include <opencv2/imgproc.hpp>
 
@@ -210,6 +211,7 @@ std::vector<Blob> Detector::detect(const cv::Mat& frame) {
     mask_ = cv::Mat::zeros(small_.size(), CV_8UC1);
     return {};
   }
+  if (std::exchange(relight_, false) && !occupied_.empty()) reference_ *= lighting_scale(small_, false);
   double max_gray = 0;
   cv::minMaxLoc(small_, nullptr, &max_gray);
   last_threshold_ = adaptive_threshold(params_, static_cast<int>(max_gray));
@@ -257,7 +259,7 @@ void Detector::mark_occupied(const std::vector<cv::Rect>& boxes) {
   }
 }
 
-float Detector::lighting_scale(const cv::Mat& small) const {
+float Detector::lighting_scale(const cv::Mat& small, bool bounded) const {
   // A lighting change scales the whole belt at once: rescale the background by the ratio of the
   // belt's brightness now to the background's, measured outside this frame's part boxes (a stale
   // occupancy would count a fast part's new position as belt). Light drifts slowly, so one frame
@@ -286,6 +288,7 @@ float Detector::lighting_scale(const cv::Mat& small) const {
     before += before_row;
   }
   if (free_px < small.total() / 50 || before <= static_cast<double>(free_px)) return 1.0f;
+  if (!bounded) return static_cast<float>(now / before);
   const double step = params_.max_lighting_step;
   return static_cast<float>(std::clamp(now / before, 1.0 - step, 1.0 + step));
 }

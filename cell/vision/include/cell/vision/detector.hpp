@@ -83,10 +83,15 @@ class Detector {
   const cv::Mat& last_mask() const { return mask_; }
   int last_threshold() const { return last_threshold_; }
   void reset();
+  // The frames since the last one were not shown to it (the camera looked elsewhere, e.g. a camera
+  // on a pan/tilt head away from home): the light may have changed by more than one frame's step.
+  // The next frame first rescales the background to its own light, in one unbounded step, before
+  // it is differenced; the background learns nothing else from the gap.
+  void resume_after_gap() { relight_ = true; }
 
  private:
   void mark_occupied(const std::vector<cv::Rect>& boxes);
-  float lighting_scale(const cv::Mat& small) const;
+  float lighting_scale(const cv::Mat& small, bool bounded = true) const;
   void update_reference(const cv::Mat& small);
 
   DetectorParams params_;
@@ -96,6 +101,7 @@ class Detector {
   detail::ComponentScratch components_;
   cv::Mat occupied_;  // 0/1: inside a part's box last frame
   int last_threshold_ = 0;
+  bool relight_ = false;  // resume_after_gap(): rescale the background before the next difference
 };
 
 }  // namespace cell::vision
