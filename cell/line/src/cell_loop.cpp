@@ -316,7 +316,10 @@ void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& fram
     return;
   }
   note_frame_flowing(frame, belt.travel_mm);
-  PlacedFrame placed{frame.exposure, belt.travel_mm, frame.exposure, frame.sequence};
+  PlacedFrame placed;
+  placed.exposure = placed.processed_at = frame.exposure;
+  placed.travel_mm = belt.travel_mm;
+  placed.sequence = frame.sequence;
   const bool at_home = head_at_home(frame, placed);
   {
     std::lock_guard lock(mutex_);
@@ -360,6 +363,7 @@ void CellLoop::pass_away_frame(const camera::Frame& frame, const plc_io::BeltSam
   }
   for (auto& [id, p] : parts_)
     if (!p.judged) p.head_away = true;
+  detector_.resume_after_gap();
   for (LoopObserver* o : observers_) o->on_frame(frame);
   if (want_view_) {
     const FrameView view{frame, belt.travel_mm, {}};
