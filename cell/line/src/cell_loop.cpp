@@ -328,6 +328,7 @@ void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& fram
   }
   check_timing(frame, belt);
   if (at_home) {
+    check_head_absence(frame, belt.travel_mm);
     process(frame, belt, started);
   } else {
     pass_away_frame(frame, belt);
@@ -350,6 +351,19 @@ bool CellLoop::head_at_home(const camera::Frame& frame, PlacedFrame& placed) {
   placed.inspected = placed.head_read->ok() && std::abs(placed.head_pose.pan_deg - home.pan_deg) <= tol &&
                      std::abs(placed.head_pose.tilt_deg - home.tilt_deg) <= tol;
   return placed.inspected;
+}
+
+// Back at home: did the belt carry a part through the whole view meanwhile? The cell never saw it,
+// so it cannot reject it: the frames-lost fault tells the PLC.
+void CellLoop::check_head_absence(const camera::Frame& frame, double travel_mm) {
+  const std::optional<double> before = std::exchange(last_home_travel_mm_, travel_mm);
+  if (dev_.head == nullptr || config_.head_away_window_mm <= 0 || !before) return;
+  const double moved_mm = travel_mm - *before;
+  if (moved_mm > config_.head_away_window_mm + 0.01)
+    enter_timing_fault(&LoopFaults::frames_lost, travel_mm,
+                       fmt::format("head away: the belt moved {:.1f} mm between two frames at home (before frame {}); a "
+                                   "part may have crossed the zone unseen (at most {:.1f} mm)",
+                                   moved_mm, frame.sequence, config_.head_away_window_mm));
 }
 
 // A frame taken with the head away: counted, shown to the observers without parts, and nothing

@@ -82,6 +82,11 @@ struct LoopConfig {
   // detected in, tracked or inspected, and the detector's belt model does not learn from it.
   plc_io::PanTiltPose head_home;
   double head_home_tolerance_deg = 0.1;
+  // The belt may travel at most this between two frames at home (the stretch where a part is
+  // wholly in view; 0: not checked). More, and a part may have crossed the zone while the head was
+  // away, never seen: the frames-lost timing fault (safe state, the PLC told), since the cell
+  // cannot reject a part it never saw.
+  double head_away_window_mm = 0.0;
 };
 
 // Samples of one timing figure (ms), summarised by percentiles. Kept apart from the counters,
@@ -366,6 +371,7 @@ class CellLoop {
   // The inspection camera's head at the frame's exposure: true when the frame may be inspected.
   bool head_at_home(const camera::Frame& frame, PlacedFrame& placed);
   void pass_away_frame(const camera::Frame& frame, const plc_io::BeltSample& belt);
+  void check_head_absence(const camera::Frame& frame, double travel_mm);
   void collect_fired();
   void poll_confirmation(plc_io::TimeNs now);
   void run_field_io();
@@ -423,6 +429,7 @@ class CellLoop {
   LoopTiming timing_;                     // guarded by mutex_
   std::optional<std::uint64_t> last_frame_sequence_;  // processing thread only
   std::optional<double> last_frame_travel_mm_;        // processing thread only
+  std::optional<double> last_home_travel_mm_;         // processing thread only: the last frame inspected
   double worst_lag_ms_ = 0.0;                          // processing thread only: while behind
   int active_recipe_number_ = 0;             // guarded by mutex_
   plc_io::TimeNs frame_period_ = 0;
