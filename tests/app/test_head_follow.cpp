@@ -1,17 +1,23 @@
 // The pan/tilt head in the running cell (follow_camera: a fixed inspection camera, and a camera on
 // the simulated head that follows accepted parts downstream). The head camera's sighting of the
 // followed part is the simulator's truth through the head geometry at the head's true pose (no
-// second view is rendered). Gears at the seed's 40 mm/s and at 400 mm/s.
+// second view is rendered). Gears at the seed's 40 mm/s and at 400 mm/s. And the seed's
+// arrangement (inspection_on_head): the simulated camera renders the view from the head's pose, the
+// loop inspects only frames taken at home.
 #include <doctest/doctest.h>
 
 #include <cstdlib>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <spdlog/sinks/ringbuffer_sink.h>
 
 #include "cell/app/sim_run.hpp"
+#include "cell/sim/line.hpp"
 #include "plc_client.hpp"
 #include "plc_io/log.hpp"
 #include "short_run.hpp"
@@ -148,4 +154,128 @@ TEST_CASE("a head that stops answering is the head fault: logged, counted, shown
     logged = logged || (line.find("[head]") != std::string::npos && line.find("does not answer") != std::string::npos);
   CHECK(logged);
   CHECK(h.aim.follows >= 1);  // it follows again once it answers
+}
+
+// The seed's arrangement: its one camera, the inspection camera, on the simulated head. A sparse
+// belt (gaps of 60-300 mm) leaves the head time to follow between parts.
+namespace {
+
+LineConfig inspection_head_line(double speed_mm_s, AimLaw law, int parts) {
+  LineConfig c = with_head(gear_line(speed_mm_s, parts), law);
+  c.head.aim.arrangement = cell::tracking::Arrangement::inspection_on_head;
+  c.sim.gap_min_mm = 60.0;
+  c.sim.gap_max_mm = 300.0;
+  return c;
+}
+
+// What the test sees of the run: the simulator's parts, and per frame its belt travel and whether
+// the loop inspected it (the head at home at its exposure).
+struct HeadRun {
+  cell::app::RunResult result;
+  std::vector<cell::sim::TruthPart> truth;
+  std::vector<std::pair<double, bool>> frames;  // travel, inspected
+};
+
+HeadRun run_inspection_head(const LineConfig& c) {
+  HeadRun r;
+  cell::app::RunHooks hooks;
+  hooks.wrap_camera = [&r](std::unique_ptr<cell::camera::Camera> cam, cell::sim::Line* line) {
+    if (line != nullptr) r.truth = line->truth();
+    return cam;
+  };
+  std::optional<std::uint64_t> last;
+  hooks.each_cycle = [&](cell::line::CellLoop& loop) {
+    const auto f = loop.last_placed_frame();
+    if (!f || (last && f->sequence == *last)) return;
+    last = f->sequence;
+    r.frames.emplace_back(f->travel_mm, f->inspected);
+  };
+  r.result = cell::app::run_line(c, hooks);
+  return r;
+}
+
+// A part the loop can judge only in a frame taken at home with the part wholly in view past the
+// trigger line, its template's ring of belt inside the frame. The parts with no such frame were
+// missed because the head was away: computed here from the frames and the simulator's parts.
+int parts_missed(const HeadRun& r, const LineConfig& c) {
+  const double left_mm = -c.width_px / 2.0 / c.px_per_mm, right_mm = -left_mm;
+  int missed = 0;
+  for (const auto& p : r.truth) {
+    const double trigger_mm = (left_mm + p.length_mm / 2.0) / 2.0;
+    const double last_mm = right_mm - p.length_mm / 2.0 - 8.0 / c.px_per_mm;  // the template's ring
+    bool judged_at_home = false;
+    for (const auto& [travel, inspected] : r.frames) {
+      const double x = p.u_mm + travel;
+      judged_at_home = judged_at_home || (inspected && x >= trigger_mm && x <= last_mm);
+    }
+    if (!judged_at_home) ++missed;
+  }
+  return missed;
+}
+
+// Every part judged right, or rejected as not inspected because the head was away (counted), or,
+// never seen at all, announced by the frames-lost fault; no defective part accepted.
+void check_inspection_on_head(const HeadRun& r, int missed) {
+  REQUIRE(r.result.tables.size() == 1);
+  const cell::line::RunTable& t = r.result.tables[0];
+  REQUIRE(t.head.has_value());
+  REQUIRE(t.truth.has_value());
+  const cell::line::Counters& n = t.counters;
+  CHECK(t.head->arrangement == "inspection_on_head");
+  CHECK(t.truth->escapes == 0);
+  CHECK(t.truth->duplicate_verdicts == 0);
+  CHECK(t.truth->parts_on_belt == r.truth.size());
+  CHECK(n.parts + t.truth->never_judged == r.truth.size());  // no phantom verdicts from frames taken away
+  for (const auto& v : r.result.verdicts) {
+    REQUIRE(v.part.has_value());
+    INFO("verdict " << v.event.sequence << " " << cell::line::to_string(v.event.verdict.reason));
+    if (v.event.verdict.reason != cell::line::Reason::not_inspected) CHECK(v.event.verdict.accept == v.part->good);
+  }
+  const auto not_inspected = n.rejected_by_reason[static_cast<std::size_t>(cell::line::Reason::not_inspected)];
+  CHECK(not_inspected == n.unjudged_while_away + n.safe_state_rejects);
+  CHECK(n.unjudged_while_away + t.truth->never_judged == static_cast<std::uint64_t>(missed));
+  if (t.truth->never_judged > 0) CHECK(n.timing_faults > 0);  // a part crossed unseen: the cell said so
+  CHECK(n.frames_away > 0);
+  const auto j = cell::line::to_json(t);
+  CHECK(j.at("unjudged_while_away") == n.unjudged_while_away);
+  CHECK(j.at("frames_away") == n.frames_away);
+  CHECK(cell::line::format_tables(r.result.tables).find("unjudged while away") != std::string::npos);
+}
+
+}  // namespace
+
+TEST_CASE("with the inspection camera on the head, at 40 and 400 mm/s with both laws, every part is judged right and none is judged away from home") {
+  for (const double v : {40.0, 400.0}) {
+    for (const AimLaw law : {AimLaw::predictive, AimLaw::region_division}) {
+      const LineConfig c = inspection_head_line(v, law, v < 100 ? 24 : 40);  // about 20 s of belt at 40 mm/s
+      const HeadRun r = run_inspection_head(c);
+      INFO(cell::tracking::to_string(law) << " at " << v << " mm/s");
+      if (print()) std::cout << "inspection on head, gear, " << v << " mm/s, " << cell::tracking::to_string(law) << ":\n"
+                             << cell::line::format_tables(r.result.tables);
+      const int missed = parts_missed(r, c);
+      check_inspection_on_head(r, missed);
+      CHECK(missed == 0);  // the head is home again before each part enters
+      CHECK(r.result.tables[0].counters.timing_faults == 0);
+      CHECK(r.result.tables[0].counters.safe_state_rejects == 0);
+      const cell::line::HeadReport& h = *r.result.tables[0].head;
+      // At 400 mm/s a part's stretch of whole views (193 mm) is 0.48 s of belt: too short to follow
+      // and come home, so the head stays home; at 40 mm/s it follows in the gaps.
+      if (v < 100) CHECK(h.aim.follows >= 1);
+      CHECK(h.aim.lost == 0);
+      CHECK(h.faults == 0);
+      CHECK(h.commands_refused == 0);
+    }
+  }
+}
+
+TEST_CASE("with the inspection camera on a head slower than the controller plans, no part it misses passes unannounced") {
+  LineConfig c = inspection_head_line(400.0, AimLaw::predictive, 30);
+  c.sim.gap_min_mm = 300.0;  // gaps long enough to follow in at 400 mm/s
+  c.sim.gap_max_mm = 900.0;
+  c.head.sim_lag_ms = 500.0;  // the head's true lag; the controller plans with head.lag_s (20 ms)
+  const HeadRun r = run_inspection_head(c);
+  if (print()) std::cout << "inspection on head, late head, gear, 400 mm/s:\n" << cell::line::format_tables(r.result.tables);
+  const int missed = parts_missed(r, c);
+  CHECK(missed > 0);  // the case this test is about happened
+  check_inspection_on_head(r, missed);
 }

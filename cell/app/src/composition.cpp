@@ -272,6 +272,10 @@ LoopConfig loop_config(const LineConfig& c, const calibration::BeltFrame& frame,
   l.confirm_window_ns = plc_io::ns_from_ms(c.field_io.confirm_window_ms);
   l.head_home = c.head.aim.home;
   l.head_home_tolerance_deg = c.head.home_tolerance_deg;
+  // From a part's first whole view to its last: a part upstream of the view at one frame at home
+  // and past its last whole view at the next crossed the zone unseen.
+  const double left_mm = -frame.axis_x_px / frame.px_per_mm;
+  l.head_away_window_mm = z.whole_view_window_mm + z.trigger_x_mm - (left_mm + along_mm / 2.0);
   return l;
 }
 
@@ -531,6 +535,7 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   const bool inspection_on_head = head.head && c.head.aim.arrangement == tracking::Arrangement::inspection_on_head;
   if (inspection_on_head && b.sim_line)
     head.follower->set_next_entry(truth_next_entry(*b.sim_line, -frame.axis_x_px / frame.px_per_mm, config.inspect_from_x_mm));
+  if (inspection_on_head) head.follower->set_away_window(config.head_away_window_mm);
   std::vector<PartEvent> events;
   s.switcher->started(b.recipe);
   if (s.records) s.records->begin_batch(static_cast<std::uint32_t>(b.index), *clock, recipe_info(b.recipe));

@@ -69,6 +69,7 @@ void HeadFollower::cycle(const CellLoop& loop) {
 void HeadFollower::cycle(const CellLoop::PlacedFrame& frame, double speed_mm_s) {
   // One update per frame: a cycle without a new frame (a fault, a grab that timed out) adds nothing.
   if (last_exposure_ && frame.exposure <= *last_exposure_) return;
+  const double frame_s = last_exposure_ ? plc_io::s_from_ns(frame.exposure - *last_exposure_) : 0.0;
   last_exposure_ = frame.exposure;
   forget_departed(frame.travel_mm);
   tracking::AimInput in;
@@ -78,6 +79,12 @@ void HeadFollower::cycle(const CellLoop::PlacedFrame& frame, double speed_mm_s) 
   in.accepted = accepted_;
   in.inspection_pending = frame.unjudged_in_view;
   if (next_entry_) in.next_entry_travel_mm = next_entry_(frame.travel_mm);
+  if (frame.head_read && frame.inspected) home_travel_mm_ = frame.travel_mm;
+  if (away_window_mm_ > 0 && home_travel_mm_) {
+    // Margin: one frame's travel, since the loop sees home only at the next exposure.
+    const double bound = *home_travel_mm_ + away_window_mm_ - std::max(0.0, speed_mm_s) * frame_s;
+    in.next_entry_travel_mm = std::min(in.next_entry_travel_mm.value_or(bound), bound);
+  }
   in.pose = frame.head_pose;
   const plc_io::IoStatus st = frame.head_read ? *frame.head_read : head_.pose(frame.exposure, in.pose);
   in.head_ok = st.ok();

@@ -93,6 +93,10 @@ class HeadFollower {
 
   void set_observer(HeadObserver o) { observer_ = std::move(o); }
   void set_next_entry(NextEntry e) { next_entry_ = std::move(e); }
+  // The loop's bound on the belt's travel between two frames at home (LoopConfig::
+  // head_away_window_mm): the head is home again before the belt has moved that far since the last
+  // frame at home, whatever the next entry says (0: no bound).
+  void set_away_window(double mm) { away_window_mm_ = mm; }
 
   HeadSnapshot snapshot() const { return snapshot_; }
   HeadReport report() const;
@@ -107,6 +111,8 @@ class HeadFollower {
   tracking::AimController controller_;
   HeadSighting sighting_;
   NextEntry next_entry_;
+  double away_window_mm_ = 0.0;
+  std::optional<double> home_travel_mm_;  // at the last frame inspected at home
   HeadObserver observer_;
   std::vector<tracking::AimPart> accepted_;  // in verdict order
   std::optional<plc_io::TimeNs> last_exposure_;
