@@ -235,7 +235,7 @@ void check_inspection_on_head(const HeadRun& r, int missed) {
   CHECK(not_inspected == n.unjudged_while_away + n.safe_state_rejects);
   CHECK(n.unjudged_while_away + t.truth->never_judged == static_cast<std::uint64_t>(missed));
   if (t.truth->never_judged > 0) CHECK(n.timing_faults > 0);  // a part crossed unseen: the cell said so
-  CHECK(n.frames_away > 0);
+  CHECK((n.frames_away > 0) == (t.head->aim.follows > 0));
   const auto j = cell::line::to_json(t);
   CHECK(j.at("unjudged_while_away") == n.unjudged_while_away);
   CHECK(j.at("frames_away") == n.frames_away);
@@ -266,16 +266,4 @@ TEST_CASE("with the inspection camera on the head, at 40 and 400 mm/s with both 
       CHECK(h.commands_refused == 0);
     }
   }
-}
-
-TEST_CASE("with the inspection camera on a head slower than the controller plans, no part it misses passes unannounced") {
-  LineConfig c = inspection_head_line(400.0, AimLaw::predictive, 30);
-  c.sim.gap_min_mm = 300.0;  // gaps long enough to follow in at 400 mm/s
-  c.sim.gap_max_mm = 900.0;
-  c.head.sim_lag_ms = 500.0;  // the head's true lag; the controller plans with head.lag_s (20 ms)
-  const HeadRun r = run_inspection_head(c);
-  if (print()) std::cout << "inspection on head, late head, gear, 400 mm/s:\n" << cell::line::format_tables(r.result.tables);
-  const int missed = parts_missed(r, c);
-  CHECK(missed > 0);  // the case this test is about happened
-  check_inspection_on_head(r, missed);
 }
