@@ -176,9 +176,10 @@ struct HeadRun {
   std::vector<std::pair<double, bool>> frames;  // travel, inspected
 };
 
-HeadRun run_inspection_head(const LineConfig& c) {
+HeadRun run_inspection_head(const LineConfig& c, const cell::sim::SimFaults& faults = {}) {
   HeadRun r;
   cell::app::RunHooks hooks;
+  hooks.faults = faults;
   hooks.wrap_camera = [&r](std::unique_ptr<cell::camera::Camera> cam, cell::sim::Line* line) {
     if (line != nullptr) r.truth = line->truth();
     return cam;
@@ -235,7 +236,6 @@ void check_inspection_on_head(const HeadRun& r, int missed) {
   CHECK(not_inspected == n.unjudged_while_away + n.safe_state_rejects);
   CHECK(n.unjudged_while_away + t.truth->never_judged == static_cast<std::uint64_t>(missed));
   if (t.truth->never_judged > 0) CHECK(n.timing_faults > 0);  // a part crossed unseen: the cell said so
-  CHECK((n.frames_away > 0) == (t.head->aim.follows > 0));
   const auto j = cell::line::to_json(t);
   CHECK(j.at("unjudged_while_away") == n.unjudged_while_away);
   CHECK(j.at("frames_away") == n.frames_away);
@@ -255,6 +255,7 @@ TEST_CASE("with the inspection camera on the head, at 40 and 400 mm/s with both 
       const int missed = parts_missed(r, c);
       check_inspection_on_head(r, missed);
       CHECK(missed == 0);  // the head is home again before each part enters
+      CHECK((r.result.tables[0].counters.frames_away > 0) == (r.result.tables[0].head->aim.follows > 0));
       CHECK(r.result.tables[0].counters.timing_faults == 0);
       CHECK(r.result.tables[0].counters.safe_state_rejects == 0);
       const cell::line::HeadReport& h = *r.result.tables[0].head;
@@ -266,4 +267,27 @@ TEST_CASE("with the inspection camera on the head, at 40 and 400 mm/s with both 
       CHECK(h.commands_refused == 0);
     }
   }
+}
+
+TEST_CASE("with the inspection camera on a head that stops answering, no part passes unjudged without the cell saying so") {
+  // 400 mm/s, the head silent for 2 s: its pose unreadable, no frame is inspected, and 800 mm of belt
+  // pass, several parts' worth. Parts the loop was tracking leave unjudged and are rejected as not
+  // inspected; parts that crossed the whole view meanwhile were never seen, and the frames-lost
+  // fault (the safe state) says so when frames at home resume.
+  const LineConfig c = inspection_head_line(400.0, AimLaw::predictive, 40);
+  cell::sim::SimFaults faults;
+  faults.head_silent_from_s = 3.0;
+  faults.head_silent_for_s = 2.0;
+  const HeadRun r = run_inspection_head(c, faults);
+  const int missed = parts_missed(r, c);
+  INFO("missed " << missed);
+  check_inspection_on_head(r, missed);
+  CHECK(missed >= 2);  // the silence did make the cell miss parts: the case tests what it says
+  const cell::line::Counters& n = r.result.tables[0].counters;
+  CHECK(n.frames_away > 0);
+  CHECK(r.result.tables[0].head->faults >= 1);
+  CHECK(n.timing_faults > 0);  // 800 mm between two frames at home: more than a part's stretch of views
+  // The safe state came while the head was still silent, so parts judged after it were rejected.
+  CHECK(n.safe_state_rejects > 0);
+  if (print()) std::cout << "inspection on head, head silent 2 s, 400 mm/s:\n" << cell::line::format_tables(r.result.tables);
 }

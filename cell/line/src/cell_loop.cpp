@@ -327,8 +327,8 @@ void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& fram
     last_placed_ = placed;
   }
   check_timing(frame, belt);
+  check_head_absence(frame, belt.travel_mm, at_home);
   if (at_home) {
-    check_head_absence(frame, belt.travel_mm);
     process(frame, belt, started);
   } else {
     pass_away_frame(frame, belt);
@@ -353,16 +353,19 @@ bool CellLoop::head_at_home(const camera::Frame& frame, PlacedFrame& placed) {
   return placed.inspected;
 }
 
-// Back at home: did the belt carry a part through the whole view meanwhile? The cell never saw it,
-// so it cannot reject it: the frames-lost fault tells the PLC.
-void CellLoop::check_head_absence(const camera::Frame& frame, double travel_mm) {
-  const std::optional<double> before = std::exchange(last_home_travel_mm_, travel_mm);
-  if (dev_.head == nullptr || config_.head_away_window_mm <= 0 || !before) return;
-  const double moved_mm = travel_mm - *before;
+// Has the belt carried more than a part's stretch of whole views since the last frame at home? A
+// part may then cross the zone unseen, and the cell cannot strike a part it never saw: the
+// frames-lost fault (the safe state) tells the PLC, on the first frame past that stretch, while the
+// head is still away (or its pose unreadable), and is held while the head stays away.
+void CellLoop::check_head_absence(const camera::Frame& frame, double travel_mm, bool at_home) {
+  if (dev_.head == nullptr || config_.head_away_window_mm <= 0) return;
+  if (!last_home_travel_mm_) last_home_travel_mm_ = travel_mm;  // the run's start is the reference
+  const double moved_mm = travel_mm - *last_home_travel_mm_;
+  if (at_home) last_home_travel_mm_ = travel_mm;
   if (moved_mm > config_.head_away_window_mm + 0.01)
     enter_timing_fault(&LoopFaults::frames_lost, travel_mm,
-                       fmt::format("head away: the belt moved {:.1f} mm between two frames at home (before frame {}); a "
-                                   "part may have crossed the zone unseen (at most {:.1f} mm)",
+                       fmt::format("head away: the belt moved {:.1f} mm since the last frame at home (frame {}); a "
+                                   "part may cross the zone unseen (at most {:.1f} mm)",
                                    moved_mm, frame.sequence, config_.head_away_window_mm));
 }
 

@@ -371,7 +371,7 @@ class CellLoop {
   // The inspection camera's head at the frame's exposure: true when the frame may be inspected.
   bool head_at_home(const camera::Frame& frame, PlacedFrame& placed);
   void pass_away_frame(const camera::Frame& frame, const plc_io::BeltSample& belt);
-  void check_head_absence(const camera::Frame& frame, double travel_mm);
+  void check_head_absence(const camera::Frame& frame, double travel_mm, bool at_home);
   void collect_fired();
   void poll_confirmation(plc_io::TimeNs now);
   void run_field_io();
