@@ -135,17 +135,20 @@ void Inspector::aim(const cv::Mat& image, const cv::Rect& blob_px, const EdgeRea
   // the longest part could reach.
   EdgeReach bounded = reach;
   if (in.located) bounded.part_may_end_x_px.reset();
-  if (const auto seen = caliper_lead_x_px(image, blob_px, in.lead_x_px, bounded, false)) in.lead_x_px = *seen;
+  // A well matched pose's outline bounds the part: the window past it ends on belt. Only without
+  // one does the window grow until it does (see caliper_lead_x_px).
+  const bool well_located = in.located && in.score >= recipe_.min_score;
+  if (const auto seen = caliper_lead_x_px(image, blob_px, in.lead_x_px, bounded, false, !well_located)) in.lead_x_px = *seen;
 }
 
 std::optional<double> Inspector::leading_edge_px(const cv::Mat& image, const cv::Rect& blob_px,
                                                  const EdgeReach& reach) const {
-  return caliper_lead_x_px(image, blob_px, std::nullopt, reach, true);
+  return caliper_lead_x_px(image, blob_px, std::nullopt, reach, true, true);
 }
 
 std::optional<double> Inspector::caliper_lead_x_px(const cv::Mat& image, const cv::Rect& blob_px,
                                                    std::optional<double> outline_lead_x_px, const EdgeReach& reach,
-                                                   bool whole_window_only) const {
+                                                   bool whole_window_only, bool grow_to_belt) const {
   // From the blob's middle to past the part's end (the blob's, or the outline's or the reach's where
   // the blob is cut short) by what a poor pose may be off (4 mm), plus the belt the caliper reads
   // its level from; no further, or the next part on the belt would be read as belt.
@@ -177,7 +180,7 @@ std::optional<double> Inspector::caliper_lead_x_px(const cv::Mat& image, const c
   const double longest_px = (std::hypot(recipe_.size_x_mm, recipe_.size_y_mm) + recipe_.size_tolerance_mm) * frame_.px_per_mm;
   const int limit = std::min({image.cols, reach.next_part_x_px.value_or(image.cols),
                               blob_px.x + static_cast<int>(std::ceil(longest_px)) + beyond});
-  while (edge && window_end < limit) {
+  while (grow_to_belt && edge && window_end < limit) {
     const int grown = std::min(limit, window_end + beyond);
     const auto further = edge_before(grown);
     if (!further || *further <= *edge) break;

@@ -88,7 +88,7 @@ class Inspector {
   // optionally one the image cuts short at all.
   std::optional<double> caliper_lead_x_px(const cv::Mat& image, const cv::Rect& blob_px,
                                           std::optional<double> outline_lead_x_px, const EdgeReach& reach,
-                                          bool whole_window_only) const;
+                                          bool whole_window_only, bool grow_to_belt) const;
 
   recipes::Recipe recipe_;
   calibration::BeltFrame frame_;
