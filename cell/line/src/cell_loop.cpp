@@ -553,7 +553,6 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     const double lead_px = in.lead_x_px.value_or(box.x + box.width - 1.0);
     const double centre_y_px = in.located ? in.center_px.y : box.y + (box.height - 1) / 2.0;
     e.lead_u_mm = leading_edge_u_mm(lead_px, centre_y_px, belt.travel_mm);
-    if (in.lead_x_px) e.lead_u_mm = with_earlier_views(p, e.lead_u_mm);
     e.verdict = in.verdict;
     e.score = in.score;
     e.angle_deg = in.angle_deg;
@@ -600,18 +599,6 @@ double CellLoop::leading_edge_u_mm(double last_pixel_x_px, double y_px, double t
   // A part's last pixel is the last one it covers at least half of: on average its edge lies half a
   // pixel past that pixel's centre (at 3 px/mm, 0.17 mm the arm would otherwise strike late).
   return mapper_.to_belt_mm({last_pixel_x_px + 0.5, y_px}).x_mm - travel_mm;
-}
-
-double CellLoop::with_earlier_views(const Pending& p, double judged_lead_u_mm) const {
-  // Each view measures the same belt-fixed edge to about a pixel, so the mean of the views before
-  // the judged one and the judged one's own is the better aim (at 40 mm/s a part's edge is in some
-  // twenty views before the whole part is). Views that disagree by more than a few pixels saw
-  // something else (a blob joined to its neighbour): the judged view, whose part is located, wins.
-  constexpr double kViewsAgreePx = 3.0;
-  if (!p.lead_u_mm || std::abs(*p.lead_u_mm - judged_lead_u_mm) > kViewsAgreePx / config_.frame.px_per_mm)
-    return judged_lead_u_mm;
-  const double n = static_cast<double>(p.lead_views);
-  return (*p.lead_u_mm * n + judged_lead_u_mm) / (n + 1.0);
 }
 
 void CellLoop::judge_departed(double travel_mm) {

@@ -379,8 +379,6 @@ class CellLoop {
   // Belt-fixed coordinate of the edge of a part whose last pixel downstream is centred at
   // last_pixel_x_px, in a view taken at belt travel travel_mm.
   double leading_edge_u_mm(double last_pixel_x_px, double y_px, double travel_mm) const;
-  // The judged view's leading edge, averaged with the earlier views' where they agree with it.
-  double with_earlier_views(const Pending& p, double judged_lead_u_mm) const;
   void note_leading_edge(Pending& p, const cv::Mat& image, const cv::Rect& box, const EdgeReach& reach,
                          double travel_mm) const;
   void judge_departed(double travel_mm);
