@@ -160,6 +160,13 @@ void override_best_kernels(const Kernels* k);
 void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_deg, double scale,
                         SpanTemplate& out);
 
+// Shrinks a pose's box to the bounding box of its care pixels (spans clipped to it, cx/cy moved
+// with it). The search trims every pose so that it scores a pose wherever its care pixels lie in
+// the image: a template taught to hold its part at any angle has a box far larger than the part
+// (158 x 156 px for a 120 x 96 px part), and a part near the frame's edge would otherwise be
+// searchable only where belt that does not count also lies in the frame.
+void trim_to_care(SpanTemplate& t);
+
 // The screening form of a level's template at a pose (same box geometry as make_span_template),
 // over the care pixels of every keep_every-th quad of each row (1 = all; a sparser screen costs
 // less where the search window is small enough to afford fewer pixels, see match.cpp).

@@ -341,6 +341,30 @@ void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_
   out.full_box = n == static_cast<std::int64_t>(out.box_w) * out.box_h;
 }
 
+void trim_to_care(SpanTemplate& t) {
+  if (t.n == 0) return;
+  int x0 = t.box_w, x1 = -1, y0 = t.box_h, y1 = -1;
+  for (const Span& sp : t.spans)
+    for (int j = 0; j < sp.len; ++j)
+      if (t.m[static_cast<std::size_t>(sp.off + j)]) {
+        x0 = std::min(x0, sp.dx + j), x1 = std::max(x1, sp.dx + j);
+        y0 = std::min(y0, sp.dy), y1 = std::max(y1, sp.dy);
+      }
+  // Every span holds a care pixel, so clipping a span to the care columns drops only its padding.
+  for (Span& sp : t.spans) {
+    const int lo = std::max(sp.dx, x0), hi = std::min(sp.dx + sp.len - 1, x1);
+    sp.off += lo - sp.dx;
+    sp.len = hi - lo + 1;
+    sp.dx = lo - x0;
+    sp.dy -= y0;
+  }
+  t.box_w = x1 - x0 + 1;
+  t.box_h = y1 - y0 + 1;
+  t.cx -= x0;
+  t.cy -= y0;
+  t.full_box = t.n == static_cast<std::int64_t>(t.box_w) * t.box_h;
+}
+
 void make_quad_template(const SpanTemplate& pose, cv::Size ts, QuadTemplate& out, int keep_every) {
   out.taps.clear();
   out.dy.clear();

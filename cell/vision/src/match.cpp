@@ -1057,6 +1057,9 @@ void build_levels(ModelData& md, int L) {
       for (std::size_t si = 0; si < lv.scales.size(); ++si) {
         SpanTemplate& st = lv.poses[ai * lv.scales.size() + si];
         detail::make_span_template(t, m, lv.angles[ai], lv.scales[si], st);
+        // The searched region grows by the whole turned box (its centre's reach): unchanged by the trim.
+        lv.max_box = std::max({lv.max_box, st.box_w, st.box_h});
+        detail::trim_to_care(st);
         st.row_care = {};
         st.row_val = {};
         st.pad_t = {};
@@ -1064,7 +1067,6 @@ void build_levels(ModelData& md, int L) {
         st.spans.shrink_to_fit();
         st.t.shrink_to_fit();
         st.m.shrink_to_fit();
-        lv.max_box = std::max({lv.max_box, st.box_w, st.box_h});
         md.bytes += st.bytes() + sizeof(SpanTemplate);
       }
     md.bytes += t.total() * 2;
