@@ -310,7 +310,8 @@ TEST_CASE("a taught bracket is found and judged right at each border of the fram
   };
 
   // A drawn pose whose template lies at `template_deg` with its care pixels `gap_px` from `border`
-  // (0 left, 1 top, 2 right, 3 bottom; a negative gap cuts them), along that border at `along`.
+  // (0 left, 1 top, 2 right, 3 bottom; a negative gap cuts them), along that border at `along`;
+// border -1: in the middle of the frame.
   auto pose_at = [&](int border, double template_deg, double gap_px, double along) {
     const cv::Rect2d e = extent(care_px, template_deg);
     cv::Point2d c(320.3, 240.6);
@@ -322,12 +323,17 @@ TEST_CASE("a taught bracket is found and judged right at each border of the fram
     const cv::Point2d part = c - turned(offset, part_deg);
     return std::pair{drawn::Pose{part.x, part.y, part_deg}, TemplatePose{c, template_deg}};
   };
+  auto plain_shot = [&](const drawn::Pose& truth) {
+    cv::Mat img = drawn::belt(size, 0, 90, 0);
+    drawn::place(img, f.draw(-1), truth);
+    return img;
+  };
   auto inside = [&](const cv::Rect2d& e, cv::Point2d c) {
     return c.x + e.x >= 0 && c.y + e.y >= 0 && c.x + e.x + e.width <= size.width - 1 && c.y + e.y + e.height <= size.height - 1;
   };
 
   int found = 0, cases = 0, referenced = 0;
-  double worst_px = 0, worst_deg = 0, worst_ref = 0;
+  double worst_px = 0, worst_deg = 0, worst_ref = 0, worst_size_mm = 0;
   const double template_angles[] = {0.0, 27.0, 90.0, 141.0, 180.0, -63.0};
   for (int border = 0; border < 4; ++border)
     for (double deg : template_angles) {
@@ -349,6 +355,19 @@ TEST_CASE("a taught bracket is found and judged right at each border of the fram
       CHECK(dpx < 1.0);
       CHECK(ddeg < 0.5);
       CHECK(all.front().verdict.accept);
+      // Its size is the part's, not the part's plus what the frame's edge shows beyond it: on a
+      // plain belt (where the size does not wobble with the belt's grain) the same as in the middle.
+      {
+        const cv::Mat plain_edge = plain_shot(truth), plain_mid = plain_shot(pose_at(-1, deg, 0, 0).first);
+        const auto e = inspector.inspect_all(plain_edge, 1), m = inspector.inspect_all(plain_mid, 1);
+        REQUIRE(e.size() == 1);
+        REQUIRE(m.size() == 1);
+        CAPTURE(e.front().size_along_mm); CAPTURE(e.front().size_across_mm);
+        CAPTURE(m.front().size_along_mm); CAPTURE(m.front().size_across_mm);
+        const double off = std::max(std::abs(e.front().size_along_mm - m.front().size_along_mm), std::abs(e.front().size_across_mm - m.front().size_across_mm));
+        CHECK(off <= 0.5);
+        worst_size_mm = std::max(worst_size_mm, off);
+      }
       found += dpx < 1.0 && ddeg < 0.5 && all.front().verdict.accept;
       worst_px = std::max(worst_px, dpx), worst_deg = std::max(worst_deg, ddeg);
       // At exactly 180 deg (a pose every full-turn grid holds, sampled exactly) the search's score
@@ -365,7 +384,7 @@ TEST_CASE("a taught bracket is found and judged right at each border of the fram
       }
     }
   MESSAGE("bracket at the borders: " << found << " of " << cases << " found within 1 px / 0.5 deg and accepted (worst " << worst_px << " px, "
-                                     << worst_deg << " deg); score vs direct NCC at 180 deg over " << referenced << ": worst " << worst_ref);
+                                     << worst_deg << " deg, size " << worst_size_mm << " mm off the middle's); score vs direct NCC at 180 deg over " << referenced << ": worst " << worst_ref);
 
   // Cut by the border: 12 px of its care pixels out of the frame. Never judged good.
   for (int border = 0; border < 4; ++border)
