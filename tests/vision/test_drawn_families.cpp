@@ -158,8 +158,8 @@ void teach_and_judge(const Family& f, recipes::MatchMethod method, int parts) {
   calibration::BeltFrame frame;
   frame.px_per_mm = kPxPerMm;
   line::Inspector inspector(*taught.recipe, frame);
-  // Where the template, turned any way, lies wholly in the frame: the search places it only there
-  // (the line sees a part nearer the edge again in a later frame).
+  // Where the template, turned any way, lies wholly in the frame (the borders have their own test
+  // case below).
   const double reach = std::hypot(taught.recipe->template_image.cols, taught.recipe->template_image.rows) / 2 + 1;
   REQUIRE(reach < 230);
   std::uniform_real_distribution<double> ux(reach, 639 - reach), uy(reach, 479 - reach), ugain(0.85, 1.15);

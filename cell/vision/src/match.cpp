@@ -14,6 +14,9 @@
 //   3. At full resolution the peak is fitted by parabolas in x, y (per pose) and in angle/scale
 //      (over the per-pose peaks); matches are then suppressed by rotated-box overlap.
 //   4. Each match kept is aligned by least squares from that fit (refine.hpp).
+// Every pose is scored over the box of its care pixels (trim_to_care), so a part is searchable
+// wherever those lie in the image though the template's turned box reaches out of it; a pose with
+// a care pixel outside the image is never scored (a part the frame's edge cuts is not found there).
 #include <algorithm>
 #include <array>
 #include <cmath>
