@@ -264,30 +264,31 @@ float Detector::lighting_scale(const cv::Mat& small, bool bounded) const {
   // belt's brightness now to the background's, measured outside this frame's part boxes (a stale
   // occupancy would count a fast part's new position as belt). Light drifts slowly, so one frame
   // may change it by a bounded step only.
-  // Branch-free, integer counts, and a float sum per row that the compiler may reorder (OpenMP's
-  // simd reduction, compiled with -fopenmp-simd: no runtime): vectorised, where a double sum in
-  // pixel order is not. A row is a few hundred belt pixels, well within a float's precision.
+  // Branch-free float sums per row that the compiler may reorder (OpenMP's simd reduction,
+  // compiled with -fopenmp-simd: no runtime): vectorised, where a double sum in pixel order is
+  // not. All three sums are float: with integer counts beside a float sum GCC 12 left the loop
+  // scalar (a third of the detector's time). The counts stay exact: a row's pixel count and its
+  // gray sum (at most 255 x cols) are integers far below 2^24.
   const int cols = small.cols;
-  std::size_t free_px = 0;
-  double now = 0.0, before = 0.0;
+  CV_Assert(cols <= 65535);
+  double free_px = 0.0, now = 0.0, before = 0.0;
   for (int y = 0; y < small.rows; ++y) {
     const std::uint8_t* __restrict s = small.ptr<std::uint8_t>(y);
     const float* __restrict r = reference_.ptr<float>(y);
     const std::uint8_t* __restrict occupied = occupied_.ptr<std::uint8_t>(y);
-    std::uint32_t free_row = 0, now_row = 0;
-    float before_row = 0.0f;
+    float free_row = 0.0f, now_row = 0.0f, before_row = 0.0f;
 #pragma omp simd reduction(+ : free_row, now_row, before_row)
     for (int x = 0; x < cols; ++x) {
-      const std::uint32_t belt = occupied[x] == 0;  // 0 or 1: products, not branches
+      const float belt = occupied[x] == 0 ? 1.0f : 0.0f;  // products, not branches
       free_row += belt;
-      now_row += belt * s[x];
-      before_row += static_cast<float>(belt) * r[x];
+      now_row += belt * static_cast<float>(s[x]);
+      before_row += belt * r[x];
     }
     free_px += free_row;
     now += now_row;
     before += before_row;
   }
-  if (free_px < small.total() / 50 || before <= static_cast<double>(free_px)) return 1.0f;
+  if (free_px < static_cast<double>(small.total() / 50) || before <= free_px) return 1.0f;
   if (!bounded) return static_cast<float>(now / before);
   const double step = params_.max_lighting_step;
   return static_cast<float>(std::clamp(now / before, 1.0 - step, 1.0 + step));
