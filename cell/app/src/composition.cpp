@@ -231,6 +231,7 @@ LoopConfig loop_config(const LineConfig& c, const calibration::BeltFrame& frame,
   l.reject.arm_x_mm = c.arm_x_mm;
   l.reject.latency_ms = c.arm_latency_ms;  // calibrated: the cell knows its arm's latency
   l.strike_tolerance_mm = c.strike_tolerance_mm;
+  l.aim_budget_mm = c.aim_budget_mm;
   l.max_frame_lag_ns = plc_io::ns_from_ms(c.max_frame_lag_ms);
   l.frame_timeout = plc_io::ns_from_ms(c.frame_timeout_ms);  // 0: three frame periods
   if (c.calibration) {

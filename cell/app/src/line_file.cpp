@@ -434,9 +434,15 @@ std::vector<Key> declare_keys() {
                      [](auto& c) -> auto& { return c.arm_latency_ms; }));
   k.push_back(number("reject", "strike_tolerance_mm", all, "mm", 0.01, 100,
                      "How far from the part's edge a strike may land. A pulse so late that the belt moved "
-                     "half of it is a timing fault (the other half is the aim's); the simulator counts a "
+                     "more than this less reject.aim_budget_mm is a timing fault; the simulator counts a "
                      "strike further from the edge as missed.",
                      [](auto& c) -> auto& { return c.strike_tolerance_mm; }));
+  k.push_back(number("reject", "aim_budget_mm", all, "mm", 0, 100,
+                     "The aim's own worst error: how far from the part's edge the measured leading edge may be "
+                     "(measure it on the line: `cell run --truth`, reject_error_max_mm). A pulse's lateness may "
+                     "move the strike by the rest of reject.strike_tolerance_mm; later is a timing fault, so no "
+                     "strike leaves the tolerance unseen. Less than reject.strike_tolerance_mm.",
+                     [](auto& c) -> auto& { return c.aim_budget_mm; }));
   // reject_output
   const std::string ro = "reject_output", ci = "confirm_input", en = "encoder";
   k.push_back(number(ro, "pulse_ms", all, "ms", 1, 1000, "How long the output is held at its reject level for one reject.",
@@ -877,6 +883,9 @@ std::optional<InputError> check_whole(const std::filesystem::path& file, const s
   for (const std::string& p : c.sim.products)
     if (p != "can" && p != "gear") return at_key(file, &doc, "sim.products", "a list of can, gear", "'" + p + "'");
   if (c.sim.products.empty()) return at_key(file, &doc, "sim.products", "at least one of can, gear", "an empty list");
+  if (c.aim_budget_mm >= c.strike_tolerance_mm)
+    return at_key(file, &doc, "reject.aim_budget_mm", "less than reject.strike_tolerance_mm (" + num_text(c.strike_tolerance_mm) +
+                  " mm): the pulse's timing needs some of the tolerance", num_text(c.aim_budget_mm));
   if (c.sim.gap_max_mm < c.sim.gap_min_mm) return at_key(file, &doc, "sim.gap_max_mm", "at least sim.gap_min_mm", num_text(c.sim.gap_max_mm));
   if (c.camera_config.kind == camera::CameraKind::file && c.camera_config.file.path.empty())
     return at_key(file, &doc, "camera.path", "the footage's path", "nothing");

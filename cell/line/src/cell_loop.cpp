@@ -734,15 +734,16 @@ void CellLoop::collect_fired() {
       counters_.max_fire_lateness_ms = std::max(counters_.max_fire_lateness_ms, lateness_ms);
       timing_.fire_lateness.add(lateness_ms);
       // The belt moved on while the pulse was late. A strike's error is that plus the aim's own
-      // (the edge measured from the views, about +-0.25 mm on the simulated line): the pulse has
-      // half the tolerance and the aim the other half. So a late pulse is a fault whenever it alone
-      // could carry the strike out; a strike carried out by a late pulse plus an aim error beyond
-      // half the tolerance is not seen here (the cell cannot know the aim's error on a real line).
+      // (the edge measured from the views): the aim has its measured worst (aim_budget_mm) and the
+      // pulse the rest of the tolerance. So a pulse later than that is a fault: a strike can leave
+      // the tolerance unseen only if the aim's error exceeds its budget, which the cell cannot know
+      // on a real line (the budget is measured against truth, `cell run --truth`).
       const double off_mm = std::max(0.0, belt_speed_mm_s_) * lateness_ms * 1e-3;
-      if (off_mm > config_.strike_tolerance_mm / 2.0) {
+      const double timing_budget_mm = config_.strike_tolerance_mm - config_.aim_budget_mm;
+      if (off_mm > timing_budget_mm) {
         ++counters_.pulses_late;
         late = fmt::format("reject late: the pulse for part {} went out {:.2f} ms after its instant, {:.2f} mm of belt "
-                           "(half the strike tolerance: {:.2f} mm)", f.part_id, lateness_ms, off_mm, config_.strike_tolerance_mm / 2.0);
+                           "(the strike tolerance less the aim's budget: {:.2f} mm)", f.part_id, lateness_ms, off_mm, timing_budget_mm);
       }
       if (confirm_) confirm_->expect(f.part_id, f.fired);
     }

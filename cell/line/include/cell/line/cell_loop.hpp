@@ -66,7 +66,8 @@ struct LoopConfig {
   bool actuation_realtime_priority = true;  // SCHED_FIFO for the actuation thread, if allowed
   // Keeping up. A frame whose processing starts later than this after its exposure means the loop
   // is behind (0: three frame periods). A pulse fired so late that the belt moved more than
-  // strike_tolerance_mm meanwhile missed its point. The belt may travel at most whole_view_window_mm
+  // strike_tolerance_mm less aim_budget_mm (the aim's own worst error) meanwhile may have missed
+  // its point. The belt may travel at most whole_view_window_mm
   // between two frames processed (the stretch past the trigger where every part is wholly in view;
   // 0: not checked): more, and a part may have crossed the zone unseen. Each of these is a timing
   // fault: the cell is in its safe state from it until the belt has moved safe_hold_mm more (0: the
@@ -74,6 +75,7 @@ struct LoopConfig {
   // the same stretch once frames flow again.
   plc_io::TimeNs max_frame_lag_ns = 0;
   double strike_tolerance_mm = 1.0;
+  double aim_budget_mm = 0.6;
   double whole_view_window_mm = 0.0;
   double safe_hold_mm = 0.0;
   // The inspection camera on a pan/tilt head (Devices::head, the seed's arrangement): a frame is
@@ -163,7 +165,7 @@ struct Counters {
   std::uint64_t record_faults = 0;     // verdicts the records could not take (disk full, busy, fsync)
   std::uint64_t frames_dropped = 0;    // never processed: gaps in the camera's sequence, queue overflows
   std::uint64_t frames_late = 0;       // processed later than max_frame_lag after their exposure
-  std::uint64_t pulses_late = 0;       // fired so late that the belt moved half of strike_tolerance_mm
+  std::uint64_t pulses_late = 0;       // fired so late that the belt moved strike_tolerance_mm - aim_budget_mm
   std::uint64_t timing_faults = 0;     // times the cell entered its safe state for a timing fault
   std::uint64_t frames_away = 0;       // not inspected: the inspection camera's head was away from home
   std::uint64_t unjudged_while_away = 0;  // left unjudged (rejected, not inspected) after the head was away
