@@ -12,6 +12,7 @@ packages=(
   clang libclang-rt-14-dev iproute2 util-linux
   libcpp-httplib-dev libssl-dev libmosquitto-dev mosquitto libsystemd-dev
   chromium dpkg-dev file
+  systemd-container debootstrap
 )
 # node and npm: Debian's packages, unless the machine already has them (another node install
 # provides both commands).
