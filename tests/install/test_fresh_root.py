@@ -11,7 +11,7 @@ What it does, as a customer's machine would:
   3. in a chroot: apt installs systemd-sysv (what makes the root a bootable Debian 12 machine) and
      downloads, without installing, the package's dependencies from Debian;
   4. boots the root with `systemd-nspawn -b --private-network` (systemd as PID 1, only loopback);
-  5. inside the booted system, `apt-get install --no-download ./cell.deb`: dpkg runs the
+  5. inside the booted system, `apt-get install ./cell.deb` from apt's cache: dpkg runs the
      postinst under a running systemd, which makes the user and enables and starts the service;
      a dependency the package does not declare is missing there, and the cell then cannot start;
   6. checks the package's file list on disk, the user `cell`, /etc/cell/line.yaml as a conffile,
@@ -142,8 +142,14 @@ def prepare_in_chroot(root, deb_in_root):
         run(chroot + ["apt-get", "update", "-q"], "apt-get update in the root", env=DEB_ENV)
         run(chroot + ["apt-get", "install", "-y", "-q", "--no-install-recommends", "systemd-sysv"],
             "installing systemd-sysv in the root", env=DEB_ENV)
-        run(chroot + ["apt-get", "install", "-y", "-q", "--no-install-recommends", "--download-only", deb_in_root],
-            "downloading the package's dependencies", env=DEB_ENV)
+        # apt cannot --download-only a local .deb: what installing it would bring, by name, instead.
+        plan = run(chroot + ["apt-get", "install", "-s", "-q", "--no-install-recommends", deb_in_root],
+                   "apt's plan to install the package", env=DEB_ENV)
+        deps = [name for name in re.findall(r"^Inst (\S+) ", plan, re.M) if name != "cell"]
+        if deps:
+            run(chroot + ["apt-get", "install", "-y", "-q", "--no-install-recommends", "--download-only"] + deps,
+                "downloading the package's dependencies", env=DEB_ENV)
+        log(f"{len(deps)} dependencies downloaded from Debian")
     finally:
         unmount_all(root)
 
@@ -186,16 +192,19 @@ class Container:
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)  # nspawn asks the container's systemd to halt
             try:
-                self.proc.wait(timeout=30)
+                self.proc.wait(timeout=60)
+                log(f"container halted: systemd-nspawn exit {self.proc.returncode}")
             except subprocess.TimeoutExpired:
                 os.killpg(self.proc.pid, signal.SIGKILL)
                 self.proc.wait()
+                log("container did not halt within 60 s: killed")
         # nspawn leaves its propagation folder behind when /run is not a tmpfs.
         shutil.rmtree(f"/run/systemd/nspawn/propagate/{self.name}", ignore_errors=True)
 
 
 def check_install(c, deb_files, deb_in_root):
-    out = c.sh(["apt-get", "install", "-y", "-q", "--no-install-recommends", "--no-download", deb_in_root],
+    # Everything it needs is in apt's cache (no network in here); apt's --no-download refuses local .debs.
+    out = c.sh(["apt-get", "install", "-y", "-q", "--no-install-recommends", deb_in_root],
                "apt-get install of the package in the booted root")
     log("installed with apt in the booted root")
     for line in out.splitlines():
@@ -216,7 +225,7 @@ def check_install(c, deb_files, deb_in_root):
             raise Failure(f"the package lacks {needed}")
     if not any(p.startswith("/usr/share/cell/recipes/") for p in deb_files):
         raise Failure("the package holds no recipe under /usr/share/cell/recipes")
-    log(f"{len(deb_files)} files of the package on disk and in dpkg's list")
+    log(f"{len(deb_files)} files of the package on disk and in dpkg's list: " + " ".join(deb_files))
     missing = [line for line in c.sh(["ldd", "/usr/bin/cell"]).splitlines() if "not found" in line]
     if missing:
         raise Failure("libraries the package does not depend on: " + "; ".join(missing))
@@ -262,7 +271,7 @@ def check_service(c):
         raise Failure(f"cell.service is {active!r} ({p}):\n{journal}")
     if p["UnitFileState"] != "enabled":
         raise Failure(f"cell.service is {p['UnitFileState']}, not enabled: it would not start at boot")
-    user = c.sh(["ps", "-o", "user=", "-p", p["MainPID"]], check=False).strip()
+    user = c.sh(["stat", "-c", "%U", "/proc/" + p["MainPID"]], check=False).strip()  # minbase has no ps
     if user != "cell":
         raise Failure(f"the cell's main process {p['MainPID']} runs as {user!r}, not cell")
     log(f"systemctl is-active cell: {active} ({p['SubState']}, Type=notify so READY=1 came, "
