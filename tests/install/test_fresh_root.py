@@ -17,7 +17,9 @@ What it does, as a customer's machine would:
   6. checks the package's file list on disk, the user `cell`, /etc/cell/line.yaml as a conffile,
      `systemctl is-active cell` (Type=notify: active only after the cell's READY=1), the main
      process running as `cell`, no restart, and the PLC port answering on the container's
-     loopback with the map's fixed test values and a heartbeat that moves.
+     loopback with the map's fixed test values and a heartbeat that moves, the HMI answering;
+  7. systemd's own watchdog: with a drop-in that makes the loop hang (`cell run --hang-after-s`),
+     systemd logs a watchdog timeout and restarts the cell.
 Every mount, the container and the root are removed on every way out.
 Usage: test_fresh_root.py BUILD_DIR"""
 import os
@@ -304,6 +306,41 @@ def check_plc(c):
     raise Failure(f"the PLC heartbeat stayed at {first[10]} for 20 s: the frame loop does not run")
 
 
+def hmi_status(c):
+    """The HTTP status of the HMI's /api/status on the container's loopback (the host's python in its netns)."""
+    probe = ("import urllib.request\ntry:\n  print(urllib.request.urlopen('http://127.0.0.1:8080/api/status', "
+             "timeout=5).status)\nexcept Exception as e:\n  print(repr(e))")
+    return c.sh(["/usr/bin/python3", "-c", probe], "asking the HMI", check=False, netns_only=True, timeout_s=30).strip()
+
+
+def check_watchdog(c):
+    """systemd's own watchdog: a drop-in makes the loop hang 5 s after the start (`--hang-after-s`);
+    WatchdogSec=10s later systemd must kill the cell and start it again (Restart=on-failure)."""
+    dropin = os.path.join(c.root, "etc/systemd/system/cell.service.d")
+    os.makedirs(dropin)
+    with open(os.path.join(dropin, "hang.conf"), "w") as f:
+        f.write("[Service]\nExecStart=\nExecStart=/usr/bin/cell run --line /etc/cell/line.yaml --hang-after-s 5\n")
+    c.sh(["systemctl", "daemon-reload"])
+    c.sh(["systemctl", "restart", "cell"], "restarting the cell with a loop that hangs")
+    before = service_props(c)
+    end = time.monotonic() + 60
+    while time.monotonic() < end:
+        time.sleep(1)
+        now = service_props(c)
+        if int(now["NRestarts"]) > int(before["NRestarts"]) and now["ActiveState"] == "active":
+            break
+    else:
+        raise Failure(f"systemd did not restart the hung cell within 60 s: {before} then {now}")
+    journal = c.sh(["journalctl", "-u", "cell", "--no-pager", "-o", "cat"])
+    if not re.search(r"cell\.service: Watchdog timeout", journal):
+        raise Failure("the cell was restarted, but not by the watchdog:\n" + journal[-3000:])
+    log(f"the watchdog: loop hung, systemd logged a watchdog timeout and restarted the cell "
+        f"(main pid {before['MainPID']} -> {now['MainPID']}, NRestarts {now['NRestarts']})")
+    shutil.rmtree(dropin)
+    c.sh(["systemctl", "daemon-reload"])
+    c.sh(["systemctl", "restart", "cell"], "restarting the cell as shipped")
+
+
 def main():
     if os.environ.get(OPTION) != "1":
         print(f"SKIPPED: test_fresh_root was not asked for: set {OPTION}=1 to run it (minutes; root, "
@@ -337,6 +374,11 @@ def main():
         if again["NRestarts"] != "0" or again["MainPID"] != started["MainPID"] or again["ActiveState"] != "active":
             raise Failure(f"the service did not stay up: {started} then {again}")
         log(f"still active, main pid {again['MainPID']}, NRestarts 0")
+        status = hmi_status(container)
+        if status != "200":
+            raise Failure(f"the HMI's /api/status on the container's loopback port 8080: {status}")
+        log("HMI port 8080 on loopback: /api/status 200")
+        check_watchdog(container)
         print("PASS: the .deb installs on a fresh Debian 12 with apt and the service comes up under systemd",
               flush=True)
         return 0
