@@ -9,6 +9,7 @@
 #include <iostream>
 #include <numbers>
 #include <random>
+#include <vector>
 
 #include <opencv2/calib3d.hpp>
 
@@ -126,6 +127,47 @@ TEST_CASE("pixels and belt points round-trip at any pose, and aim_at centres the
     CHECK(std::abs(b->pan_deg - a->pan_deg) < 1e-4);  // both within 1e-3 px of centred
     CHECK(std::abs(b->tilt_deg - a->tilt_deg) < 1e-4);
   }
+}
+
+TEST_CASE("with the head turned, pixels and belt points map as OpenCV projects the belt through the head's chain") {
+  // The reference: the chain camera -> belt = Base * Rz(pan) * Rx(tilt) * Mount built here from
+  // rotation vectors, inverted into OpenCV's world -> camera pose, and cv::projectPoints.
+  const HeadGeometry g = crooked_head();
+  const HeadModel m(g);
+  const cv::Matx33d K(g.fx_px, 0, g.cx_px, 0, g.fy_px, g.cy_px, 0, 0, 1);
+  auto rodrigues = [](cv::Vec3d rvec_deg) {
+    cv::Matx33d R;
+    cv::Rodrigues(rvec_deg * kDeg, R);
+    return R;
+  };
+  for (const double pan : {-25.0, -10.0, 0.0, 7.5, 20.0})
+    for (const double tilt : {-12.0, 0.0, 9.0}) {
+      const cv::Matx33d link = rodrigues(g.base.rotation_deg) * rodrigues({0, 0, pan}) * rodrigues({tilt, 0, 0});
+      const cv::Matx33d R = link * rodrigues(g.mount.rotation_deg);  // camera -> belt
+      const cv::Vec3d centre = g.base.t_mm + link * g.mount.t_mm;
+      const cv::Matx33d Rt = R.t();
+      cv::Vec3d rvec;
+      cv::Rodrigues(Rt, rvec);
+      const cv::Vec3d tvec = -(Rt * centre);
+      // Dots on the belt around where the camera looks.
+      const auto look = m.to_belt(m.pose(pan, tilt), {g.cx_px, g.cy_px});
+      REQUIRE(look);
+      std::vector<cv::Point3d> dots;
+      for (double dx = -60; dx <= 60; dx += 30)
+        for (double dy = -40; dy <= 40; dy += 20) dots.emplace_back(look->x + dx, look->y + dy, 0.0);
+      std::vector<cv::Point2d> projected;
+      cv::projectPoints(dots, rvec, tvec, K, cv::noArray(), projected);
+      const CameraPose pose = m.pose(pan, tilt);
+      for (std::size_t i = 0; i < dots.size(); ++i) {
+        INFO("pan " << pan << ", tilt " << tilt << ", dot " << dots[i]);
+        const auto px = m.to_pixel(pose, {dots[i].x, dots[i].y});
+        REQUIRE(px);
+        CHECK(cv::norm(*px - projected[i]) < 1e-6);  // the same model: agreement to rounding
+        const auto belt = m.to_belt(pose, projected[i]);
+        REQUIRE(belt);
+        CHECK(std::hypot(belt->x - dots[i].x, belt->y - dots[i].y) < 1e-6);
+      }
+    }
 }
 
 TEST_CASE("a pixel mapper with a head maps by pose; without one it ignores the pose") {
