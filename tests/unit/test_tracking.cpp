@@ -29,6 +29,42 @@ TEST_CASE("tracker keeps one identity per part as the belt moves") {
   CHECK(t.find(id_a)->views == 10);
 }
 
+TEST_CASE("a view away confirms a track without moving it or missing the others; a part first seen away is placed by it until seen at home") {
+  Tracker t(TrackerParams{8.0, 110.0, 2});
+  const auto home = t.update({{-50.0, 0.0, 20, 20, true}, {-90.0, 10.0, 20, 20, true}}, 0.0);
+  // Away, three frames: the first part seen 0.4 mm off, the second out of that view, and a new
+  // part upstream.
+  for (int f = 1; f <= 3; ++f) {
+    const double travel = 5.0 * f;
+    const auto ids = t.update({{-50.4 + travel, 0.2, 21, 20, true}, {-140.0 + travel, -5.0, 20, 20, true}}, travel,
+                              View::away);
+    REQUIRE(ids.size() == 2);
+    CHECK(ids[0] == home[0]);
+    CHECK(ids[1] != home[1]);
+  }
+  REQUIRE(t.live().size() == 3);
+  const Track& a = *t.find(home[0]);
+  CHECK(a.u_mm == doctest::Approx(-50.0));  // placed by its view at home only
+  CHECK(a.views == 1);
+  CHECK(a.away_views == 3);
+  CHECK(a.away_u_mm == doctest::Approx(-50.4));
+  CHECK(a.away_y_mm == doctest::Approx(0.2));
+  CHECK(t.find(home[1])->missed == 0);  // not in the view away: not missed there
+  const Track& fresh = t.live().back();
+  CHECK(fresh.views == 0);
+  CHECK(fresh.u_mm == doctest::Approx(-140.0));
+  CHECK(fresh.y_mm == doctest::Approx(-5.0));
+  CHECK(fresh.length_mm == doctest::Approx(20.0));
+  const std::uint64_t fresh_id = fresh.id;
+  // At home again: its first view there places it.
+  const auto back = t.update({{-139.0 + 20.0, -4.0, 20, 20, true}}, 20.0);
+  CHECK(back[0] == fresh_id);
+  CHECK(t.find(fresh_id)->u_mm == doctest::Approx(-139.0));
+  CHECK(t.find(fresh_id)->y_mm == doctest::Approx(-4.0));
+  CHECK(t.find(fresh_id)->views == 1);
+  CHECK(t.find(home[0])->missed == 1);  // a frame at home misses what it does not see
+}
+
 TEST_CASE("tracker holds identity through a belt stop and a speed change") {
   Tracker t;
   const auto first = t.update({{0.0, 0.0, 20, 20, true}}, 100.0);

@@ -31,17 +31,30 @@ struct Track {
   int views = 0;        // frames it was seen in
   int whole_views = 0;  // frames it was wholly in view
   int missed = 0;
+  // Views of another stretch of belt (the inspection camera on a head away from home), mapped
+  // through the head's pose: they confirm the part and say where it is, and are kept apart from
+  // the views above, which alone place it (and aim its reject).
+  int away_views = 0;
+  double away_u_mm = 0.0;  // their mean fixed coordinate
+  double away_y_mm = 0.0;
   double x_at(double travel_mm) const { return u_mm + travel_mm; }
   double leading_edge_u_mm() const { return u_mm + length_mm / 2.0; }
 };
+
+// Where a frame's observations come from: the tracker's own view, or a view elsewhere on the belt
+// (the camera on a head away from home), where a track not seen is not missed (it may be out of
+// that view) and an observation confirms a track without moving it (see Track::away_views).
+enum class View { home, away };
 
 class Tracker {
  public:
   explicit Tracker(TrackerParams params = {}) : params_(params) {}
 
   // Associates this frame's observations with the live tracks (nearest first, within the gate)
-  // and starts new tracks for the rest. Returns, per observation, the id of its track.
-  std::vector<std::uint64_t> update(const std::vector<Observation>& observations, double travel_mm);
+  // and starts new tracks for the rest. Returns, per observation, the id of its track. A track
+  // started away is placed by its away views until it is seen at home.
+  std::vector<std::uint64_t> update(const std::vector<Observation>& observations, double travel_mm,
+                                    View view = View::home);
 
   // Removes and returns the tracks whose trailing edge has passed the view's exit at `travel_mm`,
   // and those lost for too many frames while in view.
