@@ -1,5 +1,7 @@
 #include <doctest/doctest.h>
 
+#include <algorithm>
+
 #include <opencv2/imgproc.hpp>
 
 #include "cell/vision/detector.hpp"
@@ -82,6 +84,34 @@ TEST_CASE("detector boxes a bright part on a textured belt and ignores the belt 
   CHECK(std::abs(b.width - 61) <= 4);
   CHECK(std::abs(b.height - 61) <= 4);
   CHECK_FALSE(blobs[0].touches_edge);
+}
+
+TEST_CASE("against the belt's level, a view the background never saw shows its parts, and the background is kept") {
+  Detector det;
+  det.detect(textured_belt(320, 240, 11));  // the home view's background
+  // Another stretch of belt, 30 % brighter, with two parts and a third cut by the border: the
+  // background does not apply, the frame's own belt level does.
+  cv::Mat away;
+  textured_belt(320, 240, 12).convertTo(away, CV_8U, 1.3);
+  cv::circle(away, {90, 120}, 25, cv::Scalar(200), cv::FILLED);
+  cv::rectangle(away, cv::Rect(180, 60, 50, 30), cv::Scalar(170), cv::FILLED);
+  cv::rectangle(away, cv::Rect(290, 150, 30, 30), cv::Scalar(210), cv::FILLED);
+  auto blobs = det.detect_against_belt_level(away);
+  REQUIRE(blobs.size() == 3);
+  std::sort(blobs.begin(), blobs.end(), [](const auto& a, const auto& b) { return a.box_px.x < b.box_px.x; });
+  const cv::Rect drawn[] = {{65, 95, 51, 51}, {180, 60, 50, 30}, {290, 150, 30, 30}};
+  for (int i = 0; i < 3; ++i) {
+    INFO("part " << i);
+    const cv::Rect b = blobs[static_cast<std::size_t>(i)].box_px;
+    CHECK(std::abs(b.x - drawn[i].x) <= 2);
+    CHECK(std::abs(b.y - drawn[i].y) <= 2);
+    CHECK(std::abs(b.x + b.width - drawn[i].x - drawn[i].width) <= 2);
+    CHECK(std::abs(b.y + b.height - drawn[i].y - drawn[i].height) <= 2);
+    CHECK(blobs[static_cast<std::size_t>(i)].touches_edge == (i == 2));
+  }
+  CHECK(det.detect_against_belt_level(textured_belt(320, 240, 13)).empty());  // bare belt: nothing
+  // Home again: the background learnt there still holds (a fresh patch of the same belt is empty).
+  CHECK(det.detect(textured_belt(320, 240, 14)).empty());
 }
 
 TEST_CASE("detector flags a part cut by the image border") {

@@ -212,11 +212,36 @@ std::vector<Blob> Detector::detect(const cv::Mat& frame) {
     return {};
   }
   if (std::exchange(relight_, false) && !occupied_.empty()) reference_ *= lighting_scale(small_, false);
+  const std::vector<cv::Rect> boxes = boxes_against(reference_);
+  mark_occupied(boxes);
+  update_reference(small_);
+  return blobs_of(boxes);
+}
+
+std::vector<Blob> Detector::detect_against_belt_level(const cv::Mat& frame) {
+  CV_Assert(frame.type() == CV_8UC1 && frame.cols >= 4 && frame.rows >= 4);
+  cv::resize(frame, small_, cv::Size(frame.cols / 2, frame.rows / 2), 0, 0, cv::INTER_AREA);
+  // The median: the belt covers most of any view, so parts and their shadows do not move it.
+  int histogram[256] = {};
+  for (int y = 0; y < small_.rows; ++y) {
+    const std::uint8_t* row = small_.ptr<std::uint8_t>(y);
+    for (int x = 0; x < small_.cols; ++x) ++histogram[row[x]];
+  }
+  const long half = static_cast<long>(small_.total()) / 2;
+  long below = 0;
+  int level = 0;
+  while (level < 255 && (below += histogram[level]) <= half) ++level;
+  level_reference_.create(small_.size(), CV_32F);
+  level_reference_.setTo(cv::Scalar(level));
+  return blobs_of(boxes_against(level_reference_));
+}
+
+// The seed's pipeline on the down-sampled frame: difference, shake filter, closing, dust, boxes.
+std::vector<cv::Rect> Detector::boxes_against(const cv::Mat& reference) {
   double max_gray = 0;
   cv::minMaxLoc(small_, nullptr, &max_gray);
   last_threshold_ = adaptive_threshold(params_, static_cast<int>(max_gray));
-
-  detail::difference_mask(small_, reference_, last_threshold_, raw_);
+  detail::difference_mask(small_, reference, last_threshold_, raw_);
   if (params_.shake_filter) {
     detail::shake_filter(raw_, padded_, filtered_);
   } else {
@@ -230,10 +255,10 @@ std::vector<Blob> Detector::detect(const cv::Mat& frame) {
     filtered_.copyTo(mask_);
   }
   if (params_.min_component_px > 0) detail::drop_small_components(mask_, params_.min_component_px, components_);
-  const std::vector<cv::Rect> boxes = projection_boxes(mask_, params_.max_projection_depth, params_.merge_gap_px);
-  mark_occupied(boxes);
-  update_reference(small_);
+  return projection_boxes(mask_, params_.max_projection_depth, params_.merge_gap_px);
+}
 
+std::vector<Blob> Detector::blobs_of(const std::vector<cv::Rect>& boxes) const {
   std::vector<Blob> blobs;
   for (const cv::Rect& box : boxes) {
     if (box.area() < params_.min_area_px) continue;

@@ -88,14 +88,22 @@ class Detector {
   // The next frame first rescales the background to its own light, in one unbounded step, before
   // it is differenced; the background learns nothing else from the gap.
   void resume_after_gap() { relight_ = true; }
+  // Detects the parts in a frame of a view the belt background was not learnt in (the camera on a
+  // head away from home): the same steps, differenced against the frame's own belt level (its
+  // median gray) instead of the background, which it leaves untouched. A textured belt's grain
+  // must stay within the threshold, as on the simulated line's belt (+-6 levels).
+  std::vector<Blob> detect_against_belt_level(const cv::Mat& frame);
 
  private:
+  std::vector<cv::Rect> boxes_against(const cv::Mat& reference);
+  std::vector<Blob> blobs_of(const std::vector<cv::Rect>& boxes) const;
   void mark_occupied(const std::vector<cv::Rect>& boxes);
   float lighting_scale(const cv::Mat& small, bool bounded = true) const;
   void update_reference(const cv::Mat& small);
 
   DetectorParams params_;
   cv::Mat reference_;  // CV_32F, down-sampled
+  cv::Mat level_reference_;  // CV_32F: detect_against_belt_level()'s flat belt
   // Per-frame images, kept so that a frame allocates nothing once the size is known.
   cv::Mat small_, raw_, padded_, filtered_, mask_;
   detail::ComponentScratch components_;
