@@ -6,8 +6,11 @@
 // loop inspects only frames taken at home.
 #include <doctest/doctest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <iostream>
+#include <limits>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -174,6 +177,11 @@ struct HeadRun {
   cell::app::RunResult result;
   std::vector<cell::sim::TruthPart> truth;
   std::vector<std::pair<double, bool>> frames;  // travel, inspected
+  struct Away {
+    double travel_mm;
+    cell::line::CellLoop::PlacedFrame::AwaySighting seen;
+  };
+  std::vector<Away> away;  // every tracked part seen in a frame taken away, where the pose put it
 };
 
 HeadRun run_inspection_head(const LineConfig& c, const cell::sim::SimFaults& faults = {}) {
@@ -190,6 +198,7 @@ HeadRun run_inspection_head(const LineConfig& c, const cell::sim::SimFaults& fau
     if (!f || (last && f->sequence == *last)) return;
     last = f->sequence;
     r.frames.emplace_back(f->travel_mm, f->inspected);
+    for (const auto& a : f->away_parts) r.away.push_back({f->travel_mm, a});
   };
   r.result = cell::app::run_line(c, hooks);
   return r;
@@ -242,6 +251,31 @@ void check_inspection_on_head(const HeadRun& r, int missed) {
   CHECK(cell::line::format_tables(r.result.tables).find("unjudged while away") != std::string::npos);
 }
 
+// The parts seen while the head was away are where the simulator put them, each tracked under one
+// id, a real part's: none counted twice, no phantom. Returns how many parts were seen away.
+std::size_t check_away_sightings(const HeadRun& r) {
+  std::map<std::uint64_t, std::size_t> part_of;  // track id -> truth part
+  std::map<std::size_t, std::uint64_t> id_of;
+  double worst_mm = 0.0;
+  for (const auto& [travel, seen] : r.away) {
+    std::size_t best = 0;
+    double best_d = std::numeric_limits<double>::infinity();
+    for (std::size_t i = 0; i < r.truth.size(); ++i) {
+      const double d = std::hypot(r.truth[i].u_mm + travel - seen.x_mm, r.truth[i].y_mm - seen.y_mm);
+      if (d < best_d) best_d = d, best = i;
+    }
+    INFO("track " << seen.part_id << " at travel " << travel << " mm, seen at " << seen.x_mm << ", " << seen.y_mm);
+    CHECK(best_d < 1.0);
+    worst_mm = std::max(worst_mm, best_d);
+    const auto [p, new_id] = part_of.emplace(seen.part_id, best);
+    CHECK(p->second == best);  // one track follows one part
+    const auto [q, new_part] = id_of.emplace(best, seen.part_id);
+    CHECK(q->second == seen.part_id);  // one part has one track
+  }
+  if (print()) std::cout << r.away.size() << " sightings away of " << id_of.size() << " parts, worst " << worst_mm << " mm\n";
+  return id_of.size();
+}
+
 }  // namespace
 
 TEST_CASE("with the inspection camera on the head, at 40 and 400 mm/s with both laws, every part is judged right and none is judged away from home") {
@@ -262,6 +296,20 @@ TEST_CASE("with the inspection camera on the head, at 40 and 400 mm/s with both 
       // At 400 mm/s a part's stretch of whole views (193 mm) is 0.48 s of belt: too short to follow
       // and come home, so the head stays home; at 40 mm/s it follows in the gaps.
       if (v < 100) CHECK(h.aim.follows >= 1);
+      // While it follows, the parts in its view are tracked through its pose.
+      const std::size_t seen_away = check_away_sightings(r);
+      if (h.aim.follows > 0) CHECK(seen_away >= 1);
+      if (v < 100 && law == AimLaw::predictive) {
+        // As when frames taken away were only counted.
+        LineConfig counted_only = c;
+        counted_only.head.track_away = false;
+        const HeadRun before = run_inspection_head(counted_only);
+        check_same_verdicts(before.result, r.result);
+        CHECK(before.away.empty());
+        CHECK(before.result.tables[0].counters.frames_away > 0);
+        // (Frames away may be fewer now: a part seen entering upstream while the head is away
+        // waits for its verdict, and the head comes home for it.)
+      }
       CHECK(h.aim.lost == 0);
       CHECK(h.faults == 0);
       CHECK(h.commands_refused == 0);

@@ -243,6 +243,9 @@ LoopConfig loop_config(const LineConfig& c, const calibration::BeltFrame& frame,
   l.reject.pulse_ms = c.field_io.pulse_ms;
   l.confirm_window_ns = plc_io::ns_from_ms(c.field_io.confirm_window_ms);
   l.head_home = c.head.aim.home;
+  if (c.head.kind != HeadKind::none && c.head.aim.arrangement == tracking::Arrangement::inspection_on_head &&
+      c.head.track_away)
+    l.head_geometry = head_geometry_of(c);  // frames taken away are placed through the head's pose
   l.head_home_tolerance_deg = c.head.home_tolerance_deg;
   // From a part's first whole view to its last: a part upstream of the view at one frame at home
   // and past its last whole view at the next crossed the zone unseen.

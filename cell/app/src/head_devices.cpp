@@ -9,13 +9,6 @@
 namespace cell::app {
 namespace {
 
-calibration::HeadGeometry geometry_of(const LineConfig& c) {
-  if (c.calibration && c.calibration->head.present) return c.calibration->head;
-  const HeadConfig& h = c.head;
-  return calibration::down_looking_head(h.focal_px, h.focal_px, h.aim.image_width_px / 2.0, h.aim.image_height_px / 2.0,
-                                        h.pivot_height_mm, h.camera_below_pivot_mm);
-}
-
 std::unique_ptr<plc_io::PanTiltHead> driver_of(const LineConfig& c, const calibration::HeadGeometry& g,
                                                const sim::SimFaults& faults) {
   const HeadConfig& h = c.head;
@@ -80,6 +73,13 @@ line::HeadSighting truth_sighting(sim::Line& line, sim::SimPanTiltHead& head, co
 
 }  // namespace
 
+calibration::HeadGeometry head_geometry_of(const LineConfig& c) {
+  if (c.calibration && c.calibration->head.present) return c.calibration->head;
+  const HeadConfig& h = c.head;
+  return calibration::down_looking_head(h.focal_px, h.focal_px, h.aim.image_width_px / 2.0, h.aim.image_height_px / 2.0,
+                                        h.pivot_height_mm, h.camera_below_pivot_mm);
+}
+
 line::NextEntry truth_next_entry(const sim::Line& line, double view_entry_x_mm, double trigger_x_mm) {
   return [&line, view_entry_x_mm, trigger_x_mm](double travel_mm) -> std::optional<double> {
     std::optional<double> next;
@@ -101,7 +101,7 @@ sim::SimPanTiltHead* inspection_sim_head(const LineConfig& c, HeadDevices& d) {
 HeadDevices make_head(const LineConfig& c, sim::Line* line, const sim::SimFaults& faults) {
   HeadDevices d;
   if (c.head.kind == HeadKind::none) return d;
-  const calibration::HeadGeometry g = geometry_of(c);
+  const calibration::HeadGeometry g = head_geometry_of(c);
   d.head = driver_of(c, g, faults);
   if (const plc_io::IoStatus st = d.head->open(); !st.ok())
     plc_io::logger("head")->error("head '{}' did not open: {}; the cell inspects without it", d.head->name(), st.message);

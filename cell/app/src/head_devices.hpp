@@ -18,6 +18,9 @@ struct HeadDevices {
   }
 };
 
+// The head's geometry: the calibration's, else the line file's down-looking head.
+calibration::HeadGeometry head_geometry_of(const LineConfig& c);
+
 // Nothing when the head's kind is none. A head that does not open is logged (logger "head") and
 // left in its fault: the cell inspects without it. `line`: the batch's simulated line, or null.
 HeadDevices make_head(const LineConfig& c, sim::Line* line, const sim::SimFaults& faults);

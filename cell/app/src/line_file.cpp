@@ -231,6 +231,10 @@ void add_head_keys(std::vector<Key>& k) {
                      "inspection_on_head: a frame is inspected only when the head's pose at its exposure is this close "
                      "to home on each axis (frames away are not inspected, and teach the detector nothing).",
                      [](auto& c) -> auto& { return c.head.home_tolerance_deg; }));
+  k.push_back(boolean(h, "track_away", any,
+                      "inspection_on_head: frames taken away from home are detected in (against the belt's own level) "
+                      "and their parts, placed through the head's pose, confirm the tracks; false: they are only counted.",
+                      [](auto& c) -> auto& { return c.head.track_away; }));
   k.push_back(number(h, "return_margin_s", any, "s", 0, 10, "inspection_on_head: home this long before the next part enters.",
                      [](auto& c) -> auto& { return c.head.aim.return_margin_s; }));
   k.push_back(number(h, "min_follow_s", any, "s", 0, 60, "A shorter follow window is not started.",

@@ -59,8 +59,10 @@ EdgeReach reach_of(const std::vector<vision::Blob>& pieces, std::size_t i, const
   return reach;
 }
 
-calibration::Calibration as_calibration(const calibration::BeltFrame& frame, const calibration::Intrinsics& lens) {
+calibration::Calibration as_calibration(const calibration::BeltFrame& frame, const calibration::Intrinsics& lens,
+                                        const calibration::HeadGeometry& head) {
   calibration::Calibration c;
+  c.head = head;
   c.belt_frame.present = true;
   c.belt_frame.frame = frame;
   c.intrinsics = lens;
@@ -94,7 +96,7 @@ CellLoop::CellLoop(Devices devices, Inspector inspector, LoopConfig config, Even
       inspector_(std::move(inspector)),
       config_(config),
       sink_(std::move(sink)),
-      mapper_(as_calibration(config.frame, config.lens)),
+      mapper_(as_calibration(config.frame, config.lens, config.head_geometry)),
       detector_(config.detector),
       tracker_(config.tracker),
       scheduler_(config.reject),
@@ -331,7 +333,7 @@ void CellLoop::handle(const plc_io::IoStatus& grabbed, const camera::Frame& fram
   if (at_home) {
     process(frame, belt, started);
   } else {
-    pass_away_frame(frame, belt);
+    pass_away_frame(frame, belt, placed);
   }
   const bool unjudged = std::any_of(parts_.begin(), parts_.end(), [](const auto& kv) { return !kv.second.judged; });
   std::lock_guard lock(mutex_);
@@ -369,24 +371,92 @@ void CellLoop::check_head_absence(const camera::Frame& frame, double travel_mm, 
                                    moved_mm, frame.sequence, config_.head_away_window_mm));
 }
 
-// A frame taken with the head away: counted, shown to the observers without parts, and nothing
-// learnt from it (the detector's belt model, the tracks). Every part still waiting for its verdict
-// is marked: if it leaves unjudged, the head's absence is why. Parts leave by the belt's travel.
-void CellLoop::pass_away_frame(const camera::Frame& frame, const plc_io::BeltSample& belt) {
+// A frame taken with the head away: counted, and nothing learnt from it by the detector's belt
+// model or the inspection. With the pose at its exposure, its parts confirm the tracks. Every part
+// still waiting for its verdict is marked: if it leaves unjudged, the head's absence is why. Parts
+// leave by the belt's travel.
+void CellLoop::pass_away_frame(const camera::Frame& frame, const plc_io::BeltSample& belt, const PlacedFrame& placed) {
   {
     std::lock_guard lock(mutex_);
     ++counters_.frames;
     ++counters_.frames_away;
   }
-  for (auto& [id, p] : parts_)
-    if (!p.judged) p.head_away = true;
   detector_.resume_after_gap();
   for (LoopObserver* o : observers_) o->on_frame(frame);
-  if (want_view_) {
-    const FrameView view{frame, belt.travel_mm, {}};
-    for (LoopObserver* o : observers_) o->on_view(view);
-  }
+  std::optional<FrameView> view;
+  if (want_view_) view.emplace(FrameView{frame, belt.travel_mm, {}});
+  if (mapper_.has_head() && placed.head_read && placed.head_read->ok()) track_away(frame, belt, placed.head_pose, view);
+  for (auto& [id, p] : parts_)
+    if (!p.judged) p.head_away = true;
+  if (view)
+    for (LoopObserver* o : observers_) o->on_view(*view);
   judge_departed(belt.travel_mm + std::max(0.0, belt.speed_mm_s) * plc_io::s_from_ns(frame_period_));
+}
+
+// The parts in a frame taken away, placed on the belt through the head's pose. The belt background
+// was learnt at home: away, the frame is differenced against its own belt level. Only parts wholly
+// in view are placed, and none past the view's exit (less a frame of belt and the tracker's gate):
+// there its track has departed with its verdict given, and a new one would count it twice. The
+// positions confirm the tracks without moving them: a part's centre, and the reject's aim, stay
+// those of its views at home (Tracker::View::away).
+void CellLoop::track_away(const camera::Frame& frame, const plc_io::BeltSample& belt, const plc_io::PanTiltPose& pose,
+                          std::optional<FrameView>& view) {
+  const std::vector<vision::Blob> kept = part_blobs(detector_.detect_against_belt_level(frame.image));
+  const double last_x_mm = config_.tracker.view_exit_x_mm - config_.tracker.gate_mm -
+                           std::max(0.0, belt.speed_mm_s) * plc_io::s_from_ns(frame_period_);
+  std::vector<tracking::Observation> obs;
+  std::vector<cv::Rect> boxes;
+  for (const vision::Blob& b : kept) {
+    if (b.touches_edge) continue;
+    const auto o = observe_away(b, pose);
+    if (!o || o->x_mm - o->length_mm / 2.0 > last_x_mm) continue;
+    obs.push_back(*o);
+    boxes.push_back(b.box_px);
+  }
+  const auto ids = tracker_.update(obs, belt.travel_mm, tracking::View::away);
+  std::vector<PlacedFrame::AwaySighting> sightings;
+  for (std::size_t i = 0; i < ids.size(); ++i) {
+    Pending& p = parts_[ids[i]];
+    const tracking::Track* t = tracker_.find(ids[i]);
+    if (t != nullptr && t->views == 0) {  // not seen at home yet: this is where it was last seen
+      p.last_seen = frame.exposure;
+      p.last_seen_travel_mm = belt.travel_mm;
+    }
+    sightings.push_back({ids[i], obs[i].x_mm, obs[i].y_mm});
+    if (view) view->parts.push_back({ids[i], boxes[i], p.judged, false, p.sequence, p.verdict, p.score, {}});
+  }
+  std::lock_guard lock(mutex_);
+  if (last_placed_) last_placed_->away_parts = std::move(sightings);
+}
+
+// A blob's extent on the belt through the pose: its columns' edges and its rows' edges, each at the
+// blob's middle. With a head whose pan axis runs across the belt, an image column is a line across
+// the belt, so the extent along the belt is exact; across it, nearly so.
+std::optional<tracking::Observation> CellLoop::observe_away(const vision::Blob& b, const plc_io::PanTiltPose& pose) const {
+  const cv::Rect& r = b.box_px;
+  const double left = r.x - 0.5, right = r.x + r.width - 0.5, top = r.y - 0.5, bottom = r.y + r.height - 0.5;
+  const double mid_x = (left + right) / 2.0, mid_y = (top + bottom) / 2.0;
+  const auto l = mapper_.to_belt_mm({left, mid_y}, pose.pan_deg, pose.tilt_deg);
+  const auto rt = mapper_.to_belt_mm({right, mid_y}, pose.pan_deg, pose.tilt_deg);
+  const auto t = mapper_.to_belt_mm({mid_x, top}, pose.pan_deg, pose.tilt_deg);
+  const auto bt = mapper_.to_belt_mm({mid_x, bottom}, pose.pan_deg, pose.tilt_deg);
+  if (!l || !rt || !t || !bt) return std::nullopt;
+  return tracking::Observation{(l->x_mm + rt->x_mm) / 2.0, (t->y_mm + bt->y_mm) / 2.0, std::abs(rt->x_mm - l->x_mm),
+                               std::abs(bt->y_mm - t->y_mm), true};
+}
+
+// The blobs that may be parts: fragments too small to be part of one dropped, the rest joined by
+// the recipe's footprint, and what is still smaller than a part dropped.
+std::vector<vision::Blob> CellLoop::part_blobs(const std::vector<vision::Blob>& blobs) const {
+  const double min_area = config_.min_part_area_fraction * expected_part_area_px();
+  const double min_fragment_area = config_.min_fragment_area_fraction * expected_part_area_px();
+  std::vector<vision::Blob> kept;
+  for (const auto& b : blobs) {
+    if (b.area_px >= min_fragment_area) kept.push_back(b);
+  }
+  vision::join_fragments(kept, footprint_of(inspector_.recipe(), config_.frame.px_per_mm));
+  std::erase_if(kept, [&](const vision::Blob& b) { return b.area_px < min_area; });
+  return kept;
 }
 
 // A grab that gave no frame. An incomplete frame is counted and dropped; the camera is in fault
@@ -502,17 +572,9 @@ void CellLoop::process(const camera::Frame& frame, const plc_io::BeltSample& bel
     ++counters_.frames;
   }
   for (LoopObserver* o : observers_) o->on_frame(frame);
-  const auto blobs = detector_.detect(frame.image);
-  const double min_area = config_.min_part_area_fraction * expected_part_area_px();
-  const double min_fragment_area = config_.min_fragment_area_fraction * expected_part_area_px();
-  std::vector<vision::Blob> kept;
-  for (const auto& b : blobs) {
-    if (b.area_px >= min_fragment_area) kept.push_back(b);
-  }
+  const std::vector<vision::Blob> kept = part_blobs(detector_.detect(frame.image));
   const auto& recipe = inspector_.recipe();
   const vision::PartFootprint footprint = footprint_of(recipe, config_.frame.px_per_mm);
-  vision::join_fragments(kept, footprint);
-  std::erase_if(kept, [&](const vision::Blob& b) { return b.area_px < min_area; });
   std::vector<tracking::Observation> obs;
   for (const vision::Blob& b : kept)
     obs.push_back(observe(b, mapper_, frame.image.size(), recipe.size_x_mm * config_.frame.px_per_mm,

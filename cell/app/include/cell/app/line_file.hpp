@@ -74,6 +74,8 @@ struct HeadConfig {
   double sim_lag_ms = 20.0;  // the simulated head's true command-to-motion lag
   // inspection_on_head: a frame is inspected only with the head this close to home (each axis).
   double home_tolerance_deg = 0.02;
+  // inspection_on_head: the parts in frames taken away are tracked through the head's pose.
+  bool track_away = true;
   plc_io::PelcoDConfig pelco_d;
   plc_io::MaestroConfig maestro;
   plc_io::PwmServoConfig pwm;

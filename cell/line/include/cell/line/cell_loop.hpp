@@ -78,9 +78,12 @@ struct LoopConfig {
   double safe_hold_mm = 0.0;
   // The inspection camera on a pan/tilt head (Devices::head, the seed's arrangement): a frame is
   // inspected only when the head's pose read back at its exposure is within head_home_tolerance_deg of
-  // head_home on both axes. A frame taken away from home (or when the head does not answer) is not
-  // detected in, tracked or inspected, and the detector's belt model does not learn from it.
+  // head_home on both axes. A frame taken away from home is not inspected and the detector's belt
+  // model does not learn from it; with the head's pose read at its exposure and head_geometry
+  // present, its parts are detected against the belt's level and placed through the pose, and
+  // confirm the tracks (tracking::View::away). Without a pose it shows nothing.
   plc_io::PanTiltPose head_home;
+  calibration::HeadGeometry head_geometry;  // the head's geometry (calibration/head_geometry.hpp)
   double head_home_tolerance_deg = 0.1;
   // The belt may travel at most this between two frames at home (the stretch where a part is
   // wholly in view; 0: not checked). More, and a part may have crossed the zone while the head was
@@ -324,6 +327,14 @@ class CellLoop {
     bool inspected = true;
     // A part tracked in this view still waits for its verdict: the head must stay home.
     bool unjudged_in_view = false;
+    // Taken away from home: the tracked parts seen in it, where the pose put them (belt mm, x from
+    // the optical axis at home).
+    struct AwaySighting {
+      std::uint64_t part_id = 0;
+      double x_mm = 0.0;
+      double y_mm = 0.0;
+    };
+    std::vector<AwaySighting> away_parts;
   };
   std::optional<PlacedFrame> last_placed_frame() const;
   std::size_t pending_rejects() const { return actuator_.pending(); }  // scheduled, not yet fired
@@ -370,7 +381,11 @@ class CellLoop {
   void process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms);
   // The inspection camera's head at the frame's exposure: true when the frame may be inspected.
   bool head_at_home(const camera::Frame& frame, PlacedFrame& placed);
-  void pass_away_frame(const camera::Frame& frame, const plc_io::BeltSample& belt);
+  void pass_away_frame(const camera::Frame& frame, const plc_io::BeltSample& belt, const PlacedFrame& placed);
+  void track_away(const camera::Frame& frame, const plc_io::BeltSample& belt, const plc_io::PanTiltPose& pose,
+                  std::optional<FrameView>& view);
+  std::optional<tracking::Observation> observe_away(const vision::Blob& b, const plc_io::PanTiltPose& pose) const;
+  std::vector<vision::Blob> part_blobs(const std::vector<vision::Blob>& blobs) const;
   void check_head_absence(const camera::Frame& frame, double travel_mm, bool at_home);
   void collect_fired();
   void poll_confirmation(plc_io::TimeNs now);
