@@ -184,8 +184,8 @@ BeltTexture::BeltTexture(std::uint64_t seed, double px_per_mm, int height_px)
   cv::copyMakeBorder(levels, levels_, 0, 0, 0, 1, cv::BORDER_WRAP);  // column p repeats column 0
 }
 
-void BeltTexture::render_levels(double offset_px, int width_px, int rows, cv::Mat& out) const {
-  CV_Assert(width_px > 0 && rows > 0 && rows <= height_px_ && std::isfinite(offset_px));
+void BeltTexture::render_levels(double offset_px, int width_px, int rows, cv::Mat& out, int first_row) const {
+  CV_Assert(width_px > 0 && rows > 0 && first_row >= 0 && first_row + rows <= height_px_ && std::isfinite(offset_px));
   out.create(rows, width_px, CV_32FC1);
   const int p = kPeriodPx;
   // Frame column x shows texture column x - offset (the belt moved offset towards +x).
@@ -195,7 +195,7 @@ void BeltTexture::render_levels(double offset_px, int width_px, int rows, cv::Ma
   const auto frac = static_cast<float>(start - base);
   base %= p;
   for (int y = 0; y < rows; ++y) {
-    const float* t = levels_.ptr<float>(y);
+    const float* t = levels_.ptr<float>(first_row + y);
     float* o = out.ptr<float>(y);
     int x = 0;
     int idx = base;

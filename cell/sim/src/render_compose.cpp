@@ -138,11 +138,11 @@ void finish(cv::Mat& buf, const Optics& optics, cv::Mat& frame) {
 }  // namespace
 
 void compose_frame(const BeltTexture& belt, double belt_offset_px,
-                   const std::vector<PlacedSprite>& sprites, const Optics& optics, cv::Mat& frame) {
-  CV_Assert(frame.type() == CV_8UC1 && !frame.empty() && frame.rows <= belt.height_px());
+                   const std::vector<PlacedSprite>& sprites, const Optics& optics, cv::Mat& frame, int first_row) {
+  CV_Assert(frame.type() == CV_8UC1 && !frame.empty() && first_row >= 0 && first_row + frame.rows <= belt.height_px());
   CV_Assert(optics.gain >= 0.0 && optics.noise_sigma >= 0.0 && optics.motion_blur_px >= 0.0);
   cv::Mat buf;
-  belt.render_levels(belt_offset_px, frame.cols, frame.rows, buf);
+  belt.render_levels(belt_offset_px, frame.cols, frame.rows, buf, first_row);
   for (const auto& placed : sprites) {
     if (placed.sprite != nullptr) blend_sprite(buf, *placed.sprite, placed.center_in_frame_px);
   }

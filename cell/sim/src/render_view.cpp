@@ -44,9 +44,14 @@ void Line::render_view(plc_io::TimeNs t, const cv::Matx33d& image_from_belt_mm, 
     frame.setTo(0);  // looking at the sky
     return;
   }
-  // Canvas: columns from area.x, all the wide texture's rows (row r is y = (r - rows / 2) / ppm).
-  const int rows = wide_belt_->height_px();
-  const double y_top_mm = -rows / 2.0 / ppm;
+  // Canvas: columns from area.x, the wide texture's rows the view sees, [first, first + rows)
+  // (texture row r is y = (r - height / 2) / ppm): composing the rows it does not see would be
+  // most of the work at home.
+  const int height = wide_belt_->height_px();
+  const int first = std::clamp(static_cast<int>(std::floor((area.y + height / 2.0 / ppm) * ppm)), 0, height - 1);
+  const int last = std::clamp(static_cast<int>(std::ceil((area.y + area.height + height / 2.0 / ppm) * ppm)) + 1, first + 1, height);
+  const int rows = last - first;
+  const double y_top_mm = (first - height / 2.0) / ppm;
   const int cols = std::max(1, static_cast<int>(std::ceil(area.width * ppm)) + 1);
   const double travel = travel_mm(t);
   std::vector<std::shared_ptr<const Sprite>> held;  // kept alive while the frame is composed
@@ -72,7 +77,7 @@ void Line::render_view(plc_io::TimeNs t, const cv::Matx33d& image_from_belt_mm, 
   cv::Mat canvas(rows, cols, CV_8UC1);
   // Canvas column c is frame column c + s of the fixed view, s = width / 2 + area.x * ppm.
   const double s = config_.width_px / 2.0 + area.x * ppm;
-  compose_frame(*wide_belt_, travel * ppm - s, placed, optics, canvas);
+  compose_frame(*wide_belt_, travel * ppm - s, placed, optics, canvas, first);
   const cv::Matx33d canvas_to_belt(1.0 / ppm, 0, area.x, 0, 1.0 / ppm, y_top_mm, 0, 0, 1);
   cv::Mat warped;
   cv::warpPerspective(canvas, warped, cv::Mat(image_from_belt_mm * canvas_to_belt),

@@ -92,9 +92,9 @@ class BeltTexture {
   int height_px() const { return height_px_; }
   int period_px() const { return kPeriodPx; }
 
-  // Gray levels of the belt rows [0, rows) at offset_px, as floats (what compose_frame starts
-  // from).
-  void render_levels(double offset_px, int width_px, int rows, cv::Mat& out_f32) const;
+  // Gray levels of the belt rows [first_row, first_row + rows) at offset_px, as floats (what
+  // compose_frame starts from).
+  void render_levels(double offset_px, int width_px, int rows, cv::Mat& out_f32, int first_row = 0) const;
 
  private:
   int height_px_;
@@ -119,7 +119,8 @@ struct Optics {
 // on noise_seed and its place), rounding half to even and saturation to 8 bits. frame must be
 // pre-sized CV_8UC1 with at most belt.height_px() rows. About 0.6-0.8 ms of CPU for 640x480 with
 // six parts (single thread; the motion blur's filter may use OpenCV's threads).
+// `first_row`: the frame shows the belt's rows from this one (a part of a wider belt's texture).
 void compose_frame(const BeltTexture& belt, double belt_offset_px,
-                   const std::vector<PlacedSprite>& sprites, const Optics& optics, cv::Mat& frame);
+                   const std::vector<PlacedSprite>& sprites, const Optics& optics, cv::Mat& frame, int first_row = 0);
 
 }  // namespace cell::sim
