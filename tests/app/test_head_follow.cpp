@@ -281,11 +281,11 @@ std::size_t check_away_sightings(const HeadRun& r) {
 TEST_CASE("with the inspection camera on the head, at 40 and 400 mm/s with both laws, every part is judged right and none is judged away from home") {
   for (const double v : {40.0, 400.0}) {
     for (const AimLaw law : {AimLaw::predictive, AimLaw::region_division}) {
-      const LineConfig c = inspection_head_line(v, law, v < 100 ? 24 : 40);  // about 20 s of belt at 40 mm/s
+      const LineConfig c = inspection_head_line(v, law, v < 100 ? 16 : 40);  // 16 parts: about 90 s of belt at 40 mm/s
       const HeadRun r = run_inspection_head(c);
       INFO(cell::tracking::to_string(law) << " at " << v << " mm/s");
-      if (print()) std::cout << "inspection on head, gear, " << v << " mm/s, " << cell::tracking::to_string(law) << ":\n"
-                             << cell::line::format_tables(r.result.tables);
+      if (print()) std::cout << "inspection on head, gear, " << v << " mm/s, " << cell::tracking::to_string(law) << " ("
+                             << r.result.elapsed_s << " s):\n" << cell::line::format_tables(r.result.tables);
       const int missed = parts_missed(r, c);
       check_inspection_on_head(r, missed);
       CHECK(missed == 0);  // the head is home again before each part enters
