@@ -128,6 +128,9 @@ int main(int argc, char** argv) {
   }
   // The live view in real time: 10 clients on the running line.
   std::vector<double> ages;
+  // The rounds' failures include the requests each client had in flight or made while a short
+  // run's server shut down at its end; the live phase counts only while the line still runs.
+  std::uint64_t live_requests = 0, live_failures = 0;
   {
     const int port = free_port();
     app::RunHooks hooks;
@@ -137,7 +140,12 @@ int main(int argc, char** argv) {
     hooks.stop = &stop;
     hooks.each_cycle = [&](line::CellLoop&) {
       if (!browsers) browsers = std::make_unique<Browsers>(port, 10);
-      if (std::chrono::steady_clock::now() > until) stop = true;
+      if (std::chrono::steady_clock::now() > until && !stop) {
+        browsers->stop = true;  // the clients stop before the server does
+        live_requests = browsers->requests;
+        live_failures = browsers->failures;
+        stop = true;
+      }
     };
     app::run_line(bench_line(100000, true, port, true), hooks);
     if (browsers) {
@@ -152,7 +160,9 @@ int main(int argc, char** argv) {
                    {"loop_frames_per_s_without_hmi", without}, {"loop_frames_per_s_with_hmi", with},
                    {"median_without", a}, {"median_with", b}, {"throughput_cost_percent", 100.0 * (a - b) / a},
                    {"hmi_requests", requests}, {"hmi_failed_requests", failures},
-                   {"live_frame_age_ms_p50", percentile(ages, 0.5)}, {"live_frame_age_ms_p99", percentile(ages, 0.99)},
+                   {"live_requests", live_requests}, {"live_failed_requests", live_failures},
+                   {"live_frame_age_ms_p50", percentile(ages, 0.5)}, {"live_frame_age_ms_p90", percentile(ages, 0.9)},
+                   {"live_frame_age_ms_p99", percentile(ages, 0.99)}, {"live_frame_age_ms_max", percentile(ages, 1.0)},
                    {"live_frame_samples", ages.size()}, {"hmi_frame_interval_ms", app::LineConfig{}.hmi_frame_interval_ms}};
   std::cout << j.dump(2) << std::endl;
   return 0;
