@@ -107,9 +107,9 @@ struct LineConfig {
   double arm_latency_ms = plc_io::reject_defaults::latency_ms;
   double strike_tolerance_mm = 1.0;
   // The aim's own worst error (the leading edge measured from the views): the pulse's timing gets
-  // the rest of the tolerance. 0.6 mm: the simulated line's worst measured (0.59 mm over 20 seeds of
-  // 200 cans and 200 gears at 40 and at 2000 mm/s; 0.575 mm over 10 000 cans at 2000 mm/s).
-  double aim_budget_mm = 0.6;
+  // the rest of the tolerance. 0.7 mm: above the simulated line's worst measured (0.645 mm over 40
+  // seeds of 200 cans and 200 gears at 40 and at 2000 mm/s; 0.575 mm over 10 000 cans at 2000 mm/s).
+  double aim_budget_mm = 0.7;
   FieldIoConfig field_io;
   HeadConfig head;
 

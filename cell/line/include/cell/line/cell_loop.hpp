@@ -75,7 +75,7 @@ struct LoopConfig {
   // the same stretch once frames flow again.
   plc_io::TimeNs max_frame_lag_ns = 0;
   double strike_tolerance_mm = 1.0;
-  double aim_budget_mm = 0.6;
+  double aim_budget_mm = 0.7;
   double whole_view_window_mm = 0.0;
   double safe_hold_mm = 0.0;
   // The inspection camera on a pan/tilt head (Devices::head, the seed's arrangement): a frame is
