@@ -293,7 +293,8 @@ float Detector::lighting_scale(const cv::Mat& small, bool bounded) const {
   // compiled with -fopenmp-simd: no runtime): vectorised, where a double sum in pixel order is
   // not. All three sums are float: with integer counts beside a float sum GCC 12 left the loop
   // scalar (a third of the detector's time). The counts stay exact: a row's pixel count and its
-  // gray sum (at most 255 x cols) are integers far below 2^24.
+  // gray sum (at most 255 x cols) are integers below 2^24 as long as cols <= 65535, which the
+  // assert holds (255 x 65535 = 16 711 425 < 16 777 216).
   const int cols = small.cols;
   CV_Assert(cols <= 65535);
   double free_px = 0.0, now = 0.0, before = 0.0;
