@@ -2,7 +2,7 @@
 // over real GVSP to AravisCamera; an acquisition thread grabs them and hands them through a
 // bounded queue to a consuming thread, as the cell's loop takes them. Prints one JSON object:
 // frames per second received, frames lost (sequence gaps, incomplete frames, queue drops), and
-// the latency from the camera's timestamp (the host's CLOCK_REALTIME when the fake camera made
+// the latency from the camera's timestamp (the host's CLOCK_MONOTONIC when the fake camera made
 // the frame, carried in the image's first 8 bytes) to the consuming thread, p50 / p99 / max.
 //
 // Baseline, same run: Aravis's own stream popped directly (arv_stream_timeout_pop_buffer), no
@@ -82,9 +82,12 @@ struct Options {
   bool packet_socket = true;
 };
 
-std::uint64_t realtime_ns() {
+// The fake camera's clock. Monotonic, as a real camera's own clock is: CLOCK_REALTIME may be
+// stepped while a run lasts (once here a minute's figures came out 149 ms negative), and an offset
+// taken at the start would then misplace every stamp after the step.
+std::uint64_t camera_clock_ns() {
   timespec ts{};
-  clock_gettime(CLOCK_REALTIME, &ts);
+  clock_gettime(CLOCK_MONOTONIC, &ts);
   return static_cast<std::uint64_t>(ts.tv_sec) * 1'000'000'000u + static_cast<std::uint64_t>(ts.tv_nsec);
 }
 
@@ -94,7 +97,7 @@ FakeFill stamping_fill(int width, int height) {
   cv::randu(*noise, 0, 256);
   return [noise](FakeFrame& frame) {
     std::memcpy(frame.data, noise->data, std::min(frame.size, noise->total()));
-    const std::uint64_t now = realtime_ns();
+    const std::uint64_t now = camera_clock_ns();
     std::memcpy(frame.data, &now, sizeof(now));
     frame.timestamp_ns = now;
   };
@@ -152,7 +155,7 @@ json run_cell_path(const Case& c, double seconds, const Options& o) {
       Frame f = std::move(queue.front());
       queue.pop_front();
       lock.unlock();
-      const std::uint64_t now = realtime_ns();
+      const std::uint64_t now = camera_clock_ns();
       latency_ms.push_back(static_cast<double>(now - stamp_of(f.image.data)) * 1e-6);
       lock.lock();
     }
@@ -242,7 +245,7 @@ json run_raw_aravis(const Case& c, double seconds, const Options& o) {
     if (arv_buffer_get_status(b) == ARV_BUFFER_STATUS_SUCCESS) {
       size_t size = 0;
       const auto* data = static_cast<const std::uint8_t*>(arv_buffer_get_data(b, &size));
-      latency_ms.push_back(static_cast<double>(realtime_ns() - stamp_of(data)) * 1e-6);
+      latency_ms.push_back(static_cast<double>(camera_clock_ns() - stamp_of(data)) * 1e-6);
       ++ok;
     } else {
       ++failed;
@@ -290,7 +293,7 @@ FakeFill ring_fill(std::shared_ptr<std::vector<cv::Mat>> ring) {
   return [ring](FakeFrame& frame) {
     const cv::Mat& image = (*ring)[frame.index % ring->size()];
     std::memcpy(frame.data, image.data, std::min(frame.size, image.total()));
-    const std::uint64_t now = realtime_ns();
+    const std::uint64_t now = camera_clock_ns();
     std::memcpy(frame.data, &now, sizeof(now));
     frame.timestamp_ns = now;
   };
@@ -311,7 +314,7 @@ cell::line::LoopConfig loop_config_for(const Case& c) {
 }
 
 // Per frame: when it was stamped by the camera, received, grabbed, taken and done (ns on the cell's
-// clock). The camera's stamp is CLOCK_REALTIME, put onto the cell's clock by their offset.
+// clock). The camera's stamp is CLOCK_MONOTONIC, put onto the cell's clock by their offset.
 struct Stages {
   std::vector<double> camera_to_processing, sender, receive_to_grab, hand_off, loop;
   void add(std::int64_t stamp, std::int64_t received, std::int64_t grabbed, std::int64_t taken, std::int64_t done) {
@@ -355,7 +358,7 @@ json run_cell_loop(const Case& c, double seconds, const Options& o) {
   // The camera streams only once the loop is ready: frames sent while the recipe loads would wait
   // in Aravis's buffers (or be lost when they run out) and count as the loop's lag.
   if (const plc_io::IoStatus s = camera->open(); !s.ok()) return {{"error", s.message}};
-  const std::int64_t realtime_minus_cell = static_cast<std::int64_t>(realtime_ns()) - clock.now();
+  const std::int64_t camera_minus_cell = static_cast<std::int64_t>(camera_clock_ns()) - clock.now();
 
   struct Grab {
     plc_io::IoStatus status;
@@ -398,7 +401,7 @@ json run_cell_loop(const Case& c, double seconds, const Options& o) {
     const std::int64_t taken = clock.now();
     loop.handle(g->status, g->frame, g->grabbed);
     if (!g->status.ok()) continue;
-    const auto stamp = static_cast<std::int64_t>(stamp_of(g->frame.image.data)) - realtime_minus_cell;
+    const auto stamp = static_cast<std::int64_t>(stamp_of(g->frame.image.data)) - camera_minus_cell;
     const std::int64_t received = g->frame.exposure + static_cast<std::int64_t>(kExposureUs * 500.0);
     stages.add(stamp, received, g->grabbed, taken, clock.now());
   }

@@ -8,9 +8,16 @@
 // - actuation: the real-time actuation thread's lateness distribution (absolute-time sleeps),
 //   idle and while the simulated line runs, through a no-op output and through a Modbus coil to
 //   a libmodbus peer on loopback (lateness measured at the peer).
+// - host_stalls: what the machine itself takes from a thread that never sleeps. One thread at
+//   SCHED_FIFO 80 (the actuation's priority) spins on the cell's clock, in bursts, for BENCH_STALL_S
+//   seconds (10, half of it spinning) and records every gap between two consecutive reads: a gap is time the CPU was taken from
+//   it (a hypervisor holding the virtual CPU, an interrupt storm, SMIs), which no scheduling
+//   inside the machine can prevent. A pulse due in such a gap goes out late by up to the gap.
 // Usage: bench_plc_io [rounds] (default 6 rounds of 1 s with and 1 s without clients);
 // BENCH_SERVER_PRIORITY=n runs the server thread at SCHED_FIFO n.
 #include <arpa/inet.h>
+#include <pthread.h>
+#include <sched.h>
 #include <modbus/modbus.h>
 #include <netinet/in.h>
 #include <netinet/tcp.h>
@@ -244,6 +251,43 @@ std::string lateness(bool through_modbus, bool loaded) {
   return j + extra;
 }
 
+// Gaps in a spin at the actuation's priority (see the header): count over thresholds and the worst.
+// The thread spins in 2 ms bursts with 2 ms sleeps between them, as the actuation spins only before
+// a pulse: a thread spinning without a break at SCHED_FIFO is throttled by the kernel (it leaves
+// non-real-time tasks sched_rt_runtime_us of each sched_rt_period_us: 50 ms a second by default),
+// which would be counted as the machine's stalls.
+std::string host_stalls(double seconds) {
+  std::atomic<bool> fifo{false};
+  std::vector<double> gaps_ms;  // every gap over 50 us
+  double spun_s = 0.0;
+  std::thread t([&] {
+    sched_param sp{};
+    sp.sched_priority = 80;
+    fifo = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
+    gaps_ms.reserve(100'000);
+    SteadyClock clock;
+    const TimeNs end = clock.now() + ns_from_s(seconds), burst = ns_from_ms(2.0);
+    for (TimeNs start = clock.now(); start < end; start = clock.now()) {
+      TimeNs prev = start, now = start;
+      for (; now - start < burst; prev = now) {
+        now = clock.now();
+        if (now - prev > 50'000) gaps_ms.push_back(ms_from_ns(now - prev));
+      }
+      spun_s += s_from_ns(now - start);
+      clock.sleep_until(now + burst);
+    }
+  });
+  t.join();
+  auto over = [&](double ms) { return std::count_if(gaps_ms.begin(), gaps_ms.end(), [ms](double g) { return g > ms; }); };
+  const double worst = gaps_ms.empty() ? 0.0 : *std::max_element(gaps_ms.begin(), gaps_ms.end());
+  char out[320];
+  std::snprintf(out, sizeof out,
+                "{\"seconds_spun\": %.1f, \"sched_fifo\": %s, \"gaps_over_0.05_ms\": %zu, \"over_0.15_ms\": %td, "
+                "\"over_1_ms\": %td, \"over_5_ms\": %td, \"max_ms\": %.3f}",
+                spun_s, fifo ? "true" : "false", gaps_ms.size(), over(0.15), over(1.0), over(5.0), worst);
+  return out;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -311,6 +355,8 @@ int main(int argc, char** argv) {
   std::printf("    \"null_output_idle\": %s,\n", lateness(false, false).c_str());
   std::printf("    \"null_output_line_running\": %s,\n", lateness(false, true).c_str());
   std::printf("    \"modbus_coil_at_peer_idle\": %s,\n", lateness(true, false).c_str());
-  std::printf("    \"modbus_coil_at_peer_line_running\": %s}\n}\n", lateness(true, true).c_str());
+  std::printf("    \"modbus_coil_at_peer_line_running\": %s},\n", lateness(true, true).c_str());
+  const char* stall_s = std::getenv("BENCH_STALL_S");
+  std::printf("  \"host_stalls\": %s\n}\n", host_stalls(stall_s ? std::atof(stall_s) : 10.0).c_str());
   return 0;
 }
