@@ -26,6 +26,7 @@ camera:
   socket_buffer_bytes: 8388608       # a few frames; raise net.core.rmem_max to at least this
   packet_size_bytes: 8192            # jumbo frames (MTU 9000) on the camera's interface; else 1400
   packet_resend: true
+  packet_socket: auto                # the UDP socket where rmem_max lets it hold 3 frames, else Aravis's ring (up to 5 ms a frame)
 
 calibration:
   px_per_mm: 4.0                     # the ideal frame until the line is calibrated;

@@ -19,14 +19,16 @@
 //
 //   bench_camera_acquisition [--duration-s 60] [--baseline-s 10] [--socket-buffer BYTES]
 //                            [--packet-size BYTES (8192; 0 = what Aravis negotiates)]
-//                            [--realtime-priority N (0)] [--packet-socket on|off (on)]
+//                            [--realtime-priority N (0)] [--packet-socket on|off|auto (auto)]
 //                            [--only cell_loop]
 //
 // --realtime-priority N runs the threads the cell runs at SCHED_FIFO N under `cell run
 // --realtime-priority N`: the processing thread, the acquisition thread and Aravis's stream thread
 // (the receiver; the baseline's too, with its popping thread). The fake camera's sender, standing
 // for the camera, keeps its normal priority. --packet-socket off makes Aravis read the stream through a
-// plain UDP socket instead of its AF_PACKET ring (which it uses when it may, e.g. as root).
+// plain UDP socket, on through its AF_PACKET ring (which it uses when it may, e.g. as root), and auto
+// chooses as the cell's camera.packet_socket: auto does (the socket where net.core.rmem_max lets
+// its buffer hold 3 frames).
 //
 // Runs in a private network namespace (needs root or CAP_SYS_ADMIN), like every Aravis test.
 #include <pthread.h>
@@ -79,7 +81,7 @@ struct Options {
   int socket_buffer = 0;
   int packet_size = 8192;  // a jumbo-frame GigE link; loopback's MTU is 64 KiB
   int realtime_priority = 0;
-  bool packet_socket = true;
+  cell::camera::StreamReader packet_socket = cell::camera::StreamReader::automatic;
 };
 
 // The fake camera's clock. Monotonic, as a real camera's own clock is: CLOCK_REALTIME may be
@@ -225,13 +227,16 @@ json run_raw_aravis(const Case& c, double seconds, const Options& o) {
   arv_camera_set_region(camera, 0, 0, c.width, c.height, nullptr);
   arv_camera_set_frame_rate(camera, c.rate_hz, nullptr);
   if (o.packet_size > 0) arv_camera_gv_set_packet_size(camera, o.packet_size, nullptr);
-  if (!o.packet_socket) arv_camera_gv_set_stream_options(camera, ARV_GV_STREAM_OPTION_PACKET_SOCKET_DISABLED);
+  const guint payload = arv_camera_get_payload(camera, nullptr);
+  // The same reader as the cell's camera chooses.
+  const cell::camera::StreamChoice reader = cell::camera::choose_stream_reader(
+      o.packet_socket, cell::camera::kernel_rmem_max_bytes(), static_cast<long>(payload), o.socket_buffer);
+  if (reader.udp_socket) arv_camera_gv_set_stream_options(camera, ARV_GV_STREAM_OPTION_PACKET_SOCKET_DISABLED);
   ArvStream* stream = arv_camera_create_stream(camera, raise_stream_thread,
                                                const_cast<int*>(&o.realtime_priority), nullptr);
-  if (o.socket_buffer > 0)
+  if (reader.socket_buffer_bytes > 0)
     g_object_set(stream, "socket-buffer", ARV_GV_STREAM_SOCKET_BUFFER_FIXED, "socket-buffer-size",
-                 o.socket_buffer, nullptr);
-  const guint payload = arv_camera_get_payload(camera, nullptr);
+                 static_cast<gint>(reader.socket_buffer_bytes), nullptr);
   for (int i = 0; i < 16; ++i) arv_stream_push_buffer(stream, arv_buffer_new_allocate(payload));
   arv_camera_start_acquisition(camera, nullptr);
   std::vector<double> latency_ms;
@@ -471,10 +476,13 @@ int main(int argc, char** argv) {
     else if (key == "--socket-buffer") o.socket_buffer = std::atoi(value.c_str());
     else if (key == "--packet-size") o.packet_size = std::atoi(value.c_str());
     else if (key == "--realtime-priority") o.realtime_priority = std::atoi(value.c_str());
-    else if (key == "--packet-socket" && (value == "on" || value == "off")) o.packet_socket = value == "on";
+    else if (key == "--packet-socket" && (value == "on" || value == "off" || value == "auto"))
+      o.packet_socket = value == "on"    ? cell::camera::StreamReader::packet_ring
+                        : value == "off" ? cell::camera::StreamReader::udp_socket
+                                         : cell::camera::StreamReader::automatic;
     else {
       std::fprintf(stderr, "usage: %s [--duration-s S] [--baseline-s S] [--socket-buffer BYTES] [--packet-size BYTES] "
-                   "[--realtime-priority 1..99] [--packet-socket on|off] [--only cell_loop]\n", argv[0]);
+                   "[--realtime-priority 1..99] [--packet-socket on|off|auto] [--only cell_loop]\n", argv[0]);
       return 2;
     }
   }
@@ -494,7 +502,9 @@ int main(int argc, char** argv) {
                  {"loadavg_1min_at_start", read_loadavg()}};
   out["options"] = {{"duration_s", duration_s}, {"baseline_s", baseline_s}, {"socket_buffer_bytes", o.socket_buffer},
                     {"packet_size_asked_bytes", o.packet_size}, {"realtime_priority", o.realtime_priority},
-                    {"packet_socket", o.packet_socket}};
+                    {"packet_socket", o.packet_socket == cell::camera::StreamReader::packet_ring ? "on"
+                                      : o.packet_socket == cell::camera::StreamReader::udp_socket ? "off"
+                                                                                                  : "auto"}};
   try {
     for (const Case& c : {Case{640, 480, 100.0}, Case{1280, 1024, 30.0}}) {
       json run;

@@ -12,6 +12,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "cell/camera/aravis_camera.hpp"
 #include "cell/camera/frame_stamps.hpp"
 #include "cell/camera/frame_watchdog.hpp"
 #include "cell/camera/camera_list.hpp"
@@ -20,6 +21,44 @@
 
 using namespace cell::camera;
 using plc_io::ns_from_ms;
+
+// camera.packet_socket: auto takes the UDP socket (no 5 ms wait in the packet ring) only where the
+// kernel lets its buffer hold 3 frames; an explicit true or false is obeyed.
+TEST_CASE("the_gige_stream_reader_is_the_udp_socket_only_where_its_buffer_holds_three_frames") {
+  using cell::camera::StreamReader;
+  using cell::camera::choose_stream_reader;
+  const long vga = 640 * 480, sxga = 1280 * 1024;
+  const long debian_default = 212992, raised = 4194304;
+  // Auto, a raised rmem_max: the socket, asking for 8 frames (the kernel grants up to its cap).
+  auto c = choose_stream_reader(StreamReader::automatic, raised, vga, 0);
+  CHECK(c.udp_socket);
+  CHECK(c.socket_buffer_bytes == 8 * vga);
+  CHECK(c.why.find("UDP socket") != std::string::npos);
+  // 1280x1024: 4 MiB holds 3.2 frames, enough.
+  c = choose_stream_reader(StreamReader::automatic, raised, sxga, 0);
+  CHECK(c.udp_socket);
+  CHECK(c.socket_buffer_bytes == 8 * sxga);
+  // Debian's default rmem_max holds under one 640x480 frame: the ring, and the log says what to raise.
+  c = choose_stream_reader(StreamReader::automatic, debian_default, vga, 0);
+  CHECK_FALSE(c.udp_socket);
+  CHECK(c.socket_buffer_bytes == 0);
+  CHECK(c.why.find("raise it to at least " + std::to_string(3 * vga)) != std::string::npos);
+  // Just under and at three frames.
+  CHECK_FALSE(choose_stream_reader(StreamReader::automatic, 3 * vga - 1, vga, 0).udp_socket);
+  CHECK(choose_stream_reader(StreamReader::automatic, 3 * vga, vga, 0).udp_socket);
+  // A configured buffer too small for three frames keeps the ring, and is still asked for.
+  c = choose_stream_reader(StreamReader::automatic, raised, vga, 500000);
+  CHECK_FALSE(c.udp_socket);
+  CHECK(c.socket_buffer_bytes == 500000);
+  // An unreadable rmem_max is no proof: the ring.
+  CHECK_FALSE(choose_stream_reader(StreamReader::automatic, -1, vga, 0).udp_socket);
+  // Explicit settings.
+  CHECK_FALSE(choose_stream_reader(StreamReader::packet_ring, raised, vga, 0).udp_socket);
+  c = choose_stream_reader(StreamReader::udp_socket, debian_default, vga, 0);
+  CHECK(c.udp_socket);
+  CHECK(c.socket_buffer_bytes == 8 * vga);
+  CHECK(choose_stream_reader(StreamReader::udp_socket, raised, vga, 4000000).socket_buffer_bytes == 4000000);
+}
 
 TEST_CASE("gige_block_ids_count_on_across_the_16_bit_wrap_which_skips_zero") {
   BlockIdUnwrapper ids;

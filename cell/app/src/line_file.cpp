@@ -391,17 +391,19 @@ std::vector<Key> declare_keys() {
                      "Exposure end to the frame's first packet (readout and transfer), measured once.",
                      [](auto& c) -> auto& { return c.camera_config.aravis.receive_latency; }));
   k.push_back(integral("camera", "socket_buffer_bytes", {"aravis"}, "bytes", 0, 1 << 30,
-                       "The GigE stream socket's receive buffer; 0: Aravis's own (capped by net.core.rmem_max).",
+                       "The GigE stream socket's receive buffer; 0: 8 frames (the kernel caps it at net.core.rmem_max).",
                        [](auto& c) -> auto& { return c.camera_config.aravis.socket_buffer_bytes; }));
   k.push_back(integral("camera", "packet_size_bytes", {"aravis"}, "bytes", 0, 65536,
                        "GVSP packet size; 0: what Aravis negotiates (keep it within the path's MTU).",
                        [](auto& c) -> auto& { return c.camera_config.aravis.packet_size_bytes; }));
   k.push_back(boolean("camera", "packet_resend", {"aravis"}, "Ask the camera to resend missing packets.",
                       [](auto& c) -> auto& { return c.camera_config.aravis.packet_resend; }));
-  k.push_back(boolean("camera", "packet_socket", {"aravis"},
-                      "GigE: let Aravis read the stream through its AF_PACKET ring where allowed (root, CAP_NET_RAW); "
-                      "the ring holds a frame smaller than 2 MiB up to 5 ms. false: a UDP socket, no such wait.",
-                      [](auto& c) -> auto& { return c.camera_config.aravis.packet_socket; }));
+  k.push_back(choice("camera", "packet_socket", {"aravis"}, {"auto", "true", "false"},
+                     "GigE: how the stream is read. true: Aravis's AF_PACKET ring where allowed (root, CAP_NET_RAW), "
+                     "which holds a frame smaller than 2 MiB up to 5 ms; false: a UDP socket, no such wait, packets "
+                     "lost once its buffer is full; auto: the socket where net.core.rmem_max lets its buffer hold "
+                     "3 frames, else the ring.",
+                     [](auto& c) -> auto& { return c.camera_config.aravis.packet_socket; }));
   k.push_back(text("camera", "device", {"v4l2"}, 256, "The V4L2 device: /dev/videoN or its index N.",
                    [](auto& c) -> auto& { return c.camera_config.v4l2.device; }));
   k.push_back(boolean("camera", "reconnect", {"aravis", "v4l2"},

@@ -10,8 +10,10 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 #include <utility>
 
@@ -125,13 +127,13 @@ void on_control_lost(ArvDevice* /*device*/, gpointer user_data) {
   flag->signals.fetch_add(1);
 }
 
-// The receive buffer the kernel gave the UDP socket bound to `port` in this process, as
-// getsockopt(SO_RCVBUF) reports it (Linux reports twice the bytes usable for data); -1 if none.
-// Aravis does not expose its socket, so it is found among the process's descriptors.
-std::int64_t udp_receive_buffer_bytes(std::uint16_t port) {
+// Calls `use` with the process's UDP socket bound to `port`: Aravis does not expose its socket,
+// so it is found among the process's descriptors. False when there is none.
+template <class Use>
+bool with_udp_socket(std::uint16_t port, Use use) {
   DIR* fds = ::opendir("/proc/self/fd");
-  if (fds == nullptr) return -1;
-  std::int64_t granted = -1;
+  if (fds == nullptr) return false;
+  bool found = false;
   while (const dirent* entry = ::readdir(fds)) {
     char* end = nullptr;
     const long fd = std::strtol(entry->d_name, &end, 10);
@@ -146,13 +148,34 @@ std::int64_t udp_receive_buffer_bytes(std::uint16_t port) {
     socklen_t type_length = sizeof(type);
     if (::getsockopt(s, SOL_SOCKET, SO_TYPE, &type, &type_length) != 0 || type != SOCK_DGRAM)
       continue;
-    int bytes = 0;
-    socklen_t bytes_length = sizeof(bytes);
-    if (::getsockopt(s, SOL_SOCKET, SO_RCVBUF, &bytes, &bytes_length) == 0) granted = bytes;
+    use(s);
+    found = true;
     break;
   }
   ::closedir(fds);
+  return found;
+}
+
+// The receive buffer the kernel gave the UDP socket bound to `port` in this process, as
+// getsockopt(SO_RCVBUF) reports it (Linux reports twice the bytes usable for data); -1 if none.
+std::int64_t udp_receive_buffer_bytes(std::uint16_t port) {
+  std::int64_t granted = -1;
+  with_udp_socket(port, [&](int s) {
+    int bytes = 0;
+    socklen_t bytes_length = sizeof(bytes);
+    if (::getsockopt(s, SOL_SOCKET, SO_RCVBUF, &bytes, &bytes_length) == 0) granted = bytes;
+  });
   return granted;
+}
+
+// Aravis sizes the stream's socket only when the first frame arrives, so that frame's packets
+// meet the system's default buffer (net.core.rmem_default: 208 KiB on Debian, less than a 640x480
+// frame) and a stream thread held off for a moment loses some: size it before the first packet.
+void size_udp_receive_buffer(std::uint16_t port, long bytes) {
+  with_udp_socket(port, [&](int s) {
+    const int b = static_cast<int>(std::min<long>(bytes, std::numeric_limits<int>::max() / 2));
+    (void)::setsockopt(s, SOL_SOCKET, SO_RCVBUF, &b, sizeof(b));  // capped by rmem_max: stats show it
+  });
 }
 
 // A buffer passes between Aravis's stream thread and ours through GLib's queues, whose futex locks
@@ -245,6 +268,46 @@ const char* buffer_status_name(ArvBufferStatus status) {
 
 }  // namespace
 
+long kernel_rmem_max_bytes() {
+  std::FILE* f = std::fopen("/proc/sys/net/core/rmem_max", "r");
+  if (f == nullptr) return -1;
+  long v = -1;
+  if (std::fscanf(f, "%ld", &v) != 1) v = -1;
+  std::fclose(f);
+  return v;
+}
+
+StreamChoice choose_stream_reader(StreamReader wanted, long rmem_max_bytes, long payload_bytes,
+                                  long socket_buffer_bytes) {
+  const long asked = socket_buffer_bytes > 0
+                         ? socket_buffer_bytes
+                         : std::min<long>(kSocketFramesAsked * payload_bytes, 1L << 30);
+  const long usable = rmem_max_bytes >= 0 ? std::min(asked, rmem_max_bytes) : -1;
+  if (wanted == StreamReader::packet_ring)
+    return {false, socket_buffer_bytes,
+            "GigE stream through Aravis's packet ring where it may (camera.packet_socket: true), else its "
+            "UDP socket"};
+  if (wanted == StreamReader::udp_socket)
+    return {true, asked,
+            fmt::format("GigE stream through a UDP socket (camera.packet_socket: false), receive buffer of {} "
+                        "bytes asked, {} frames of {} bytes; the kernel allows {}",
+                        asked, asked / std::max(1L, payload_bytes), payload_bytes,
+                        rmem_max_bytes >= 0 ? std::to_string(rmem_max_bytes) : std::string("an unknown size"))};
+  if (usable >= kSocketFramesNeeded * payload_bytes)
+    return {true, asked,
+            fmt::format("GigE stream through a UDP socket (camera.packet_socket: auto): a receive buffer of {} "
+                        "bytes holds {} frames of {} bytes (net.core.rmem_max {})",
+                        usable, usable / std::max(1L, payload_bytes), payload_bytes, rmem_max_bytes)};
+  return {false, socket_buffer_bytes,
+          fmt::format("GigE stream through Aravis's packet ring (camera.packet_socket: auto), which holds each "
+                      "frame up to 5 ms: a UDP socket's buffer would hold fewer than {} frames of {} bytes "
+                      "(net.core.rmem_max {}); raise it to at least {} for the socket",
+                      kSocketFramesNeeded, payload_bytes,
+                      rmem_max_bytes >= 0 ? std::to_string(rmem_max_bytes) : std::string("unknown"),
+                      kSocketFramesNeeded * payload_bytes)};
+}
+
+
 const char* to_string(TriggerMode mode) {
   switch (mode) {
     case TriggerMode::free_running: return "free_running";
@@ -325,7 +388,7 @@ struct AravisCamera::Impl {
   IoStatus set_float(const FloatSetting& s, double value);
   IoStatus set_acquisition_mode();
   IoStatus start_stream();
-  void configure_gv_stream();
+  void configure_gv_stream(long socket_buffer_bytes);
   IoStatus configure_and_start();
   void release();
 
@@ -462,11 +525,11 @@ IoStatus AravisCamera::Impl::set_acquisition_mode() {
   return IoStatus::success();
 }
 
-void AravisCamera::Impl::configure_gv_stream() {
+void AravisCamera::Impl::configure_gv_stream(long socket_buffer_bytes) {
   if (!ARV_IS_GV_STREAM(stream)) return;
-  if (config.socket_buffer_bytes > 0) {
+  if (socket_buffer_bytes > 0) {
     g_object_set(stream, "socket-buffer", ARV_GV_STREAM_SOCKET_BUFFER_FIXED, "socket-buffer-size",
-                 config.socket_buffer_bytes, nullptr);
+                 static_cast<gint>(socket_buffer_bytes), nullptr);
   }
   g_object_set(stream, "packet-resend",
                config.packet_resend ? ARV_GV_STREAM_PACKET_RESEND_ALWAYS
@@ -484,15 +547,23 @@ IoStatus AravisCamera::Impl::start_stream() {
   }
   hand_off.thread_priority = config.stream_thread_priority;
   hand_off.device = label();
-  if (!config.packet_socket && arv_camera_is_gv_device(camera))
-    arv_camera_gv_set_stream_options(camera, ARV_GV_STREAM_OPTION_PACKET_SOCKET_DISABLED);
-  stream = arv_camera_create_stream(camera, &StreamHandOff::on_stream_event, &hand_off, error.out());
-  if (stream == nullptr)
-    return refuse(IoCode::hardware, "cannot create stream: " + error.message());
-  configure_gv_stream();
   const guint payload = arv_camera_get_payload(camera, error.out());
   if (error.failed() || payload == 0)
     return refuse(IoCode::hardware, "cannot read payload size: " + error.message());
+  StreamChoice reader;
+  if (arv_camera_is_gv_device(camera)) {
+    reader = choose_stream_reader(config.packet_socket, kernel_rmem_max_bytes(), static_cast<long>(payload),
+                                  config.socket_buffer_bytes);
+    camera_log().info("camera '{}': {}", label(), reader.why);
+    if (reader.udp_socket)
+      arv_camera_gv_set_stream_options(camera, ARV_GV_STREAM_OPTION_PACKET_SOCKET_DISABLED);
+  }
+  stream = arv_camera_create_stream(camera, &StreamHandOff::on_stream_event, &hand_off, error.out());
+  if (stream == nullptr)
+    return refuse(IoCode::hardware, "cannot create stream: " + error.message());
+  configure_gv_stream(reader.socket_buffer_bytes);
+  if (reader.udp_socket && reader.socket_buffer_bytes > 0 && ARV_IS_GV_STREAM(stream))
+    size_udp_receive_buffer(arv_gv_stream_get_port(ARV_GV_STREAM(stream)), reader.socket_buffer_bytes);
   for (int i = 0; i < config.buffer_count; ++i) {
     ArvBuffer* buffer = StreamHandOff::new_buffer(payload);
     hand_off.giving();
@@ -503,7 +574,7 @@ IoStatus AravisCamera::Impl::start_stream() {
     return refuse(IoCode::hardware, "cannot start acquisition: " + error.message());
   if (arv_camera_is_gv_device(camera))
     stats.packet_size_bytes = arv_camera_gv_get_packet_size(camera, nullptr);
-  stats.socket_buffer_requested_bytes = config.socket_buffer_bytes;
+  stats.socket_buffer_requested_bytes = reader.socket_buffer_bytes;
   return IoStatus::success();
 }
 

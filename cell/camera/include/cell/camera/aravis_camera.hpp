@@ -43,6 +43,36 @@ enum class TimestampSource {
             // the frame would have had with the least delay seen lately, without the jitter
 };
 
+// How a GigE Vision stream is read (the line file's camera.packet_socket: auto, true, false).
+enum class StreamReader {
+  automatic,    // the UDP socket where the kernel lets its receive buffer hold kSocketFramesNeeded
+                // frames (net.core.rmem_max), else the packet ring
+  packet_ring,  // Aravis's AF_PACKET ring where it may (root or CAP_NET_RAW): hands a frame over
+                // in 2 MiB blocks, a block that is not full only after 5 ms, so up to 5 ms a frame
+  udp_socket,   // a plain UDP socket: a system call per packet, no such wait, but packets are lost
+                // once its receive buffer is full
+};
+
+// The UDP socket is chosen automatically only where its buffer holds this many frames: a frame's
+// packets arrive in a burst, and the stream thread may be held off for a while (measured here: up
+// to 100 ms on a loaded 2-core machine) while the next frames arrive.
+inline constexpr long kSocketFramesNeeded = 3;
+// Without socket_buffer_bytes, the UDP socket asks for this many frames (the kernel caps it).
+inline constexpr long kSocketFramesAsked = 8;
+
+struct StreamChoice {
+  bool udp_socket = false;
+  long socket_buffer_bytes = 0;  // asked for the UDP socket; 0: Aravis's own (one payload)
+  std::string why;               // one sentence for the log
+};
+
+// Pure: which reader a stream of `payload_bytes` frames gets, given the setting, the kernel's
+// net.core.rmem_max (-1 when unknown) and the configured buffer (0 = automatic).
+StreamChoice choose_stream_reader(StreamReader wanted, long rmem_max_bytes, long payload_bytes,
+                                  long socket_buffer_bytes);
+// The kernel's cap on a socket's receive buffer (net.core.rmem_max); -1 when it cannot be read.
+long kernel_rmem_max_bytes();
+
 enum class TriggerMode {
   free_running,  // the camera exposes at frame_rate_hz
   software,      // one frame per software_trigger()
@@ -67,16 +97,14 @@ struct AravisCameraConfig {
   // Exposure end to the frame's first packet at the host (readout + transfer), measured once at
   // calibration; 0 leaves the stamps late by that much.
   plc_io::TimeNs receive_latency = 0;
-  // GigE Vision only. Stream socket receive buffer: 0 = Aravis's automatic size (one payload);
-  // the kernel caps any request at net.core.rmem_max (stats() shows what it granted).
+  // GigE Vision only. Stream socket receive buffer: 0 = kSocketFramesAsked frames; the kernel
+  // caps any request at net.core.rmem_max (stats() shows what it granted).
   int socket_buffer_bytes = 0;
   int packet_size_bytes = 0;  // GVSP packet size: 0 = what Aravis negotiates; keep <= path MTU
   bool packet_resend = true;  // ask the camera to resend missing packets
-  // GigE: Aravis reads the stream through an AF_PACKET ring where it may (root or CAP_NET_RAW).
-  // The ring hands the packets over in 2 MiB blocks, a block that is not full only after 5 ms:
-  // that adds up to 5 ms to every frame smaller than a block. false: a plain UDP socket (a system
-  // call per packet, no such wait).
-  bool packet_socket = true;
+  // GigE: how the stream is read (StreamReader). Automatic takes the UDP socket where the host's
+  // net.core.rmem_max allows a buffer of kSocketFramesNeeded frames, else the ring.
+  StreamReader packet_socket = StreamReader::automatic;
   // SCHED_FIFO priority of Aravis's stream thread (it receives the packets); 0 leaves it alone.
   // The cell gives it the frame loop's (loop.realtime_priority). Refused: logged, runs as it is.
   int stream_thread_priority = 0;
