@@ -248,7 +248,9 @@ void check_inspection_on_head(const HeadRun& r, int missed) {
   const auto j = cell::line::to_json(t);
   CHECK(j.at("unjudged_while_away") == n.unjudged_while_away);
   CHECK(j.at("frames_away") == n.frames_away);
+  CHECK(j.at("parts_seen_away") == n.parts_seen_away);
   CHECK(cell::line::format_tables(r.result.tables).find("unjudged while away") != std::string::npos);
+  CHECK(cell::line::format_tables(r.result.tables).find("parts seen while away") != std::string::npos);
 }
 
 // The parts seen while the head was away are where the simulator put them, each tracked under one
@@ -299,6 +301,7 @@ TEST_CASE("with the inspection camera on the head, at 40 and 400 mm/s with both 
       // While it follows, the parts in its view are tracked through its pose.
       const std::size_t seen_away = check_away_sightings(r);
       if (h.aim.follows > 0) CHECK(seen_away >= 1);
+      CHECK(r.result.tables[0].counters.parts_seen_away == seen_away);  // the table counts each part once
       if (v < 100 && law == AimLaw::predictive) {
         // As when frames taken away were only counted.
         LineConfig counted_only = c;

@@ -415,6 +415,7 @@ void CellLoop::track_away(const camera::Frame& frame, const plc_io::BeltSample& 
   }
   const auto ids = tracker_.update(obs, belt.travel_mm, tracking::View::away);
   std::vector<PlacedFrame::AwaySighting> sightings;
+  std::uint64_t first_seen_away = 0;
   for (std::size_t i = 0; i < ids.size(); ++i) {
     Pending& p = parts_[ids[i]];
     const tracking::Track* t = tracker_.find(ids[i]);
@@ -422,10 +423,13 @@ void CellLoop::track_away(const camera::Frame& frame, const plc_io::BeltSample& 
       p.last_seen = frame.exposure;
       p.last_seen_travel_mm = belt.travel_mm;
     }
+    if (!p.seen_away) ++first_seen_away;
+    p.seen_away = true;
     sightings.push_back({ids[i], obs[i].x_mm, obs[i].y_mm});
     if (view) view->parts.push_back({ids[i], boxes[i], p.judged, false, p.sequence, p.verdict, p.score, {}});
   }
   std::lock_guard lock(mutex_);
+  counters_.parts_seen_away += first_seen_away;
   if (last_placed_) last_placed_->away_parts = std::move(sightings);
 }
 

@@ -99,6 +99,7 @@ nlohmann::json to_json(const RunTable& t) {
       {"safe_state_rejects", c.safe_state_rejects},
       {"frames_away", c.frames_away},
       {"unjudged_while_away", c.unjudged_while_away},
+      {"parts_seen_away", c.parts_seen_away},
       {"frame_lag_ms", distribution_json(t.timing.frame_lag)},
       {"verdict_lag_ms", distribution_json(t.timing.verdict_lag)},
       {"fire_lateness_ms", distribution_json(t.timing.fire_lateness)},
@@ -239,6 +240,7 @@ std::string format_tables(const std::vector<RunTable>& tables) {
     row("  head faults", of_head([&](const HeadReport& h) { return num(h.faults); }));
     row("  frames away (not inspected)", [&](const RunTable& t) { return t.head ? num(t.counters.frames_away) : "-"; });
     row("  unjudged while away", [&](const RunTable& t) { return t.head ? num(t.counters.unjudged_while_away) : "-"; });
+    row("  parts seen while away", [&](const RunTable& t) { return t.head ? num(t.counters.parts_seen_away) : "-"; });
   }
   row("camera faults (safe state)", [&](const RunTable& t) { return num(t.counters.camera_faults); });
   row("  frames incomplete (dropped)", [&](const RunTable& t) { return num(t.counters.frames_corrupt); });

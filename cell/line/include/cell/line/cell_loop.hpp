@@ -172,6 +172,7 @@ struct Counters {
   std::uint64_t timing_faults = 0;     // times the cell entered its safe state for a timing fault
   std::uint64_t frames_away = 0;       // not inspected: the inspection camera's head was away from home
   std::uint64_t unjudged_while_away = 0;  // left unjudged (rejected, not inspected) after the head was away
+  std::uint64_t parts_seen_away = 0;   // tracked parts seen in a frame taken away (each counted once)
   double max_fire_lateness_ms = 0.0;
 
   // Two runs' counters as one (a run of several products is one cell): counts add, the worst
@@ -203,6 +204,7 @@ struct Counters {
     timing_faults += o.timing_faults;
     frames_away += o.frames_away;
     unjudged_while_away += o.unjudged_while_away;
+    parts_seen_away += o.parts_seen_away;
     max_fire_lateness_ms = std::max(max_fire_lateness_ms, o.max_fire_lateness_ms);
     return *this;
   }
@@ -379,6 +381,7 @@ class CellLoop {
     Verdict verdict;
     double score = 0.0;
     bool head_away = false;  // the head was away from home while it waited for its verdict
+    bool seen_away = false;  // seen in a frame taken away (counted in parts_seen_away)
   };
   void process(const camera::Frame& frame, const plc_io::BeltSample& belt, double started_ms);
   // The inspection camera's head at the frame's exposure: true when the frame may be inspected.
