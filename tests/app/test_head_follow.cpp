@@ -163,6 +163,10 @@ TEST_CASE("a head that stops answering is the head fault: logged, counted, shown
 // belt (gaps of 60-300 mm) leaves the head time to follow between parts.
 namespace {
 
+// Cans on the seed's dense belt (sim-head-line.yaml's): enough for a few follows.
+constexpr int kDenseCans = 30;
+constexpr std::uint64_t kDenseSeed = 7;
+
 LineConfig inspection_head_line(double speed_mm_s, AimLaw law, int parts) {
   LineConfig c = with_head(gear_line(speed_mm_s, parts), law);
   c.head.aim.arrangement = cell::tracking::Arrangement::inspection_on_head;
@@ -298,6 +302,7 @@ TEST_CASE("with the inspection camera on the head, at 40 and 400 mm/s with both 
       // At 400 mm/s a part's stretch of whole views (193 mm) is 0.48 s of belt: too short to follow
       // and come home, so the head stays home; at 40 mm/s it follows in the gaps.
       if (v < 100) CHECK(h.aim.follows >= 1);
+      if (law == AimLaw::predictive && h.aim.follows > 0) CHECK(h.aim.inside_share() >= 0.95);
       // While it follows, the parts in its view are tracked through its pose.
       const std::size_t seen_away = check_away_sightings(r);
       if (h.aim.follows > 0) CHECK(seen_away >= 1);
@@ -318,6 +323,26 @@ TEST_CASE("with the inspection camera on the head, at 40 and 400 mm/s with both 
       CHECK(h.commands_refused == 0);
     }
   }
+}
+
+TEST_CASE("with the inspection camera on the head, cans on the seed's dense belt are followed in the short gaps, inside the tolerance area at least 95 % of their follow time") {
+  // Gaps of 15-60 mm: the head follows only when no part waits in view and the next is far enough
+  // upstream, about a second each (ten frames), every follow ended for the next part's entry. The
+  // frame that ends a follow still shows where the part was over the last interval followed.
+  cell::app::SimRunOptions o = short_run("can", kDenseCans, kDenseSeed, 0.25);
+  o.speed_mm_s = 40.0;
+  LineConfig c = with_head(cell::app::to_line_config(o), AimLaw::predictive);
+  c.head.aim.arrangement = cell::tracking::Arrangement::inspection_on_head;
+  const HeadRun r = run_inspection_head(c);
+  if (print()) std::cout << "inspection on head, dense cans, 40 mm/s:\n" << cell::line::format_tables(r.result.tables);
+  const int missed = parts_missed(r, c);
+  check_inspection_on_head(r, missed);
+  CHECK(missed == 0);
+  CHECK(r.result.tables[0].counters.unjudged_while_away == 0);
+  const cell::line::HeadReport& h = *r.result.tables[0].head;
+  CHECK(h.aim.follows >= 2);
+  CHECK(h.aim.ended_for_inspection + h.following_at_end == h.aim.follows);
+  CHECK(h.aim.inside_share() >= 0.95);
 }
 
 TEST_CASE("with the inspection camera on a head that stops answering, no part passes unjudged without the cell saying so") {

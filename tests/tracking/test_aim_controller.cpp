@@ -219,6 +219,10 @@ TEST_CASE("a follow ends in time to be home before the next part enters the zone
   REQUIRE(home_at_s > 0);
   CHECK(home_at_s <= entry_travel / v - 0.05 + 1e-9);  // home by the entry, with the margin
   CHECK(ctl.stats().ended_for_inspection == 1);
+  // The frame that ends the follow shows where the part was over the last interval followed: a
+  // follow of 9 frames held inside is 100 %, not 8 of 9 (the interval counted, never measured).
+  INFO("inside " << ctl.stats().inside_share() << " of " << ctl.stats().follow_s << " s");
+  CHECK(ctl.stats().inside_share() >= 0.95);
 }
 
 TEST_CASE("predictive law keeps the part inside the tolerance area at 40 and 400 mm/s") {

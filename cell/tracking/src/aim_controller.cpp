@@ -224,6 +224,17 @@ void AimController::measure(const AimInput& in, AimOutput& out) {
       std::abs(*out.error_y_px) <= config_.tolerance_fraction * config_.image_height_px / 2.0;
 }
 
+// One measured frame into the table; the interval it ends (dt of follow time) counts inside when
+// the frame is.
+void AimController::note_error(const AimOutput& out, double dt) {
+  if (!out.error_x_px) return;
+  const double e2 = *out.error_x_px * *out.error_x_px + *out.error_y_px * *out.error_y_px;
+  stats_.error_sum_sq_px2 += e2;
+  stats_.error_max_px = std::max(stats_.error_max_px, std::sqrt(e2));
+  ++stats_.error_frames;
+  if (out.inside_tolerance) stats_.inside_tolerance_s += dt;
+}
+
 AimOutput AimController::update(const AimInput& in) {
   AimOutput out;
   const double dt = last_t_s_ ? std::clamp(in.t_s - *last_t_s_, 0.0, 1.0) : 0.0;
@@ -238,7 +249,6 @@ AimOutput AimController::update(const AimInput& in) {
     return out;
   }
   const double time_left = time_left_s(in);
-  const bool was_following = follow_.has_value();
   if (follow_) {
     stats_.follow_s += dt;
     const bool present = std::any_of(in.accepted.begin(), in.accepted.end(),
@@ -247,8 +257,14 @@ AimOutput AimController::update(const AimInput& in) {
     // Without a head camera's sightings (lost_after_s 0) the follow is fed forward to its end.
     if (!present || (config_.lost_after_s > 0 && in.t_s - follow_->last_seen_s > config_.lost_after_s)) {
       end_follow(FollowEnd::lost, out);
-    } else if (time_left <= return_time_s(in.pose) + config_.return_margin_s + period_s_) {
-      end_follow(FollowEnd::inspection, out);
+    } else {
+      // Measured before the follow may end for inspection: this frame shows where the part was at
+      // the end of the interval just followed, which follow_s has counted (unmeasured, the last
+      // interval of every follow ended for inspection counted as outside).
+      measure(in, out);
+      note_error(out, dt);
+      if (time_left <= return_time_s(in.pose) + config_.return_margin_s + period_s_)
+        end_follow(FollowEnd::inspection, out);
     }
   }
   // A new follow starts from home only: a head still swinging back would carry its speed into
@@ -256,19 +272,15 @@ AimOutput AimController::update(const AimInput& in) {
   const bool at_home = distance_deg(in.pose, config_.home) <= config_.settle_deg;
   if (!follow_ && out.ended == FollowEnd::none && at_home) {
     follow_ = choose(in, time_left);
-    if (follow_) ++stats_.follows;
+    if (follow_) {
+      ++stats_.follows;
+      measure(in, out);
+      note_error(out, 0.0);  // where the head waited: no follow time yet
+    }
   }
   if (follow_) {
     state_ = HeadState::following;
     out.target_seq = follow_->seq;
-    measure(in, out);
-    if (out.error_x_px) {
-      const double e2 = *out.error_x_px * *out.error_x_px + *out.error_y_px * *out.error_y_px;
-      stats_.error_sum_sq_px2 += e2;
-      stats_.error_max_px = std::max(stats_.error_max_px, std::sqrt(e2));
-      ++stats_.error_frames;
-      if (was_following && out.inside_tolerance) stats_.inside_tolerance_s += dt;
-    }
     if (config_.law == AimLaw::predictive) {
       predictive(in, out);
     } else {

@@ -152,6 +152,7 @@ class AimController {
   void region_division(const AimInput& in, AimOutput& out);
   void go_home(const AimInput& in, AimOutput& out);
   void measure(const AimInput& in, AimOutput& out);
+  void note_error(const AimOutput& out, double dt);
   void emit(const plc_io::PanTiltCommand& c, AimOutput& out);
 
   AimConfig config_;
