@@ -227,6 +227,21 @@ int parts_missed(const HeadRun& r, const LineConfig& c) {
   return missed;
 }
 
+// Inspection first: frames taken away while a part was entering the view (its leading edge in the
+// view at home, its centre not yet at the trigger line, where the next entry stops counting it).
+int away_while_entering(const HeadRun& r, const LineConfig& c) {
+  const double left_mm = -c.width_px / 2.0 / c.px_per_mm;
+  int away = 0;
+  for (const auto& [travel, inspected] : r.frames) {
+    if (inspected) continue;
+    for (const auto& p : r.truth) {
+      const double trigger_mm = (left_mm + p.length_mm / 2.0) / 2.0;
+      if (p.leading_edge_u_mm() + travel >= left_mm && p.u_mm + travel < trigger_mm) ++away;
+    }
+  }
+  return away;
+}
+
 // Every part judged right, or rejected as not inspected because the head was away (counted), or,
 // never seen at all, announced by the frames-lost fault; no defective part accepted.
 void check_inspection_on_head(const HeadRun& r, int missed) {
@@ -295,6 +310,7 @@ TEST_CASE("with the inspection camera on the head, at 40 and 400 mm/s with both 
       const int missed = parts_missed(r, c);
       check_inspection_on_head(r, missed);
       CHECK(missed == 0);  // the head is home again before each part enters
+      CHECK(away_while_entering(r, c) == 0);
       CHECK((r.result.tables[0].counters.frames_away > 0) == (r.result.tables[0].head->aim.follows > 0));
       CHECK(r.result.tables[0].counters.timing_faults == 0);
       CHECK(r.result.tables[0].counters.safe_state_rejects == 0);
@@ -343,6 +359,41 @@ TEST_CASE("with the inspection camera on the head, cans on the seed's dense belt
   CHECK(h.aim.follows >= 2);
   CHECK(h.aim.ended_for_inspection + h.following_at_end == h.aim.follows);
   CHECK(h.aim.inside_share() >= 0.95);
+}
+
+TEST_CASE("with the inspection camera on the head, a part sensor upstream of the view brings the head home for each part, without the simulator's knowledge") {
+  // The simulated light barrier (part_sensor kind sim) goes through the same path as a GPIO line or
+  // a discrete input would: its edges, placed by the belt, are the next entries. Far enough
+  // upstream, the head is home exactly where the simulator's truth brings it home.
+  const LineConfig told_c = inspection_head_line(40.0, AimLaw::predictive, 16);
+  const HeadRun told = run_inspection_head(told_c);
+  for (const double upstream_mm : {60.0, 400.0}) {
+    LineConfig c = told_c;
+    c.field_io.part_sensor = cell::app::PartSensorKind::sim;
+    c.field_io.part_sensor_upstream_mm = upstream_mm;
+    const HeadRun r = run_inspection_head(c);
+    INFO("sensor " << upstream_mm << " mm upstream");
+    if (print()) std::cout << "inspection on head, part sensor " << upstream_mm << " mm upstream, gear, 40 mm/s:\n"
+                           << cell::line::format_tables(r.result.tables);
+    const int missed = parts_missed(r, c);
+    check_inspection_on_head(r, missed);
+    CHECK(missed == 0);
+    CHECK(away_while_entering(r, c) == 0);  // home before each part enters, told only by the sensor
+    const cell::line::HeadReport& h = *r.result.tables[0].head;
+    CHECK(h.aim.follows >= 1);
+    CHECK(h.aim.ended_for_inspection >= 1);  // a sensed part ends a follow
+    CHECK(h.aim.inside_share() >= 0.95);
+    CHECK(r.result.tables[0].counters.timing_faults == 0);
+    CHECK(r.result.tables[0].counters.unjudged_while_away == 0);
+    CHECK(r.frames == told.frames);  // every frame at home or away as with the truth
+  }
+  // A sensor too close to the view tells the head too late: parts enter while it is still away.
+  LineConfig late = told_c;
+  late.field_io.part_sensor = cell::app::PartSensorKind::sim;
+  late.field_io.part_sensor_upstream_mm = 1.0;
+  const HeadRun r = run_inspection_head(late);
+  check_inspection_on_head(r, parts_missed(r, late));
+  CHECK(away_while_entering(r, late) > 0);
 }
 
 TEST_CASE("with the inspection camera on a head that stops answering, no part passes unjudged without the cell saying so") {

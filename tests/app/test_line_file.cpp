@@ -102,6 +102,13 @@ TEST_CASE("a line file of each camera and device kind validates") {
                                      "  pan_sign: -1\n  max_speed_deg_s: 60\n  lost_after_s: 0\n"},
       {"maestro head", kFileCamera + "head:\n  kind: maestro\n  device: /dev/ttyACM1\n  pan_min_us: 600\n  tilt_channel: 3\n"},
       {"pwm head", kFileCamera + "head:\n  kind: pwm\n  chip: /sys/class/pwm/pwmchip1\n  tilt_max_us: 2200\n  period_ns: 20000000\n"},
+      {"gpio part sensor", kFileCamera + "head:\n  kind: pelco_d\n  device: /dev/ttyS0\n  max_speed_deg_s: 60\n  arrangement: inspection_on_head\n"
+                                         "part_sensor:\n  kind: gpio\n  chip: gpiochip0\n  line: 22\n  active_low: true\n"
+                                         "  upstream_mm: 150\n"},
+      {"modbus part sensor", kFileCamera + "head:\n  kind: maestro\n  device: /dev/ttyACM0\n  arrangement: inspection_on_head\n"
+                                           "part_sensor:\n  kind: modbus_input\n  host: 127.0.0.1\n  port: 1502\n  address: 6\n"},
+      {"sim part sensor", "camera:\n  kind: sim\nhead:\n  kind: sim\n  arrangement: inspection_on_head\n"
+                          "part_sensor:\n  kind: sim\n  upstream_mm: 80\n"},
   };
   for (const auto& [name, text] : files) {
     CAPTURE(name);
@@ -131,6 +138,16 @@ TEST_CASE("a line file of each camera and device kind validates") {
   CHECK(maestro.value().head.maestro.pan.min_us == 600.0);
   CHECK(maestro.value().head.maestro.tilt.channel == 3);
   CHECK(load_line_file(write(tmp.path(), "none.yaml", kFileCamera)).value().head.kind == cell::app::HeadKind::none);
+  const auto sensor = load_line_file(write(tmp.path(), "ps.yaml", files[12].second));
+  REQUIRE(sensor.has_value());
+  CHECK(sensor.value().field_io.part_sensor == cell::app::PartSensorKind::gpio);
+  CHECK(sensor.value().field_io.part_sensor_gpio.line == 22);
+  CHECK(sensor.value().field_io.part_sensor_gpio.active_low);
+  CHECK(sensor.value().field_io.part_sensor_upstream_mm == 150.0);
+  const auto polled = load_line_file(write(tmp.path(), "pm.yaml", files[13].second));
+  REQUIRE(polled.has_value());
+  CHECK(polled.value().field_io.part_sensor_modbus.address == 6);
+  CHECK(load_line_file(write(tmp.path(), "nos.yaml", kFileCamera)).value().field_io.part_sensor == cell::app::PartSensorKind::none);
 }
 
 TEST_CASE("every malformed line file gets its own clear error, naming the file, the key and its line") {
@@ -192,6 +209,11 @@ TEST_CASE("every malformed line file gets its own clear error, naming the file, 
       {kFileCamera + "head:\n  kind: pelco_d\n  max_speed_deg_s: 200\n",
        "head.max_speed_deg_s: expected at most positioning_speed_deg_s"},
       {kFileCamera + "head:\n  kind: maestro\n  pan_min_us: 2000\n  pan_max_us: 1000\n", "head.pan_min_us: expected within 500..2400 us, min below max"},
+      {"part_sensor:\n  kind: camera\n", ":2: part_sensor.kind: expected one of none, sim, gpio, modbus_input, got 'camera'"},
+      {"head:\n  kind: sim\n  arrangement: follow_camera\npart_sensor:\n  kind: sim\n",
+       "part_sensor.kind: expected none: a part sensor tells only a head carrying the inspection camera"},
+      {kFileCamera + "part_sensor:\n  kind: sim\n", "part_sensor.kind: expected gpio, modbus_input or none (the simulated sensor needs the simulated line), got 'sim'"},
+      {"part_sensor:\n  kind: gpio\n  upstream_mm: 0\n", ":3: part_sensor.upstream_mm: expected a number in [1, 10000], got '0'"},
       {"sim:\n  products: [can, bottle]\n", "sim.products: expected a list of can, gear, got 'bottle'"},
       {"sim:\n  products: can\n", ":2: sim.products: expected a list of can, gear, got 'can'"},
       {"sim:\n  parts: 0\n", ":2: sim.parts: expected an integer in [1, 10000000], got '0'"},

@@ -511,9 +511,17 @@ BatchOutcome run_batch(const LineConfig& c, Batch& b, Services& s, const RunHook
   const calibration::BeltFrame frame = belt_frame_of(c, image);
   const LoopConfig config = loop_config(c, frame, image, b.along_mm);
   const bool inspection_on_head = head.head && c.head.aim.arrangement == tracking::Arrangement::inspection_on_head;
-  if (inspection_on_head && b.sim_line)
-    head.follower->set_next_entry(truth_next_entry(*b.sim_line, -frame.axis_x_px / frame.px_per_mm, config.inspect_from_x_mm));
-  if (inspection_on_head) head.follower->set_away_window(config.head_away_window_mm);
+  if (inspection_on_head) {
+    const double view_entry_mm = -frame.axis_x_px / frame.px_per_mm;
+    // Held until the part's centre is past the trigger line, as the truth's next entry is.
+    const double held_mm = config.inspect_from_x_mm - view_entry_mm + b.along_mm / 2.0;
+    if (plc_io::ConfirmInput* sensor = field.part_sensor())
+      head.follower->set_next_entry(
+          cell::line::sensor_next_entry(*sensor, field.belt(), *clock, c.field_io.part_sensor_upstream_mm, held_mm));
+    else if (b.sim_line)
+      head.follower->set_next_entry(truth_next_entry(*b.sim_line, view_entry_mm, config.inspect_from_x_mm));
+    head.follower->set_away_window(config.head_away_window_mm);
+  }
   std::vector<PartEvent> events;
   s.switcher->started(b.recipe);
   if (s.records) s.records->begin_batch(static_cast<std::uint32_t>(b.index), *clock, recipe_info(b.recipe));

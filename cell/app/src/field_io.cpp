@@ -52,6 +52,20 @@ std::unique_ptr<plc_io::ConfirmInput> make_confirm(const FieldIoConfig& io, sim:
   return std::make_unique<sim::SimRejectConfirm>(the_line(line, "confirm_input"), faults);
 }
 
+// The simulated light barrier sits upstream_mm before the simulated camera's view (its optical
+// axis at the image centre).
+std::unique_ptr<plc_io::ConfirmInput> make_part_sensor(const FieldIoConfig& io, sim::Line* line, const plc_io::Clock& clock) {
+  switch (io.part_sensor) {
+    case PartSensorKind::gpio: return std::make_unique<plc_io::GpioEdgeInput>(io.part_sensor_gpio, clock);
+    case PartSensorKind::modbus_input: return std::make_unique<plc_io::ModbusEdgeInput>(io.part_sensor_modbus, clock);
+    case PartSensorKind::none: return nullptr;
+    case PartSensorKind::sim: break;
+  }
+  const sim::Line& l = the_line(line, "part_sensor");
+  const double view_entry_mm = -l.config().width_px / 2.0 / l.config().px_per_mm;
+  return std::make_unique<sim::SimPartSensor>(l, view_entry_mm - io.part_sensor_upstream_mm);
+}
+
 std::unique_ptr<plc_io::BeltPosition> make_belt(const FieldIoConfig& io, sim::Line* line,
                                                 plc_io::Clock& clock, const sim::SimFaults& faults,
                                                 std::unique_ptr<plc_io::BeltPosition> recorded) {
@@ -73,11 +87,13 @@ FieldDevices::FieldDevices(const FieldIoConfig& io, sim::Line* line, plc_io::Clo
                            const sim::SimFaults& faults, std::unique_ptr<plc_io::BeltPosition> recorded)
     : reject_(make_reject(io, line, clock, faults)),
       confirm_(make_confirm(io, line, clock, faults)),
+      part_sensor_(make_part_sensor(io, line, clock)),
       belt_(make_belt(io, line, clock, faults, std::move(recorded))) {}
 
 plc_io::IoStatus FieldDevices::open() {
   std::vector<plc_io::Device*> devices{reject_.get(), belt_.get()};
   if (confirm_) devices.push_back(confirm_.get());
+  if (part_sensor_) devices.push_back(part_sensor_.get());
   for (plc_io::Device* d : devices) {
     const plc_io::IoStatus st = d->open();
     if (!st.ok()) {
@@ -96,6 +112,7 @@ void FieldDevices::close() {
   if (!open_) return;
   reject_->close();  // the output back to its safe level first
   if (confirm_) confirm_->close();
+  if (part_sensor_) part_sensor_->close();
   belt_->close();
   open_ = false;
 }

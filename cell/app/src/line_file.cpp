@@ -320,6 +320,9 @@ const std::vector<Section>& sections() {
        "Belt travel (recorded: the footage's sidecar, camera kind file)."},
       {"head", {"none", "sim", "pelco_d", "maestro", "pwm"},
        "The pan/tilt head whose camera follows accepted parts downstream (docs/pan-tilt.md)."},
+      {"part_sensor", {"none", "sim", "gpio", "modbus_input"},
+       "head.arrangement inspection_on_head: the sensor upstream of the view that tells the head when the next part "
+       "enters (none: no sensor; on the simulated line the simulator's truth stands in for one)."},
       {"plc", {}, "The PLC's Modbus TCP server (docs/modbus-register-map.md)."},
       {"control", {}, "The operator's control socket."},
       {"records", {}, "The records: every verdict and the counters, durable before they are published; pictures and clips of rejects (docs/records.md)."},
@@ -516,6 +519,22 @@ std::vector<Key> declare_keys() {
                      "The belt's speed without an encoder (travel = speed x time); the PLC may set it (holding 3-4).",
                      [](auto& c) -> auto& { return c.field_io.configured_speed_mm_s; }));
   add_head_keys(k);
+  // part_sensor
+  const std::string ps = "part_sensor";
+  k.push_back(number(ps, "upstream_mm", {"sim", "gpio", "modbus_input"}, "mm", 1, 10000,
+                     "How far upstream of the inspection camera's view (at home) the sensor sees a part's leading "
+                     "edge: the part enters the view when the belt has moved this much more.",
+                     [](auto& c) -> auto& { return c.field_io.part_sensor_upstream_mm; }));
+  k.push_back(text(ps, "chip", {"gpio"}, 64, "The GPIO chip.", [](auto& c) -> auto& { return c.field_io.part_sensor_gpio.chip; }));
+  k.push_back(integral(ps, "line", {"gpio"}, "", 0, 4095, "The sensor's input line (edges).",
+                       [](auto& c) -> auto& { return c.field_io.part_sensor_gpio.line; }));
+  k.push_back(boolean(ps, "active_low", {"gpio"}, "The sensor's active level (a part in its beam) is low.",
+                      [](auto& c) -> auto& { return c.field_io.part_sensor_gpio.active_low; }));
+  add_link_keys(k, ps, "modbus_input", [](auto& c) -> auto& { return c.field_io.part_sensor_modbus.link; });
+  k.push_back(integral(ps, "address", {"modbus_input"}, "", 0, 65535, "The discrete input (function 02), 0-based.",
+                       [](auto& c) -> auto& { return c.field_io.part_sensor_modbus.address; }));
+  k.push_back(boolean(ps, "active_value", {"modbus_input"}, "The input value that means a part is in the beam.",
+                      [](auto& c) -> auto& { return c.field_io.part_sensor_modbus.active_value; }));
   // plc
   k.push_back(boolean("plc", "enabled", all, "Serve the PLC's register map.", [](auto& c) -> auto& { return c.plc; }));
   k.push_back(text("plc", "bind", all, 64, "The address the server binds (a real line: the PLC network's interface).",
@@ -772,6 +791,7 @@ class Loader {
     if (s.name == "confirm_input") out.field_io.confirm = static_cast<ConfirmInputKind>(index);
     if (s.name == "encoder") out.field_io.encoder = static_cast<EncoderKind>(index);
     if (s.name == "head") out.head.kind = static_cast<HeadKind>(index);
+    if (s.name == "part_sensor") out.field_io.part_sensor = static_cast<PartSensorKind>(index);
     return std::nullopt;
   }
 
@@ -821,6 +841,8 @@ std::optional<InputError> check_devices(const std::filesystem::path& file, const
   if (c.confirm == ConfirmInputKind::modbus_input) checks.emplace_back("confirm_input", plc_io::validate(c.confirm_modbus));
   if (c.encoder == EncoderKind::quadrature) checks.emplace_back("encoder", plc_io::validate(c.quadrature));
   if (c.encoder == EncoderKind::modbus_counter) checks.emplace_back("encoder", plc_io::validate(c.counter));
+  if (c.part_sensor == PartSensorKind::gpio) checks.emplace_back("part_sensor", plc_io::validate(c.part_sensor_gpio));
+  if (c.part_sensor == PartSensorKind::modbus_input) checks.emplace_back("part_sensor", plc_io::validate(c.part_sensor_modbus));
   for (const auto& [section, why] : checks) {
     if (why.empty()) continue;
     const auto colon = why.find(':');
@@ -879,6 +901,7 @@ std::optional<InputError> check_whole(const std::filesystem::path& file, const s
     using R = RejectOutputKind;
     if (c.field_io.reject == R::sim) return at_key(file, &doc, "reject_output.kind", "gpio, modbus_coil or none (the simulated arm needs the simulated line)", "sim");
     if (c.field_io.confirm == ConfirmInputKind::sim) return at_key(file, &doc, "confirm_input.kind", "gpio, modbus_input or none (the simulated sensor needs the simulated line)", "sim");
+    if (c.field_io.part_sensor == PartSensorKind::sim) return at_key(file, &doc, "part_sensor.kind", "gpio, modbus_input or none (the simulated sensor needs the simulated line)", "sim");
     if (c.field_io.encoder == EncoderKind::sim) return at_key(file, &doc, "encoder.kind", "quadrature, modbus_counter, configured_speed or recorded (the simulated belt needs the simulated line)", "sim");
     if (c.active_recipe.empty()) return at_key(file, &doc, "recipes.active", "the recipe to start with, by name or number", "nothing");
   }
@@ -932,6 +955,10 @@ std::optional<InputError> check_whole(const std::filesystem::path& file, const s
     return at_key(file, &doc, "zone.exit_x_mm", "a line downstream of zone.trigger_x_mm", num_text(*c.exit_x_mm));
   if (c.exit_x_mm && *c.exit_x_mm >= c.arm_x_mm)
     return at_key(file, &doc, "reject.arm_x_mm", "an arm downstream of the zone's exit", num_text(c.arm_x_mm));
+  if (c.field_io.part_sensor != PartSensorKind::none &&
+      (c.head.kind == HeadKind::none || c.head.aim.arrangement != tracking::Arrangement::inspection_on_head))
+    return at_key(file, &doc, "part_sensor.kind", "none: a part sensor tells only a head carrying the inspection camera "
+                  "(head.arrangement inspection_on_head) when to be home", find_section("part_sensor")->kinds[static_cast<std::size_t>(c.field_io.part_sensor)]);
   if (auto e = check_devices(file, doc, c.field_io)) return e;
   if (auto e = check_head(file, doc, c)) return e;
   return std::nullopt;
@@ -996,6 +1023,7 @@ std::string to_yaml(const LineConfig& c) {
       {"confirm_input", sections()[7].kinds[static_cast<std::size_t>(c.field_io.confirm)]},
       {"encoder", sections()[8].kinds[static_cast<std::size_t>(c.field_io.encoder)]},
       {"head", find_section("head")->kinds[static_cast<std::size_t>(c.head.kind)]},
+      {"part_sensor", find_section("part_sensor")->kinds[static_cast<std::size_t>(c.field_io.part_sensor)]},
   };
   std::string out;
   for (const Section& s : sections()) {

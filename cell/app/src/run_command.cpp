@@ -61,6 +61,7 @@ void apply_camera(LineConfig& c, const std::string& spec) {
   using R = RejectOutputKind;
   if (c.field_io.reject == R::sim) c.field_io.reject = R::none;
   if (c.field_io.confirm == ConfirmInputKind::sim) c.field_io.confirm = ConfirmInputKind::none;
+  if (c.field_io.part_sensor == PartSensorKind::sim) c.field_io.part_sensor = PartSensorKind::none;
   if (c.field_io.encoder == EncoderKind::sim)
     c.field_io.encoder = c.camera_config.kind == camera::CameraKind::file ? EncoderKind::recorded : EncoderKind::configured_speed;
 }

@@ -1,10 +1,44 @@
 #include "cell/line/head_follow.hpp"
 
 #include <algorithm>
+#include <deque>
+#include <memory>
 
 #include "plc_io/log.hpp"
 
 namespace cell::line {
+
+NextEntry sensor_next_entry(plc_io::ConfirmInput& sensor, plc_io::BeltPosition& belt, const plc_io::Clock& clock,
+                            double upstream_mm, double held_mm) {
+  struct Sensed {
+    std::deque<double> entries;  // the belt travel at which each sensed part enters, in order
+    std::vector<plc_io::TimeNs> edges;
+    std::optional<plc_io::TimeNs> last_poll;
+    bool failing = false;
+  };
+  auto st = std::make_shared<Sensed>();
+  return [&sensor, &belt, &clock, upstream_mm, held_mm, st](double travel_mm) -> std::optional<double> {
+    const plc_io::TimeNs now = clock.now();
+    st->edges.clear();
+    if (const plc_io::IoStatus polled = sensor.poll(now, st->edges); !polled.ok()) {
+      if (!st->failing)
+        plc_io::logger("head")->error("part sensor '{}' failed: {}; the head stays home", sensor.name(), polled.message);
+      st->failing = true;
+      return travel_mm;
+    }
+    if (st->failing) plc_io::logger("head")->info("part sensor '{}' answers again", sensor.name());
+    st->failing = false;
+    for (const plc_io::TimeNs t : st->edges) {
+      const plc_io::TimeNs at = (t >= now && st->last_poll) ? *st->last_poll : t;
+      plc_io::BeltSample b;
+      st->entries.push_back(belt.read_at(at, b).ok() ? b.travel_mm + upstream_mm : travel_mm);
+    }
+    st->last_poll = now;
+    while (!st->entries.empty() && travel_mm > st->entries.front() + held_mm) st->entries.pop_front();
+    if (st->entries.empty()) return std::nullopt;
+    return st->entries.front();
+  };
+}
 
 HeadReport& HeadReport::operator+=(const HeadReport& o) {
   if (law.empty()) law = o.law;

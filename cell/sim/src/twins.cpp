@@ -187,4 +187,24 @@ IoStatus SimRejectConfirm::poll(plc_io::TimeNs now, std::vector<plc_io::TimeNs>&
   return IoStatus::success();
 }
 
+IoStatus SimPartSensor::open() {
+  open_ = true;
+  edge_travel_mm_.clear();
+  for (const TruthPart& p : line_.truth()) edge_travel_mm_.push_back(x_mm_ - p.leading_edge_u_mm());
+  std::sort(edge_travel_mm_.begin(), edge_travel_mm_.end());
+  // A part already past the sensor when it opens made its edge before anyone listened.
+  const double now_mm = line_.travel_mm(0);
+  seen_ = static_cast<std::size_t>(std::upper_bound(edge_travel_mm_.begin(), edge_travel_mm_.end(), now_mm) -
+                                   edge_travel_mm_.begin());
+  return IoStatus::success();
+}
+
+IoStatus SimPartSensor::poll(plc_io::TimeNs now, std::vector<plc_io::TimeNs>& edges) {
+  if (!open_) return IoStatus::fail(IoCode::not_open, "sim-part-sensor: poll() before open()");
+  const double now_mm = line_.travel_mm(now);
+  for (; seen_ < edge_travel_mm_.size() && edge_travel_mm_[seen_] <= now_mm; ++seen_)
+    edges.push_back(std::min(now, line_.time_at_travel(edge_travel_mm_[seen_])));
+  return IoStatus::success();
+}
+
 }  // namespace cell::sim

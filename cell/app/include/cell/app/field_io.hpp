@@ -23,6 +23,9 @@ using namespace cell::line;
 enum class RejectOutputKind { sim, gpio, modbus_coil, none };  // none: footage, no arm (pulses counted)
 enum class ConfirmInputKind { sim, gpio, modbus_input, none };
 enum class EncoderKind { sim, quadrature, modbus_counter, configured_speed, recorded };  // recorded: the footage's sidecar
+// The part sensor upstream of the view (inspection_on_head: the next part entering). none: no
+// sensor; on the simulated line the simulator's truth then stands in for one.
+enum class PartSensorKind { none, sim, gpio, modbus_input };
 
 // Plain values; the default is the simulator's twins for everything (what `cell run` uses
 // without --io). Only the block of the chosen kind is used.
@@ -42,6 +45,11 @@ struct FieldIoConfig {
   plc_io::GpioQuadratureConfig quadrature;
   plc_io::ModbusCounterConfig counter;
   double configured_speed_mm_s = 40.0;
+
+  PartSensorKind part_sensor = PartSensorKind::none;
+  double part_sensor_upstream_mm = 100.0;  // belt from the sensor to the view's upstream edge at home
+  plc_io::GpioLineConfig part_sensor_gpio;
+  plc_io::ModbusEdgeInputConfig part_sensor_modbus;
 };
 
 // The devices, owned here; the loop borrows them. The simulator's twins act on `line`, which only
@@ -63,12 +71,14 @@ class FieldDevices {
   plc_io::RejectOutput& reject() { return *reject_; }
   plc_io::BeltPosition& belt() { return *belt_; }
   plc_io::ConfirmInput* confirm() { return confirm_.get(); }  // null: no confirmation
+  plc_io::ConfirmInput* part_sensor() { return part_sensor_.get(); }  // an edge input too; null: none
   // The configured-speed belt source (no encoder), whose speed the PLC may set; else null.
   plc_io::ConfiguredSpeedBelt* configured_speed() { return dynamic_cast<plc_io::ConfiguredSpeedBelt*>(belt_.get()); }
 
  private:
   std::unique_ptr<plc_io::RejectOutput> reject_;
   std::unique_ptr<plc_io::ConfirmInput> confirm_;
+  std::unique_ptr<plc_io::ConfirmInput> part_sensor_;
   std::unique_ptr<plc_io::BeltPosition> belt_;
   bool open_ = false;
 };

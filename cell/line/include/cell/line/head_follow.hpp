@@ -22,6 +22,8 @@
 #include "calibration/head_geometry.hpp"
 #include "cell/line/cell_loop.hpp"
 #include "cell/tracking/aim_controller.hpp"
+#include "plc_io/belt_position.hpp"
+#include "plc_io/confirm_input.hpp"
 #include "plc_io/pan_tilt_head.hpp"
 
 namespace cell::line {
@@ -38,6 +40,18 @@ using HeadSighting =
 // part is entering now), or nothing when none is known. On a real line: an upstream part sensor.
 // On the simulated line: the simulator's truth (the parts still to come, as a sensor would see them).
 using NextEntry = std::function<std::optional<double>(double travel_mm)>;
+
+// The next entry from a part sensor upstream of the inspection camera's view (a light barrier on
+// a GPIO line or a discrete input of remote I/O: edge inputs like the reject confirmation's), polled
+// at each call on the frame thread. Each activation is a part's leading edge at the sensor: it
+// enters the view at home once the belt has moved `upstream_mm` more. An entry stays the next one
+// until the part's centre is past the trigger line (`held_mm` after its entry), since the loop then
+// waits for its verdict in view. An edge stamped with the poll itself (a polled input) may have come
+// at any time since the previous poll: the earliest is taken. A sensor that fails, or an edge the
+// belt cannot place, is taken as a part entering now (the head stays home), and a failing sensor is
+// logged once per episode (logger "head").
+NextEntry sensor_next_entry(plc_io::ConfirmInput& sensor, plc_io::BeltPosition& belt, const plc_io::Clock& clock,
+                            double upstream_mm, double held_mm);
 
 // One update of the controller, for a recording of the follow (`cell run --record`): the frame it
 // was made for, the pose read back at its exposure, and what the controller made of it.

@@ -87,6 +87,8 @@ class Line {
   double frame_rate_hz() const { return frame_rate_hz_; }
   double travel_mm(plc_io::TimeNs t) const;
   double speed_mm_s(plc_io::TimeNs t) const;
+  // The first time the belt has travelled `travel_mm` (the inverse of travel_mm()); 0 if never.
+  plc_io::TimeNs time_at_travel(double travel_mm) const;
   // Time at which the last part has passed the arm: the run is over.
   plc_io::TimeNs end_time() const;
 
@@ -121,7 +123,6 @@ class Line {
   std::shared_ptr<const Sprite> sprite_of(std::size_t index);
   double gain_at(plc_io::TimeNs t) const;
   double leading_offset_mm(std::size_t index);
-  plc_io::TimeNs time_at_travel(double travel_mm) const;
   bool gone_downstream(const TruthPart& p, double travel_mm) const;
   bool still_upstream(const TruthPart& p, double travel_mm) const;
 

@@ -166,4 +166,23 @@ class SimRejectConfirm final : public plc_io::ConfirmInput {
   std::size_t seen_ = 0;  // strikes already reported
 };
 
+// A part sensor (a light barrier across the belt) at belt x `x_mm` (from the optical axis at
+// home, upstream negative): one activation as each part's leading edge reaches it. What a real
+// line's upstream sensor tells the head on the inspection camera (part_sensor in the line file).
+class SimPartSensor final : public plc_io::ConfirmInput {
+ public:
+  SimPartSensor(const Line& line, double x_mm) : line_(line), x_mm_(x_mm) {}
+  std::string name() const override { return "sim-part-sensor"; }
+  plc_io::IoStatus open() override;
+  void close() override { open_ = false; }
+  plc_io::IoStatus poll(plc_io::TimeNs now, std::vector<plc_io::TimeNs>& edges) override;
+
+ private:
+  const Line& line_;
+  double x_mm_;
+  bool open_ = false;
+  std::vector<double> edge_travel_mm_;  // each part's, in the order they reach the sensor
+  std::size_t seen_ = 0;
+};
+
 }  // namespace cell::sim
