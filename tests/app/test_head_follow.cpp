@@ -163,6 +163,10 @@ TEST_CASE("a head that stops answering is the head fault: logged, counted, shown
 // belt (gaps of 60-300 mm) leaves the head time to follow between parts.
 namespace {
 
+// Cans on the seed's dense belt (sim-head-line.yaml's): enough for a few follows.
+constexpr int kDenseCans = 30;
+constexpr std::uint64_t kDenseSeed = 7;
+
 LineConfig inspection_head_line(double speed_mm_s, AimLaw law, int parts) {
   LineConfig c = with_head(gear_line(speed_mm_s, parts), law);
   c.head.aim.arrangement = cell::tracking::Arrangement::inspection_on_head;
@@ -223,6 +227,21 @@ int parts_missed(const HeadRun& r, const LineConfig& c) {
   return missed;
 }
 
+// Inspection first: frames taken away while a part was entering the view (its leading edge in the
+// view at home, its centre not yet at the trigger line, where the next entry stops counting it).
+int away_while_entering(const HeadRun& r, const LineConfig& c) {
+  const double left_mm = -c.width_px / 2.0 / c.px_per_mm;
+  int away = 0;
+  for (const auto& [travel, inspected] : r.frames) {
+    if (inspected) continue;
+    for (const auto& p : r.truth) {
+      const double trigger_mm = (left_mm + p.length_mm / 2.0) / 2.0;
+      if (p.leading_edge_u_mm() + travel >= left_mm && p.u_mm + travel < trigger_mm) ++away;
+    }
+  }
+  return away;
+}
+
 // Every part judged right, or rejected as not inspected because the head was away (counted), or,
 // never seen at all, announced by the frames-lost fault; no defective part accepted.
 void check_inspection_on_head(const HeadRun& r, int missed) {
@@ -248,7 +267,9 @@ void check_inspection_on_head(const HeadRun& r, int missed) {
   const auto j = cell::line::to_json(t);
   CHECK(j.at("unjudged_while_away") == n.unjudged_while_away);
   CHECK(j.at("frames_away") == n.frames_away);
+  CHECK(j.at("parts_seen_away") == n.parts_seen_away);
   CHECK(cell::line::format_tables(r.result.tables).find("unjudged while away") != std::string::npos);
+  CHECK(cell::line::format_tables(r.result.tables).find("parts seen while away") != std::string::npos);
 }
 
 // The parts seen while the head was away are where the simulator put them, each tracked under one
@@ -289,6 +310,7 @@ TEST_CASE("with the inspection camera on the head, at 40 and 400 mm/s with both 
       const int missed = parts_missed(r, c);
       check_inspection_on_head(r, missed);
       CHECK(missed == 0);  // the head is home again before each part enters
+      CHECK(away_while_entering(r, c) == 0);
       CHECK((r.result.tables[0].counters.frames_away > 0) == (r.result.tables[0].head->aim.follows > 0));
       CHECK(r.result.tables[0].counters.timing_faults == 0);
       CHECK(r.result.tables[0].counters.safe_state_rejects == 0);
@@ -296,9 +318,11 @@ TEST_CASE("with the inspection camera on the head, at 40 and 400 mm/s with both 
       // At 400 mm/s a part's stretch of whole views (193 mm) is 0.48 s of belt: too short to follow
       // and come home, so the head stays home; at 40 mm/s it follows in the gaps.
       if (v < 100) CHECK(h.aim.follows >= 1);
+      if (law == AimLaw::predictive && h.aim.follows > 0) CHECK(h.aim.inside_share() >= 0.95);
       // While it follows, the parts in its view are tracked through its pose.
       const std::size_t seen_away = check_away_sightings(r);
       if (h.aim.follows > 0) CHECK(seen_away >= 1);
+      CHECK(r.result.tables[0].counters.parts_seen_away == seen_away);  // the table counts each part once
       if (v < 100 && law == AimLaw::predictive) {
         // As when frames taken away were only counted.
         LineConfig counted_only = c;
@@ -315,6 +339,62 @@ TEST_CASE("with the inspection camera on the head, at 40 and 400 mm/s with both 
       CHECK(h.commands_refused == 0);
     }
   }
+}
+
+TEST_CASE("with the inspection camera on the head, cans on the seed's dense belt are followed in the short gaps, inside the tolerance area at least 95 % of their follow time") {
+  // Gaps of 15-60 mm: the head follows only when no part waits in view and the next is far enough
+  // upstream: here 3 follows in 4.2 s (14 frames each), every one ended for the next part's entry.
+  // The frame that ends a follow still shows where the part was over the last interval followed
+  // (left out, the share was 92.9 %).
+  cell::app::SimRunOptions o = short_run("can", kDenseCans, kDenseSeed, 0.25);
+  o.speed_mm_s = 40.0;
+  LineConfig c = with_head(cell::app::to_line_config(o), AimLaw::predictive);
+  c.head.aim.arrangement = cell::tracking::Arrangement::inspection_on_head;
+  const HeadRun r = run_inspection_head(c);
+  if (print()) std::cout << "inspection on head, dense cans, 40 mm/s:\n" << cell::line::format_tables(r.result.tables);
+  const int missed = parts_missed(r, c);
+  check_inspection_on_head(r, missed);
+  CHECK(missed == 0);
+  CHECK(r.result.tables[0].counters.unjudged_while_away == 0);
+  const cell::line::HeadReport& h = *r.result.tables[0].head;
+  CHECK(h.aim.follows >= 2);
+  CHECK(h.aim.ended_for_inspection + h.following_at_end == h.aim.follows);
+  CHECK(h.aim.inside_share() >= 0.95);
+}
+
+TEST_CASE("with the inspection camera on the head, a part sensor upstream of the view brings the head home for each part, without the simulator's knowledge") {
+  // The simulated light barrier (part_sensor kind sim) goes through the same path as a GPIO line or
+  // a discrete input would: its edges, placed by the belt, are the next entries. Far enough
+  // upstream, the head is home exactly where the simulator's truth brings it home.
+  const LineConfig told_c = inspection_head_line(40.0, AimLaw::predictive, 16);
+  const HeadRun told = run_inspection_head(told_c);
+  for (const double upstream_mm : {60.0, 400.0}) {
+    LineConfig c = told_c;
+    c.field_io.part_sensor = cell::app::PartSensorKind::sim;
+    c.field_io.part_sensor_upstream_mm = upstream_mm;
+    const HeadRun r = run_inspection_head(c);
+    INFO("sensor " << upstream_mm << " mm upstream");
+    if (print()) std::cout << "inspection on head, part sensor " << upstream_mm << " mm upstream, gear, 40 mm/s:\n"
+                           << cell::line::format_tables(r.result.tables);
+    const int missed = parts_missed(r, c);
+    check_inspection_on_head(r, missed);
+    CHECK(missed == 0);
+    CHECK(away_while_entering(r, c) == 0);  // home before each part enters, told only by the sensor
+    const cell::line::HeadReport& h = *r.result.tables[0].head;
+    CHECK(h.aim.follows >= 1);
+    CHECK(h.aim.ended_for_inspection >= 1);  // a sensed part ends a follow
+    CHECK(h.aim.inside_share() >= 0.95);
+    CHECK(r.result.tables[0].counters.timing_faults == 0);
+    CHECK(r.result.tables[0].counters.unjudged_while_away == 0);
+    CHECK(r.frames == told.frames);  // every frame at home or away as with the truth
+  }
+  // A sensor too close to the view tells the head too late: parts enter while it is still away.
+  LineConfig late = told_c;
+  late.field_io.part_sensor = cell::app::PartSensorKind::sim;
+  late.field_io.part_sensor_upstream_mm = 1.0;
+  const HeadRun r = run_inspection_head(late);
+  check_inspection_on_head(r, parts_missed(r, late));
+  CHECK(away_while_entering(r, late) > 0);
 }
 
 TEST_CASE("with the inspection camera on a head that stops answering, no part passes unjudged without the cell saying so") {
