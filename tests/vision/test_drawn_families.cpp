@@ -15,6 +15,7 @@
 #include <numbers>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "cell/app/teach.hpp"
@@ -120,12 +121,9 @@ cv::Mat shot(const drawn::Part& part, cv::Size size, drawn::Pose pose, int seed,
   return img;
 }
 
-void teach_and_judge(const Family& f, recipes::MatchMethod method, int parts) {
-  const std::string method_name = recipes::to_string(method);
-  const std::string family = f.name;
-  CAPTURE(family);
-  CAPTURE(method_name);
-  std::mt19937 rng(static_cast<unsigned>(f.number));
+// The family taught from 8 good and 4 bad 280x280 crops, as `cell teach` does; rng goes on to
+// place the judged parts.
+app::TeachResult teach(const Family& f, recipes::MatchMethod method, std::mt19937& rng) {
   std::uniform_real_distribution<double> jitter(-6, 6), turn(-180, 180);
   std::vector<app::TeachSample> good, bad;
   // The first good, whose crop becomes the template, lies square to the camera as a user lays the
@@ -140,7 +138,17 @@ void teach_and_judge(const Family& f, recipes::MatchMethod method, int parts) {
   o.number = f.number;
   o.px_per_mm = kPxPerMm;
   o.method = method;
-  const app::TeachResult taught = app::teach_recipe(good, bad, o);
+  return app::teach_recipe(good, bad, o);
+}
+
+void teach_and_judge(const Family& f, recipes::MatchMethod method, int parts) {
+  const std::string method_name = recipes::to_string(method);
+  const std::string family = f.name;
+  CAPTURE(family);
+  CAPTURE(method_name);
+  std::mt19937 rng(static_cast<unsigned>(f.number));
+  std::uniform_real_distribution<double> turn(-180, 180);
+  const app::TeachResult taught = teach(f, method, rng);
   INFO(taught.summary);
   INFO(taught.error);
   REQUIRE(taught.recipe);
@@ -150,8 +158,8 @@ void teach_and_judge(const Family& f, recipes::MatchMethod method, int parts) {
   calibration::BeltFrame frame;
   frame.px_per_mm = kPxPerMm;
   line::Inspector inspector(*taught.recipe, frame);
-  // Where the template, turned any way, lies wholly in the frame: the search places it only there
-  // (the line sees a part nearer the edge again in a later frame).
+  // Where the template, turned any way, lies wholly in the frame (the borders have their own test
+  // case below).
   const double reach = std::hypot(taught.recipe->template_image.cols, taught.recipe->template_image.rows) / 2 + 1;
   REQUIRE(reach < 230);
   std::uniform_real_distribution<double> ux(reach, 639 - reach), uy(reach, 479 - reach), ugain(0.85, 1.15);
@@ -217,4 +225,183 @@ TEST_CASE("printed labels taught from crops are judged right in whole frames und
   // CELL_DRAWN_PARTS=N runs every method.
   for (recipes::MatchMethod m : kMethods)
     if (m == recipes::MatchMethod::ncc || std::getenv("CELL_DRAWN_PARTS")) teach_and_judge({"label", printed_label, 22, 4, 0}, m, judged_parts());
+}
+
+namespace {
+
+// The template -> image map of a pose as the search reports it: template px t goes to
+// centre + M(angle) (t - template centre), M = [[c, s], [-s, c]] (counter-clockwise, y down).
+cv::Point2d turned(cv::Point2d v, double deg) {
+  const double a = deg * std::numbers::pi / 180, c = std::cos(a), s = std::sin(a);
+  return {c * v.x + s * v.y, -s * v.x + c * v.y};
+}
+
+struct TemplatePose {
+  cv::Point2d centre;  // the template's centre in the image
+  double angle_deg = 0;
+};
+
+// The template's pose the search reports for an inspection: its centre is the recipe's origin
+// turned back out of the reported point.
+TemplatePose template_pose(const recipes::Recipe& r, const line::Inspection& in) {
+  return {in.center_px - turned({r.origin_x_px, r.origin_y_px}, in.angle_deg), in.angle_deg};
+}
+
+// Zero-mean NCC of the template's care pixels turned by exactly 180 deg with its centre at c (a
+// direct loop: image pixel c - (t - template centre) against template pixel t). -2 where a care
+// pixel falls outside the image.
+double ncc_turned_180(const cv::Mat& img, const cv::Mat& templ, const cv::Mat& mask, cv::Point2d c) {
+  const double tcx = (templ.cols - 1) / 2.0, tcy = (templ.rows - 1) / 2.0;
+  double n = 0, st = 0, si = 0, stt = 0, sii = 0, sti = 0;
+  for (int y = 0; y < templ.rows; ++y)
+    for (int x = 0; x < templ.cols; ++x) {
+      if (!mask.at<std::uint8_t>(y, x)) continue;
+      const int ix = static_cast<int>(std::lround(c.x + tcx - x)), iy = static_cast<int>(std::lround(c.y + tcy - y));
+      if (ix < 0 || iy < 0 || ix >= img.cols || iy >= img.rows) return -2;
+      const double t = templ.at<std::uint8_t>(y, x), i = img.at<std::uint8_t>(iy, ix);
+      n += 1, st += t, si += i, stt += t * t, sii += i * i, sti += t * i;
+    }
+  const double vt = stt - st * st / n, vi = sii - si * si / n;
+  return vt > 0 && vi > 0 ? (sti - st * si / n) / std::sqrt(vt * vi) : 0.0;
+}
+
+}  // namespace
+
+TEST_CASE("a taught bracket is found and judged right at each border of the frame, its template box cut by the edge") {
+  // The template is as big as the part turned any way (158 x 156 px for the 120 x 96 px bracket):
+  // at a border, the box reaches out of the frame while every care pixel is still in it.
+  const Family f{"bracket", bracket, 21, 6, 3};
+  std::mt19937 rng(static_cast<unsigned>(f.number));
+  const app::TeachResult taught = teach(f, recipes::MatchMethod::ncc, rng);
+  INFO(taught.summary);
+  REQUIRE(taught.recipe);
+  const recipes::Recipe& r = *taught.recipe;
+  cv::Mat care(r.template_image.size(), CV_8UC1, cv::Scalar(255));
+  if (!r.template_mask.empty()) care = r.template_mask != 0;
+  calibration::BeltFrame frame;
+  frame.px_per_mm = kPxPerMm;
+  line::Inspector inspector(r, frame);
+  const cv::Size size(640, 480);
+
+  // The template's pose relative to the drawn part's (fixed by teach), from a part in the middle.
+  const drawn::Pose mid{320.3, 240.6, 17.0};
+  const auto at_mid = inspector.inspect_all(shot(f.draw(-1), size, mid, 500), 1);
+  REQUIRE(at_mid.size() == 1);
+  REQUIRE(at_mid.front().verdict.accept);
+  const TemplatePose p0 = template_pose(r, at_mid.front());
+  const cv::Point2d offset = turned(p0.centre - cv::Point2d(mid.x, mid.y), -mid.angle_deg);  // in the part's frame
+  const double a0 = p0.angle_deg - mid.angle_deg;
+
+  // Care pixels and box corners of the template, from its centre, turned to a template angle.
+  const cv::Point2d tc((r.template_image.cols - 1) / 2.0, (r.template_image.rows - 1) / 2.0);
+  std::vector<cv::Point2d> care_px;
+  for (int y = 0; y < care.rows; ++y)
+    for (int x = 0; x < care.cols; ++x)
+      if (care.at<std::uint8_t>(y, x)) care_px.emplace_back(x - tc.x, y - tc.y);
+  const std::vector<cv::Point2d> corners{{-tc.x - 0.5, -tc.y - 0.5}, {tc.x + 0.5, -tc.y - 0.5}, {-tc.x - 0.5, tc.y + 0.5}, {tc.x + 0.5, tc.y + 0.5}};
+  auto extent = [](const std::vector<cv::Point2d>& pts, double deg) {
+    cv::Rect2d e(1e9, 1e9, -2e9, -2e9);
+    double x1 = -1e9, y1 = -1e9;
+    for (const cv::Point2d& p : pts) {
+      const cv::Point2d q = turned(p, deg);
+      e.x = std::min(e.x, q.x), e.y = std::min(e.y, q.y), x1 = std::max(x1, q.x), y1 = std::max(y1, q.y);
+    }
+    return cv::Rect2d(e.x, e.y, x1 - e.x, y1 - e.y);
+  };
+
+  // A drawn pose whose template lies at `template_deg` with its care pixels `gap_px` from `border`
+  // (0 left, 1 top, 2 right, 3 bottom; a negative gap cuts them), along that border at `along`;
+// border -1: in the middle of the frame.
+  auto pose_at = [&](int border, double template_deg, double gap_px, double along) {
+    const cv::Rect2d e = extent(care_px, template_deg);
+    cv::Point2d c(320.3, 240.6);
+    if (border == 0) c = {gap_px - e.x, along};
+    if (border == 2) c = {size.width - 1 - gap_px - (e.x + e.width), along};
+    if (border == 1) c = {along, gap_px - e.y};
+    if (border == 3) c = {along, size.height - 1 - gap_px - (e.y + e.height)};
+    const double part_deg = template_deg - a0;
+    const cv::Point2d part = c - turned(offset, part_deg);
+    return std::pair{drawn::Pose{part.x, part.y, part_deg}, TemplatePose{c, template_deg}};
+  };
+  auto plain_shot = [&](const drawn::Pose& truth) {
+    cv::Mat img = drawn::belt(size, 0, 90, 0);
+    drawn::place(img, f.draw(-1), truth);
+    return img;
+  };
+  auto inside = [&](const cv::Rect2d& e, cv::Point2d c) {
+    return c.x + e.x >= 0 && c.y + e.y >= 0 && c.x + e.x + e.width <= size.width - 1 && c.y + e.y + e.height <= size.height - 1;
+  };
+
+  int found = 0, cases = 0, referenced = 0;
+  double worst_px = 0, worst_deg = 0, worst_ref = 0, worst_size_mm = 0;
+  const double template_angles[] = {0.0, 27.0, 90.0, 141.0, 180.0, -63.0};
+  for (int border = 0; border < 4; ++border)
+    for (double deg : template_angles) {
+      const double along = (border % 2 == 0 ? 200.0 : 290.0) + 0.37 * deg;
+      const auto [truth, expect] = pose_at(border, deg, 2.0, along);
+      const cv::Rect2d care_e = extent(care_px, deg), box_e = extent(corners, deg);
+      CAPTURE(border); CAPTURE(deg); CAPTURE(expect.centre.x); CAPTURE(expect.centre.y);
+      REQUIRE(inside(care_e, expect.centre));   // every care pixel in the frame ...
+      REQUIRE(!inside(box_e, expect.centre));   // ... the template's box not
+      const cv::Mat img = shot(f.draw(-1), size, truth, 600 + cases, 1.0, 0.1);
+      const auto all = inspector.inspect_all(img, 1);
+      ++cases;
+      REQUIRE(all.size() == 1);
+      const TemplatePose got = template_pose(r, all.front());
+      const double dpx = std::hypot(got.centre.x - expect.centre.x, got.centre.y - expect.centre.y);
+      const double ddeg = std::abs(std::remainder(got.angle_deg - expect.angle_deg, 360.0));
+      const std::string reason = line::to_string(all.front().verdict.reason);
+      CAPTURE(all.front().score); CAPTURE(reason); CAPTURE(dpx); CAPTURE(ddeg);
+      CHECK(dpx < 1.0);
+      CHECK(ddeg < 0.5);
+      CHECK(all.front().verdict.accept);
+      // Its size is the part's, not the part's plus what the frame's edge shows beyond it: on a
+      // plain belt (where the size does not wobble with the belt's grain) the same as in the middle.
+      {
+        const cv::Mat plain_edge = plain_shot(truth), plain_mid = plain_shot(pose_at(-1, deg, 0, 0).first);
+        const auto e = inspector.inspect_all(plain_edge, 1), m = inspector.inspect_all(plain_mid, 1);
+        REQUIRE(e.size() == 1);
+        REQUIRE(m.size() == 1);
+        CAPTURE(e.front().size_along_mm); CAPTURE(e.front().size_across_mm);
+        CAPTURE(m.front().size_along_mm); CAPTURE(m.front().size_across_mm);
+        const double off = std::max(std::abs(e.front().size_along_mm - m.front().size_along_mm), std::abs(e.front().size_across_mm - m.front().size_across_mm));
+        CHECK(off <= 0.5);
+        worst_size_mm = std::max(worst_size_mm, off);
+      }
+      found += dpx < 1.0 && ddeg < 0.5 && all.front().verdict.accept;
+      worst_px = std::max(worst_px, dpx), worst_deg = std::max(worst_deg, ddeg);
+      // At exactly 180 deg (a pose every full-turn grid holds, sampled exactly) the search's score
+      // is the best integer position's NCC: the direct loop over the same care pixels agrees.
+      if (deg == 180.0) {
+        double ref = -2;
+        const cv::Point2d g(std::round(got.centre.x + tc.x) - tc.x, std::round(got.centre.y + tc.y) - tc.y);
+        for (int dy = -3; dy <= 3; ++dy)
+          for (int dx = -3; dx <= 3; ++dx) ref = std::max(ref, ncc_turned_180(img, r.template_image, care, g + cv::Point2d(dx, dy)));
+        CAPTURE(ref);
+        CHECK(std::abs(ref - all.front().score) < 1e-3);
+        worst_ref = std::max(worst_ref, std::abs(ref - all.front().score));
+        ++referenced;
+      }
+    }
+  MESSAGE("bracket at the borders: " << found << " of " << cases << " found within 1 px / 0.5 deg and accepted (worst " << worst_px << " px, "
+                                     << worst_deg << " deg, size " << worst_size_mm << " mm off the middle's); score vs direct NCC at 180 deg over " << referenced << ": worst " << worst_ref);
+
+  // Cut by the border: 12 px of its care pixels out of the frame. Never judged good.
+  for (int border = 0; border < 4; ++border)
+    for (double deg : {0.0, 90.0, 141.0}) {
+      const auto [truth, expect] = pose_at(border, deg, -12.0, border % 2 == 0 ? 240.0 : 320.0);
+      const cv::Mat img = shot(f.draw(-1), size, truth, 700 + border, 1.0, 0.1);
+      const auto all = inspector.inspect_all(img, 1);
+      CAPTURE(border); CAPTURE(deg);
+      const bool accepted = !all.empty() && all.front().verdict.accept;
+      if (!all.empty()) {
+        const TemplatePose got = template_pose(r, all.front());
+        MESSAGE("cut at border " << border << ", " << deg << " deg: found at score " << all.front().score << ", "
+                                 << std::hypot(got.centre.x - expect.centre.x, got.centre.y - expect.centre.y) << " px from the part, "
+                                 << std::string(line::to_string(all.front().verdict.reason)));
+      } else {
+        MESSAGE("cut at border " << border << ", " << deg << " deg: not found");
+      }
+      CHECK(!accepted);
+    }
 }

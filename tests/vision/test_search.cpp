@@ -163,6 +163,42 @@ TEST_CASE("fit_score is the care pixels' correlation at the reported pose, in th
   }
 }
 
+TEST_CASE("a disc whose care pixels lie in the image is found at each border and corner though its box reaches out") {
+  // A 100 px square template whose care pixels are a 60 px disc: turned 45 deg its box is 141 px,
+  // 70 px from the centre, while every care pixel is within 30 px of it.
+  const int size = 100;
+  const cv::Mat master = texture(600, 600, 8);
+  const cv::Rect crop(300 - size / 2, 300 - size / 2, size, size);
+  const cv::Mat templ = master(crop).clone();
+  cv::Mat mask(size, size, CV_8UC1, cv::Scalar(0));
+  cv::circle(mask, cv::Point(size / 2, size / 2), 30, cv::Scalar(255), cv::FILLED);
+  const MatchModel model = MatchModel::train(templ, mask, ModelParams{});
+  Searcher searcher;
+  const cv::Size frame(360, 280);
+  const double in = 33.2;  // centre from the edge: the disc (30.5 px with its rim) 2.7 px inside
+  int n = 0;
+  for (const cv::Point2d c : {cv::Point2d(in, 140.4), cv::Point2d(frame.width - 1 - in, 131.7), cv::Point2d(170.3, in),
+                              cv::Point2d(181.6, frame.height - 1 - in), cv::Point2d(in, in),
+                              cv::Point2d(frame.width - 1 - in, frame.height - 1 - in)})
+    for (double angle : {0.0, 45.0, -120.0}) {
+      const Pose truth{c.x, c.y, angle};
+      cv::Mat scene = texture(frame.width, frame.height, 40 + n++);
+      render(master, crop, truth, scene, false);
+      add_noise(scene, 2.0, n);
+      const std::vector<Match> found = searcher.find(model, scene, SearchParams{});
+      CAPTURE(truth.x); CAPTURE(truth.y); CAPTURE(angle);
+      REQUIRE(found.size() == 1);
+      CHECK(std::hypot(found[0].center_px.x - truth.x, found[0].center_px.y - truth.y) < 0.2);
+      CHECK(angle_diff(found[0].angle_deg, angle) < 0.2);
+      CHECK(found[0].score > 0.9);
+    }
+  // Cut by the edge (its centre 20 px from it), the disc is not found at its place: a pose is
+  // scored only where all its care pixels lie in the image.
+  cv::Mat scene = texture(frame.width, frame.height, 90);
+  render(master, crop, Pose{20.0, 140.0, 10.0}, scene, false);
+  for (const Match& m : searcher.find(model, scene, SearchParams{})) CHECK(std::hypot(m.center_px.x - 20.0, m.center_px.y - 140.0) > 5);
+}
+
 TEST_CASE("several instances, touching or at different angles, are each found once") {
   const int size = 64;
   const cv::Mat master = texture(400, 400, 77);

@@ -25,6 +25,7 @@ struct Span {
 // care pixels and 0 elsewhere; m holds 255 on care pixels and 0 elsewhere.
 struct SpanTemplate {
   int box_w = 0, box_h = 0;
+  int turned_w = 0, turned_h = 0;  // the whole turned rectangle's box (box_w x box_h unless trimmed)
   double cx = 0, cy = 0;  // the template centre in box coordinates
   double angle_deg = 0, scale = 1;
   std::vector<Span> spans;
@@ -157,8 +158,14 @@ void override_best_kernels(const Kernels* k);
 // Builds the span form of templ (CV_8UC1) with mask (CV_8UC1, 255 = care; empty = all care),
 // rotated by angle_deg and scaled by scale about its centre ((w-1)/2, (h-1)/2), bilinear.
 // Reuses out's storage (no allocation once its vectors have grown).
+// trim: the box is the smallest holding the care pixels (cx, cy moved with it), not the whole
+// turned rectangle. The search trims every pose so that it scores a pose wherever its care pixels
+// lie in the image: a template taught to hold its part at any angle has a box far larger than the
+// part (158 x 156 px for a 120 x 96 px bracket), and a part near the frame's edge would otherwise
+// be searchable only where belt that does not count lies in the frame too. The spans are padded
+// within the trimmed box as within a whole one (the vector kernels' blocks).
 void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_deg, double scale,
-                        SpanTemplate& out);
+                        SpanTemplate& out, bool trim = false);
 
 // The screening form of a level's template at a pose (same box geometry as make_span_template),
 // over the care pixels of every keep_every-th quad of each row (1 = all; a sparser screen costs

@@ -36,6 +36,14 @@ __m256i load32(const std::uint8_t* p) { return _mm256_loadu_si256(reinterpret_ca
 // Each madd adds at most 2*255*255 to an int32 lane; flushing every 4096 blocks keeps lanes < 2^31.
 constexpr int kFlushBlocks = 4096;
 
+// A span's last 1..7 pixels past its 8-pixel blocks, as one more block over its last 8 pixels
+// whose template and mask lanes before the new ones are zeroed: a span that fills a pose's
+// trimmed box has no room to be padded to a multiple of 8, and a scalar tail on every row cost the
+// search a third more. The sums stay exact and equal to the scalar kernels'.
+alignas(16) constexpr std::uint8_t kTailKeep[16] = {0, 0, 0, 0, 0, 0, 0, 0, 255, 255, 255, 255, 255, 255, 255, 255};
+// The lanes of the last 8-pixel block that are new when `left` (1..7) pixels remain.
+__m128i tail_keep(int left) { return load8(kTailKeep + left); }
+
 void sums_avx2(const SpanTemplate& t, const std::uint8_t* img, std::size_t stride, Sums& out) {
   const __m256i zero = _mm256_setzero_si256();
   __m256i ti = zero, ii = zero, si = zero;  // ti, ii: int32 lanes; si: int64 lanes (from sad)
@@ -76,6 +84,19 @@ void sums_avx2(const SpanTemplate& t, const std::uint8_t* img, std::size_t strid
       ii = _mm256_add_epi32(ii, zext(_mm_madd_epi16(v, vm)));
       si = _mm256_add_epi64(si, zext(_mm_sad_epu8(vm8, _mm_setzero_si128())));
       ++blocks;
+    }
+    if (k < sp.len && sp.len >= 8) {
+      const int b = sp.len - 8;
+      const __m128i keep = tail_keep(sp.len - k);
+      const __m128i v8 = load8(p + b);
+      const __m128i vm8 = _mm_and_si128(v8, _mm_and_si128(load8(mp + b), keep));
+      const __m128i v = _mm_cvtepu8_epi16(v8), vm = _mm_cvtepu8_epi16(vm8);
+      const __m128i tv = _mm_cvtepu8_epi16(_mm_and_si128(load8(tp + b), keep));
+      ti = _mm256_add_epi32(ti, zext(_mm_madd_epi16(v, tv)));
+      ii = _mm256_add_epi32(ii, zext(_mm_madd_epi16(v, vm)));
+      si = _mm256_add_epi64(si, zext(_mm_sad_epu8(vm8, _mm_setzero_si128())));
+      ++blocks;
+      k = sp.len;
     }
     for (; k < sp.len; ++k) {
       const std::int64_t v = p[k];
@@ -122,6 +143,13 @@ std::int64_t ti_avx2(const SpanTemplate& t, const std::uint8_t* img, std::size_t
                                                                       _mm_cvtepu8_epi16(load8(tp + k)))));
       ++blocks;
     }
+    if (k < sp.len && sp.len >= 8) {
+      const int b = sp.len - 8;
+      ti = _mm256_add_epi32(ti, zext(_mm_madd_epi16(_mm_cvtepu8_epi16(load8(p + b)),
+                                                    _mm_cvtepu8_epi16(_mm_and_si128(load8(tp + b), tail_keep(sp.len - k))))));
+      ++blocks;
+      k = sp.len;
+    }
     for (; k < sp.len; ++k) tail += static_cast<std::int64_t>(p[k]) * tp[k];
     if (blocks >= kFlushBlocks) {
       ti64 += hsum_epi32(ti);
@@ -149,6 +177,13 @@ std::int64_t sad_avx2(const SpanTemplate& t, const std::uint8_t* img, std::size_
     for (; k + 8 <= sp.len; k += 8)
       acc = _mm256_add_epi64(acc, zext(
                                       _mm_sad_epu8(_mm_and_si128(load8(p + k), load8(mp + k)), load8(tp + k))));
+    if (k < sp.len && sp.len >= 8) {
+      const int b = sp.len - 8;
+      const __m128i keep = tail_keep(sp.len - k);
+      acc = _mm256_add_epi64(acc, zext(_mm_sad_epu8(_mm_and_si128(load8(p + b), _mm_and_si128(load8(mp + b), keep)),
+                                                    _mm_and_si128(load8(tp + b), keep))));
+      k = sp.len;
+    }
     for (; k < sp.len; ++k) tail += mp[k] ? std::abs(p[k] - tp[k]) : 0;
   }
   return hsum_epi64(acc) + tail;

@@ -177,8 +177,7 @@ const Kernels kScalar{&sums_scalar, &ti_scalar, &sad_scalar, &screen_scalar, &up
 
 // Appends the spans of one box row; runs are padded with don't-care pixels to a multiple of 8
 // (inside the box) so the vector kernels rarely need a scalar tail.
-void add_row_spans(int row, const std::vector<std::uint8_t>& care, const std::vector<std::uint8_t>& val,
-                   int box_w, SpanTemplate& out) {
+void add_row_spans(int row, const std::uint8_t* care, const std::uint8_t* val, int box_w, SpanTemplate& out) {
   int x = 0, prev_end = 0;  // padding never reaches back into the previous span
   while (x < box_w) {
     while (x < box_w && !care[static_cast<std::size_t>(x)]) ++x;
@@ -204,6 +203,18 @@ void add_row_spans(int row, const std::vector<std::uint8_t>& care, const std::ve
     x = stop;
     prev_end = stop;
   }
+}
+
+// The smallest box [x0, x1] x [y0, y1] holding every care flag of a w x h grid (one pixel if none).
+void care_box(const std::vector<std::uint8_t>& care, int w, int h, int& x0, int& y0, int& x1, int& y1) {
+  x0 = w, y0 = h, x1 = -1, y1 = -1;
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      if (care[static_cast<std::size_t>(y) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x)]) {
+        x0 = std::min(x0, x), x1 = std::max(x1, x);
+        y0 = std::min(y0, y), y1 = std::max(y1, y);
+      }
+  if (x1 < 0) x0 = y0 = x1 = y1 = 0;
 }
 
 }  // namespace
@@ -239,7 +250,7 @@ void build_quad_rows(const cv::Mat& img, std::vector<std::uint32_t>& qr, std::si
 }
 
 void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_deg, double scale,
-                        SpanTemplate& out) {
+                        SpanTemplate& out, bool trim) {
   CV_Assert(templ.type() == CV_8UC1 && (mask.empty() || (mask.type() == CV_8UC1 && mask.size() == templ.size())));
   const int w = templ.cols, h = templ.rows;
   const double ctx = (w - 1) / 2.0, cty = (h - 1) / 2.0;
@@ -255,6 +266,8 @@ void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_
   out.cy = fy + std::ceil(hy - fy - 1e-9);
   out.box_w = static_cast<int>(std::floor(out.cx + hx + 1e-9)) + 1;
   out.box_h = static_cast<int>(std::floor(out.cy + hy + 1e-9)) + 1;
+  out.turned_w = out.box_w;
+  out.turned_h = out.box_h;
   out.angle_deg = angle_deg;
   out.scale = scale;
   out.spans.clear();
@@ -277,10 +290,10 @@ void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_
       pm[o + static_cast<std::size_t>(x)] = (!mr || mr[x]) ? 1 : 0;
     }
   }
-  std::vector<std::uint8_t>& care = out.row_care;
-  std::vector<std::uint8_t>& val = out.row_val;
-  care.assign(static_cast<std::size_t>(out.box_w), 0);
-  val.assign(static_cast<std::size_t>(out.box_w), 0);
+  // The care flags and values of every box row, then the spans (of the care pixels' box, if trimmed).
+  const std::size_t bw = static_cast<std::size_t>(out.box_w);
+  out.row_care.assign(bw * static_cast<std::size_t>(out.box_h), 0);
+  out.row_val.assign(out.row_care.size(), 0);
   // Along a box row the template coordinates move linearly: t = t0 + j * dt. At multiples of 90
   // degrees and scale 1 every term is a small integer or half, so those poses sample exactly.
   const double dtx = c / scale, dty = s / scale;
@@ -299,7 +312,8 @@ void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_
     const double qy = i - out.cy;
     const double tx0 = ctx + (c * -out.cx - s * qy) / scale;
     const double ty0 = cty + (s * -out.cx + c * qy) / scale;
-    std::fill(care.begin(), care.end(), 0);
+    std::uint8_t* care = out.row_care.data() + static_cast<std::size_t>(i) * bw;
+    std::uint8_t* val = out.row_val.data() + static_cast<std::size_t>(i) * bw;
     double jlo = 0, jhi = out.box_w - 1;
     clip(tx0, dtx, w - 1, jlo, jhi);
     clip(ty0, dty, h - 1, jlo, jhi);
@@ -318,11 +332,20 @@ void make_span_template(const cv::Mat& templ, const cv::Mat& mask, double angle_
         continue;
       const double v = (1 - ax) * (1 - ay) * pt[idx] + ax * (1 - ay) * pt[idx + 1] +
                        (1 - ax) * ay * pt[idx + static_cast<std::size_t>(pw)] + ax * ay * pt[idx + static_cast<std::size_t>(pw) + 1];
-      care[static_cast<std::size_t>(j)] = 1;
-      val[static_cast<std::size_t>(j)] = static_cast<std::uint8_t>(std::min(255.0, v + 0.5));
+      care[j] = 1;
+      val[j] = static_cast<std::uint8_t>(std::min(255.0, v + 0.5));
     }
-    add_row_spans(i, care, val, out.box_w, out);
   }
+  int x0 = 0, y0 = 0, x1 = out.box_w - 1, y1 = out.box_h - 1;
+  if (trim) care_box(out.row_care, out.box_w, out.box_h, x0, y0, x1, y1);
+  for (int i = y0; i <= y1; ++i) {
+    const std::size_t o = static_cast<std::size_t>(i) * bw + static_cast<std::size_t>(x0);
+    add_row_spans(i - y0, out.row_care.data() + o, out.row_val.data() + o, x1 - x0 + 1, out);
+  }
+  out.box_w = x1 - x0 + 1;
+  out.box_h = y1 - y0 + 1;
+  out.cx -= x0;
+  out.cy -= y0;
   std::int64_t n = 0, st = 0, stt = 0;
   for (std::size_t k = 0; k < out.t.size(); ++k) {
     if (!out.m[k]) continue;

@@ -14,6 +14,9 @@
 //   3. At full resolution the peak is fitted by parabolas in x, y (per pose) and in angle/scale
 //      (over the per-pose peaks); matches are then suppressed by rotated-box overlap.
 //   4. Each match kept is aligned by least squares from that fit (refine.hpp).
+// Every pose is scored over the box of its care pixels (make_span_template's trim), so a part is searchable
+// wherever those lie in the image though the template's turned box reaches out of it; a pose with
+// a care pixel outside the image is never scored (a part the frame's edge cuts is not found there).
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -975,6 +978,32 @@ CarePoints care_points_of(const cv::Mat& templ, const cv::Mat& mask) {
 }
 
 // Screening forms and the angle-blind test of the top level.
+// One screen window per orientation (nearer 0 or nearer 90 deg) for the whole level: the smallest
+// any pose of it has. Each pose's box is trimmed to its care pixels, so its own window (the
+// template's size, clipped to the box) would vary from angle to angle, and the search computes
+// every distinct window's statistics over the whole level: a fifth more search time on a disc.
+void share_windows(const std::vector<SpanTemplate>& poses, std::vector<QuadTemplate>& screens) {
+  auto turned = [](const SpanTemplate& t) {
+    const double rad = t.angle_deg * std::numbers::pi / 180.0;
+    return std::abs(std::sin(rad)) > std::abs(std::cos(rad));
+  };
+  int w[2] = {std::numeric_limits<int>::max(), std::numeric_limits<int>::max()}, h[2] = {w[0], w[1]};
+  for (std::size_t p = 0; p < poses.size(); ++p) {
+    const int k = turned(poses[p]) ? 1 : 0;
+    w[k] = std::min(w[k], screens[p].win_w);
+    h[k] = std::min(h[k], screens[p].win_h);
+  }
+  for (std::size_t p = 0; p < poses.size(); ++p) {
+    const SpanTemplate& t = poses[p];
+    QuadTemplate& q = screens[p];
+    const int k = turned(t) ? 1 : 0;
+    q.win_w = w[k];
+    q.win_h = h[k];
+    q.win_x = std::clamp(static_cast<int>(std::lround(t.cx - (q.win_w - 1) / 2.0)), 0, t.box_w - q.win_w);
+    q.win_y = std::clamp(static_cast<int>(std::lround(t.cy - (q.win_h - 1) / 2.0)), 0, t.box_h - q.win_h);
+  }
+}
+
 void prepare_scan_level(Level& lv, const ModelParams& params, std::size_t& bytes) {
   const double care_share = static_cast<double>(cv::countNonZero(lv.mask)) / static_cast<double>(lv.mask.total());
   lv.window_fidelity = window_fidelity(lv.templ, lv.mask);
@@ -1001,6 +1030,7 @@ void prepare_scan_level(Level& lv, const ModelParams& params, std::size_t& bytes
       bytes += screens[p].bytes();
       care += screens[p].care;
     }
+    share_windows(lv.poses, screens);
     lv.screen_care[static_cast<std::size_t>(d)] = static_cast<double>(care) / static_cast<double>(lv.poses.size());
   }
 }
@@ -1056,7 +1086,9 @@ void build_levels(ModelData& md, int L) {
     for (std::size_t ai = 0; ai < lv.angles.size(); ++ai)
       for (std::size_t si = 0; si < lv.scales.size(); ++si) {
         SpanTemplate& st = lv.poses[ai * lv.scales.size() + si];
-        detail::make_span_template(t, m, lv.angles[ai], lv.scales[si], st);
+        detail::make_span_template(t, m, lv.angles[ai], lv.scales[si], st, true);
+        // The searched region grows by the whole turned box (its centre's reach): unchanged by the trim.
+        lv.max_box = std::max({lv.max_box, st.turned_w, st.turned_h});
         st.row_care = {};
         st.row_val = {};
         st.pad_t = {};
@@ -1064,7 +1096,6 @@ void build_levels(ModelData& md, int L) {
         st.spans.shrink_to_fit();
         st.t.shrink_to_fit();
         st.m.shrink_to_fit();
-        lv.max_box = std::max({lv.max_box, st.box_w, st.box_h});
         md.bytes += st.bytes() + sizeof(SpanTemplate);
       }
     md.bytes += t.total() * 2;

@@ -29,6 +29,7 @@ struct Aligned {
   cv::Mat part;       // CV_8U, the image resampled into the template frame
   cv::Mat deviation;  // CV_32F, edge-fair deviation, 0 outside the judged care pixels
   cv::Mat defect;     // CV_8U, 255 where deviation > tolerance (only when a tolerance was given)
+  cv::Mat seen;       // CV_8U, 255 where the frame shows the pixel; empty when it shows them all
   double gain = 1, offset = 0, ncc = 0;
 };
 
@@ -57,6 +58,24 @@ cv::Mat eroded(const cv::Mat& mask, int margin_px) {
   return out;
 }
 
+// The template pixels whose image point the frame holds (within half a pixel of it), where the
+// template's box, turned, reaches out of the frame: the warp fills the rest by replicating the
+// frame's edge, which is no view of the part or of the belt. Empty when the box lies in the frame.
+cv::Mat seen_pixels(const cv::Matx23d& fwd, cv::Size ts, cv::Size image) {
+  auto in_frame = [&](double x, double y) {
+    const double u = fwd(0, 0) * x + fwd(0, 1) * y + fwd(0, 2), v = fwd(1, 0) * x + fwd(1, 1) * y + fwd(1, 2);
+    return u >= -0.5 && v >= -0.5 && u <= image.width - 0.5 && v <= image.height - 0.5;
+  };
+  const double xm = ts.width - 1, ym = ts.height - 1;
+  if (in_frame(0, 0) && in_frame(xm, 0) && in_frame(0, ym) && in_frame(xm, ym)) return {};
+  cv::Mat seen(ts, CV_8UC1);
+  for (int y = 0; y < ts.height; ++y) {
+    std::uint8_t* r = seen.ptr<std::uint8_t>(y);
+    for (int x = 0; x < ts.width; ++x) r[x] = in_frame(x, y) ? 255 : 0;
+  }
+  return seen;
+}
+
 // threshold < 0: no defect mask (learning). learned: optional CV_32F per-pixel tolerance.
 Aligned align(const Verifier::Prepared& pr, const cv::Mat& image8u, const Match& m, double threshold = -1,
               const cv::Mat& learned = cv::Mat()) {
@@ -68,6 +87,7 @@ Aligned align(const Verifier::Prepared& pr, const cv::Mat& image8u, const Match&
                       static_cast<float>(fwd(1, 0)), static_cast<float>(fwd(1, 1)), static_cast<float>(fwd(1, 2))};
   a.part.create(model.template_size(), CV_8UC1);
   detail::best_kernels().warp_bilinear(image8u, w, a.part);
+  a.seen = seen_pixels(fwd, a.part.size(), image8u.size());
 
   // Least-squares gain/offset of the template onto the part over the care pixels (integer sums).
   const cv::Mat& t = model.templ();
@@ -228,26 +248,33 @@ void measure_size(const MatchModel& model, const Aligned& a, double scale, Verif
   const cv::Mat& part = a.part;
   if (part.rows < 5 || part.cols < 5) return;
   // Medians from histograms: no per-pixel storage. The border is the outer two rows and columns.
+  // Near the frame's edge only what the frame shows counts (a.seen): the replicated edge would
+  // otherwise be read as background or, where it repeats the part's rim, as part out to the box.
   std::array<int, 256> border{}, inside{};
   int n_border = 0, n_inside = 0;
+  const bool all_seen = a.seen.empty();
   for (int y = 0; y < part.rows; ++y) {
     const std::uint8_t* pr = part.ptr<std::uint8_t>(y);
+    const std::uint8_t* sr = all_seen ? nullptr : a.seen.ptr<std::uint8_t>(y);
+    auto to_border = [&](int x) {
+      const int c = !sr || sr[x] ? 1 : 0;
+      border[pr[x]] += c;
+      n_border += c;
+    };
     if (y < 2 || y >= part.rows - 2) {
-      for (int x = 0; x < part.cols; ++x) ++border[pr[x]];
-      n_border += part.cols;
+      for (int x = 0; x < part.cols; ++x) to_border(x);
       continue;
     }
     const int right = part.cols - 2;
-    ++border[pr[0]], ++border[pr[1]], ++border[pr[right]], ++border[pr[right + 1]];
-    n_border += 4;
+    to_border(0), to_border(1), to_border(right), to_border(right + 1);
     const std::uint8_t* mr = mask.ptr<std::uint8_t>(y);
     for (int x = 2; x < right; ++x) {
-      const int care = mr[x] ? 1 : 0;
+      const int care = mr[x] && (!sr || sr[x]) ? 1 : 0;
       inside[pr[x]] += care;
       n_inside += care;
     }
   }
-  if (n_inside == 0) return;
+  if (n_inside == 0 || n_border == 0) return;
   const double background = histogram_median(border, n_border);
   const double level = histogram_median(inside, n_inside);
   const double step = std::max(8.0, 0.25 * std::abs(level - background));
@@ -260,6 +287,7 @@ void measure_size(const MatchModel& model, const Aligned& a, double scale, Verif
     std::uint8_t* fr = fg.ptr<std::uint8_t>(y);
     for (int x = 0; x < part.cols; ++x) fr[x] = differs[pr[x]];
   }
+  if (!all_seen) cv::bitwise_and(fg, a.seen, fg);
   cv::morphologyEx(fg, fg, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
   const cv::Rect box = largest_component_box(fg);
   if (box.empty()) return;
