@@ -65,6 +65,11 @@ std::vector<cv::Point2d> part_outline(const cv::Mat& templ) {
   return out;
 }
 
+// Whether the outline's box lies in an image of `size`, with `slack_px` to spare along the belt.
+bool outline_in_frame(const cv::Rect2d& o, cv::Size image, double slack_px) {
+  return o.x - slack_px >= 0 && o.y >= 0 && o.x + o.width + slack_px <= image.width && o.y + o.height <= image.height;
+}
+
 }  // namespace
 
 // What the pose of a part that matches poorly (its print missing or wrong) may be off along the
@@ -115,6 +120,16 @@ Inspection Inspector::inspect(const cv::Mat& image, const cv::Rect& blob_px, con
   // as low_score (with its position) rather than no_match.
   sp.min_score = std::min(recipe_.min_score, 0.3);
   sp.max_matches = 1;
+  // A pose is scored wherever its care pixels lie in the image, and the part's outline reaches
+  // further (teach makes a can's seam and rim don't-care): only a pose whose outline lies in the
+  // frame is taken. A part that matches equally poorly all along a line (a can without its label,
+  // along its axis, across the belt) was otherwise located where its ends left the frame's side,
+  // which no later frame changes: never wholly in view, it left unjudged.
+  sp.accept = [this, size = image.size()](const vision::Match& m) {
+    Inspection placed;
+    place_outline(m, placed);
+    return outline_in_frame(placed.outline_px, size, 0.0);
+  };
   searcher_.find(model_, image, sp, matches_);
   if (!matches_.empty()) {
     in = judge(image, matches_.front());
@@ -194,8 +209,7 @@ bool Inspector::wholly_in_view(const Inspection& in, cv::Size image) const {
   if (!in.located) return true;
   // A well matched pose is where the part is; a poor one only within the slack.
   const double slack = in.score >= recipe_.min_score ? 0.0 : kPoorPoseSlackMm * frame_.px_per_mm;
-  const cv::Rect2d& o = in.outline_px;
-  return o.x - slack >= 0 && o.y >= 0 && o.x + o.width + slack <= image.width && o.y + o.height <= image.height;
+  return outline_in_frame(in.outline_px, image, slack);
 }
 
 std::vector<Inspection> Inspector::inspect_all(const cv::Mat& image, int max_parts) {

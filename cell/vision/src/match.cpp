@@ -1415,6 +1415,7 @@ void Searcher::find(const MatchModel& model, const cv::Mat& image8u, const Searc
                                                               static_cast<int>(std::lround(m.center_px.y)))))
       continue;
     if (params.subpixel == SearchParams::Subpixel::least_squares) refine_match(md, image8u, *s.k, m);
+    if (params.accept && !params.accept(m)) continue;
     // What decides between overlapping matches: the correlation measured at the pose reported, not
     // the grid's peak extrapolated by parabolas (which overshot 1.0 on a hex nut and ranked a pose
     // 3 degrees off above one 1.5 degrees off).

@@ -49,6 +49,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -112,6 +113,8 @@ class MatchModel {
   std::shared_ptr<const detail::ModelData> data_;
 };
 
+struct Match;
+
 struct SearchParams {
   cv::Rect roi;             // empty = whole image; the part's centre must lie inside it
   double min_score = 0.5;   // similarity threshold (see the header comment)
@@ -125,6 +128,11 @@ struct SearchParams {
   // fit then aligned by least squares (least_squares; a few microseconds per match).
   enum class Subpixel { interpolation, least_squares };
   Subpixel subpixel = Subpixel::least_squares;
+  // The caller's test of a found pose (after the sub-pixel step); empty = every pose. A pose that
+  // fails it is not reported, and the search goes on to the next candidate as for one whose centre
+  // leaves the roi. A pose is scored wherever its care pixels lie in the image, and what the caller
+  // needs in the frame may reach further (a part's rim that teach made don't-care).
+  std::function<bool(const Match&)> accept;
 };
 
 // The window of centres to search for a part whose detector blob is `blob` (image px), for
