@@ -12,6 +12,46 @@
 namespace cell::vision {
 namespace {
 
+// The per-pixel loops below are element-wise: each pixel's result is the same float or byte
+// operations in the same order whatever the vector width, so an AVX2 build of them (chosen at load
+// time on CPUs that have it) gives bit-identical results at twice the width of the SSE2 baseline.
+// AVX2 alone: FMA, which would round a product-sum once instead of twice, stays off.
+#define CELL_ROW_KERNEL [[gnu::target_clones("avx2", "default")]]
+
+CELL_ROW_KERNEL std::uint8_t row_max(const std::uint8_t* __restrict row, int cols) {
+  std::uint8_t m = 0;
+  for (int x = 0; x < cols; ++x) m = std::max(m, row[x]);
+  return m;
+}
+
+// One row of the shake filter from a zero-bordered copy (rows above, at and below, each cols + 2).
+// Byte arithmetic (eight 0/1 neighbours fit a byte) and no aliasing: the compiler vectorises this
+// loop, which it did not with int sums.
+CELL_ROW_KERNEL void shake_row(const std::uint8_t* __restrict above, const std::uint8_t* __restrict row,
+                               const std::uint8_t* __restrict below, std::uint8_t* __restrict out, int cols) {
+  for (int x = 0; x < cols; ++x) {
+    const auto neighbours = static_cast<std::uint8_t>(above[x] + above[x + 1] + above[x + 2] + row[x] + row[x + 2] +
+                                                      below[x] + below[x + 1] + below[x + 2]);
+    out[x] = static_cast<std::uint8_t>((row[x + 1] != 0) & (neighbours >= 2));
+  }
+}
+
+CELL_ROW_KERNEL void difference_row(const std::uint8_t* __restrict s, const float* __restrict r, float th,
+                                    std::uint8_t* __restrict out, int cols) {
+  for (int x = 0; x < cols; ++x) out[x] = static_cast<std::uint8_t>(std::fabs(static_cast<float>(s[x]) - r[x]) > th);
+}
+
+// The background's blend of one row: `fast` where no part is, `slow` under a part's box.
+CELL_ROW_KERNEL void blend_row(const std::uint8_t* __restrict s, const std::uint8_t* __restrict occupied,
+                               float* __restrict r, int cols, float light, float fast, float slow) {
+  for (int x = 0; x < cols; ++x) {
+    const float rate = occupied[x] != 0 ? slow : fast;
+    r[x] = r[x] * light * (1.0f - rate) + static_cast<float>(s[x]) * rate;
+  }
+}
+
+#undef CELL_ROW_KERNEL
+
 struct Run {
   int begin;
   int end;  // one past the last
@@ -85,20 +125,9 @@ void shake_filter(const cv::Mat& mask01, cv::Mat& padded, cv::Mat& out01) {
   CV_Assert(mask01.type() == CV_8UC1);
   cv::copyMakeBorder(mask01, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
   out01.create(mask01.size(), CV_8UC1);
-  const int cols = mask01.cols;  // a local bound: the stores below could alias the Mat's own field
-  for (int y = 0; y < mask01.rows; ++y) {
-    // Byte arithmetic (eight 0/1 neighbours fit a byte) and no aliasing: the compiler vectorises
-    // this loop sixteen pixels at a time, which it did not with int sums.
-    const std::uint8_t* __restrict above = padded.ptr<std::uint8_t>(y);
-    const std::uint8_t* __restrict row = padded.ptr<std::uint8_t>(y + 1);
-    const std::uint8_t* __restrict below = padded.ptr<std::uint8_t>(y + 2);
-    std::uint8_t* __restrict out = out01.ptr<std::uint8_t>(y);
-    for (int x = 0; x < cols; ++x) {
-      const auto neighbours = static_cast<std::uint8_t>(above[x] + above[x + 1] + above[x + 2] + row[x] + row[x + 2] +
-                                                        below[x] + below[x + 1] + below[x + 2]);
-      out[x] = static_cast<std::uint8_t>((row[x + 1] != 0) & (neighbours >= 2));
-    }
-  }
+  for (int y = 0; y < mask01.rows; ++y)
+    shake_row(padded.ptr<std::uint8_t>(y), padded.ptr<std::uint8_t>(y + 1), padded.ptr<std::uint8_t>(y + 2),
+              out01.ptr<std::uint8_t>(y), mask01.cols);
 }
 
 // |small - reference| > threshold as 0/1, in one pass (no float copy of the frame, no difference
@@ -106,15 +135,9 @@ void shake_filter(const cv::Mat& mask01, cv::Mat& padded, cv::Mat& out01) {
 void difference_mask(const cv::Mat& small, const cv::Mat& reference, int threshold, cv::Mat& out01) {
   CV_Assert(small.type() == CV_8UC1 && reference.type() == CV_32FC1 && small.size() == reference.size());
   out01.create(small.size(), CV_8UC1);
-  const auto th = static_cast<float>(threshold);
-  const int cols = small.cols;
-  for (int y = 0; y < small.rows; ++y) {
-    const std::uint8_t* __restrict s = small.ptr<std::uint8_t>(y);
-    const float* __restrict r = reference.ptr<float>(y);
-    std::uint8_t* __restrict out = out01.ptr<std::uint8_t>(y);
-    for (int x = 0; x < cols; ++x)
-      out[x] = static_cast<std::uint8_t>(std::fabs(static_cast<float>(s[x]) - r[x]) > th);
-  }
+  for (int y = 0; y < small.rows; ++y)
+    difference_row(small.ptr<std::uint8_t>(y), reference.ptr<float>(y), static_cast<float>(threshold),
+                   out01.ptr<std::uint8_t>(y), small.cols);
 }
 
 namespace {
@@ -238,9 +261,10 @@ std::vector<Blob> Detector::detect_against_belt_level(const cv::Mat& frame) {
 
 // The seed's pipeline on the down-sampled frame: difference, shake filter, closing, dust, boxes.
 std::vector<cv::Rect> Detector::boxes_against(const cv::Mat& reference) {
-  double max_gray = 0;
-  cv::minMaxLoc(small_, nullptr, &max_gray);
-  last_threshold_ = adaptive_threshold(params_, static_cast<int>(max_gray));
+  // OpenCV's minMaxLoc also finds the minimum and both locations, scalar: a fifth of this.
+  int max_gray = 0;
+  for (int y = 0; y < small_.rows; ++y) max_gray = std::max(max_gray, static_cast<int>(row_max(small_.ptr<std::uint8_t>(y), small_.cols)));
+  last_threshold_ = adaptive_threshold(params_, max_gray);
   detail::difference_mask(small_, reference, last_threshold_, raw_);
   if (params_.shake_filter) {
     detail::shake_filter(raw_, padded_, filtered_);
@@ -331,15 +355,9 @@ void Detector::update_reference(const cv::Mat& small) {
   const float light = lighting_scale(small);
   const auto fast = static_cast<float>(params_.background_rate);
   const auto slow = static_cast<float>(params_.background_rate * 0.02);
-  for (int y = 0; y < small.rows; ++y) {
-    const std::uint8_t* s = small.ptr<std::uint8_t>(y);
-    float* r = reference_.ptr<float>(y);
-    const std::uint8_t* occupied = occupied_.ptr<std::uint8_t>(y);
-    for (int x = 0; x < small.cols; ++x) {
-      const float rate = occupied[x] != 0 ? slow : fast;
-      r[x] = r[x] * light * (1.0f - rate) + static_cast<float>(s[x]) * rate;
-    }
-  }
+  for (int y = 0; y < small.rows; ++y)
+    blend_row(small.ptr<std::uint8_t>(y), occupied_.ptr<std::uint8_t>(y), reference_.ptr<float>(y), small.cols, light,
+              fast, slow);
 }
 
 }  // namespace cell::vision
