@@ -288,6 +288,26 @@ TEST_CASE("dust removal clears the groups OpenCV's labelling finds too small, on
   CHECK(kept_px > 1000);
 }
 
+TEST_CASE("the closing is OpenCV's square closing, on masks of every density, odd sizes and radii") {
+  cell::vision::detail::CloseScratch scratch;  // one scratch for every case, as the detector keeps it
+  std::size_t filled_px = 0;
+  for (const cv::Size size : {cv::Size(1, 1), cv::Size(1, 9), cv::Size(9, 1), cv::Size(3, 2), cv::Size(37, 23), cv::Size(320, 240)})
+    for (const double density : {0.0, 0.05, 0.2, 0.5, 1.0})
+      for (const int radius : {0, 1, 2, 3, 6}) {
+        CAPTURE(size);
+        CAPTURE(density);
+        CAPTURE(radius);
+        const cv::Mat m = random_mask01(size, density, static_cast<std::uint64_t>(size.area() * 13 + density * 100 + radius));
+        cv::Mat ours, theirs;
+        cell::vision::detail::close_square(m, radius, scratch, ours);
+        const int k = 2 * radius + 1;
+        cv::morphologyEx(m, theirs, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, {k, k}));
+        REQUIRE(cv::norm(ours, theirs, cv::NORM_INF) == 0);
+        filled_px += static_cast<std::size_t>(cv::countNonZero(ours) - cv::countNonZero(m));
+      }
+  CHECK(filled_px > 1000);  // the closings filled gaps: the cases are not all trivial
+}
+
 TEST_CASE("the difference mask is absdiff then compare, at every threshold") {
   cv::Mat small(240, 320, CV_8UC1), reference(240, 320, CV_32F);
   cv::RNG rng(7);

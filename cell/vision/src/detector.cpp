@@ -50,7 +50,46 @@ CELL_ROW_KERNEL void blend_row(const std::uint8_t* __restrict s, const std::uint
   }
 }
 
+// out[x] = the maximum (or minimum) of in[x .. x + width): one row of a square's dilation (erosion).
+CELL_ROW_KERNEL void window_row(const std::uint8_t* __restrict in, std::uint8_t* __restrict out, int cols, int width,
+                                bool dilate) {
+  std::memcpy(out, in, static_cast<std::size_t>(cols));
+  for (int k = 1; k < width; ++k) {
+    if (dilate) {
+      for (int x = 0; x < cols; ++x) out[x] = std::max(out[x], in[x + k]);
+    } else {
+      for (int x = 0; x < cols; ++x) out[x] = std::min(out[x], in[x + k]);
+    }
+  }
+}
+
+// acc[x] = max (or min) of acc[x] and row[x]: one more row into a column window.
+CELL_ROW_KERNEL void fold_row(const std::uint8_t* __restrict row, std::uint8_t* __restrict acc, int cols, bool dilate) {
+  if (dilate) {
+    for (int x = 0; x < cols; ++x) acc[x] = std::max(acc[x], row[x]);
+  } else {
+    for (int x = 0; x < cols; ++x) acc[x] = std::min(acc[x], row[x]);
+  }
+}
+
 #undef CELL_ROW_KERNEL
+
+// Dilation (erosion) by a square of side 2 radius + 1, separably: rows, then columns. Outside the
+// image counts for nothing, as OpenCV's default morphology border: 0 pads a dilation, 255 an
+// erosion, and the column window is clipped to the image.
+void square_window(const cv::Mat& in, int radius, bool dilate, cv::Mat& padded, cv::Mat& rows, cv::Mat& out) {
+  cv::copyMakeBorder(in, padded, 0, 0, radius, radius, cv::BORDER_CONSTANT, cv::Scalar(dilate ? 0 : 255));
+  rows.create(in.size(), CV_8UC1);
+  out.create(in.size(), CV_8UC1);
+  for (int y = 0; y < in.rows; ++y)
+    window_row(padded.ptr<std::uint8_t>(y), rows.ptr<std::uint8_t>(y), in.cols, 2 * radius + 1, dilate);
+  for (int y = 0; y < in.rows; ++y) {
+    const int first = std::max(0, y - radius), last = std::min(in.rows - 1, y + radius);
+    std::uint8_t* acc = out.ptr<std::uint8_t>(y);
+    std::memcpy(acc, rows.ptr<std::uint8_t>(first), static_cast<std::size_t>(in.cols));
+    for (int r = first + 1; r <= last; ++r) fold_row(rows.ptr<std::uint8_t>(r), acc, in.cols, dilate);
+  }
+}
 
 struct Run {
   int begin;
@@ -138,6 +177,14 @@ void difference_mask(const cv::Mat& small, const cv::Mat& reference, int thresho
   for (int y = 0; y < small.rows; ++y)
     difference_row(small.ptr<std::uint8_t>(y), reference.ptr<float>(y), static_cast<float>(threshold),
                    out01.ptr<std::uint8_t>(y), small.cols);
+}
+
+// cv::morphologyEx(MORPH_CLOSE) with a square, which builds a filter engine and its buffers on each
+// call, a tenth of the detector's time on a mostly empty mask.
+void close_square(const cv::Mat& mask01, int radius, CloseScratch& s, cv::Mat& out01) {
+  CV_Assert(mask01.type() == CV_8UC1 && radius >= 0 && &mask01 != &out01);
+  square_window(mask01, radius, true, s.padded, s.rows, s.dilated);
+  square_window(s.dilated, radius, false, s.padded, s.rows, out01);
 }
 
 namespace {
@@ -272,9 +319,7 @@ std::vector<cv::Rect> Detector::boxes_against(const cv::Mat& reference) {
     raw_.copyTo(filtered_);
   }
   if (params_.close_px > 0) {
-    const int k = 2 * params_.close_px + 1;
-    cv::morphologyEx(filtered_, mask_, cv::MORPH_CLOSE,
-                     cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)));
+    detail::close_square(filtered_, params_.close_px, close_, mask_);
   } else {
     filtered_.copyTo(mask_);
   }

@@ -53,6 +53,13 @@ namespace detail {
 void shake_filter(const cv::Mat& mask01, cv::Mat& padded, cv::Mat& out01);  // padded: scratch
 void difference_mask(const cv::Mat& small, const cv::Mat& reference, int threshold, cv::Mat& out01);
 
+// Closing by a square of side 2 radius + 1, as cv::morphologyEx(MORPH_CLOSE) with MORPH_RECT and
+// its default border; `s` holds the intermediate images, kept by the detector.
+struct CloseScratch {
+  cv::Mat padded, rows, dilated;
+};
+void close_square(const cv::Mat& mask01, int radius, CloseScratch& s, cv::Mat& out01);
+
 // One horizontal run of set pixels in a mask row [begin, end), and the labelling's scratch, kept by
 // the detector so that a frame allocates nothing.
 struct MaskRun {
@@ -106,6 +113,7 @@ class Detector {
   cv::Mat level_reference_;  // CV_32F: detect_against_belt_level()'s flat belt
   // Per-frame images, kept so that a frame allocates nothing once the size is known.
   cv::Mat small_, raw_, padded_, filtered_, mask_;
+  detail::CloseScratch close_;
   detail::ComponentScratch components_;
   cv::Mat occupied_;  // 0/1: inside a part's box last frame
   int last_threshold_ = 0;
