@@ -305,6 +305,24 @@ TEST_CASE("the closing is OpenCV's square closing, on masks of every density, od
         REQUIRE(cv::norm(ours, theirs, cv::NORM_INF) == 0);
         filled_px += static_cast<std::size_t>(cv::countNonZero(ours) - cv::countNonZero(m));
       }
+  // A belt's mask: mostly empty rows, parts and specks separated by gaps of one to six rows, some at
+  // the borders (the closing skips empty rows; it must not skip a gap it fills).
+  cv::Mat belt = cv::Mat::zeros(240, 320, CV_8UC1);
+  int y = 0;
+  for (int gap = 1; y < 240; gap = gap % 6 + 1) {
+    belt(cv::Rect((y * 37) % 300, y, 3 + y % 17, 1 + y % 4) & cv::Rect(0, 0, 320, 240)).setTo(1);
+    y += 1 + y % 4 + gap;
+  }
+  belt.row(239).colRange(100, 140).setTo(1);
+  for (const int radius : {1, 2, 3}) {
+    CAPTURE(radius);
+    cv::Mat ours, theirs;
+    cell::vision::detail::close_square(belt, radius, scratch, ours);
+    const int k = 2 * radius + 1;
+    cv::morphologyEx(belt, theirs, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, {k, k}));
+    CHECK(cv::norm(ours, theirs, cv::NORM_INF) == 0);
+    filled_px += static_cast<std::size_t>(cv::countNonZero(ours) - cv::countNonZero(belt));
+  }
   CHECK(filled_px > 1000);  // the closings filled gaps: the cases are not all trivial
 }
 

@@ -76,18 +76,34 @@ CELL_ROW_KERNEL void fold_row(const std::uint8_t* __restrict row, std::uint8_t* 
 
 // Dilation (erosion) by a square of side 2 radius + 1, separably: rows, then columns. Outside the
 // image counts for nothing, as OpenCV's default morphology border: 0 pads a dilation, 255 an
-// erosion, and the column window is clipped to the image.
-void square_window(const cv::Mat& in, int radius, bool dilate, cv::Mat& padded, cv::Mat& rows, cv::Mat& out) {
-  cv::copyMakeBorder(in, padded, 0, 0, radius, radius, cv::BORDER_CONSTANT, cv::Scalar(dilate ? 0 : 255));
-  rows.create(in.size(), CV_8UC1);
+// erosion, and the column window is clipped to the image. Most rows of a belt's mask are empty: an
+// empty row dilates to nothing, and one in an erosion's column window erodes it to nothing, so
+// those rows are cleared instead of computed.
+void square_window(const cv::Mat& in, int radius, bool dilate, detail::CloseScratch& s, cv::Mat& out) {
+  s.row_set.resize(static_cast<std::size_t>(in.rows));
+  for (int y = 0; y < in.rows; ++y) s.row_set[static_cast<std::size_t>(y)] = row_max(in.ptr<std::uint8_t>(y), in.cols) != 0;
+  cv::copyMakeBorder(in, s.padded, 0, 0, radius, radius, cv::BORDER_CONSTANT, cv::Scalar(dilate ? 0 : 255));
+  s.rows.create(in.size(), CV_8UC1);
   out.create(in.size(), CV_8UC1);
-  for (int y = 0; y < in.rows; ++y)
-    window_row(padded.ptr<std::uint8_t>(y), rows.ptr<std::uint8_t>(y), in.cols, 2 * radius + 1, dilate);
+  const auto cols = static_cast<std::size_t>(in.cols);
+  for (int y = 0; y < in.rows; ++y) {
+    if (s.row_set[static_cast<std::size_t>(y)]) {
+      window_row(s.padded.ptr<std::uint8_t>(y), s.rows.ptr<std::uint8_t>(y), in.cols, 2 * radius + 1, dilate);
+    } else {
+      std::memset(s.rows.ptr<std::uint8_t>(y), 0, cols);
+    }
+  }
   for (int y = 0; y < in.rows; ++y) {
     const int first = std::max(0, y - radius), last = std::min(in.rows - 1, y + radius);
+    const auto set_begin = s.row_set.begin() + first, set_end = s.row_set.begin() + last + 1;
     std::uint8_t* acc = out.ptr<std::uint8_t>(y);
-    std::memcpy(acc, rows.ptr<std::uint8_t>(first), static_cast<std::size_t>(in.cols));
-    for (int r = first + 1; r <= last; ++r) fold_row(rows.ptr<std::uint8_t>(r), acc, in.cols, dilate);
+    if (dilate ? std::none_of(set_begin, set_end, [](bool b) { return b; })
+               : !std::all_of(set_begin, set_end, [](bool b) { return b; })) {
+      std::memset(acc, 0, cols);
+      continue;
+    }
+    std::memcpy(acc, s.rows.ptr<std::uint8_t>(first), cols);
+    for (int r = first + 1; r <= last; ++r) fold_row(s.rows.ptr<std::uint8_t>(r), acc, in.cols, dilate);
   }
 }
 
@@ -183,8 +199,8 @@ void difference_mask(const cv::Mat& small, const cv::Mat& reference, int thresho
 // call, a tenth of the detector's time on a mostly empty mask.
 void close_square(const cv::Mat& mask01, int radius, CloseScratch& s, cv::Mat& out01) {
   CV_Assert(mask01.type() == CV_8UC1 && radius >= 0 && &mask01 != &out01);
-  square_window(mask01, radius, true, s.padded, s.rows, s.dilated);
-  square_window(s.dilated, radius, false, s.padded, s.rows, out01);
+  square_window(mask01, radius, true, s, s.dilated);
+  square_window(s.dilated, radius, false, s, out01);
 }
 
 namespace {

@@ -57,6 +57,7 @@ void difference_mask(const cv::Mat& small, const cv::Mat& reference, int thresho
 // its default border; `s` holds the intermediate images, kept by the detector.
 struct CloseScratch {
   cv::Mat padded, rows, dilated;
+  std::vector<bool> row_set;  // per row of the pass's input: anything set
 };
 void close_square(const cv::Mat& mask01, int radius, CloseScratch& s, cv::Mat& out01);
 
