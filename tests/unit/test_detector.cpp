@@ -326,6 +326,55 @@ TEST_CASE("the closing is OpenCV's square closing, on masks of every density, od
   CHECK(filled_px > 1000);  // the closings filled gaps: the cases are not all trivial
 }
 
+// The iterative projection with OpenCV's projections: cv::reduce's column and row sums.
+void opencv_split(const cv::Mat& mask01, cv::Rect r, int depth, int max_depth, int merge_gap, std::vector<cv::Rect>& out) {
+  const auto runs = [merge_gap](const cv::Mat& sums) {
+    std::vector<std::pair<int, int>> found;
+    for (int i = 0; i < static_cast<int>(sums.total()); ++i) {
+      if (sums.ptr<int>()[i] == 0) continue;
+      if (!found.empty() && i - found.back().second < std::max(merge_gap, 1)) {  // touching, or a gap too thin
+        found.back().second = i + 1;
+      } else {
+        found.emplace_back(i, i + 1);
+      }
+    }
+    return found;
+  };
+  cv::Mat columns, rows;
+  cv::reduce(mask01(r), columns, 0, cv::REDUCE_SUM, CV_32S);
+  std::vector<cv::Rect> pieces;
+  for (const auto& [c0, c1] : runs(columns)) {
+    const cv::Rect band(r.x + c0, r.y, c1 - c0, r.height);
+    cv::reduce(mask01(band), rows, 1, cv::REDUCE_SUM, CV_32S);
+    for (const auto& [w0, w1] : runs(rows)) pieces.emplace_back(band.x, band.y + w0, band.width, w1 - w0);
+  }
+  if ((pieces.size() == 1 && pieces[0] == r) || depth >= max_depth) {
+    out.insert(out.end(), pieces.begin(), pieces.end());
+    return;
+  }
+  for (const cv::Rect& piece : pieces) opencv_split(mask01, piece, depth + 1, max_depth, merge_gap, out);
+}
+
+TEST_CASE("the projection's boxes are those of OpenCV's column and row sums, on masks of scattered shapes") {
+  std::size_t boxes_seen = 0;
+  for (int seed = 0; seed < 60; ++seed) {
+    CAPTURE(seed);
+    cv::Mat m = cv::Mat::zeros(120 + seed % 7, 160 + seed % 5, CV_8UC1);
+    cv::RNG rng(static_cast<std::uint64_t>(seed));
+    for (int k = 0; k < 1 + seed % 9; ++k)
+      cv::ellipse(m, {rng.uniform(0, m.cols), rng.uniform(0, m.rows)}, {rng.uniform(1, 25), rng.uniform(1, 25)},
+                  rng.uniform(0.0, 180.0), 0, 360, cv::Scalar(1), seed % 3 == 0 ? 1 : cv::FILLED);
+    for (const int merge_gap : {1, 4}) {
+      std::vector<cv::Rect> theirs;
+      opencv_split(m, cv::Rect(0, 0, m.cols, m.rows), 0, 16, merge_gap, theirs);
+      const auto ours = cell::vision::projection_boxes(m, 16, merge_gap);
+      REQUIRE(ours == theirs);
+      boxes_seen += ours.size();
+    }
+  }
+  CHECK(boxes_seen > 300);
+}
+
 TEST_CASE("the difference mask is absdiff then compare, at every threshold") {
   cv::Mat small(240, 320, CV_8UC1), reference(240, 320, CV_32F);
   cv::RNG rng(7);

@@ -112,16 +112,15 @@ struct Run {
   int end;  // one past the last
 };
 
-// Runs of non-zero entries in a projection (a 1xN or Nx1 row of counts). Runs separated by fewer
-// than `merge_gap` empty entries are one run: a part whose silhouette has a thin gap (a can's dark
-// edge shading) is not cut in two.
-std::vector<Run> nonzero_runs(const cv::Mat& projection, int merge_gap) {
+// Runs of set entries in a projection (one flag per column or row). Runs separated by fewer than
+// `merge_gap` empty entries are one run: a part whose silhouette has a thin gap (a can's dark edge
+// shading) is not cut in two.
+std::vector<Run> nonzero_runs(const std::vector<std::uint8_t>& projection, int merge_gap) {
   std::vector<Run> runs;
-  const int n = static_cast<int>(projection.total());
-  const auto* v = projection.ptr<int>();
+  const int n = static_cast<int>(projection.size());
   int start = -1;
   for (int i = 0; i <= n; ++i) {
-    const bool set = i < n && v[i] > 0;
+    const bool set = i < n && projection[static_cast<std::size_t>(i)] != 0;
     if (set && start < 0) start = i;
     if (!set && start >= 0) {
       if (!runs.empty() && start - runs.back().end < merge_gap) {
@@ -135,17 +134,27 @@ std::vector<Run> nonzero_runs(const cv::Mat& projection, int merge_gap) {
   return runs;
 }
 
+// The projections the runs need: whether a column (a row) of the region has a set pixel, as byte
+// maxima in the vectorised row kernels (cv::reduce summed ints into a new image each call).
+std::vector<std::uint8_t> column_projection(const cv::Mat& mask, cv::Rect r) {
+  std::vector<std::uint8_t> set(static_cast<std::size_t>(r.width), 0);
+  for (int y = r.y; y < r.y + r.height; ++y) fold_row(mask.ptr<std::uint8_t>(y) + r.x, set.data(), r.width, true);
+  return set;
+}
+
+std::vector<std::uint8_t> row_projection(const cv::Mat& mask, cv::Rect r) {
+  std::vector<std::uint8_t> set(static_cast<std::size_t>(r.height));
+  for (int y = r.y; y < r.y + r.height; ++y) set[static_cast<std::size_t>(y - r.y)] = row_max(mask.ptr<std::uint8_t>(y) + r.x, r.width);
+  return set;
+}
+
 void split_by_projection(const cv::Mat& mask01, cv::Rect r, int depth, int max_depth, int merge_gap,
                          std::vector<cv::Rect>& out) {
-  cv::Mat columns;
-  cv::reduce(mask01(r), columns, 0, cv::REDUCE_SUM, CV_32S);
-  const auto col_runs = nonzero_runs(columns, merge_gap);
+  const auto col_runs = nonzero_runs(column_projection(mask01, r), merge_gap);
   std::vector<cv::Rect> pieces;
   for (const Run& c : col_runs) {
     const cv::Rect band(r.x + c.begin, r.y, c.end - c.begin, r.height);
-    cv::Mat rows;
-    cv::reduce(mask01(band), rows, 1, cv::REDUCE_SUM, CV_32S);
-    for (const Run& w : nonzero_runs(rows, merge_gap)) {
+    for (const Run& w : nonzero_runs(row_projection(mask01, band), merge_gap)) {
       pieces.emplace_back(band.x, band.y + w.begin, band.width, w.end - w.begin);
     }
   }
@@ -276,6 +285,7 @@ void drop_small_components(cv::Mat& mask01, int min_px, ComponentScratch& s) {
 std::vector<cv::Rect> projection_boxes(const cv::Mat& mask01, int max_depth, int merge_gap) {
   std::vector<cv::Rect> boxes;
   if (mask01.empty()) return boxes;
+  CV_Assert(mask01.type() == CV_8UC1);
   split_by_projection(mask01, cv::Rect(0, 0, mask01.cols, mask01.rows), 0, max_depth, merge_gap, boxes);
   return boxes;
 }
