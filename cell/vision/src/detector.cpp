@@ -12,10 +12,11 @@
 namespace cell::vision {
 namespace {
 
-// The per-pixel loops below are element-wise: each pixel's result is the same float or byte
-// operations in the same order whatever the vector width, so an AVX2 build of them (chosen at load
-// time on CPUs that have it) gives bit-identical results at twice the width of the SSE2 baseline.
-// AVX2 alone: FMA, which would round a product-sum once instead of twice, stays off.
+// The per-pixel loops below are element-wise (or a byte maximum, which no order changes): each
+// pixel's result is the same float or byte operations in the same order whatever the vector width,
+// so an AVX2 build of them (chosen at load time on CPUs that have it) gives bit-identical results at
+// twice the width of the SSE2 baseline. AVX2 alone: FMA, which would round a product-sum once
+// instead of twice, stays off. (The lighting's float sum is a reduction: it stays SSE2, below.)
 #define CELL_ROW_KERNEL [[gnu::target_clones("avx2", "default")]]
 
 CELL_ROW_KERNEL std::uint8_t row_max(const std::uint8_t* __restrict row, int cols) {
