@@ -143,9 +143,22 @@ std::vector<std::uint8_t> column_projection(const cv::Mat& mask, cv::Rect r) {
   return set;
 }
 
+// Whether any of n bytes is set, eight at a time: a band's rows are short, and the recursion asks
+// for many of them, where a vectorised kernel's set-up and dispatch would cost more than the scan.
+bool any_set(const std::uint8_t* p, int n) {
+  int x = 0;
+  for (std::uint64_t word = 0; x + 8 <= n; x += 8) {
+    std::memcpy(&word, p + x, sizeof word);
+    if (word != 0) return true;
+  }
+  for (; x < n; ++x)
+    if (p[x] != 0) return true;
+  return false;
+}
+
 std::vector<std::uint8_t> row_projection(const cv::Mat& mask, cv::Rect r) {
   std::vector<std::uint8_t> set(static_cast<std::size_t>(r.height));
-  for (int y = r.y; y < r.y + r.height; ++y) set[static_cast<std::size_t>(y - r.y)] = row_max(mask.ptr<std::uint8_t>(y) + r.x, r.width);
+  for (int y = r.y; y < r.y + r.height; ++y) set[static_cast<std::size_t>(y - r.y)] = any_set(mask.ptr<std::uint8_t>(y) + r.x, r.width);
   return set;
 }
 
