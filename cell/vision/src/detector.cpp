@@ -139,7 +139,11 @@ std::vector<Run> nonzero_runs(const std::vector<std::uint8_t>& projection, int m
 // maxima in the vectorised row kernels (cv::reduce summed ints into a new image each call).
 std::vector<std::uint8_t> column_projection(const cv::Mat& mask, cv::Rect r) {
   std::vector<std::uint8_t> set(static_cast<std::size_t>(r.width), 0);
-  for (int y = r.y; y < r.y + r.height; ++y) fold_row(mask.ptr<std::uint8_t>(y) + r.x, set.data(), r.width, true);
+  std::uint8_t* __restrict any = set.data();
+  for (int y = r.y; y < r.y + r.height; ++y) {
+    const std::uint8_t* __restrict row = mask.ptr<std::uint8_t>(y) + r.x;
+    for (int x = 0; x < r.width; ++x) any[x] |= row[x];  // inline: a band's rows are short (see any_set)
+  }
   return set;
 }
 
