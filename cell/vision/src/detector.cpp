@@ -12,21 +12,116 @@
 namespace cell::vision {
 namespace {
 
+// The per-pixel loops below are element-wise (or a byte maximum, which no order changes): each
+// pixel's result is the same float or byte operations in the same order whatever the vector width,
+// so an AVX2 build of them (chosen at load time on CPUs that have it) gives bit-identical results at
+// twice the width of the SSE2 baseline. AVX2 alone: FMA, which would round a product-sum once
+// instead of twice, stays off. (The lighting's float sum is a reduction: it stays SSE2, below.)
+#define CELL_ROW_KERNEL [[gnu::target_clones("avx2", "default")]]
+
+CELL_ROW_KERNEL std::uint8_t row_max(const std::uint8_t* __restrict row, int cols) {
+  std::uint8_t m = 0;
+  for (int x = 0; x < cols; ++x) m = std::max(m, row[x]);
+  return m;
+}
+
+// One row of the shake filter from a zero-bordered copy (rows above, at and below, each cols + 2).
+// Byte arithmetic (eight 0/1 neighbours fit a byte) and no aliasing: the compiler vectorises this
+// loop, which it did not with int sums.
+CELL_ROW_KERNEL void shake_row(const std::uint8_t* __restrict above, const std::uint8_t* __restrict row,
+                               const std::uint8_t* __restrict below, std::uint8_t* __restrict out, int cols) {
+  for (int x = 0; x < cols; ++x) {
+    const auto neighbours = static_cast<std::uint8_t>(above[x] + above[x + 1] + above[x + 2] + row[x] + row[x + 2] +
+                                                      below[x] + below[x + 1] + below[x + 2]);
+    out[x] = static_cast<std::uint8_t>((row[x + 1] != 0) & (neighbours >= 2));
+  }
+}
+
+CELL_ROW_KERNEL void difference_row(const std::uint8_t* __restrict s, const float* __restrict r, float th,
+                                    std::uint8_t* __restrict out, int cols) {
+  for (int x = 0; x < cols; ++x) out[x] = static_cast<std::uint8_t>(std::fabs(static_cast<float>(s[x]) - r[x]) > th);
+}
+
+// The background's blend of one row: `fast` where no part is, `slow` under a part's box.
+CELL_ROW_KERNEL void blend_row(const std::uint8_t* __restrict s, const std::uint8_t* __restrict occupied,
+                               float* __restrict r, int cols, float light, float fast, float slow) {
+  for (int x = 0; x < cols; ++x) {
+    const float rate = occupied[x] != 0 ? slow : fast;
+    r[x] = r[x] * light * (1.0f - rate) + static_cast<float>(s[x]) * rate;
+  }
+}
+
+// out[x] = the maximum (or minimum) of in[x .. x + width): one row of a square's dilation (erosion).
+CELL_ROW_KERNEL void window_row(const std::uint8_t* __restrict in, std::uint8_t* __restrict out, int cols, int width,
+                                bool dilate) {
+  std::memcpy(out, in, static_cast<std::size_t>(cols));
+  for (int k = 1; k < width; ++k) {
+    if (dilate) {
+      for (int x = 0; x < cols; ++x) out[x] = std::max(out[x], in[x + k]);
+    } else {
+      for (int x = 0; x < cols; ++x) out[x] = std::min(out[x], in[x + k]);
+    }
+  }
+}
+
+// acc[x] = max (or min) of acc[x] and row[x]: one more row into a column window.
+CELL_ROW_KERNEL void fold_row(const std::uint8_t* __restrict row, std::uint8_t* __restrict acc, int cols, bool dilate) {
+  if (dilate) {
+    for (int x = 0; x < cols; ++x) acc[x] = std::max(acc[x], row[x]);
+  } else {
+    for (int x = 0; x < cols; ++x) acc[x] = std::min(acc[x], row[x]);
+  }
+}
+
+#undef CELL_ROW_KERNEL
+
+// Dilation (erosion) by a square of side 2 radius + 1, separably: rows, then columns. Outside the
+// image counts for nothing, as OpenCV's default morphology border: 0 pads a dilation, 255 an
+// erosion, and the column window is clipped to the image. Most rows of a belt's mask are empty: an
+// empty row dilates to nothing, and one in an erosion's column window erodes it to nothing, so
+// those rows are cleared instead of computed.
+void square_window(const cv::Mat& in, int radius, bool dilate, detail::CloseScratch& s, cv::Mat& out) {
+  s.row_set.resize(static_cast<std::size_t>(in.rows));
+  for (int y = 0; y < in.rows; ++y) s.row_set[static_cast<std::size_t>(y)] = row_max(in.ptr<std::uint8_t>(y), in.cols) != 0;
+  cv::copyMakeBorder(in, s.padded, 0, 0, radius, radius, cv::BORDER_CONSTANT, cv::Scalar(dilate ? 0 : 255));
+  s.rows.create(in.size(), CV_8UC1);
+  out.create(in.size(), CV_8UC1);
+  const auto cols = static_cast<std::size_t>(in.cols);
+  for (int y = 0; y < in.rows; ++y) {
+    if (s.row_set[static_cast<std::size_t>(y)]) {
+      window_row(s.padded.ptr<std::uint8_t>(y), s.rows.ptr<std::uint8_t>(y), in.cols, 2 * radius + 1, dilate);
+    } else {
+      std::memset(s.rows.ptr<std::uint8_t>(y), 0, cols);
+    }
+  }
+  for (int y = 0; y < in.rows; ++y) {
+    const int first = std::max(0, y - radius), last = std::min(in.rows - 1, y + radius);
+    const auto set_begin = s.row_set.begin() + first, set_end = s.row_set.begin() + last + 1;
+    std::uint8_t* acc = out.ptr<std::uint8_t>(y);
+    if (dilate ? std::none_of(set_begin, set_end, [](bool b) { return b; })
+               : !std::all_of(set_begin, set_end, [](bool b) { return b; })) {
+      std::memset(acc, 0, cols);
+      continue;
+    }
+    std::memcpy(acc, s.rows.ptr<std::uint8_t>(first), cols);
+    for (int r = first + 1; r <= last; ++r) fold_row(s.rows.ptr<std::uint8_t>(r), acc, in.cols, dilate);
+  }
+}
+
 struct Run {
   int begin;
   int end;  // one past the last
 };
 
-// Runs of non-zero entries in a projection (a 1xN or Nx1 row of counts). Runs separated by fewer
-// than `merge_gap` empty entries are one run: a part whose silhouette has a thin gap (a can's dark
-// edge shading) is not cut in two.
-std::vector<Run> nonzero_runs(const cv::Mat& projection, int merge_gap) {
+// Runs of set entries in a projection (one flag per column or row). Runs separated by fewer than
+// `merge_gap` empty entries are one run: a part whose silhouette has a thin gap (a can's dark edge
+// shading) is not cut in two.
+std::vector<Run> nonzero_runs(const std::vector<std::uint8_t>& projection, int merge_gap) {
   std::vector<Run> runs;
-  const int n = static_cast<int>(projection.total());
-  const auto* v = projection.ptr<int>();
+  const int n = static_cast<int>(projection.size());
   int start = -1;
   for (int i = 0; i <= n; ++i) {
-    const bool set = i < n && v[i] > 0;
+    const bool set = i < n && projection[static_cast<std::size_t>(i)] != 0;
     if (set && start < 0) start = i;
     if (!set && start >= 0) {
       if (!runs.empty() && start - runs.back().end < merge_gap) {
@@ -40,17 +135,44 @@ std::vector<Run> nonzero_runs(const cv::Mat& projection, int merge_gap) {
   return runs;
 }
 
+// The projections the runs need: whether a column (a row) of the region has a set pixel, as byte
+// maxima in the vectorised row kernels (cv::reduce summed ints into a new image each call).
+std::vector<std::uint8_t> column_projection(const cv::Mat& mask, cv::Rect r) {
+  std::vector<std::uint8_t> set(static_cast<std::size_t>(r.width), 0);
+  std::uint8_t* __restrict any = set.data();
+  for (int y = r.y; y < r.y + r.height; ++y) {
+    const std::uint8_t* __restrict row = mask.ptr<std::uint8_t>(y) + r.x;
+    for (int x = 0; x < r.width; ++x) any[x] |= row[x];  // inline: a band's rows are short (see any_set)
+  }
+  return set;
+}
+
+// Whether any of n bytes is set, eight at a time: a band's rows are short, and the recursion asks
+// for many of them, where a vectorised kernel's set-up and dispatch would cost more than the scan.
+bool any_set(const std::uint8_t* p, int n) {
+  int x = 0;
+  for (std::uint64_t word = 0; x + 8 <= n; x += 8) {
+    std::memcpy(&word, p + x, sizeof word);
+    if (word != 0) return true;
+  }
+  for (; x < n; ++x)
+    if (p[x] != 0) return true;
+  return false;
+}
+
+std::vector<std::uint8_t> row_projection(const cv::Mat& mask, cv::Rect r) {
+  std::vector<std::uint8_t> set(static_cast<std::size_t>(r.height));
+  for (int y = r.y; y < r.y + r.height; ++y) set[static_cast<std::size_t>(y - r.y)] = any_set(mask.ptr<std::uint8_t>(y) + r.x, r.width);
+  return set;
+}
+
 void split_by_projection(const cv::Mat& mask01, cv::Rect r, int depth, int max_depth, int merge_gap,
                          std::vector<cv::Rect>& out) {
-  cv::Mat columns;
-  cv::reduce(mask01(r), columns, 0, cv::REDUCE_SUM, CV_32S);
-  const auto col_runs = nonzero_runs(columns, merge_gap);
+  const auto col_runs = nonzero_runs(column_projection(mask01, r), merge_gap);
   std::vector<cv::Rect> pieces;
   for (const Run& c : col_runs) {
     const cv::Rect band(r.x + c.begin, r.y, c.end - c.begin, r.height);
-    cv::Mat rows;
-    cv::reduce(mask01(band), rows, 1, cv::REDUCE_SUM, CV_32S);
-    for (const Run& w : nonzero_runs(rows, merge_gap)) {
+    for (const Run& w : nonzero_runs(row_projection(mask01, band), merge_gap)) {
       pieces.emplace_back(band.x, band.y + w.begin, band.width, w.end - w.begin);
     }
   }
@@ -85,20 +207,9 @@ void shake_filter(const cv::Mat& mask01, cv::Mat& padded, cv::Mat& out01) {
   CV_Assert(mask01.type() == CV_8UC1);
   cv::copyMakeBorder(mask01, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
   out01.create(mask01.size(), CV_8UC1);
-  const int cols = mask01.cols;  // a local bound: the stores below could alias the Mat's own field
-  for (int y = 0; y < mask01.rows; ++y) {
-    // Byte arithmetic (eight 0/1 neighbours fit a byte) and no aliasing: the compiler vectorises
-    // this loop sixteen pixels at a time, which it did not with int sums.
-    const std::uint8_t* __restrict above = padded.ptr<std::uint8_t>(y);
-    const std::uint8_t* __restrict row = padded.ptr<std::uint8_t>(y + 1);
-    const std::uint8_t* __restrict below = padded.ptr<std::uint8_t>(y + 2);
-    std::uint8_t* __restrict out = out01.ptr<std::uint8_t>(y);
-    for (int x = 0; x < cols; ++x) {
-      const auto neighbours = static_cast<std::uint8_t>(above[x] + above[x + 1] + above[x + 2] + row[x] + row[x + 2] +
-                                                        below[x] + below[x + 1] + below[x + 2]);
-      out[x] = static_cast<std::uint8_t>((row[x + 1] != 0) & (neighbours >= 2));
-    }
-  }
+  for (int y = 0; y < mask01.rows; ++y)
+    shake_row(padded.ptr<std::uint8_t>(y), padded.ptr<std::uint8_t>(y + 1), padded.ptr<std::uint8_t>(y + 2),
+              out01.ptr<std::uint8_t>(y), mask01.cols);
 }
 
 // |small - reference| > threshold as 0/1, in one pass (no float copy of the frame, no difference
@@ -106,15 +217,17 @@ void shake_filter(const cv::Mat& mask01, cv::Mat& padded, cv::Mat& out01) {
 void difference_mask(const cv::Mat& small, const cv::Mat& reference, int threshold, cv::Mat& out01) {
   CV_Assert(small.type() == CV_8UC1 && reference.type() == CV_32FC1 && small.size() == reference.size());
   out01.create(small.size(), CV_8UC1);
-  const auto th = static_cast<float>(threshold);
-  const int cols = small.cols;
-  for (int y = 0; y < small.rows; ++y) {
-    const std::uint8_t* __restrict s = small.ptr<std::uint8_t>(y);
-    const float* __restrict r = reference.ptr<float>(y);
-    std::uint8_t* __restrict out = out01.ptr<std::uint8_t>(y);
-    for (int x = 0; x < cols; ++x)
-      out[x] = static_cast<std::uint8_t>(std::fabs(static_cast<float>(s[x]) - r[x]) > th);
-  }
+  for (int y = 0; y < small.rows; ++y)
+    difference_row(small.ptr<std::uint8_t>(y), reference.ptr<float>(y), static_cast<float>(threshold),
+                   out01.ptr<std::uint8_t>(y), small.cols);
+}
+
+// cv::morphologyEx(MORPH_CLOSE) with a square, which builds a filter engine and its buffers on each
+// call, a tenth of the detector's time on a mostly empty mask.
+void close_square(const cv::Mat& mask01, int radius, CloseScratch& s, cv::Mat& out01) {
+  CV_Assert(mask01.type() == CV_8UC1 && radius >= 0 && &mask01 != &out01);
+  square_window(mask01, radius, true, s, s.dilated);
+  square_window(s.dilated, radius, false, s, out01);
 }
 
 namespace {
@@ -190,6 +303,7 @@ void drop_small_components(cv::Mat& mask01, int min_px, ComponentScratch& s) {
 std::vector<cv::Rect> projection_boxes(const cv::Mat& mask01, int max_depth, int merge_gap) {
   std::vector<cv::Rect> boxes;
   if (mask01.empty()) return boxes;
+  CV_Assert(mask01.type() == CV_8UC1);
   split_by_projection(mask01, cv::Rect(0, 0, mask01.cols, mask01.rows), 0, max_depth, merge_gap, boxes);
   return boxes;
 }
@@ -238,9 +352,10 @@ std::vector<Blob> Detector::detect_against_belt_level(const cv::Mat& frame) {
 
 // The seed's pipeline on the down-sampled frame: difference, shake filter, closing, dust, boxes.
 std::vector<cv::Rect> Detector::boxes_against(const cv::Mat& reference) {
-  double max_gray = 0;
-  cv::minMaxLoc(small_, nullptr, &max_gray);
-  last_threshold_ = adaptive_threshold(params_, static_cast<int>(max_gray));
+  // OpenCV's minMaxLoc also finds the minimum and both locations, scalar: a fifth of this.
+  int max_gray = 0;
+  for (int y = 0; y < small_.rows; ++y) max_gray = std::max(max_gray, static_cast<int>(row_max(small_.ptr<std::uint8_t>(y), small_.cols)));
+  last_threshold_ = adaptive_threshold(params_, max_gray);
   detail::difference_mask(small_, reference, last_threshold_, raw_);
   if (params_.shake_filter) {
     detail::shake_filter(raw_, padded_, filtered_);
@@ -248,9 +363,7 @@ std::vector<cv::Rect> Detector::boxes_against(const cv::Mat& reference) {
     raw_.copyTo(filtered_);
   }
   if (params_.close_px > 0) {
-    const int k = 2 * params_.close_px + 1;
-    cv::morphologyEx(filtered_, mask_, cv::MORPH_CLOSE,
-                     cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)));
+    detail::close_square(filtered_, params_.close_px, close_, mask_);
   } else {
     filtered_.copyTo(mask_);
   }
@@ -331,15 +444,9 @@ void Detector::update_reference(const cv::Mat& small) {
   const float light = lighting_scale(small);
   const auto fast = static_cast<float>(params_.background_rate);
   const auto slow = static_cast<float>(params_.background_rate * 0.02);
-  for (int y = 0; y < small.rows; ++y) {
-    const std::uint8_t* s = small.ptr<std::uint8_t>(y);
-    float* r = reference_.ptr<float>(y);
-    const std::uint8_t* occupied = occupied_.ptr<std::uint8_t>(y);
-    for (int x = 0; x < small.cols; ++x) {
-      const float rate = occupied[x] != 0 ? slow : fast;
-      r[x] = r[x] * light * (1.0f - rate) + static_cast<float>(s[x]) * rate;
-    }
-  }
+  for (int y = 0; y < small.rows; ++y)
+    blend_row(small.ptr<std::uint8_t>(y), occupied_.ptr<std::uint8_t>(y), reference_.ptr<float>(y), small.cols, light,
+              fast, slow);
 }
 
 }  // namespace cell::vision
