@@ -81,6 +81,12 @@ struct ClearFault {
   void start() {
     if (step == Step::idle) step = Step::asked;
   }
+  // Asks again after a clear that did not hold: a fault that latched again after the clear (a
+  // write still failing that was under way when the room came back) is cleared again, as a PLC's
+  // operator presses clear again.
+  void again() {
+    if (step == Step::done) step = Step::asked;
+  }
   void cycle(Plc& plc, const Registers& r) {
     if (step == Step::asked) {
       plc.control(bit(ControlBit::clear_fault));
@@ -234,6 +240,9 @@ TEST_CASE("fault matrix: the database is full") {
       freed = true;
       clear.start();  // room again: the PLC clears the latch
     }
+    // Under a sanitizer the writer is slow: a batch that began before the room came back can fail
+    // after the clear and latch the fault again (record_faults 6, the latch never seen clear).
+    if (freed && test_plc::fault_active(r, FaultCode::record)) clear.again();
     clear.cycle(plc, r);
   });
   setrlimit(RLIMIT_FSIZE, &before);
