@@ -17,7 +17,14 @@ namespace {
 // so an AVX2 build of them (chosen at load time on CPUs that have it) gives bit-identical results at
 // twice the width of the SSE2 baseline. AVX2 alone: FMA, which would round a product-sum once
 // instead of twice, stays off. (The lighting's float sum is a reduction: it stays SSE2, below.)
+// Under ThreadSanitizer the clones' resolver, which the dynamic loader runs while it relocates the
+// program (before TSan's runtime is up), is instrumented and crashes the process at start: TSan
+// builds keep the SSE2 build alone.
+#if defined(__SANITIZE_THREAD__)
+#define CELL_ROW_KERNEL
+#else
 #define CELL_ROW_KERNEL [[gnu::target_clones("avx2", "default")]]
+#endif
 
 CELL_ROW_KERNEL std::uint8_t row_max(const std::uint8_t* __restrict row, int cols) {
   std::uint8_t m = 0;
